@@ -1,0 +1,70 @@
+"""The ``lasertherm`` command line.
+
+Each sub-command lives in its own module ``lasertherm.cli.<name>`` with a function
+``add_parser(subparsers) -> argparse.ArgumentParser`` that registers the command and sets ``func`` (a thin
+wrapper that calls a library function and prints its result). Known errors (:class:`LasertermError`) are
+printed as one line on stderr with exit status 2; anything else keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from lasertherm import __version__
+from lasertherm.errors import LasertermError
+
+#: Sub-command modules, in the order ``--help`` lists them.
+COMMAND_MODULES: list[str] = [
+    "demo",
+    "simulate",
+    "calibrate_intrinsics",
+    "calibrate_extrinsics",
+    "solve_pnp",
+    "fuse",
+    "agreement",
+    "export_tf",
+    "ros1_node",
+    "info",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lasertherm",
+        description="Fuse a 2D laser scanner with a thermal camera: calibrate, fuse, find persons.",
+    )
+    parser.add_argument("--version", action="version", version=f"lasertherm {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"lasertherm.cli.{name}")
+        except ModuleNotFoundError as err:
+            if err.name == f"lasertherm.cli.{name}":
+                continue  # command not built (yet); it simply does not appear
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        rc = args.func(args)
+    except LasertermError as err:
+        print(f"lasertherm {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lasertherm {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return int(rc or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,225 @@
+"""Sensor data types: laser scans, thermal frames, intensity images; thermal decoding.
+
+Frozen dataclasses that validate on construction (docs/conventions.md: REP-103 / REP-117 scans, integer-ns
+stamps, temperatures in °C as float32). They hold plain numpy arrays and know nothing about ROS or files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.errors import EncodingError, InputError
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class LaserScan:
+    """One 2D laser scan (``sensor_msgs/LaserScan`` without ROS).
+
+    Attributes:
+        stamp_ns: header stamp, integer nanoseconds.
+        angle_min: angle of beam 0, radians, counter-clockwise from +x of the laser frame.
+        angle_increment: radians between beams (may be negative).
+        ranges: (N,) metres, float64; REP-117: NaN invalid, +Inf no return, -Inf too close.
+        intensities: (N,) or (0,) unitless.
+        range_min, range_max: metres; a finite range is valid only within [range_min, range_max].
+        frame_id: the laser frame's name.
+    """
+
+    stamp_ns: int
+    angle_min: float
+    angle_increment: float
+    ranges: FloatArray
+    intensities: FloatArray = field(default_factory=lambda: np.zeros(0))
+    range_min: float = 0.0
+    range_max: float = float("inf")
+    frame_id: str = "laser"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, int | np.integer):
+            raise InputError(f"scan stamp must be integer nanoseconds, got {type(self.stamp_ns).__name__}")
+        ranges = np.asarray(self.ranges, dtype=np.float64).ravel().copy()
+        inten = np.asarray(self.intensities, dtype=np.float64).ravel().copy()
+        if ranges.size == 0:
+            raise InputError("scan has no beams")
+        if inten.size not in (0, ranges.size):
+            raise InputError(f"scan has {ranges.size} ranges but {inten.size} intensities")
+        for name in ("angle_min", "angle_increment", "range_min"):
+            if not np.isfinite(getattr(self, name)):
+                raise InputError(f"scan {name} must be finite")
+        if self.angle_increment == 0.0:
+            raise InputError("scan angle_increment must not be zero")
+        if abs(self.angle_increment) * ranges.size > 2 * np.pi * (1 + 1e-6) + abs(self.angle_increment):
+            raise InputError(
+                f"scan of {ranges.size} beams at {self.angle_increment} rad covers more than 360 degrees"
+            )
+        if not (self.range_min >= 0 and self.range_max > self.range_min) or np.isnan(self.range_max):
+            raise InputError(f"scan range limits invalid: [{self.range_min}, {self.range_max}]")
+        ranges.setflags(write=False)
+        inten.setflags(write=False)
+        object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
+        object.__setattr__(self, "angle_min", float(self.angle_min))
+        object.__setattr__(self, "angle_increment", float(self.angle_increment))
+        object.__setattr__(self, "range_min", float(self.range_min))
+        object.__setattr__(self, "range_max", float(self.range_max))
+        object.__setattr__(self, "ranges", ranges)
+        object.__setattr__(self, "intensities", inten)
+
+    @property
+    def n_beams(self) -> int:
+        return int(self.ranges.size)
+
+    @property
+    def angles(self) -> FloatArray:
+        """(N,) beam angles ``angle_min + i * angle_increment``, radians."""
+        return self.angle_min + self.angle_increment * np.arange(self.ranges.size, dtype=np.float64)
+
+    @property
+    def valid(self) -> BoolArray:
+        """(N,) REP-117 validity: finite and within ``[range_min, range_max]``."""
+        r = self.ranges
+        with np.errstate(invalid="ignore"):
+            return np.asarray(np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max), dtype=np.bool_)
+
+    def points(self) -> FloatArray:
+        """(N, 3) ``p_laser = r (cos a, sin a, 0)``; NaN rows where the beam is invalid."""
+        a = self.angles
+        r = np.where(self.valid, self.ranges, np.nan)
+        return np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(r)], axis=1)
+
+    @property
+    def stamp_s(self) -> float:
+        return self.stamp_ns * 1e-9
+
+
+@dataclass(frozen=True)
+class ThermalFrame:
+    """A radiometric thermal image.
+
+    Attributes:
+        stamp_ns: header stamp, integer nanoseconds.
+        temperature_c: (H, W) float32, degrees Celsius; NaN marks invalid pixels.
+        frame_id: the camera frame's name.
+    """
+
+    stamp_ns: int
+    temperature_c: npt.NDArray[np.float32]
+    frame_id: str = "thermal"
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.temperature_c, dtype=np.float32)
+        if t.ndim != 2 or t.shape[0] < 1 or t.shape[1] < 1:
+            raise InputError(f"thermal frame must be a 2-D image, got shape {t.shape}")
+        t = t.copy()
+        t.setflags(write=False)
+        object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
+        object.__setattr__(self, "temperature_c", t)
+
+    @property
+    def width(self) -> int:
+        return int(self.temperature_c.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.temperature_c.shape[0])
+
+
+@dataclass(frozen=True)
+class Image:
+    """An intensity image (NoIR camera, chessboard photos). ``pixels``: (H, W) or (H, W, 3), uint8/uint16."""
+
+    stamp_ns: int
+    pixels: npt.NDArray[np.generic]
+    encoding: str = "mono8"
+    frame_id: str = "camera"
+
+    def __post_init__(self) -> None:
+        px = np.asarray(self.pixels)
+        if px.ndim not in (2, 3) or px.shape[0] < 1 or px.shape[1] < 1:
+            raise InputError(f"image must be (H, W) or (H, W, C), got shape {px.shape}")
+        object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
+
+    @property
+    def width(self) -> int:
+        return int(self.pixels.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.pixels.shape[0])
+
+    def gray(self) -> npt.NDArray[np.generic]:
+        """Single-channel view (BGR/RGB averaged with OpenCV's weights)."""
+        px = np.asarray(self.pixels)
+        if px.ndim == 2:
+            return px
+        import cv2
+
+        code = cv2.COLOR_RGB2GRAY if self.encoding.startswith("rgb") else cv2.COLOR_BGR2GRAY
+        return np.asarray(cv2.cvtColor(px, code))
+
+
+# ---- thermal decoding ------------------------------------------------------------------------------
+
+THERMAL_PRESETS: dict[str, tuple[float, float]] = {
+    "optris": (0.1, -100.0),
+    "lepton-centikelvin": (0.01, -273.15),
+}
+
+
+@dataclass(frozen=True)
+class ThermalEncoding:
+    """Linear map from raw 16-bit counts to °C: ``°C = raw * scale + offset``.
+
+    The default is the Optris PI convention ``°C = raw / 10 - 100``.
+    """
+
+    scale: float = 0.1
+    offset: float = -100.0
+
+    @classmethod
+    def parse(cls, spec: str) -> ThermalEncoding:
+        """From a preset name (``optris``, ``lepton-centikelvin``) or ``SCALE,OFFSET`` (e.g. ``0.04,-273.15``)."""
+        if spec in THERMAL_PRESETS:
+            return cls(*THERMAL_PRESETS[spec])
+        try:
+            scale_s, offset_s = spec.split(",")
+            enc = cls(float(scale_s), float(offset_s))
+        except ValueError as err:
+            raise EncodingError(
+                f"unknown thermal encoding {spec!r}; use {', '.join(THERMAL_PRESETS)} or SCALE,OFFSET"
+            ) from err
+        if not (np.isfinite(enc.scale) and np.isfinite(enc.offset) and enc.scale != 0):
+            raise EncodingError(f"thermal encoding {spec!r} needs a finite, non-zero scale")
+        return enc
+
+    def decode(self, raw: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
+        """Raw counts -> °C (float32)."""
+        return (np.asarray(raw, dtype=np.float64) * self.scale + self.offset).astype(np.float32)
+
+    def encode(self, temperature_c: npt.ArrayLike) -> npt.NDArray[np.uint16]:
+        """°C -> raw uint16 counts (rounded, clipped to 0..65535)."""
+        raw = np.rint((np.asarray(temperature_c, dtype=np.float64) - self.offset) / self.scale)
+        return np.clip(np.nan_to_num(raw, nan=0.0), 0, 65535).astype(np.uint16)
+
+
+def decode_thermal(
+    data: npt.NDArray[np.generic], encoding: str, thermal: ThermalEncoding | None = None
+) -> npt.NDArray[np.float32]:
+    """Temperatures in °C from an image array and its ROS encoding.
+
+    ``mono16``/``16UC1``: linear map ``thermal`` (default Optris); ``32FC1``: °C as is. Anything else has no
+    temperature and raises :class:`EncodingError`.
+    """
+    enc = encoding.lower()
+    if enc in ("mono16", "16uc1"):
+        return (thermal or ThermalEncoding()).decode(data)
+    if enc == "32fc1":
+        return np.asarray(data, dtype=np.float32)
+    raise EncodingError(
+        f"image encoding {encoding!r} carries no temperature; thermal frames must be mono16, 16UC1 or 32FC1"
+    )
