@@ -183,7 +183,7 @@ class ThermalEncoding:
 
     @classmethod
     def parse(cls, spec: str) -> ThermalEncoding:
-        """From a preset name (``optris``, ``lepton-centikelvin``) or ``SCALE,OFFSET`` (e.g. ``0.04,-273.15``)."""
+        """From a preset (``optris``, ``lepton-centikelvin``) or ``SCALE,OFFSET`` (e.g. ``0.04,-273.15``)."""
         if spec in THERMAL_PRESETS:
             return cls(*THERMAL_PRESETS[spec])
         try:
@@ -204,7 +204,8 @@ class ThermalEncoding:
     def encode(self, temperature_c: npt.ArrayLike) -> npt.NDArray[np.uint16]:
         """°C -> raw uint16 counts (rounded, clipped to 0..65535)."""
         raw = np.rint((np.asarray(temperature_c, dtype=np.float64) - self.offset) / self.scale)
-        return np.clip(np.nan_to_num(raw, nan=0.0), 0, 65535).astype(np.uint16)
+        out: npt.NDArray[np.uint16] = np.clip(np.nan_to_num(raw, nan=0.0), 0, 65535).astype(np.uint16)
+        return out
 
 
 def decode_thermal(

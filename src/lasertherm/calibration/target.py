@@ -1,10 +1,10 @@
-"""The extrinsic calibration target: a set of flat triangles (default: the V of two triangles at 150°).
+"""The extrinsic calibration target: flat triangles (default: the V of two triangles at 150°).
 
-Target frame of the default target (docs/extrinsics.md has a drawing): the hinge is the z axis, from
-``(0, 0, 0)`` (bottom) to ``(0, 0, height)`` (top); the V opens towards +x (towards the sensors, so the apex is the farthest
-point of the scan). Wing ``k`` runs along ``d_k = (cos a, ±sin a, 0)`` with ``a = hinge_angle / 2``, and
-each triangle is ``(hinge bottom, hinge top, outer vertex = (gap + width)·d_k at mid-height)``; the normals
-point out of the concave side (towards +x).
+Target frame of the default target (docs/extrinsics.md has a drawing): the hinge is the z axis,
+from ``(0, 0, 0)`` (bottom) to ``(0, 0, height)`` (top); the V opens towards +x (towards the sensors, so
+the apex is the farthest point of the scan). Wing ``k`` runs along ``d_k = (cos a, ±sin a, 0)`` with
+``a = hinge_angle / 2``; each triangle is ``(hinge bottom, hinge top, outer vertex)`` with the outer
+vertex at ``(gap + width)·d_k``, mid-height. The normals point out of the concave side (towards +x).
 The triangle's outer edges are slanted to the horizontal scan plane, which fixes the scan's height
 (Dong & Isler 2016). Any other set of triangles can be given in a target YAML::
 

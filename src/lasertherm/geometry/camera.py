@@ -1,4 +1,4 @@
-"""Camera models: pinhole with OpenCV/ROS distortion (``plumb_bob``, ``rational_polynomial``, ``equidistant``).
+"""Camera models: pinhole with OpenCV/ROS distortion: ``plumb_bob``, ``rational_polynomial``, ``equidistant``.
 
 Frames and pixels follow docs/conventions.md: camera optical frame x right, y down, z forward; pixel (0, 0)
 is the centre of the top-left pixel. Projection is implemented here in vectorised numpy (so that it is fast
@@ -262,8 +262,14 @@ def camera_from_camera_info(msg: Any) -> CameraModel:
         model = str(msg.distortion_model) or "plumb_bob"
         frame = str(msg.header.frame_id) or "camera"
         return CameraModel(
-            int(msg.width), int(msg.height), K.reshape(3, 3), model,  # type: ignore[arg-type]
-            D, frame, R.reshape(3, 3), P.reshape(3, 4),
+            int(msg.width),
+            int(msg.height),
+            K.reshape(3, 3),
+            model,  # type: ignore[arg-type]
+            D,
+            frame,
+            R.reshape(3, 3),
+            P.reshape(3, 4),
         )
     except (AttributeError, ValueError) as err:
         raise CameraModelError(f"not a usable CameraInfo message: {err}") from err

@@ -50,9 +50,7 @@ def camera_from_dict(data: dict[str, Any], path: str = "<dict>") -> CameraModel:
     R = _matrix_entry(data, "rectification_matrix", 3, 3, path) if "rectification_matrix" in data else None
     P = _matrix_entry(data, "projection_matrix", 3, 4, path) if "projection_matrix" in data else None
     name = data.get("camera_name", "camera")
-    return CameraModel(
-        int(data["image_width"]), int(data["image_height"]), K, model, D, str(name), R, P
-    )
+    return CameraModel(int(data["image_width"]), int(data["image_height"]), K, model, D, str(name), R, P)
 
 
 def load_camera_yaml(path: str | os.PathLike[str]) -> CameraModel:
@@ -68,7 +66,8 @@ def load_camera_yaml(path: str | os.PathLike[str]) -> CameraModel:
 
 def camera_to_dict(camera: CameraModel) -> dict[str, Any]:
     """The ROS camera_calibration mapping of a camera (exact float round trip through YAML)."""
-    assert camera.R_rect is not None and camera.P is not None
+    assert camera.R_rect is not None
+    assert camera.P is not None
 
     def mat(a: np.ndarray) -> dict[str, Any]:
         rows, cols = (1, a.size) if a.ndim == 1 else a.shape

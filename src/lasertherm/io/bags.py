@@ -1,0 +1,481 @@
+"""ROS 1 and ROS 2 bags without ROS, through `rosbags`.
+
+Reading: :func:`open_bag` opens a ROS 1 ``.bag``, a ROS 2 bag folder (sqlite3 ``.db3`` or ``.mcap``
+storage) or a bare ``.db3`` / ``.mcap`` file of one. Messages stream one by one in bag order (a 2 GB bag is
+never loaded into memory) and are converted to lasertherm's types (:mod:`lasertherm.sensors`), stamped with
+their *header* stamp in integer nanoseconds.
+
+Writing: :class:`BagWriter` writes the same types to any of the three kinds, atomically (the bag appears
+under its name only when it was closed without error).
+"""
+
+from __future__ import annotations
+
+import bisect
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Literal, Protocol, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+from tqdm import tqdm
+
+from lasertherm.errors import BagError, EncodingError, InputError
+from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
+from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
+
+BagFormat = Literal["bag", "db3", "mcap"]
+BAG_FORMATS: tuple[str, ...] = ("bag", "db3", "mcap")
+
+SCAN_TYPES = ("sensor_msgs/msg/LaserScan",)
+IMAGE_TYPES = ("sensor_msgs/msg/Image",)
+CAMERA_INFO_TYPES = ("sensor_msgs/msg/CameraInfo",)
+
+_DTYPES: dict[str, tuple[Any, int]] = {
+    "mono8": (np.uint8, 1),
+    "8uc1": (np.uint8, 1),
+    "mono16": (np.uint16, 1),
+    "16uc1": (np.uint16, 1),
+    "32fc1": (np.float32, 1),
+    "bgr8": (np.uint8, 3),
+    "rgb8": (np.uint8, 3),
+    "8uc3": (np.uint8, 3),
+}
+
+
+def _stamp_ns(header: Any) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def image_array(msg: Any) -> tuple[npt.NDArray[Any], str]:
+    """The pixel array ``(H, W)`` or ``(H, W, 3)`` of a ``sensor_msgs/Image`` and its encoding.
+
+    Handles ``step`` padding and big-endian 16-bit data. Raises :class:`EncodingError` for an unknown
+    encoding or a data size that does not match ``height * step``.
+    """
+    enc = str(msg.encoding)
+    key = enc.lower()
+    if key not in _DTYPES:
+        raise EncodingError(
+            f"image encoding {enc!r} is not supported; use one of mono8, mono16, 16UC1, 32FC1, bgr8, rgb8"
+        )
+    dtype, channels = _DTYPES[key]
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    itemsize = np.dtype(dtype).itemsize
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if h <= 0 or w <= 0 or step < w * channels * itemsize or data.size < h * step:
+        raise EncodingError(
+            f"image message of {data.size} bytes does not hold {w}x{h} {enc} pixels (step {step})"
+        )
+    rows = data[: h * step].reshape(h, step)[:, : w * channels * itemsize]
+    dt = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
+    arr = np.ascontiguousarray(rows).view(dt).reshape(h, w, channels) if channels > 1 else None
+    if arr is None:
+        arr = np.ascontiguousarray(rows).view(dt).reshape(h, w)
+    return arr.astype(np.dtype(dtype).newbyteorder("="), copy=False), enc
+
+
+def _is_bag_path(path: Path) -> bool:
+    return path.suffix == ".bag" and path.is_file()
+
+
+class BagReader:
+    """A bag opened for reading. Use :func:`open_bag`; see the module docstring."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        from rosbags.highlevel import AnyReader
+
+        p = Path(path)
+        if not p.exists():
+            raise BagError(f"bag {str(p)!r} does not exist; check the path")
+        if p.is_file() and p.suffix in (".db3", ".mcap"):
+            p = p.parent  # a ROS 2 bag is its folder (metadata.yaml + storage files)
+        self.path = p
+        self.skipped: list[str] = []
+        try:
+            self._reader = AnyReader([p])
+            self._reader.open()
+        except Exception as err:  # rosbags raises several unrelated types for broken files
+            detail = str(err).splitlines()[0] if str(err) else ""
+            raise BagError(
+                f"cannot read bag {str(path)!r} ({type(err).__name__}: {detail}); "
+                "is it a complete ROS 1 .bag or ROS 2 bag folder?"
+            ) from err
+        self.is_ros1 = not bool(getattr(self._reader, "is2", False))
+
+    # ---- context manager ---------------------------------------------------------------------------
+    def __enter__(self) -> BagReader:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self._reader.close()
+
+    # ---- metadata ----------------------------------------------------------------------------------
+    def topics(self) -> dict[str, str]:
+        """``{topic: msgtype}`` of every topic in the bag (msgtype in ROS 2 form ``pkg/msg/Name``)."""
+        return {c.topic: c.msgtype for c in self._reader.connections}
+
+    def message_count(self, topic: str) -> int:
+        return sum(int(c.msgcount) for c in self._reader.connections if c.topic == topic)
+
+    @property
+    def start_ns(self) -> int:
+        return int(self._reader.start_time)
+
+    @property
+    def end_ns(self) -> int:
+        return int(self._reader.end_time)
+
+    def require(self, topic: str, msgtypes: Sequence[str]) -> None:
+        """Raise :class:`BagError` (listing the topics present) unless ``topic`` exists with one of
+        ``msgtypes``."""
+        topics = self.topics()
+        if topic not in topics:
+            present = ", ".join(f"{t} ({m.rsplit('/', 1)[-1]})" for t, m in sorted(topics.items())) or "none"
+            raise BagError(f"topic {topic!r} is not in bag {str(self.path)!r}; topics present: {present}")
+        if topics[topic] not in msgtypes:
+            raise BagError(
+                f"topic {topic!r} carries {topics[topic]}, expected {' or '.join(msgtypes)}; "
+                "pick another topic"
+            )
+
+    # ---- streaming ---------------------------------------------------------------------------------
+    def raw_messages(self, topic: str, msgtypes: Sequence[str], progress: bool = False) -> Iterator[Any]:
+        """Deserialised messages of ``topic`` in bag order. Unreadable messages are skipped and counted in
+        :attr:`skipped`; a bag that breaks off ends the stream with a note in :attr:`skipped`."""
+        self.require(topic, msgtypes)
+        conns = [c for c in self._reader.connections if c.topic == topic]
+        total = self.message_count(topic)
+        bar = tqdm(total=total, desc=topic, unit="msg", disable=not progress, leave=False)
+        it = self._reader.messages(connections=conns)
+        try:
+            while True:
+                try:
+                    conn, _t, raw = next(it)
+                except StopIteration:
+                    break
+                except Exception as err:
+                    self.skipped.append(
+                        f"{topic}: bag breaks off after {bar.n} of {total} messages ({type(err).__name__})"
+                    )
+                    break
+                bar.update(1)
+                try:
+                    yield self._reader.deserialize(raw, conn.msgtype)
+                except Exception as err:
+                    self.skipped.append(f"{topic}: message {bar.n} undecodable ({type(err).__name__})")
+        finally:
+            bar.close()
+
+    def scans(self, topic: str = "/scan", progress: bool = False) -> Iterator[LaserScan]:
+        """Laser scans of ``topic`` as :class:`LaserScan` (header stamps)."""
+        for msg in self.raw_messages(topic, SCAN_TYPES, progress):
+            try:
+                yield scan_from_msg(msg)
+            except InputError as err:
+                self.skipped.append(f"{topic}: invalid scan ({err})")
+
+    def thermal(
+        self,
+        topic: str = "/thermal/image_raw",
+        thermal: ThermalEncoding | None = None,
+        progress: bool = False,
+    ) -> Iterator[ThermalFrame]:
+        """Thermal frames of ``topic`` in °C (``mono16``/``16UC1`` via ``thermal``, default Optris;
+        ``32FC1`` as is). Any other encoding raises :class:`EncodingError`."""
+        for msg in self.raw_messages(topic, IMAGE_TYPES, progress):
+            arr, enc = image_array(msg)
+            yield ThermalFrame(
+                _stamp_ns(msg.header), decode_thermal(arr, enc, thermal), str(msg.header.frame_id)
+            )
+
+    def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
+        """Images of ``topic`` as :class:`Image` (pixels as stored, no temperature conversion)."""
+        for msg in self.raw_messages(topic, IMAGE_TYPES, progress):
+            arr, enc = image_array(msg)
+            yield Image(_stamp_ns(msg.header), arr, enc, str(msg.header.frame_id))
+
+    def image_encoding(self, topic: str) -> str | None:
+        """Encoding of the first message of an image topic (None if it has no messages)."""
+        for msg in self.raw_messages(topic, IMAGE_TYPES):
+            return str(msg.encoding)
+        return None
+
+    def camera_info(self, topic: str) -> CameraModel | None:
+        """The camera model of the first CameraInfo message of ``topic`` (None if it has no messages)."""
+        for msg in self.raw_messages(topic, CAMERA_INFO_TYPES):
+            return camera_from_camera_info(msg)
+        return None
+
+
+def open_bag(path: str | os.PathLike[str]) -> BagReader:
+    """Open a bag for reading (context manager). Raises :class:`BagError` if it cannot be read."""
+    return BagReader(path)
+
+
+def scan_from_msg(msg: Any) -> LaserScan:
+    """A :class:`LaserScan` from a deserialised ``sensor_msgs/LaserScan``."""
+    return LaserScan(
+        stamp_ns=_stamp_ns(msg.header),
+        angle_min=float(msg.angle_min),
+        angle_increment=float(msg.angle_increment),
+        ranges=np.asarray(msg.ranges, dtype=np.float64),
+        intensities=np.asarray(msg.intensities, dtype=np.float64),
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        frame_id=str(msg.header.frame_id),
+    )
+
+
+# ---- writing ---------------------------------------------------------------------------------------
+
+
+class BagWriter:
+    """Write lasertherm types to a ROS 1 ``.bag`` (``fmt="bag"``) or a ROS 2 bag folder (``"db3"`` or
+    ``"mcap"``). The output appears at ``path`` only after :meth:`close` succeeds (atomic rename).
+
+    Use as a context manager. The receive time of each message is its header stamp.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], fmt: str = "bag") -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        if fmt not in BAG_FORMATS:
+            raise InputError(f"unknown bag format {fmt!r}; use one of {', '.join(BAG_FORMATS)}")
+        self.fmt = fmt
+        self.path = Path(path)
+        if self.path.exists():
+            raise InputError(f"output {str(self.path)!r} exists already; remove it or choose another name")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmpdir = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        self._tmp = self._tmpdir / self.path.name
+        self._ros1 = fmt == "bag"
+        self.typestore = get_typestore(Stores.ROS1_NOETIC if self._ros1 else Stores.ROS2_HUMBLE)
+        self._conns: dict[str, Any] = {}
+        self._writer: Any
+        if self._ros1:
+            from rosbags.rosbag1 import Writer as Writer1
+
+            self._writer = Writer1(self._tmp)
+        else:
+            from rosbags.rosbag2 import StoragePlugin
+            from rosbags.rosbag2 import Writer as Writer2
+
+            plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
+            self._writer = Writer2(self._tmp, version=9, storage_plugin=plugin)
+        self._writer.open()
+        self._closed = False
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def close(self) -> None:
+        """Finish the bag and move it to its final name."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.close()
+        os.replace(self._tmp, self.path)
+        shutil.rmtree(self._tmpdir, ignore_errors=True)
+
+    def abort(self) -> None:
+        """Discard everything written."""
+        if self._closed:
+            return
+        self._closed = True
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        shutil.rmtree(self._tmpdir, ignore_errors=True)
+
+    # ---- message construction ----------------------------------------------------------------------
+    def _msg(self, msgtype: str, **fields: Any) -> Any:
+        return self.typestore.types[msgtype](**fields)
+
+    def _header(self, stamp_ns: int, frame_id: str) -> Any:
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        stamp = self._msg("builtin_interfaces/msg/Time", sec=sec, nanosec=nsec)
+        if self._ros1:
+            return self._msg("std_msgs/msg/Header", seq=0, stamp=stamp, frame_id=frame_id)
+        return self._msg("std_msgs/msg/Header", stamp=stamp, frame_id=frame_id)
+
+    def _write(self, topic: str, msgtype: str, stamp_ns: int, msg: Any) -> None:
+        conn = self._conns.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+            self._conns[topic] = conn
+        elif conn.msgtype != msgtype:
+            raise InputError(f"topic {topic!r} already carries {conn.msgtype}, cannot write {msgtype}")
+        if self._ros1:
+            data = self.typestore.serialize_ros1(msg, msgtype)
+        else:
+            data = self.typestore.serialize_cdr(msg, msgtype)
+        self._writer.write(conn, int(stamp_ns), data)
+
+    def write_scan(self, topic: str, scan: LaserScan) -> None:
+        n = scan.n_beams
+        msg = self._msg(
+            "sensor_msgs/msg/LaserScan",
+            header=self._header(scan.stamp_ns, scan.frame_id),
+            angle_min=float(scan.angle_min),
+            angle_max=float(scan.angle_min + (n - 1) * scan.angle_increment),
+            angle_increment=float(scan.angle_increment),
+            time_increment=0.0,
+            scan_time=0.0,
+            range_min=float(scan.range_min),
+            range_max=float(scan.range_max) if np.isfinite(scan.range_max) else 1e9,
+            ranges=np.asarray(scan.ranges, dtype=np.float32),
+            intensities=np.asarray(scan.intensities, dtype=np.float32),
+        )
+        self._write(topic, "sensor_msgs/msg/LaserScan", scan.stamp_ns, msg)
+
+    def _write_pixels(
+        self, topic: str, stamp_ns: int, frame_id: str, arr: npt.NDArray[Any], enc: str
+    ) -> None:
+        a = np.ascontiguousarray(arr)
+        h, w = a.shape[:2]
+        msg = self._msg(
+            "sensor_msgs/msg/Image",
+            header=self._header(stamp_ns, frame_id),
+            height=h,
+            width=w,
+            encoding=enc,
+            is_bigendian=0,
+            step=int(a.strides[0]),
+            data=np.frombuffer(a.astype(a.dtype.newbyteorder("<"), copy=False).tobytes(), dtype=np.uint8),
+        )
+        self._write(topic, "sensor_msgs/msg/Image", stamp_ns, msg)
+
+    def write_thermal(
+        self,
+        topic: str,
+        frame: ThermalFrame,
+        encoding: str = "mono16",
+        thermal: ThermalEncoding | None = None,
+    ) -> None:
+        """Write a thermal frame as ``mono16`` (raw counts by ``thermal``, default Optris) or ``32FC1``."""
+        if encoding == "mono16":
+            arr: npt.NDArray[Any] = (thermal or ThermalEncoding()).encode(frame.temperature_c)
+        elif encoding == "32FC1":
+            arr = np.asarray(frame.temperature_c, dtype=np.float32)
+        else:
+            raise EncodingError(f"thermal frames are written as mono16 or 32FC1, not {encoding!r}")
+        self._write_pixels(topic, frame.stamp_ns, frame.frame_id, arr, encoding)
+
+    def write_image(self, topic: str, image: Image) -> None:
+        self._write_pixels(topic, image.stamp_ns, image.frame_id, np.asarray(image.pixels), image.encoding)
+
+    def write_camera_info(self, topic: str, camera: CameraModel, stamp_ns: int, frame_id: str) -> None:
+        assert camera.R_rect is not None
+        assert camera.P is not None
+        roi = self._msg(
+            "sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        )
+        mats = {
+            "D": np.asarray(camera.D, dtype=np.float64),
+            "K": np.ravel(camera.K).astype(np.float64),
+            "R": np.ravel(camera.R_rect).astype(np.float64),
+            "P": np.ravel(camera.P).astype(np.float64),
+        }
+        if not self._ros1:
+            mats = {k.lower(): v for k, v in mats.items()}
+        msg = self._msg(
+            "sensor_msgs/msg/CameraInfo",
+            header=self._header(stamp_ns, frame_id),
+            height=camera.height,
+            width=camera.width,
+            distortion_model=camera.distortion_model,
+            binning_x=0,
+            binning_y=0,
+            roi=roi,
+            **mats,
+        )
+        self._write(topic, "sensor_msgs/msg/CameraInfo", stamp_ns, msg)
+
+    def write_string(self, topic: str, stamp_ns: int, text: str) -> None:
+        self._write(topic, "std_msgs/msg/String", stamp_ns, self._msg("std_msgs/msg/String", data=text))
+
+
+# ---- pairing ---------------------------------------------------------------------------------------
+
+
+class _Stamped(Protocol):
+    @property
+    def stamp_ns(self) -> int: ...
+
+
+A = TypeVar("A", bound=_Stamped)
+B = TypeVar("B", bound=_Stamped)
+
+
+def pair_nearest(scans: Sequence[A], frames: Sequence[B], tolerance_ns: int) -> list[tuple[A, B]]:
+    """Pair each frame with the scan nearest to it in header stamp, if within ``tolerance_ns``.
+
+    Args:
+        scans: stamped items sorted or not (sorted here by stamp).
+        frames: stamped items; each yields at most one pair.
+        tolerance_ns: the largest accepted ``|scan.stamp_ns - frame.stamp_ns|``.
+    Returns:
+        ``[(scan, frame), ...]`` in frame order. Frames without a scan within tolerance are left out.
+    """
+    if tolerance_ns < 0:
+        raise InputError("pairing tolerance must be >= 0")
+    ordered = sorted(scans, key=lambda s: s.stamp_ns)
+    stamps = [s.stamp_ns for s in ordered]
+    pairs: list[tuple[A, B]] = []
+    for f in frames:
+        i = bisect.bisect_left(stamps, f.stamp_ns)
+        best: A | None = None
+        best_dt = tolerance_ns + 1
+        for j in (i - 1, i):
+            if 0 <= j < len(stamps):
+                dt = abs(stamps[j] - f.stamp_ns)
+                if dt < best_dt:
+                    best, best_dt = ordered[j], dt
+        if best is not None:
+            pairs.append((best, f))
+    return pairs
+
+
+class StreamPairer:
+    """Pair two time-ordered streams on the fly (for bags too large to hold): feed scans with
+    :meth:`add_scan`; :meth:`match` returns the nearest buffered scan within tolerance for a frame.
+    Keeps only scans within ``keep_ns`` of the newest one."""
+
+    def __init__(self, tolerance_ns: int, keep_ns: int = 2_000_000_000) -> None:
+        self.tolerance_ns = int(tolerance_ns)
+        self.keep_ns = int(keep_ns)
+        self._scans: list[LaserScan] = []
+
+    def add_scan(self, scan: LaserScan) -> None:
+        self._scans.append(scan)
+        newest = scan.stamp_ns
+        while self._scans and newest - self._scans[0].stamp_ns > self.keep_ns:
+            self._scans.pop(0)
+
+    def match(self, stamp_ns: int) -> LaserScan | None:
+        best: LaserScan | None = None
+        best_dt = self.tolerance_ns + 1
+        for s in self._scans:
+            dt = abs(s.stamp_ns - stamp_ns)
+            if dt < best_dt:
+                best, best_dt = s, dt
+        return best
