@@ -90,7 +90,7 @@ class LaserScan:
         """(N, 3) ``p_laser = r (cos a, sin a, 0)``; NaN rows where the beam is invalid."""
         a = self.angles
         r = np.where(self.valid, self.ranges, np.nan)
-        return np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(r)], axis=1)
+        return np.stack([r * np.cos(a), r * np.sin(a), r * 0.0], axis=1)
 
     @property
     def stamp_s(self) -> float:

@@ -1,0 +1,134 @@
+"""Bag round trips: write with rosbags (through BagWriter), read back through lasertherm, all three
+bag kinds (synthetic data)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lasertherm.errors import BagError, EncodingError, InputError
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.io.bags import BagWriter, StreamPairer, open_bag, pair_nearest
+from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
+
+T0 = 1_700_000_000_123_456_789
+
+
+def _bag_path(tmp_path: Path, fmt: str) -> Path:
+    return tmp_path / ("rec.bag" if fmt == "bag" else f"rec_{fmt}")
+
+
+def _scan(i: int) -> LaserScan:
+    rng = np.random.default_rng(i)
+    ranges = rng.uniform(0.5, 20.0, 3600)
+    ranges[::97] = np.inf
+    ranges[5] = np.nan
+    return LaserScan(
+        T0 + i * 20_000_000, -np.pi, 2 * np.pi / 3600, ranges, rng.uniform(0, 1000, 3600), 0.1, 30.0
+    )
+
+
+@pytest.mark.parametrize("fmt", ["bag", "db3", "mcap"])
+def test_round_trip_all_message_kinds(tmp_path: Path, fmt: str) -> None:
+    path = _bag_path(tmp_path, fmt)
+    rng = np.random.default_rng(0)
+    temps = rng.uniform(15.0, 60.0, (288, 382)).astype(np.float32)
+    mono8 = rng.integers(0, 256, (480, 640), dtype=np.uint8)
+    cam = CameraModel(
+        382,
+        288,
+        np.array([[420.0, 0, 190.5], [0, 419.0, 143.5], [0, 0, 1]]),
+        "plumb_bob",
+        np.array([-0.25, 0.1, 0.001, -0.001, 0.0]),
+        "thermal",
+    )
+    lepton = ThermalEncoding.parse("lepton-centikelvin")
+    with BagWriter(path, fmt) as w:
+        for i in range(3):
+            w.write_scan("/scan", _scan(i))
+            w.write_thermal("/thermal/image_raw", ThermalFrame(T0 + i * 100_000_000 + 3, temps + i))
+            w.write_thermal("/thermal/float", ThermalFrame(T0 + i, temps), encoding="32FC1")
+            w.write_thermal("/lepton", ThermalFrame(T0 + i, temps), thermal=lepton)
+            w.write_image("/noir/image_raw", Image(T0 + i, mono8, "mono8", "noir"))
+        w.write_camera_info("/thermal/camera_info", cam, T0, "thermal")
+    assert path.exists()
+    with open_bag(path) as bag:
+        assert bag.is_ros1 == (fmt == "bag")
+        assert bag.topics()["/scan"] == "sensor_msgs/msg/LaserScan"
+        assert bag.message_count("/scan") == 3
+        scans = list(bag.scans("/scan"))
+        assert [s.stamp_ns for s in scans] == [T0 + i * 20_000_000 for i in range(3)]
+        ref = _scan(1)
+        got = scans[1]
+        # LaserScan ranges are float32 on the wire
+        assert np.array_equal(got.ranges, ref.ranges.astype(np.float32).astype(np.float64), equal_nan=True)
+        assert got.angle_increment == pytest.approx(ref.angle_increment, rel=1e-7)
+        assert got.n_beams == 3600
+        frames = list(bag.thermal("/thermal/image_raw"))
+        assert frames[2].stamp_ns == T0 + 200_000_003
+        # mono16 Optris: 0.1 K steps
+        assert np.max(np.abs(frames[0].temperature_c - temps)) <= 0.05 + 1e-4
+        floats = list(bag.thermal("/thermal/float"))
+        assert np.array_equal(floats[0].temperature_c, temps)
+        lep = list(bag.thermal("/lepton", thermal=lepton))
+        assert np.max(np.abs(lep[0].temperature_c - temps)) <= 0.005 + 1e-4
+        imgs = list(bag.images("/noir/image_raw"))
+        assert np.array_equal(imgs[0].pixels, mono8)
+        assert imgs[0].encoding == "mono8"
+        with pytest.raises(EncodingError, match="no temperature"):
+            next(bag.thermal("/noir/image_raw"))
+        back = bag.camera_info("/thermal/camera_info")
+        assert back is not None
+        assert np.array_equal(back.K, cam.K)
+        assert np.array_equal(back.D, cam.D)
+        assert back.name == "thermal"
+        assert not bag.skipped
+
+
+def test_missing_topic_lists_topics(tmp_path: Path) -> None:
+    path = _bag_path(tmp_path, "bag")
+    with BagWriter(path, "bag") as w:
+        w.write_scan("/front/scan", _scan(0))
+    with open_bag(path) as bag, pytest.raises(BagError, match=r"'/scan' is not in bag.*/front/scan"):
+        list(bag.scans("/scan"))
+    with open_bag(path) as bag, pytest.raises(BagError, match="carries sensor_msgs/msg/LaserScan"):
+        list(bag.thermal("/front/scan"))
+
+
+def test_missing_and_broken_bags(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="does not exist"):
+        open_bag(tmp_path / "none.bag")
+    (tmp_path / "junk.bag").write_bytes(b"#ROSBAG V2.0\n" + b"\x00" * 50)
+    with pytest.raises(BagError, match="cannot read bag"):
+        open_bag(tmp_path / "junk.bag")
+
+
+def test_writer_is_atomic(tmp_path: Path) -> None:
+    path = _bag_path(tmp_path, "bag")
+    with pytest.raises(RuntimeError), BagWriter(path, "bag") as w:  # noqa: PT012
+        w.write_scan("/scan", _scan(0))
+        raise RuntimeError("boom")
+    assert not path.exists()
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(InputError, match="unknown bag format"):
+        BagWriter(tmp_path / "x", "zip")
+
+
+def test_pairing_by_header_stamp() -> None:
+    scans = [_scan(i) for i in range(5)]  # 20 ms apart
+    frames = [
+        ThermalFrame(T0 + 41_000_000, np.zeros((2, 2))),
+        ThermalFrame(T0 + 500_000_000, np.zeros((2, 2))),
+    ]
+    pairs = pair_nearest(scans, frames, tolerance_ns=5_000_000)
+    assert len(pairs) == 1
+    assert pairs[0][0].stamp_ns == T0 + 40_000_000
+    sp = StreamPairer(tolerance_ns=5_000_000)
+    for s in scans:
+        sp.add_scan(s)
+    match = sp.match(T0 + 59_000_000)
+    assert match is not None
+    assert match.stamp_ns == T0 + 60_000_000
+    assert sp.match(T0 + 200_000_000) is None

@@ -1,0 +1,77 @@
+"""Sensor types and thermal decoding (synthetic data)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lasertherm.errors import EncodingError, InputError
+from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
+
+
+def test_scan_geometry_follows_rep103() -> None:
+    scan = LaserScan(0, -np.pi / 2, np.pi / 2, np.array([1.0, 2.0, 3.0]), range_min=0.1, range_max=10)
+    p = scan.points()
+    # beam 0 at -90 deg: to the right (-y); beam 1 straight ahead; beam 2 to the left (+y)
+    assert np.allclose(p, [[0, -1, 0], [2, 0, 0], [0, 3, 0]], atol=1e-12)
+
+
+def test_rep117_validity() -> None:
+    r = np.array([np.nan, np.inf, -np.inf, 0.05, 0.2, 30.0, 31.0])
+    scan = LaserScan(5, 0.0, 0.01, r, range_min=0.1, range_max=30.0)
+    assert scan.valid.tolist() == [False, False, False, False, True, True, False]
+    assert np.isnan(scan.points()[0]).all()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"ranges": np.zeros(0)}, "no beams"),
+        ({"angle_increment": 0.0}, "zero"),
+        ({"intensities": np.zeros(3)}, "intensities"),
+        ({"stamp_ns": 1.5}, "integer nanoseconds"),
+        ({"range_min": 5.0, "range_max": 1.0}, "range limits"),
+        ({"angle_increment": 0.1, "ranges": np.ones(100)}, "360"),
+    ],
+)
+def test_invalid_scans(kwargs: dict[str, object], match: str) -> None:
+    args: dict[str, object] = {
+        "stamp_ns": 0,
+        "angle_min": 0.0,
+        "angle_increment": 0.01,
+        "ranges": np.ones(10),
+    }
+    args.update(kwargs)
+    with pytest.raises(InputError, match=match):
+        LaserScan(**args)  # type: ignore[arg-type]
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-50.0, 500.0, allow_nan=False))
+def test_optris_mono16_round_trip(t: float) -> None:
+    enc = ThermalEncoding()
+    raw = enc.encode(np.array([t]))
+    assert abs(float(enc.decode(raw)[0]) - t) <= 0.05 + 1e-4
+
+
+def test_decoding_presets_and_encodings() -> None:
+    assert decode_thermal(np.array([[1250]], np.uint16), "mono16")[0, 0] == pytest.approx(25.0)
+    lep = ThermalEncoding.parse("lepton-centikelvin")
+    assert decode_thermal(np.array([[29815]], np.uint16), "16UC1", lep)[0, 0] == pytest.approx(25.0, abs=1e-4)
+    assert ThermalEncoding.parse("0.04,-273.15").scale == 0.04
+    assert decode_thermal(np.array([[21.5]], np.float32), "32FC1")[0, 0] == np.float32(21.5)
+    assert decode_thermal(np.array([[1]], np.uint16), "mono16").dtype == np.float32
+    with pytest.raises(EncodingError, match="no temperature"):
+        decode_thermal(np.zeros((2, 2), np.uint8), "bgr8")
+    with pytest.raises(EncodingError, match="unknown thermal encoding"):
+        ThermalEncoding.parse("kelvin-ish")
+
+
+def test_thermal_frame_validation() -> None:
+    f = ThermalFrame(3, np.zeros((288, 382)))
+    assert f.temperature_c.dtype == np.float32
+    assert (f.width, f.height) == (382, 288)
+    with pytest.raises(InputError, match="2-D"):
+        ThermalFrame(0, np.zeros(5))
