@@ -1,0 +1,72 @@
+"""``lasertherm agreement``: Bland–Altman agreement of two CSV columns."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from lasertherm.errors import InputError
+from lasertherm.evaluation.agreement import DEFAULT_BANDS, bland_altman, format_agreement
+from lasertherm.io.files import write_text_atomic
+
+
+def read_columns(path: str, names: list[str]) -> dict[str, list[float]]:
+    """Read numeric columns of a CSV file (empty cells and 'nan' become NaN)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"measurements file {path!r} does not exist")
+    with p.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        header = reader.fieldnames or []
+        for n in names:
+            if n not in header:
+                raise InputError(
+                    f"column {n!r} not in {path!r}; columns present: {', '.join(header) or 'none'}"
+                )
+        out: dict[str, list[float]] = {n: [] for n in names}
+        for lineno, row in enumerate(reader, start=2):
+            for n in names:
+                cell = (row.get(n) or "").strip()
+                try:
+                    out[n].append(float(cell) if cell else math.nan)
+                except ValueError as err:
+                    raise InputError(f"{path}:{lineno}: column {n!r} holds {cell!r}, not a number") from err
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    cols = read_columns(args.measurements, [args.reference, args.measured])
+    bands = DEFAULT_BANDS if args.bands is None else tuple(float(b) for b in args.bands.split(","))
+    result = bland_altman(cols[args.reference], cols[args.measured], bands, args.reference, args.measured)
+    print(format_agreement(result))
+    summary: dict[str, Any] = result.to_dict()
+    if args.json:
+        write_text_atomic(args.json, json.dumps(summary, indent=2) + "\n")
+    if args.plot:
+        from lasertherm.report.agreement_plot import plot_agreement
+
+        plot_agreement(cols[args.reference], cols[args.measured], result, args.plot)
+        print(f"plot: {args.plot}")
+    return 0
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    p: argparse.ArgumentParser = sub.add_parser(
+        "agreement",
+        help="Bland–Altman agreement of a measured column against a reference column",
+        description="Bias, sd, 95 %% limits of agreement with confidence intervals, error per distance band.",
+    )
+    p.add_argument("measurements", metavar="MEASUREMENTS.csv")
+    p.add_argument(
+        "--reference", required=True, metavar="COLUMN", help="reference column (e.g. truth_range_m)"
+    )
+    p.add_argument("--measured", required=True, metavar="COLUMN", help="measured column (e.g. range_m)")
+    p.add_argument("--plot", metavar="PNG", help="write the Bland–Altman plot here")
+    p.add_argument("--json", metavar="JSON", help="write the summary as JSON here")
+    p.add_argument("--bands", metavar="EDGES", help="band edges of the reference, comma separated (m)")
+    p.set_defaults(func=run)
+    return p

@@ -1,0 +1,1 @@
+"""Evaluation against a reference: Bland–Altman agreement, calibration error against a truth."""

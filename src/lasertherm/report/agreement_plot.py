@@ -1,0 +1,58 @@
+"""The Bland–Altman plot: difference against mean, bias and limits of agreement with their CIs."""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.evaluation.agreement import Agreement
+
+
+def plot_agreement(
+    reference: npt.ArrayLike,
+    measured: npt.ArrayLike,
+    agreement: Agreement,
+    path: str | os.PathLike[str],
+    scale: float = 100.0,
+    unit: str = "cm",
+    title: str | None = None,
+) -> None:
+    """Write the Bland–Altman plot (PNG) to ``path``; differences scaled by ``scale`` into ``unit``."""
+    from lasertherm.io.files import atomic_write
+
+    ref = np.asarray(reference, dtype=np.float64)
+    mea = np.asarray(measured, dtype=np.float64)
+    ok = np.isfinite(ref) & np.isfinite(mea)
+    ref, mea = ref[ok], mea[ok]
+    mean = (ref + mea) / 2.0
+    diff = (mea - ref) * scale
+    fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=110)
+    ax.scatter(mean, diff, s=9, alpha=0.5, color="#1f77b4", edgecolors="none", label="pairs")
+    xmin, xmax = float(mean.min()), float(mean.max())
+    pad = 0.03 * (xmax - xmin + 1e-9)
+    for value, ci, label, color in (
+        (agreement.bias, agreement.bias_ci, "bias", "#d62728"),
+        (agreement.loa_low, agreement.loa_low_ci, "−1.96 sd", "#555555"),
+        (agreement.loa_high, agreement.loa_high_ci, "+1.96 sd", "#555555"),
+    ):
+        ax.axhline(value * scale, color=color, lw=1.4, ls="-" if label == "bias" else "--")
+        ax.axhspan(ci[0] * scale, ci[1] * scale, color=color, alpha=0.08, lw=0)
+        ax.text(
+            xmax + pad, value * scale, f" {label} {value * scale:+.2f}", va="center", fontsize=8, color=color
+        )
+    ax.axhline(0.0, color="black", lw=0.6, alpha=0.4)
+    ax.set_xlim(xmin - pad, xmax + 8 * pad)
+    ax.set_xlabel(f"mean of {agreement.measured_name} and {agreement.reference_name} [m]")
+    ax.set_ylabel(f"{agreement.measured_name} − {agreement.reference_name} [{unit}]")
+    ax.set_title(title or f"Bland–Altman, n = {agreement.n}")
+    ax.grid(alpha=0.25)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png")
+    plt.close(fig)
