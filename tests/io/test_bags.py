@@ -132,3 +132,30 @@ def test_pairing_by_header_stamp() -> None:
     assert match is not None
     assert match.stamp_ns == T0 + 60_000_000
     assert sp.match(T0 + 200_000_000) is None
+
+
+def test_truncated_ros1_bag_reads_what_is_there(tmp_path: Path) -> None:
+    full = tmp_path / "full.bag"
+    with BagWriter(full, "bag") as w:
+        for i in range(150):
+            w.write_scan("/scan", _scan(i))
+            if i % 5 == 0:
+                w.write_thermal(
+                    "/thermal/image_raw", ThermalFrame(T0 + i * 20_000_000, np.full((288, 382), 21.0))
+                )
+    data = full.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    with open_bag(cut) as bag:
+        assert bag.damaged
+        assert any("damaged" in s for s in bag.skipped)
+        scans = list(bag.scans("/scan"))
+        frames = list(bag.thermal("/thermal/image_raw"))
+    # about half of the messages survive, in order, intact
+    assert 40 < len(scans) < 110
+    assert 5 < len(frames) < 25
+    stamps = [s.stamp_ns for s in scans]
+    assert stamps == sorted(stamps)
+    assert np.array_equal(
+        scans[3].ranges, _scan(3).ranges.astype(np.float32).astype(np.float64), equal_nan=True
+    )

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from lasertherm.errors import BagError, EncodingError, InputError
 from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
+from lasertherm.io import ros1_salvage
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 BagFormat = Literal["bag", "db3", "mcap"]
@@ -97,16 +98,24 @@ class BagReader:
             p = p.parent  # a ROS 2 bag is its folder (metadata.yaml + storage files)
         self.path = p
         self.skipped: list[str] = []
+        self._salvage: _Salvage | None = None
         try:
             self._reader = AnyReader([p])
             self._reader.open()
         except Exception as err:  # rosbags raises several unrelated types for broken files
             detail = str(err).splitlines()[0] if str(err) else ""
-            raise BagError(
-                f"cannot read bag {str(path)!r} ({type(err).__name__}: {detail}); "
-                "is it a complete ROS 1 .bag or ROS 2 bag folder?"
-            ) from err
-        self.is_ros1 = not bool(getattr(self._reader, "is2", False))
+            salvage = _Salvage.try_open(p) if p.suffix == ".bag" and p.is_file() else None
+            if salvage is None:
+                raise BagError(
+                    f"cannot read bag {str(path)!r} ({type(err).__name__}: {detail}); "
+                    "is it a complete ROS 1 .bag or ROS 2 bag folder?"
+                ) from err
+            self._salvage = salvage
+            self.skipped.append(
+                f"bag is damaged ({detail}); read {salvage.fraction:.0%} of it, up to where it breaks off"
+                + (f" ({salvage.stop_reason})" if salvage.stop_reason else "")
+            )
+        self.is_ros1 = self._salvage is not None or not bool(getattr(self._reader, "is2", False))
 
     # ---- context manager ---------------------------------------------------------------------------
     def __enter__(self) -> BagReader:
@@ -118,23 +127,37 @@ class BagReader:
         self.close()
 
     def close(self) -> None:
-        with contextlib.suppress(Exception):
-            self._reader.close()
+        if self._salvage is None:
+            with contextlib.suppress(Exception):
+                self._reader.close()
 
     # ---- metadata ----------------------------------------------------------------------------------
     def topics(self) -> dict[str, str]:
         """``{topic: msgtype}`` of every topic in the bag (msgtype in ROS 2 form ``pkg/msg/Name``)."""
+        if self._salvage is not None:
+            return {c.topic: c.msgtype for c in self._salvage.connections.values()}
         return {c.topic: c.msgtype for c in self._reader.connections}
 
     def message_count(self, topic: str) -> int:
+        if self._salvage is not None:
+            return sum(c.msgcount for c in self._salvage.connections.values() if c.topic == topic)
         return sum(int(c.msgcount) for c in self._reader.connections if c.topic == topic)
 
     @property
+    def damaged(self) -> bool:
+        """True if the bag had to be read without its index (truncated or cut-off recording)."""
+        return self._salvage is not None
+
+    @property
     def start_ns(self) -> int:
+        if self._salvage is not None:
+            return self._salvage.start_ns
         return int(self._reader.start_time)
 
     @property
     def end_ns(self) -> int:
+        if self._salvage is not None:
+            return self._salvage.end_ns
         return int(self._reader.end_time)
 
     def require(self, topic: str, msgtypes: Sequence[str]) -> None:
@@ -155,9 +178,20 @@ class BagReader:
         """Deserialised messages of ``topic`` in bag order. Unreadable messages are skipped and counted in
         :attr:`skipped`; a bag that breaks off ends the stream with a note in :attr:`skipped`."""
         self.require(topic, msgtypes)
-        conns = [c for c in self._reader.connections if c.topic == topic]
         total = self.message_count(topic)
         bar = tqdm(total=total, desc=topic, unit="msg", disable=not progress, leave=False)
+        if self._salvage is not None:
+            try:
+                for raw, msgtype in self._salvage.messages(topic):
+                    bar.update(1)
+                    try:
+                        yield self._salvage.typestore.deserialize_ros1(raw, msgtype)
+                    except Exception as err:
+                        self.skipped.append(f"{topic}: message {bar.n} undecodable ({type(err).__name__})")
+            finally:
+                bar.close()
+            return
+        conns = [c for c in self._reader.connections if c.topic == topic]
         it = self._reader.messages(connections=conns)
         try:
             while True:
@@ -217,6 +251,38 @@ class BagReader:
         for msg in self.raw_messages(topic, CAMERA_INFO_TYPES):
             return camera_from_camera_info(msg)
         return None
+
+
+class _Salvage:
+    """Index-free reading of a damaged ROS 1 bag (see :mod:`lasertherm.io.ros1_salvage`)."""
+
+    def __init__(self, path: Path, state: ros1_salvage.SalvageScan, start_ns: int, end_ns: int) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = path
+        self.connections = state.connections
+        self.stop_reason = state.stop_reason
+        self.fraction = state.bytes_read / max(state.file_size, 1)
+        self.start_ns, self.end_ns = start_ns, end_ns
+        self.typestore = get_typestore(Stores.ROS1_NOETIC)
+
+    @classmethod
+    def try_open(cls, path: Path) -> _Salvage | None:
+        state: ros1_salvage.SalvageScan | None = None
+        start, end, n = 0, 0, 0
+        for st, _conn, stamp, _raw in ros1_salvage.walk(path):
+            state = st
+            start = stamp if n == 0 else min(start, stamp)
+            end = max(end, stamp)
+            n += 1
+        if state is None or n == 0:
+            return None
+        return cls(path, state, start, end)
+
+    def messages(self, topic: str) -> Iterator[tuple[bytes, str]]:
+        for _st, conn, _stamp, raw in ros1_salvage.walk(self.path):
+            if conn is not None and conn.topic == topic:
+                yield bytes(raw), conn.msgtype
 
 
 def open_bag(path: str | os.PathLike[str]) -> BagReader:
