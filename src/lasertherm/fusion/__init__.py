@@ -1,0 +1,38 @@
+"""Laser–thermal fusion: a temperature per beam, the paper's hottest target, tracked warm persons.
+
+Core algorithms only (no IO, plotting or ROS). Entry point: :class:`FusionPipeline`.
+"""
+
+from lasertherm.fusion.hottest import HottestTarget, hottest_target
+from lasertherm.fusion.persons import ClusterVerdict, PersonDetection, detect_persons, nearest_point
+from lasertherm.fusion.pipeline import (
+    FusionConfig,
+    FusionPipeline,
+    FusionResult,
+    blind_zone_range,
+    blind_zone_ranges,
+    optical_axis_bearing,
+)
+from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, project_beams, sample_bilinear
+from lasertherm.fusion.tracking import PersonTracker, Track
+
+__all__ = [
+    "BeamProjector",
+    "ClusterVerdict",
+    "FusionConfig",
+    "FusionPipeline",
+    "FusionResult",
+    "HottestTarget",
+    "PersonDetection",
+    "PersonTracker",
+    "ProjectedBeams",
+    "Track",
+    "blind_zone_range",
+    "blind_zone_ranges",
+    "detect_persons",
+    "hottest_target",
+    "nearest_point",
+    "optical_axis_bearing",
+    "project_beams",
+    "sample_bilinear",
+]

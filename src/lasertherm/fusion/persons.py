@@ -1,0 +1,271 @@
+"""Warm persons on the scan line: clusters, the human band, halo and hot-rim rejection, nearest-point range.
+
+The paper names person detection as future work; this module adds it on top of the fused beams.
+
+1. **Clusters.** The valid beams of the whole scan (not only those in view, so that a body cut by the image
+   border keeps its true extent) are split where consecutive ranges jump by more than
+   ``max(jump_abs_m, jump_rel * r)`` or where more than ``max_gap_beams`` invalid beams lie between them.
+2. **Which beams count.** Only beams in view of the camera carry a temperature. Two kinds are excluded from
+   the decision ("core" beams are the rest):
+
+   - *halo*: beams within ``halo_px`` image pixels of a cluster end whose neighbour cluster is *nearer*. The
+     optics blur a warm body onto the background beside it; those beams hit the wall behind the body and read
+     warm (the paper's "too long distances"). Their cluster is the far one; the near cluster keeps its beams.
+   - *hot rim*: beams within ``rim_px`` pixels of a beam hotter than the band (``t > band_c[1]``). The blurred
+     edge of a radiator (55 °C) passes through the human band on its way down to room temperature.
+
+3. **Person test** per cluster: at most ``max_hot_fraction`` of its in-view beams hotter than the band (the
+   beams on a radiator itself are too hot), at least ``min_core_beams`` core beams, at least ``warm_fraction``
+   of them inside the band ``band_c``, and a chord width (first to last point of the cluster) within
+   ``[min_width_m, max_width_m]``.
+4. **Nearest point**, robustly. The raw minimum over ~100 noisy beams is biased short by 2–3 σ. Instead the
+   range profile is smoothed (moving mean of ``k`` beams), its lowest beam found, and the contiguous window
+   of beams whose *smoothed* range is within ``front_depth_m`` of that minimum is taken; a parabola
+   ``r(θ) = c0 + c1 x + c2 x²`` (``x = θ - θ_min``) is fitted by least squares to the *raw* ranges in that
+   window and its vertex (clipped to the window) gives range and bearing. The window is selected by angle, not
+   by raw range, so the fit is not biased by the selection; the parabola approximates a convex body's front
+   (a cylinder of radius R differs from it by < 1 mm over a 4 cm deep window for R = 0.2 m).
+5. The person's temperature is the median of its core beams inside the band.
+
+Everything is in the laser frame; bearings are REP-103 angles (counter-clockwise positive).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.fusion.projection import ProjectedBeams
+from lasertherm.sensors import LaserScan
+
+if TYPE_CHECKING:
+    from lasertherm.fusion.pipeline import FusionConfig
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class PersonDetection:
+    """One warm person on the scan line.
+
+    Attributes:
+        range_m: distance from the laser origin to the nearest point of the body, metres (robust fit).
+        bearing_rad: angle of that point (REP-103), radians.
+        temperature_c: median temperature of the body's core beams in the band, °C.
+        width_m: chord from the cluster's first to its last point, metres.
+        centroid_laser: (2,) mean x, y of the cluster's points in the laser frame, metres (used for tracking).
+        beam_first, beam_last: scan indices of the cluster's first and last beam.
+        n_beams: valid beams in the cluster; n_core: in-view core beams used for the temperature test.
+        raw_min_range_m: the plain minimum range of the cluster (for comparison; biased short).
+        track_id: set by the tracker (``-1`` until then).
+        in_blind_zone: True if ``range_m`` is below the blind-zone range (set by the pipeline).
+    """
+
+    range_m: float
+    bearing_rad: float
+    temperature_c: float
+    width_m: float
+    centroid_laser: FloatArray
+    beam_first: int
+    beam_last: int
+    n_beams: int
+    n_core: int
+    raw_min_range_m: float
+    track_id: int = -1
+    in_blind_zone: bool = False
+
+    @property
+    def bearing_deg(self) -> float:
+        return float(np.degrees(self.bearing_rad))
+
+    def to_json_dict(self) -> dict[str, float | int | bool]:
+        return {
+            "range_m": round(self.range_m, 4),
+            "bearing_deg": round(self.bearing_deg, 3),
+            "temperature_c": round(self.temperature_c, 2),
+            "width_m": round(self.width_m, 3),
+            "track_id": int(self.track_id),
+            "in_blind_zone": bool(self.in_blind_zone),
+        }
+
+
+@dataclass
+class ClusterVerdict:
+    """Why a warm cluster was or was not taken as a person (for debugging and tests)."""
+
+    beam_first: int
+    beam_last: int
+    accepted: bool
+    reason: str
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+def _moving_mean(r: FloatArray, k: int) -> FloatArray:
+    if k <= 1 or r.size < k:
+        return r
+    c = np.cumsum(np.concatenate([[0.0], r]))
+    core = (c[k:] - c[:-k]) / k
+    h = k // 2
+    out = np.empty_like(r)
+    out[h : h + core.size] = core
+    out[:h] = core[0]
+    out[h + core.size :] = core[-1]
+    return out
+
+
+def nearest_point(angle_rad: FloatArray, range_m: FloatArray, front_depth_m: float) -> tuple[float, float]:
+    """Robust nearest point of a convex body seen as consecutive beams ``(angle_rad, range_m)`` (N,).
+
+    Returns ``(range_m, bearing_rad)`` of the vertex of a parabola fitted to the front window (module
+    docstring, step 4). With fewer than 5 beams it falls back to the median-smoothed minimum.
+    """
+    n = range_m.size
+    if n < 5:
+        k = int(np.argmin(range_m))
+        return float(np.median(range_m)) if n < 3 else float(np.min(range_m)), float(angle_rad[k])
+    k = max(3, (n // 10) | 1)
+    s = _moving_mean(range_m, k)
+    i0 = int(np.argmin(s))
+    limit = s[i0] + front_depth_m
+    lo = i0
+    while lo > 0 and s[lo - 1] <= limit:
+        lo -= 1
+    hi = i0
+    while hi < n - 1 and s[hi + 1] <= limit:
+        hi += 1
+    while hi - lo + 1 < 5:  # too narrow to fit a parabola: widen
+        if lo > 0:
+            lo -= 1
+        if hi - lo + 1 < 5 and hi < n - 1:
+            hi += 1
+    x = angle_rad[lo : hi + 1] - angle_rad[i0]
+    y = range_m[lo : hi + 1]
+    A = np.stack([np.ones_like(x), x, x * x], axis=1)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    c0, c1, c2 = (float(c) for c in coef)
+    xlo, xhi = float(min(x[0], x[-1])), float(max(x[0], x[-1]))
+    if c2 > 0:
+        xv = min(max(-c1 / (2 * c2), xlo), xhi)
+    else:  # no curvature (flat or noisy): the lower end of the fitted line/curve in the window
+        xv = xlo if (c0 + c1 * xlo + c2 * xlo * xlo) < (c0 + c1 * xhi + c2 * xhi * xhi) else xhi
+    return c0 + c1 * xv + c2 * xv * xv, float(angle_rad[i0] + xv)
+
+
+def _dist_to_marked(idx: npt.NDArray[np.intp], marked: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+    """Per ``idx`` (sorted): index distance to the nearest of ``marked`` (sorted); large if none."""
+    if marked.size == 0:
+        return np.full(idx.size, 1 << 30, dtype=np.intp)
+    j = np.searchsorted(marked, idx)
+    right = marked[np.minimum(j, marked.size - 1)]
+    left = marked[np.maximum(j - 1, 0)]
+    return np.asarray(np.minimum(np.abs(right - idx), np.abs(idx - left)), dtype=np.intp)
+
+
+def detect_persons(
+    scan: LaserScan,
+    beams: ProjectedBeams,
+    config: FusionConfig,
+    px_per_beam: float,
+    verdicts: list[ClusterVerdict] | None = None,
+) -> list[PersonDetection]:
+    """Persons on the scan line (module docstring), sorted by range.
+
+    Args:
+        scan: the whole scan (clusters use all its valid beams).
+        beams: the scan's in-view beams with temperatures (:class:`ProjectedBeams`).
+        config: thresholds (:class:`lasertherm.fusion.pipeline.FusionConfig`).
+        px_per_beam: image pixels per beam step (``fx * |angle_increment|``), converts ``halo_px``/``rim_px``.
+        verdicts: if given, a :class:`ClusterVerdict` is appended for every warm cluster examined.
+    """
+    if beams.size == 0:
+        return []
+    band_lo, band_hi = config.band_c
+    t = beams.temperature_c
+    with np.errstate(invalid="ignore"):
+        warm = (t >= band_lo) & (t <= band_hi)
+        hot = t > band_hi
+    if not np.any(warm):
+        return []
+
+    # --- clusters over the valid beams of the whole scan
+    vidx = np.flatnonzero(scan.valid)
+    r_all = scan.ranges[vidx]
+    dr = np.abs(np.diff(r_all))
+    thr = np.maximum(config.jump_abs_m, config.jump_rel * np.minimum(r_all[1:], r_all[:-1]))
+    gap = np.diff(vidx) > config.max_gap_beams + 1
+    brk = (dr > thr) | gap
+    starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
+    ends = np.concatenate([starts[1:], [vidx.size]])  # exclusive, positions into vidx
+    labels = np.cumsum(np.concatenate([[0], brk.astype(np.intp)]))
+
+    pos = np.searchsorted(vidx, beams.index)  # in-view beams are valid, so this is exact
+    lab = labels[pos]
+
+    halo_beams = int(np.ceil(config.halo_px / max(px_per_beam, 1e-9)))
+    rim_beams = int(np.ceil(config.rim_px / max(px_per_beam, 1e-9)))
+    near_hot = _dist_to_marked(beams.index, beams.index[hot]) <= rim_beams
+
+    persons: list[PersonDetection] = []
+    angles_all = scan.angles
+    for L in np.unique(lab[warm]):
+        s, e = int(starts[L]), int(ends[L])
+        in_c = lab == L
+        n_in = int(np.count_nonzero(in_c))
+        first_beam, last_beam = int(vidx[s]), int(vidx[e - 1])
+
+        def verdict(
+            ok: bool, reason: str, first: int = first_beam, last: int = last_beam, **kw: float
+        ) -> None:
+            if verdicts is not None:
+                verdicts.append(ClusterVerdict(first, last, ok, reason, dict(kw)))
+
+        hot_frac = float(np.count_nonzero(hot & in_c)) / n_in
+        if hot_frac > config.max_hot_fraction:
+            verdict(False, "too hot", hot_fraction=hot_frac)
+            continue
+        core = in_c & ~near_hot
+        p = pos[in_c]
+        # halo: ends of the cluster that border a nearer cluster
+        if s > 0 and not gap[s - 1] and r_all[s - 1] < r_all[s]:
+            core[in_c] &= (p - s) >= halo_beams
+        if e < vidx.size and not gap[e - 1] and r_all[e] < r_all[e - 1]:
+            core[in_c] &= (e - 1 - p) >= halo_beams
+        n_core = int(np.count_nonzero(core))
+        if n_core < config.min_core_beams:
+            verdict(False, "halo/rim only", n_core=n_core)
+            continue
+        warm_core = core & warm
+        frac = float(np.count_nonzero(warm_core)) / n_core
+        if frac < config.warm_fraction:
+            verdict(False, "not warm", warm_fraction=frac)
+            continue
+        r_c = r_all[s:e]
+        a_c = angles_all[vidx[s:e]]
+        x_c = r_c * np.cos(a_c)
+        y_c = r_c * np.sin(a_c)
+        width = float(np.hypot(x_c[-1] - x_c[0], y_c[-1] - y_c[0]))
+        if not (config.min_width_m <= width <= config.max_width_m):
+            verdict(False, "implausible width", width_m=width)
+            continue
+        rng, bearing = nearest_point(a_c, r_c, config.front_depth_m)
+        temp = float(np.median(t[warm_core]))
+        verdict(True, "person", width_m=width, warm_fraction=frac)
+        persons.append(
+            PersonDetection(
+                range_m=rng,
+                bearing_rad=bearing,
+                temperature_c=temp,
+                width_m=width,
+                centroid_laser=np.array([float(np.mean(x_c)), float(np.mean(y_c))]),
+                beam_first=first_beam,
+                beam_last=last_beam,
+                n_beams=e - s,
+                n_core=n_core,
+                raw_min_range_m=float(np.min(r_c)),
+            )
+        )
+    persons.sort(key=lambda d: d.range_m)
+    return persons

@@ -1,0 +1,225 @@
+"""The per-frame fusion pipeline: beams -> temperatures -> the paper's hottest target and tracked persons.
+
+``FusionPipeline(camera, T_camera_laser, config).process(scan, frame)`` is a pure per-frame call apart from
+the person tracker it keeps between calls; it imports no IO and no ROS, so the CLI (``lasertherm fuse``) and
+the ROS 1 node use the same code.
+
+The near-field blind zone (paper §3.3.3 and §4: about 35 cm for 16 cm between the sensors): at a short range
+the scan line lies outside the camera's vertical field of view, because the scan plane is offset from the
+camera's centre. :func:`blind_zone_range` computes that range from the calibration by projecting points of
+the scan plane with the full camera model; a person nearer than it is flagged ``in_blind_zone``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.errors import InputError
+from lasertherm.fusion.hottest import HottestTarget, hottest_target
+from lasertherm.fusion.persons import ClusterVerdict, PersonDetection, detect_persons
+from lasertherm.fusion.projection import BeamProjector, ProjectedBeams
+from lasertherm.fusion.tracking import PersonTracker
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import LaserScan, ThermalFrame
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Every threshold of the fusion (defaults tuned on the simulator; see docs/fusion.md).
+
+    Attributes:
+        band_c: human surface-temperature band (low, high), °C.
+        hottest_window_c: the paper's window below ``t_max`` for the hottest target, °C.
+        tolerance_ms: maximum |stamp difference| when pairing a thermal frame with a scan, milliseconds.
+        jump_abs_m, jump_rel: cluster break where consecutive ranges differ by more than
+            ``max(jump_abs_m, jump_rel * r)``.
+        max_gap_beams: invalid beams tolerated inside a cluster.
+        halo_px: beams this close (image pixels) to a cluster end bordering a nearer cluster are halo.
+        rim_px: beams this close (image pixels) to a beam hotter than the band are a hot object's rim.
+        max_hot_fraction: a cluster with more of its in-view beams hotter than the band is a hot object.
+        warm_fraction: fraction of a person's core beams that must lie in the band.
+        min_core_beams: fewest core (non-halo, non-rim) in-view beams a person needs.
+        min_width_m, max_width_m: plausible chord width of a person's cluster, metres.
+        front_depth_m: depth of the window fitted for the nearest point, metres.
+        track_gate_m, track_max_speed_mps, track_max_age_s: tracker gating (:mod:`.tracking`).
+    """
+
+    band_c: tuple[float, float] = (28.0, 38.0)
+    hottest_window_c: float = 3.0
+    tolerance_ms: float = 15.0
+    jump_abs_m: float = 0.15
+    jump_rel: float = 0.03
+    max_gap_beams: int = 3
+    halo_px: float = 6.0
+    rim_px: float = 8.0
+    max_hot_fraction: float = 0.2
+    warm_fraction: float = 0.6
+    min_core_beams: int = 3
+    min_width_m: float = 0.08
+    max_width_m: float = 1.2
+    front_depth_m: float = 0.04
+    track_gate_m: float = 0.5
+    track_max_speed_mps: float = 2.5
+    track_max_age_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        lo, hi = self.band_c
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise InputError(f"temperature band must be LOW,HIGH with LOW < HIGH, got {self.band_c}")
+        if self.hottest_window_c < 0 or self.tolerance_ms < 0:
+            raise InputError("hottest window and pairing tolerance must not be negative")
+        if not (0 < self.min_width_m < self.max_width_m):
+            raise InputError("person widths must satisfy 0 < min_width_m < max_width_m")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["band_c"] = list(self.band_c)
+        return d
+
+
+@dataclass
+class FusionResult:
+    """The fusion of one scan with one thermal frame.
+
+    Attributes:
+        stamp_ns: the scan's header stamp.
+        persons: detected persons sorted by range (with track IDs).
+        hottest: the paper's hottest target, or ``None`` if no beam is in view.
+        beams: the in-view beams with their temperatures.
+        blind_zone_m: the blind-zone range along the optical axis, metres.
+        frame_stamp_ns: the thermal frame's stamp.
+        verdicts: why each warm cluster was or was not a person.
+    """
+
+    stamp_ns: int
+    persons: list[PersonDetection]
+    hottest: HottestTarget | None
+    beams: ProjectedBeams
+    blind_zone_m: float
+    frame_stamp_ns: int = 0
+    verdicts: list[ClusterVerdict] = field(default_factory=list)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The JSONL record of ``lasertherm fuse`` (issue 10 schema, plus ``in_blind_zone`` per person)."""
+        return {
+            "stamp": self.stamp_ns * 1e-9,
+            "persons": [p.to_json_dict() for p in self.persons],
+            "hottest": None if self.hottest is None else self.hottest.to_json_dict(),
+        }
+
+
+def _in_view(
+    camera: CameraModel, T_camera_laser: RigidTransform, p_laser: FloatArray
+) -> npt.NDArray[np.bool_]:
+    uv, front = camera.project(T_camera_laser.apply(p_laser.reshape(-1, 3)))
+    return np.asarray(front & camera.in_image(uv), dtype=np.bool_).reshape(p_laser.shape[:-1])
+
+
+def optical_axis_bearing(T_camera_laser: RigidTransform) -> float:
+    """Bearing (REP-103, radians) of the camera's optical axis projected into the scan plane."""
+    z_laser = T_camera_laser.R.T @ np.array([0.0, 0.0, 1.0])
+    return float(np.arctan2(z_laser[1], z_laser[0]))
+
+
+def blind_zone_ranges(
+    camera: CameraModel, T_camera_laser: RigidTransform, bearings_rad: npt.ArrayLike, r_max: float = 50.0
+) -> FloatArray:
+    """Per bearing, the range below which the scan-plane point ``r (cos b, sin b, 0)`` is out of the image.
+
+    Returns (B,) metres: the smallest ``r`` such that every range in ``[r, r_max]`` projects inside the image
+    (found on a log grid and refined by bisection to < 0.1 mm); ``inf`` where the bearing is not in view at
+    ``r_max``; ``0`` where it is in view down to 1 mm.
+    """
+    b = np.atleast_1d(np.asarray(bearings_rad, dtype=np.float64))
+    d = np.stack([np.cos(b), np.sin(b), np.zeros_like(b)], axis=1)
+    rs = np.geomspace(1e-3, r_max, 600)
+    vis = _in_view(camera, T_camera_laser, rs[None, :, None] * d[:, None, :])
+    out = np.empty(b.size)
+    for k in range(b.size):
+        if not vis[k, -1]:
+            out[k] = np.inf
+            continue
+        bad = np.flatnonzero(~vis[k])
+        if bad.size == 0:
+            out[k] = 0.0
+            continue
+        lo, hi = rs[bad[-1]], rs[bad[-1] + 1]
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if _in_view(camera, T_camera_laser, mid * d[k])[()]:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo < 1e-5:
+                break
+        out[k] = hi
+    return out
+
+
+def blind_zone_range(camera: CameraModel, T_camera_laser: RigidTransform) -> float:
+    """The blind-zone range along the optical axis's bearing, metres (paper: ≈ 0.35 m for 16 cm offset).
+
+    Nearer than this, the scan line leaves the thermal camera's field of view (for an upright rig: its
+    vertical field of view), so nothing there gets a temperature.
+    """
+    return float(blind_zone_ranges(camera, T_camera_laser, [optical_axis_bearing(T_camera_laser)])[0])
+
+
+class FusionPipeline:
+    """Fuses scans with thermal frames (module docstring). Keeps only the person tracks between calls.
+
+    Args:
+        camera: the thermal camera model (size must match the frames).
+        T_camera_laser: extrinsics, ``p_camera = T_camera_laser @ p_laser``.
+        config: thresholds; default :class:`FusionConfig`.
+    """
+
+    def __init__(
+        self, camera: CameraModel, T_camera_laser: RigidTransform, config: FusionConfig | None = None
+    ) -> None:
+        self.camera = camera
+        self.T_camera_laser = T_camera_laser
+        self.config = config or FusionConfig()
+        self.projector = BeamProjector(camera, T_camera_laser)
+        self.tracker = PersonTracker(
+            self.config.track_gate_m, self.config.track_max_speed_mps, self.config.track_max_age_s
+        )
+        self.blind_zone_m = blind_zone_range(camera, T_camera_laser)
+        # blind zone as a function of bearing, for the per-person flag
+        left, right = camera.horizontal_fov()
+        axis = optical_axis_bearing(T_camera_laser)
+        half = max(abs(left), abs(right)) + np.radians(5.0)
+        self._bz_bearings = np.linspace(axis - half, axis + half, 73)
+        self._bz_ranges = blind_zone_ranges(camera, T_camera_laser, self._bz_bearings)
+
+    def blind_zone_at(self, bearing_rad: float) -> float:
+        """Blind-zone range at a bearing (interpolated from a table over the horizontal field of view)."""
+        b = float(np.angle(np.exp(1j * (bearing_rad - self._bz_bearings[36])))) + self._bz_bearings[36]
+        fin = np.isfinite(self._bz_ranges)
+        if not np.any(fin) or b < self._bz_bearings[0] or b > self._bz_bearings[-1]:
+            return self.blind_zone_m
+        return float(np.interp(b, self._bz_bearings[fin], self._bz_ranges[fin]))
+
+    def process(self, scan: LaserScan, frame: ThermalFrame | npt.NDArray[np.float32]) -> FusionResult:
+        """Fuse one scan with one thermal frame (``ThermalFrame`` or an (H, W) °C array)."""
+        if isinstance(frame, ThermalFrame):
+            temps, frame_stamp = frame.temperature_c, frame.stamp_ns
+        else:
+            temps, frame_stamp = np.asarray(frame, dtype=np.float32), scan.stamp_ns
+        beams = self.projector.project(scan, temps)
+        cfg = self.config
+        hottest = hottest_target(beams, cfg.hottest_window_c)
+        px_per_beam = self.camera.fx * abs(scan.angle_increment)
+        verdicts: list[ClusterVerdict] = []
+        persons = detect_persons(scan, beams, cfg, px_per_beam, verdicts)
+        for p in persons:
+            p.in_blind_zone = bool(p.range_m < self.blind_zone_at(p.bearing_rad))
+        self.tracker.update(scan.stamp_ns, persons)
+        return FusionResult(scan.stamp_ns, persons, hottest, beams, self.blind_zone_m, frame_stamp, verdicts)

@@ -1,0 +1,94 @@
+"""FusionPipeline, its JSON record, the blind zone (simulated data: synthetic scenes, fusion_scenes.py)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from fusion_scenes import Scene, make_scan, make_thermal, rig_extrinsics
+
+from lasertherm.errors import InputError
+from lasertherm.fusion.pipeline import (
+    FusionConfig,
+    FusionPipeline,
+    blind_zone_range,
+    blind_zone_ranges,
+    optical_axis_bearing,
+)
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+
+
+def test_blind_zone_matches_the_paper_geometry() -> None:
+    """16 cm offset, 49° vertical FOV, no distortion: r = 0.16 / tan(24.5°) ≈ 0.35 m (paper §3.3.3)."""
+    cam = CameraModel.from_fov(382, 288, np.radians(62.0), np.radians(49.0))
+    T = rig_extrinsics(0.16)
+    expected = 0.16 / np.tan(np.radians(49.0) / 2)
+    assert blind_zone_range(cam, T) == pytest.approx(expected, abs=1e-3)
+    assert 0.34 < expected < 0.36
+    # off-axis bearings: the depth is r cos(b), so the blind zone grows as 1 / cos(b)
+    b = np.radians(20.0)
+    assert blind_zone_ranges(cam, T, [b])[0] == pytest.approx(expected / np.cos(b), rel=2e-3)
+    # a bearing outside the horizontal FOV is never in view
+    assert np.isinf(blind_zone_ranges(cam, T, [np.radians(90.0)])[0])
+    # a yawed camera: the optical axis bearing follows
+    assert optical_axis_bearing(rig_extrinsics(0.16, yaw=0.3)) == pytest.approx(0.3)
+    assert blind_zone_range(cam, rig_extrinsics(0.30)) == pytest.approx(0.30 / np.tan(np.radians(24.5)), 1e-3)
+
+
+def test_json_record_schema_and_determinism(camera: CameraModel, T_camera_laser: RigidTransform) -> None:
+    scene = Scene(wall_x=5.0, persons=[(3.0, 0.4, 0.2), (1.5, -0.3, 0.18)], radiator=(0.9, 1.6, 0.1))
+    outs = []
+    for _ in range(2):
+        rng = np.random.default_rng(21)
+        pipe = FusionPipeline(camera, T_camera_laser)
+        scan = make_scan(scene, rng, stamp_ns=1_700_000_000_123_456_789)
+        frame = make_thermal(scene, camera, T_camera_laser, rng, stamp_ns=1_700_000_000_120_000_000)
+        res = pipe.process(scan, frame)
+        outs.append(json.dumps(res.to_json_dict()))
+    assert outs[0] == outs[1]
+    rec = json.loads(outs[0])
+    assert set(rec) == {"stamp", "persons", "hottest"}
+    assert rec["stamp"] == pytest.approx(1_700_000_000.123456789)
+    assert len(rec["persons"]) == 2
+    for p in rec["persons"]:
+        assert set(p) == {"range_m", "bearing_deg", "temperature_c", "width_m", "track_id", "in_blind_zone"}
+    assert [p["range_m"] for p in rec["persons"]] == sorted(p["range_m"] for p in rec["persons"])
+    near, far = rec["persons"]
+    assert near["bearing_deg"] < 0 < far["bearing_deg"]  # REP-103: left of the robot (y > 0) is positive
+    assert set(rec["hottest"]) == {"range_m", "bearing_deg", "temperature_c"}
+    assert rec["hottest"]["temperature_c"] > 50
+    assert res.blind_zone_m == pytest.approx(0.35, abs=0.01)
+
+
+def test_track_ids_persist_over_frames(camera: CameraModel, T_camera_laser: RigidTransform) -> None:
+    rng = np.random.default_rng(2)
+    pipe = FusionPipeline(camera, T_camera_laser)
+    ids = []
+    for k in range(6):
+        scene = Scene(wall_x=6.0, persons=[(2.0 + 0.03 * k, 0.3, 0.2), (4.0, -0.8, 0.2)])
+        stamp = k * 40_000_000
+        res = pipe.process(
+            make_scan(scene, rng, stamp_ns=stamp), make_thermal(scene, camera, T_camera_laser, rng)
+        )
+        ids.append([p.track_id for p in res.persons])
+    assert all(i == [1, 2] for i in ids)
+
+
+def test_no_thermal_overlap_gives_empty_result(camera: CameraModel) -> None:
+    rng = np.random.default_rng(0)
+    T_back = rig_extrinsics(yaw=np.pi)
+    pipe = FusionPipeline(camera, T_back)
+    scene = Scene(wall_x=3.0, persons=[(2.0, 0.0, 0.2)])  # in front, the camera looks backwards
+    res = pipe.process(make_scan(scene, rng), make_thermal(scene, camera, rig_extrinsics(), rng))
+    assert res.persons == []
+    assert res.to_json_dict()["persons"] == []
+
+
+def test_config_validation() -> None:
+    with pytest.raises(InputError):
+        FusionConfig(band_c=(38.0, 28.0))
+    with pytest.raises(InputError):
+        FusionConfig(min_width_m=2.0)
+    assert FusionConfig().to_dict()["band_c"] == [28.0, 38.0]
