@@ -1,0 +1,93 @@
+"""MCAP output of the fusion, read back (simulated data: synthetic scenes, tests/fusion/fusion_scenes.py)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fusion"))
+from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
+from rosbags.rosbag2.storage_mcap import McapReader
+from rosbags.typesys import Stores, get_typestore
+
+from lasertherm.errors import InputError
+from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.io.mcap_out import (
+    DETECTIONS_TOPIC,
+    MARKERS_TOPIC,
+    OVERLAY_TOPIC,
+    TF_STATIC_TOPIC,
+    FusionMcapWriter,
+)
+from lasertherm.report.overlay import render_overlay
+
+
+def _read(path: Path) -> dict[str, list[tuple[int, object]]]:
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    reader = McapReader(path)
+    reader.open()
+    try:
+        out: dict[str, list[tuple[int, object]]] = {}
+        # Foxglove decodes ROS 2 messages from embedded ros2msg schemas and cdr channels
+        assert {s.encoding for s in reader.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in reader.channels.values()} == {"cdr"}
+        assert all(s.data for s in reader.schemas.values())
+        for conn, t, raw in reader.messages(reader.connections):
+            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
+        return out
+    finally:
+        reader.close()
+
+
+@pytest.mark.parametrize("fmt", ["png", "raw"])
+def test_round_trip(tmp_path: Path, fmt: str) -> None:
+    cam, T = rig_camera(), rig_extrinsics()
+    rng = np.random.default_rng(1)
+    pipe = FusionPipeline(cam, T)
+    path = tmp_path / "fused.mcap"
+    results, overlays = [], []
+    with FusionMcapWriter(path, T, image_format=fmt) as w:
+        for k in range(3):
+            scene = Scene(wall_x=5.0, persons=[(2.0 + 0.05 * k, 0.2, 0.2)])
+            stamp = 1_700_000_000_000_000_000 + k * 40_000_000
+            frame = make_thermal(scene, cam, T, rng, stamp_ns=stamp)
+            res = pipe.process(make_scan(scene, rng, stamp_ns=stamp), frame)
+            ov = render_overlay(frame, res)
+            w.write(res, ov)
+            results.append(res)
+            overlays.append(ov)
+    assert path.is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name != "fused.mcap"]  # no temporary leftovers
+    assert path.read_bytes()[:8] == b"\x89MCAP0\r\n"
+    msgs = _read(path)
+    assert set(msgs) == {OVERLAY_TOPIC, DETECTIONS_TOPIC, MARKERS_TOPIC, TF_STATIC_TOPIC}
+    dets = msgs[DETECTIONS_TOPIC]
+    assert [t for t, _ in dets] == [r.stamp_ns for r in results]
+    for (_, m), r in zip(dets, results, strict=True):
+        assert json.loads(m.data) == json.loads(json.dumps(r.to_json_dict()))  # type: ignore[attr-defined]
+    for (_, m), ov in zip(msgs[OVERLAY_TOPIC], overlays, strict=True):
+        if fmt == "raw":
+            img = np.asarray(m.data).reshape(m.height, m.width, 3)  # type: ignore[attr-defined]
+        else:
+            img = cv2.imdecode(np.asarray(m.data), cv2.IMREAD_COLOR)  # type: ignore[attr-defined]
+        assert np.array_equal(img, ov)  # png and raw are lossless
+    _, arr = msgs[MARKERS_TOPIC][0]
+    assert len(arr.markers) == 1 + 2 * len(results[0].persons)  # type: ignore[attr-defined]
+    assert arr.markers[0].action == 3  # type: ignore[attr-defined]
+    ((_, tf),) = msgs[TF_STATIC_TOPIC]
+    tr = tf.transforms[0].transform.translation  # type: ignore[attr-defined]
+    assert [tr.x, tr.y, tr.z] == pytest.approx(list(T.t))
+
+
+def test_failure_leaves_nothing(tmp_path: Path) -> None:
+    path = tmp_path / "fused.mcap"
+    with pytest.raises(RuntimeError), FusionMcapWriter(path, rig_extrinsics()):
+        raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(InputError):
+        FusionMcapWriter(tmp_path, rig_extrinsics())
