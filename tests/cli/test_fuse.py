@@ -1,0 +1,113 @@
+"""``lasertherm fuse`` end to end on small bags (simulated data: synthetic scenes of fusion_scenes.py)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fusion"))
+from fusion_scenes import Scene, make_scan, make_thermal, person_truth, rig_camera, rig_extrinsics
+
+from lasertherm.cli.main import main
+from lasertherm.io.bags import BagWriter
+from lasertherm.io.camera_yaml import save_camera_yaml
+from lasertherm.io.files import dump_yaml, write_text_atomic
+from lasertherm.sensors import ThermalFrame
+
+T0 = 1_700_000_000_000_000_000
+
+
+def _write_bag(path: Path, fmt: str, n_frames: int = 8) -> None:
+    cam, T = rig_camera(), rig_extrinsics()
+    rng = np.random.default_rng(5)
+    scene = Scene(wall_x=5.0, persons=[(2.5, 0.3, 0.2)], radiator=(-1.3, -0.7, 0.1))
+    base = make_thermal(scene, cam, T, rng).temperature_c
+    with BagWriter(path, fmt) as w:
+        w.write_camera_info("/thermal/camera_info", cam, T0, "thermal")
+        for k in range(2 * n_frames + 2):  # scans at 50 Hz
+            w.write_scan("/scan", make_scan(scene, rng, stamp_ns=T0 + k * 20_000_000))
+        for k in range(n_frames):  # frames at 25 Hz, 3 ms after a scan
+            noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
+            w.write_thermal("/thermal/image_raw", ThermalFrame(T0 + k * 40_000_000 + 3_000_000, noisy))
+
+
+def _inputs(tmp: Path) -> tuple[str, str]:
+    cam_yaml = tmp / "thermal.yaml"
+    save_camera_yaml(rig_camera(), cam_yaml)
+    ext = tmp / "extrinsics.yaml"
+    write_text_atomic(ext, dump_yaml({"T_camera_laser": rig_extrinsics().matrix.tolist()}))
+    return str(cam_yaml), str(ext)
+
+
+def test_fuse_bag_with_overlays_and_mcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "session.bag"
+    _write_bag(bag, "bag")
+    cam_yaml, ext = _inputs(tmp_path)
+    out = tmp_path / "det.jsonl"
+    rc = main(
+        ["fuse", str(bag), "--camera", cam_yaml, "--extrinsics", ext, "-o", str(out),
+         "--overlay-dir", str(tmp_path / "ov"), "--mcap", str(tmp_path / "fused.mcap")]
+    )  # fmt: skip
+    assert rc == 0
+    lines = [json.loads(s) for s in out.read_text().splitlines()]
+    assert len(lines) == 8
+    truth = person_truth(2.5, 0.3, 0.2)
+    for k, rec in enumerate(lines):
+        assert rec["stamp"] == pytest.approx((T0 + k * 40_000_000) * 1e-9)  # the paired scan's stamp
+        assert len(rec["persons"]) == 1
+        assert rec["persons"][0]["range_m"] == pytest.approx(truth, abs=0.02)
+        assert rec["persons"][0]["track_id"] == 1
+        assert rec["hottest"]["temperature_c"] > 50
+    assert len(list((tmp_path / "ov").glob("overlay_*.png"))) == 8
+    assert (tmp_path / "fused.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
+    text = capsys.readouterr().out
+    assert "fused 8 of 8 thermal frames" in text
+    assert "1 track(s)" in text
+    assert "blind zone: nearer than 0.35 m" in text
+
+
+def test_camera_from_camera_info_and_tolerance(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "session_db3"
+    _write_bag(bag, "db3", n_frames=4)
+    _, ext = _inputs(tmp_path)
+    out = tmp_path / "det.jsonl"
+    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out)]) == 0
+    assert len(out.read_text().splitlines()) == 4
+    # a tolerance below the 3 ms offset pairs nothing: exit 1, an empty file and a hint
+    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out), "--tolerance-ms", "2"]) == 1
+    assert out.read_text() == ""
+    assert "tolerance" in capsys.readouterr().err
+
+
+def test_errors_are_one_line_and_leave_no_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "session.bag"
+    _write_bag(bag, "bag", n_frames=2)
+    cam_yaml, ext = _inputs(tmp_path)
+    out = tmp_path / "det.jsonl"
+    rc = main(
+        ["fuse", str(bag), "--camera", cam_yaml, "--extrinsics", ext, "-o", str(out), "--scan-topic", "/nope"]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "/nope" in err and "/scan" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_truncated_bag_is_fused_as_far_as_it_goes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "session.bag"
+    _write_bag(bag, "bag", n_frames=8)
+    data = bag.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    cam_yaml, ext = _inputs(tmp_path)
+    out = tmp_path / "det.jsonl"
+    rc = main(["fuse", str(cut), "--camera", cam_yaml, "--extrinsics", ext, "-o", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    n = len(out.read_text().splitlines())
+    assert 1 <= n < 8
+    assert "skipped" in text and "damaged" in text
