@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from lasertherm.errors import BagError, EncodingError, InputError
 from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
-from lasertherm.io import ros1_salvage
+from lasertherm.io import ros1_salvage, ros2_salvage
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 BagFormat = Literal["bag", "db3", "mcap"]
@@ -98,13 +98,13 @@ class BagReader:
             p = p.parent  # a ROS 2 bag is its folder (metadata.yaml + storage files)
         self.path = p
         self.skipped: list[str] = []
-        self._salvage: _Salvage | None = None
+        self._salvage: _Salvage | ros2_salvage.Ros2Salvage | None = None
         try:
             self._reader = AnyReader([p])
             self._reader.open()
         except Exception as err:  # rosbags raises several unrelated types for broken files
             detail = str(err).splitlines()[0] if str(err) else ""
-            salvage = _Salvage.try_open(p) if p.suffix == ".bag" and p.is_file() else None
+            salvage = _open_salvage(p, Path(path))
             if salvage is None:
                 raise BagError(
                     f"cannot read bag {str(path)!r} ({type(err).__name__}: {detail}); "
@@ -115,7 +115,10 @@ class BagReader:
                 f"bag is damaged ({detail}); read {salvage.fraction:.0%} of it, up to where it breaks off"
                 + (f" ({salvage.stop_reason})" if salvage.stop_reason else "")
             )
-        self.is_ros1 = self._salvage is not None or not bool(getattr(self._reader, "is2", False))
+        if self._salvage is not None:
+            self.is_ros1 = self._salvage.is_ros1
+        else:
+            self.is_ros1 = not bool(getattr(self._reader, "is2", False))
 
     # ---- context manager ---------------------------------------------------------------------------
     def __enter__(self) -> BagReader:
@@ -180,37 +183,87 @@ class BagReader:
         self.require(topic, msgtypes)
         total = self.message_count(topic)
         bar = tqdm(total=total, desc=topic, unit="msg", disable=not progress, leave=False)
+        n = 0  # messages read (tqdm does not count when disabled)
         if self._salvage is not None:
             try:
                 for raw, msgtype in self._salvage.messages(topic):
+                    n += 1
                     bar.update(1)
                     try:
-                        yield self._salvage.typestore.deserialize_ros1(raw, msgtype)
+                        yield self._salvage.deserialize(raw, msgtype)
                     except Exception as err:
-                        self.skipped.append(f"{topic}: message {bar.n} undecodable ({type(err).__name__})")
+                        self.skipped.append(f"{topic}: message {n} undecodable ({type(err).__name__})")
             finally:
                 bar.close()
             return
         conns = [c for c in self._reader.connections if c.topic == topic]
         it = self._reader.messages(connections=conns)
+        last_ns: int | None = None
+        # A message is handed out only once the next one was read: when the reader breaks off, the
+        # message read just before the damage may itself be damaged (no checksum) and is dropped.
+        held: tuple[Any, bytes] | None = None
         try:
             while True:
                 try:
-                    conn, _t, raw = next(it)
+                    conn, t_ns, raw = next(it)
                 except StopIteration:
+                    if n < total:  # the index lists more messages than the reader delivered
+                        if held is not None:
+                            yield from self._decode(topic, n, *held)
+                            held = None
+                        yield from self._continue_salvaged(topic, n, total, last_ns, None)
                     break
                 except Exception as err:
-                    self.skipped.append(
-                        f"{topic}: bag breaks off after {bar.n} of {total} messages ({type(err).__name__})"
-                    )
+                    if held is not None:
+                        self.skipped.append(
+                            f"{topic}: message {n} dropped: it was read just before the damage"
+                        )
+                        held = None
+                        n -= 1
+                    yield from self._continue_salvaged(topic, n, total, last_ns, err)
                     break
+                if held is not None:
+                    yield from self._decode(topic, n, *held)
+                n += 1
+                last_ns = int(t_ns)
+                held = (conn, raw)
                 bar.update(1)
-                try:
-                    yield self._reader.deserialize(raw, conn.msgtype)
-                except Exception as err:
-                    self.skipped.append(f"{topic}: message {bar.n} undecodable ({type(err).__name__})")
+            if held is not None:
+                yield from self._decode(topic, n, *held)
         finally:
             bar.close()
+
+    def _decode(self, topic: str, n: int, conn: Any, raw: bytes) -> Iterator[Any]:
+        try:
+            msg = self._reader.deserialize(raw, conn.msgtype)
+        except Exception as err:
+            self.skipped.append(f"{topic}: message {n} undecodable ({type(err).__name__})")
+            return
+        yield msg
+
+    def _continue_salvaged(
+        self, topic: str, n: int, total: int, last_ns: int | None, err: Exception | None
+    ) -> Iterator[Any]:
+        """The indexed reader broke off after ``n`` messages: walk the file record by record for the
+        messages received after ``last_ns`` (those the indexed reader did not reach)."""
+        salvage = _open_salvage(self.path, self.path)
+        got = 0
+        if salvage is not None:
+            for raw, msgtype in salvage.messages(topic, after_ns=last_ns):
+                try:
+                    msg = salvage.deserialize(raw, msgtype)
+                except Exception as err2:
+                    self.skipped.append(f"{topic}: message {n + got + 1} undecodable ({type(err2).__name__})")
+                    continue
+                got += 1
+                yield msg
+        lost = max(total - n - got, 0)
+        self.skipped.append(
+            f"{topic}: bag is damaged after {n} of {total} messages "
+            f"({type(err).__name__ if err is not None else 'reader stopped early'}); "
+            f"read {got} more record by record, {lost} lost"
+            + (f" ({salvage.stop_reason})" if salvage is not None and salvage.stop_reason else "")
+        )
 
     def scans(self, topic: str = "/scan", progress: bool = False) -> Iterator[LaserScan]:
         """Laser scans of ``topic`` as :class:`LaserScan` (header stamps)."""
@@ -279,10 +332,23 @@ class _Salvage:
             return None
         return cls(path, state, start, end)
 
-    def messages(self, topic: str) -> Iterator[tuple[bytes, str]]:
-        for _st, conn, _stamp, raw in ros1_salvage.walk(self.path):
-            if conn is not None and conn.topic == topic:
+    is_ros1 = True
+
+    def messages(self, topic: str, after_ns: int | None = None) -> Iterator[tuple[bytes, str]]:
+        for _st, conn, stamp, raw in ros1_salvage.walk(self.path):
+            if conn is not None and conn.topic == topic and (after_ns is None or stamp > after_ns):
                 yield bytes(raw), conn.msgtype
+
+    def deserialize(self, raw: bytes, msgtype: str) -> Any:
+        return self.typestore.deserialize_ros1(raw, msgtype)
+
+
+def _open_salvage(p: Path, given: Path) -> _Salvage | ros2_salvage.Ros2Salvage | None:
+    """A record-by-record reader for a bag the indexed reader cannot open (None if nothing is readable):
+    a ROS 1 ``.bag`` file, or a ROS 2 folder / the bare ``.db3``/``.mcap`` file ``given``."""
+    if p.suffix == ".bag" and p.is_file():
+        return _Salvage.try_open(p)
+    return ros2_salvage.Ros2Salvage.try_open(given if given.is_file() else p)
 
 
 def open_bag(path: str | os.PathLike[str]) -> BagReader:
