@@ -1,0 +1,524 @@
+"""Simulated recording sessions: extrinsics (V target at still poses, carried between them), intrinsics
+(circle-grid board at many poses), fusion (persons, radiator).
+
+Every session is deterministic for its ``seed``: the scene (poses, paths) comes from
+``default_rng([seed, 1])``, the sensor noise from ``default_rng([seed, 2])``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation, Slerp
+
+from lasertherm.calibration.target import Target, default_target
+from lasertherm.errors import InputError
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import Image, LaserScan, ThermalFrame
+from lasertherm.sim.frames import laser_spots_laser, noir_frame, stripe_spots, thermal_frame
+from lasertherm.sim.raycast import Primitive, cast
+from lasertherm.sim.render import BeamCast, CameraRenderer, LaserRenderer, project_cv
+from lasertherm.sim.rig import SimRig, make_transform, proper_rotation, rot
+from lasertherm.sim.scene import (
+    BoardSpec,
+    Materials,
+    Scene,
+    build_room,
+    target_primitive,
+)
+
+Array = npt.NDArray[np.float64]
+K = TypeVar("K")
+
+TOPICS = {
+    "scan": "/scan",
+    "thermal": "/thermal/image_raw",
+    "thermal_info": "/thermal/camera_info",
+    "noir": "/noir/image_raw",
+    "noir_info": "/noir/camera_info",
+}
+
+
+@dataclass
+class Session:
+    """A simulated recording held in memory.
+
+    Attributes:
+        kind: ``"extrinsics"``, ``"intrinsics"`` or ``"fusion"``.
+        rig: the rig that recorded it (true cameras and transforms).
+        scans, thermal, noir: the messages, each in stamp order.
+        truth: YAML-able mapping (``T_camera_laser`` 4×4 nested list, ``T_noir_laser``, ``intrinsics``,
+            and per session kind ``poses`` / ``views`` / ``persons``), see docs/simulator.md.
+        truth_rows: fusion: one row per scan (``stamp``, ``stamp_ns``, ``n_persons``, ``nearest_range_m``,
+            ``nearest_bearing_deg``, ``n_persons_total``); empty for the other kinds.
+        target: the calibration target (extrinsics), board: the circle grid (intrinsics).
+    """
+
+    kind: str
+    rig: SimRig
+    scans: list[LaserScan] = field(default_factory=list)
+    thermal: list[ThermalFrame] = field(default_factory=list)
+    noir: list[Image] = field(default_factory=list)
+    truth: dict[str, Any] = field(default_factory=dict)
+    truth_rows: list[dict[str, Any]] = field(default_factory=list)
+    target: Target | None = None
+    board: BoardSpec | None = None
+    seed: int = 0
+
+
+# ---- helpers ---------------------------------------------------------------------------------------
+
+
+def _matrix_list(T: RigidTransform) -> list[list[float]]:
+    return [[float(v) for v in row] for row in T.matrix]
+
+
+def _camera_truth(cam: CameraModel) -> dict[str, Any]:
+    return {
+        "width": cam.width,
+        "height": cam.height,
+        "distortion_model": cam.distortion_model,
+        "K": [[float(v) for v in row] for row in cam.K],
+        "D": [float(v) for v in cam.D],
+        "fx": cam.fx,
+        "fy": cam.fy,
+        "cx": cam.cx,
+        "cy": cam.cy,
+    }
+
+
+def rig_truth(rig: SimRig) -> dict[str, Any]:
+    """The rig part of a session's truth mapping."""
+    rvec, tvec = rig.T_camera_laser.as_rvec_tvec()
+    return {
+        "T_camera_laser": _matrix_list(rig.T_camera_laser),
+        "rvec_camera_laser": [float(v) for v in rvec],
+        "tvec_camera_laser": [float(v) for v in tvec],
+        "T_noir_laser": _matrix_list(rig.T_noir_laser),
+        "T_camera_noir": _matrix_list(rig.T_camera_laser @ rig.T_noir_laser.inverse()),
+        "T_world_laser": _matrix_list(rig.T_world_laser),
+        "intrinsics": {"thermal": _camera_truth(rig.thermal), "noir": _camera_truth(rig.noir)},
+        "laser": {
+            "n_beams": rig.laser.n_beams,
+            "rate_hz": rig.laser.rate_hz,
+            "range_sigma": rig.laser.range_sigma,
+            "range_max": rig.laser.range_max,
+            "sub_rays": rig.laser.sub_rays,
+        },
+        "thermal": {
+            "rate_hz": rig.thermal_spec.rate_hz,
+            "netd_k": rig.thermal_spec.netd_k,
+            "blur_sigma_px": rig.thermal_spec.blur_sigma_px,
+            "encoding": "mono16 optris (degC = raw / 10 - 100)",
+        },
+        "noir": {"rate_hz": rig.noir_spec.rate_hz, "stripe_sigma_px": rig.noir_spec.stripe_sigma_px},
+        "topics": dict(TOPICS),
+    }
+
+
+def _stamps(rig: SimRig, duration_s: float, rate_hz: float, offset_s: float) -> list[tuple[float, int]]:
+    """(time since start s, stamp_ns) at ``rate_hz`` over ``[0, duration_s]``, starting at ``offset_s``."""
+    n = int(np.floor((duration_s - offset_s) * rate_hz + 1e-9)) + 1 if duration_s >= offset_s else 0
+    out = []
+    for i in range(n):
+        t = offset_s + i / rate_hz
+        out.append((t, rig.stamp0_ns + round(t * 1e9)))
+    return out
+
+
+def _progress(items: Sequence[K], desc: str, enabled: bool) -> Iterable[K]:
+    if not enabled:
+        return items
+    from tqdm import tqdm
+
+    bar: Iterable[K] = tqdm(items, desc=desc, unit="msg", leave=False)
+    return bar
+
+
+class _Cache:
+    """Memoise noiseless renders by a key (still pose index); ``None`` keys are not stored."""
+
+    def __init__(self) -> None:
+        self.store: dict[Any, Any] = {}
+
+    def get(self, key: Any, make: Callable[[], Any]) -> Any:
+        if key is None:
+            return make()
+        if key not in self.store:
+            self.store[key] = make()
+        return self.store[key]
+
+
+@dataclass
+class _Sensors:
+    """Renderers of one static scene for the rig."""
+
+    rig: SimRig
+    scene: Scene
+    laser: LaserRenderer
+    thermal: CameraRenderer
+    noir: CameraRenderer | None
+    noir_ambient_dn: float
+
+    @classmethod
+    def build(
+        cls, rig: SimRig, scene: Scene, with_noir: bool, noir_ambient_dn: float | None = None
+    ) -> _Sensors:
+        mats = scene.materials
+        laser = LaserRenderer(rig.laser, rig.T_world_laser, scene.static, mats.table("reflectivity"))
+        thermal = CameraRenderer(
+            rig.thermal,
+            rig.T_world_camera,
+            scene.static,
+            mats.table("temperature_c"),
+            rig.thermal_spec.supersample,
+        )
+        amb = rig.noir_spec.ambient_dn if noir_ambient_dn is None else noir_ambient_dn
+        noir = (
+            CameraRenderer(
+                rig.noir,
+                rig.T_world_noir,
+                scene.static,
+                mats.table("albedo") * amb,
+                rig.noir_spec.supersample,
+            )
+            if with_noir
+            else None
+        )
+        return cls(rig, scene, laser, thermal, noir, amb)
+
+    def noir_image(
+        self,
+        dynamic: Sequence[Primitive],
+        geom: BeamCast | None,
+        rng: np.random.Generator,
+        stamp_ns: int,
+        ambient: Array | None = None,
+    ) -> Image:
+        assert self.noir is not None
+        rig = self.rig
+        amb = self.noir.render(dynamic) if ambient is None else ambient
+        if geom is None:
+            spots, wts = np.zeros((0, 3)), np.zeros(0)
+        else:
+            p_laser, ok = laser_spots_laser(geom, rig.laser)
+            vis = np.zeros(ok.size, dtype=bool)
+            idx = np.nonzero(ok)[0]
+            # only the spots that can be in the NoIR image are tested for visibility
+            p_noir = rig.T_noir_laser.apply(p_laser[idx])
+            cand = idx[p_noir[:, 2] > 0.05]
+            if cand.size:
+                vis[cand] = self.noir.visible(rig.T_world_laser.apply(p_laser[cand]), dynamic)
+            spots, wts = stripe_spots(
+                geom, rig.laser, rig.T_noir_laser, vis, self.scene.materials.table("reflectivity")
+            )
+        return noir_frame(amb, rig.noir, rig.noir_spec, rng, stamp_ns, spots, wts)
+
+
+# ---- extrinsics ------------------------------------------------------------------------------------
+
+
+def plane_cut(tri_laser: Array) -> Array | None:
+    """The segment (2, 3) where a triangle (3, 3), laser frame, crosses the scan plane ``z = 0``; ``None`` if
+    it does not."""
+    pts = []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        za, zb = tri_laser[a, 2], tri_laser[b, 2]
+        if (za < 0) != (zb < 0):
+            s = za / (za - zb)
+            pts.append(tri_laser[a] + s * (tri_laser[b] - tri_laser[a]))
+    if len(pts) != 2:
+        return None
+    return np.array(pts)
+
+
+def _in_image(cam: CameraModel, p_cam: Array, margin: float) -> bool:
+    if np.any(p_cam[:, 2] < 0.2):
+        return False
+    uv = project_cv(cam, p_cam)
+    return bool(
+        np.all(uv[:, 0] >= -0.5 + margin)
+        and np.all(uv[:, 0] <= cam.width - 0.5 - margin)
+        and np.all(uv[:, 1] >= -0.5 + margin)
+        and np.all(uv[:, 1] <= cam.height - 0.5 - margin)
+    )
+
+
+def check_target_pose(
+    rig: SimRig,
+    target: Target,
+    T_laser_target: RigidTransform,
+    scene: Scene | None = None,
+    with_noir: bool = True,
+    margin_px: float = 6.0,
+) -> list[str]:
+    """Reasons why a target pose does not show what an extrinsics recording needs (empty list: fine):
+    every vertex inside the thermal (and NoIR) image, the scan plane crossing every triangle over at least
+    30 % of its extent and away from its vertices, the target inside the room and seen by camera and laser."""
+    reasons = []
+    tri_l = T_laser_target.apply(target.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
+    v_l = tri_l.reshape(-1, 3)
+    if not _in_image(rig.thermal, rig.T_camera_laser.apply(v_l), margin_px):
+        reasons.append("a vertex is outside the thermal image")
+    if with_noir and not _in_image(rig.noir, rig.T_noir_laser.apply(v_l), margin_px):
+        reasons.append("a vertex is outside the NoIR image")
+    cuts = []
+    for k, tri in enumerate(tri_l):
+        cut = plane_cut(tri)
+        if cut is None:
+            reasons.append(f"the scan plane misses triangle {k}")
+            continue
+        extent = max(np.linalg.norm(tri[i] - tri[j]) for i in range(3) for j in range(3))
+        e0, e1 = tri[1] - tri[0], tri[2] - tri[0]
+        h = np.linalg.norm(np.cross(e0, e1)) / extent  # triangle height over its longest side
+        if np.linalg.norm(cut[1] - cut[0]) < 0.3 * h:
+            reasons.append(f"the scan crosses triangle {k} too near a vertex")
+        if np.min(np.linalg.norm(cut[:, None, :] - tri[None], axis=2)) < 0.03:
+            reasons.append(f"the scan crosses triangle {k} within 3 cm of a vertex")
+        cuts.append(cut)
+    if cuts and not _in_image(rig.thermal, rig.T_camera_laser.apply(np.concatenate(cuts)), margin_px):
+        reasons.append("the scan line on the target is outside the thermal image")
+    if scene is not None:
+        v_w = rig.T_world_laser.apply(v_l)
+        if np.any(v_w < scene.room_lo + 0.05) or np.any(v_w > scene.room_hi - 0.05):
+            reasons.append("the target leaves the room")
+        else:
+            o = np.broadcast_to(rig.T_world_camera.t, v_w.shape)
+            d = v_w - o
+            dist = np.linalg.norm(d, axis=1)
+            hits = cast(np.ascontiguousarray(o), d / dist[:, None], scene.static[1:])
+            if np.any(hits.t < dist):
+                reasons.append("furniture hides the target from the camera")
+            for cut in cuts:
+                pw = rig.T_world_laser.apply(cut)
+                o = np.broadcast_to(rig.T_world_laser.t, pw.shape)
+                d = pw - o
+                dist = np.linalg.norm(d, axis=1)
+                if np.any(cast(np.ascontiguousarray(o), d / dist[:, None], scene.static[1:]).t < dist):
+                    reasons.append("furniture hides the target from the laser")
+    return reasons
+
+
+def target_pose(
+    target: Target, distance: float, bearing: float, yaw: float, pitch: float, roll: float, height_frac: float
+) -> RigidTransform:
+    """``T_laser_target`` of a target facing the laser (its +x towards the laser) at ``bearing``, turned by
+    ``yaw`` about its vertical axis and tilted by ``pitch`` (about its y) and ``roll`` (about its x); the
+    anchor point (vertex centroid in x, y; ``height_frac`` of the z extent) lies in the scan plane at
+    ``distance`` (radians, metres)."""
+    v = target.vertices()
+    anchor = np.array([v[:, 0].mean(), v[:, 1].mean(), v[:, 2].min() + height_frac * np.ptp(v[:, 2])])
+    R = proper_rotation(rot("z", bearing + np.pi + yaw) @ rot("y", pitch) @ rot("x", roll))
+    p = distance * np.array([np.cos(bearing), np.sin(bearing), 0.0])
+    return make_transform(R, p - R @ anchor)
+
+
+def sample_target_poses(
+    rig: SimRig,
+    target: Target,
+    n_poses: int,
+    rng: np.random.Generator,
+    *,
+    scene: Scene | None = None,
+    distance_range: tuple[float, float] = (1.2, 3.0),
+    bearing_range_deg: float = 22.0,
+    yaw_range_deg: float = 30.0,
+    tilt_range_deg: float = 15.0,
+    degenerate: bool = False,
+    with_noir: bool = True,
+    max_tries: int = 400,
+) -> list[RigidTransform]:
+    """Still poses of the target, varied in distance (stratified over ``distance_range``), bearing,
+    yaw (±``yaw_range_deg``) and tilts (pitch, roll ±``tilt_range_deg``); each passes
+    :func:`check_target_pose`. ``degenerate=True``: every pose has the same orientation (upright, facing the
+    laser's x axis), only the position varies — a set that cannot fix all six degrees of freedom."""
+    d_lo, d_hi = distance_range
+    strata = (np.arange(n_poses) + rng.uniform(0.1, 0.9, n_poses)) / max(n_poses, 1)
+    distances = d_lo + (d_hi - d_lo) * rng.permutation(strata)
+    poses: list[RigidTransform] = []
+    for k in range(n_poses):
+        for _ in range(max_tries):
+            d = float(distances[k])
+            b = np.deg2rad(rng.uniform(-bearing_range_deg, bearing_range_deg))
+            if degenerate:
+                yaw, pitch, roll, hf = -b, 0.0, 0.0, 0.35
+            else:
+                yaw = np.deg2rad(rng.uniform(-yaw_range_deg, yaw_range_deg))
+                pitch = np.deg2rad(rng.uniform(-tilt_range_deg, tilt_range_deg))
+                roll = np.deg2rad(rng.uniform(-tilt_range_deg, tilt_range_deg))
+                hf = rng.uniform(0.3, 0.7)
+            T = target_pose(target, d, b, yaw, pitch, roll, hf)
+            if not check_target_pose(rig, target, T, scene, with_noir):
+                poses.append(T)
+                break
+            # the distance may be too near for a large target: let it drift outwards
+            distances[k] = min(d_hi * 1.5, d * 1.01 + 0.005)
+        else:
+            raise InputError(
+                f"could not place the target in view for pose {k}; use a smaller target or a wider range "
+                "of distances"
+            )
+    return poses
+
+
+class PoseTimeline:
+    """Still poses of ``still_s`` each, linked by ``move_s`` of motion (smooth-step translation, slerp)."""
+
+    def __init__(self, poses: Sequence[RigidTransform], still_s: float, move_s: float) -> None:
+        self.poses = list(poses)
+        self.still_s = still_s
+        self.move_s = move_s
+        self.period = still_s + move_s
+        self.duration = len(self.poses) * still_s + max(len(self.poses) - 1, 0) * move_s
+
+    def window(self, k: int) -> tuple[float, float]:
+        return k * self.period, k * self.period + self.still_s
+
+    def at(self, t: float) -> tuple[RigidTransform, int | None]:
+        """Pose at time ``t`` (s since start) and the still-pose index (``None`` while moving)."""
+        k = int(np.clip(np.floor(t / self.period), 0, len(self.poses) - 1))
+        tau = t - k * self.period
+        if tau <= self.still_s or k == len(self.poses) - 1:
+            return self.poses[k], k
+        s = (tau - self.still_s) / self.move_s
+        s = s * s * (3 - 2 * s)
+        A, B = self.poses[k], self.poses[k + 1]
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([A.R, B.R])))
+        R = proper_rotation(slerp([s]).as_matrix()[0])
+        return make_transform(R, (1 - s) * A.t + s * B.t), None
+
+
+def simulate_extrinsics(
+    rig: SimRig,
+    target: Target | None = None,
+    *,
+    n_poses: int = 12,
+    seed: int = 0,
+    range_sigma: float | None = None,
+    with_noir: bool = True,
+    still_s: float = 1.5,
+    move_s: float = 0.7,
+    degenerate: bool = False,
+    distance_range: tuple[float, float] = (1.2, 3.0),
+    yaw_range_deg: float = 30.0,
+    tilt_range_deg: float = 15.0,
+    hinge_gap: float | None = None,
+    poses: Sequence[RigidTransform] | None = None,
+    room_temp_c: float = 20.0,
+    radiator: bool = False,
+    progress: bool = False,
+) -> Session:
+    """An extrinsics recording: the heated V target held still at ``n_poses`` poses for ``still_s`` each
+    and carried between them for ``move_s`` while scans (50 Hz), thermal frames and NoIR frames stream on.
+
+    Args:
+        target: the target (default: :func:`default_target`, 45 °C plates); ``hinge_gap`` (metres) builds the
+            default target with a slit along the hinge (a cold line in the image, beams through at the apex).
+        range_sigma: overrides the rig's laser range noise (metres).
+        degenerate: all poses at one orientation (see :func:`sample_target_poses`).
+        poses: explicit ``T_laser_target`` still poses instead of sampled ones.
+    Truth: ``poses`` (per still pose: ``T_laser_target``, ``T_camera_target``, ``T_noir_target``,
+    ``start_ns``, ``end_ns``) besides the rig truth.
+    """
+    if target is None:
+        target = default_target(gap=hinge_gap or 0.0)
+    elif hinge_gap:
+        raise InputError("give either a target or hinge_gap (which builds the default target), not both")
+    if range_sigma is not None:
+        rig = rig.with_range_sigma(range_sigma)
+    rng_scene = np.random.default_rng([seed, 1])
+    rng = np.random.default_rng([seed, 2])
+    mats = Materials()
+    scene = build_room(mats, room_temp_c=room_temp_c, radiator=radiator)
+    target_primitive(target, RigidTransform.identity(), mats)  # register the plate material
+    if poses is None:
+        poses = sample_target_poses(
+            rig,
+            target,
+            n_poses,
+            rng_scene,
+            scene=scene,
+            distance_range=distance_range,
+            yaw_range_deg=yaw_range_deg,
+            tilt_range_deg=tilt_range_deg,
+            degenerate=degenerate,
+            with_noir=with_noir,
+        )
+    timeline = PoseTimeline(poses, still_s, move_s)
+    sensors = _Sensors.build(rig, scene, with_noir)
+
+    def dynamic_at(t: float) -> tuple[list[Primitive], int | None]:
+        T, key = timeline.at(t)
+        return [target_primitive(target, rig.T_world_laser @ T, mats)], key
+
+    session = Session("extrinsics", rig, target=target, seed=seed)
+    _stream(session, sensors, timeline.duration, dynamic_at, rng, with_noir, progress)
+    truth = rig_truth(rig)
+    truth["kind"] = "extrinsics"
+    truth["seed"] = seed
+    truth["target"] = target.to_dict()
+    truth["degenerate"] = bool(degenerate)
+    truth["poses"] = []
+    for k, T in enumerate(timeline.poses):
+        t0, t1 = timeline.window(k)
+        truth["poses"].append(
+            {
+                "index": k,
+                "T_laser_target": _matrix_list(T),
+                "T_camera_target": _matrix_list(rig.T_camera_laser @ T),
+                "T_noir_target": _matrix_list(rig.T_noir_laser @ T),
+                "start_ns": rig.stamp0_ns + round(t0 * 1e9),
+                "end_ns": rig.stamp0_ns + round(t1 * 1e9),
+                "start_s": t0,
+                "end_s": t1,
+            }
+        )
+    session.truth = truth
+    return session
+
+
+def _render_fn(renderer: CameraRenderer, dyn: list[Primitive], n: int | None) -> Callable[[], Array]:
+    def make() -> Array:
+        return renderer.render(dyn, n)
+
+    return make
+
+
+def _stream(
+    session: Session,
+    sensors: _Sensors,
+    duration: float,
+    dynamic_at: Callable[[float], tuple[list[Primitive], Any]],
+    rng: np.random.Generator,
+    with_noir: bool,
+    progress: bool,
+    scan_hook: Callable[[float, int, BeamCast, list[Primitive]], None] | None = None,
+) -> None:
+    """Scans, thermal and NoIR frames over ``duration`` seconds; noiseless renders memoised per key."""
+    rig = sensors.rig
+    geo_cache, th_cache, nr_cache = _Cache(), _Cache(), _Cache()
+
+    def geometry(dyn: list[Primitive], key: Any) -> BeamCast:
+        result: BeamCast = geo_cache.get(key, lambda: sensors.laser.geometry(dyn))
+        return result
+
+    for t, stamp in _progress(_stamps(rig, duration, rig.laser.rate_hz, 0.0), "scans", progress):
+        dyn, key = dynamic_at(t)
+        geom = geometry(dyn, key)
+        session.scans.append(sensors.laser.scan(geom, stamp, rng))
+        if scan_hook is not None:
+            scan_hook(t, stamp, geom, dyn)
+    for t, stamp in _progress(_stamps(rig, duration, rig.thermal_spec.rate_hz, 0.013), "thermal", progress):
+        dyn, key = dynamic_at(t)
+        values = th_cache.get(key, _render_fn(sensors.thermal, dyn, None if key is not None else 4))
+        session.thermal.append(thermal_frame(values, rig.thermal_spec, rng, stamp))
+    if with_noir and sensors.noir is not None:
+        for t, stamp in _progress(_stamps(rig, duration, rig.noir_spec.rate_hz, 0.007), "noir", progress):
+            dyn, key = dynamic_at(t)
+            amb = nr_cache.get(key, _render_fn(sensors.noir, dyn, None if key is not None else 2))
+            session.noir.append(sensors.noir_image(dyn, geometry(dyn, key), rng, stamp, amb))
