@@ -116,6 +116,32 @@ def _moving_mean(r: FloatArray, k: int) -> FloatArray:
     return out
 
 
+def _fit_parabola(x: FloatArray, y: FloatArray) -> tuple[float, float, float]:
+    """Least-squares ``y = c0 + c1 x + c2 x²`` via the 3x3 normal equations (x scaled to [-1, 1])."""
+    scale = float(np.max(np.abs(x))) or 1.0
+    xs = x / scale
+    x2 = xs * xs
+    n = float(xs.size)
+    s1, s2, s3, s4 = float(xs.sum()), float(x2.sum()), float(x2 @ xs), float(x2 @ x2)
+    b0, b1, b2 = float(y.sum()), float(y @ xs), float(y @ x2)
+    # Cramer's rule on the symmetric 3x3 system [[n, s1, s2], [s1, s2, s3], [s2, s3, s4]] c = b
+    det = n * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2)
+    if abs(det) < 1e-12 * max(1.0, n * s4 * s2):
+        return b0 / n, 0.0, 0.0
+    c0 = (b0 * (s2 * s4 - s3 * s3) - s1 * (b1 * s4 - s3 * b2) + s2 * (b1 * s3 - s2 * b2)) / det
+    c1 = (n * (b1 * s4 - s3 * b2) - b0 * (s1 * s4 - s3 * s2) + s2 * (s1 * b2 - b1 * s2)) / det
+    c2 = (n * (s2 * b2 - b1 * s3) - s1 * (s1 * b2 - b1 * s2) + b0 * (s1 * s3 - s2 * s2)) / det
+    return c0, c1 / scale, c2 / (scale * scale)
+
+
+def _median(a: npt.NDArray[np.float32]) -> float:
+    n = a.size
+    part = np.partition(a, n // 2)
+    if n % 2:
+        return float(part[n // 2])
+    return 0.5 * (float(part[n // 2]) + float(np.max(part[: n // 2])))
+
+
 def nearest_point(angle_rad: FloatArray, range_m: FloatArray, front_depth_m: float) -> tuple[float, float]:
     """Robust nearest point of a convex body seen as consecutive beams ``(angle_rad, range_m)`` (N,).
 
@@ -143,9 +169,7 @@ def nearest_point(angle_rad: FloatArray, range_m: FloatArray, front_depth_m: flo
             hi += 1
     x = angle_rad[lo : hi + 1] - angle_rad[i0]
     y = range_m[lo : hi + 1]
-    A = np.stack([np.ones_like(x), x, x * x], axis=1)
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    c0, c1, c2 = (float(c) for c in coef)
+    c0, c1, c2 = _fit_parabola(x, y)
     xlo, xhi = float(min(x[0], x[-1])), float(max(x[0], x[-1]))
     if c2 > 0:
         xv = min(max(-c1 / (2 * c2), xlo), xhi)
@@ -209,7 +233,6 @@ def detect_persons(
     near_hot = _dist_to_marked(beams.index, beams.index[hot]) <= rim_beams
 
     persons: list[PersonDetection] = []
-    angles_all = scan.angles
     for L in np.unique(lab[warm]):
         s, e = int(starts[L]), int(ends[L])
         in_c = lab == L
@@ -243,7 +266,7 @@ def detect_persons(
             verdict(False, "not warm", warm_fraction=frac)
             continue
         r_c = r_all[s:e]
-        a_c = angles_all[vidx[s:e]]
+        a_c = scan.angle_min + scan.angle_increment * vidx[s:e]
         x_c = r_c * np.cos(a_c)
         y_c = r_c * np.sin(a_c)
         width = float(np.hypot(x_c[-1] - x_c[0], y_c[-1] - y_c[0]))
@@ -251,7 +274,7 @@ def detect_persons(
             verdict(False, "implausible width", width_m=width)
             continue
         rng, bearing = nearest_point(a_c, r_c, config.front_depth_m)
-        temp = float(np.median(t[warm_core]))
+        temp = _median(t[warm_core])
         verdict(True, "person", width_m=width, warm_fraction=frac)
         persons.append(
             PersonDetection(
@@ -259,7 +282,7 @@ def detect_persons(
                 bearing_rad=bearing,
                 temperature_c=temp,
                 width_m=width,
-                centroid_laser=np.array([float(np.mean(x_c)), float(np.mean(y_c))]),
+                centroid_laser=np.array([float(x_c.sum()) / x_c.size, float(y_c.sum()) / y_c.size]),
                 beam_first=first_beam,
                 beam_last=last_beam,
                 n_beams=e - s,

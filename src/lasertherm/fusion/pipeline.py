@@ -198,14 +198,15 @@ class FusionPipeline:
         half = max(abs(left), abs(right)) + np.radians(5.0)
         self._bz_bearings = np.linspace(axis - half, axis + half, 73)
         self._bz_ranges = blind_zone_ranges(camera, T_camera_laser, self._bz_bearings)
+        self._bz_fin = np.flatnonzero(np.isfinite(self._bz_ranges))
 
     def blind_zone_at(self, bearing_rad: float) -> float:
         """Blind-zone range at a bearing (interpolated from a table over the horizontal field of view)."""
-        b = float(np.angle(np.exp(1j * (bearing_rad - self._bz_bearings[36])))) + self._bz_bearings[36]
-        fin = np.isfinite(self._bz_ranges)
-        if not np.any(fin) or b < self._bz_bearings[0] or b > self._bz_bearings[-1]:
+        c = float(self._bz_bearings[self._bz_bearings.size // 2])
+        b = (bearing_rad - c + np.pi) % (2 * np.pi) - np.pi + c
+        if b < self._bz_bearings[0] or b > self._bz_bearings[-1] or self._bz_fin.size == 0:
             return self.blind_zone_m
-        return float(np.interp(b, self._bz_bearings[fin], self._bz_ranges[fin]))
+        return float(np.interp(b, self._bz_bearings[self._bz_fin], self._bz_ranges[self._bz_fin]))
 
     def process(self, scan: LaserScan, frame: ThermalFrame | npt.NDArray[np.float32]) -> FusionResult:
         """Fuse one scan with one thermal frame (``ThermalFrame`` or an (H, W) °C array)."""

@@ -88,11 +88,10 @@ def sample_bilinear(image: npt.NDArray[np.float32], uv: FloatArray) -> npt.NDArr
     fv = v - v0
     u1 = np.minimum(u0 + 1, w - 1)
     v1 = np.minimum(v0 + 1, h - 1)
-    img = image.astype(np.float64, copy=False)
-    t00 = img[v0, u0]
-    t01 = img[v0, u1]
-    t10 = img[v1, u0]
-    t11 = img[v1, u1]
+    t00 = image[v0, u0].astype(np.float64)
+    t01 = image[v0, u1].astype(np.float64)
+    t10 = image[v1, u0].astype(np.float64)
+    t11 = image[v1, u1].astype(np.float64)
     top = t00 + (t01 - t00) * fu
     bottom = t10 + (t11 - t10) * fu
     out = top + (bottom - top) * fv
@@ -100,7 +99,7 @@ def sample_bilinear(image: npt.NDArray[np.float32], uv: FloatArray) -> npt.NDArr
     if np.any(bad):
         un = np.rint(u[bad]).astype(np.intp)
         vn = np.rint(v[bad]).astype(np.intp)
-        out[bad] = img[vn, un]
+        out[bad] = image[vn, un]
     return np.asarray(out, dtype=np.float32)
 
 
