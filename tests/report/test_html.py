@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from lasertherm.report.html import Report, esc, format_cell, slugify
+from lasertherm.report.html import Badge, Report, esc, format_cell, slugify
 
 
 def tiny_png(width: int = 2, height: int = 2) -> bytes:
@@ -165,3 +165,13 @@ def test_write_failure_leaves_no_file(tmp_path: Path, monkeypatch: pytest.Monkey
     with pytest.raises(RuntimeError):
         rep.write(tmp_path / "report.html")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_badge_cells() -> None:
+    rep = Report("x")
+    rep.section("a").table(
+        ["stage", "status"], [["fuse", Badge("ok <1>", "good")], ["noir", Badge("missing", "na")]]
+    )
+    page = rep.render()
+    assert '<span class="badge badge-good">ok &lt;1&gt;</span>' in page
+    assert '<span class="badge badge-na">missing</span>' in page

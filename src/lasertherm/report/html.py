@@ -26,7 +26,20 @@ from lasertherm.io.files import write_text_atomic
 
 Status = Literal["good", "warn", "bad", "info", "na"]
 NoticeKind = Literal["info", "warn", "missing"]
-Cell = str | int | float | None
+
+
+@dataclass(frozen=True)
+class Badge:
+    """A table cell shown as a coloured pill (e.g. a stage's status)."""
+
+    text: str
+    status: Status = "info"
+
+    def html(self) -> str:
+        return f'<span class="badge badge-{self.status}">{esc(self.text)}</span>'
+
+
+Cell = str | int | float | Badge | None
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -42,7 +55,7 @@ def slugify(text: str) -> str:
     return s or "sec"
 
 
-def format_cell(value: Cell, precision: int = 3) -> str:
+def format_cell(value: str | int | float | None, precision: int = 3) -> str:
     """Table cell text: ``None`` -> an en dash, floats with ``precision`` decimals, the rest ``str``."""
     if value is None:
         return "–"
@@ -99,6 +112,9 @@ class Table:
         for row in self.rows:
             cells = []
             for c in row:
+                if isinstance(c, Badge):
+                    cells.append(f"<td>{c.html()}</td>")
+                    continue
                 cls = ' class="num"' if isinstance(c, int | float) and not isinstance(c, bool) else ""
                 cells.append(f"<td{cls}>{esc(format_cell(c, self.precision))}</td>")
             body.append("<tr>" + "".join(cells) + "</tr>")
@@ -342,7 +358,7 @@ text-decoration:none;font-size:14px}
 .toc-n{color:var(--muted);font-variant-numeric:tabular-nums;min-width:1.2em}
 .toc li.toc-na a{color:var(--na);text-decoration:line-through}
 main{min-width:0}
-.scorecard{display:grid;grid-template-columns:repeat(auto-fill,minmax(190px,1fr));gap:12px;
+.scorecard{display:grid;grid-template-columns:repeat(auto-fill,minmax(165px,1fr));gap:12px;
 margin-bottom:22px}
 .score{display:block;background:var(--card);border:1px solid var(--line);
 border-left:5px solid var(--info);
@@ -381,6 +397,10 @@ details{margin:10px 0}summary{cursor:pointer;color:var(--info);font-size:14px}
 .notice{border-radius:8px;padding:10px 14px;margin:10px 0;font-size:14px}
 .notice-info{background:#e7f5ff;color:#1864ab}.notice-warn{background:#fff4e6;color:#a34700}
 .notice-missing{background:#f1f3f5;color:#495057;border:1px dashed #adb5bd}
+.badge{display:inline-block;padding:1px 9px;border-radius:999px;font-size:12px;font-weight:600;
+background:#e7f5ff;color:#1864ab}
+.badge-good{background:#ebfbee;color:#2b8a3e}.badge-bad{background:#fff5f5;color:#c92a2a}
+.badge-warn{background:#fff4e6;color:#d9480f}.badge-na{background:#f1f3f5;color:#868e96}
 footer{color:var(--muted);font-size:12.5px;padding:8px 2px 30px}
 @media (max-width:900px){.layout{grid-template-columns:1fr}.toc{position:static}}
 @media print{.toc{display:none}.layout{display:block}.section{break-inside:avoid-page}}

@@ -1,0 +1,154 @@
+"""Figures of the demo report that no other report module provides (PNG bytes, matplotlib Agg).
+
+The per-command figures come from their own modules (``intrinsics_figures``, ``extrinsics_figures``,
+``overlay``, ``agreement_plot``, written by the commands' ``--report`` / ``--overlay-dir`` / ``--plot``
+options). This module draws what only the demo knows: the calibration error of both extrinsic methods
+against the simulator's truth, the nearest-person range over time (truth against fused), and the time spent
+per stage. Every function returns the PNG file content as ``bytes``.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import numpy.typing as npt
+from matplotlib.figure import Figure
+
+#: Colours shared by the demo figures (target method, NoIR method, truth, measured).
+COLOURS = {"target": "#d9480f", "noir": "#1c7ed6", "truth": "#343a40", "measured": "#d9480f"}
+STATUS_COLOURS = {"ok": "#2b8a3e", "failed": "#c92a2a", "missing": "#adb5bd", "skipped": "#ced4da"}
+
+
+def figure_png(fig: Figure, dpi: int = 110) -> bytes:
+    """Render ``fig`` to PNG bytes and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def image_png(image: npt.NDArray[np.generic]) -> bytes:
+    """PNG bytes of an (H, W) or (H, W, 3) BGR uint8 image (OpenCV's order)."""
+    import cv2
+
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image))
+    if not ok:
+        raise ValueError("image could not be encoded as PNG")
+    return bytes(buf.tobytes())
+
+
+@dataclass(frozen=True)
+class MethodError:
+    """Error of one extrinsic calibration against the truth.
+
+    Attributes:
+        method: method name (``target``, ``noir``).
+        rotation_deg: angle of ``R_est^T R_true``, degrees.
+        translation_mm: ``|t_est - t_true|``, millimetres.
+        rotation_goal_deg, translation_goal_mm: the acceptance goal drawn as a tick (None: none).
+    """
+
+    method: str
+    rotation_deg: float
+    translation_mm: float
+    rotation_goal_deg: float | None = None
+    translation_goal_mm: float | None = None
+
+
+def calibration_error_chart(errors: Sequence[MethodError]) -> bytes:
+    """Two bar panels (rotation error in °, translation error in mm), one bar per method, goals marked."""
+    fig, axes = plt.subplots(1, 2, figsize=(7.6, 3.0), dpi=110)
+    names = [e.method for e in errors]
+    x = np.arange(len(errors))
+    colours = [COLOURS.get(n, "#868e96") for n in names]
+    panels = (
+        ("rotation error [°]", [e.rotation_deg for e in errors], [e.rotation_goal_deg for e in errors]),
+        (
+            "translation error [mm]",
+            [e.translation_mm for e in errors],
+            [e.translation_goal_mm for e in errors],
+        ),
+    )
+    for ax, (label, values, goals) in zip(axes, panels, strict=True):
+        bars = ax.bar(x, values, color=colours, width=0.55)
+        for xi, g in zip(x, goals, strict=True):
+            if g is not None:
+                ax.hlines(g, xi - 0.38, xi + 0.38, colors="#212529", linestyles="--", lw=1.2)
+                ax.text(xi + 0.4, g, "goal", va="center", fontsize=7.5, color="#495057")
+        top = max([*values, *[g for g in goals if g is not None], 1e-9])
+        for b, v in zip(bars, values, strict=True):
+            ax.text(
+                b.get_x() + b.get_width() / 2,
+                v + 0.02 * top,
+                f"{v:.3g}",
+                ha="center",
+                va="bottom",
+                fontsize=8.5,
+            )
+        ax.set_xticks(x, names)
+        ax.set_ylim(0, top * 1.25)
+        ax.set_title(label, fontsize=10)
+        ax.grid(axis="y", alpha=0.25)
+        ax.spines[["top", "right"]].set_visible(False)
+    fig.suptitle("Extrinsic calibration error against the simulator's truth", fontsize=10.5)
+    fig.tight_layout()
+    return figure_png(fig)
+
+
+def range_timeline_chart(
+    t_s: npt.ArrayLike,
+    truth_m: npt.ArrayLike,
+    measured_m: npt.ArrayLike,
+    blind_zone_m: float | None = None,
+) -> bytes:
+    """Nearest-person range over time: truth (line) and fused (dots); frames with no detection as ticks.
+
+    ``t_s`` (N,) seconds since the first frame; ``truth_m`` / ``measured_m`` (N,) metres, NaN where there is
+    no person in view / none detected.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    tr = np.asarray(truth_m, dtype=np.float64)
+    me = np.asarray(measured_m, dtype=np.float64)
+    fig, ax = plt.subplots(figsize=(7.6, 3.2), dpi=110)
+    ax.plot(t, tr, color=COLOURS["truth"], lw=1.3, label="truth (nearest person)")
+    ax.scatter(t, me, s=8, color=COLOURS["measured"], zorder=3, label="fused (nearest person)")
+    missed = np.isfinite(tr) & ~np.isfinite(me)
+    if np.any(missed):
+        ax.scatter(t[missed], tr[missed], marker="x", s=18, color="#c92a2a", zorder=4, label="missed")
+    if blind_zone_m is not None and np.isfinite(blind_zone_m):
+        ax.axhspan(0, blind_zone_m, color="#868e96", alpha=0.15, lw=0, label="blind zone")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("range [m]")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.25)
+    ax.legend(fontsize=8, loc="upper left", frameon=False)
+    ax.spines[["top", "right"]].set_visible(False)
+    fig.tight_layout()
+    return figure_png(fig)
+
+
+def stage_timings_chart(names: Sequence[str], seconds: Sequence[float], statuses: Sequence[str]) -> bytes:
+    """Horizontal bars of the wall time per stage, coloured by status (ok / failed / missing / skipped)."""
+    n = len(names)
+    fig, ax = plt.subplots(figsize=(7.6, 0.34 * n + 0.9), dpi=110)
+    y = np.arange(n)[::-1]
+    colours = [STATUS_COLOURS.get(s, "#868e96") for s in statuses]
+    ax.barh(y, seconds, color=colours, height=0.6)
+    top = max([*seconds, 1e-9])
+    for yi, s, st in zip(y, seconds, statuses, strict=True):
+        label = f"{s:.1f} s" if st == "ok" else f"{s:.1f} s · {st}"
+        ax.text(s + 0.01 * top, yi, label, va="center", fontsize=8)
+    ax.set_yticks(y, names, fontsize=8.5)
+    ax.set_xlim(0, top * 1.22)
+    ax.set_xlabel("wall time [s]")
+    ax.grid(axis="x", alpha=0.25)
+    ax.spines[["top", "right"]].set_visible(False)
+    fig.tight_layout()
+    return figure_png(fig)

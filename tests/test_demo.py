@@ -1,0 +1,249 @@
+"""The demo end to end on a SMALL simulated session (quick mode; data simulated by lasertherm.sim).
+
+One run of :func:`lasertherm.demo.run_demo` (module fixture) renders the report; the tests check that every
+section and figure is there, that the figures are the files the commands wrote, and that the numbers in the
+page are the ones the commands printed or wrote (parsed here from the captured stdout and the output files,
+independently of the demo's own bookkeeping). A stage whose module is not in the build must be shown as
+"not available in this build", never faked.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from lasertherm.demo import (
+    SECTION_IDS,
+    STAGES,
+    DemoResult,
+    fmt_cm,
+    fmt_deg,
+    fmt_mm,
+    fmt_pct,
+    fmt_px,
+    run_demo,
+)
+
+STAGE_SECTION = {
+    "intrinsics": "intrinsics",
+    "extrinsics_target": "extrinsics-target",
+    "extrinsics_noir": "extrinsics-noir",
+    "fuse": "fusion",
+    "agreement": "agreement",
+}
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> DemoResult:
+    return run_demo(tmp_path_factory.mktemp("demo"), seed=0, quick=True, progress=False)
+
+
+@pytest.fixture(scope="module")
+def page(demo: DemoResult) -> str:
+    assert demo.report is not None, demo.stage("report").stderr
+    return demo.report.read_text(encoding="utf-8")
+
+
+def text_of(fragment: str) -> str:
+    """Visible text of an HTML fragment (tags dropped, entities decoded, whitespace collapsed)."""
+    return re.sub(r"\s+", " ", html.unescape(re.sub(r"<[^>]+>", " ", fragment)))
+
+
+def section(page: str, sid: str) -> str:
+    m = re.search(rf'<section class="([^"]*)" id="{re.escape(sid)}">(.*?)</section>', page, re.S)
+    assert m, f"section {sid!r} missing"
+    return m.group(0)
+
+
+def tiles(page: str) -> dict[str, str]:
+    """Scorecard tile text by the section it links to (several tiles may link to one section)."""
+    out: dict[str, str] = {}
+    for target, inner in re.findall(r'<a class="score [^"]*" href="#([^"]+)">(.*?)</a>', page, re.S):
+        out[target] = out.get(target, "") + " | " + text_of(inner)
+    return out
+
+
+def embedded(page: str, fig_id: str) -> bytes:
+    m = re.search(
+        rf'<figure class="[^"]*" id="{re.escape(fig_id)}"><img src="data:image/png;base64,([^"]+)"', page
+    )
+    assert m, f"figure {fig_id!r} missing"
+    return base64.b64decode(m.group(1))
+
+
+def printed(demo: DemoResult, key: str, pattern: str) -> list[str]:
+    m = re.search(pattern, demo.stage(key).stdout)
+    assert m, f"{pattern!r} not in what {key} printed:\n{demo.stage(key).stdout}"
+    return list(m.groups())
+
+
+def test_no_stage_failed_and_report_written(demo: DemoResult, page: str) -> None:
+    bad = {s.key: (s.message, s.stderr[-2000:]) for s in demo.stages if s.status == "failed"}
+    assert not bad, bad
+    assert [s.key for s in demo.stages] == [k for k, _ in STAGES]
+    assert demo.report == demo.out_dir / "report.html"
+    assert page.startswith("<!DOCTYPE html>")
+    # self-contained: no scripts, no external references
+    assert "<script" not in page
+    assert not re.search(r"""(src|href)=["'](https?:|//|file:)""", page)
+
+
+def test_every_section_present_and_missing_stages_marked(demo: DemoResult, page: str) -> None:
+    for sid in SECTION_IDS.values():
+        section(page, sid)
+        assert f'href="#{sid}"' in page  # table of contents
+    for key, sid in STAGE_SECTION.items():
+        st = demo.stage(key)
+        sec = text_of(section(page, sid))
+        if st.status == "missing":
+            assert key in demo.missing
+            assert "Not available in this build" in sec
+        elif st.status == "ok":
+            assert "Not available in this build" not in sec
+            assert "unavailable" not in section(page, sid).split(">", 1)[0]
+    # the pipeline table lists every stage with its status
+    pipe = text_of(section(page, "pipeline"))
+    for s in demo.stages:
+        assert s.title in pipe
+    # metadata: seed, versions, timings
+    meta = text_of(section(page, "metadata"))
+    assert re.search(r"\bseed 0\b", meta)
+    assert "lasertherm version" in meta
+    assert "numpy version" in meta
+    assert embedded(page, "stage-timings").startswith(b"\x89PNG")
+
+
+def test_intrinsics_numbers_are_the_printed_ones(demo: DemoResult, page: str) -> None:
+    st = demo.stage("intrinsics")
+    if st.status != "ok":
+        pytest.skip(f"intrinsics stage {st.status}: {st.message}")
+    sec = text_of(section(page, "intrinsics"))
+    (rms,) = printed(demo, "intrinsics", r"RMS reprojection error: ([0-9.]+) px")
+    assert f"{rms} px" in sec
+    fx, fy, cx, cy = printed(
+        demo,
+        "intrinsics",
+        r"fx = ([0-9.]+) ± [0-9.]+\s+fy = ([0-9.]+) ± [0-9.]+\s+cx = ([0-9.]+) .*cy = ([0-9.]+)",
+    )
+    est = yaml.safe_load(st.outputs["camera_yaml"].read_text())
+    K = np.reshape(est["camera_matrix"]["data"], (3, 3))
+    for value, shown in ((K[0, 0], fx), (K[1, 1], fy), (K[0, 2], cx), (K[1, 2], cy)):
+        assert f"{value:.2f}" == shown  # the YAML holds what the command printed
+        assert f"{value:.4f}" in sec  # and the report shows the YAML's value
+    # scorecard: error against the truth, from the written camera YAML and the simulator's camera YAML
+    true = yaml.safe_load(demo.stage("sim_intrinsics").outputs["thermal_yaml"].read_text())
+    Kt = np.reshape(true["camera_matrix"]["data"], (3, 3))
+    tile = tiles(page)["intrinsics"]
+    assert fmt_pct(100 * (K[0, 0] - Kt[0, 0]) / Kt[0, 0]) in tile
+    assert fmt_pct(100 * (K[1, 1] - Kt[1, 1]) / Kt[1, 1]) in tile
+    assert fmt_px(K[0, 2] - Kt[0, 2]) in tile
+    assert fmt_px(K[1, 2] - Kt[1, 2]) in tile
+    # every figure the command wrote is embedded unchanged
+    figs = sorted(st.outputs["report_dir"].glob("*.png"))
+    assert figs
+    for f in figs:
+        assert embedded(page, f"intrinsics-{f.stem}") == f.read_bytes()
+
+
+def _rotation_deg(A: np.ndarray, B: np.ndarray) -> float:
+    c = (np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+@pytest.mark.parametrize("method", ["target", "noir"])
+def test_extrinsics_numbers_are_the_written_ones(demo: DemoResult, page: str, method: str) -> None:
+    st = demo.stage(f"extrinsics_{method}")
+    if st.status != "ok":
+        pytest.skip(f"extrinsics {method} stage {st.status}: {st.message}")
+    out = yaml.safe_load(st.outputs["extrinsics_yaml"].read_text())
+    T = np.asarray(out["T_camera_laser"], dtype=float)
+    sec = text_of(section(page, f"extrinsics-{method}"))
+    for v in T[:3].ravel():
+        assert f"{v:.6f}" in sec
+    truth = yaml.safe_load(demo.stage("sim_extrinsics").outputs["truth_yaml"].read_text())
+    Tt = np.asarray(truth["T_camera_laser"], dtype=float)
+    rot = fmt_deg(_rotation_deg(T, Tt))
+    trans = fmt_mm(1000 * float(np.linalg.norm(T[:3, 3] - Tt[:3, 3])))
+    err = text_of(section(page, "calibration-error"))
+    assert rot in err
+    assert trans in err
+    assert rot in tiles(page)["calibration-error"]
+    assert trans in tiles(page)["calibration-error"]
+    assert embedded(page, "calibration-error-chart").startswith(b"\x89PNG")
+    for f in sorted(st.outputs["report_dir"].glob("*.png")):
+        assert embedded(page, f"extrinsics-{method}-{f.stem}") == f.read_bytes()
+
+
+def _truth_rows(path: Path) -> list[dict[str, Any]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> None:
+    st = demo.stage("fuse")
+    if st.status != "ok":
+        pytest.skip(f"fuse stage {st.status}: {st.message}")
+    sec_html = section(page, "fusion")
+    sec = text_of(sec_html)
+    (blind,) = printed(demo, "fuse", r"blind zone: nearer than ([0-9.]+) m")
+    assert f"{blind} m" in sec
+    # detection rate recomputed here from detections.jsonl and the simulator's truth CSV
+    rows = [json.loads(line) for line in st.outputs["detections"].read_text().splitlines() if line.strip()]
+    truth = {
+        round(float(r["stamp"]), 3): r for r in _truth_rows(demo.stage("sim_fusion").outputs["truth_csv"])
+    }
+    seen = found = 0
+    for r in rows:
+        t = truth.get(round(float(r["stamp"]), 3))
+        if t is not None and int(float(t["n_persons"])) > 0:
+            seen += 1
+            found += bool(r["persons"])
+    assert seen > 0
+    assert f"{100 * found / seen:.1f} %" in tiles(page)["fusion"]
+    # overlay pictures at several distances: files written by fuse --overlay-dir, embedded unchanged
+    overlay_files = {f.read_bytes() for f in st.outputs["overlay_dir"].glob("overlay_*.png")}
+    ids = re.findall(r'id="(overlay-\d+)"', sec_html)
+    assert len(ids) >= min(3, len(overlay_files))
+    for fid in ids:
+        assert embedded(page, fid) in overlay_files
+    assert embedded(page, "fusion-timeline").startswith(b"\x89PNG")
+
+
+def test_agreement_numbers_are_the_printed_ones(demo: DemoResult, page: str) -> None:
+    st = demo.stage("agreement")
+    if st.status != "ok":
+        pytest.skip(f"agreement stage {st.status}: {st.message}")
+    (bias,) = printed(demo, "agreement", r"bias\s+([-+][0-9.]+)")
+    (lo,) = printed(demo, "agreement", r"LoA low\s+([-+][0-9.]+)")
+    (hi,) = printed(demo, "agreement", r"LoA high\s+([-+][0-9.]+)")
+    tile = tiles(page)["agreement"]
+    sec = text_of(section(page, "agreement"))
+    for v in (bias, lo, hi):
+        assert f"{v} cm" in tile
+        assert f"{v} cm" in sec
+    assert fmt_cm(float(bias)) == f"{bias} cm"
+    assert embedded(page, "bland-altman") == st.outputs["plot"].read_bytes()
+    summary = json.loads(st.outputs["json"].read_text())
+    assert f"pairs {summary['n']}" in sec
+
+
+def test_headline_printed_by_the_command(demo: DemoResult) -> None:
+    from lasertherm.demo import headline
+
+    lines = headline(demo)
+    for key in ("intrinsics", "extrinsics_target", "extrinsics_noir", "agreement"):
+        if demo.stage(key).status == "ok":
+            assert lines, key
+    if demo.stage("agreement").status == "ok":
+        (bias,) = printed(demo, "agreement", r"bias\s+([-+][0-9.]+)")
+        assert any(f"bias {bias} cm" in ln for ln in lines)
