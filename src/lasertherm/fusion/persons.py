@@ -266,7 +266,7 @@ def detect_persons(
             verdict(False, "not warm", warm_fraction=frac)
             continue
         r_c = r_all[s:e]
-        a_c = scan.angle_min + scan.angle_increment * vidx[s:e]
+        a_c = np.asarray(scan.angle_min + scan.angle_increment * vidx[s:e], dtype=np.float64)
         x_c = r_c * np.cos(a_c)
         y_c = r_c * np.sin(a_c)
         width = float(np.hypot(x_c[-1] - x_c[0], y_c[-1] - y_c[0]))
