@@ -82,8 +82,8 @@ class DemoSettings:
             return cls(
                 intrinsics_views=10,
                 extrinsics_poses=6,
-                still_s=0.6,
-                move_s=0.3,
+                still_s=0.9,
+                move_s=0.4,
                 fusion_duration_s=4.0,
                 max_views=10,
                 n_overlays=4,

@@ -108,7 +108,8 @@ def range_timeline_chart(
     measured_m: npt.ArrayLike,
     blind_zone_m: float | None = None,
 ) -> bytes:
-    """Nearest-person range over time: truth (line) and fused (dots); frames with no detection as ticks.
+    """Nearest-person range over time: truth (line) and fused (dots), missed frames as crosses; below, the
+    difference fused − truth in cm.
 
     ``t_s`` (N,) seconds since the first frame; ``truth_m`` / ``measured_m`` (N,) metres, NaN where there is
     no person in view / none detected.
@@ -116,7 +117,9 @@ def range_timeline_chart(
     t = np.asarray(t_s, dtype=np.float64)
     tr = np.asarray(truth_m, dtype=np.float64)
     me = np.asarray(measured_m, dtype=np.float64)
-    fig, ax = plt.subplots(figsize=(7.6, 3.2), dpi=110)
+    fig, (ax, ax_err) = plt.subplots(
+        2, 1, figsize=(7.6, 4.2), dpi=110, sharex=True, gridspec_kw={"height_ratios": [3, 1.2]}
+    )
     ax.plot(t, tr, color=COLOURS["truth"], lw=1.3, label="truth (nearest person)")
     ax.scatter(t, me, s=8, color=COLOURS["measured"], zorder=3, label="fused (nearest person)")
     missed = np.isfinite(tr) & ~np.isfinite(me)
@@ -124,12 +127,17 @@ def range_timeline_chart(
         ax.scatter(t[missed], tr[missed], marker="x", s=18, color="#c92a2a", zorder=4, label="missed")
     if blind_zone_m is not None and np.isfinite(blind_zone_m):
         ax.axhspan(0, blind_zone_m, color="#868e96", alpha=0.15, lw=0, label="blind zone")
-    ax.set_xlabel("time [s]")
     ax.set_ylabel("range [m]")
     ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.25)
-    ax.legend(fontsize=8, loc="upper left", frameon=False)
-    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(fontsize=8, loc="best", frameon=False)
+    both = np.isfinite(tr) & np.isfinite(me)
+    ax_err.axhline(0.0, color="#343a40", lw=0.8)
+    ax_err.scatter(t[both], 100.0 * (me[both] - tr[both]), s=6, color=COLOURS["measured"])
+    ax_err.set_ylabel("fused − truth\n[cm]", fontsize=8.5)
+    ax_err.set_xlabel("time [s]")
+    for a in (ax, ax_err):
+        a.grid(alpha=0.25)
+        a.spines[["top", "right"]].set_visible(False)
     fig.tight_layout()
     return figure_png(fig)
 
