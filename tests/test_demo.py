@@ -247,3 +247,21 @@ def test_headline_printed_by_the_command(demo: DemoResult) -> None:
     if demo.stage("agreement").status == "ok":
         (bias,) = printed(demo, "agreement", r"bias\s+([-+][0-9.]+)")
         assert any(f"bias {bias} cm" in ln for ln in lines)
+
+
+def test_command_availability_and_capture(tmp_path: Path) -> None:
+    from lasertherm.demo import command_available, run_command
+
+    assert command_available("agreement")
+    assert not command_available("no-such-command")
+    assert command_available("calibrate-intrinsics", "--pattern", "circles")
+    assert not command_available("calibrate-intrinsics", "--pattern", "hexagons")
+    rc, out, err = run_command(
+        ["agreement", str(tmp_path / "absent.csv"), "--reference", "a", "--measured", "b"]
+    )
+    assert rc == 2
+    assert out == ""
+    assert "does not exist" in err
+    rc, _, err = run_command(["agreement"])  # argparse usage error: captured, not raised
+    assert rc == 2
+    assert "usage" in err
