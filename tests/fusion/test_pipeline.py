@@ -92,3 +92,41 @@ def test_config_validation() -> None:
     with pytest.raises(InputError):
         FusionConfig(min_width_m=2.0)
     assert FusionConfig().to_dict()["band_c"] == [28.0, 38.0]
+
+
+def test_person_followed_into_the_blind_zone(camera: CameraModel, T_camera_laser: RigidTransform) -> None:
+    """Walking up to the rig: found by temperature, then followed by the laser alone inside the blind zone."""
+    rng = np.random.default_rng(8)
+    pipe = FusionPipeline(camera, T_camera_laser)
+    seen = []
+    for k, front in enumerate(np.arange(1.0, 0.17, -0.05)):
+        scene = Scene(wall_x=4.0, persons=[(front + 0.15, 0.0, 0.15)])
+        stamp = k * 40_000_000
+        res = pipe.process(
+            make_scan(scene, rng, stamp_ns=stamp), make_thermal(scene, camera, T_camera_laser, rng)
+        )
+        assert len(res.persons) == 1, front
+        p = res.persons[0]
+        assert p.range_m == pytest.approx(front, abs=0.02)
+        assert p.track_id == 1
+        seen.append((front, p.in_blind_zone, p.temperature_c))
+    for front, flagged, temp in seen:
+        assert flagged == (front < 0.35 - 0.02) or abs(front - 0.35) <= 0.02
+        assert 30 < temp < 35  # the last measured temperature is carried into the blind zone
+    assert any(f for _, f, _ in seen) and not all(f for _, f, _ in seen)
+    # without coasting the person disappears in the blind zone
+    pipe2 = FusionPipeline(camera, T_camera_laser, FusionConfig(coast_blind_zone=False))
+    far = Scene(wall_x=4.0, persons=[(0.6, 0.0, 0.15)])  # front at 0.45 m: in view
+    assert pipe2.process(
+        make_scan(far, rng, stamp_ns=0), make_thermal(far, camera, T_camera_laser, rng)
+    ).persons
+    near = Scene(wall_x=4.0, persons=[(0.45, 0.0, 0.15)])  # front at 0.30 m: only the body's sides in view
+    res = pipe2.process(
+        make_scan(near, rng, stamp_ns=40_000_000), make_thermal(near, camera, T_camera_laser, rng)
+    )
+    assert all(p.in_blind_zone for p in res.persons)  # found by its sides, flagged: the front is not in view
+    nearer = Scene(wall_x=4.0, persons=[(0.32, 0.0, 0.15)])  # front at 0.17 m: nothing in view
+    res = pipe2.process(
+        make_scan(nearer, rng, stamp_ns=80_000_000), make_thermal(nearer, camera, T_camera_laser, rng)
+    )
+    assert res.persons == []

@@ -188,12 +188,52 @@ def _dist_to_marked(idx: npt.NDArray[np.intp], marked: npt.NDArray[np.intp]) -> 
     return np.asarray(np.minimum(np.abs(right - idx), np.abs(idx - left)), dtype=np.intp)
 
 
+@dataclass(frozen=True)
+class ScanClusters:
+    """The valid beams of a scan split at range jumps and gaps (module docstring, step 1).
+
+    Attributes:
+        vidx: (V,) scan indices of the valid beams; range_m: (V,) their ranges.
+        gap: (V-1,) True where more than ``max_gap_beams`` invalid beams separate neighbours.
+        starts, ends: (C,) cluster bounds as positions into ``vidx`` (end exclusive).
+        labels: (V,) cluster number of every valid beam.
+    """
+
+    vidx: npt.NDArray[np.intp]
+    range_m: FloatArray
+    gap: npt.NDArray[np.bool_]
+    starts: npt.NDArray[np.intp]
+    ends: npt.NDArray[np.intp]
+    labels: npt.NDArray[np.intp]
+
+    def points(self, scan: LaserScan, k: int) -> tuple[FloatArray, FloatArray]:
+        """Angles (radians) and ranges (metres) of cluster ``k``'s beams."""
+        s, e = int(self.starts[k]), int(self.ends[k])
+        a = np.asarray(scan.angle_min + scan.angle_increment * self.vidx[s:e], dtype=np.float64)
+        return a, self.range_m[s:e]
+
+
+def cluster_scan(scan: LaserScan, config: FusionConfig) -> ScanClusters:
+    """Split the scan's valid beams where ``|r_i+1 - r_i| > max(jump_abs_m, jump_rel * r)`` or at gaps."""
+    vidx = np.flatnonzero(scan.valid).astype(np.intp)
+    r_all = scan.ranges[vidx]
+    dr = np.abs(np.diff(r_all))
+    thr = np.maximum(config.jump_abs_m, config.jump_rel * np.minimum(r_all[1:], r_all[:-1]))
+    gap = np.diff(vidx) > config.max_gap_beams + 1
+    brk = (dr > thr) | gap
+    starts = np.concatenate([[0], np.flatnonzero(brk) + 1]).astype(np.intp)
+    ends = np.concatenate([starts[1:], [vidx.size]]).astype(np.intp)
+    labels = np.cumsum(np.concatenate([[0], brk.astype(np.intp)])).astype(np.intp)
+    return ScanClusters(vidx, r_all, gap, starts, ends, labels)
+
+
 def detect_persons(
     scan: LaserScan,
     beams: ProjectedBeams,
     config: FusionConfig,
     px_per_beam: float,
     verdicts: list[ClusterVerdict] | None = None,
+    clusters: ScanClusters | None = None,
 ) -> list[PersonDetection]:
     """Persons on the scan line (module docstring), sorted by range.
 
@@ -203,6 +243,7 @@ def detect_persons(
         config: thresholds (:class:`lasertherm.fusion.pipeline.FusionConfig`).
         px_per_beam: image pixels per beam step (``fx * |angle_increment|``), converts ``halo_px``/``rim_px``.
         verdicts: if given, a :class:`ClusterVerdict` is appended for every warm cluster examined.
+        clusters: the scan's :func:`cluster_scan` if already computed.
     """
     if beams.size == 0:
         return []
@@ -214,16 +255,8 @@ def detect_persons(
     if not np.any(warm):
         return []
 
-    # --- clusters over the valid beams of the whole scan
-    vidx = np.flatnonzero(scan.valid)
-    r_all = scan.ranges[vidx]
-    dr = np.abs(np.diff(r_all))
-    thr = np.maximum(config.jump_abs_m, config.jump_rel * np.minimum(r_all[1:], r_all[:-1]))
-    gap = np.diff(vidx) > config.max_gap_beams + 1
-    brk = (dr > thr) | gap
-    starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
-    ends = np.concatenate([starts[1:], [vidx.size]])  # exclusive, positions into vidx
-    labels = np.cumsum(np.concatenate([[0], brk.astype(np.intp)]))
+    cl = clusters if clusters is not None else cluster_scan(scan, config)
+    vidx, r_all, gap, starts, ends, labels = cl.vidx, cl.range_m, cl.gap, cl.starts, cl.ends, cl.labels
 
     pos = np.searchsorted(vidx, beams.index)  # in-view beams are valid, so this is exact
     lab = labels[pos]

@@ -20,7 +20,14 @@ import numpy.typing as npt
 
 from lasertherm.errors import InputError
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
-from lasertherm.fusion.persons import ClusterVerdict, PersonDetection, detect_persons
+from lasertherm.fusion.persons import (
+    ClusterVerdict,
+    PersonDetection,
+    ScanClusters,
+    cluster_scan,
+    detect_persons,
+    nearest_point,
+)
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams
 from lasertherm.fusion.tracking import PersonTracker
 from lasertherm.geometry.camera import CameraModel
@@ -49,6 +56,8 @@ class FusionConfig:
         min_width_m, max_width_m: plausible chord width of a person's cluster, metres.
         front_depth_m: depth of the window fitted for the nearest point, metres.
         track_gate_m, track_max_speed_mps, track_max_age_s: tracker gating (:mod:`.tracking`).
+        coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
+            ``in_blind_zone`` and the temperature last measured).
     """
 
     band_c: tuple[float, float] = (28.0, 38.0)
@@ -68,6 +77,7 @@ class FusionConfig:
     track_gate_m: float = 0.5
     track_max_speed_mps: float = 2.5
     track_max_age_s: float = 1.0
+    coast_blind_zone: bool = True
 
     def __post_init__(self) -> None:
         lo, hi = self.band_c
@@ -219,8 +229,68 @@ class FusionPipeline:
         hottest = hottest_target(beams, cfg.hottest_window_c)
         px_per_beam = self.camera.fx * abs(scan.angle_increment)
         verdicts: list[ClusterVerdict] = []
-        persons = detect_persons(scan, beams, cfg, px_per_beam, verdicts)
+        clusters = cluster_scan(scan, cfg)
+        persons = detect_persons(scan, beams, cfg, px_per_beam, verdicts, clusters)
         for p in persons:
             p.in_blind_zone = bool(p.range_m < self.blind_zone_at(p.bearing_rad))
         self.tracker.update(scan.stamp_ns, persons)
+        if cfg.coast_blind_zone:
+            persons += self._coast_into_blind_zone(scan, clusters, persons)
+            persons.sort(key=lambda d: d.range_m)
         return FusionResult(scan.stamp_ns, persons, hottest, beams, self.blind_zone_m, frame_stamp, verdicts)
+
+    def _coast_into_blind_zone(
+        self, scan: LaserScan, clusters: ScanClusters, persons: list[PersonDetection]
+    ) -> list[PersonDetection]:
+        """Laser-only detections continuing tracks not matched in this frame (module docstring)."""
+        cfg = self.config
+        out: list[PersonDetection] = []
+        n_cl = int(clusters.starts.size)
+        if n_cl == 0 or clusters.vidx.size == 0:
+            return out
+        taken = [(p.beam_first, p.beam_last) for p in persons]
+        for tr in self.tracker.tracks:
+            if tr.last_stamp_ns == scan.stamp_ns:
+                continue
+            cx, cy = float(tr.centroid_laser[0]), float(tr.centroid_laser[1])
+            i = round((np.arctan2(cy, cx) - scan.angle_min) / scan.angle_increment) % scan.n_beams
+            pos = min(int(np.searchsorted(clusters.vidx, i)), clusters.vidx.size - 1)
+            k0 = int(clusters.labels[pos])
+            gate = self.tracker.gate(tr, scan.stamp_ns)
+            best: tuple[float, PersonDetection] | None = None
+            for k in range(max(0, k0 - 2), min(n_cl, k0 + 3)):
+                a, r = clusters.points(scan, k)
+                first, last = int(clusters.vidx[clusters.starts[k]]), int(clusters.vidx[clusters.ends[k] - 1])
+                if r.size < 3 or any(f <= last and first <= l_ for f, l_ in taken):
+                    continue
+                x, y = r * np.cos(a), r * np.sin(a)
+                width = float(np.hypot(x[-1] - x[0], y[-1] - y[0]))
+                if not (cfg.min_width_m <= width <= cfg.max_width_m):
+                    continue
+                cen = np.array([float(x.sum()) / x.size, float(y.sum()) / y.size])
+                d = float(np.hypot(cen[0] - cx, cen[1] - cy))
+                if d > gate:
+                    continue
+                rng, bearing = nearest_point(a, r, cfg.front_depth_m)
+                if rng >= self.blind_zone_at(bearing):
+                    continue
+                det = PersonDetection(
+                    range_m=rng,
+                    bearing_rad=bearing,
+                    temperature_c=tr.temperature_c,
+                    width_m=width,
+                    centroid_laser=cen,
+                    beam_first=first,
+                    beam_last=last,
+                    n_beams=int(r.size),
+                    n_core=0,
+                    raw_min_range_m=float(np.min(r)),
+                    in_blind_zone=True,
+                )
+                if best is None or d < best[0]:
+                    best = (d, det)
+            if best is not None:
+                self.tracker.continue_track(tr, best[1], scan.stamp_ns)
+                taken.append((best[1].beam_first, best[1].beam_last))
+                out.append(best[1])
+        return out

@@ -25,6 +25,7 @@ class Track:
     centroid_laser: npt.NDArray[np.float64]
     last_stamp_ns: int
     hits: int = 1
+    temperature_c: float = float("nan")
 
 
 class PersonTracker:
@@ -40,6 +41,17 @@ class PersonTracker:
     def reset(self) -> None:
         self.tracks = []
         self._next_id = 1
+
+    def gate(self, track: Track, stamp_ns: int) -> float:
+        """Largest centroid distance (m) at which a detection at ``stamp_ns`` may continue ``track``."""
+        return self.gate_m + self.max_speed_mps * max(stamp_ns - track.last_stamp_ns, 0) * 1e-9
+
+    def continue_track(self, track: Track, detection: PersonDetection, stamp_ns: int) -> None:
+        """Attach a detection found by other means (e.g. laser only, in the blind zone) to ``track``."""
+        detection.track_id = track.track_id
+        track.centroid_laser = np.asarray(detection.centroid_laser, dtype=np.float64)
+        track.last_stamp_ns = stamp_ns
+        track.hits += 1
 
     def update(self, stamp_ns: int, detections: list[PersonDetection]) -> None:
         """Set ``track_id`` on every detection (in place) and update the tracks."""
@@ -64,10 +76,13 @@ class PersonTracker:
                 tr.centroid_laser = np.asarray(detections[i].centroid_laser, dtype=np.float64)
                 tr.last_stamp_ns = stamp_ns
                 tr.hits += 1
+                if not detections[i].in_blind_zone:
+                    tr.temperature_c = detections[i].temperature_c
                 matched_det.add(int(i))
         for i, d in enumerate(detections):
             if i in matched_det:
                 continue
             d.track_id = self._next_id
-            self.tracks.append(Track(self._next_id, np.asarray(d.centroid_laser, dtype=np.float64), stamp_ns))
+            c = np.asarray(d.centroid_laser, dtype=np.float64)
+            self.tracks.append(Track(self._next_id, c, stamp_ns, temperature_c=d.temperature_c))
             self._next_id += 1
