@@ -45,7 +45,7 @@ class Target:
     def __post_init__(self) -> None:
         try:
             tri = np.array(self.triangles, dtype=np.float64)
-        except (TypeError, ValueError) as err:
+        except (TypeError, ValueError, OverflowError) as err:
             raise InputError("target triangles must be lists of three [x, y, z] vertices (metres)") from err
         if tri.ndim != 3 or tri.shape[1:] != (3, 3) or tri.shape[0] < 1:
             raise InputError(
@@ -137,8 +137,8 @@ def target_from_dict(data: dict[str, Any], source: str = "<dict>") -> Target:
     if "triangles" not in data:
         raise InputError(f"target file {source!r} lacks 'triangles:' (a list of triangles of 3 [x, y, z])")
     temp = data.get("temperature_c", 45.0)
-    if isinstance(temp, bool) or not isinstance(temp, int | float):
-        raise InputError(f"target file {source!r}: temperature_c must be a number")
+    if isinstance(temp, bool) or not isinstance(temp, int | float) or not -300 < temp < 10_000:
+        raise InputError(f"target file {source!r}: temperature_c must be a number (°C)")
     return Target(data["triangles"], str(data.get("name", "target")), float(temp))
 
 

@@ -25,11 +25,15 @@ def _matrix_entry(data: dict[str, Any], key: str, rows: int, cols: int, path: st
         isinstance(v, int | float) and not isinstance(v, bool) for v in values
     ):
         raise CameraModelError(f"camera file {path!r}: {key}.data must be a list of numbers")
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except OverflowError as err:
+        raise CameraModelError(f"camera file {path!r}: {key}.data holds a number too large") from err
     if key == "distortion_coefficients":
-        return np.asarray(values, dtype=np.float64)
+        return arr
     if (r, c) != (rows, cols) or len(values) != rows * cols:
         raise CameraModelError(f"camera file {path!r}: {key} must be {rows}x{cols} ({rows * cols} numbers)")
-    return np.asarray(values, dtype=np.float64).reshape(rows, cols)
+    return arr.reshape(rows, cols)
 
 
 def camera_from_dict(data: dict[str, Any], path: str = "<dict>") -> CameraModel:
@@ -38,11 +42,18 @@ def camera_from_dict(data: dict[str, Any], path: str = "<dict>") -> CameraModel:
         value = data.get(key)
         if value is None:
             raise CameraModelError(f"camera file {path!r} lacks {key!r}")
-        if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value:
-            raise CameraModelError(f"camera file {path!r}: {key} must be an integer, got {value!r}")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not 1 <= value <= 1_000_000
+            or int(value) != value
+        ):
+            raise CameraModelError(
+                f"camera file {path!r}: {key} must be a positive integer (pixels), got {value!r}"
+            )
     K = _matrix_entry(data, "camera_matrix", 3, 3, path)
     model = data.get("distortion_model", "plumb_bob")
-    if model not in N_COEFFS:
+    if not isinstance(model, str) or model not in N_COEFFS:
         raise CameraModelError(
             f"camera file {path!r}: unknown distortion_model {model!r}; use one of {sorted(N_COEFFS)}"
         )
