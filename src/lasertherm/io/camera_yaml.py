@@ -53,7 +53,7 @@ def camera_from_dict(data: dict[str, Any], path: str = "<dict>") -> CameraModel:
             )
     K = _matrix_entry(data, "camera_matrix", 3, 3, path)
     model = data.get("distortion_model", "plumb_bob")
-    if not isinstance(model, str) or model not in N_COEFFS:
+    if model not in (N_COEFFS if isinstance(model, str) else ()):
         raise CameraModelError(
             f"camera file {path!r}: unknown distortion_model {model!r}; use one of {sorted(N_COEFFS)}"
         )
