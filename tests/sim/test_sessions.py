@@ -32,7 +32,9 @@ def test_rig_rotations_are_proper_and_mounting_is_as_specified() -> None:
     c_noir = rig.T_noir_laser.inverse().t
     assert 0.15 < c_cam[2] < 0.17 and 0.04 < c_noir[2] - c_cam[2] < 0.06
     # misaligned by 1-3 degrees from the nominal mounting
-    ang = np.rad2deg(rig.T_camera_laser.rotation_angle_to(RigidTransform(R_CAMERA_LASER_NOMINAL, np.zeros(3))))
+    ang = np.rad2deg(
+        rig.T_camera_laser.rotation_angle_to(RigidTransform(R_CAMERA_LASER_NOMINAL, np.zeros(3)))
+    )
     assert 1.0 < ang < 3.5
     # the cameras' fields of view are as specified (62° x ~49°)
     cam = rig.thermal
@@ -72,7 +74,7 @@ def test_extrinsics_session_streams_and_poses_are_in_view(ext: Session) -> None:
         uv = project_cv(rig.thermal, centroid)
         for u, v in uv:
             assert frame.temperature_c[round(v), round(u)] > 40.0
-        assert 2.0 < np.linalg.norm(T.t) + 0.5 and np.linalg.norm(T.t) < 4.0
+        assert np.linalg.norm(T.t) + 0.5 > 2.0 and np.linalg.norm(T.t) < 4.0
 
 
 def test_extrinsics_is_deterministic_for_a_seed() -> None:

@@ -236,18 +236,25 @@ class CircleBoard(Primitive):
     circle_material: int = 1
 
     def intersect(self, o: Array, d: Array) -> tuple[Array, IntArray]:
-        ol = (o - self.t) @ self.R  # R^T (o - t)
-        dl = d @ self.R
+        R, t0 = self.R, self.t
+        ox, oy, oz = o[:, 0] - t0[0], o[:, 1] - t0[1], o[:, 2] - t0[2]
+        dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+        # board-frame coordinates: R^T (o - t), R^T d
+        olz = ox * R[0, 2] + oy * R[1, 2] + oz * R[2, 2]
+        dlz = dx * R[0, 2] + dy * R[1, 2] + dz * R[2, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = -ol[:, 2] / dl[:, 2]
-        x = ol[:, 0] + t * dl[:, 0]
-        y = ol[:, 1] + t * dl[:, 1]
+            t = -olz / dlz
+        px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+        x = px * R[0, 0] + py * R[1, 0] + pz * R[2, 0]
+        y = px * R[0, 1] + py * R[1, 1] + pz * R[2, 1]
         s = self.spacing
         xmax = (self.cols - 1) * s + self.margin
         ymax = (self.rows - 1) * s + self.margin
         hit = (t > EPS) & (x >= -self.margin) & (x <= xmax) & (y >= -self.margin) & (y <= ymax)
-        i = np.clip(np.rint(np.nan_to_num(x) / s), 0, self.cols - 1)
-        j = np.clip(np.rint(np.nan_to_num(y) / s), 0, self.rows - 1)
+        x = np.where(hit, x, 0.0)
+        y = np.where(hit, y, 0.0)
+        i = np.clip(np.rint(x / s), 0, self.cols - 1)
+        j = np.clip(np.rint(y / s), 0, self.rows - 1)
         circle = (x - i * s) ** 2 + (y - j * s) ** 2 <= self.radius**2
         mat = np.where(circle, self.circle_material, self.material).astype(np.int64)
         return np.where(hit, t, np.inf), np.where(hit, mat, -1)

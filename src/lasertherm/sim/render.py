@@ -351,6 +351,9 @@ class LaserRenderer:
         r = np.where(np.isfinite(r) & (r < spec.range_min), -np.inf, r)
         inten = geom.intensity * (1.0 + rng.normal(0.0, spec.intensity_noise, spec.n_beams))
         inten = np.where(np.isfinite(geom.echo_range), np.maximum(inten, 0.0), 0.0)
+        # float32 like the sensor_msgs/LaserScan message: the in-memory scan equals the one read from a bag
+        r = r.astype(np.float32).astype(np.float64)
+        inten = inten.astype(np.float32).astype(np.float64)
         return LaserScan(
             stamp_ns=int(stamp_ns),
             angle_min=spec.angle_min,

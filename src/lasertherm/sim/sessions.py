@@ -22,13 +22,16 @@ from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import Image, LaserScan, ThermalFrame
 from lasertherm.sim.frames import laser_spots_laser, noir_frame, stripe_spots, thermal_frame
 from lasertherm.sim.raycast import Primitive, cast
-from lasertherm.sim.render import BeamCast, CameraRenderer, LaserRenderer, project_cv
+from lasertherm.sim.render import BeamCast, CameraRenderer, LaserRenderer, project_cv, undistort
 from lasertherm.sim.rig import SimRig, make_transform, proper_rotation, rot
 from lasertherm.sim.scene import (
     BoardSpec,
     Materials,
+    PersonSpec,
     Scene,
+    board_primitive,
     build_room,
+    person_primitives,
     target_primitive,
 )
 
@@ -522,3 +525,374 @@ def _stream(
             dyn, key = dynamic_at(t)
             amb = nr_cache.get(key, _render_fn(sensors.noir, dyn, None if key is not None else 2))
             session.noir.append(sensors.noir_image(dyn, geometry(dyn, key), rng, stamp, amb))
+
+
+# ---- intrinsics ------------------------------------------------------------------------------------
+
+
+def _board_view_check(cam: CameraModel, spec: BoardSpec, T_cam_board: RigidTransform) -> tuple[bool, int]:
+    """(fully visible, number of circles whose whole outline is inside the image) for a board pose."""
+    centers = spec.object_points()
+    phi = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ring = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], 1) * spec.radius
+    pts = (centers[:, None, :] + ring[None]).reshape(-1, 3)
+    p_cam = T_cam_board.apply(pts)
+    if np.any(p_cam[:, 2] < 0.1):
+        return False, 0
+    uv = project_cv(cam, p_cam).reshape(centers.shape[0], -1, 2)
+    m = 1.0
+    inside = (
+        (uv[..., 0] >= -0.5 + m)
+        & (uv[..., 0] <= cam.width - 0.5 - m)
+        & (uv[..., 1] >= -0.5 + m)
+        & (uv[..., 1] <= cam.height - 0.5 - m)
+    ).all(axis=1)
+    return bool(inside.all()), int(inside.sum())
+
+
+def sample_board_poses(
+    cam: CameraModel,
+    spec: BoardSpec,
+    n_views: int,
+    rng: np.random.Generator,
+    *,
+    distance_range: tuple[float, float],
+    partial_fraction: float = 0.2,
+    max_tilt_deg: float = 40.0,
+) -> list[tuple[RigidTransform, bool, int]]:
+    """Board poses ``T_camera_board`` spread over the image (position, size, tilt). About
+    ``partial_fraction`` of them have the board partly out of view (10–70 % of the circles outside)."""
+    out: list[tuple[RigidTransform, bool, int]] = []
+    n_partial = round(partial_fraction * n_views)
+    kinds = rng.permutation([True] * n_partial + [False] * (n_views - n_partial))
+    n_all = spec.rows * spec.cols
+    for partial in kinds:
+        for _ in range(2000):
+            d = rng.uniform(*distance_range)
+            if partial:
+                side = rng.integers(4)
+                u = [rng.uniform(-0.05, 0.05), rng.uniform(0.95, 1.05)][side % 2] * cam.width
+                v = rng.uniform(0.2, 0.8) * cam.height
+                if side >= 2:
+                    u = rng.uniform(0.2, 0.8) * cam.width
+                    v = [rng.uniform(-0.05, 0.05), rng.uniform(0.95, 1.05)][side % 2] * cam.height
+            else:
+                u = rng.uniform(0.15, 0.85) * cam.width
+                v = rng.uniform(0.15, 0.85) * cam.height
+            tilt = np.deg2rad(max_tilt_deg)
+            R = proper_rotation(
+                rot("z", rng.uniform(-0.4, 0.4))
+                @ rot("y", rng.uniform(-tilt, tilt))
+                @ rot("x", rng.uniform(-tilt, tilt))
+            )
+            ray = np.append(undistort(cam, np.array([[u, v]]))[0], 1.0)
+            ray /= np.linalg.norm(ray)
+            T = make_transform(R, d * ray - R @ spec.center())
+            full, n_in = _board_view_check(cam, spec, T)
+            # the board must face the camera (its normal towards the camera, not seen edge-on)
+            facing = abs(float(R[:, 2] @ ray)) > 0.35
+            if not facing:
+                continue
+            if (not partial and full) or (partial and 0.3 * n_all <= n_in <= 0.9 * n_all):
+                out.append((T, full, n_in))
+                break
+        else:
+            raise InputError("could not place the calibration board in view; widen the distance range")
+    return out
+
+
+def simulate_intrinsics(
+    rig: SimRig,
+    *,
+    n_views: int = 40,
+    seed: int = 0,
+    camera: str = "thermal",
+    frames_per_view: int = 3,
+    board: BoardSpec | None = None,
+    partial_fraction: float = 0.2,
+    distance_range: tuple[float, float] | None = None,
+    hot_circles: bool = True,
+    view_s: float = 0.5,
+    gap_s: float = 0.3,
+    progress: bool = False,
+) -> Session:
+    """An intrinsics recording: the heated 9×6 circle-grid board (3.75 cm) shown at ``n_views`` poses (some
+    partly out of view), ``frames_per_view`` frames each (identical geometry, fresh noise), ``view_s`` per
+    view and ``gap_s`` between views (no frames while the board is moved).
+
+    ``camera="thermal"``: mono16 thermal frames, hot circles (42 °C) on a cooler board (27 °C) in a 20 °C
+    room (``hot_circles=False``: cold circles on a warm board). ``camera="noir"``: mono8 frames in a lit room,
+    dark circles on a bright board. Truth: ``views[i]`` ``{T_camera_board, fully_visible, n_visible,
+    start_ns, end_ns}`` and ``board`` (pattern size, spacing, object points order).
+    """
+    if camera not in ("thermal", "noir"):
+        raise InputError(f"camera must be 'thermal' or 'noir', not {camera!r}")
+    spec = board or BoardSpec()
+    if not hot_circles:
+        spec = BoardSpec(
+            **{**spec.__dict__, "circle_temp_c": spec.board_temp_c, "board_temp_c": spec.circle_temp_c}
+        )
+    cam = rig.thermal if camera == "thermal" else rig.noir
+    T_world_cam = rig.T_world_camera if camera == "thermal" else rig.T_world_noir
+    if distance_range is None:
+        distance_range = (0.45, 1.1) if camera == "thermal" else (0.5, 1.3)
+    rng_scene = np.random.default_rng([seed, 1])
+    rng = np.random.default_rng([seed, 2])
+    views = sample_board_poses(
+        cam, spec, n_views, rng_scene, distance_range=distance_range, partial_fraction=partial_fraction
+    )
+    mats = Materials()
+    scene = build_room(mats)
+    board_primitive(spec, RigidTransform.identity(), mats)  # register the materials
+    if camera == "thermal":
+        ren = CameraRenderer(
+            cam, T_world_cam, scene.static, mats.table("temperature_c"), rig.thermal_spec.supersample
+        )
+        rate = rig.thermal_spec.rate_hz
+    else:
+        ambient = 230.0  # a lit room for the NoIR board images
+        ren = CameraRenderer(
+            cam, T_world_cam, scene.static, mats.table("albedo") * ambient, rig.noir_spec.supersample
+        )
+        rate = rig.noir_spec.rate_hz
+    session = Session("intrinsics", rig, board=spec, seed=seed)
+    truth = rig_truth(rig)
+    truth.update({"kind": "intrinsics", "seed": seed, "camera": camera})
+    truth["board"] = {
+        "pattern": "circles",
+        "cols": spec.cols,
+        "rows": spec.rows,
+        "spacing": spec.spacing,
+        "radius": spec.radius,
+        "hot_circles": bool(hot_circles),
+        "object_points_order": "row by row, x fastest: (i * spacing, j * spacing, 0), i < cols, j < rows",
+    }
+    truth["views"] = []
+    t = 0.0
+    step = 1.0 / rate
+    for k, (T_cam_board, full, n_in) in enumerate(_progress(views, "views", progress)):
+        dyn: list[Primitive] = [board_primitive(spec, T_world_cam @ T_cam_board, mats)]
+        values = ren.render(dyn, 6)
+        t0 = t
+        for _ in range(frames_per_view):
+            stamp = rig.stamp0_ns + round(t * 1e9)
+            if camera == "thermal":
+                session.thermal.append(thermal_frame(values, rig.thermal_spec, rng, stamp))
+            else:
+                session.noir.append(
+                    noir_frame(values, cam, rig.noir_spec, rng, stamp, np.zeros((0, 3)), np.zeros(0))
+                )
+            t += step
+        truth["views"].append(
+            {
+                "index": k,
+                "T_camera_board": _matrix_list(T_cam_board),
+                "fully_visible": bool(full),
+                "n_visible": int(n_in),
+                "start_ns": rig.stamp0_ns + round(t0 * 1e9),
+                "end_ns": rig.stamp0_ns + round((t - step) * 1e9),
+            }
+        )
+        t += max(view_s - frames_per_view * step, 0.0) + gap_s
+    session.truth = truth
+    return session
+
+
+# ---- fusion ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PersonPath:
+    """A person walking through waypoints ``(range_m, bearing_deg)`` in the laser frame (the range is that of
+    the nearest point of the torso when facing the laser), at ``speed`` m/s, pausing ``pause_s`` at each
+    waypoint; always facing the rig."""
+
+    waypoints: tuple[tuple[float, float], ...]
+    speed: float = 1.2
+    pause_s: float = 0.4
+    spec: PersonSpec = field(default_factory=PersonSpec)
+
+    def _centers(self) -> Array:
+        pts = []
+        for r, b_deg in self.waypoints:
+            b = np.deg2rad(b_deg)
+            pts.append((r + self.spec.torso_b) * np.array([np.cos(b), np.sin(b)]))
+        return np.array(pts)
+
+    def duration(self) -> float:
+        c = self._centers()
+        legs = np.linalg.norm(np.diff(c, axis=0), axis=1)
+        return float(legs.sum() / self.speed + self.pause_s * len(c))
+
+    def center_at(self, t: float) -> Array:
+        """Torso centre (x, y) in the laser frame at time ``t`` (s); the path holds its end afterwards."""
+        c = self._centers()
+        tau = t
+        for k in range(len(c)):
+            if tau <= self.pause_s:
+                return np.asarray(c[k], dtype=np.float64)
+            tau -= self.pause_s
+            if k == len(c) - 1:
+                break
+            leg = float(np.linalg.norm(c[k + 1] - c[k]))
+            if tau <= leg / self.speed:
+                s = tau * self.speed / max(leg, 1e-12)
+                return np.asarray(c[k] + s * (c[k + 1] - c[k]), dtype=np.float64)
+            tau -= leg / self.speed
+        return np.asarray(c[-1], dtype=np.float64)
+
+
+FUSION_SCENARIOS: dict[str, tuple[tuple[tuple[float, float], ...], ...]] = {
+    "persons": (
+        ((0.6, 0.0), (1.2, 18.0), (2.5, -15.0), (4.0, 20.0), (6.0, -10.0), (8.0, -14.0), (10.0, -4.0)),
+    ),
+    "radiator_only": (),
+    "multi": (
+        ((1.0, -20.0), (2.2, -12.0)),
+        ((3.0, 15.0), (3.1, 16.0)),
+        ((7.0, 2.0), (5.0, -2.0)),
+    ),
+}
+
+
+def _person_prims(rig: SimRig, path: PersonPath, t: float, mats: Materials) -> list[Primitive]:
+    c_l = path.center_at(t)
+    c_w = rig.T_world_laser.apply(np.array([c_l[0], c_l[1], 0.0]))
+    heading = float(np.arctan2(-c_l[1], -c_l[0])) + float(
+        np.arctan2(rig.T_world_laser.R[1, 0], rig.T_world_laser.R[0, 0])
+    )
+    prims: list[Primitive] = list(person_primitives(float(c_w[0]), float(c_w[1]), heading, mats, path.spec))
+    return prims
+
+
+def person_truth(rig: SimRig, prims: Sequence[Primitive]) -> tuple[float, float]:
+    """Noiseless range (m) and bearing (rad) from the laser origin to the nearest point of one person's body
+    in the scan plane (the laser is level: the plane is horizontal at the laser's height)."""
+    from lasertherm.sim.raycast import EllipticCylinder
+
+    o = rig.T_world_laser.t
+    best, best_pt = np.inf, None
+    for p in prims:
+        if isinstance(p, EllipticCylinder) and p.z0 <= o[2] <= p.z1:
+            pts = p.outline(8192)
+            dist = np.hypot(pts[:, 0] - o[0], pts[:, 1] - o[1])
+            i = int(np.argmin(dist))
+            if dist[i] < best:
+                best, best_pt = float(dist[i]), pts[i]
+    if best_pt is None:
+        return float("inf"), float("nan")
+    p_l = rig.T_world_laser.inverse().apply(np.array([best_pt[0], best_pt[1], o[2]]))
+    return best, float(np.arctan2(p_l[1], p_l[0]))
+
+
+def simulate_fusion(
+    rig: SimRig,
+    *,
+    scenario: str = "persons",
+    seed: int = 0,
+    paths: Sequence[PersonPath] | None = None,
+    duration_s: float | None = None,
+    radiator: bool = True,
+    with_noir: bool = False,
+    range_sigma: float | None = None,
+    progress: bool = False,
+) -> Session:
+    """A fusion recording: persons walking in front of the rig (``scenario="persons"``: one person from 0.6
+    to 10 m at bearings −15…+20°; ``"multi"``: three persons at once; ``"radiator_only"``: the empty room with
+    the 55 °C radiator, which is in view in every scenario unless ``radiator=False``).
+
+    The waypoints of the scenario are jittered by the seed (±2° bearing, ±3 % range). Truth rows per scan:
+    ``n_persons`` whose nearest body point is inside the thermal image and seen by the laser,
+    ``nearest_range_m`` (noiseless, laser origin to the nearest body point in the scan plane; NaN if none),
+    ``nearest_bearing_deg``, ``n_persons_total``.
+    """
+    if range_sigma is not None:
+        rig = rig.with_range_sigma(range_sigma)
+    if paths is None:
+        if scenario not in FUSION_SCENARIOS:
+            raise InputError(
+                f"unknown fusion scenario {scenario!r}; use one of {', '.join(FUSION_SCENARIOS)}"
+            )
+        rng_scene = np.random.default_rng([seed, 1])
+        paths = []
+        for wps in FUSION_SCENARIOS[scenario]:
+            jittered = tuple(
+                (
+                    r * float(rng_scene.uniform(0.97, 1.03)) if k else r,
+                    b + float(rng_scene.uniform(-2.0, 2.0)),
+                )
+                for k, (r, b) in enumerate(wps)
+            )
+            paths.append(PersonPath(jittered))
+    rng = np.random.default_rng([seed, 2])
+    mats = Materials()
+    scene = build_room(mats, radiator=radiator)
+    person_primitives(0.0, 0.0, 0.0, mats)  # register the materials
+    for p in paths:
+        person_primitives(0.0, 0.0, 0.0, mats, p.spec)
+    duration = duration_s if duration_s is not None else max([p.duration() for p in paths] + [4.0])
+    sensors = _Sensors.build(rig, scene, with_noir)
+    static_key = "static" if not paths else None
+
+    def dynamic_at(t: float) -> tuple[list[Primitive], Any]:
+        prims: list[Primitive] = []
+        for p in paths:
+            prims += _person_prims(rig, p, t, mats)
+        return prims, static_key
+
+    session = Session("fusion", rig, seed=seed)
+    cam = rig.thermal
+
+    def hook(t: float, stamp: int, geom: BeamCast, dyn: list[Primitive]) -> None:
+        ranges, bearings = [], []
+        for p in paths:
+            prims = _person_prims(rig, p, t, mats)
+            r, b = person_truth(rig, prims)
+            if not np.isfinite(r):
+                continue
+            p_l = np.array([[r * np.cos(b), r * np.sin(b), 0.0]])
+            p_c = rig.T_camera_laser.apply(p_l)
+            uv = project_cv(cam, p_c)[0]
+            in_img = (
+                p_c[0, 2] > 0.05 and -0.5 <= uv[0] <= cam.width - 0.5 and -0.5 <= uv[1] <= cam.height - 0.5
+            )
+            i = int(np.round((b - rig.laser.angle_min) / rig.laser.angle_increment)) % rig.laser.n_beams
+            seen = bool(geom.center_range[i] >= r - 0.05)
+            if in_img and seen:
+                ranges.append(r)
+                bearings.append(b)
+        k = int(np.argmin(ranges)) if ranges else -1
+        session.truth_rows.append(
+            {
+                "stamp": stamp * 1e-9,
+                "stamp_ns": stamp,
+                "n_persons": len(ranges),
+                "nearest_range_m": float(ranges[k]) if ranges else float("nan"),
+                "nearest_bearing_deg": float(np.rad2deg(bearings[k])) if ranges else float("nan"),
+                "n_persons_total": len(paths),
+            }
+        )
+
+    _stream(session, sensors, duration, dynamic_at, rng, with_noir, progress, scan_hook=hook)
+    truth = rig_truth(rig)
+    truth.update({"kind": "fusion", "seed": seed, "scenario": scenario if paths is not None else "custom"})
+    truth["radiator"] = bool(radiator)
+    truth["persons"] = [
+        {
+            "waypoints_range_m_bearing_deg": [[float(r), float(b)] for r, b in p.waypoints],
+            "speed": p.speed,
+            "clothing_c": p.spec.clothing_c,
+            "skin_c": p.spec.skin_c,
+        }
+        for p in paths
+    ]
+    truth["truth_csv_columns"] = [
+        "stamp",
+        "stamp_ns",
+        "n_persons",
+        "nearest_range_m",
+        "nearest_bearing_deg",
+        "n_persons_total",
+    ]
+    session.truth = truth
+    return session

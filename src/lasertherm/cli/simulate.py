@@ -1,0 +1,178 @@
+"""``lasertherm simulate``: write simulated recordings with known truth (docs/simulator.md).
+
+``lasertherm simulate {intrinsics,extrinsics,fusion,all} OUT_DIR [--format bag|db3|mcap] [--seed N] ...``
+A single kind writes into OUT_DIR; ``all`` writes the default dataset into OUT_DIR/<kind>/ folders
+(intrinsics_thermal, intrinsics_noir, extrinsics, fusion_persons, fusion_radiator_only, fusion_multi).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lasertherm.calibration.target import default_target, load_target
+from lasertherm.errors import InputError
+from lasertherm.sim import (
+    Session,
+    SessionFiles,
+    default_rig,
+    simulate_extrinsics,
+    simulate_fusion,
+    simulate_intrinsics,
+    write_session,
+)
+
+KINDS = ("intrinsics", "extrinsics", "fusion", "all")
+
+
+@dataclass
+class SimulateResult:
+    """One written session: its folder, files, message counts and the seconds it took."""
+
+    name: str
+    files: SessionFiles
+    n_scans: int
+    n_thermal: int
+    n_noir: int
+    seconds: float
+    note: str
+
+
+def simulate_dataset(args: argparse.Namespace, progress: bool = True) -> list[SimulateResult]:
+    """Simulate and write what ``args`` asks for; returns one :class:`SimulateResult` per session."""
+    rig = default_rig(
+        range_sigma=args.range_sigma, thermal_rate_hz=args.thermal_rate, noir_rate_hz=args.noir_rate
+    )
+    out = Path(args.out_dir)
+    jobs: list[tuple[str, Any]] = []
+    kind = args.kind
+    target = load_target(args.target) if args.target else None
+    if args.hinge_gap and target is not None:
+        raise InputError("--hinge-gap builds the default target; do not combine it with --target")
+    if kind in ("intrinsics", "all"):
+        cams = ["thermal", "noir"] if args.camera == "both" else [args.camera]
+        for cam in cams:
+            jobs.append(
+                (
+                    f"intrinsics_{cam}",
+                    lambda cam=cam: simulate_intrinsics(
+                        rig, n_views=args.views, seed=args.seed, camera=cam, progress=progress
+                    ),
+                )
+            )
+    if kind in ("extrinsics", "all"):
+        jobs.append(
+            (
+                "extrinsics",
+                lambda: simulate_extrinsics(
+                    rig,
+                    target or (default_target(gap=args.hinge_gap) if args.hinge_gap else None),
+                    n_poses=args.poses,
+                    seed=args.seed,
+                    with_noir=not args.no_noir,
+                    degenerate=args.degenerate,
+                    progress=progress,
+                ),
+            )
+        )
+    if kind in ("fusion", "all"):
+        scenarios = ["persons", "radiator_only", "multi"] if args.scenario == "all" else [args.scenario]
+        for sc in scenarios:
+            jobs.append(
+                (
+                    f"fusion_{sc}",
+                    lambda sc=sc: simulate_fusion(
+                        rig,
+                        scenario=sc,
+                        seed=args.seed,
+                        with_noir=not args.no_noir and kind != "all",
+                        progress=progress,
+                    ),
+                )
+            )
+    single = len(jobs) == 1
+    results = []
+    for name, make in jobs:
+        t0 = time.perf_counter()
+        session: Session = make()
+        folder = out if single else out / name
+        files = write_session(session, folder, args.format, name=name, progress=progress)
+        results.append(
+            SimulateResult(
+                name,
+                files,
+                len(session.scans),
+                len(session.thermal),
+                len(session.noir),
+                time.perf_counter() - t0,
+                _note(session),
+            )
+        )
+    return results
+
+
+def _note(session: Session) -> str:
+    if session.kind == "extrinsics":
+        return f"{len(session.truth['poses'])} still poses"
+    if session.kind == "intrinsics":
+        views = session.truth["views"]
+        return f"{len(views)} views, {sum(v['fully_visible'] for v in views)} fully visible"
+    rows = session.truth_rows
+    r = np.array([row["nearest_range_m"] for row in rows], dtype=float)
+    if np.all(np.isnan(r)):
+        return "no person in view"
+    seen = float(np.mean(~np.isnan(r)))
+    return f"nearest person {np.nanmin(r):.2f}–{np.nanmax(r):.2f} m, in view in {seen:.0%} of scans"
+
+
+def run(args: argparse.Namespace) -> int:
+    results = simulate_dataset(args, progress=not args.quiet)
+    rig = default_rig()
+    rvec, tvec = rig.T_camera_laser.as_rvec_tvec()
+    print(f"lasertherm simulate {args.kind} -> {args.out_dir} (format {args.format}, seed {args.seed})")
+    print(f"{'session':24s} {'scans':>6s} {'thermal':>8s} {'noir':>6s} {'s':>6s}  content")
+    for r in results:
+        print(f"{r.name:24s} {r.n_scans:6d} {r.n_thermal:8d} {r.n_noir:6d} {r.seconds:6.1f}  {r.note}")
+    print(f"true T_camera_laser: rvec {np.round(rvec, 5).tolist()}  tvec {np.round(tvec, 4).tolist()} m")
+    print("files: <bag>, thermal.yaml, noir.yaml, truth.yaml (+ target.yaml, truth.csv) per session folder")
+    return 0
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "simulate",
+        help="write simulated recordings with known truth",
+        description="Simulate the laser-thermal-NoIR rig and write bags, camera YAMLs and the truth.",
+    )
+    p.add_argument("kind", choices=KINDS, help="which session(s); 'all' writes the default dataset")
+    p.add_argument("out_dir", metavar="OUT_DIR", help="output folder")
+    p.add_argument("--format", choices=("bag", "db3", "mcap"), default="bag", help="bag kind (default bag)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--poses", type=int, default=12, help="extrinsics: still poses (default 12)")
+    p.add_argument("--views", type=int, default=40, help="intrinsics: board views (default 40)")
+    p.add_argument("--camera", choices=("thermal", "noir", "both"), default="both", help="intrinsics camera")
+    p.add_argument(
+        "--scenario",
+        choices=("persons", "radiator_only", "multi", "all"),
+        default="all",
+        help="fusion scenario (default all)",
+    )
+    p.add_argument(
+        "--range-sigma", type=float, default=0.008, help="laser range noise, metres (default 0.008)"
+    )
+    p.add_argument("--thermal-rate", type=float, default=10.0, help="thermal frame rate, Hz (default 10)")
+    p.add_argument("--noir-rate", type=float, default=5.0, help="NoIR frame rate, Hz (default 5)")
+    p.add_argument("--target", help="target YAML (default: the V of two triangles at 150 degrees)")
+    p.add_argument(
+        "--hinge-gap", type=float, default=0.0, help="slit along the hinge of the default target, m"
+    )
+    p.add_argument("--degenerate", action="store_true", help="extrinsics: all poses at one orientation")
+    p.add_argument("--no-noir", action="store_true", help="no NoIR frames")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+    return p

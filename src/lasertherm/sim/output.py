@@ -1,0 +1,125 @@
+"""Write a simulated session to disk: bag, camera YAMLs, target YAML, truth YAML, truth CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lasertherm.calibration.target import save_target
+from lasertherm.errors import InputError
+from lasertherm.io.bags import BagWriter
+from lasertherm.io.camera_yaml import save_camera_yaml
+from lasertherm.io.files import dump_yaml, write_text_atomic
+from lasertherm.sim.sessions import TOPICS, Session
+
+BAG_SUFFIX = {"bag": ".bag", "db3": "", "mcap": ""}
+
+TRUTH_CSV_COLUMNS = [
+    "stamp",
+    "stamp_ns",
+    "n_persons",
+    "nearest_range_m",
+    "nearest_bearing_deg",
+    "n_persons_total",
+]
+
+
+@dataclass(frozen=True)
+class SessionFiles:
+    """Paths written by :func:`write_session` (``None`` where the session has no such content)."""
+
+    bag: Path
+    thermal_yaml: Path
+    noir_yaml: Path
+    target_yaml: Path | None
+    truth_yaml: Path
+    truth_csv: Path | None
+
+
+def _messages(session: Session) -> list[tuple[int, int, Any]]:
+    """(stamp, order, item) of every message, sorted by stamp."""
+    items: list[tuple[int, int, Any]] = []
+    items += [(s.stamp_ns, 0, ("scan", s)) for s in session.scans]
+    items += [(f.stamp_ns, 1, ("thermal", f)) for f in session.thermal]
+    items += [(f.stamp_ns, 2, ("noir", f)) for f in session.noir]
+    items.sort(key=lambda x: (x[0], x[1]))
+    return items
+
+
+def truth_csv_text(rows: list[dict[str, Any]]) -> str:
+    """CSV text of fusion truth rows (``nan`` where no person is in view)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TRUTH_CSV_COLUMNS)
+    for r in rows:
+        out = []
+        for c in TRUTH_CSV_COLUMNS:
+            v = r.get(c, "")
+            if isinstance(v, float):
+                out.append("nan" if math.isnan(v) else repr(v))
+            else:
+                out.append(str(v))
+        w.writerow(out)
+    return buf.getvalue()
+
+
+def write_session(
+    session: Session,
+    out_dir: str | os.PathLike[str],
+    fmt: str = "bag",
+    name: str | None = None,
+    progress: bool = False,
+) -> SessionFiles:
+    """Write ``session`` into ``out_dir``: ``<name>.bag`` (or a ROS 2 folder ``<name>`` for db3/mcap) with
+    the topics of :data:`TOPICS`, ``thermal.yaml`` and ``noir.yaml`` (true intrinsics, ROS camera YAML),
+    ``target.yaml`` (extrinsics), ``truth.yaml`` and, for fusion, ``truth.csv``. ``name`` (the bag's stem)
+    defaults to the session kind. Every file is written atomically; an existing bag is an error (one
+    session per directory: the YAML/CSV names are fixed)."""
+    if fmt not in BAG_SUFFIX:
+        raise InputError(f"unknown bag format {fmt!r}; use bag, db3 or mcap")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = name or session.kind
+    bag = out / f"{stem}{BAG_SUFFIX[fmt]}"
+    rig = session.rig
+    msgs = _messages(session)
+    iterator: Any = msgs
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(msgs, desc=f"writing {bag.name}", unit="msg", leave=False)
+    with BagWriter(bag, fmt) as w:
+        for _stamp, _order, (kind, item) in iterator:
+            if kind == "scan":
+                w.write_scan(TOPICS["scan"], item)
+            elif kind == "thermal":
+                w.write_thermal(TOPICS["thermal"], item, "mono16")
+                w.write_camera_info(TOPICS["thermal_info"], rig.thermal, item.stamp_ns, item.frame_id)
+            else:
+                w.write_image(TOPICS["noir"], item)
+                w.write_camera_info(TOPICS["noir_info"], rig.noir, item.stamp_ns, item.frame_id)
+    thermal_yaml = out / "thermal.yaml"
+    noir_yaml = out / "noir.yaml"
+    save_camera_yaml(rig.thermal, thermal_yaml, "lasertherm simulate: true thermal intrinsics")
+    save_camera_yaml(rig.noir, noir_yaml, "lasertherm simulate: true NoIR intrinsics")
+    target_yaml = None
+    if session.target is not None:
+        target_yaml = out / "target.yaml"
+        save_target(session.target, target_yaml)
+    truth = dict(session.truth)
+    truth["bag"] = bag.name
+    truth["format"] = fmt
+    truth_yaml = out / "truth.yaml"
+    write_text_atomic(
+        truth_yaml, "# lasertherm simulate: ground truth (docs/simulator.md)\n" + dump_yaml(truth)
+    )
+    truth_csv = None
+    if session.kind == "fusion":
+        truth_csv = out / "truth.csv"
+        write_text_atomic(truth_csv, truth_csv_text(session.truth_rows))
+    return SessionFiles(bag, thermal_yaml, noir_yaml, target_yaml, truth_yaml, truth_csv)
