@@ -14,8 +14,8 @@ then the grid is searched with OpenCV:
 
 A found grid is accepted only if it is complete and consistent (:func:`check_grid`): every point inside the
 image by a margin (a board cut by the image edge is rejected even if extra blobs completed it), and the
-points agree with a plane-to-image homography of the pattern to within a fraction of the grid spacing (a
-blob too many or a wrongly ordered row fails this).
+points lie on a smooth (cubic polynomial) map of the pattern to within a fraction of the grid spacing (a
+blob too many or a wrongly ordered row fails this; perspective and lens distortion pass).
 
 Pixel convention (docs/conventions.md): ``(u, v)``, pixel (0, 0) is the centre of the top-left pixel.
 Pattern size follows OpenCV: ``pattern_size = (cols, rows)`` = (points per row, points per column).
@@ -110,13 +110,16 @@ class DetectorConfig:
         refine: refine circle centres by :func:`refine_blob_centres` (off by default: on blurred synthetic
             thermal frames the blob detector's multi-threshold centres on the upscaled frame are more
             accurate, 0.023 px vs 0.034 px RMS; see docs/intrinsics.md).
-        max_homography_error: reject a grid whose points deviate from the best homography by more than this
-            fraction of the smallest neighbour distance (in pixels).
+        max_homography_error: reject a grid whose points deviate from a smooth (cubic) map of the pattern by
+            more than this fraction of the smallest neighbour distance (in pixels) + 0.5 px.
         edge_margin: reject a grid with a point closer than this fraction of the neighbour distance (pixels,
             at least 2 px) to the image border (partial / cut boards).
         corner_window: chessboard ``cornerSubPix`` half window, px; None = ``min(11, 0.4 × smallest corner
             distance)`` (the fixed 11 of OpenCV's calibration sample lets a window reach the next corner on
             small, tilted squares).
+        max_blob_factor: a frame with more than this many blobs per pattern point is skipped for that
+            polarity (OpenCV's grid search explodes combinatorially on cluttered or noisy frames: minutes
+            on a noise frame with thousands of blobs).
     """
 
     low_percentile: float = 1.0
@@ -128,6 +131,7 @@ class DetectorConfig:
     max_homography_error: float = 0.2
     edge_margin: float = 0.4
     corner_window: int | None = None
+    max_blob_factor: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -216,7 +220,7 @@ def make_blob_detector(
     p.filterByCircularity = True
     p.minCircularity = 0.4
     p.filterByConvexity = True
-    p.minConvexity = 0.7
+    p.minConvexity = 0.85  # two neighbours merged at a low threshold form a non-convex peanut
     p.filterByInertia = True
     p.minInertiaRatio = 0.05
     return _cv.SimpleBlobDetector_create(p)  # type: ignore[no-any-return]
@@ -279,6 +283,9 @@ def _find_circles(img8: U8, pattern: PatternSpec, polarity: Polarity, config: De
     f = _upscale_factor(img8.shape, config)
     work = img8 if f == 1 else cv2.resize(img8, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
     det = make_blob_detector(polarity, f, float(work.shape[0] * work.shape[1]), pattern.n_points)
+    n_blobs = len(det.detect(work))
+    if n_blobs < pattern.n_points or n_blobs > config.max_blob_factor * pattern.n_points:
+        return None
     flags = cv2.CALIB_CB_ASYMMETRIC_GRID if pattern.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
     # OpenCV >= 5 may raise instead of returning False on degenerate blob sets.
     found, centres = False, None
@@ -350,8 +357,9 @@ def check_grid(
     """Why a found grid is not acceptable, or None if it is.
 
     Rejects: wrong point count, non-finite points, points within the edge margin of the border (partial
-    boards), collapsed grids, and grids whose largest deviation from the best homography exceeds
-    ``max_homography_error`` × the smallest neighbour distance (wrong order / a blob too many).
+    boards), collapsed grids, and grids whose largest deviation from a smooth map of the pattern
+    (:func:`grid_fit_residual`) exceeds ``max_homography_error`` × the smallest neighbour distance + 0.5 px
+    (wrong order / a blob too many).
 
     Args:
         uv: (N, 2) pixels. image_size: ``(width, height)``.
@@ -368,17 +376,37 @@ def check_grid(
         return "grid touches the image border (partial board)"
     if np.any(uv[:, 1] < -0.5 + m) or np.any(uv[:, 1] > h - 0.5 - m):
         return "grid touches the image border (partial board)"
-    obj = pattern.object_points()[:, :2]
-    H, _ = cv2.findHomography(obj, uv, 0)
-    if H is None:
-        return "points are not a projective image of the pattern"
-    pred = cv2.perspectiveTransform(obj.reshape(-1, 1, 2), H).reshape(-1, 2)
-    worst = float(np.max(np.linalg.norm(pred - uv, axis=1)))
-    if worst > cfg.max_homography_error * d_min + 0.5:
+    worst = grid_fit_residual(uv, pattern)
+    if not worst <= cfg.max_homography_error * d_min + 0.5:
         return (
-            f"points deviate {worst:.1f} px from the pattern's homography (wrong order or a spurious point)"
+            f"points deviate {worst:.1f} px from a smooth image of the grid (wrong order or a spurious point)"
         )
     return None
+
+
+def grid_fit_residual(uv: Array, pattern: PatternSpec) -> float:
+    """Largest distance (px) of a point from a smooth map of the pattern onto the image.
+
+    The map is a bivariate polynomial ``(x, y) -> (u, v)`` of degree 3 (grids of ≥ 30 points; degree 2 for
+    ≥ 15 points) fitted by least squares, which absorbs perspective and lens distortion; smaller grids use
+    the homography. A point in the wrong place or order breaks the smoothness and stands out.
+    """
+    obj = pattern.object_points()[:, :2]
+    n = obj.shape[0]
+    if n < 15:
+        H, _ = cv2.findHomography(obj, uv, 0)
+        if H is None:
+            return float("inf")
+        pred = cv2.perspectiveTransform(obj.reshape(-1, 1, 2), H).reshape(-1, 2)
+    else:
+        deg = 3 if n >= 30 else 2
+        o = (obj - obj.mean(axis=0)) / max(float(np.ptp(obj, axis=0).max()), 1e-12) * 2.0
+        A = np.stack(
+            [o[:, 0] ** i * o[:, 1] ** j for i in range(deg + 1) for j in range(deg + 1 - i)], axis=1
+        )
+        coef, *_ = np.linalg.lstsq(A, uv, rcond=None)
+        pred = A @ coef
+    return float(np.max(np.linalg.norm(pred - uv, axis=1)))
 
 
 def board_sharpness(img8: U8, uv: Array) -> float:

@@ -1,0 +1,215 @@
+"""Intrinsic calibration: real chessboard images, simulated thermal circle-grid recordings, and synthetic
+correspondences for the solver's view selection and outlier rejection.
+
+Data:
+- REAL: shared/data/opencv-chessboard-left (OpenCV's sample images and its published left_intrinsics.yml,
+  computed with CALIB_FIX_ASPECT_RATIO, flag value 2).
+- SIMULATED: lasertherm.sim.simulate_intrinsics (ray-cast heated 9x6 circle grid, thermal camera) and
+  circle-grid points projected with cv2.projectPoints plus Gaussian noise (solver tests).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from lasertherm.calibration.intrinsics import (
+    IntrinsicsConfig,
+    View,
+    calibrate_from_frames,
+    calibrate_views,
+    coverage_params,
+    select_views,
+)
+from lasertherm.calibration.patterns import DetectorConfig, PatternSpec
+from lasertherm.cli.main import main
+from lasertherm.errors import CalibrationError, DetectionError, InputError
+from lasertherm.io.camera_yaml import load_camera_yaml
+from lasertherm.io.images import iter_images
+
+ROOT = Path(__file__).resolve().parents[2]
+CHESS = ROOT / ".." / "shared" / "data" / "opencv-chessboard-left"
+CHESS_PATTERN = PatternSpec("chessboard", 6, 9, 0.025)
+CIRCLES = PatternSpec("circles", 6, 9, 0.0375)
+K_TRUE = np.array([[420.0, 0.0, 190.0], [0.0, 420.0, 145.0], [0.0, 0.0, 1.0]])
+D_TRUE = np.array([-0.25, 0.1, 0.001, -0.001, 0.0])
+SIZE = (382, 288)
+
+
+def _published() -> dict[str, np.ndarray]:
+    text = (CHESS / "left_intrinsics.yml").read_text()
+    text = text.replace("%YAML:1.0", "").replace("!!opencv-matrix", "")
+    data = yaml.safe_load(text)
+    assert data["flags"] == 2 and data["board_width"] == 9 and data["board_height"] == 6
+    return {"K": np.array(data["camera_matrix"]["data"]).reshape(3, 3), "rms": data["avg_reprojection_error"]}
+
+
+def _chess_frames() -> list[tuple[str, np.ndarray]]:
+    return [(name, img.gray()) for name, img in iter_images(CHESS)]
+
+
+# ---- real data ------------------------------------------------------------------------------------
+
+
+def test_real_chessboard_matches_published_opencv_result() -> None:
+    """Same procedure as OpenCV's calibration sample (cornerSubPix half window 11, CALIB_FIX_ASPECT_RATIO,
+    all 13 views kept): focal length and principal point within 0.5 % of the published left_intrinsics.yml.
+    With outlier rejection on, the one view with OpenCV's published 1.18 px error (left02) is the one
+    rejected."""
+    pub = _published()["K"]
+    frames = _chess_frames()
+    detector = DetectorConfig(corner_window=11)
+    cfg = IntrinsicsConfig(fix_aspect_ratio=True, max_rejections=0)
+    res = calibrate_from_frames(frames, CHESS_PATTERN, cfg, detector)
+    K = res.camera.K
+    assert len(res.used) == 13
+    assert K[0, 0] == pytest.approx(K[1, 1])
+    for i, j in ((0, 0), (1, 1), (0, 2), (1, 2)):
+        assert K[i, j] == pytest.approx(pub[i, j], rel=0.005)
+    assert res.sigma["fx"] > 0 and res.sigma["cx"] > 0
+    robust = calibrate_from_frames(frames, CHESS_PATTERN, IntrinsicsConfig(fix_aspect_ratio=True), detector)
+    assert [v.name for v in robust.rejected] == ["left02.jpg"]
+
+
+def test_real_chessboard_default_detector() -> None:
+    """The default (adaptive) corner window avoids the bad corner OpenCV's fixed window gives on left02:
+    lower RMS than published; f and the principal point still within 1 %."""
+    pub = _published()
+    res = calibrate_from_frames(_chess_frames(), CHESS_PATTERN, IntrinsicsConfig(fix_aspect_ratio=True))
+    assert res.rms < 0.7 * pub["rms"]
+    for i, j in ((0, 0), (0, 2), (1, 2)):
+        assert res.camera.K[i, j] == pytest.approx(pub["K"][i, j], rel=0.01)
+
+
+def test_cli_on_real_folder_writes_yaml_and_report(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "left.yaml"
+    rc = main(
+        [
+            "calibrate-intrinsics", str(CHESS), "--pattern", "chessboard", "--rows", "6", "--cols", "9",
+            "--spacing", "0.025", "--fix-aspect-ratio", "--report", str(tmp_path / "rep"), "-o", str(out),
+        ]
+    )  # fmt: skip
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "views used: 13" in printed and "RMS reprojection error" in printed and "fx = " in printed
+    cam = load_camera_yaml(out)
+    assert (cam.width, cam.height) == (640, 480)
+    assert out.read_text().startswith("# lasertherm")
+    assert "RMS reprojection error" in out.read_text().splitlines()[1]
+    for name in ("detections.png", "per_view_errors.png", "coverage.png", "intrinsics.json"):
+        assert (tmp_path / "rep" / name).stat().st_size > 1000
+
+
+def test_cli_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "x.yaml"
+    args = ["--pattern", "circles", "--rows", "6", "--cols", "9", "--spacing", "0.0375", "-o", str(out)]
+    assert main(["calibrate-intrinsics", str(CHESS / "left0[1-3].jpg"), *args]) == 2
+    err = capsys.readouterr().err
+    assert "was not found in any of the 3 frames" in err and len(err.strip().splitlines()) == 1
+    assert main(["calibrate-intrinsics", str(tmp_path / "nothing"), *args]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not out.exists()
+
+
+# ---- synthetic correspondences --------------------------------------------------------------------
+
+
+def _synthetic_views(n: int, seed: int, noise: float = 0.05) -> list[View]:
+    rng = np.random.default_rng(seed)
+    obj = CIRCLES.object_points()
+    views: list[View] = []
+    while len(views) < n:
+        rvec = rng.normal(0.0, 0.4, 3)
+        tvec = np.array([rng.uniform(-0.25, 0.05), rng.uniform(-0.2, 0.05), rng.uniform(0.5, 1.2)])
+        uv, _ = cv2.projectPoints(obj, rvec, tvec, K_TRUE, D_TRUE)
+        uv = uv.reshape(-1, 2)
+        if np.all((uv > 5) & (uv < np.array(SIZE) - 6)):
+            views.append(View(f"v{len(views):02d}", uv + rng.normal(0.0, noise, uv.shape), 1.0))
+    return views
+
+
+def test_one_wrongly_ordered_grid_in_fifty_is_rejected() -> None:
+    """A grid with one row read backwards (a blob too many / a wrong row) pulls f by several per cent if
+    kept; solve → reject → solve brings it back within 0.3 % and names the view. A fully reversed order is
+    a 180° turn of the symmetric grid (a consistent pose): kept, harmless."""
+    views = _synthetic_views(50, seed=0)
+    bad = views[17].uv.reshape(6, 9, 2).copy()
+    bad[2] = bad[2, ::-1]
+    views[17] = View("bad", bad.reshape(-1, 2), 1.0)
+    views[30] = View("reversed", views[30].uv[::-1].copy(), 1.0)
+    cfg = IntrinsicsConfig(max_views=50)
+    naive = calibrate_views(views, SIZE, CIRCLES, IntrinsicsConfig(max_views=50, max_rejections=0))
+    assert abs(naive.camera.fx / 420.0 - 1) > 0.03
+    res = calibrate_views(views, SIZE, CIRCLES, cfg)
+    assert [v.name for v in res.rejected] == ["bad"]
+    assert res.views[17].error_px > 5 * res.rms
+    assert res.views[30].status == "used"
+    for est, true in ((res.camera.fx, 420.0), (res.camera.fy, 420.0)):
+        assert est == pytest.approx(true, rel=0.003)
+    assert abs(res.camera.cx - 190.0) < 1.0 and abs(res.camera.cy - 145.0) < 1.0
+    assert res.sigma["fx"] < 1.0
+
+
+def test_view_selection_bounded_diverse_deterministic() -> None:
+    """200 near-identical views plus 30 diverse ones: at most max_views used, the duplicates mostly dropped,
+    the same subset every time."""
+    diverse = _synthetic_views(30, seed=1)
+    rng = np.random.default_rng(2)
+    dupes = [
+        View(f"d{k:03d}", diverse[0].uv + rng.normal(0, 0.3, diverse[0].uv.shape), 1.0) for k in range(200)
+    ]
+    views = dupes + diverse
+    cfg = IntrinsicsConfig(max_views=20)
+    a = calibrate_views(views, SIZE, CIRCLES, cfg)
+    b = calibrate_views(views, SIZE, CIRCLES, cfg)
+    used = [v.name for v in a.used]
+    assert used == [v.name for v in b.used]
+    assert len(used) == 20
+    assert sum(n.startswith("d") for n in used) <= 2
+    cover = np.array([v.coverage for v in a.used])
+    assert np.ptp(cover[:, 0]) > 0.3 and np.ptp(cover[:, 2]) > 0.1
+
+
+def test_select_views_and_coverage_params() -> None:
+    pts = np.array([[0, 0, 0, 0], [0.01, 0, 0, 0], [1, 1, 1, 1], [0.5, 0.5, 0.5, 0.5]], float)
+    assert select_views(pts, 4) == [0, 1, 2, 3]
+    two = select_views(pts, 2)
+    assert len(two) == 2 and two == select_views(pts, 2)
+    assert np.linalg.norm(pts[two[0]] - pts[two[1]]) > 0.9
+    x, y, size, skew = coverage_params(_synthetic_views(1, seed=3)[0].uv, CIRCLES, SIZE)
+    assert 0 < x < 1 and 0 < y < 1 and 0 < size < 1 and 0 <= skew <= 1
+
+
+def test_blurred_views_rejected_and_too_few_views_error() -> None:
+    views = _synthetic_views(8, seed=4)
+    views[3] = View(views[3].name, views[3].uv, 0.2)  # sharpness a fifth of the others
+    res = calibrate_views(views, SIZE, CIRCLES)
+    assert res.views[3].status == "blurred"
+    with pytest.raises(CalibrationError, match="only 3 good views"):
+        calibrate_views(views[:4], SIZE, CIRCLES)
+
+
+def test_models_and_fixed_aspect() -> None:
+    views = _synthetic_views(15, seed=5)
+    fixed = calibrate_views(views, SIZE, CIRCLES, IntrinsicsConfig(fix_aspect_ratio=True))
+    assert fixed.camera.fx == fixed.camera.fy
+    assert fixed.sigma["fx"] == pytest.approx(fixed.sigma["fy"])
+    rational = calibrate_views(views, SIZE, CIRCLES, IntrinsicsConfig(distortion_model="rational_polynomial"))
+    assert rational.camera.D.size == 8 and rational.rms < 0.1
+    assert "k6" in rational.sigma
+
+
+def test_frame_errors() -> None:
+    blank = np.zeros((288, 382), np.uint16)
+    with pytest.raises(DetectionError, match="not found in any of the 3 frames"):
+        calibrate_from_frames([(f"f{i}", blank) for i in range(3)], CIRCLES)
+    with pytest.raises(InputError, match="calibrate one camera"):
+        calibrate_from_frames([("a", blank), ("b", np.zeros((100, 100), np.uint16))], CIRCLES)
+    with pytest.raises(InputError, match="no frames"):
+        calibrate_from_frames([], CIRCLES)
