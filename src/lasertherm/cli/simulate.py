@@ -96,6 +96,11 @@ def simulate_dataset(args: argparse.Namespace, progress: bool = True) -> list[Si
                 )
             )
     single = len(jobs) == 1
+    suffix = ".bag" if args.format == "bag" else ""
+    for name, _make in jobs:
+        bag = (out if single else out / name) / f"{name}{suffix}"
+        if bag.exists():
+            raise InputError(f"output {str(bag)!r} exists already; remove it or choose another OUT_DIR")
     results = []
     for name, make in jobs:
         t0 = time.perf_counter()

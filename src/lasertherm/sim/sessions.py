@@ -672,7 +672,7 @@ def simulate_intrinsics(
     step = 1.0 / rate
     for k, (T_cam_board, full, n_in) in enumerate(_progress(views, "views", progress)):
         dyn: list[Primitive] = [board_primitive(spec, T_world_cam @ T_cam_board, mats)]
-        values = ren.render(dyn, 6)
+        values = ren.render(dyn, 6 if camera == "thermal" else 4)
         t0 = t
         for _ in range(frames_per_view):
             stamp = rig.stamp0_ns + round(t * 1e9)
