@@ -126,3 +126,31 @@ def test_cold_scene_and_too_narrow_objects(camera: CameraModel, T_camera_laser: 
     assert pipe.process(make_scan(cold, rng), make_thermal(cold, camera, T_camera_laser, rng)).persons == []
     pole = Scene(wall_x=3.0, persons=[(2.0, 0.0, 0.025)])  # a warm 5 cm pipe
     assert pipe.process(make_scan(pole, rng), make_thermal(pole, camera, T_camera_laser, rng)).persons == []
+
+
+def test_person_against_a_wall_is_found_by_its_warm_bulge(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """Close to the wall with a jump threshold above the body-wall step: one cluster with the wall (as when
+    mixed pixels bridge the step far away)."""
+    rng = np.random.default_rng(23)
+    pipe = FusionPipeline(camera, T_camera_laser, FusionConfig(jump_abs_m=0.5))
+    scene = Scene(wall_x=3.0, persons=[(2.75, 0.2, 0.2)])
+    res = pipe.process(make_scan(scene, rng), make_thermal(scene, camera, T_camera_laser, rng))
+    assert [v.reason for v in res.verdicts if v.accepted] == ["person (warm run)"]
+    assert len(res.persons) == 1
+    assert res.persons[0].range_m == pytest.approx(person_truth(2.75, 0.2, 0.2), abs=0.02)
+
+
+def test_warm_patch_on_a_flat_wall_is_no_person() -> None:
+    n = 3600
+    inc = 2 * np.pi / n
+    r = np.full(n, 3.0)
+    scan = LaserScan(0, -np.pi, inc, r, range_max=30.0)
+    idx = np.arange(1700, 1900)
+    a = scan.angles[idx]
+    temps = np.full(idx.size, 20.0, dtype=np.float32)
+    temps[80:140] = 32.0  # a warm panel flush with the wall: warm, plausible width, but no bulge
+    p = np.stack([r[idx] * np.cos(a), r[idx] * np.sin(a), np.zeros(idx.size)], axis=1)
+    beams = ProjectedBeams(idx, a, r[idx], p, np.zeros((idx.size, 2)), temps)
+    assert detect_persons(scan, beams, FusionConfig(), px_per_beam=318 * inc) == []

@@ -17,7 +17,11 @@ The paper names person detection as future work; this module adds it on top of t
 3. **Person test** per cluster: at most ``max_hot_fraction`` of its in-view beams hotter than the band (the
    beams on a radiator itself are too hot), at least ``min_core_beams`` core beams, at least ``warm_fraction``
    of them inside the band ``band_c``, and a chord width (first to last point of the cluster) within
-   ``[min_width_m, max_width_m]``.
+   ``[min_width_m, max_width_m]``. If the cluster fails, a person may still stand in it, merged with the
+   background at a small range step (close to a wall, or far away where the jump threshold is large): every
+   run of warm core beams (gaps up to ``run_gap_beams``) with a plausible chord width whose nearest point
+   lies at least ``min_bump_m`` in front of the median range of the cluster's beams beside it is a person
+   too (a warm patch *on* a wall has no such bulge).
 4. **Nearest point**, robustly. The raw minimum over ~100 noisy beams is biased short by 2–3 σ. Instead the
    range profile is smoothed (moving mean of ``k`` beams), its lowest beam found, and the contiguous window
    of beams whose *smoothed* range is within ``front_depth_m`` of that minimum is taken; a parabola
@@ -227,6 +231,44 @@ def cluster_scan(scan: LaserScan, config: FusionConfig) -> ScanClusters:
     return ScanClusters(vidx, r_all, gap, starts, ends, labels)
 
 
+def _chord(scan: LaserScan, vidx: npt.NDArray[np.intp], r_all: FloatArray, s: int, e: int) -> float:
+    """Distance (m) between the first and the last point of valid positions ``[s, e)``."""
+    a0 = scan.angle_min + scan.angle_increment * float(vidx[s])
+    a1 = scan.angle_min + scan.angle_increment * float(vidx[e - 1])
+    r0, r1 = float(r_all[s]), float(r_all[e - 1])
+    return float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
+
+
+def _detection(
+    scan: LaserScan,
+    vidx: npt.NDArray[np.intp],
+    r_all: FloatArray,
+    s: int,
+    e: int,
+    temperature_c: float,
+    n_core: int,
+    width: float,
+    config: FusionConfig,
+) -> PersonDetection:
+    r_c = r_all[s:e]
+    a_c = np.asarray(scan.angle_min + scan.angle_increment * vidx[s:e], dtype=np.float64)
+    x_c = r_c * np.cos(a_c)
+    y_c = r_c * np.sin(a_c)
+    rng, bearing = nearest_point(a_c, r_c, config.front_depth_m)
+    return PersonDetection(
+        range_m=rng,
+        bearing_rad=bearing,
+        temperature_c=temperature_c,
+        width_m=width,
+        centroid_laser=np.array([float(x_c.sum()) / x_c.size, float(y_c.sum()) / y_c.size]),
+        beam_first=int(vidx[s]),
+        beam_last=int(vidx[e - 1]),
+        n_beams=e - s,
+        n_core=n_core,
+        raw_min_range_m=float(np.min(r_c)),
+    )
+
+
 def detect_persons(
     scan: LaserScan,
     beams: ProjectedBeams,
@@ -295,33 +337,43 @@ def detect_persons(
             continue
         warm_core = core & warm
         frac = float(np.count_nonzero(warm_core)) / n_core
-        if frac < config.warm_fraction:
-            verdict(False, "not warm", warm_fraction=frac)
+        width = _chord(scan, vidx, r_all, s, e)
+        if frac >= config.warm_fraction and config.min_width_m <= width <= config.max_width_m:
+            verdict(True, "person", width_m=width, warm_fraction=frac)
+            persons.append(_detection(scan, vidx, r_all, s, e, _median(t[warm_core]), n_core, width, config))
             continue
-        r_c = r_all[s:e]
-        a_c = np.asarray(scan.angle_min + scan.angle_increment * vidx[s:e], dtype=np.float64)
-        x_c = r_c * np.cos(a_c)
-        y_c = r_c * np.sin(a_c)
-        width = float(np.hypot(x_c[-1] - x_c[0], y_c[-1] - y_c[0]))
-        if not (config.min_width_m <= width <= config.max_width_m):
-            verdict(False, "implausible width", width_m=width)
-            continue
-        rng, bearing = nearest_point(a_c, r_c, config.front_depth_m)
-        temp = _median(t[warm_core])
-        verdict(True, "person", width_m=width, warm_fraction=frac)
-        persons.append(
-            PersonDetection(
-                range_m=rng,
-                bearing_rad=bearing,
-                temperature_c=temp,
-                width_m=width,
-                centroid_laser=np.array([float(x_c.sum()) / x_c.size, float(y_c.sum()) / y_c.size]),
-                beam_first=first_beam,
-                beam_last=last_beam,
-                n_beams=e - s,
-                n_core=n_core,
-                raw_min_range_m=float(np.min(r_c)),
-            )
-        )
+        # The whole cluster is no person; a person may still stand in it, merged with the background at a
+        # small range step (against a wall, far away): look for warm runs that bulge out of the cluster.
+        found = False
+        p_warm = pos[warm_core]
+        if p_warm.size >= config.min_core_beams:
+            splits = np.flatnonzero(np.diff(p_warm) > config.run_gap_beams + 1)
+            for run in np.split(p_warm, splits + 1):
+                if run.size < config.min_core_beams:
+                    continue
+                rs, re_ = int(run[0]), int(run[-1]) + 1
+                w_run = _chord(scan, vidx, r_all, rs, re_)
+                if not (config.min_width_m <= w_run <= config.max_width_m):
+                    continue
+                m = max(config.min_core_beams, (re_ - rs) // 2)
+                around = np.concatenate([r_all[max(s, rs - m) : rs], r_all[re_ : min(e, re_ + m)]])
+                if around.size < config.min_core_beams:
+                    continue
+                det = _detection(scan, vidx, r_all, rs, re_, 0.0, int(run.size), w_run, config)
+                bump = float(np.median(around)) - det.range_m
+                if bump < config.min_bump_m:
+                    continue
+                in_run = warm_core & (pos >= rs) & (pos < re_)
+                det.temperature_c = _median(t[in_run])
+                verdict(
+                    True, "person (warm run)", int(vidx[rs]), int(vidx[re_ - 1]), width_m=w_run, bump_m=bump
+                )
+                persons.append(det)
+                found = True
+        if not found:
+            if frac < config.warm_fraction:
+                verdict(False, "not warm", warm_fraction=frac)
+            else:
+                verdict(False, "implausible width", width_m=width)
     persons.sort(key=lambda d: d.range_m)
     return persons

@@ -55,6 +55,8 @@ class FusionConfig:
         min_core_beams: fewest core (non-halo, non-rim) in-view beams a person needs.
         min_width_m, max_width_m: plausible chord width of a person's cluster, metres.
         front_depth_m: depth of the window fitted for the nearest point, metres.
+        run_gap_beams, min_bump_m: warm runs inside a non-person cluster (persons merged with the background):
+            largest gap in a run, and how far (m) the run must stand in front of the beams beside it.
         track_gate_m, track_max_speed_mps, track_max_age_s: tracker gating (:mod:`.tracking`).
         coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
             ``in_blind_zone`` and the temperature last measured).
@@ -74,6 +76,8 @@ class FusionConfig:
     min_width_m: float = 0.08
     max_width_m: float = 1.2
     front_depth_m: float = 0.04
+    run_gap_beams: int = 3
+    min_bump_m: float = 0.08
     track_gate_m: float = 0.5
     track_max_speed_mps: float = 2.5
     track_max_age_s: float = 1.0
