@@ -138,3 +138,31 @@ def test_no_return_is_inf_and_mixed_pixels_only_at_depth_edges() -> None:
         assert 2.0 - 1e-9 < g2.echo_range[i] < 5.0 / np.cos(a[i]) + 1e-9
     clean = ~g2.mixed
     assert np.allclose(g2.echo_range[clean], g2.center_range[clean], atol=1e-9)
+
+
+def test_visibility_is_tested_from_the_cameras_own_centre() -> None:
+    """A laser spot on the wall that the laser sees but a box hides from the (higher) NoIR camera is not
+    visible to the NoIR camera, and the NoIR stripe has no light there."""
+    from lasertherm.sim.frames import laser_spots_laser
+    from lasertherm.sim.sessions import _Sensors
+    from lasertherm.sim.scene import Materials, build_room
+
+    rig = default_rig()
+    mats = Materials()
+    scene = build_room(mats, furniture=False)
+    sensors = _Sensors.build(rig, scene, with_noir=True)
+    # a shelf 1.5 m ahead just above the scan plane: the laser passes under it and hits the far wall, while
+    # the NoIR camera (21 cm higher) would have to look through it to see the spots
+    shelf = Box(np.array([2.9, 3.5, 1.03]), np.array([3.1, 4.5, 1.3]), 3)
+    geom = sensors.laser.geometry([shelf])
+    p_laser, ok = laser_spots_laser(geom, rig.laser)
+    ahead = ok & (np.abs(rig.laser.angles()) < np.deg2rad(3))
+    assert np.all(geom.center_range[ahead] > 10.0)  # the laser reaches the far wall under the shelf
+    assert sensors.noir is not None
+    vis = sensors.noir.visible(rig.T_world_laser.apply(p_laser[ahead]), [shelf])
+    assert not np.any(vis)
+    assert np.all(sensors.noir.visible(rig.T_world_laser.apply(p_laser[ahead]), []))
+    img = sensors.noir_image([shelf], geom, np.random.default_rng(0), 0)
+    img_free = sensors.noir_image([], geom, np.random.default_rng(0), 0)
+    region = (slice(150, 330), slice(300, 340))
+    assert img_free.pixels[region].max() > 100 > 40 > img.pixels[region].max()
