@@ -57,8 +57,10 @@ def accuracy() -> None:
                 vv, uu = np.mgrid[0 : cam.height, 0 : cam.width]
                 pix = np.stack([uu.ravel(), vv.ravel()], 1)
             errs.append(np.linalg.norm(back.reshape(-1, 2) - pix, axis=1).max())
-        print(f"| {which} pixel ray -> cv2.projectPoints, max error (centres / sub-pixel) | "
-              f"{errs[0]:.1e} px / {errs[1]:.1e} px |")
+        print(
+            f"| {which} pixel ray -> cv2.projectPoints, max error (centres / sub-pixel) | "
+            f"{errs[0]:.1e} px / {errs[1]:.1e} px |"
+        )
     # edge placement: a slanted straight edge 2 m ahead, coverage per row vs cv2.projectPoints
     cam, T = rig.thermal, rig.T_world_camera
     room = RoomInterior(np.zeros(3), np.array([12.0, 8.0, 3.0]), 0, 0, 0)
@@ -80,8 +82,10 @@ def accuracy() -> None:
         ok = (u_edge > 1) & (u_edge < cam.width - 2)
         res.append((u_edge - np.interp(rows, uvp[o, 1], uvp[o, 0]))[ok])
     e = np.concatenate(res)
-    print(f"| thermal edge placement (20 random slanted edges, 8x8 edge supersampling): mean / mean abs / "
-          f"max abs | {e.mean():+.4f} / {np.abs(e).mean():.4f} / {np.abs(e).max():.3f} px |")
+    print(
+        f"| thermal edge placement (20 random slanted edges, 8x8 edge supersampling): mean / mean abs / "
+        f"max abs | {e.mean():+.4f} / {np.abs(e).mean():.4f} / {np.abs(e).max():.3f} px |"
+    )
     # laser noise on a plane
     spec = rig.laser
     lr = LaserRenderer(spec, rig.T_world_laser, [room], np.array([0.8]))
@@ -90,8 +94,10 @@ def accuracy() -> None:
     front = np.abs(a) < np.deg2rad(15)
     truth = 10.5 / np.cos(a[front])
     r = np.concatenate([lr.scan(g, 0, rng).ranges[front] - truth for _ in range(50)])
-    print(f"| laser range error on the wall 10.5 m ahead (sigma {spec.range_sigma} m): mean / std | "
-          f"{r.mean() * 1e3:+.2f} mm / {r.std() * 1e3:.2f} mm |")
+    print(
+        f"| laser range error on the wall 10.5 m ahead (sigma {spec.range_sigma} m): mean / std | "
+        f"{r.mean() * 1e3:+.2f} mm / {r.std() * 1e3:.2f} mm |"
+    )
 
 
 if __name__ == "__main__":

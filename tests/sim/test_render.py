@@ -144,8 +144,8 @@ def test_visibility_is_tested_from_the_cameras_own_centre() -> None:
     """A laser spot on the wall that the laser sees but a box hides from the (higher) NoIR camera is not
     visible to the NoIR camera, and the NoIR stripe has no light there."""
     from lasertherm.sim.frames import laser_spots_laser
-    from lasertherm.sim.sessions import _Sensors
     from lasertherm.sim.scene import Materials, build_room
+    from lasertherm.sim.sessions import _Sensors
 
     rig = default_rig()
     mats = Materials()
@@ -165,4 +165,5 @@ def test_visibility_is_tested_from_the_cameras_own_centre() -> None:
     img = sensors.noir_image([shelf], geom, np.random.default_rng(0), 0)
     img_free = sensors.noir_image([], geom, np.random.default_rng(0), 0)
     region = (slice(150, 330), slice(300, 340))
-    assert img_free.pixels[region].max() > 100 > 40 > img.pixels[region].max()
+    assert img_free.pixels[region].max() > 100
+    assert img.pixels[region].max() < 40
