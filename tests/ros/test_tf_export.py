@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from hypothesis import strategies as st
 
 from lasertherm.errors import InputError
 from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.io.files import dump_yaml
 from lasertherm.ros.tf_export import (
     export_text,
     fmt_number,
@@ -166,3 +168,43 @@ def test_fmt_number() -> None:
     assert fmt_number(-1e-12) == "0"
     assert fmt_number(1.5) == "1.5"
     assert fmt_number(-0.1234567891) == "-0.123456789"
+
+
+def _write_extrinsics(path: Path, T: RigidTransform) -> Path:
+    path.write_text(dump_yaml({"T_camera_laser": [[float(v) for v in row] for row in T.matrix]}))
+    return path
+
+
+def test_export_tf_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from lasertherm.cli.main import main
+
+    ext = _write_extrinsics(tmp_path / "extrinsics.yaml", T_KNOWN)
+    assert main(["export-tf", str(ext), "--format", "ros1"]) == 0
+    out = capsys.readouterr().out
+    lines = [ln for ln in out.splitlines() if ln.startswith("rosrun tf2_ros static_transform_publisher ")]
+    assert len(lines) == 2
+    for line in lines:
+        tf = transform_from_ros1_args(line.split()[3:])
+        assert (tf.parent, tf.child) == ("thermal_optical_frame", "laser")
+        assert _close(tf.T_parent_child, T_KNOWN, 1e-8)
+
+    out_file = tmp_path / "tf" / "camera_in_laser.txt"
+    rc = main(
+        ["export-tf", str(ext), "--format", "ros2", "--invert", "--parent", "base_laser", "-o", str(out_file)]
+    )
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert out_file.read_text() == printed
+    cmd = printed.splitlines()[-1].split()
+    assert cmd[:4] == ["ros2", "run", "tf2_ros", "static_transform_publisher"]
+    tf = transform_from_ros2_args(cmd[4:])
+    assert (tf.parent, tf.child) == ("base_laser", "thermal_optical_frame")
+    assert _close(tf.T_parent_child, T_KNOWN.inverse(), 1e-8)
+
+    assert main(["export-tf", str(ext), "--format", "urdf", "--child", "r2000"]) == 0
+    _, _, parent, child = _urdf_origin(capsys.readouterr().out)
+    assert (parent, child) == ("thermal_optical_frame", "r2000")
+
+    assert main(["export-tf", str(tmp_path / "missing.yaml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "missing.yaml" in err

@@ -1,0 +1,48 @@
+<?xml version="1.0"?>
+<!--
+  lasertherm's live ROS 1 node: fuses a 2D laser scan with a radiometric thermal image.
+
+  The node is not a catkin package: `lasertherm ros1-node` with its make-package option (docs/ros.md) writes
+  a launcher package lasertherm_ros (package.xml, this file, an executable that runs `lasertherm ros1-node`)
+  into a folder DIR; then
+
+    export ROS_PACKAGE_PATH=DIR:$ROS_PACKAGE_PATH
+    roslaunch lasertherm_ros lasertherm_ros1.launch extrinsics:=/abs/path/extrinsics.yaml
+
+  Outputs (private names): ~detections (std_msgs/String, one JSON object per fused pair, as `lasertherm fuse`),
+  ~persons (visualization_msgs/MarkerArray in laser_frame), ~overlay (sensor_msgs/Image bgr8) and the pose of
+  laser_frame in camera_frame (T_camera_laser) on /tf_static. See docs/ros.md.
+-->
+<launch>
+  <arg name="extrinsics" doc="absolute path of the extrinsics YAML with T_camera_laser (calibrate-extrinsics output)"/>
+  <arg name="camera" default="" doc="thermal camera YAML; empty: use the first CameraInfo on camera_info_topic"/>
+  <arg name="scan_topic" default="/scan"/>
+  <arg name="thermal_topic" default="/thermal/image_raw" doc="Optris: /optris/thermal_image (mono16 raw, 32FC1 in °C)"/>
+  <arg name="camera_info_topic" default="/thermal/camera_info"/>
+  <arg name="thermal_encoding" default="optris" doc="mono16 scale: optris (raw/10-100), lepton-centikelvin or SCALE,OFFSET"/>
+  <arg name="slop" default="0.05" doc="seconds: largest stamp difference of a scan/frame pair"/>
+  <arg name="queue_size" default="10" doc="messages per input the synchroniser keeps"/>
+  <arg name="camera_frame" default="thermal_optical_frame"/>
+  <arg name="laser_frame" default="laser"/>
+  <arg name="publish_overlay" default="true"/>
+  <arg name="publish_tf" default="true"/>
+  <arg name="tf_laser_is_parent" default="false" doc="true: publish laser_frame -> camera_frame (the laser already has a parent)"/>
+
+  <node pkg="lasertherm_ros" type="lasertherm_ros1_node" name="lasertherm" output="screen" required="true">
+    <param name="extrinsics_file" value="$(arg extrinsics)"/>
+    <param name="camera_file" value="$(arg camera)"/>
+    <param name="scan_topic" value="$(arg scan_topic)"/>
+    <param name="thermal_topic" value="$(arg thermal_topic)"/>
+    <param name="camera_info_topic" value="$(arg camera_info_topic)"/>
+    <param name="thermal_encoding" value="$(arg thermal_encoding)"/>
+    <param name="slop" value="$(arg slop)"/>
+    <param name="queue_size" value="$(arg queue_size)"/>
+    <param name="camera_frame" value="$(arg camera_frame)"/>
+    <param name="laser_frame" value="$(arg laser_frame)"/>
+    <param name="publish_overlay" value="$(arg publish_overlay)"/>
+    <param name="overlay_scale" value="2"/>
+    <param name="publish_tf" value="$(arg publish_tf)"/>
+    <param name="tf_laser_is_parent" value="$(arg tf_laser_is_parent)"/>
+    <param name="camera_info_timeout" value="10.0"/>
+  </node>
+</launch>

@@ -1,0 +1,556 @@
+"""The live ROS 1 node: a thin rospy adapter around :class:`lasertherm.fusion.FusionPipeline`.
+
+Imported only by ``lasertherm ros1-node``; nothing else in lasertherm imports ROS. ROS modules are imported
+inside :func:`import_ros1` (never at module level), so the pure helpers here (message conversion, marker and
+JSON building) work and are tested without ROS.
+
+Data flow (one call per synchronised pair, ``message_filters.ApproximateTimeSynchronizer`` with an explicit
+``~slop``):
+
+    sensor_msgs/LaserScan  -> lasertherm.sensors.LaserScan (header stamp, REP-117 ranges as they come)
+    sensor_msgs/Image      -> lasertherm.sensors.ThermalFrame (mono16/16UC1: ``°C = raw*scale + offset``,
+                              default Optris ``raw/10 - 100``; 32FC1: °C as is)
+    FusionPipeline.process(scan, frame) -> FusionResult
+    ~detections  std_msgs/String: ``result.to_json_dict()`` as compact JSON — the same text as a line of
+                 ``lasertherm fuse`` output
+    ~persons     visualization_msgs/MarkerArray in ``~laser_frame``: a DELETEALL marker, then per person a
+                 cylinder (diameter = width) touching the nearest body point and a text label, as
+                 ``fuse --mcap`` draws them
+    ~overlay     sensor_msgs/Image bgr8 from :func:`lasertherm.report.overlay.render_overlay`
+    /tf_static   tf2_msgs/TFMessage (latched, what tf2_ros.StaticTransformBroadcaster sends): the pose of
+                 ``~laser_frame`` in ``~camera_frame``, i.e. ``T_camera_laser`` of the extrinsics file (or
+                 the inverse with ``~tf_laser_is_parent``).
+
+Python environment: Debian's ``python3-rospy`` & co. install pure-Python packages into
+``/usr/lib/python3/dist-packages`` for the system Python (3.11 on Debian 12). :func:`import_ros1` appends
+that folder (and ``/opt/ros/*/lib/python3/dist-packages``) at the *end* of ``sys.path`` when ``rospy`` is not
+importable, so the project's venv python (3.11.x, same ABI) finds rospy, genpy and the message packages
+there, while numpy, OpenCV and PyYAML still come from the venv (earlier on ``sys.path``).
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib
+import json
+import math
+import os
+import sys
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from types import ModuleType, SimpleNamespace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.errors import InputError, LasertermError
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
+
+INSTALL_HINT = (
+    "ROS 1 (rospy) is not installed; on Debian/Ubuntu run `sudo scripts/install-ros1.sh` (apt-get install "
+    "ros-core python3-rospy python3-sensor-msgs python3-message-filters python3-visualization-msgs "
+    "python3-tf2-msgs) or source a ROS Noetic setup.bash"
+)
+
+#: Where Debian (``/usr/lib/python3/dist-packages``) and ROS Noetic binaries (``/opt/ros/noetic``) put rospy.
+ROS1_PYTHON_DIRS: tuple[str, ...] = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dist-packages")
+
+#: The ROS 1 modules the node uses, as attribute names of :class:`Ros1Modules`.
+_ROS_MODULES: dict[str, str] = {
+    "rospy": "rospy",
+    "message_filters": "message_filters",
+    "sensor_msgs": "sensor_msgs.msg",
+    "std_msgs": "std_msgs.msg",
+    "geometry_msgs": "geometry_msgs.msg",
+    "visualization_msgs": "visualization_msgs.msg",
+    "tf2_msgs": "tf2_msgs.msg",
+}
+
+
+class RosUnavailableError(LasertermError):
+    """ROS 1 Python packages are missing."""
+
+
+@dataclass(frozen=True)
+class Ros1Modules:
+    """The imported ROS 1 modules (rospy, message_filters and the message packages' ``.msg`` modules)."""
+
+    rospy: ModuleType
+    message_filters: ModuleType
+    sensor_msgs: ModuleType
+    std_msgs: ModuleType
+    geometry_msgs: ModuleType
+    visualization_msgs: ModuleType
+    tf2_msgs: ModuleType
+
+
+def ros1_python_dirs() -> list[str]:
+    """Existing folders that may hold ROS 1's Python packages (see :data:`ROS1_PYTHON_DIRS`)."""
+    found: list[str] = []
+    for pattern in ROS1_PYTHON_DIRS:
+        found += sorted(d for d in glob.glob(pattern) if os.path.isdir(d))
+    return found
+
+
+def import_ros1() -> Ros1Modules:
+    """Import rospy & co.; if missing, append :func:`ros1_python_dirs` to the end of ``sys.path`` and retry.
+
+    Raises :class:`RosUnavailableError` (one line telling how to install ROS 1) when they cannot be found.
+    """
+    try:
+        return _import_all()
+    except ImportError:
+        pass
+    for d in ros1_python_dirs():
+        if d not in sys.path:
+            sys.path.append(d)
+    try:
+        return _import_all()
+    except ImportError as err:
+        raise RosUnavailableError(f"{INSTALL_HINT} (import failed: {err})") from err
+
+
+def _import_all() -> Ros1Modules:
+    return Ros1Modules(**{k: importlib.import_module(v) for k, v in _ROS_MODULES.items()})
+
+
+# ---- parameters ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    """The node's private parameters (``~name``), with their defaults.
+
+    Attributes:
+        scan_topic: ``sensor_msgs/LaserScan`` input.
+        thermal_topic: ``sensor_msgs/Image`` input (mono16/16UC1 raw counts or 32FC1 °C).
+        camera_info_topic: thermal ``sensor_msgs/CameraInfo`` (used when ``camera_file`` is empty).
+        camera_file: ROS camera_calibration YAML of the thermal camera (takes precedence over the topic).
+        extrinsics_file: extrinsics YAML with ``T_camera_laser`` (required).
+        slop: seconds; the largest stamp difference of a synchronised scan/frame pair.
+        queue_size: messages per input the synchroniser keeps.
+        camera_frame, laser_frame: TF frame names; markers are stamped in ``laser_frame``.
+        publish_overlay: publish ``~overlay`` (rendered only while someone subscribes to it).
+        overlay_scale: integer upscaling of the thermal image in the overlay picture.
+        publish_tf: publish the extrinsics on ``/tf_static``.
+        tf_laser_is_parent: publish the camera as the child of the laser (``T_laser_camera``) instead of the
+            laser as the child of the camera (``T_camera_laser``); a TF frame has one parent, so use this
+            when the laser already hangs in the robot's tree (``base_link -> laser``).
+        thermal_encoding: mono16 scale: ``optris``, ``lepton-centikelvin`` or ``SCALE,OFFSET``.
+        camera_info_timeout: seconds to wait for the first CameraInfo.
+    """
+
+    scan_topic: str = "/scan"
+    thermal_topic: str = "/thermal/image_raw"
+    camera_info_topic: str = "/thermal/camera_info"
+    camera_file: str = ""
+    extrinsics_file: str = ""
+    slop: float = 0.05
+    queue_size: int = 10
+    camera_frame: str = "thermal_optical_frame"
+    laser_frame: str = "laser"
+    publish_overlay: bool = True
+    overlay_scale: int = 2
+    publish_tf: bool = True
+    tf_laser_is_parent: bool = False
+    thermal_encoding: str = "optris"
+    camera_info_timeout: float = 10.0
+
+    @classmethod
+    def from_getter(
+        cls, get: Callable[[str, Any], Any], overrides: Mapping[str, Any] | None = None
+    ) -> NodeParams:
+        """Read every field through ``get(name, default)`` (e.g. ``rospy.get_param("~" + name, default)``).
+
+        ``overrides`` (command-line options) win over the getter where not None. Types are checked.
+        """
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            default = f.default
+            if overrides and overrides.get(f.name) is not None:
+                value = overrides[f.name]
+            else:
+                value = get(f.name, default)
+            values[f.name] = _coerce(f.name, value, default)
+        params = cls(**values)
+        if not (params.slop > 0 and math.isfinite(params.slop)):
+            raise InputError(f"~slop must be a positive number of seconds, got {params.slop}")
+        if not 1 <= params.overlay_scale <= 8:
+            raise InputError(f"~overlay_scale must be an integer from 1 to 8, got {params.overlay_scale}")
+        if params.queue_size < 1:
+            raise InputError(f"~queue_size must be at least 1, got {params.queue_size}")
+        if not params.extrinsics_file:
+            raise InputError(
+                "no extrinsics: set ~extrinsics_file (or --extrinsics) to a YAML with T_camera_laser"
+            )
+        if params.camera_frame == params.laser_frame:
+            raise InputError(f"~camera_frame and ~laser_frame are both {params.camera_frame!r}")
+        return params
+
+
+def _coerce(name: str, value: Any, default: Any) -> Any:
+    try:
+        if isinstance(default, bool):
+            if isinstance(value, str):
+                if value.lower() in ("true", "1", "yes"):
+                    return True
+                if value.lower() in ("false", "0", "no"):
+                    return False
+                raise ValueError(value)
+            return bool(value)
+        if isinstance(default, int):
+            if isinstance(value, bool) or float(value) != int(value):
+                raise ValueError(value)
+            return int(value)
+        if isinstance(default, float):
+            return float(value)
+        return str(value)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"parameter ~{name} must be a {type(default).__name__}, got {value!r}") from err
+
+
+# ---- message conversion (pure: duck-typed ROS 1 messages) ------------------------------------------
+
+
+def stamp_ns(header: Any) -> int:
+    """Integer nanoseconds of a ROS 1 header stamp (``secs``, ``nsecs``)."""
+    return int(header.stamp.secs) * 1_000_000_000 + int(header.stamp.nsecs)
+
+
+def scan_from_ros1(msg: Any) -> LaserScan:
+    """A :class:`LaserScan` from a ROS 1 ``sensor_msgs/LaserScan`` (ranges kept as they come, REP-117)."""
+    return LaserScan(
+        stamp_ns=stamp_ns(msg.header),
+        angle_min=float(msg.angle_min),
+        angle_increment=float(msg.angle_increment),
+        ranges=np.asarray(msg.ranges, dtype=np.float64),
+        intensities=np.asarray(msg.intensities, dtype=np.float64),
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        frame_id=str(msg.header.frame_id),
+    )
+
+
+def image_pixels_ros1(msg: Any) -> tuple[npt.NDArray[Any], str]:
+    """The pixel array and encoding of a ROS 1 ``sensor_msgs/Image`` (``data`` is ``bytes`` in rospy)."""
+    from lasertherm.io.bags import image_array
+
+    data = msg.data
+    buf = np.frombuffer(data, dtype=np.uint8) if isinstance(data, bytes | bytearray) else np.asarray(data)
+    view = SimpleNamespace(
+        encoding=msg.encoding,
+        height=msg.height,
+        width=msg.width,
+        step=msg.step,
+        is_bigendian=msg.is_bigendian,
+        data=buf,
+    )
+    return image_array(view)
+
+
+def thermal_from_ros1(msg: Any, thermal: ThermalEncoding | None = None) -> ThermalFrame:
+    """A :class:`ThermalFrame` (°C) from a mono16/16UC1/32FC1 ROS 1 ``sensor_msgs/Image``."""
+    pixels, encoding = image_pixels_ros1(msg)
+    temperature = decode_thermal(pixels, encoding, thermal)
+    return ThermalFrame(stamp_ns(msg.header), temperature, str(msg.header.frame_id))
+
+
+def detections_line(result: Any) -> str:
+    """The JSON text of one result: the same object as one line of ``lasertherm fuse`` output."""
+    return json.dumps(result.to_json_dict(), separators=(",", ":"))
+
+
+@dataclass(frozen=True)
+class PersonMarker:
+    """What a person's markers show (the same geometry and label as ``fuse --mcap``).
+
+    Attributes:
+        x, y: centre of the body cylinder in the laser frame, metres: ``(range + d/2) (cos b, sin b)``, i.e.
+            the cylinder touches the nearest body point at bearing ``b``.
+        diameter: the cluster's width (at least 0.1 m), metres.
+        label: ``"#<track> <temperature> C <range> m"``.
+        in_blind_zone: the person is closer than the camera's blind-zone range.
+    """
+
+    x: float
+    y: float
+    diameter: float
+    label: str
+    in_blind_zone: bool
+
+
+def person_markers(result: Any) -> list[PersonMarker]:
+    """The persons of a :class:`FusionResult` as marker descriptions."""
+    out: list[PersonMarker] = []
+    for p in result.persons:
+        rad = max(float(p.width_m) / 2.0, 0.05)
+        c, s = math.cos(p.bearing_rad), math.sin(p.bearing_rad)
+        reach = float(p.range_m) + rad
+        label = f"#{p.track_id} {p.temperature_c:.1f} C {p.range_m:.2f} m"
+        out.append(PersonMarker(reach * c, reach * s, 2 * rad, label, bool(p.in_blind_zone)))
+    return out
+
+
+# ---- the node --------------------------------------------------------------------------------------
+
+PERSON_HEIGHT_M = 1.7
+
+
+class FusionNode:
+    """Subscribes, synchronises, fuses, publishes. Construct after ``rospy.init_node``."""
+
+    def __init__(
+        self,
+        ros: Ros1Modules,
+        params: NodeParams,
+        camera: CameraModel,
+        T_camera_laser: RigidTransform,
+        config: Any = None,
+    ) -> None:
+        self.ros = ros
+        self.params = params
+        self.camera = camera
+        self.T_camera_laser = T_camera_laser
+        self.thermal = ThermalEncoding.parse(params.thermal_encoding)
+        self._lock = threading.Lock()
+        self.n_processed = 0
+        rospy = ros.rospy
+        # The static transform first: it does not depend on the fusion.
+        self.pub_tf = None
+        if params.publish_tf:
+            self.pub_tf = rospy.Publisher("/tf_static", ros.tf2_msgs.TFMessage, queue_size=1, latch=True)
+            self.pub_tf.publish(self.tf_message())
+        from lasertherm.fusion import FusionConfig, FusionPipeline
+
+        self.pipeline = FusionPipeline(camera, T_camera_laser, config or FusionConfig())
+        self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=10)
+        self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=10)
+        self.pub_overlay = (
+            rospy.Publisher("~overlay", ros.sensor_msgs.Image, queue_size=2)
+            if params.publish_overlay
+            else None
+        )
+        mf = ros.message_filters
+        self._subs = [
+            mf.Subscriber(params.scan_topic, ros.sensor_msgs.LaserScan),
+            mf.Subscriber(params.thermal_topic, ros.sensor_msgs.Image),
+        ]
+        self._sync = mf.ApproximateTimeSynchronizer(self._subs, params.queue_size, params.slop)
+        self._sync.registerCallback(self.on_pair)
+
+    # ---- messages out -------------------------------------------------------------------------------
+    def tf_message(self) -> Any:
+        """``tf2_msgs/TFMessage`` with the extrinsics: laser in camera (``T_camera_laser``) or the inverse."""
+        from lasertherm.ros.tf_export import static_transform
+
+        st = static_transform(
+            self.T_camera_laser,
+            camera_frame=self.params.camera_frame,
+            laser_frame=self.params.laser_frame,
+            laser_is_child=not self.params.tf_laser_is_parent,
+        )
+        g = self.ros.geometry_msgs
+        ts = g.TransformStamped()
+        ts.header.stamp = self.ros.rospy.Time.now()
+        ts.header.frame_id = st.parent
+        ts.child_frame_id = st.child
+        t, q = st.xyz, st.quaternion
+        ts.transform.translation = g.Vector3(float(t[0]), float(t[1]), float(t[2]))
+        ts.transform.rotation = g.Quaternion(float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        return self.ros.tf2_msgs.TFMessage(transforms=[ts])
+
+    def marker_array(self, result: Any, header_stamp: Any) -> Any:
+        vm = self.ros.visualization_msgs
+        arr = vm.MarkerArray()
+        clear = vm.Marker()
+        clear.header.frame_id = self.params.laser_frame
+        clear.header.stamp = header_stamp
+        clear.ns = "persons"
+        clear.action = 3  # DELETEALL
+        arr.markers.append(clear)
+        for i, pm in enumerate(person_markers(result)):
+            body = vm.Marker()
+            body.header.frame_id = self.params.laser_frame
+            body.header.stamp = header_stamp
+            body.ns = "persons"
+            body.id = 2 * i
+            body.type = vm.Marker.CYLINDER
+            body.action = vm.Marker.ADD
+            body.pose.position.x, body.pose.position.y = pm.x, pm.y
+            body.pose.position.z = 0.0
+            body.pose.orientation.w = 1.0
+            body.scale.x = body.scale.y = pm.diameter
+            body.scale.z = PERSON_HEIGHT_M
+            body.color.r, body.color.g, body.color.b = (
+                (1.0, 0.1, 0.1) if pm.in_blind_zone else (1.0, 0.55, 0.1)
+            )
+            body.color.a = 0.8
+            label = vm.Marker()
+            label.header = body.header
+            label.ns = "persons"
+            label.id = 2 * i + 1
+            label.type = vm.Marker.TEXT_VIEW_FACING
+            label.action = vm.Marker.ADD
+            label.pose.position.x, label.pose.position.y = pm.x, pm.y
+            label.pose.position.z = 1.0
+            label.pose.orientation.w = 1.0
+            label.scale.z = 0.25
+            label.color.r = label.color.g = label.color.b = label.color.a = 1.0
+            label.text = pm.label
+            arr.markers += [body, label]
+        return arr
+
+    def overlay_message(self, frame: ThermalFrame, result: Any, header: Any) -> Any:
+        from lasertherm.report.overlay import render_overlay
+
+        bgr = np.ascontiguousarray(
+            render_overlay(frame, result, scale=self.params.overlay_scale), dtype=np.uint8
+        )
+        msg = self.ros.sensor_msgs.Image()
+        msg.header = header
+        msg.height, msg.width = int(bgr.shape[0]), int(bgr.shape[1])
+        msg.encoding = "bgr8"
+        msg.is_bigendian = 0
+        msg.step = int(bgr.shape[1]) * 3
+        msg.data = bgr.tobytes()
+        return msg
+
+    # ---- callback -----------------------------------------------------------------------------------
+    def on_pair(self, scan_msg: Any, image_msg: Any) -> None:
+        rospy = self.ros.rospy
+        try:
+            scan = scan_from_ros1(scan_msg)
+            frame = thermal_from_ros1(image_msg, self.thermal)
+            if (frame.width, frame.height) != self.camera.size:
+                raise InputError(
+                    f"thermal image is {frame.width}x{frame.height} but the camera model is "
+                    f"{self.camera.width}x{self.camera.height}; check ~camera_file / ~camera_info_topic"
+                )
+            with self._lock:
+                result = self.pipeline.process(scan, frame)
+                self.n_processed += 1
+        except LasertermError as err:
+            rospy.logwarn_throttle(5.0, f"lasertherm: skipped a scan/frame pair: {err}")
+            return
+        self.pub_detections.publish(self.ros.std_msgs.String(data=detections_line(result)))
+        self.pub_persons.publish(self.marker_array(result, scan_msg.header.stamp))
+        if self.pub_overlay is not None and self.pub_overlay.get_num_connections() > 0:
+            self.pub_overlay.publish(self.overlay_message(frame, result, image_msg.header))
+
+
+def wait_for_camera(ros: Ros1Modules, params: NodeParams) -> CameraModel:
+    """The thermal camera: ``~camera_file`` if set, else the first CameraInfo on ``~camera_info_topic``."""
+    if params.camera_file:
+        from lasertherm.io.camera_yaml import load_camera_yaml
+
+        return load_camera_yaml(params.camera_file)
+    from lasertherm.geometry.camera import camera_from_camera_info
+
+    rospy = ros.rospy
+    rospy.loginfo(f"lasertherm: waiting for CameraInfo on {params.camera_info_topic}")
+    try:
+        msg = rospy.wait_for_message(
+            params.camera_info_topic, ros.sensor_msgs.CameraInfo, timeout=params.camera_info_timeout
+        )
+    except rospy.ROSException as err:
+        if rospy.is_shutdown():
+            raise KeyboardInterrupt from err
+        raise InputError(
+            f"no CameraInfo on {params.camera_info_topic} within {params.camera_info_timeout:g} s; "
+            "set ~camera_file to the thermal camera YAML or ~camera_info_topic to the right topic"
+        ) from err
+    return camera_from_camera_info(msg)
+
+
+def run_node(
+    ros_args: list[str],
+    *,
+    node_name: str = "lasertherm",
+    overrides: Mapping[str, Any] | None = None,
+) -> int:
+    """Initialise rospy (``ros_args``: remappings ``a:=b`` and private params ``_name:=value``), spin.
+
+    Returns 0 on a clean shutdown. Raises :class:`LasertermError` for a missing ROS, bad parameters or files.
+    """
+    ros = import_ros1()
+    from lasertherm.io.extrinsics_yaml import load_extrinsics
+
+    rospy = ros.rospy
+    rospy.init_node(node_name, argv=[node_name, *ros_args])
+    params = NodeParams.from_getter(lambda name, default: rospy.get_param("~" + name, default), overrides)
+    T_camera_laser = load_extrinsics(params.extrinsics_file)
+    camera = wait_for_camera(ros, params)
+    node = FusionNode(ros, params, camera, T_camera_laser)
+    rospy.loginfo(
+        f"lasertherm: fusing {params.scan_topic} + {params.thermal_topic} (slop {params.slop:g} s); "
+        f"publishing {rospy.resolve_name('~detections')}, {rospy.resolve_name('~persons')}"
+        + (f", {rospy.resolve_name('~overlay')}" if params.publish_overlay else "")
+    )
+    rospy.spin()
+    rospy.loginfo(f"lasertherm: processed {node.n_processed} scan/frame pairs")
+    return 0
+
+
+# ---- a launcher package for roslaunch --------------------------------------------------------------
+
+LAUNCH_PACKAGE = "lasertherm_ros"
+LAUNCH_EXECUTABLE = "lasertherm_ros1_node"
+LAUNCH_FILE = "lasertherm_ros1.launch"
+
+_PACKAGE_XML = """<?xml version="1.0"?>
+<package format="2">
+  <name>{name}</name>
+  <version>{version}</version>
+  <description>Launcher for lasertherm's ROS 1 node (generated by `lasertherm ros1-node`)</description>
+  <maintainer email="lasertherm@localhost">lasertherm</maintainer>
+  <license>BSD-3-Clause</license>
+  <buildtool_depend>catkin</buildtool_depend>
+  <exec_depend>rospy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>message_filters</exec_depend>
+</package>
+"""
+
+
+def launcher_command() -> list[str]:
+    """The command that runs ``lasertherm`` with this interpreter (console script if present)."""
+    exe = os.path.join(os.path.dirname(sys.executable), "lasertherm")
+    if os.access(exe, os.X_OK):
+        return [exe]
+    return [sys.executable, "-c", "import sys; from lasertherm.cli.main import main; sys.exit(main())"]
+
+
+def make_launch_package(directory: str | os.PathLike[str]) -> str:
+    """Write the ``lasertherm_ros`` launcher package into ``directory``; return the package folder.
+
+    Files: ``package.xml``, ``lasertherm_ros1.launch`` (the example launch file) and the executable
+    ``lasertherm_ros1_node`` (``exec <this python's lasertherm> ros1-node "$@"``), so that roslaunch (which
+    only starts executables inside ROS packages on ``ROS_PACKAGE_PATH``) can start the node.
+    """
+    import importlib.resources
+    import shlex
+
+    from lasertherm import __version__
+    from lasertherm.io.files import write_text_atomic
+
+    pkg = os.path.join(os.fspath(directory), LAUNCH_PACKAGE)
+    launch = (importlib.resources.files("lasertherm") / "data" / LAUNCH_FILE).read_text(encoding="utf-8")
+    script = (
+        "#!/bin/sh\n"
+        "# Generated by `lasertherm ros1-node --make-package`: lets roslaunch start the lasertherm node.\n"
+        f'exec {" ".join(shlex.quote(a) for a in launcher_command())} ros1-node "$@"\n'
+    )
+    write_text_atomic(
+        os.path.join(pkg, "package.xml"), _PACKAGE_XML.format(name=LAUNCH_PACKAGE, version=__version__)
+    )
+    write_text_atomic(os.path.join(pkg, LAUNCH_FILE), launch)
+    exe = os.path.join(pkg, LAUNCH_EXECUTABLE)
+    write_text_atomic(exe, script)
+    os.chmod(exe, 0o755)
+    return pkg
