@@ -46,7 +46,7 @@ import numpy as np
 
 from lasertherm import __version__
 from lasertherm.errors import InputError, LasertermError
-from lasertherm.report.html import Badge, Cell, Report, Section, Status
+from lasertherm.report.html import Badge, Cell, FigureSize, Report, Section, Status
 
 StageStatus = Literal["ok", "failed", "missing", "skipped"]
 
@@ -72,7 +72,7 @@ class DemoSettings:
     extrinsics_poses: int
     still_s: float
     move_s: float
-    fusion_duration_s: float | None
+    fusion_walk_speed: float | None
     max_views: int
     n_overlays: int = 5
 
@@ -84,7 +84,7 @@ class DemoSettings:
                 extrinsics_poses=6,
                 still_s=0.9,
                 move_s=0.4,
-                fusion_duration_s=4.0,
+                fusion_walk_speed=3.0,
                 max_views=10,
                 n_overlays=4,
             )
@@ -93,7 +93,7 @@ class DemoSettings:
             extrinsics_poses=12,
             still_s=1.5,
             move_s=0.7,
-            fusion_duration_s=None,
+            fusion_walk_speed=None,
             max_views=40,
             n_overlays=5,
         )
@@ -343,8 +343,12 @@ def stage_sim_extrinsics(ctx: _Context, rec: StageRecord) -> None:
 def stage_sim_fusion(ctx: _Context, rec: StageRecord) -> None:
     fn = _sim_function("simulate_fusion")
     kwargs: dict[str, Any] = {"scenario": "persons", "seed": ctx.seed}
-    if ctx.settings.fusion_duration_s is not None:
-        kwargs["duration_s"] = ctx.settings.fusion_duration_s
+    speed = ctx.settings.fusion_walk_speed
+    if speed is not None:
+        # quick: the same walk from 0.6 to 10 m, faster (fewer frames, every distance still covered)
+        from lasertherm.sim.sessions import FUSION_SCENARIOS, PersonPath
+
+        kwargs["paths"] = [PersonPath(w, speed=speed, pause_s=0.2) for w in FUSION_SCENARIOS["persons"]]
     session = fn(_rig(ctx), **kwargs)
     _write(ctx, rec, "fusion", session)
 
@@ -901,7 +905,7 @@ def _stage_state(sec: Section, rec: StageRecord) -> bool:
     """Fill ``sec`` for a stage that is not ok; return True if the stage is ok."""
     if rec.status == "ok":
         if rec.message:
-            sec.notice(rec.message, "info")
+            sec.notice(rec.message, "warn" if "simulator's" in rec.message else "info")
         return True
     if rec.status == "missing":
         sec.unavailable(rec.message)
@@ -914,13 +918,15 @@ def _stage_state(sec: Section, rec: StageRecord) -> bool:
     return False
 
 
-def _scorecard(rep: Report, recs: dict[str, StageRecord], n: dict[str, float], quick: bool) -> None:
+def _scorecard(rep: Report, records: list[StageRecord], n: dict[str, float], quick: bool, seed: int) -> None:
+    recs = {r.key: r for r in records}
+
     def na(label: str, key: str, target: str) -> None:
         st = recs[key]
         why = {"missing": "not available in this build", "skipped": "skipped", "failed": "failed"}.get(
             st.status, st.status
         )
-        rep.score(label, "n/a", why, status="na", target=target)
+        rep.score(label, "n/a", why, status="bad" if st.status == "failed" else "na", target=target)
 
     g = GOALS
     if "intrinsics_fx_err_pct" in n:
@@ -975,6 +981,15 @@ def _scorecard(rep: Report, recs: dict[str, StageRecord], n: dict[str, float], q
         )
     else:
         na("Person detection rate", "fuse", SECTION_IDS["fusion"])
+    bad = [r for r in records if r.status != "ok"]
+    mode = "quick" if quick else "full"
+    rep.score(
+        "Demo run",
+        f"{sum(r.seconds for r in records):.0f} s",
+        f"{mode} · seed {seed} · {len(records) - len(bad)} of {len(records)} stages ok",
+        status="good" if not bad else ("bad" if any(r.status == "failed" for r in bad) else "warn"),
+        target=SECTION_IDS["pipeline"],
+    )
 
 
 def _pipeline_section(rep: Report, records: list[StageRecord], notes: list[str]) -> None:
@@ -1031,8 +1046,13 @@ def _intrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: 
         caption="Estimated intrinsics (px; distortion unitless) with OpenCV's standard deviations",
         precision=4,
     )
-    for f in d["figures"]:
-        sec.figure_file(f, FIGURE_CAPTIONS.get(f.name, f.name), fig_id=f"intrinsics-{f.stem}")
+    order = ["detections.png", "per_view_errors.png", "coverage.png"]
+    figs = sorted(
+        d["figures"], key=lambda f: (order.index(f.name) if f.name in order else len(order), f.name)
+    )
+    for f in figs:
+        size: FigureSize = "wide" if f.name == "detections.png" else "half"
+        sec.figure_file(f, FIGURE_CAPTIONS.get(f.name, f.name), fig_id=f"intrinsics-{f.stem}", size=size)
     bad = [v for v in views if v.get("status") != "used"]
     if views:
         sec.table(
@@ -1146,7 +1166,7 @@ def _error_section(
         )
     else:
         sec.available = False
-        sec.notice("Not available in this build: no extrinsic calibration was produced.", "missing")
+        sec.notice("No extrinsic calibration was produced (see the pipeline above).", "missing")
 
 
 def _pick_overlays(
@@ -1222,14 +1242,16 @@ def _fusion_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: dict
             ),
             "Nearest person over time: the simulator's truth (line) and what fuse reported (dots).",
             fig_id="fusion-timeline",
-            wide=True,
+            size="wide",
         )
     picks = _pick_overlays(pairs, d["overlays"], k)
-    for f, p in picks:
+    for j, (f, p) in enumerate(picks, start=1):
         sec.figure_file(
             f,
-            f"truth {p['truth_range_m']:.2f} m · reported {p['range_m']:.2f} m · {p['n_detected']} person(s)",
-            fig_id=f"overlay-{len([b for b in sec.blocks if hasattr(b, 'fig_id')]) + 1}",
+            f"{f.name}: true range {p['truth_range_m']:.2f} m, reported {p['range_m']:.2f} m, "
+            f"{p['n_detected']} person(s)",
+            fig_id=f"overlay-{j}",
+            size="half",
         )
     if not picks:
         sec.notice("No overlay picture with a detected person was written.", "warn")
@@ -1310,9 +1332,9 @@ def _metadata_section(
             "intrinsics views simulated": settings.intrinsics_views,
             "extrinsics still poses": settings.extrinsics_poses,
             "still / move time per pose": f"{settings.still_s} s / {settings.move_s} s",
-            "fusion duration": "simulator default"
-            if settings.fusion_duration_s is None
-            else f"{settings.fusion_duration_s} s",
+            "fusion walk": "the simulator's persons scenario"
+            if settings.fusion_walk_speed is None
+            else f"the persons scenario's waypoints at {settings.fusion_walk_speed} m/s",
         },
         caption="session sizes",
     )
@@ -1348,7 +1370,7 @@ def build_report(
     if missing:
         footer += " Not available in this build: " + ", ".join(missing) + "."
     rep = Report("lasertherm — laser × thermal calibration and fusion report", subtitle, footer)
-    _scorecard(rep, recs, numbers, quick)
+    _scorecard(rep, records, numbers, quick, seed)
     _pipeline_section(rep, records, data.get("notes", []))
     _intrinsics_section(rep, recs["intrinsics"], data, numbers)
     _extrinsics_section(rep, recs["extrinsics_target"], data, "target")

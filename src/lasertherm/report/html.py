@@ -26,6 +26,7 @@ from lasertherm.io.files import write_text_atomic
 
 Status = Literal["good", "warn", "bad", "info", "na"]
 NoticeKind = Literal["info", "warn", "missing"]
+FigureSize = Literal["auto", "wide", "half"]
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,19 @@ class Table:
                 raise ValueError(f"table row {i} has {len(row)} cells, expected {len(self.headers)}")
 
     def html(self) -> str:
-        head = "".join(f"<th>{esc(h)}</th>" for h in self.headers)
+        def numeric(c: Cell) -> bool:
+            return isinstance(c, int | float) and not isinstance(c, bool)
+
+        num_cols = [
+            bool(self.rows)
+            and all(numeric(r[j]) or r[j] is None for r in self.rows)
+            and any(numeric(r[j]) for r in self.rows)
+            for j in range(len(self.headers))
+        ]
+        head = "".join(
+            f'<th class="num">{esc(h)}</th>' if num_cols[j] else f"<th>{esc(h)}</th>"
+            for j, h in enumerate(self.headers)
+        )
         body = []
         for row in self.rows:
             cells = []
@@ -115,7 +128,7 @@ class Table:
                 if isinstance(c, Badge):
                     cells.append(f"<td>{c.html()}</td>")
                     continue
-                cls = ' class="num"' if isinstance(c, int | float) and not isinstance(c, bool) else ""
+                cls = ' class="num"' if numeric(c) else ""
                 cells.append(f"<td{cls}>{esc(format_cell(c, self.precision))}</td>")
             body.append("<tr>" + "".join(cells) + "</tr>")
         cap = f"<caption>{esc(self.caption)}</caption>" if self.caption else ""
@@ -127,13 +140,17 @@ class Table:
 
 @dataclass(frozen=True)
 class Figure:
-    """A PNG image embedded as base64, with a caption. ``fig_id`` becomes the element id."""
+    """A PNG image embedded as base64, with a caption. ``fig_id`` becomes the element id.
+
+    ``size``: ``auto`` (natural size, at most the page width), ``wide`` (on a line of its own), ``half`` (two
+    side by side, scaled to half the page width).
+    """
 
     png: bytes
     caption: str
     fig_id: str
     alt: str = ""
-    wide: bool = False
+    size: FigureSize = "auto"
 
     def __post_init__(self) -> None:
         if not self.png.startswith(PNG_MAGIC):
@@ -141,7 +158,7 @@ class Figure:
 
     def html(self) -> str:
         b64 = base64.b64encode(self.png).decode("ascii")
-        cls = "figure wide" if self.wide else "figure"
+        cls = "figure" if self.size == "auto" else f"figure {self.size}"
         return (
             f'<figure class="{cls}" id="{esc(self.fig_id)}">'
             f'<img src="data:image/png;base64,{b64}" alt="{esc(self.alt or self.caption)}" loading="lazy">'
@@ -212,17 +229,17 @@ class Section:
         return self
 
     def figure(
-        self, png: bytes, caption: str, fig_id: str | None = None, alt: str = "", wide: bool = False
+        self, png: bytes, caption: str, fig_id: str | None = None, alt: str = "", size: FigureSize = "auto"
     ) -> Section:
         fid = fig_id or f"{self.section_id}-fig{sum(isinstance(b, Figure) for b in self.blocks) + 1}"
-        self.blocks.append(Figure(png, caption, fid, alt, wide))
+        self.blocks.append(Figure(png, caption, fid, alt, size))
         return self
 
     def figure_file(
-        self, path: str | os.PathLike[str], caption: str, fig_id: str | None = None, wide: bool = False
+        self, path: str | os.PathLike[str], caption: str, fig_id: str | None = None, size: FigureSize = "auto"
     ) -> Section:
         """Embed a PNG file (read now; the page does not reference the file)."""
-        return self.figure(Path(path).read_bytes(), caption, fig_id, wide=wide)
+        return self.figure(Path(path).read_bytes(), caption, fig_id, size=size)
 
     def pre(self, text: str, summary: str | None = None, open: bool = False) -> Section:
         self.blocks.append(Preformatted(text, summary, open))
@@ -342,11 +359,11 @@ font:15px/1.55 system-ui,-apple-system,"Segoe UI",Roboto,"Helvetica Neue",Arial,
 color:var(--fg);background:var(--bg)}
 .masthead{background:linear-gradient(100deg,#1b1f2a 0%,#3b1f2b 55%,#8a2f0f 100%);color:#fff;
 padding:28px 0 24px}
-.masthead .inner{max-width:1280px;margin:0 auto;padding:0 28px}
+.masthead .inner{max-width:1440px;margin:0 auto;padding:0 28px}
 .masthead h1{margin:0;font-size:26px;font-weight:650;letter-spacing:.2px}
 .subtitle{margin:6px 0 0;color:#f1d3c4;font-size:14px}
-.layout{max-width:1280px;margin:0 auto;padding:24px 28px;display:grid;
-grid-template-columns:230px 1fr;gap:28px}
+.layout{max-width:1440px;margin:0 auto;padding:24px 28px;display:grid;
+grid-template-columns:210px 1fr;gap:28px}
 .toc{position:sticky;top:16px;align-self:start;background:var(--card);border:1px solid var(--line);
 border-radius:10px;padding:14px 14px 10px}
 .toc h2{font-size:12px;text-transform:uppercase;letter-spacing:.08em;color:var(--muted);
@@ -358,7 +375,7 @@ text-decoration:none;font-size:14px}
 .toc-n{color:var(--muted);font-variant-numeric:tabular-nums;min-width:1.2em}
 .toc li.toc-na a{color:var(--na);text-decoration:line-through}
 main{min-width:0}
-.scorecard{display:grid;grid-template-columns:repeat(auto-fill,minmax(165px,1fr));gap:12px;
+.scorecard{display:grid;grid-template-columns:repeat(auto-fit,minmax(165px,1fr));gap:12px;
 margin-bottom:22px}
 .score{display:block;background:var(--card);border:1px solid var(--line);
 border-left:5px solid var(--info);
@@ -367,7 +384,7 @@ a.score:hover{box-shadow:0 2px 10px rgba(20,30,50,.08)}
 .score-good{border-left-color:var(--good)}.score-warn{border-left-color:var(--warn)}
 .score-bad{border-left-color:var(--bad)}.score-na{border-left-color:var(--na);opacity:.75}
 .score-label{font-size:12px;text-transform:uppercase;letter-spacing:.06em;color:var(--muted)}
-.score-value{font-size:22px;font-weight:650;margin:2px 0;font-variant-numeric:tabular-nums}
+.score-value{font-size:19px;font-weight:650;margin:2px 0;font-variant-numeric:tabular-nums}
 .score-detail{font-size:12.5px;color:var(--muted)}
 .section{background:var(--card);border:1px solid var(--line);border-radius:12px;padding:18px 22px;
 margin-bottom:22px}
@@ -377,9 +394,12 @@ p{margin:8px 0}
 .table-wrap{overflow-x:auto;margin:12px 0}
 table{border-collapse:collapse;width:100%;font-size:13.5px}
 caption{text-align:left;color:var(--muted);font-size:13px;padding:0 0 6px}
-th,td{padding:6px 10px;border-bottom:1px solid var(--line);text-align:left;white-space:nowrap}
+th,td{padding:6px 10px;border-bottom:1px solid var(--line);text-align:left}
+th{white-space:nowrap}
+th.num{text-align:right}
 th{background:#f7f8fa;font-weight:600;color:#39414f}
-td.num{text-align:right;font-variant-numeric:tabular-nums;font-family:var(--mono);font-size:12.5px}
+td.num{white-space:nowrap;text-align:right;font-variant-numeric:tabular-nums;font-family:var(--mono);
+font-size:12.5px}
 tbody tr:hover{background:#fafbfd}
 .kv-wrap{margin:10px 0}
 .kv{display:grid;grid-template-columns:max-content 1fr;gap:4px 18px;margin:0}
@@ -390,6 +410,8 @@ word-break:break-all}
 .figure img{max-width:100%;height:auto;border:1px solid var(--line);border-radius:8px;
 background:#fff;display:block}
 .figure.wide{display:block}
+.figure.half{width:calc(50% - 14px);margin:10px 10px 10px 0}
+.figure.half img{width:100%}
 figcaption{color:var(--muted);font-size:13px;margin-top:6px;max-width:760px}
 pre{background:#141821;color:#d8dee9;padding:12px 14px;border-radius:8px;overflow-x:auto;
 font:12.5px/1.45 var(--mono)}
