@@ -85,6 +85,10 @@ def test_params_defaults_overrides_and_errors() -> None:
         "thermal_optical_frame",
         "laser",
     )
+    cfg = p.fusion_config()
+    assert (cfg.band_c, cfg.hottest_window_c, cfg.tolerance_ms) == ((28.0, 38.0), 3.0, 20.0)
+    with pytest.raises(InputError, match="band"):
+        NodeParams.from_getter({"band_low_c": 40, "extrinsics_file": "e"}.get).fusion_config()
     with pytest.raises(InputError, match="extrinsics"):
         NodeParams.from_getter(lambda k, d: d)
     with pytest.raises(InputError, match="slop"):

@@ -24,6 +24,9 @@
   <arg name="queue_size" default="10" doc="messages per input the synchroniser keeps"/>
   <arg name="camera_frame" default="thermal_optical_frame"/>
   <arg name="laser_frame" default="laser"/>
+  <arg name="band_low_c" default="28.0" doc="human surface-temperature band, °C (fuse band)"/>
+  <arg name="band_high_c" default="38.0"/>
+  <arg name="hottest_window_c" default="3.0" doc="the paper's window below t_max, °C (fuse window)"/>
   <arg name="publish_overlay" default="true"/>
   <arg name="publish_tf" default="true"/>
   <arg name="tf_laser_is_parent" default="false" doc="true: publish laser_frame -> camera_frame (the laser already has a parent)"/>
@@ -44,5 +47,8 @@
     <param name="publish_tf" value="$(arg publish_tf)"/>
     <param name="tf_laser_is_parent" value="$(arg tf_laser_is_parent)"/>
     <param name="camera_info_timeout" value="10.0"/>
+    <param name="band_low_c" value="$(arg band_low_c)"/>
+    <param name="band_high_c" value="$(arg band_high_c)"/>
+    <param name="hottest_window_c" value="$(arg hottest_window_c)"/>
   </node>
 </launch>

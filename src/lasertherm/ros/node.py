@@ -142,6 +142,8 @@ class NodeParams:
             when the laser already hangs in the robot's tree (``base_link -> laser``).
         thermal_encoding: mono16 scale: ``optris``, ``lepton-centikelvin`` or ``SCALE,OFFSET``.
         camera_info_timeout: seconds to wait for the first CameraInfo.
+        band_low_c, band_high_c: human surface-temperature band, °C (``fuse --band``).
+        hottest_window_c: the paper's window below ``t_max`` for the hottest target, °C (``fuse --window``).
     """
 
     scan_topic: str = "/scan"
@@ -159,6 +161,19 @@ class NodeParams:
     tf_laser_is_parent: bool = False
     thermal_encoding: str = "optris"
     camera_info_timeout: float = 10.0
+    band_low_c: float = 28.0
+    band_high_c: float = 38.0
+    hottest_window_c: float = 3.0
+
+    def fusion_config(self) -> Any:
+        """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
+        from lasertherm.fusion import FusionConfig
+
+        return FusionConfig(
+            band_c=(self.band_low_c, self.band_high_c),
+            hottest_window_c=self.hottest_window_c,
+            tolerance_ms=self.slop * 1e3,
+        )
 
     @classmethod
     def from_getter(
@@ -324,9 +339,9 @@ class FusionNode:
         if params.publish_tf:
             self.pub_tf = rospy.Publisher("/tf_static", ros.tf2_msgs.TFMessage, queue_size=1, latch=True)
             self.pub_tf.publish(self.tf_message())
-        from lasertherm.fusion import FusionConfig, FusionPipeline
+        from lasertherm.fusion import FusionPipeline
 
-        self.pipeline = FusionPipeline(camera, T_camera_laser, config or FusionConfig())
+        self.pipeline = FusionPipeline(camera, T_camera_laser, config or params.fusion_config())
         self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=10)
         self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=10)
         self.pub_overlay = (
