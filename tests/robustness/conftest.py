@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 from hypothesis import settings
 
 from lasertherm.calibration.target import Target, default_target
@@ -104,3 +105,11 @@ def all_finite(*values: Any) -> bool:
 def assert_one_line(err: BaseException) -> None:
     """The CLI prints a LasertermError as one line: its message must not span lines."""
     assert "\n" not in str(err), f"multi-line error message: {err!r}"
+
+
+@pytest.fixture(scope="session")
+def sim(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The small simulated sessions of :mod:`sessions` (built once per test run)."""
+    from sessions import build
+
+    return build(tmp_path_factory.mktemp("sim"))

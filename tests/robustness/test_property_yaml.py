@@ -211,16 +211,16 @@ def _extrinsics_module() -> Any:
 def _extrinsics_dict() -> dict[str, Any]:
     from conftest import T_camera_laser
 
-    return {"T_camera_laser": T_camera_laser().matrix().tolist(), "method": "target"}
+    return {"T_camera_laser": T_camera_laser().matrix.tolist(), "method": "target"}
 
 
 def test_extrinsics_yaml_mutations(tmp_path: Path) -> None:
     mod = _extrinsics_module()
     good = _extrinsics_dict()
     T = mod.load_extrinsics(_write(tmp_path, good))
-    assert np.allclose(T.matrix(), np.asarray(good["T_camera_laser"]), atol=1e-12)
+    assert np.allclose(T.matrix, np.asarray(good["T_camera_laser"]), atol=1e-12)
     ints = {"T_camera_laser": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}
-    assert np.array_equal(mod.load_extrinsics(_write(tmp_path, ints)).matrix(), np.eye(4))
+    assert np.array_equal(mod.load_extrinsics(_write(tmp_path, ints)).matrix, np.eye(4))
     bad: list[Any] = [
         {},
         {"T_camera_laser": None},
@@ -238,6 +238,25 @@ def test_extrinsics_yaml_mutations(tmp_path: Path) -> None:
         sub.mkdir()
         with pytest.raises(LasertermError):
             mod.load_extrinsics(_write(sub, d))
+
+
+@pytest.mark.xfail(
+    reason="defect (io/extrinsics_yaml.py): a huge integer in T_camera_laser raises OverflowError",
+    strict=True,
+)
+def test_extrinsics_every_single_mutation() -> None:
+    mod = _extrinsics_module()
+    base = _extrinsics_dict()
+    failures = []
+    for path in _paths(base):
+        for op, value in [("delete", None), *(("set", v) for v in BAD_VALUES)]:
+            try:
+                mod.extrinsics_from_dict(_mutate(base, path, op, value), "m.yaml")
+            except LasertermError as err:
+                assert_one_line(err)
+            except Exception as err:  # collect every undocumented exception
+                failures.append(f"{path} {op} {str(value)[:20]}: {type(err).__name__}: {err}")
+    assert not failures, "\n".join(failures[:20])
 
 
 @pytest.mark.parametrize(("what", "base"), [("camera", CAMERA_DICT), ("target", TARGET_DICT)])

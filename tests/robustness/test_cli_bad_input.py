@@ -1,0 +1,358 @@
+"""The command line on bad input: missing files, truncated and corrupted bags of the three kinds, missing
+topics, unknown encodings, a camera file of another size, a target never found, too few or degenerate
+still poses, real office scans without a target (CARMEN), a thermal stream without a person. Each failure
+is one line on stderr and exit status 2, and leaves no output file behind; ``fuse`` on a truncated bag
+keeps every frame it can fuse. Simulated sessions (lasertherm.sim) and real CARMEN scans (shared/)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from sessions import (
+    assert_clean_failure,
+    carmen_bag,
+    copy_bag,
+    extrinsics_session,
+    files_in,
+    run_cli,
+    storage_file,
+    truncate,
+)
+
+Capsys = pytest.CaptureFixture[str]
+
+
+def _ce(sim: Any, bag: Path, out: Path, *extra: object) -> list[object]:
+    return [
+        "calibrate-extrinsics",
+        bag,
+        "--camera",
+        sim.thermal_yaml,
+        "--target",
+        sim.target_yaml,
+        "-o",
+        out,
+        *extra,
+    ]
+
+
+def _fuse(sim: Any, bag: Path, out: Path, *extra: object) -> list[object]:
+    return [
+        "fuse",
+        bag,
+        "--camera",
+        sim.thermal_yaml,
+        "--extrinsics",
+        sim.truth_extrinsics,
+        "-o",
+        out,
+        *extra,
+    ]
+
+
+# ---- missing and unreadable files ------------------------------------------------------------------
+
+
+def test_missing_files(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    none = tmp_path / "none.bag"
+    out = tmp_path / "out.yaml"
+    cases: list[tuple[str, list[object], str]] = [
+        ("calibrate-extrinsics", _ce(sim, none, out), "does not exist"),
+        ("fuse", _fuse(sim, none, tmp_path / "d.jsonl"), "does not exist"),
+        ("info", ["info", none], "does not exist"),
+        (
+            "calibrate-intrinsics",
+            [
+                "calibrate-intrinsics",
+                none,
+                "--pattern",
+                "circles",
+                "--rows",
+                "4",
+                "--cols",
+                "5",
+                "--spacing",
+                "0.04",
+                "-o",
+                out,
+                "-q",
+            ],
+            "does not exist|no images",
+        ),
+        (
+            "solve-pnp",
+            ["solve-pnp", tmp_path / "none.csv", "--camera", sim.thermal_yaml, "-o", out],
+            "not exist",
+        ),
+        (
+            "calibrate-extrinsics",
+            [
+                "calibrate-extrinsics",
+                sim.ext_bag,
+                "--camera",
+                tmp_path / "none.yaml",
+                "--target",
+                sim.target_yaml,
+                "-o",
+                out,
+            ],
+            "does not exist",
+        ),
+        (
+            "calibrate-extrinsics",
+            [
+                "calibrate-extrinsics",
+                sim.ext_bag,
+                "--camera",
+                sim.thermal_yaml,
+                "--target",
+                tmp_path / "none.yaml",
+                "-o",
+                out,
+            ],
+            "does not exist",
+        ),
+        (
+            "fuse",
+            [
+                "fuse",
+                sim.fusion_bags["bag"],
+                "--camera",
+                sim.thermal_yaml,
+                "--extrinsics",
+                tmp_path / "n.yaml",
+                "-o",
+                tmp_path / "d.jsonl",
+            ],
+            "does not exist",
+        ),
+    ]
+    for command, argv, expect in cases:
+        rc, _out, err = run_cli(capsys, *argv)
+        assert_clean_failure(rc, err, command, expect, tmp_path)
+
+
+@pytest.mark.parametrize("kind", ["bag", "db3", "mcap"])
+def test_corrupted_bag_is_one_line(sim: Any, tmp_path: Path, capsys: Capsys, kind: str) -> None:
+    """A file of garbage under a bag's name: 'cannot read bag'."""
+    bag = copy_bag(sim.fusion_bags[kind], tmp_path / "in" / sim.fusion_bags[kind].name)
+    f = storage_file(bag)
+    f.write_bytes(bytes((i * 131 + 7) % 256 for i in range(50_000)))
+    before = files_in(tmp_path)
+    out = tmp_path / "d.jsonl"
+    rc, _o, err = run_cli(capsys, *_fuse(sim, bag, out))
+    assert_clean_failure(rc, err, "fuse", "cannot read bag", tmp_path, before)
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "cannot read bag", tmp_path, before)
+
+
+def test_missing_topic_lists_the_topics_present(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    rc, _o, err = run_cli(capsys, *_ce(sim, sim.ext_bag, tmp_path / "e.yaml", "--scan-topic", "/front/scan"))
+    line = assert_clean_failure(rc, err, "calibrate-extrinsics", "/front/scan", tmp_path)
+    assert "/scan" in line.split("present", 1)[1]
+    assert "/thermal/image_raw" in line
+    rc, _o, err = run_cli(
+        capsys, *_fuse(sim, sim.fusion_bags["mcap"], tmp_path / "d.jsonl", "--thermal-topic", "/x")
+    )
+    line = assert_clean_failure(rc, err, "fuse", "topics present", tmp_path)
+    assert "/thermal/image_raw" in line
+    rc, _o, err = run_cli(
+        capsys, *_fuse(sim, sim.fusion_bags["db3"], tmp_path / "d.jsonl", "--thermal-topic", "/scan")
+    )
+    assert_clean_failure(rc, err, "fuse", "LaserScan", tmp_path)
+
+
+@pytest.mark.parametrize("encoding", ["yuv422", "bgr8"])
+def test_unknown_or_non_thermal_encoding(
+    sim: Any, tmp_path: Path, capsys: Capsys, shared_dir: Path, encoding: str
+) -> None:
+    bag = carmen_bag(
+        tmp_path / "in" / "enc.bag",
+        shared_dir / "data" / "carmen" / "aces-corrected.log.gz",
+        5,
+        np.full((288, 382), 21.0, np.float32),
+        encoding,
+    )
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_fuse(sim, bag, tmp_path / "d.jsonl"))
+    assert_clean_failure(rc, err, "fuse", encoding, tmp_path, before)
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", encoding, tmp_path, before)
+
+
+def test_camera_file_of_another_size(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    argv = _ce(sim, sim.ext_bag, tmp_path / "e.yaml")
+    argv[argv.index(sim.thermal_yaml)] = sim.noir_yaml
+    rc, _o, err = run_cli(capsys, *argv)
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "640x480.*382x288|382x288.*640x480", tmp_path)
+    argv = _fuse(sim, sim.fusion_bags["bag"], tmp_path / "d.jsonl")
+    argv[argv.index(sim.thermal_yaml)] = sim.noir_yaml
+    rc, _o, err = run_cli(capsys, *argv)
+    assert_clean_failure(rc, err, "fuse", "640x480.*382x288|382x288.*640x480", tmp_path)
+
+
+# ---- calibration that cannot be trusted --------------------------------------------------------------
+
+
+def test_target_never_found(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """A recording of persons walking (no V target) given to calibrate-extrinsics."""
+    rc, _o, err = run_cli(capsys, *_ce(sim, sim.fusion_bags["bag"], tmp_path / "e.yaml"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "target|pose|V", tmp_path)
+
+
+@pytest.mark.parametrize("n_poses", [1, 2])
+def test_one_or_two_still_poses(sim: Any, tmp_path: Path, capsys: Capsys, n_poses: int) -> None:
+    bag = extrinsics_session(tmp_path / "in", n_poses=n_poses)
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "pose", tmp_path, before)
+
+
+@pytest.mark.xfail(
+    reason="defect (calibration/extrinsics.py): with every pose at one orientation calibrate-extrinsics "
+    "exits 0 with a wrong translation (camera y -0.08 m, truth +0.16 m: the mirror ambiguity about the "
+    "target's mid-height) and sigma 2.3 mm",
+    strict=True,
+)
+def test_degenerate_poses(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """Every pose at the same orientation: the height of the scan plane on the target is ambiguous (a
+    plane cutting the V above its mid-height or as far below gives the same wing lengths)."""
+    bag = extrinsics_session(tmp_path / "in", n_poses=4, degenerate=True)
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
+    assert_clean_failure(
+        rc, err, "calibrate-extrinsics", "degenerate|orientation|observ|pose", tmp_path, before
+    )
+
+
+@pytest.mark.parametrize("log", ["intel", "aces"])
+def test_real_office_scans_without_target(
+    sim: Any, tmp_path: Path, capsys: Capsys, shared_dir: Path, log: str
+) -> None:
+    """Real CARMEN scans (no target) with an empty warm room in the thermal stream."""
+    rng = np.random.default_rng(0)
+    room = (21.0 + rng.normal(0, 0.1, (288, 382))).astype(np.float32)
+    bag = carmen_bag(
+        tmp_path / "in" / "office.bag", shared_dir / "data" / "carmen" / f"{log}-corrected.log.gz", 60, room
+    )
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "target|pose|V", tmp_path, before)
+
+
+# ---- fusion --------------------------------------------------------------------------------------------
+
+
+def _jsonl(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+@pytest.mark.parametrize("kind", ["bag", "db3", "mcap"])
+def test_fuse_truncated_bag_keeps_every_frame_it_can(
+    sim: Any, tmp_path: Path, capsys: Capsys, kind: str
+) -> None:
+    full_out = tmp_path / "full.jsonl"
+    rc, _o, _e = run_cli(capsys, *_fuse(sim, sim.fusion_bags[kind], full_out))
+    assert rc == 0
+    full = _jsonl(full_out)
+    assert len(full) >= 15
+    bag = copy_bag(sim.fusion_bags[kind], tmp_path / "cut" / sim.fusion_bags[kind].name)
+    truncate(bag, 0.6)
+    out = tmp_path / "cut.jsonl"
+    rc, stdout, stderr = run_cli(capsys, *_fuse(sim, bag, out))
+    assert rc == 0, stderr
+    got = _jsonl(out)
+    # a prefix of the frames, each fused exactly as from the intact bag; only the last frame may be
+    # paired with an earlier scan (its nearest scan lies beyond the cut), still within the tolerance
+    assert 0.3 * len(full) <= len(got) < len(full)
+    assert got[:-1] == full[: len(got) - 1]
+    assert (
+        abs(got[-1]["stamp"] - full[len(got) - 1]["stamp"]) <= 0.030
+    )  # both within the 15 ms tolerance of the frame
+    text = stdout + stderr
+    assert "skipped" in text
+    assert "damaged" in text
+
+
+def test_fuse_thermal_stream_without_a_person(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """An empty room (a radiator): not an error — every frame is written with no person, the hottest
+    target is the radiator, and the summary says no person was found."""
+    out = tmp_path / "d.jsonl"
+    rc, stdout, _e = run_cli(capsys, *_fuse(sim, sim.empty_bag, out))
+    assert rc == 0
+    rows = _jsonl(out)
+    assert len(rows) >= 8
+    assert all(r["persons"] == [] for r in rows)
+    assert all(r["hottest"] is not None and r["hottest"]["temperature_c"] > 40 for r in rows)
+    assert "persons: 0 track(s)" in stdout
+
+
+@pytest.mark.parametrize("where", ["dir", "file_as_dir"])
+def test_unwritable_output_is_one_line(sim: Any, tmp_path: Path, capsys: Capsys, where: str) -> None:
+    if where == "dir":
+        out = tmp_path / "adir"
+        out.mkdir()
+    else:
+        (tmp_path / "afile").write_text("x")
+        out = tmp_path / "afile" / "d.jsonl"
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_fuse(sim, sim.fusion_bags["bag"], out))
+    assert_clean_failure(rc, err, "fuse", "cannot write|directory|folder", tmp_path, before)
+
+
+def test_existing_output_survives_a_failed_run(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    out = tmp_path / "e.yaml"
+    out.write_text("old: result\n")
+    rc, _o, _err = run_cli(capsys, *_ce(sim, sim.fusion_bags["bag"], out))
+    assert rc == 2
+    assert out.read_text() == "old: result\n"
+    assert files_in(tmp_path) == {"e.yaml"}
+
+
+# ---- intrinsics and solve-pnp ------------------------------------------------------------------------
+
+
+def test_intrinsics_pattern_never_found(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    rc, _o, err = run_cli(
+        capsys,
+        "calibrate-intrinsics",
+        sim.empty_bag,
+        "--pattern",
+        "circles",
+        "--rows",
+        "4",
+        "--cols",
+        "5",
+        "--spacing",
+        "0.05",
+        "-o",
+        tmp_path / "c.yaml",
+        "-q",
+    )
+    assert_clean_failure(rc, err, "calibrate-intrinsics", "not found", tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("csv", "expect"),
+    [
+        ("a,b\n1,2\n", "column|x"),
+        ("x,y,u,v\n", "pairs|point|at least"),
+        ("x,y,u,v\n1,0,10,10\n2,0,20,10\n3,0,30,10\n", "pairs|point|at least"),
+        ("x,y,u,v\n1,0,10,10\nnan,0,20,10\n3,0,30,10\n4,1,40,12\n5,2,50,9\n", "nan|number|finite|pairs"),
+        (
+            "x,y,u,v\n1,0,10,10\n2,0,20,10\n3,0,30,10\n4,0,40,10\n5,0,50,10\n6,0,60,10\n",
+            "collinear|degenerate|line|solvePnP failed",
+        ),
+        ("x,y,u,v\n1,0,ten,10\n", "number"),
+    ],
+)
+def test_solve_pnp_bad_pairs(sim: Any, tmp_path: Path, capsys: Capsys, csv: str, expect: str) -> None:
+    p = tmp_path / "pairs.csv"
+    p.write_text(csv)
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, "solve-pnp", p, "--camera", sim.thermal_yaml, "-o", tmp_path / "e.yaml")
+    assert_clean_failure(rc, err, "solve-pnp", expect, tmp_path, before)
