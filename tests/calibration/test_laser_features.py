@@ -68,13 +68,16 @@ def test_detects_v_of_changed_geometry(angle: float, height: float, width: float
     assert np.rad2deg(v.opening_angle) == pytest.approx(angle, abs=8.0)
 
 
-def test_sub_beam_end_points_are_unbiased_over_poses() -> None:
+@pytest.mark.parametrize(("sub_rays", "footprint"), [(1, 0.0), (10, 0.9)])
+def test_sub_beam_end_points_are_unbiased_over_poses(sub_rays: int, footprint: float) -> None:
+    """Point beams (footprint 0) and beams with a footprint of 0.9 increments (10 sub-rays, mixed pixels)."""
     target = default_target()
+    cfg = LaserFeatureConfig(beam_footprint=footprint)
     errs = []
     for k in range(12):
         T = pose_laser_target(3.0 * k - 15, 5.0, 0.0, 2.0 + 0.05 * k, 0.02 * k - 0.1, 0.3 + 0.01 * k)
-        scan = make_scan(target, T)
-        v = detect_v(scan, target, small_camera())
+        scan = make_scan(target, T, sub_rays=sub_rays)
+        v = detect_v(scan, target, small_camera(), config=cfg)
         assert v is not None
         _apex, ends = _true_features(target, T)
         for w, e in zip(v.wings, sorted(ends, key=lambda p: np.arctan2(p[1], p[0])), strict=True):

@@ -12,8 +12,9 @@ Pipeline (:func:`detect_v`):
    by a few beams that look through a slit (a hinge gap) are joined.
 5. V fit: the split into two total-least-squares lines with the smallest residual (all splits, O(n) with
    prefix sums), then per-wing robust refits. Apex = intersection of the two lines (sub-beam accuracy).
-   Outer end points: the last beam whose echo lies on the line, moved half a beam outwards, intersected with
-   the fitted line; their along-line standard deviation is ``spacing / sqrt(12)`` (uniform over one beam).
+   Outer end points: the last beam whose echo lies on the line, moved outwards by half a beam plus half the
+   beam's footprint (:class:`LaserFeatureConfig`), intersected with the fitted line; their along-line
+   standard deviation is ``spacing / sqrt(12)`` (uniform over one beam).
 6. Rejection of V-like clutter (room corners, furniture): opening angle against the target's, straightness,
    wing lengths against the target's geometry, concavity towards the sensor and a depth discontinuity (to
    something farther, or no return) beyond both outer ends.
@@ -48,7 +49,13 @@ NOMINAL_T_CAMERA_LASER = RigidTransform(
 
 @dataclass(frozen=True)
 class LaserFeatureConfig:
-    """Thresholds of the laser-side V detection (metres, degrees where named ``_deg``)."""
+    """Thresholds of the laser-side V detection (metres, degrees where named ``_deg``).
+
+    ``beam_footprint``: the beam's angular footprint in beam increments. A beam lies on the target's line
+    only when its whole footprint hits the plate, so the plate's edge lies uniformly between
+    ``a_last + F/2`` and ``a_last + 1 + F/2`` increments: the end point is taken at ``a_last + (1 + F) / 2``
+    (F = 0: point beams, half a beam outwards; R2000-like scanners: F ≈ 1).
+    """
 
     fov_margin_deg: float = 3.0
     range_min: float = 0.3
@@ -67,6 +74,7 @@ class LaserFeatureConfig:
     wing_length_margin: float = 0.05
     max_wing_ratio: float = 5.0
     on_line_sigmas: float = 4.0
+    beam_footprint: float = 1.0
     check_target_fit: bool = True
 
 
@@ -419,7 +427,7 @@ def _fit_v(
         j = int(on_pos[0]) if w == 0 else int(on_pos[-1])
         beam = int(pos[j])
         outward = -1.0 if w == 0 else 1.0
-        theta_edge = float(ang[beam] + outward * 0.5 * da)
+        theta_edge = float(ang[beam] + outward * 0.5 * (1.0 + cfg.beam_footprint) * da)
         end = _ray_line(theta_edge, c, d)
         if end is None:
             return None
@@ -587,31 +595,49 @@ def place_on_edges(
     Returns:
         Every solution ``(apex_t, end0_t, end1_t)`` (target frame) with the points within the segments.
     """
-    from scipy.optimize import least_squares
-
-    d0 = float(np.linalg.norm(ends[0] - apex))
-    d1 = float(np.linalg.norm(ends[1] - apex))
-    d01 = float(np.linalg.norm(ends[1] - ends[0]))
+    d = np.array(
+        [
+            float(np.linalg.norm(ends[0] - apex)),
+            float(np.linalg.norm(ends[1] - apex)),
+            float(np.linalg.norm(ends[1] - ends[0])),
+        ]
+    )
     h0, h1 = hinge
+    base = np.stack([h0, edges[0][0], edges[1][0]])
+    span = np.stack([h1 - h0, edges[0][1] - edges[0][0], edges[1][1] - edges[1][0]])
+    pairs = ((1, 0), (2, 0), (2, 1))
 
-    def pts(z: Array) -> tuple[Array, Array, Array]:
-        return (
-            h0 + z[0] * (h1 - h0),
-            edges[0][0] + z[1] * (edges[0][1] - edges[0][0]),
-            edges[1][0] + z[2] * (edges[1][1] - edges[1][0]),
-        )
-
-    def fun(z: Array) -> Array:
-        A, E0, E1 = pts(z)
-        return np.array(
-            [np.linalg.norm(E0 - A) - d0, np.linalg.norm(E1 - A) - d1, np.linalg.norm(E1 - E0) - d01]
-        )
+    def residual_jac(z: Array) -> tuple[Array, Array]:
+        P = base + z[:, None] * span
+        r = np.zeros(3)
+        J = np.zeros((3, 3))
+        for i, (a, b) in enumerate(pairs):
+            diff = P[a] - P[b]
+            n = float(np.linalg.norm(diff))
+            r[i] = n - d[i]
+            g = diff / max(n, 1e-12)
+            J[i, a] = g @ span[a]
+            J[i, b] = -(g @ span[b])
+        return r, J
 
     out: list[tuple[Array, Array, Array]] = []
+    tol = rel_tol * max(d[0], d[1]) + abs_tol
     for z0 in ([0.5, 0.5, 0.5], [0.25, 0.3, 0.3], [0.75, 0.7, 0.7]):
-        sol = least_squares(fun, np.array(z0), bounds=([-0.1, -0.1, -0.1], [1.1, 1.1, 1.1]), max_nfev=50)
-        if np.max(np.abs(sol.fun)) < rel_tol * max(d0, d1) + abs_tol:
-            cand = pts(sol.x)
+        z = np.array(z0, dtype=np.float64)
+        r = np.zeros(3)
+        for _ in range(30):
+            r, J = residual_jac(z)
+            try:
+                step = np.linalg.solve(J.T @ J + 1e-9 * np.eye(3), -J.T @ r)
+            except np.linalg.LinAlgError:
+                break
+            z = np.clip(z + step, -0.1, 1.1)
+            if float(np.max(np.abs(step))) < 1e-10:
+                break
+        r, _ = residual_jac(z)
+        if float(np.max(np.abs(r))) < tol:
+            P = base + z[:, None] * span
+            cand = (P[0], P[1], P[2])
             if not any(np.linalg.norm(c[0] - cand[0]) < 1e-3 for c in out):
                 out.append(cand)
     return out

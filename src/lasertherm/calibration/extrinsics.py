@@ -1,0 +1,778 @@
+"""Laser–thermal extrinsic calibration with the V target (issue 6, paper §3.3, after Dong & Isler 2016).
+
+Unknowns: ``T_camera_laser`` and, for every still pose ``k``, ``T_camera_target_k``. Observations per pose
+(:class:`PoseData`): the two wings of the V in the (averaged) scan, their outer end points, and the sub-pixel
+edge points of the target's four outline sides in the (averaged) thermal image.
+
+1. Initial estimate (closed form per pose, consensus over poses): for every image pose hypothesis (PnP of the
+   outline corners: labellings × fold flips, :func:`thermal_target.pose_candidates`) and every wing→triangle
+   assignment, the scan's apex and end points are placed on the hinge and on the outer edges by their mutual
+   distances (three unknown edge parameters), which gives ``T_target_laser`` by Kabsch and so a candidate
+   ``T_camera_laser = T_camera_target T_target_laser``. The candidate agreed on by most poses wins (this also
+   resolves the half-turn ambiguity with the laser and the image together); its agreeing candidates are
+   averaged.
+2. One joint robust nonlinear least squares (``scipy.optimize.least_squares``, soft-L1) over
+   ``T_camera_laser`` and all ``T_camera_target_k`` (bundle-adjustment style), every residual divided by its
+   noise:
+
+   - laser point to its triangle's plane: ``(n_c · (R_cl p + t_cl) - d_c) / σ_wing`` (σ from the wing's fit);
+   - scan end point to the triangle's outer edge, along the scan line: the offset ``s`` from the observed end
+     to where the scan line crosses the edge, ``/ σ_end`` (one beam's footprint, uniform: ``/√12``);
+   - image edge point to the projected outline edge: ``f · (l · (x, y, 1)) / |l_xy| / σ_edge`` with
+     ``l = A_c × B_c`` (undistorted normalised coordinates, f = fx).
+
+   Poses whose normalised RMS residual is far above the others are dropped and the problem is solved again.
+3. Covariance ``(JᵀJ)⁻¹ · max(1, χ²/dof)`` at the solution (plain residuals, grouped central differences).
+   ``T_camera_laser`` is perturbed on the left, ``R = exp([δω]×) R₀``, ``t = t₀ + δt``: the σ of the rotation
+   is about the camera's axes (degrees), of the translation along them (mm). A set of poses whose σ exceeds
+   the limits is refused with the motion that is missing (eigenvector of the marginal covariance).
+   :func:`cramer_rao_bound` evaluates the same information at the truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from lasertherm.calibration.laser_features import (
+    NOMINAL_T_CAMERA_LASER,
+    LaserFeatureConfig,
+    VObservation,
+    detect_v,
+    hinge_segment,
+    place_on_edges,
+)
+from lasertherm.calibration.still_poses import StillPose, StillPoseConfig, find_still_poses
+from lasertherm.calibration.target import Target
+from lasertherm.calibration.thermal_target import (
+    OutlineModel,
+    PoseCandidate,
+    ThermalObservation,
+    ThermalTargetConfig,
+    detect_target,
+    outline_model,
+    pose_candidates,
+)
+from lasertherm.errors import CalibrationError
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import LaserScan, ThermalFrame
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExtrinsicsConfig:
+    """Settings of the target method."""
+
+    laser: LaserFeatureConfig = field(default_factory=LaserFeatureConfig)
+    thermal: ThermalTargetConfig = field(default_factory=ThermalTargetConfig)
+    still: StillPoseConfig = field(default_factory=StillPoseConfig)
+    T_camera_laser_guess: RigidTransform | None = NOMINAL_T_CAMERA_LASER
+    min_poses: int = 3
+    loss: str = "soft_l1"
+    f_scale: float = 3.0
+    outlier_factor: float = 3.0
+    outlier_min_rms: float = 3.0
+    consensus_rot_deg: float = 8.0
+    consensus_trans: float = 0.15
+    max_initial_rms: float = 8.0
+    min_range_sigma: float = 0.0005
+    min_end_sigma: float = 0.0005
+    max_sigma_rot_deg: float = 0.15
+    max_sigma_trans_mm: float = 5.0
+    max_hypotheses: int = 4
+    end_trim_beams: int = 1
+
+
+@dataclass(frozen=True)
+class PoseData:
+    """The features of one still pose.
+
+    ``label``: a name for messages (``pose 3``); ``v``: laser V; ``thermal``: image outline;
+    ``candidates``: image pose hypotheses."""
+
+    label: str
+    stamp_ns: int
+    v: VObservation
+    thermal: ThermalObservation
+    candidates: tuple[PoseCandidate, ...]
+
+
+@dataclass
+class _Pose:
+    """Solver-ready observations of one pose with a fixed wing→triangle assignment."""
+
+    data: PoseData
+    assign: tuple[int, int]
+    T_ct0: RigidTransform
+    pts: list[Array]  # per wing (n, 3) laser frame
+    sig_pts: list[float]
+    ends: list[Array]
+    dirs: list[Array]
+    sig_ends: list[float]
+    edge_xy: list[Array]
+    sig_edge: list[float]
+
+
+@dataclass(frozen=True)
+class ExtrinsicsResult:
+    """Outcome of the calibration.
+
+    Attributes:
+        T_camera_laser: the extrinsic, ``p_camera = T_camera_laser @ p_laser``.
+        covariance: (6, 6) of ``(δω [rad], δt [m])`` (left perturbation, camera axes).
+        sigma: (6,) ``[σ_rx, σ_ry, σ_rz]`` degrees and ``[σ_tx, σ_ty, σ_tz]`` millimetres.
+        T_camera_target: per used pose.
+        poses_used: labels; poses_rejected: ``(label, reason)``.
+        residuals: statistics per residual kind (RMS in physical units and in σ).
+        information_eigen: eigenvalues of the scaled marginal information (rad·1 m and m).
+        method: ``target`` (or ``noir``).
+    """
+
+    T_camera_laser: RigidTransform
+    covariance: Array
+    sigma: Array
+    T_camera_target: tuple[RigidTransform, ...]
+    poses_used: tuple[str, ...]
+    poses_rejected: tuple[tuple[str, str], ...]
+    residuals: dict[str, float]
+    information_eigen: Array
+    method: str = "target"
+    pose_data: tuple[PoseData, ...] = ()
+    pose_residuals: tuple[dict[str, Array], ...] = ()
+
+    @property
+    def sigma_rotation_deg(self) -> Array:
+        return self.sigma[:3].copy()
+
+    @property
+    def sigma_translation_mm(self) -> Array:
+        return self.sigma[3:].copy()
+
+
+# ---- small geometry helpers --------------------------------------------------------------------------------
+
+
+def _perturb(T: RigidTransform, x: Array) -> RigidTransform:
+    """``exp([x[:3]]×) R``, ``t + x[3:]`` (left perturbation)."""
+    return RigidTransform(Rotation.from_rotvec(x[:3]).as_matrix() @ T.R, T.t + x[3:])
+
+
+def _kabsch(src: Array, dst: Array) -> RigidTransform:
+    """Proper rigid transform mapping ``src`` (N, 3) onto ``dst`` (N, 3) in the least-squares sense."""
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    H = (src - cs).T @ (dst - cd)
+    U, _, Vt = np.linalg.svd(H)
+    S = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0)])
+    R = Vt.T @ S @ U.T
+    return RigidTransform(R, cd - R @ cs)
+
+
+def _line_crossing(e: Array, u: Array, A: Array, B: Array) -> tuple[Array, Array]:
+    """For lines ``e + s u`` and ``A + t (B - A)`` (rows broadcast): the parameters ``(s, t)`` of closest
+    approach. ``e``, ``u``: (3,); ``A``, ``B``: (M, 3)."""
+    v = B - A
+    w = e[None] - A
+    uu = float(u @ u)
+    uv = v @ u
+    vv = np.einsum("ij,ij->i", v, v)
+    wu = w @ u
+    wv = np.einsum("ij,ij->i", w, v)
+    det = -uu * vv + uv * uv
+    det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+    s = (wu * vv - uv * wv) / det
+    t = (uu * -wv - uv * -wu) / det
+    return s, t
+
+
+# ---- the model ------------------------------------------------------------------------------------------
+
+
+def _rodrigues(w: Array) -> Array:
+    """Rotation matrix of the rotation vector ``w`` (3,)."""
+    th = float(np.sqrt(w @ w))
+    if th < 1e-15:
+        return np.array([[1.0, -w[2], w[1]], [w[2], 1.0, -w[0]], [-w[1], w[0], 1.0]])
+    k = w / th
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.asarray(np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * (K @ K), dtype=np.float64)
+
+
+def _cross3(a: Array, b: Array) -> Array:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+class _Problem:
+    """Residuals of the joint problem; parameters ``x = [δ_cl (6), δ_ct_0 (6), ...]`` around ``T0``."""
+
+    def __init__(
+        self, poses: list[_Pose], target: Target, outline: OutlineModel, camera: CameraModel
+    ) -> None:
+        self.poses = poses
+        self.target = target
+        self.outline = outline
+        self.f = camera.fx
+        self.n_t = target.normals()
+        self.d_t = target.plane_offsets()
+        edges = target.edges()
+        self.outer = [np.stack([edges[k, e] for e in outline.outer_edges[k]]) for k in range(2)]
+        self.sides = outline.side_edges
+        # per pose, concatenated image edge points (homogeneous) with their side index and weight
+        self._img: list[tuple[Array, npt.NDArray[np.int64], Array]] = []
+        self._pts: list[tuple[Array, npt.NDArray[np.int64], Array]] = []
+        for P in poses:
+            xy = np.concatenate(P.edge_xy)
+            side = np.concatenate([np.full(e.shape[0], i, np.int64) for i, e in enumerate(P.edge_xy)])
+            w = np.concatenate([np.full(e.shape[0], 1.0 / P.sig_edge[i]) for i, e in enumerate(P.edge_xy)])
+            self._img.append((np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1), side, w * self.f))
+            pts = np.concatenate(P.pts)
+            tri = np.concatenate([np.full(p.shape[0], P.assign[w_], np.int64) for w_, p in enumerate(P.pts)])
+            wp = np.concatenate([np.full(p.shape[0], 1.0 / P.sig_pts[w_]) for w_, p in enumerate(P.pts)])
+            self._pts.append((pts, tri, wp))
+
+    def n_params(self) -> int:
+        return 6 + 6 * len(self.poses)
+
+    def transforms(
+        self, x: Array, T_cl0: RigidTransform, T_ct0: Sequence[RigidTransform]
+    ) -> tuple[RigidTransform, list[RigidTransform]]:
+        T_cl = _perturb(T_cl0, x[:6])
+        return T_cl, [_perturb(T_ct0[k], x[6 + 6 * k : 12 + 6 * k]) for k in range(len(self.poses))]
+
+    def _raw(self, k: int, R_cl: Array, t_cl: Array, R_ct: Array, t_ct: Array) -> dict[str, Array]:
+        P = self.poses[k]
+        n_c = self.n_t @ R_ct.T
+        d_c = self.d_t + n_c @ t_ct
+        pts, tri, wp = self._pts[k]
+        pc = pts @ R_cl.T + t_cl
+        plane = (np.einsum("ij,ij->i", pc, n_c[tri]) - d_c[tri]) * wp
+        R_tl = R_ct.T @ R_cl
+        t_tl = R_ct.T @ (t_cl - t_ct)
+        ends = np.zeros(2)
+        for w in range(2):
+            oe = self.outer[P.assign[w]]
+            e_t = R_tl @ P.ends[w] + t_tl
+            u_t = R_tl @ P.dirs[w]
+            s, t = _line_crossing(e_t, u_t, oe[:, 0], oe[:, 1])
+            outside = np.maximum(np.maximum(-t, t - 1.0), 0.0)
+            j = int(np.argmin(outside + 1e-9 * np.abs(s)))
+            ends[w] = s[j] / P.sig_ends[w]
+        A = self.sides[:, 0] @ R_ct.T + t_ct
+        B = self.sides[:, 1] @ R_ct.T + t_ct
+        lines = np.cross(A, B)
+        lines = lines / np.hypot(lines[:, 0], lines[:, 1])[:, None]
+        xyh, side, wi = self._img[k]
+        edge = np.einsum("ij,ij->i", xyh, lines[side]) * wi
+        return {"plane": plane, "end": ends, "edge": edge}
+
+    def pose_residuals(self, k: int, T_cl: RigidTransform, T_ct: RigidTransform) -> dict[str, Array]:
+        """Normalised residuals of pose ``k`` by kind: ``plane``, ``end``, ``edge``."""
+        return self._raw(k, T_cl.R, T_cl.t, T_ct.R, T_ct.t)
+
+    def residuals(self, x: Array, T_cl0: RigidTransform, T_ct0: Sequence[RigidTransform]) -> Array:
+        R_cl = _rodrigues(x[:3]) @ T_cl0.R
+        t_cl = T_cl0.t + x[3:6]
+        out = []
+        for k in range(len(self.poses)):
+            xk = x[6 + 6 * k : 12 + 6 * k]
+            r = self._raw(k, R_cl, t_cl, _rodrigues(xk[:3]) @ T_ct0[k].R, T_ct0[k].t + xk[3:])
+            out.extend([r["plane"], r["end"], r["edge"]])
+        return np.concatenate(out)
+
+    def sparsity(self) -> Array:
+        rows = []
+        n = self.n_params()
+        for k, P in enumerate(self.poses):
+            m = sum(p.shape[0] for p in P.pts) + 2 + sum(e.shape[0] for e in P.edge_xy)
+            block = np.zeros((m, n))
+            block[:, :6] = 1.0
+            block[:, 6 + 6 * k : 12 + 6 * k] = 1.0
+            n_img = sum(e.shape[0] for e in P.edge_xy)
+            block[m - n_img :, :6] = 0.0  # image residuals do not depend on T_camera_laser
+            rows.append(block)
+        return np.concatenate(rows)
+
+    def jacobian(
+        self, x: Array, T_cl0: RigidTransform, T_ct0: Sequence[RigidTransform], central: bool = True
+    ) -> Array:
+        """Dense Jacobian by grouped differences (each pose's parameters only touch its rows)."""
+        h = 1e-6 if central else 1e-7
+        r0 = self.residuals(x, T_cl0, T_ct0)
+
+        def diff(dx: Array) -> Array:
+            if central:
+                return (self.residuals(x + dx, T_cl0, T_ct0) - self.residuals(x - dx, T_cl0, T_ct0)) / (2 * h)
+            return (self.residuals(x + dx, T_cl0, T_ct0) - r0) / h
+
+        J = np.zeros((r0.size, self.n_params()))
+        rows = []
+        start = 0
+        for P in self.poses:
+            m = sum(p.shape[0] for p in P.pts) + 2 + sum(e.shape[0] for e in P.edge_xy)
+            rows.append((start, start + m))
+            start += m
+        for j in range(6):
+            dx = np.zeros_like(x)
+            dx[j] = h
+            J[:, j] = diff(dx)
+        for j in range(6):
+            dx = np.zeros_like(x)
+            dx[6 + j :: 6] = h
+            dr = diff(dx)
+            for k, (a, b) in enumerate(rows):
+                J[a:b, 6 + 6 * k + j] = dr[a:b]
+        return J
+
+
+# ---- building the observations ----------------------------------------------------------------------------
+
+
+def extract_pose(
+    pose: StillPose,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    config: ExtrinsicsConfig,
+    label: str | None = None,
+) -> PoseData | str:
+    """Features of one still pose, or the reason why it cannot be used."""
+    name = label or f"pose {pose.index}"
+    v = detect_v(pose.scan, target, camera, config.T_camera_laser_guess, config.laser)
+    if v is None:
+        return "no V target in the scan"
+    th = detect_target(pose.image_c, camera, target, config.thermal, stamp_ns=pose.scan.stamp_ns)
+    if th is None:
+        return "no heated target outline in the thermal image"
+    cands = pose_candidates(th, camera, outline, target)
+    if not cands:
+        return "no plausible target pose from the image (PnP)"
+    return PoseData(name, pose.scan.stamp_ns, v, th, tuple(cands))
+
+
+def _wing_points(v: VObservation, w: int, trim: int) -> Array:
+    p = v.wings[w].points_laser
+    if p.shape[0] > 2 * trim + 3:
+        p = p[trim:-trim] if trim > 0 else p
+    return p
+
+
+def _candidates_of_pose(
+    pd: PoseData, target: Target, outline: OutlineModel
+) -> list[tuple[RigidTransform, PoseCandidate, tuple[int, int]]]:
+    """Candidate ``T_camera_laser`` from one pose (closed form; see the module doc)."""
+    hinge = hinge_segment(target)
+    edges = target.edges()
+    A_l = pd.v.apex_laser
+    E_l = [pd.v.wings[0].end_laser, pd.v.wings[1].end_laser]
+    out = []
+    for assign in ((0, 1), (1, 0)):
+        sols = []
+        for e0 in outline.outer_edges[assign[0]]:
+            for e1 in outline.outer_edges[assign[1]]:
+                sols.extend(place_on_edges(A_l, E_l, hinge, [edges[assign[0], e0], edges[assign[1], e1]]))
+        for A_t, E0_t, E1_t in sols:
+            src = np.stack([A_l, E_l[0], E_l[1]])
+            dst = np.stack([A_t, E0_t, E1_t])
+            T_tl = _kabsch(src, dst)
+            for cand in pd.candidates:
+                out.append((cand.T_camera_target @ T_tl, cand, assign))
+    return out
+
+
+def _mean_transform(Ts: list[RigidTransform]) -> RigidTransform:
+    R = Rotation.from_matrix(np.stack([T.R for T in Ts])).mean().as_matrix()
+    return RigidTransform(R, np.mean([T.t for T in Ts], axis=0))
+
+
+def initial_estimate(
+    poses: Sequence[PoseData], target: Target, outline: OutlineModel, config: ExtrinsicsConfig
+) -> RigidTransform:
+    """Consensus closed-form estimate of ``T_camera_laser``: the per-pose candidate agreed on by most poses
+    (within ``consensus_rot_deg`` / ``consensus_trans``), averaged with the nearest candidate of each
+    agreeing pose."""
+    per_pose = [_candidates_of_pose(pd, target, outline) for pd in poses]
+    flat = [(k, c[0]) for k, cs in enumerate(per_pose) for c in cs]
+    if not flat:
+        raise CalibrationError(
+            "the scan's V and the thermal outline fit together in no pose; check that the target file "
+            "matches the target used"
+        )
+    rot_tol = np.deg2rad(config.consensus_rot_deg)
+    Rs = np.stack([T.R for _, T in flat])
+    ts = np.stack([T.t for _, T in flat])
+    owner = np.array([k for k, _ in flat])
+    cos_tol = np.cos(rot_tol)
+    best_i, best_score = 0, (-1, 0.0)
+    for i in range(len(flat)):
+        cosang = (np.einsum("ijk,jk->i", Rs, Rs[i]) - 1.0) / 2.0
+        dist = np.linalg.norm(ts - ts[i], axis=1)
+        close = (cosang >= cos_tol) & (dist <= config.consensus_trans)
+        score = (len(set(owner[close].tolist())), -float(np.sum(dist[close])))
+        if score > best_score:
+            best_i, best_score = i, score
+    cosang = (np.einsum("ijk,jk->i", Rs, Rs[best_i]) - 1.0) / 2.0
+    dist = np.linalg.norm(ts - ts[best_i], axis=1)
+    cost = (1.0 - cosang) / (1.0 - cos_tol) + dist / config.consensus_trans
+    members = []
+    for k in range(len(poses)):
+        idx = np.flatnonzero((owner == k) & (cosang >= cos_tol) & (dist <= config.consensus_trans))
+        if idx.size:
+            members.append(flat[int(idx[np.argmin(cost[idx])])][1])
+    return _mean_transform(members)
+
+
+def choose_hypotheses(
+    poses: Sequence[PoseData],
+    T_cl: RigidTransform,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    config: ExtrinsicsConfig,
+) -> list[tuple[_Pose, float]]:
+    """Per pose: the image hypothesis and wing assignment that fit best with ``T_cl`` held fixed (the pose's
+    ``T_camera_target`` refined by a small robust least squares), and its normalised RMS residual."""
+    out: list[tuple[_Pose, float]] = []
+    for pd in poses:
+        best: tuple[_Pose, float] | None = None
+        top = pd.candidates[0].rms_px
+        for cand in pd.candidates[: config.max_hypotheses]:
+            if cand.rms_px > 3.0 * top + 1.0:
+                continue
+            for assign in ((0, 1), (1, 0)):
+                P = _make_pose(pd, cand, assign, config)
+                prob = _Problem([P], target, outline, camera)
+
+                def fun(xp: Array, prob: _Problem = prob, P: _Pose = P) -> Array:
+                    return prob.residuals(np.concatenate([np.zeros(6), xp]), T_cl, [P.T_ct0])
+
+                sol = least_squares(
+                    fun, np.zeros(6), method="trf", loss=config.loss, f_scale=config.f_scale, max_nfev=8
+                )
+                P.T_ct0 = _perturb(P.T_ct0, sol.x)
+                r = fun(np.zeros(6))
+                rms = float(np.sqrt(np.mean(r * r)))
+                if best is None or rms < best[1]:
+                    best = (P, rms)
+        if best is not None:
+            out.append(best)
+    return out
+
+
+def _side_order(labels: tuple[int, ...]) -> list[int]:
+    """Image side index for each outline side: image side ``i`` joins image corners ``i`` and ``i + 1``,
+    i.e. outline corners ``labels[i]`` and ``labels[i + 1]``."""
+    k = len(labels)
+    order = [0] * k
+    for i in range(k):
+        a, b = labels[i], labels[(i + 1) % k]
+        side = a if (a + 1) % k == b else b  # outline side j joins outline corners j and j + 1
+        order[side] = i
+    return order
+
+
+def _make_pose(pd: PoseData, cand: PoseCandidate, assign: tuple[int, int], config: ExtrinsicsConfig) -> _Pose:
+    pts = [_wing_points(pd.v, w, config.end_trim_beams) for w in range(2)]
+    order = _side_order(cand.labels)
+    return _Pose(
+        data=pd,
+        assign=assign,
+        T_ct0=cand.T_camera_target,
+        pts=pts,
+        sig_pts=[max(pd.v.wings[w].rms, config.min_range_sigma) for w in range(2)],
+        ends=[pd.v.wings[w].end_laser for w in range(2)],
+        dirs=[np.array([*pd.v.wings[w].direction, 0.0]) for w in range(2)],
+        sig_ends=[max(pd.v.wings[w].end_sigma, config.min_end_sigma) for w in range(2)],
+        edge_xy=[pd.thermal.edge_xy[i] for i in order],
+        sig_edge=[float(pd.thermal.edge_sigma_px[i]) for i in order],
+    )
+
+
+@dataclass
+class _Solution:
+    T_cl: RigidTransform
+    T_ct: list[RigidTransform]
+    cov: Array
+    chi2: float
+    dof: int
+    per_pose: list[dict[str, Array]]
+
+
+def _solve(
+    problem: _Problem, T_cl0: RigidTransform, T_ct0: list[RigidTransform], config: ExtrinsicsConfig
+) -> _Solution:
+    x0 = np.zeros(problem.n_params())
+    res = least_squares(
+        problem.residuals,
+        x0,
+        jac=lambda x, a, b: problem.jacobian(x, a, b, central=False),
+        method="trf",
+        tr_solver="lsmr",
+        loss=config.loss,
+        f_scale=config.f_scale,
+        args=(T_cl0, T_ct0),
+        x_scale="jac",
+        xtol=1e-10,
+        ftol=1e-10,
+        gtol=1e-10,
+        max_nfev=60,
+    )
+    T_cl, T_ct = problem.transforms(res.x, T_cl0, T_ct0)
+    # re-linearise at the solution (x = 0 around it) for the covariance
+    z = np.zeros(problem.n_params())
+    r = problem.residuals(z, T_cl, T_ct)
+    J = problem.jacobian(z, T_cl, T_ct)
+    H = J.T @ J
+    dof = max(r.size - problem.n_params(), 1)
+    chi2 = float(r @ r)
+    try:
+        cov = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(H)
+    cov = cov * max(1.0, chi2 / dof)
+    per_pose = [problem.pose_residuals(k, T_cl, T_ct[k]) for k in range(len(problem.poses))]
+    return _Solution(T_cl, T_ct, np.asarray(cov[:6, :6], dtype=np.float64), chi2, dof, per_pose)
+
+
+_MOTION_ADVICE = {
+    "rx": "tilt the target about its horizontal axis (lean it towards and away from the sensors) at some "
+    "poses and vary the height at which the scan crosses it",
+    "ry": "move the target to the left and right of the image and turn it about its vertical axis",
+    "rz": "place the target at the left and right of the image and roll it about the viewing direction",
+    "tx": "move the target to the left and right of the image and turn it about its vertical axis",
+    "ty": "tilt the target about its horizontal axis at some poses and vary the height at which the scan "
+    "crosses it",
+    "tz": "vary the distance of the target (near and far poses)",
+}
+
+
+def degeneracy_check(cov: Array, config: ExtrinsicsConfig) -> str | None:
+    """None if the marginal covariance of ``T_camera_laser`` (6×6, rad / m) is within the limits, else a
+    one-line reason naming the missing motion."""
+    sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sr = np.rad2deg(sig[:3])
+    st = sig[3:] * 1000.0
+    if (
+        np.all(np.isfinite(sig))
+        and sr.max() <= config.max_sigma_rot_deg
+        and st.max() <= config.max_sigma_trans_mm
+    ):
+        return None
+    # weakest direction of the scaled covariance (rad·1 m vs m)
+    w, V = np.linalg.eigh(np.nan_to_num(cov, nan=1e6, posinf=1e6))
+    v = V[:, int(np.argmax(w))]
+    names = ["rx", "ry", "rz", "tx", "ty", "tz"]
+    key = names[int(np.argmax(np.abs(v)))]
+    return (
+        f"the poses leave the extrinsic poorly determined (σ rotation up to {sr.max():.2f}°, translation "
+        f"up to {st.max():.1f} mm; weakest: {key}); {_MOTION_ADVICE[key]}"
+    )
+
+
+def solve_extrinsics(
+    poses: Sequence[PoseData],
+    camera: CameraModel,
+    target: Target,
+    config: ExtrinsicsConfig | None = None,
+    rejected: Sequence[tuple[str, str]] = (),
+    check_degeneracy: bool = True,
+) -> ExtrinsicsResult:
+    """Initial estimate, joint robust solve, outlier poses, covariance, degeneracy check."""
+    cfg = config or ExtrinsicsConfig()
+    outline = outline_model(target)
+    rej = list(rejected)
+    if len(poses) < cfg.min_poses:
+        raise CalibrationError(
+            f"only {len(poses)} usable still pose(s) with the target seen by laser and camera (need at least "
+            f"{cfg.min_poses}); record more poses, holding the target still for a second at each"
+        )
+    T_cl0 = initial_estimate(poses, target, outline, cfg)
+    work: list[_Pose] = []
+    chosen = choose_hypotheses(poses, T_cl0, camera, target, outline, cfg)
+    med = float(np.median([r for _, r in chosen])) if chosen else 0.0
+    for P, rms in chosen:
+        if rms > max(cfg.max_initial_rms, cfg.outlier_factor * 2 * med):
+            rej.append((P.data.label, f"laser and image disagree with the other poses (RMS {rms:.0f} σ)"))
+        else:
+            work.append(P)
+    sol: _Solution | None = None
+    for _ in range(4):
+        if len(work) < cfg.min_poses:
+            raise CalibrationError(
+                f"only {len(work)} consistent still pose(s) remain (need at least {cfg.min_poses}); "
+                "record more poses with the whole target in the image and in the scan"
+            )
+        problem = _Problem(work, target, outline, camera)
+        sol = _solve(problem, T_cl0, [p.T_ct0 for p in work], cfg)
+        pose_rms = np.array([np.sqrt(np.mean(np.concatenate(list(r.values())) ** 2)) for r in sol.per_pose])
+        limit = max(cfg.outlier_min_rms, cfg.outlier_factor * float(np.median(pose_rms)))
+        bad = np.flatnonzero(pose_rms > limit)
+        if bad.size == 0:
+            break
+        worst = int(bad[np.argmax(pose_rms[bad])])
+        rej.append((work[worst].data.label, f"outlier (normalised RMS residual {pose_rms[worst]:.1f})"))
+        T_cl0 = sol.T_cl
+        for k in range(len(work)):
+            work[k].T_ct0 = sol.T_ct[k]
+        del work[worst]
+        sol = None
+    if sol is None:
+        problem = _Problem(work, target, outline, camera)
+        sol = _solve(problem, T_cl0, [p.T_ct0 for p in work], cfg)
+    if check_degeneracy:
+        reason = degeneracy_check(sol.cov, cfg)
+        if reason is not None:
+            raise CalibrationError(reason)
+    sig = np.sqrt(np.maximum(np.diag(sol.cov), 0.0))
+    sigma = np.concatenate([np.rad2deg(sig[:3]), sig[3:] * 1000.0])
+    scale = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    info_eig = np.linalg.eigvalsh(np.linalg.pinv(scale @ sol.cov @ scale))
+    return ExtrinsicsResult(
+        T_camera_laser=sol.T_cl,
+        covariance=sol.cov,
+        sigma=sigma,
+        T_camera_target=tuple(sol.T_ct),
+        poses_used=tuple(p.data.label for p in work),
+        poses_rejected=tuple(rej),
+        residuals=_residual_stats(work, sol),
+        information_eigen=np.asarray(info_eig, dtype=np.float64),
+        pose_data=tuple(p.data for p in work),
+        pose_residuals=tuple(sol.per_pose),
+    )
+
+
+def _residual_stats(work: list[_Pose], sol: _Solution) -> dict[str, float]:
+    plane_m = np.concatenate(
+        [
+            r["plane"] * np.repeat(p.sig_pts, [q.shape[0] for q in p.pts])
+            for p, r in zip(work, sol.per_pose, strict=True)
+        ]
+    )
+    end_m = np.concatenate(
+        [r["end"] * np.asarray(p.sig_ends) for p, r in zip(work, sol.per_pose, strict=True)]
+    )
+    edge_px = np.concatenate(
+        [
+            r["edge"] * np.repeat(p.sig_edge, [e.shape[0] for e in p.edge_xy])
+            for p, r in zip(work, sol.per_pose, strict=True)
+        ]
+    )
+
+    def rms(a: Array) -> float:
+        return float(np.sqrt(np.mean(a * a))) if a.size else 0.0
+
+    return {
+        "laser_plane_rms_mm": rms(plane_m) * 1000.0,
+        "laser_end_rms_mm": rms(end_m) * 1000.0,
+        "image_edge_rms_px": rms(edge_px),
+        "chi2_per_dof": sol.chi2 / sol.dof,
+        "n_laser_points": int(plane_m.size),
+        "n_end_points": int(end_m.size),
+        "n_image_edge_points": int(edge_px.size),
+    }
+
+
+def cramer_rao_bound(
+    result: ExtrinsicsResult,
+    camera: CameraModel,
+    target: Target,
+    T_camera_laser_true: RigidTransform,
+    T_camera_target_true: Sequence[RigidTransform],
+    config: ExtrinsicsConfig | None = None,
+) -> Array:
+    """(6, 6) Cramér–Rao bound of ``T_camera_laser`` (rad / m, left perturbation): the inverse information of
+    the joint problem (same observations and noise levels as ``result``) evaluated at the true transforms."""
+    cfg = config or ExtrinsicsConfig()
+    outline = outline_model(target)
+    work = []
+    for pd, T_ct in zip(result.pose_data, T_camera_target_true, strict=True):
+        uv, _ = camera.project(T_ct.apply(outline.corners_target))
+        labels = tuple(int(np.argmin(np.linalg.norm(uv - c, axis=1))) for c in pd.thermal.corners_uv)
+        if sorted(labels) != list(range(outline.n_corners)):
+            raise CalibrationError("the true target pose does not match the image corners of a pose")
+        cand = PoseCandidate(T_ct, labels, 0.0)
+        assign = _assignment_at(pd, T_ct, T_camera_laser_true, target)
+        work.append(_make_pose(pd, cand, assign, cfg))
+    problem = _Problem(work, target, outline, camera)
+    z = np.zeros(problem.n_params())
+    J = problem.jacobian(z, T_camera_laser_true, list(T_camera_target_true))
+    return np.asarray(np.linalg.inv(J.T @ J)[:6, :6], dtype=np.float64)
+
+
+def _assignment_at(
+    pd: PoseData, T_ct: RigidTransform, T_cl: RigidTransform, target: Target
+) -> tuple[int, int]:
+    n_c = target.normals() @ T_ct.R.T
+    d_c = target.plane_offsets() + n_c @ T_ct.t
+    cost = []
+    for assign in ((0, 1), (1, 0)):
+        c = 0.0
+        for w in range(2):
+            pc = T_cl.apply(pd.v.wings[w].points_laser)
+            c += float(np.sum((pc @ n_c[assign[w]] - d_c[assign[w]]) ** 2))
+        cost.append(c)
+    return (0, 1) if cost[0] <= cost[1] else (1, 0)
+
+
+def match_truth_poses(
+    result: ExtrinsicsResult, candidates_true: Sequence[RigidTransform], target: Target
+) -> list[RigidTransform]:
+    """For each used pose, the true ``T_camera_target`` nearest in time order/space (helper for benchmarks):
+    ``candidates_true`` are all true poses; the nearest in translation to the solved one is taken."""
+    out = []
+    for T in result.T_camera_target:
+        d = [T.translation_distance_to(Tt) for Tt in candidates_true]
+        out.append(candidates_true[int(np.argmin(d))])
+    return out
+
+
+def calibrate_target(
+    scans: Sequence[LaserScan],
+    frames: Sequence[ThermalFrame],
+    camera: CameraModel,
+    target: Target,
+    config: ExtrinsicsConfig | None = None,
+    progress: Callable[[str], Any] | None = None,
+) -> ExtrinsicsResult:
+    """The whole target method on a recording: still poses, features, joint solve.
+
+    Raises :class:`CalibrationError` (one-line reason) when the recording holds too few usable poses, no
+    target, or a degenerate set of poses.
+    """
+    cfg = config or ExtrinsicsConfig()
+    if not scans:
+        raise CalibrationError("the recording has no laser scans; check --scan-topic")
+    if not frames:
+        raise CalibrationError("the recording has no thermal frames; check --thermal-topic")
+    h, w = frames[0].temperature_c.shape
+    camera.with_size_check(w, h, "the thermal frames")
+    outline = outline_model(target)
+    still = find_still_poses(scans, frames, camera, cfg.T_camera_laser_guess, cfg.still)
+    if progress:
+        progress(f"{len(still)} still pose(s) found")
+    if not still:
+        raise CalibrationError(
+            "no still poses in the recording (the scene never stays still for "
+            f"{cfg.still.min_duration_s:g} s); hold the target still for a second at each pose"
+        )
+    data: list[PoseData] = []
+    rejected: list[tuple[str, str]] = []
+    for sp in still:
+        got = extract_pose(sp, camera, target, outline, cfg)
+        if isinstance(got, str):
+            rejected.append((f"pose {sp.index}", got))
+        else:
+            data.append(got)
+    if not data:
+        reasons = sorted({r for _, r in rejected})
+        raise CalibrationError(
+            f"the target was found in none of the {len(still)} still poses ({'; '.join(reasons)}); check the "
+            "target file, that the target is heated and inside the camera's view and the scan"
+        )
+    return solve_extrinsics(data, camera, target, cfg, rejected)

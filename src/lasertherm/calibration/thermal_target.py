@@ -1,0 +1,450 @@
+"""Thermal side of the extrinsic calibration: the heated V target in the thermal image.
+
+Pipeline (:func:`detect_target`):
+
+1. Levels: background = median of the image, target = a high percentile; the target must stand out by
+   ``min_contrast_k``. The hot region (above the mid level, closed so that a cold hinge slit does not split
+   it) with the largest area is the target; its convex hull simplified to a quadrilateral gives rough sides.
+2. Sub-pixel edge points: along each rough side (away from the corners, which blur rounds) the temperature
+   profile across the side is sampled (bilinear) and the crossing of the mid level between the inside and the
+   outside temperature is located by linear interpolation — not the pixels of a thresholded contour, which
+   bias the outline.
+3. The edge points are undistorted (camera model) and a straight line is fitted per side (robust TLS) in
+   normalised coordinates — straight edges are straight only there. Corners = intersections of adjacent lines.
+
+The target's outline (:func:`outline_model`) is derived from the target's triangles: for a V of two triangles,
+each triangle has a hinge edge (closest to the line where the two planes meet) and two outer edges; the
+outline is the cycle of the four outer edges, its corners are the outer vertices and the two points where the
+outer edges of the two triangles meet near the hinge ends (the hinge vertices when there is no slit).
+
+:func:`pose_candidates` gives per-pose PnP solutions (SQPNP and IPPE, refined with Levenberg–Marquardt) for
+every cyclic labelling of the image corners; the half-turn and fold-flip ambiguities are left for the joint
+solver to decide with the laser (:mod:`lasertherm.calibration.extrinsics`).
+
+Frames: ``uv`` distorted pixels (pixel (0, 0) = centre of the top-left pixel), ``xy`` undistorted normalised
+camera coordinates ``(X/Z, Y/Z)``, target frame in metres.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.calibration.target import Target
+from lasertherm.errors import CalibrationError
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ThermalTargetConfig:
+    """Thresholds of the thermal target detection (pixels, kelvin)."""
+
+    min_contrast_k: float = 2.0
+    min_area_px: float = 60.0
+    close_px: int = 5
+    profile_half_px: float = 6.0
+    plateau_px: float = 1.5
+    profile_step_px: float = 0.25
+    corner_exclusion: float = 0.12
+    corner_exclusion_px: float = 3.0
+    border_px: float = 2.0
+    min_edge_points: int = 6
+    min_edge_sigma_px: float = 0.002
+
+
+@dataclass(frozen=True)
+class OutlineModel:
+    """The target's outline in the target frame.
+
+    Attributes:
+        corners_target: (K, 3) outline corners in cyclic order, metres.
+        side_edges: (K, 2, 3) side ``k`` runs along the 3D edge line through ``side_edges[k, 0]`` and
+            ``side_edges[k, 1]`` (a triangle edge), from corner ``k`` to corner ``k + 1``.
+        side_triangle: (K,) the triangle each side belongs to.
+        hinge: (2, 3) two points of the hinge line (where the planes meet), metres.
+        outer_edges: per triangle, the indices ``e`` (of :meth:`Target.edges`) of its two outer edges.
+    """
+
+    corners_target: Array
+    side_edges: Array
+    side_triangle: npt.NDArray[np.int64]
+    hinge: Array
+    outer_edges: tuple[tuple[int, int], ...]
+
+    @property
+    def n_corners(self) -> int:
+        return int(self.corners_target.shape[0])
+
+
+def _closest_points(a0: Array, a1: Array, b0: Array, b1: Array) -> tuple[Array, float]:
+    """Midpoint of the closest points of lines a and b, and their distance."""
+    u, v, w = a1 - a0, b1 - b0, a0 - b0
+    A = np.array([[u @ u, -(u @ v)], [u @ v, -(v @ v)]])
+    rhs = np.array([-(w @ u), -(w @ v)])
+    s, t = np.linalg.solve(A, rhs)
+    pa, pb = a0 + s * u, b0 + t * v
+    return (pa + pb) / 2, float(np.linalg.norm(pa - pb))
+
+
+def outline_model(target: Target) -> OutlineModel:
+    """The outline of a V target of two triangles (any sizes, hinge angle, slit). Raises CalibrationError
+    for other targets."""
+    if target.n_triangles != 2:
+        raise CalibrationError(
+            f"the target method needs a V of two triangles; the target has {target.n_triangles}"
+        )
+    tri = target.triangles
+    n = target.normals()
+    d = target.plane_offsets()
+    axis = np.cross(n[0], n[1])
+    if np.linalg.norm(axis) < 1e-3:
+        raise CalibrationError("the target's two triangles are (nearly) coplanar; a V needs a fold")
+    axis = axis / np.linalg.norm(axis)
+    A = np.stack([n[0], n[1], axis])
+    p0 = np.linalg.solve(A, np.array([d[0], d[1], axis @ tri[0].mean(axis=0)]))
+    hinge = np.stack([p0, p0 + axis])
+
+    def dist_to_hinge(p: Array) -> float:
+        return float(np.linalg.norm(np.cross(p - p0, axis)))
+
+    outer_vertex = []
+    hinge_vertices = []
+    for k in range(2):
+        dists = [dist_to_hinge(tri[k, j]) for j in range(3)]
+        o = int(np.argmax(dists))
+        outer_vertex.append(o)
+        hv = [j for j in range(3) if j != o]
+        # order the hinge vertices along the axis: "low" first
+        hv.sort(key=lambda j: float((tri[k, j] - p0) @ axis))
+        hinge_vertices.append(hv)
+    O0, O1 = tri[0, outer_vertex[0]], tri[1, outer_vertex[1]]
+    L0, H0 = tri[0, hinge_vertices[0][0]], tri[0, hinge_vertices[0][1]]
+    L1, H1 = tri[1, hinge_vertices[1][0]], tri[1, hinge_vertices[1][1]]
+    c_low, gap_low = _closest_points(L0, O0, L1, O1)
+    c_high, gap_high = _closest_points(H0, O0, H1, O1)
+    scale = target.size()
+    if max(gap_low, gap_high) > 0.003 * scale + 1e-4:
+        raise CalibrationError(
+            "the target's outer edges do not meet near the hinge ends; only V targets whose outline is a "
+            "quadrilateral are supported by the target method"
+        )
+    corners = np.stack([c_low, O0, c_high, O1])
+    side_edges = np.stack([np.stack([L0, O0]), np.stack([O0, H0]), np.stack([H1, O1]), np.stack([O1, L1])])
+
+    def edge_index(k: int, a: int, b: int) -> int:
+        for e in range(3):
+            if {e, (e + 1) % 3} == {a, b}:
+                return e
+        raise AssertionError
+
+    outer_edges = tuple(
+        (
+            edge_index(k, hinge_vertices[k][0], outer_vertex[k]),
+            edge_index(k, outer_vertex[k], hinge_vertices[k][1]),
+        )
+        for k in range(2)
+    )
+    return OutlineModel(corners, side_edges, np.array([0, 0, 1, 1], dtype=np.int64), hinge, outer_edges)
+
+
+@dataclass(frozen=True)
+class ThermalObservation:
+    """The target outline found in one (averaged) thermal image.
+
+    Attributes:
+        stamp_ns: the frame's stamp.
+        corners_uv: (4, 2) outline corners (intersections of the fitted side lines), distorted pixels,
+            counter-clockwise in the image (as displayed, v down).
+        edge_xy: per side ``k`` (from corner ``k`` to ``k + 1``), (n_k, 2) undistorted normalised edge points.
+        edge_uv: per side, (n_k, 2) the same points in distorted pixels.
+        lines_xy: (4, 3) side lines ``a x + b y + c = 0`` in normalised coordinates, ``a² + b² = 1``.
+        edge_sigma_px: (4,) RMS distance of the edge points from their line, pixels (focal-length scaled).
+        level_c: the mid level used (°C); inside_c / outside_c: the two temperatures.
+    """
+
+    stamp_ns: int
+    corners_uv: Array
+    edge_xy: tuple[Array, ...]
+    edge_uv: tuple[Array, ...]
+    lines_xy: Array
+    edge_sigma_px: Array
+    level_c: float
+    inside_c: float
+    outside_c: float
+
+
+def average_frames(images: list[npt.NDArray[np.float32]]) -> npt.NDArray[np.float64]:
+    """Mean of the frames of a still pose (NaN-aware)."""
+    stack = np.stack([np.asarray(i, dtype=np.float64) for i in images])
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.asarray(np.nanmean(stack, axis=0), dtype=np.float64)
+
+
+def _rough_quad(mask: npt.NDArray[np.uint8]) -> Array | None:
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    c = max(contours, key=cv2.contourArea)
+    hull = cv2.convexHull(c)
+    peri = cv2.arcLength(hull, True)
+    for frac in (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.1):
+        approx = cv2.approxPolyDP(hull, frac * peri, True)
+        if len(approx) == 4:
+            q = approx.reshape(4, 2).astype(np.float64)
+            # counter-clockwise as displayed (v down): positive signed area in (u, -v)
+            area = 0.5 * np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1])
+            return q if area < 0 else q[::-1].copy()
+        if len(approx) < 4:
+            return None
+    return None
+
+
+def _fit_line_xy(xy: Array) -> tuple[Array, float, npt.NDArray[np.bool_]]:
+    keep = np.ones(xy.shape[0], dtype=np.bool_)
+    line = np.zeros(3)
+    rms = 0.0
+    for _ in range(4):
+        c = xy[keep].mean(axis=0)
+        _, _, vt = np.linalg.svd(xy[keep] - c, full_matrices=False)
+        nrm = np.array([-vt[0][1], vt[0][0]])
+        line = np.array([nrm[0], nrm[1], -(nrm @ c)])
+        res = xy @ line[:2] + line[2]
+        rms = float(np.sqrt(np.mean(res[keep] ** 2)))
+        new = np.abs(res) <= max(3.0 * rms, 1e-9)
+        if new.sum() < 3 or np.array_equal(new, keep):
+            break
+        keep = new
+    return line, rms, keep
+
+
+def detect_target(
+    image_c: npt.ArrayLike,
+    camera: CameraModel,
+    target: Target | None = None,
+    config: ThermalTargetConfig | None = None,
+    stamp_ns: int = 0,
+) -> ThermalObservation | None:
+    """Find the heated V target's outline in a thermal image (°C, (H, W)); None if not found.
+
+    ``target`` is accepted for symmetry with the laser side (the outline is always a quadrilateral).
+    """
+    cfg = config or ThermalTargetConfig()
+    img = np.asarray(image_c, dtype=np.float64)
+    if img.ndim != 2 or img.shape != (camera.height, camera.width):
+        raise CalibrationError(
+            f"thermal image has shape {img.shape} but the camera file is "
+            f"for {camera.width}x{camera.height}; use the camera file of this camera"
+        )
+    finite = np.isfinite(img)
+    if finite.sum() < 0.5 * img.size:
+        return None
+    img = np.where(finite, img, np.median(img[finite]))
+    bg = float(np.median(img))
+    hot = float(np.percentile(img, 99.5))
+    if hot - bg < cfg.min_contrast_k:
+        return None
+    level0 = (bg + hot) / 2.0
+    mask: npt.NDArray[np.uint8] = (img > level0).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (cfg.close_px, cfg.close_px))
+    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k), dtype=np.uint8)
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n_lab < 2:
+        return None
+    lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[lab, cv2.CC_STAT_AREA] < cfg.min_area_px:
+        return None
+    blob = (labels == lab).astype(np.uint8)
+    quad = _rough_quad(blob)
+    if quad is None:
+        return None
+    # inside / outside temperatures near the outline
+    inner = cv2.erode(blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
+    ring = cv2.dilate(blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (15, 15))) - cv2.dilate(
+        blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+    )
+    if inner.sum() < 5 or ring.sum() < 5:
+        return None
+    t_in = float(np.median(img[inner > 0]))
+    t_out = float(np.median(img[ring > 0]))
+    if t_in - t_out < cfg.min_contrast_k:
+        return None
+    level = (t_in + t_out) / 2.0
+    img32 = img.astype(np.float32)
+    centre = quad.mean(axis=0)
+    s = np.arange(-cfg.profile_half_px, cfg.profile_half_px + 1e-9, cfg.profile_step_px)
+    w, h = camera.width, camera.height
+    edge_uv: list[Array] = []
+    edge_xy: list[Array] = []
+    lines = np.zeros((4, 3))
+    sig = np.zeros(4)
+    for i in range(4):
+        a, b = quad[i], quad[(i + 1) % 4]
+        length = float(np.linalg.norm(b - a))
+        if length < 4 * cfg.corner_exclusion_px:
+            return None
+        t_dir = (b - a) / length
+        nrm = np.array([-t_dir[1], t_dir[0]])
+        if nrm @ ((a + b) / 2 - centre) < 0:
+            nrm = -nrm  # outward
+        ex = max(cfg.corner_exclusion, cfg.corner_exclusion_px / length)
+        n_samp = max(int(length * (1 - 2 * ex)), cfg.min_edge_points)
+        ts = np.linspace(ex, 1 - ex, n_samp)
+        base = a[None] + ts[:, None] * (b - a)[None]
+        pts = base[:, None, :] + s[None, :, None] * nrm[None, None, :]
+        mx = pts[..., 0].astype(np.float32)
+        my = pts[..., 1].astype(np.float32)
+        prof = cv2.remap(img32, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        # local levels: mid-way between the profile's inside and outside plateaus (plates are not uniformly
+        # warm; a global level would shift the crossing by (level error / contrast) * sqrt(2 pi) * blur)
+        n_pl = max(round(cfg.plateau_px / cfg.profile_step_px), 1)
+        t_in_loc = np.median(prof[:, :n_pl], axis=1)
+        t_out_loc = np.median(prof[:, -n_pl:], axis=1)
+        good = (t_in_loc - t_out_loc) > 0.5 * (t_in - t_out)
+        lev = np.where(good, (t_in_loc + t_out_loc) / 2.0, level)
+        f = prof - lev[:, None]  # positive inside (s < 0), negative outside
+        sign_change = (f[:, :-1] > 0) & (f[:, 1:] <= 0)
+        found = []
+        for j in range(n_samp):
+            idx = np.flatnonzero(sign_change[j])
+            if idx.size == 0:
+                continue
+            c_idx = idx[np.argmin(np.abs(s[idx]))]
+            f0, f1 = f[j, c_idx], f[j, c_idx + 1]
+            frac = f0 / (f0 - f1)
+            sc = s[c_idx] + frac * (s[c_idx + 1] - s[c_idx])
+            p = base[j] + sc * nrm
+            if (
+                cfg.border_px <= p[0] <= w - 1 - cfg.border_px
+                and cfg.border_px <= p[1] <= h - 1 - cfg.border_px
+            ):
+                found.append(p)
+        if len(found) < cfg.min_edge_points:
+            return None
+        uv = np.asarray(found)
+        xy = camera.undistort_pixels(uv)
+        line, rms, keep = _fit_line_xy(xy)
+        edge_uv.append(uv[keep])
+        edge_xy.append(xy[keep])
+        lines[i] = line
+        sig[i] = max(rms * camera.fx, cfg.min_edge_sigma_px)
+    corners_xy = np.zeros((4, 2))
+    for i in range(4):
+        l_prev, l_cur = lines[(i - 1) % 4], lines[i]
+        p = np.cross(l_prev, l_cur)
+        if abs(p[2]) < 1e-12:
+            return None
+        corners_xy[i] = p[:2] / p[2]
+    corners_uv, _ = camera.project(np.concatenate([corners_xy, np.ones((4, 1))], axis=1))
+    return ThermalObservation(
+        stamp_ns=stamp_ns,
+        corners_uv=corners_uv,
+        edge_xy=tuple(edge_xy),
+        edge_uv=tuple(edge_uv),
+        lines_xy=lines,
+        edge_sigma_px=sig,
+        level_c=level,
+        inside_c=t_in,
+        outside_c=t_out,
+    )
+
+
+@dataclass(frozen=True)
+class PoseCandidate:
+    """A target pose hypothesis from PnP: ``T_camera_target``, the labelling (image corner ``i`` is outline
+    corner ``labels[i]``) and the corner reprojection RMS (pixels)."""
+
+    T_camera_target: RigidTransform
+    labels: tuple[int, ...]
+    rms_px: float
+
+
+def _labellings(k: int) -> list[tuple[int, ...]]:
+    out = []
+    for shift in range(k):
+        out.append(tuple((i + shift) % k for i in range(k)))
+        out.append(tuple((shift - i) % k for i in range(k)))
+    return out
+
+
+def pose_candidates(
+    obs: ThermalObservation,
+    camera: CameraModel,
+    outline: OutlineModel,
+    target: Target,
+    max_rms_px: float = 6.0,
+) -> list[PoseCandidate]:
+    """PnP solutions for every cyclic labelling of the image corners, front side towards the camera.
+
+    SQPNP and both IPPE solutions (on the corners' best-fit plane) are refined with ``solvePnPRefineLM`` on
+    the true 3D corners. Sorted by RMS; near-duplicates removed.
+    """
+    K = camera.K
+    D = camera.opencv_distortion()
+    img = obs.corners_uv.reshape(-1, 1, 2).astype(np.float64)
+    cands: list[PoseCandidate] = []
+    normals = target.normals()
+    centroids = target.triangles.mean(axis=1)
+    for labels in _labellings(outline.n_corners):
+        obj = outline.corners_target[list(labels)].astype(np.float64)
+        inits: list[tuple[Array, Array]] = []
+        try:
+            ok, rv, tv = cv2.solvePnP(obj, img, K, D, flags=cv2.SOLVEPNP_SQPNP)
+            if ok:
+                inits.append((np.asarray(rv, dtype=np.float64), np.asarray(tv, dtype=np.float64)))
+        except cv2.error:
+            pass
+        # IPPE on the best-fit plane of the corners
+        c = obj.mean(axis=0)
+        _, _, vt = np.linalg.svd(obj - c)
+        Rp = vt.copy()
+        if np.linalg.det(Rp) < 0:
+            Rp[2] = -Rp[2]
+        planar = (obj - c) @ Rp.T
+        planar[:, 2] = 0.0
+        try:
+            n_sol, rvs, tvs, _ = cv2.solvePnPGeneric(planar, img, K, D, flags=cv2.SOLVEPNP_IPPE)
+        except cv2.error:
+            n_sol, rvs, tvs = 0, [], []
+        for j in range(int(n_sol)):
+            Rpl, _ = cv2.Rodrigues(rvs[j])
+            R = Rpl @ Rp
+            t = tvs[j].ravel() - R @ c
+            rv, _ = cv2.Rodrigues(R)
+            inits.append((rv, t.reshape(3, 1)))
+        for rv, tv in inits:
+            try:
+                rv2, tv2 = cv2.solvePnPRefineLM(obj, img, K, D, rv.copy(), tv.copy().reshape(3, 1))
+            except cv2.error:
+                continue
+            T = RigidTransform.from_rvec_tvec(rv2.ravel(), tv2.ravel())
+            if T.t[2] <= 0:
+                continue
+            # front (concave side, normals) towards the camera
+            nc = normals @ T.R.T
+            pc = T.apply(centroids)
+            if np.any(np.einsum("ij,ij->i", nc, -pc) <= 0):
+                continue
+            proj, _ = cv2.projectPoints(obj, rv2, tv2, K, D)
+            rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - obs.corners_uv) ** 2, axis=1))))
+            if rms > max_rms_px:
+                continue
+            dup = False
+            for cd in cands:
+                if (
+                    cd.T_camera_target.rotation_angle_to(T) < np.deg2rad(0.5)
+                    and cd.T_camera_target.translation_distance_to(T) < 0.01
+                ):
+                    dup = True
+                    break
+            if not dup:
+                cands.append(PoseCandidate(T, labels, rms))
+    cands.sort(key=lambda c: c.rms_px)
+    return cands

@@ -1,0 +1,112 @@
+"""Joint laser–thermal extrinsic solve (simulated poses from tests/calibration/synth_v.py: ray-cast scans
+with noise, rendered thermal images with blur and NETD; the full simulator is in benchmarks/extrinsics.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synth_v import make_scan, make_thermal, pose_laser_target, small_camera, standard_poses, true_extrinsic
+
+from lasertherm.calibration.extrinsics import (
+    ExtrinsicsConfig,
+    PoseData,
+    cramer_rao_bound,
+    extract_pose,
+    solve_extrinsics,
+)
+from lasertherm.calibration.laser_features import LaserFeatureConfig
+from lasertherm.calibration.still_poses import StillPose
+from lasertherm.calibration.target import Target, default_target
+from lasertherm.calibration.thermal_target import outline_model
+from lasertherm.errors import CalibrationError
+from lasertherm.geometry.transforms import RigidTransform
+
+#: the synthetic scans have point beams (no footprint): their plate edges lie half a beam out
+CFG = ExtrinsicsConfig(laser=LaserFeatureConfig(beam_footprint=0.0))
+
+
+def _poses_data(
+    target: Target, poses: list[RigidTransform], seed: int, sigma: float = 0.001
+) -> list[PoseData]:
+    cam = small_camera()
+    T_cl = true_extrinsic()
+    rng = np.random.default_rng(seed)
+    outline = outline_model(target)
+    cfg = CFG
+    out = []
+    for i, T in enumerate(poses):
+        scan = make_scan(target, T, sigma=sigma, rng=rng)
+        frame = make_thermal(target, T_cl @ T, cam, blur=1.0, netd=0.03, rng=rng, ss=2)
+        got = extract_pose(
+            StillPose(i, 0, 0, scan, frame.temperature_c.astype(np.float64), 1, 1), cam, target, outline, cfg
+        )
+        assert not isinstance(got, str), got
+        out.append(got)
+    return out
+
+
+@pytest.mark.parametrize(
+    ("angle", "height", "width", "gap"),
+    [(150.0, 0.8, 0.5, 0.0), (130.0, 0.7, 0.4, 0.0), (150.0, 0.8, 0.5, 0.012)],
+)
+def test_recovers_extrinsic_for_changed_targets(
+    angle: float, height: float, width: float, gap: float
+) -> None:
+    target = default_target(angle, height, width, gap)
+    poses = [
+        pose_laser_target(y, t, r, d, lat, h * height)
+        for y, t, r, d, lat, h in [
+            (-20, -15, 5, 1.7, -0.3, 0.35),
+            (15, 0, -8, 2.2, 0.2, 0.55),
+            (5, 15, 3, 1.9, 0.0, 0.45),
+            (-8, 12, -5, 2.6, 0.35, 0.4),
+            (22, -12, 8, 2.0, -0.1, 0.6),
+        ]
+    ]
+    data = _poses_data(target, poses, seed=1)
+    res = solve_extrinsics(data, small_camera(), target, CFG)
+    T = true_extrinsic()
+    rot = np.rad2deg(res.T_camera_laser.rotation_angle_to(T))
+    trans = res.T_camera_laser.translation_distance_to(T)
+    # a coarse 192x144 camera and 5 poses: errors of a few tenths of a degree, consistent with sigma
+    assert rot < 0.35
+    assert trans < 0.008
+    assert rot < 3 * np.linalg.norm(res.sigma[:3]) + 0.02
+    assert trans * 1000 < 3 * np.linalg.norm(res.sigma[3:]) + 0.5
+    assert len(res.poses_used) == 5
+    assert res.residuals["laser_plane_rms_mm"] < 2.0
+
+
+def test_outlier_pose_rejected_and_crb_close_to_covariance() -> None:
+    target = default_target()
+    poses = standard_poses(6, seed=3)
+    data = _poses_data(target, poses, seed=2)
+    # corrupt one pose: its scan belongs to another pose (laser and image disagree)
+    bad = PoseData("pose 5", data[5].stamp_ns, data[0].v, data[5].thermal, data[5].candidates)
+    res = solve_extrinsics([*data[:5], bad], small_camera(), target, CFG)
+    assert "pose 5" in [p for p, _ in res.poses_rejected]
+    T = true_extrinsic()
+    assert np.rad2deg(res.T_camera_laser.rotation_angle_to(T)) < 0.2
+    truth = [T @ poses[int(lbl.split()[1])] for lbl in res.poses_used]
+    crb = cramer_rao_bound(res, small_camera(), target, T, truth, CFG)
+    s_crb = np.sqrt(np.diag(crb))
+    s_res = np.sqrt(np.diag(res.covariance))
+    assert np.all(np.isfinite(s_crb))
+    assert np.all(s_crb < 2.0 * s_res) and np.all(s_crb > 0.3 * s_res)
+
+
+def test_degenerate_poses_refused_with_missing_motion() -> None:
+    """All poses at one orientation and height, only moved sideways: refused, naming a motion to add."""
+    target = default_target()
+    poses = [pose_laser_target(0.0, 0.0, 0.0, 2.0, lat, 0.4) for lat in (-0.3, 0.0, 0.3)]
+    data = _poses_data(target, poses, seed=4, sigma=0.004)
+    with pytest.raises(CalibrationError, match=r"tilt|turn|roll|vary|move") as info:
+        solve_extrinsics(data, small_camera(), target, CFG)
+    assert "\n" not in str(info.value)
+
+
+def test_too_few_poses() -> None:
+    target = default_target()
+    data = _poses_data(target, standard_poses(2, seed=0), seed=0)
+    with pytest.raises(CalibrationError, match="at least"):
+        solve_extrinsics(data, small_camera(), target, CFG)

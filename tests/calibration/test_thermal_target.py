@@ -1,0 +1,71 @@
+"""Thermal side of the extrinsic calibration: outline of the heated V target, sub-pixel corners, PnP
+candidates (simulated images from tests/calibration/synth_v.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synth_v import make_thermal, pose_laser_target, small_camera, true_extrinsic
+
+from lasertherm.calibration.target import default_target
+from lasertherm.calibration.thermal_target import detect_target, outline_model, pose_candidates
+from lasertherm.errors import CalibrationError
+
+
+@pytest.mark.parametrize(
+    ("angle", "height", "width", "gap"),
+    [(150.0, 0.8, 0.5, 0.0), (130.0, 0.6, 0.45, 0.0), (150.0, 0.8, 0.5, 0.015)],
+)
+def test_corners_sub_pixel_and_pose_among_candidates(
+    angle: float, height: float, width: float, gap: float
+) -> None:
+    target = default_target(angle, height, width, gap)
+    cam = small_camera()
+    outline = outline_model(target)
+    T_ct = true_extrinsic() @ pose_laser_target(15.0, 10.0, -6.0, 1.9, 0.2, 0.45 * height)
+    frame = make_thermal(target, T_ct, cam, blur=1.0, netd=0.08, rng=np.random.default_rng(1))
+    obs = detect_target(frame.temperature_c, cam, target)
+    assert obs is not None
+    truth, _ = cam.project(T_ct.apply(outline.corners_target))
+    d = np.linalg.norm(obs.corners_uv[:, None] - truth[None], axis=2).min(axis=1)
+    assert d.max() < 0.15  # sub-pixel corners from undistorted edge-line fits
+    cands = pose_candidates(obs, cam, outline, target)
+    best = min(c.T_camera_target.rotation_angle_to(T_ct) for c in cands)
+    # the true pose (or its half-turn twin for the symmetric target) is among the candidates
+    twin = min(abs(np.pi - c.T_camera_target.rotation_angle_to(T_ct)) for c in cands)
+    assert min(best, twin) < np.deg2rad(1.5)
+
+
+def test_edges_unbiased_with_blur_and_warm_gradient() -> None:
+    """A plate warmer at the top than at the bottom must not shift the edges (local mid levels)."""
+    target = default_target()
+    cam = small_camera()
+    outline = outline_model(target)
+    T_ct = true_extrinsic() @ pose_laser_target(-10.0, 0.0, 0.0, 1.7, 0.0, 0.4)
+    frame = make_thermal(target, T_ct, cam, blur=1.3)
+    img = frame.temperature_c.astype(np.float64)
+    hot = img > 30
+    grad = np.linspace(3.0, -3.0, cam.height)[:, None] * np.ones((1, cam.width))
+    img = img + np.where(hot, grad, 0.0)
+    obs = detect_target(img, cam, target)
+    assert obs is not None
+    truth, _ = cam.project(T_ct.apply(outline.corners_target))
+    d = np.linalg.norm(obs.corners_uv[:, None] - truth[None], axis=2).min(axis=1)
+    assert d.max() < 0.2
+
+
+def test_no_target_in_cold_or_flat_images() -> None:
+    cam = small_camera()
+    assert detect_target(np.full((cam.height, cam.width), 21.0), cam) is None
+    rng = np.random.default_rng(0)
+    assert detect_target(21.0 + rng.normal(0, 0.1, (cam.height, cam.width)), cam) is None
+    with pytest.raises(CalibrationError):
+        detect_target(np.zeros((10, 10)), cam)
+
+
+def test_outline_of_non_v_target_is_refused() -> None:
+    from lasertherm.calibration.target import Target
+
+    one = Target(np.array([[[0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]]))
+    with pytest.raises(CalibrationError):
+        outline_model(one)
