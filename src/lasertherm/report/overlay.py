@@ -1,7 +1,7 @@
 """Overlay pictures like the paper's Figures 8–10: the thermal image with the fused scan and person labels.
 
 The thermal frame is drawn with a colour map (``cv2.applyColorMap``, INFERNO, scaled to the frame's 1st to
-99.5th temperature percentile or a fixed range), upscaled for legibility. Every in-view beam is a dot at its
+99.95th temperature percentile or a fixed range), upscaled for legibility. Every in-view beam is a dot at its
 projected pixel, coloured by range (TURBO, 0 to ``range_max_m``). Each person gets a box around its beams and
 a label ``33.8 °C · 3.02 m  #1``; the paper's hottest target is marked with a cross. Colour bars for
 temperature and range, and a header line with the stamp and the blind zone, complete the picture.
@@ -95,7 +95,7 @@ def colorize_thermal(
     finite = t[np.isfinite(t)]
     if t_range is None:
         if finite.size:
-            lo, hi = (float(v) for v in np.percentile(finite, [1.0, 99.5]))
+            lo, hi = (float(v) for v in np.percentile(finite, [1.0, 99.95]))
         else:
             lo, hi = 15.0, 40.0
         hi = max(hi, lo + 5.0)
@@ -149,7 +149,7 @@ def render_overlay(
         frame: the thermal frame that was fused (or its (H, W) °C array).
         result: the :class:`FusionResult` of that frame.
         scale: integer upscaling of the thermal image (pixel (u, v) is drawn at ``scale*(u+0.5)-0.5``).
-        t_range: fixed colour-map range in °C; default the frame's 1st–99.5th percentile.
+        t_range: fixed colour-map range in °C; default the frame's 1st–99.95th percentile.
         range_max_m: range at the top of the range colour map.
         title: optional text for the header line (default: the stamp).
     """
