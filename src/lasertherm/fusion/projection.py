@@ -86,12 +86,14 @@ def sample_bilinear(image: npt.NDArray[np.float32], uv: FloatArray) -> npt.NDArr
     v0 = np.minimum(v.astype(np.intp), max(h - 2, 0))
     fu = u - u0
     fv = v - v0
-    u1 = np.minimum(u0 + 1, w - 1)
-    v1 = np.minimum(v0 + 1, h - 1)
-    t00 = image[v0, u0].astype(np.float64)
-    t01 = image[v0, u1].astype(np.float64)
-    t10 = image[v1, u0].astype(np.float64)
-    t11 = image[v1, u1].astype(np.float64)
+    flat = np.ascontiguousarray(image).ravel()
+    i00 = v0 * w + u0
+    du = 1 if w > 1 else 0
+    dv = w if h > 1 else 0
+    t00 = flat[i00]
+    t01 = flat[i00 + du]
+    t10 = flat[i00 + dv]
+    t11 = flat[i00 + (du + dv)]
     top = t00 + (t01 - t00) * fu
     bottom = t10 + (t11 - t10) * fu
     out = top + (bottom - top) * fv
@@ -117,7 +119,8 @@ class BeamProjector:
         self._key: tuple[int, float, float, float, float] | None = None
         self._cand: IntArray = np.zeros(0, dtype=np.intp)
         self._dir_camera: FloatArray = np.zeros((0, 3))
-        self._cos_sin: FloatArray = np.zeros((0, 2))
+        self._dir_laser: FloatArray = np.zeros((0, 3))
+        self._angles: FloatArray = np.zeros(0)
 
     def _prepare(self, scan: LaserScan) -> None:
         key = (scan.n_beams, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
@@ -151,7 +154,8 @@ class BeamProjector:
                 hit[-2:] |= widened[:2]
         self._cand = np.flatnonzero(hit).astype(np.intp)
         self._dir_camera = np.ascontiguousarray(d_camera[self._cand])
-        self._cos_sin = np.ascontiguousarray(d_laser[self._cand, :2])
+        self._dir_laser = np.ascontiguousarray(d_laser[self._cand])
+        self._angles = np.asarray(scan.angle_min + scan.angle_increment * self._cand, dtype=np.float64)
         self._key = key
 
     def project(self, scan: LaserScan, temperature_c: npt.NDArray[np.float32] | None) -> ProjectedBeams:
@@ -162,24 +166,14 @@ class BeamProjector:
             return ProjectedBeams.empty()
         r = scan.ranges[cand]
         with np.errstate(invalid="ignore"):
-            ok = np.isfinite(r) & (r >= scan.range_min) & (r <= scan.range_max)
-        if not np.all(ok):
-            cand = cand[ok]
-            r = r[ok]
-            d_cam = self._dir_camera[ok]
-            cs = self._cos_sin[ok]
-        else:
-            d_cam = self._dir_camera
-            cs = self._cos_sin
-        p_camera = r[:, None] * d_cam + self.T_camera_laser.t
+            ok = (r >= scan.range_min) & (r <= scan.range_max)  # False for NaN; +-Inf beyond the limits
+        r_ok = np.where(ok, r, np.nan)
+        p_camera = r_ok[:, None] * self._dir_camera + self.T_camera_laser.t
         uv, front = self.camera.project(p_camera)
-        keep = front & self.camera.in_image(uv)
-        if not np.all(keep):
-            cand, r, cs, uv = cand[keep], r[keep], cs[keep], uv[keep]
-        p_laser = np.zeros((r.size, 3))
-        p_laser[:, 0] = r * cs[:, 0]
-        p_laser[:, 1] = r * cs[:, 1]
-        angle = np.asarray(scan.angle_min + scan.angle_increment * cand, dtype=np.float64)
+        sel = np.flatnonzero(ok & front & self.camera.in_image(uv))
+        cand, r, uv = cand[sel], r[sel], uv[sel]
+        p_laser = r[:, None] * self._dir_laser[sel]
+        angle = self._angles[sel]
         if temperature_c is None:
             temp = np.full(r.size, np.nan, dtype=np.float32)
         else:
