@@ -1,0 +1,117 @@
+"""Fusion accuracy on the simulator's recordings: nearest-person range vs truth, detection, false positives.
+
+Simulated data (lasertherm.sim.simulate_fusion, default rig: 8 mm range noise, mixed pixels, blurred
+thermal image with NETD noise, 55 °C radiator at the far wall in view):
+
+- ``persons``: one person walking from 0.6 m to 10 m at bearings -15…+20° (waypoints jittered by the seed);
+- ``multi``: three persons at once;
+- ``radiator_only``: the empty room with the radiator.
+
+Each thermal frame (10 Hz) is paired with the nearest scan (≤ 15 ms) and fused. For frames where the truth
+has a person in view, the reported nearest person's range is compared with the noiseless truth
+(Bland–Altman: bias, sd, 95 % limits of agreement ``bias ± 1.96 sd``) per distance band; also for the raw
+cluster minimum (what a naive detector reports) and for the paper's hottest-target rule.
+
+"all in view found": frames where at least as many persons were reported as the truth has in view;
+"extra": frames with more persons reported than in view (false positives, e.g. halo or radiator rim).
+
+Run: ``.venv/bin/python benchmarks/fusion_accuracy.py [--seeds 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+
+import numpy as np
+
+from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.io.bags import pair_nearest
+from lasertherm.sim import default_rig
+from lasertherm.sim.sessions import simulate_fusion
+
+BANDS = (0.6, 1.0, 2.0, 4.0, 7.0, 10.5)
+
+
+def run_session(scenario: str, seed: int) -> list[dict[str, float]]:
+    rig = default_rig()
+    session = simulate_fusion(rig, scenario=scenario, seed=seed)
+    pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
+    truth = {r["stamp_ns"]: r for r in session.truth_rows}
+    rows = []
+    for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
+        res = pipe.process(scan, frame)
+        t = truth[scan.stamp_ns]
+        near = res.persons[0] if res.persons else None
+        rows.append(
+            {
+                "truth": float(t["nearest_range_m"]),
+                "n_truth": int(t["n_persons"]),
+                "n_found": len(res.persons),
+                "range": near.range_m if near else np.nan,
+                "raw_min": near.raw_min_range_m if near else np.nan,
+                "hottest": res.hottest.range_m if res.hottest else np.nan,
+                "blind": bool(near.in_blind_zone) if near else False,
+            }
+        )
+    return rows
+
+
+def ba(d: np.ndarray) -> str:
+    if d.size < 2:
+        return "| – | – | – |"
+    bias, sd = float(np.mean(d)), float(np.std(d, ddof=1))
+    lo, hi = 100 * (bias - 1.96 * sd), 100 * (bias + 1.96 * sd)
+    return f"| {100 * bias:+.2f} | {100 * sd:.2f} | {lo:+.2f} … {hi:+.2f} |"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seeds", type=int, default=3)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    rows: dict[str, list[dict[str, float]]] = {"persons": [], "multi": [], "radiator_only": []}
+    for scenario in rows:
+        for seed in range(args.seeds if scenario != "radiator_only" else 1):
+            rows[scenario] += run_session(scenario, seed)
+    print(f"simulated and fused in {time.perf_counter() - t0:.0f} s ({args.seeds} seed(s) per scenario)\n")
+
+    single = [r for r in rows["persons"] if r["n_truth"] >= 1 and r["n_found"] >= 1]
+    print("nearest-person range − truth, scenario 'persons' (cm): robust fit | raw cluster minimum")
+    print("| band (m) | frames | bias | sd | 95 % LoA | raw bias | raw sd | raw 95 % LoA |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for lo, hi in [*itertools.pairwise(BANDS), (BANDS[0], BANDS[-1])]:
+        sel = [r for r in single if lo <= r["truth"] < hi]
+        d = np.array([r["range"] - r["truth"] for r in sel])
+        draw = np.array([r["raw_min"] - r["truth"] for r in sel])
+        label = f"{lo:g}–{hi:g}" if (lo, hi) != (BANDS[0], BANDS[-1]) else f"all {lo:g}–{hi:g}"
+        print(f"| {label} | {len(sel)} " + ba(d) + ba(draw)[1:])
+
+    print("\ndetection and false positives (fused frames)")
+    print("| scenario | frames | with a person in view | reported there | rate | all in view found | extra |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for scenario, rs in rows.items():
+        inview = [r for r in rs if r["n_truth"] >= 1]
+        found = sum(1 for r in inview if r["n_found"] >= 1)
+        extra = sum(1 for r in rs if r["n_found"] > r["n_truth"])
+        every = sum(1 for r in inview if r["n_found"] >= r["n_truth"])
+        rate = f"{100 * found / len(inview):.2f} %" if inview else "–"
+        print(f"| {scenario} | {len(rs)} | {len(inview)} | {found} | {rate} | {every} | {extra} |")
+
+    multi = [r for r in rows["multi"] if r["n_truth"] >= 1 and r["n_found"] >= 1]
+    d = np.array([r["range"] - r["truth"] for r in multi])
+    print("\nscenario 'multi' nearest-person range − truth (cm): | frames | bias | sd | 95 % LoA |")
+    print(f"| {len(multi)} " + ba(d))
+    hot = [r for r in rows["persons"] if r["n_truth"] >= 1]
+    dh = np.array([r["hottest"] - r["truth"] for r in hot])
+    dh = dh[np.isfinite(dh)]
+    ok = float(np.mean(np.abs(dh) < 0.05)) if dh.size else float("nan")
+    print(
+        f"\npaper's hottest rule on 'persons': within 5 cm of the person in {100 * ok:.1f} % of frames "
+        f"(otherwise it reports the radiator or a rim)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,106 @@
+"""Fusion speed: fused frames per second on one core, and a whole-bag pass against real time.
+
+Simulated data: the synthetic rig of tests/fusion/fusion_scenes.py (3600 beams over 360°, 382x288 thermal
+frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--bag-seconds 10]``.
+
+1. ``FusionPipeline.process`` alone (projection, bilinear sampling, hottest, persons, tracking) for three
+   scenes, single-threaded (BLAS/OpenCV threads pinned to 1).
+2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (reading,
+   decoding mono16, pairing, fusing, JSONL writing), without and with overlays: bag seconds per wall second.
+"""
+
+# ruff: noqa: E402  (thread limits must be set before numpy and OpenCV are imported)
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fusion"))
+from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
+
+from lasertherm.cli.fuse import fuse_bag
+from lasertherm.fusion import FusionPipeline
+from lasertherm.io.bags import BagWriter
+from lasertherm.sensors import ThermalFrame
+
+SCENES = {
+    "one person 3 m": Scene(wall_x=6.0, persons=[(3.0, 0.2, 0.2)]),
+    "three persons + radiator": Scene(
+        wall_x=7.0, persons=[(1.5, -0.4, 0.2), (3.0, 0.5, 0.2), (5.0, -1.2, 0.2)], radiator=(1.5, 2.4, 0.1)
+    ),
+    "radiator only": Scene(wall_x=4.0, radiator=(-0.5, 0.5, 0.1)),
+}
+
+
+def bench_process(n_frames: int) -> list[tuple[str, float, float]]:
+    cam, T = rig_camera(), rig_extrinsics()
+    rows = []
+    for name, scene in SCENES.items():
+        rng = np.random.default_rng(0)
+        scans = [make_scan(scene, rng, stamp_ns=k * 20_000_000) for k in range(20)]
+        frame = make_thermal(scene, cam, T, rng)
+        pipe = FusionPipeline(cam, T)
+        pipe.process(scans[0], frame)  # warm-up (caches the in-view beams)
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for k in range(n_frames):
+                pipe.process(scans[k % len(scans)], frame)
+            best = min(best, time.perf_counter() - t0)
+        rows.append((name, n_frames / best, 1e6 * best / n_frames))
+    return rows
+
+
+def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
+    cam, T = rig_camera(), rig_extrinsics()
+    rng = np.random.default_rng(1)
+    scene = SCENES["three persons + radiator"]
+    base = make_thermal(scene, cam, T, rng).temperature_c
+    bag = tmp / "speed.bag"
+    t0 = 1_700_000_000_000_000_000
+    n_scans, n_frames = int(seconds * 50), int(seconds * 25)
+    with BagWriter(bag, "bag") as w:
+        for k in range(n_scans):
+            w.write_scan("/scan", make_scan(scene, rng, stamp_ns=t0 + k * 20_000_000))
+        for k in range(n_frames):
+            noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
+            w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * 40_000_000 + 2_000_000, noisy))
+    rows = []
+    for label, overlay in (("JSONL only", None), ("JSONL + overlay PNGs", str(tmp / "ov"))):
+        s = fuse_bag(str(bag), cam, T, str(tmp / "det.jsonl"), overlay_dir=overlay)
+        rows.append((label, s.frames_fused / s.wall_s, seconds / s.wall_s))
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--frames", type=int, default=2000)
+    ap.add_argument("--bag-seconds", type=float, default=10.0)
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    print("FusionPipeline.process, 3600 beams, 382x288 frame, one core")
+    print("| scene | frames/s | µs/frame |\n|---|---:|---:|")
+    for name, fps, us in bench_process(args.frames):
+        print(f"| {name} | {fps:.0f} | {us:.0f} |")
+    with tempfile.TemporaryDirectory() as tmp:
+        print(
+            f"\nbag pass ({args.bag_seconds:.0f} s recording: 50 Hz scans, 25 Hz mono16 frames, ROS 1 .bag)"
+        )
+        print("| outputs | fused frames/s | × real time |\n|---|---:|---:|")
+        for label, fps, rt in bench_bag(args.bag_seconds, Path(tmp)):
+            print(f"| {label} | {fps:.0f} | {rt:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
