@@ -1,0 +1,162 @@
+"""Benchmark of the target method of ``calibrate-extrinsics`` on simulated recordings (lasertherm.sim).
+
+Each run simulates an extrinsics recording (still poses, motion between them, σ range noise, NETD, blur,
+mixed pixels), calibrates it with :func:`lasertherm.calibration.extrinsics.calibrate_target` and compares with
+the simulator's truth. Printed tables (markdown):
+
+1. error vs number of poses (σ = 8 mm);
+2. error vs range noise (12 poses);
+3. Cramér–Rao bound (information of the joint problem at the truth) vs the RMS error over seeds, and σ
+   honesty: the fraction of per-parameter errors within 2σ of the reported σ.
+
+Usage: ``.venv/bin/python benchmarks/extrinsics.py [--seeds 8] [--quick]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from lasertherm.calibration.extrinsics import calibrate_target, cramer_rao_bound
+from lasertherm.errors import CalibrationError
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sim import default_rig, simulate_extrinsics
+
+
+@dataclass
+class Run:
+    n_poses: int
+    sigma_mm: float
+    seed: int
+    rot_deg: float
+    trans_mm: float
+    seconds: float
+    err6: np.ndarray  # δω (deg) and δt (mm) components, camera axes
+    sig6: np.ndarray
+    crb6: np.ndarray
+    used: int
+    failed: str = ""
+
+
+def one(n_poses: int, sigma_mm: float, seed: int, crb: bool = True, **kw: object) -> Run:
+    rig = default_rig()
+    ses = simulate_extrinsics(
+        rig, n_poses=n_poses, seed=seed, range_sigma=sigma_mm / 1000.0, with_noir=False, **kw
+    )  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    try:
+        res = calibrate_target(ses.scans, ses.thermal, rig.thermal, ses.target)
+    except CalibrationError as err:
+        nan6 = np.full(6, np.nan)
+        return Run(
+            n_poses, sigma_mm, seed, np.nan, np.nan, time.perf_counter() - t0, nan6, nan6, nan6, 0, str(err)
+        )
+    dt = time.perf_counter() - t0
+    T = rig.T_camera_laser
+    E = res.T_camera_laser
+    dw = Rotation.from_matrix(E.R @ T.R.T).as_rotvec()
+    err6 = np.concatenate([np.rad2deg(dw), (E.t - T.t) * 1000.0])
+    crb6 = np.full(6, np.nan)
+    if crb:
+        truth_poses = ses.truth["poses"]
+        T_ct = []
+        for pd in res.pose_data:
+            k = int(np.argmin([abs((p["start_ns"] + p["end_ns"]) / 2 - pd.stamp_ns) for p in truth_poses]))
+            T_ct.append(RigidTransform.from_matrix(truth_poses[k]["T_camera_target"]))
+        C = cramer_rao_bound(res, rig.thermal, ses.target, T, T_ct)
+        s = np.sqrt(np.diag(C))
+        crb6 = np.concatenate([np.rad2deg(s[:3]), s[3:] * 1000.0])
+    return Run(
+        n_poses,
+        sigma_mm,
+        seed,
+        float(np.rad2deg(E.rotation_angle_to(T))),
+        float(E.translation_distance_to(T) * 1000.0),
+        dt,
+        err6,
+        res.sigma.copy(),
+        crb6,
+        len(res.poses_used),
+    )
+
+
+def table_rows(runs: list[Run], key: str) -> list[str]:
+    groups: dict[float, list[Run]] = {}
+    for r in runs:
+        groups.setdefault(getattr(r, key), []).append(r)
+    rows = []
+    for k in sorted(groups):
+        g = [r for r in groups[k] if not r.failed]
+        fails = len(groups[k]) - len(g)
+        if not g:
+            rows.append(f"| {k:g} | {len(groups[k])} | – | – | – | – | – | {fails} |")
+            continue
+        rot = np.array([r.rot_deg for r in g])
+        tr = np.array([r.trans_mm for r in g])
+        sec = np.array([r.seconds for r in g])
+        rows.append(
+            f"| {k:g} | {len(groups[k])} | {np.sqrt(np.mean(rot**2)):.3f} | {rot.max():.3f} | "
+            f"{np.sqrt(np.mean(tr**2)):.2f} | {tr.max():.2f} | {sec.max():.1f} | {fails} |"
+        )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=6, help="seeds per setting")
+    ap.add_argument("--crb-seeds", type=int, default=10, help="seeds for the CRB / sigma table")
+    ap.add_argument("--quick", action="store_true", help="2 seeds per setting, 4 for the CRB table")
+    args = ap.parse_args()
+    seeds = 2 if args.quick else args.seeds
+    crb_seeds = 4 if args.quick else args.crb_seeds
+    head = (
+        "| {} | runs | rot RMS (°) | rot max (°) | trans RMS (mm) | trans max (mm) | time max (s) | failed |"
+    )
+    sep = "|---|---|---|---|---|---|---|---|"
+
+    main_runs = [one(12, 8.0, s) for s in range(max(seeds, crb_seeds))]
+    print("## Error vs number of poses (σ = 8 mm, NETD 0.08 K)\n")
+    pose_runs = list(main_runs[:seeds])
+    for n in (4, 8, 18):
+        pose_runs += [one(n, 8.0, 100 + s, crb=False) for s in range(seeds)]
+    print(head.format("poses"))
+    print(sep)
+    print("\n".join(table_rows(pose_runs, "n_poses")))
+
+    print("\n## Error vs range noise (12 poses)\n")
+    noise_runs = list(main_runs[:seeds])
+    for sg in (4.0, 16.0, 30.0):
+        noise_runs += [one(12, sg, 200 + s, crb=False) for s in range(seeds)]
+    print(head.format("σ (mm)"))
+    print(sep)
+    print("\n".join(table_rows(noise_runs, "sigma_mm")))
+
+    ok = [r for r in main_runs if not r.failed]
+    print(f"\n## Cramér–Rao bound and σ honesty (12 poses, σ = 8 mm, {len(ok)} seeds)\n")
+    names = ["rx (°)", "ry (°)", "rz (°)", "tx (mm)", "ty (mm)", "tz (mm)"]
+    err = np.stack([r.err6 for r in ok])
+    sig = np.stack([r.sig6 for r in ok])
+    crb = np.stack([r.crb6 for r in ok])
+    print("| parameter | RMS error | mean CRB σ | RMS error / CRB | mean reported σ | |error| ≤ 2σ |")
+    print("|---|---|---|---|---|---|")
+    for i, nm in enumerate(names):
+        rms = float(np.sqrt(np.mean(err[:, i] ** 2)))
+        cb = float(np.sqrt(np.mean(crb[:, i] ** 2)))
+        frac = float(np.mean(np.abs(err[:, i]) <= 2 * sig[:, i]))
+        print(f"| {nm} | {rms:.4f} | {cb:.4f} | {rms / cb:.2f} | {np.mean(sig[:, i]):.4f} | {frac:.0%} |")
+    allfrac = float(np.mean(np.abs(err) <= 2 * sig))
+    print(
+        f"\nAll parameters: {allfrac:.0%} of the errors within 2σ "
+        f"({err.size} errors); run time max {max(r.seconds for r in ok):.1f} s."
+    )
+    for r in main_runs + pose_runs + noise_runs:
+        if r.failed:
+            print(f"- failed: poses {r.n_poses}, σ {r.sigma_mm} mm, seed {r.seed}: {r.failed}")
+
+
+if __name__ == "__main__":
+    main()
