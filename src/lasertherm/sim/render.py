@@ -178,6 +178,7 @@ class CameraRenderer:
         ou, ov = np.meshgrid(off, off)
         sub = np.stack([ou.ravel(), ov.ravel()], axis=1)
         n2 = sub.shape[0]
+        rects = [self._dynamic_rect([p]) for p in dynamic]
         chunk = max(1, 262144 // n2)
         for s in range(0, vv.size, chunk):
             pu, pv = uu[s : s + chunk], vv[s : s + chunk]
@@ -186,10 +187,34 @@ class CameraRenderer:
             o, d = _world_rays(self.T_world_cam, xy)
             hits = cast(o, d, static)
             if dynamic:
-                hits = merge(hits, cast(o, d, dynamic, prim_offset=len(self.static)))
+                for k, prim in enumerate(dynamic):
+                    rect = rects[k]
+                    if rect is None:
+                        sel = np.arange(o.shape[0])
+                    else:
+                        inside = (pu >= rect[0]) & (pu < rect[1]) & (pv >= rect[2]) & (pv < rect[3])
+                        sel = np.nonzero(np.repeat(inside, n2))[0]
+                    if sel.size == 0:
+                        continue
+                    sh = cast(o[sel], d[sel], [prim], prim_offset=len(self.static) + k)
+                    better = sh.t < hits.t[sel]
+                    j = sel[better]
+                    hits.t[j], hits.material[j], hits.prim[j] = (
+                        sh.t[better],
+                        sh.material[better],
+                        sh.prim[better],
+                    )
             values[pv, pu] = self._values(hits).reshape(-1, n2).mean(axis=1)
 
     def _dynamic_pixels(self, dynamic: Sequence[Primitive]) -> npt.NDArray[np.int64] | None:
+        rect = self._dynamic_rect(dynamic)
+        if rect is None:
+            return None
+        u0, u1, v0, v1 = rect
+        vv, uu = np.mgrid[v0:v1, u0:u1]
+        return np.asarray((vv * self.camera.width + uu).ravel(), dtype=np.int64)
+
+    def _dynamic_rect(self, dynamic: Sequence[Primitive]) -> tuple[int, int, int, int] | None:
         """Flat indices of the pixels whose rays can meet the dynamic primitives (None: all pixels).
 
         The primitives' bounding box is projected: its corners' undistorted normalised bounding rectangle
@@ -222,8 +247,7 @@ class CameraRenderer:
         u1 = int(np.clip(np.ceil(uv[:, 0].max()) + 4, 0, w))
         v0 = int(np.clip(np.floor(uv[:, 1].min()) - 3, 0, h))
         v1 = int(np.clip(np.ceil(uv[:, 1].max()) + 4, 0, h))
-        vv, uu = np.mgrid[v0:v1, u0:u1]
-        return np.asarray((vv * w + uu).ravel(), dtype=np.int64)
+        return u0, u1, v0, v1
 
     def render(self, dynamic: Sequence[Primitive] = (), supersample: int | None = None) -> Array:
         """(h, w) float64 values with the dynamic primitives in the scene (no blur, no noise); edge pixels
@@ -232,15 +256,24 @@ class CameraRenderer:
         if not dynamic:
             return sv.values.copy()
         h, w = self.camera.height, self.camera.width
-        idx = self._dynamic_pixels(dynamic)
         dyn = Hits(
             np.full(h * w, np.inf), np.full(h * w, -1, dtype=np.int64), np.full(h * w, -1, dtype=np.int64)
         )
-        if idx is None:
-            dyn = cast(self.o, self.d, dynamic, prim_offset=len(self.static))
-        elif idx.size:
-            sub = cast(self.o[idx], self.d[idx], dynamic, prim_offset=len(self.static))
-            dyn.t[idx], dyn.material[idx], dyn.prim[idx] = sub.t, sub.material, sub.prim
+        # each dynamic primitive is cast only on the pixels its projected bounding box covers
+        for k, prim in enumerate(dynamic):
+            idx = self._dynamic_pixels([prim])
+            if idx is None:
+                idx = np.arange(h * w)
+            if idx.size == 0:
+                continue
+            sub = cast(self.o[idx], self.d[idx], [prim], prim_offset=len(self.static) + k)
+            better = sub.t < dyn.t[idx]
+            sel = idx[better]
+            dyn.t[sel], dyn.material[sel], dyn.prim[sel] = (
+                sub.t[better],
+                sub.material[better],
+                sub.prim[better],
+            )
         front = dyn.t < sv.hits.t
         label = np.where(front, _label(dyn), sv.label.ravel()).reshape(h, w)
         values = np.where(front.reshape(h, w), self._values(dyn).reshape(h, w), sv.values)
@@ -296,6 +329,7 @@ class LaserRenderer:
         self.d = d_laser @ np.asarray(T_world_laser.R).T
         self.o = np.ascontiguousarray(np.broadcast_to(np.asarray(T_world_laser.t), self.d.shape))
         self.center_sub = s // 2 if s % 2 == 1 else -1
+        self._sub_angles = np.mod(a.ravel(), 2 * np.pi)  # laser-frame azimuth of every sub-ray
         a0 = spec.angles()
         self.d_center = (
             np.stack([np.cos(a0), np.sin(a0), np.zeros_like(a0)], axis=-1) @ np.asarray(T_world_laser.R).T
@@ -309,13 +343,47 @@ class LaserRenderer:
     def set_reflectivity(self, reflectivity: Array) -> None:
         self.reflectivity = np.asarray(reflectivity, dtype=np.float64)
 
+    def _rays_towards(self, prim: Primitive) -> npt.NDArray[np.int64] | None:
+        """Indices of the sub-rays whose azimuth can meet ``prim``'s bounding box (None: all)."""
+        lo, hi = prim.bounds()
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
+        p = self.T_world_laser.inverse().apply(corners)
+        if np.all(p[:, 2] > 1e-6) or np.all(p[:, 2] < -1e-6):
+            return np.zeros(0, dtype=np.int64)  # the box lies wholly above or below the scan plane
+        if np.min(np.hypot(p[:, 0], p[:, 1])) < 1e-3 + float(np.max(hi - lo)):
+            return None  # near the scanner: no cheap bound
+        az = np.arctan2(p[:, 1], p[:, 0])
+        mid = float(np.arctan2(np.sin(az).mean(), np.cos(az).mean()))
+        rel = np.angle(np.exp(1j * (az - mid)))
+        half = float(np.max(np.abs(rel))) + 2 * self.spec.footprint
+        if half > np.pi / 2:
+            return None
+        d = np.angle(np.exp(1j * (self._sub_angles - mid)))
+        return np.asarray(np.nonzero(np.abs(d) <= half)[0], dtype=np.int64)
+
+    def _cast_dynamic(self, hits: Hits, dynamic: Sequence[Primitive]) -> Hits:
+        t, mat, prim_i = hits.t.copy(), hits.material.copy(), hits.prim.copy()
+        for k, prim in enumerate(dynamic):
+            idx = self._rays_towards(prim)
+            if idx is None:
+                idx = np.arange(t.size)
+            if idx.size == 0:
+                continue
+            sub = cast(self.o[idx], self.d[idx], [prim], prim_offset=len(self.static) + k)
+            better = sub.t < t[idx]
+            sel = idx[better]
+            t[sel], mat[sel], prim_i[sel] = sub.t[better], sub.material[better], sub.prim[better]
+        return Hits(t, mat, prim_i)
+
     def geometry(self, dynamic: Sequence[Primitive] = ()) -> BeamCast:
         """Noiseless beam geometry with the dynamic primitives in the scene."""
         spec = self.spec
         n, s = spec.n_beams, spec.sub_rays
         hits = self.static_hits
         if dynamic:
-            hits = merge(hits, cast(self.o, self.d, dynamic, prim_offset=len(self.static)))
+            hits = self._cast_dynamic(hits, dynamic)
         t = hits.t.reshape(n, s)
         mat = hits.material.reshape(n, s)
         if self.center_sub >= 0:
