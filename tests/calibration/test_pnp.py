@@ -97,13 +97,13 @@ def test_undistorted_pixels() -> None:
 def test_sigma_is_honest_over_seeds() -> None:
     cam = cameras()["plumb_bob"]
     T = true_transform()
-    r_true, _ = T.as_rvec_tvec()
     z = []
     for seed in range(60):
         p, uv = scan_plane_pairs(cam, T, 36, 0.3, seed=100 + seed)
         res = solve_pnp(p, uv, cam)
-        r, t = res.T_camera_laser.as_rvec_tvec()
-        z.append(np.abs(np.concatenate([r - r_true, t - T.t])) / res.sigma)
+        Te = res.T_camera_laser
+        d_omega = Rotation.from_matrix(Te.R @ T.R.T).as_rotvec()  # left perturbation, camera axes
+        z.append(np.abs(np.concatenate([d_omega, Te.t - T.t])) / res.sigma)
     frac = float(np.mean(np.asarray(z) < 2.0))
     assert 0.88 < frac < 0.995
 
@@ -131,3 +131,16 @@ def test_too_few_or_bad_pairs() -> None:
     rng = np.random.default_rng(0)
     with pytest.raises(CalibrationError):
         solve_pnp(p, rng.uniform(0, 380, uv.shape), cam, config=PnPConfig(ransac_px=0.5))
+
+
+def test_strided_inputs_fisheye() -> None:
+    """Columns of one table (strided views) give the same result as contiguous arrays (OpenCV's fisheye
+    bindings misread strided arrays)."""
+    cam = cameras()["equidistant"]
+    T = true_transform()
+    p, uv = scan_plane_pairs(cam, T, 30, 0.3, seed=11)
+    table = np.concatenate([p, uv], axis=1)
+    a = solve_pnp(table[:, :3], table[:, 3:], cam)
+    b = solve_pnp(p.copy(), uv.copy(), cam)
+    assert np.allclose(a.T_camera_laser.matrix, b.T_camera_laser.matrix)
+    assert np.rad2deg(a.T_camera_laser.rotation_angle_to(T)) < 0.3

@@ -17,8 +17,9 @@ OpenCV's ``solvePnP``; the result is ``T_camera_laser`` with
    very few pairs) the plain ``cv2.solvePnP`` over all pairs is used and the outliers are judged afterwards.
 3. ``cv2.solvePnPRefineLM`` on the inliers; inliers are re-evaluated once against the refined pose.
 4. Per-pair reprojection errors in pixels (through the full camera model), RMSE over the inliers, and the
-   covariance of ``(rvec, tvec)`` from the Jacobian of the pixel residuals at the solution:
-   ``Σ = s² (JᵀJ)⁻¹`` with ``s² = Σ r² / (2 n_inliers − 6)``.
+   covariance of the left perturbation ``(δω, δt)`` (rotation about the camera axes, translation in the
+   camera frame; as the target method reports it) from the Jacobian of the pixel residuals at the
+   solution: ``Σ = s² (JᵀJ)⁻¹`` with ``s² = Σ r² / (2 n_inliers − 6)``.
 
 This module is pure: numpy, OpenCV, no file IO.
 """
@@ -31,6 +32,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
 
 from lasertherm.errors import CalibrationError, InputError
 from lasertherm.geometry.camera import CameraModel
@@ -72,8 +74,9 @@ class PnPResult:
         errors_px: (N,) reprojection error of every pair, pixels (in the image the pixels were given in).
         inliers: (N,) mask of the pairs used in the final fit.
         rmse_px: RMS reprojection error over the inliers, pixels.
-        covariance: (6, 6) covariance of ``(rvec, tvec)`` (radians, metres).
-        sigma: (6,) standard deviations ``sqrt(diag(covariance))``: rvec (rad) then tvec (m).
+        covariance: (6, 6) covariance of the left perturbation ``(δω, δt)`` of the result (:func:`perturb`:
+            rotation about the camera axes in radians, translation in the camera frame in metres).
+        sigma: (6,) standard deviations ``sqrt(diag(covariance))``: rotation (rad), translation (m).
         uv_projected: (N, 2) the laser points projected with the result (same pixel space as the input).
     """
 
@@ -94,13 +97,18 @@ class PnPResult:
         return int(np.count_nonzero(self.inliers))
 
     @property
+    def sigma_deg_mm(self) -> Array:
+        """(6,) :attr:`sigma` in degrees (rotation about the camera axes) and millimetres."""
+        return np.concatenate([np.rad2deg(self.sigma[:3]), 1000.0 * self.sigma[3:]])
+
+    @property
     def sigma_rotation_deg(self) -> float:
-        """Root-sum-square of the rvec standard deviations, degrees (a scalar rotation uncertainty)."""
+        """Root-sum-square of the rotation standard deviations, degrees (a scalar rotation uncertainty)."""
         return float(np.rad2deg(np.sqrt(np.sum(self.sigma[:3] ** 2))))
 
     @property
     def sigma_translation_m(self) -> float:
-        """Root-sum-square of the tvec standard deviations, metres."""
+        """Root-sum-square of the translation standard deviations, metres."""
         return float(np.sqrt(np.sum(self.sigma[3:] ** 2)))
 
 
@@ -139,26 +147,23 @@ def _opencv_problem(camera: CameraModel, uv: Array, undistorted: bool) -> tuple[
     return uv, np.array(camera.K, dtype=np.float64), camera.D.copy(), 1.0
 
 
+def perturb(T: RigidTransform, x: Array) -> RigidTransform:
+    """Left perturbation ``(exp([x[:3]]×) R, t + x[3:])``: rotation about the camera axes (rad), then a
+    translation in the camera frame (m) — the parametrisation of :attr:`PnPResult.covariance`."""
+    return RigidTransform(Rotation.from_rotvec(x[:3]).as_matrix() @ T.R, T.t + x[3:])
+
+
 def _jacobian(
-    camera: CameraModel, params: Array, p_laser: Array, undistorted: bool, step: float = 1e-7
+    camera: CameraModel, T: RigidTransform, p_laser: Array, undistorted: bool, step: float = 1e-7
 ) -> Array:
-    """(2N, 6) derivative of the projected pixels by ``(rvec, tvec)`` (central differences)."""
+    """(2N, 6) derivative of the projected pixels by the left perturbation ``(δω, δt)`` (central
+    differences)."""
     cols = []
     for k in range(6):
         dp = np.zeros(6)
         dp[k] = step
-        up = project_pixels(
-            camera,
-            RigidTransform.from_rvec_tvec(params[:3] + dp[:3], params[3:] + dp[3:]),
-            p_laser,
-            undistorted,
-        )
-        dn = project_pixels(
-            camera,
-            RigidTransform.from_rvec_tvec(params[:3] - dp[:3], params[3:] - dp[3:]),
-            p_laser,
-            undistorted,
-        )
+        up = project_pixels(camera, perturb(T, dp), p_laser, undistorted)
+        dn = project_pixels(camera, perturb(T, -dp), p_laser, undistorted)
         cols.append(((up - dn) / (2 * step)).ravel())
     return np.stack(cols, axis=1)
 
@@ -202,8 +207,9 @@ def solve_pnp(
         CalibrationError: no pose explains enough pairs.
     """
     cfg = config or PnPConfig()
-    P = as_points_laser(p_laser)
-    UV = np.asarray(uv, dtype=np.float64)
+    # contiguous copies: OpenCV's fisheye bindings misread strided arrays (e.g. columns of a CSV table)
+    P = np.ascontiguousarray(as_points_laser(p_laser))
+    UV = np.ascontiguousarray(uv, dtype=np.float64)
     if UV.ndim != 2 or UV.shape[1] != 2 or UV.shape[0] != P.shape[0]:
         raise InputError(f"need one (u, v) pixel per laser point: {P.shape[0]} points, pixels {UV.shape}")
     if P.shape[0] < MIN_PAIRS:
@@ -298,8 +304,7 @@ def solve_pnp(
     err_px = errors(rvec, tvec)
     res = err_px[inliers]
     rmse = float(np.sqrt(np.mean(res**2)))
-    params = np.concatenate([rvec, tvec])
-    J = _jacobian(camera, params, P[inliers], undistorted)
+    J = _jacobian(camera, T, P[inliers], undistorted)
     dof = 2 * int(np.count_nonzero(inliers)) - 6
     s2 = float(np.sum(res**2)) / dof if dof > 0 else float("nan")
     try:
