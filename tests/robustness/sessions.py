@@ -23,6 +23,7 @@ from lasertherm.sensors import Image, LaserScan, ThermalFrame
 class Sim:
     root: Path
     ext_bag: Path  # extrinsics session: V target at still poses
+    ext_bags: dict[str, Path]  # the same in the three bag kinds
     thermal_yaml: Path
     noir_yaml: Path  # a camera of another size (640x480)
     target_yaml: Path
@@ -38,6 +39,10 @@ def build(root: Path) -> Sim:
     rig = default_rig()
     ext = simulate_extrinsics(rig, n_poses=5, seed=3, still_s=0.8, move_s=0.4, with_noir=False)
     ef = write_session(ext, root / "ext")
+    ext_bags = {
+        "bag": ef.bag,
+        **{fmt: write_session(ext, root / f"ext_{fmt}", fmt).bag for fmt in ("db3", "mcap")},
+    }
     fus = simulate_fusion(rig, scenario="persons", seed=3, duration_s=2.0)
     fusion_bags = {fmt: write_session(fus, root / f"fus_{fmt}", fmt).bag for fmt in ("bag", "db3", "mcap")}
     empty = simulate_fusion(rig, scenario="radiator_only", seed=3, duration_s=1.0)
@@ -49,6 +54,7 @@ def build(root: Path) -> Sim:
     return Sim(
         root=root,
         ext_bag=ef.bag,
+        ext_bags=ext_bags,
         thermal_yaml=ef.thermal_yaml,
         noir_yaml=ef.noir_yaml,
         target_yaml=ef.target_yaml,

@@ -198,6 +198,31 @@ def test_camera_file_of_another_size(sim: Any, tmp_path: Path, capsys: Capsys) -
 # ---- calibration that cannot be trusted --------------------------------------------------------------
 
 
+@pytest.mark.parametrize("kind", ["bag", "db3", "mcap"])
+def test_calibrate_truncated_bag_fails_cleanly_or_stays_right(
+    sim: Any, tmp_path: Path, capsys: Capsys, kind: str
+) -> None:
+    """Half a recording: either a clean failure, or a calibration from the poses that survived, with the
+    damage reported — and then it must still be right (no plausible but wrong matrix)."""
+    import yaml
+
+    from lasertherm.geometry.transforms import RigidTransform
+
+    bag = copy_bag(sim.ext_bags[kind], tmp_path / "in" / sim.ext_bags[kind].name)
+    truncate(bag, 0.55)
+    before = files_in(tmp_path)
+    out = tmp_path / "e.yaml"
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, out))
+    if rc != 0:
+        assert_clean_failure(rc, err, "calibrate-extrinsics", "pose|target|scan|frame", tmp_path, before)
+        return
+    assert "damaged" in err
+    got = RigidTransform.from_matrix(yaml.safe_load(out.read_text())["T_camera_laser"])
+    truth = RigidTransform.from_matrix(yaml.safe_load(sim.truth_extrinsics.read_text())["T_camera_laser"])
+    assert np.degrees(got.rotation_angle_to(truth)) < 0.5
+    assert got.translation_distance_to(truth) < 0.02
+
+
 def test_target_never_found(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """A recording of persons walking (no V target) given to calibrate-extrinsics."""
     rc, _o, err = run_cli(capsys, *_ce(sim, sim.fusion_bags["bag"], tmp_path / "e.yaml"))
