@@ -155,25 +155,22 @@ def blind_zone_ranges(
     d = np.stack([np.cos(b), np.sin(b), np.zeros_like(b)], axis=1)
     rs = np.geomspace(1e-3, r_max, 600)
     vis = _in_view(camera, T_camera_laser, rs[None, :, None] * d[:, None, :])
-    out = np.empty(b.size)
-    for k in range(b.size):
-        if not vis[k, -1]:
-            out[k] = np.inf
-            continue
-        bad = np.flatnonzero(~vis[k])
-        if bad.size == 0:
-            out[k] = 0.0
-            continue
-        lo, hi = rs[bad[-1]], rs[bad[-1] + 1]
+    out = np.zeros(b.size)
+    out[~vis[:, -1]] = np.inf
+    todo = np.flatnonzero(vis[:, -1] & ~np.all(vis, axis=1))
+    if todo.size:
+        # last grid range out of view, per bearing; the boundary lies between it and the next grid range
+        last_bad = np.array([np.flatnonzero(~vis[k])[-1] for k in todo])
+        lo, hi = rs[last_bad], rs[last_bad + 1]
+        dk = d[todo]
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            if _in_view(camera, T_camera_laser, mid * d[k])[()]:
-                hi = mid
-            else:
-                lo = mid
-            if hi - lo < 1e-5:
+            ok = _in_view(camera, T_camera_laser, mid[:, None] * dk)
+            hi = np.where(ok, mid, hi)
+            lo = np.where(ok, lo, mid)
+            if float(np.max(hi - lo)) < 1e-5:
                 break
-        out[k] = hi
+        out[todo] = hi
     return out
 
 
