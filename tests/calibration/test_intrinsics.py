@@ -205,6 +205,26 @@ def test_models_and_fixed_aspect() -> None:
     assert "k6" in rational.sigma
 
 
+def test_equidistant_model_recovers_fisheye_camera() -> None:
+    obj = CIRCLES.object_points().reshape(1, -1, 3)
+    K = np.array([[300.0, 0.0, 190.0], [0.0, 300.0, 145.0], [0.0, 0.0, 1.0]])
+    D = np.array([0.05, -0.01, 0.002, 0.0])
+    rng = np.random.default_rng(6)
+    views: list[View] = []
+    while len(views) < 12:
+        rvec = rng.normal(0.0, 0.4, 3)
+        tvec = np.array([rng.uniform(-0.25, 0.05), rng.uniform(-0.2, 0.05), rng.uniform(0.4, 1.0)])
+        uv = cv2.fisheye.projectPoints(obj, rvec, tvec, K, D)[0].reshape(-1, 2)
+        if np.all((uv > 5) & (uv < np.array(SIZE) - 6)):
+            views.append(View(f"v{len(views)}", uv + rng.normal(0.0, 0.05, uv.shape)))
+    views[4] = View("bad", np.roll(views[4].uv, 1, axis=0))
+    res = calibrate_views(views, SIZE, CIRCLES, IntrinsicsConfig(distortion_model="equidistant"))
+    assert res.camera.distortion_model == "equidistant"
+    assert [v.name for v in res.rejected] == ["bad"]
+    assert res.camera.fx == pytest.approx(300.0, rel=0.003)
+    assert abs(res.camera.cx - 190.0) < 1.0
+
+
 def test_frame_errors() -> None:
     blank = np.zeros((288, 382), np.uint16)
     with pytest.raises(DetectionError, match="not found in any of the 3 frames"):
@@ -213,3 +233,40 @@ def test_frame_errors() -> None:
         calibrate_from_frames([("a", blank), ("b", np.zeros((100, 100), np.uint16))], CIRCLES)
     with pytest.raises(InputError, match="no frames"):
         calibrate_from_frames([], CIRCLES)
+
+
+# ---- simulated thermal recording (bag) -------------------------------------------------------------
+
+
+def test_simulated_thermal_bag(tmp_path: Path) -> None:
+    """A simulated heated 9x6 circle-grid recording (mono16 Optris counts, 2 frames per board pose, some
+    boards partly out of view) written to a ROS 1 bag and calibrated through the command's code path:
+    fx, fy within 0.3 %, cx, cy within 1 px; ≥ 90 % of the fully visible boards detected, no partial
+    board detected."""
+    from lasertherm.cli.calibrate_intrinsics import calibrate_source
+    from lasertherm.sim import default_rig, simulate_intrinsics, write_session
+
+    rig = default_rig()
+    per_view = 2
+    session = simulate_intrinsics(rig, n_views=14, seed=11, frames_per_view=per_view)
+    files = write_session(session, tmp_path, fmt="bag")
+    board = session.truth["board"]
+    pattern = PatternSpec("circles", board["rows"], board["cols"], board["spacing"])
+    found: dict[int, bool] = {}
+    res = calibrate_source(
+        str(files.bag), pattern, topic="/thermal/image_raw", on_frame=lambda i, ok: found.update({i: ok})
+    )
+    views = session.truth["views"]
+    assert len(found) == per_view * len(views)
+    full = [k for k, v in enumerate(views) if v["fully_visible"]]
+    partial = [k for k, v in enumerate(views) if not v["fully_visible"]]
+    assert partial and full
+    hits = [found[per_view * k + f] for k in full for f in range(per_view)]
+    assert np.mean(hits) >= 0.9
+    assert not any(found[per_view * k + f] for k in partial for f in range(per_view))
+    assert len(res.views) <= len(full)  # the second frame of a pose is a duplicate
+    true = rig.thermal
+    assert res.camera.fx == pytest.approx(true.fx, rel=0.003)
+    assert res.camera.fy == pytest.approx(true.fy, rel=0.003)
+    assert abs(res.camera.cx - true.cx) < 1.0 and abs(res.camera.cy - true.cy) < 1.0
+    assert res.rms < 0.1

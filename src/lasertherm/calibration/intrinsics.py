@@ -14,6 +14,8 @@ Pipeline (:func:`calibrate_from_frames`):
    error, and while the worst view exceeds the robust threshold
    ``max(min_outlier_px, outlier_ratio · median, median + outlier_mad · 1.4826 · MAD)`` drop it and solve
    again. One view with wrongly ordered points otherwise pulls the focal length by several per cent.
+   (``equidistant``: the rejection runs with ``plumb_bob``, as ``cv2.fisheye`` diverges on a grossly wrong
+   view; the final solve is fisheye.)
 
 Coverage parameters of a view (all in [0, 1]): ``x``, ``y`` = mean point position over the image width and
 height; ``size`` = sqrt(area of the outer quad / image area); ``skew`` = ``min(1, 2 |π/2 − angle|)`` of the
@@ -24,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import cv2
@@ -268,12 +270,18 @@ def _solve(
     try:
         if cfg.distortion_model == "equidistant":
             flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+            # cv2.fisheye wants float64 (1, N, 3) / (1, N, 2) arrays
+            objs64 = [obj.reshape(1, -1, 3).astype(np.float64)] * len(views)
+            imgs64 = [v.reshape(1, -1, 2).astype(np.float64) for v in views]
+            # initial K from a pinhole solve (OpenCV's default guess fails on narrow lenses)
+            K_init = np.asarray(_cv.calibrateCamera(objs, imgs, image_size, None, None)[1], dtype=np.float64)
+            flags |= cv2.fisheye.CALIB_USE_INTRINSIC_GUESS
             rms, K, D, rvecs, tvecs = _cv.fisheye.calibrate(
-                [o.reshape(-1, 1, 3) for o in objs], imgs, image_size, None, None, flags=flags, criteria=crit
+                objs64, imgs64, image_size, K_init, np.zeros(4), flags=flags, criteria=crit
             )
             per: list[float] = []
-            for o, im, r, t in zip(objs, imgs, rvecs, tvecs, strict=True):
-                pr, _ = cv2.fisheye.projectPoints(o.reshape(-1, 1, 3), r, t, K, D)
+            for o, im, r, t in zip(objs64, imgs64, rvecs, tvecs, strict=True):
+                pr, _ = cv2.fisheye.projectPoints(o, r, t, K, D)
                 per.append(math.sqrt(float(np.mean(np.sum((pr - im).reshape(-1, 2) ** 2, axis=1)))))
             sigma = dict.fromkeys(names, float("nan"))
             return _Solution(
@@ -310,7 +318,7 @@ def _view_error(obj: Array, uv: Array, K: Array, D: Array, model: str) -> float:
         ok, r, t = cv2.solvePnP(o, und, np.eye(3), None)
         if not ok:
             return float("nan")
-        pr, _ = cv2.fisheye.projectPoints(o, r, t, K, D.reshape(1, 4))
+        pr, _ = cv2.fisheye.projectPoints(o.reshape(1, -1, 3), r, t, K, D.reshape(1, 4))
     else:
         ok, r, t = cv2.solvePnP(o, img, K, D)
         if not ok:
@@ -384,7 +392,9 @@ def calibrate_views(
             f"only {len(used)} good views of the {pattern.cols}x{pattern.rows} {pattern.kind} pattern "
             f"(need at least {cfg.min_views}); {hint}"
         )
-    sol = _solve(obj, [views[i].uv for i in used], image_size, cfg)
+    # cv2.fisheye diverges on a grossly wrong view: reject outliers with the pinhole model, then solve fisheye
+    reject_cfg = replace(cfg, distortion_model="plumb_bob") if cfg.distortion_model == "equidistant" else cfg
+    sol = _solve(obj, [views[i].uv for i in used], image_size, reject_cfg)
     for _ in range(cfg.max_rejections):
         thr = robust_threshold(sol.per_view, cfg)
         worst = int(np.argmax(sol.per_view))
@@ -398,6 +408,8 @@ def calibrate_views(
         i = used.pop(worst)
         status[i] = "rejected"
         reason[i] = f"reprojection error {sol.per_view[worst]:.2f} px > threshold {thr:.2f} px"
+        sol = _solve(obj, [views[i].uv for i in used], image_size, reject_cfg)
+    if reject_cfg is not cfg:
         sol = _solve(obj, [views[i].uv for i in used], image_size, cfg)
     errors = np.full(n, np.nan)
     errors[used] = sol.per_view

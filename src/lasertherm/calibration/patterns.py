@@ -103,7 +103,9 @@ class DetectorConfig:
     """Knobs of the grid detector (defaults work for 160x120 .. 1920x1080 frames).
 
     Attributes:
-        low_percentile, high_percentile: the per-frame stretch maps these percentiles to 0 and 255.
+        low_percentile, high_percentile: the per-frame stretch maps these percentiles to 0 and 255. They
+            must lie outside the circles' share of the frame (54 circles of 3 px radius are 1.4 % of a
+            382x288 frame): with 1/99 the blob tops clip flat and 7 of 16 low-contrast boards were missed.
         polarity: ``auto`` (try hot circles, then cold), ``hot`` or ``cold``.
         min_working_size: frames whose longer side is shorter are upscaled (bicubic) before blob detection.
         max_upscale: upper bound of that factor.
@@ -122,8 +124,8 @@ class DetectorConfig:
             on a noise frame with thousands of blobs).
     """
 
-    low_percentile: float = 1.0
-    high_percentile: float = 99.0
+    low_percentile: float = 0.1
+    high_percentile: float = 99.9
     polarity: Literal["auto", "hot", "cold"] = "auto"
     min_working_size: int = 800
     max_upscale: int = 4
@@ -157,7 +159,7 @@ class GridDetection:
 # ---- normalisation --------------------------------------------------------------------------------
 
 
-def normalize_frame(pixels: npt.ArrayLike, low_percentile: float = 1.0, high_percentile: float = 99.0) -> U8:
+def normalize_frame(pixels: npt.ArrayLike, low_percentile: float = 0.1, high_percentile: float = 99.9) -> U8:
     """Robust 8-bit version of any single-channel frame (counts, °C, 8-bit; colour is converted to grey).
 
     ``out = clip(255 (x - p_low) / (p_high - p_low), 0, 255)`` with the frame's own percentiles over its

@@ -12,7 +12,7 @@ import json
 import os
 import shlex
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -77,11 +77,20 @@ def calibrate_source(
     keep_frames: bool = False,
     progress: bool = False,
     camera_name: str = "camera",
+    on_frame: Callable[[int, bool], None] | None = None,
 ) -> IntrinsicsResult:
-    """Calibrate from a bag topic or an image folder / glob (what the command does, without output)."""
+    """Calibrate from a bag topic or an image folder / glob (what the command does, without output).
+
+    ``on_frame(frame_index, found)`` is called after each frame (progress, per-frame detection record)."""
     frames = iter_source_frames(source, topic, thermal, progress)
     return calibrate_from_frames(
-        frames, pattern, config, detector, keep_frames=keep_frames, camera_name=camera_name
+        frames,
+        pattern,
+        config,
+        detector,
+        keep_frames=keep_frames,
+        camera_name=camera_name,
+        on_frame=on_frame,
     )
 
 
