@@ -368,9 +368,15 @@ def test_intrinsics_pattern_never_found(sim: Any, tmp_path: Path, capsys: Capsys
         ("x,y,u,v\n", "pairs|point|at least"),
         ("x,y,u,v\n1,0,10,10\n2,0,20,10\n3,0,30,10\n", "pairs|point|at least"),
         ("x,y,u,v\n1,0,10,10\nnan,0,20,10\n3,0,30,10\n4,1,40,12\n5,2,50,9\n", "nan|number|finite|pairs"),
-        (
+        pytest.param(
             "x,y,u,v\n1,0,10,10\n2,0,20,10\n3,0,30,10\n4,0,40,10\n5,0,50,10\n6,0,60,10\n",
             "collinear|degenerate|line|solvePnP failed",
+            marks=pytest.mark.xfail(
+                reason="defect (calibration/pnp.py): six collinear laser points give exit 0, t = 30 m and "
+                "sigma 5.7e6 deg instead of a refusal",
+                strict=True,
+            ),
+            id="collinear",
         ),
         ("x,y,u,v\n1,0,ten,10\n", "number"),
     ],

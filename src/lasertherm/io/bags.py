@@ -106,9 +106,15 @@ class BagReader:
             detail = str(err).splitlines()[0] if str(err) else ""
             salvage = _open_salvage(p, Path(path))
             if salvage is None:
+                why = (
+                    ""
+                    if p.suffix == ".bag"
+                    else ros2_salvage.diagnose(Path(path) if Path(path).is_file() else p)
+                )
                 raise BagError(
-                    f"cannot read bag {str(path)!r} ({type(err).__name__}: {detail}); "
-                    "is it a complete ROS 1 .bag or ROS 2 bag folder?"
+                    f"cannot read bag {str(path)!r} ({type(err).__name__}: {detail}"
+                    + (f"; {why}" if why else "")
+                    + "); is it a complete ROS 1 .bag or ROS 2 bag folder?"
                 ) from err
             self._salvage = salvage
             self.skipped.append(

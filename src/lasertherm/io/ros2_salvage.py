@@ -555,6 +555,17 @@ def _merge(scan: Ros2SalvageScan, part: Ros2SalvageScan, offset: int) -> None:
         scan.connections[cid + offset] = conn
 
 
+def diagnose(path: str | Path) -> str:
+    """Why a ROS 2 bag yields nothing record by record (one line), e.g. "x.db3: not an SQLite database"."""
+    files = storage_files(path)
+    if not files:
+        return "no .db3 or .mcap file found"
+    scan = Ros2SalvageScan()
+    for _ in walk(path, scan):
+        pass
+    return "; ".join(scan.notes)
+
+
 class Ros2Salvage:
     """Index-free reading of a damaged ROS 2 bag, with the interface :class:`lasertherm.io.bags.BagReader`
     expects of a salvage reader (``connections``, ``stop_reason``, ``fraction``, ``start_ns``, ``end_ns``,
