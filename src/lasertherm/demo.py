@@ -232,6 +232,8 @@ def run_command(argv: Sequence[str]) -> tuple[int, str, str]:
     from lasertherm.cli.main import main
 
     out, err = io.StringIO(), io.StringIO()
+    saved_argv = sys.argv
+    sys.argv = ["lasertherm", *argv]  # what a shell would give the command (some record their command line)
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
             rc = main(list(argv))
@@ -240,6 +242,8 @@ def run_command(argv: Sequence[str]) -> tuple[int, str, str]:
         except Exception:
             traceback.print_exc()
             rc = 1
+        finally:
+            sys.argv = saved_argv
     return int(rc), out.getvalue(), err.getvalue()
 
 
@@ -497,11 +501,16 @@ def stage_extrinsics(ctx: _Context, rec: StageRecord, method: str) -> None:
     rot_deg = math.degrees(T_est.rotation_angle_to(T_true))
     trans_mm = 1000.0 * T_est.translation_distance_to(T_true)
     dt_mm = 1000.0 * (np.asarray(T_est.t) - np.asarray(T_true.t))
+    from scipy.spatial.transform import Rotation
+
+    # rotation error about the camera axes: R_est = exp([δ]×) R_true
+    drot_deg = np.degrees(Rotation.from_matrix(np.asarray(T_est.R) @ np.asarray(T_true.R).T).as_rotvec())
     ctx.data[f"extrinsics_{method}"] = {
         "yaml": str(result_yaml),
         "mapping": mapping,
         "T": T_est,
         "dt_mm": [float(v) for v in dt_mm],
+        "drot_deg": [float(v) for v in drot_deg],
         "figures": _pngs(report_dir),
         "camera_source": str(camera),
     }
@@ -890,6 +899,16 @@ FIGURE_CAPTIONS = {
     "detections.png": "Detected circle grids (used views green, rejected red).",
     "per_view_errors.png": "RMS reprojection error per view; rejected views marked.",
     "coverage.png": "Coverage of the views: position, size and skew of the boards in the image.",
+    "scan_fits.png": "The scan with the fitted V per still pose (the two wings, apex ×, end points ○), in "
+    "the laser frame; the title gives the fitted opening angle.",
+    "residuals.png": "Residuals of the joint fit in units of their noise σ: laser points to their triangle's "
+    "plane, scan end points to the triangle edges, image edge points to the projected outline.",
+}
+
+#: Order of a command's figures in the report (others follow by name); the first of each list is wide.
+FIGURE_ORDER = {
+    "intrinsics": ["detections.png", "per_view_errors.png", "coverage.png"],
+    "extrinsics": ["scan_fits.png", "residuals.png"],
 }
 
 
@@ -1060,37 +1079,91 @@ def _intrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: 
             [[v.get("name"), v.get("status"), v.get("error_px"), v.get("reason")] for v in views],
             caption=f"Per-view reprojection error ({used} used, {len(bad)} not used)",
             precision=3,
+            summary=f"per-view table ({len(views)} views)",
         )
     _printed(sec, rec)
 
 
+def _command_figures(sec: Section, figures: list[Path], kind: str, prefix: str) -> None:
+    """Embed the PNGs a command wrote (its --report folder), known ones first, with their captions."""
+    order = FIGURE_ORDER[kind]
+    figs = sorted(figures, key=lambda f: (order.index(f.name) if f.name in order else len(order), f.name))
+    n_rest = sum(f.name != order[0] for f in figs)
+    for f in figs:
+        size: FigureSize = "wide" if f.name == order[0] else ("half" if n_rest > 1 else "auto")
+        caption = FIGURE_CAPTIONS.get(f.name, f.stem.replace("_", " "))
+        sec.figure_file(f, caption, fig_id=f"{prefix}-{f.stem}", size=size)
+
+
 def _mapping_blocks(sec: Section, mapping: dict[str, Any]) -> None:
-    """Show an extrinsics YAML mapping: the matrix, then scalars, then small nested mappings as tables."""
+    """Show an extrinsics YAML mapping (lasertherm.io.extrinsics_yaml schema; unknown keys listed as text)."""
     T = np.asarray(mapping["T_camera_laser"], dtype=np.float64)
     sec.table(
         ["", "col 1", "col 2", "col 3", "col 4"],
         [[f"row {i + 1}", *map(float, T[i])] for i in range(4)],
-        caption="T_camera_laser (p_camera = T_camera_laser · p_laser; metres)",
+        caption="T_camera_laser (p_camera = T_camera_laser · p_laser; translation in metres)",
         precision=6,
     )
-    skip = {"T_camera_laser"}
-    scalars: dict[str, str] = {}
-    for key, value in mapping.items():
-        if key in skip:
-            continue
-        if isinstance(value, dict):
-            flat = {k: v for k, v in value.items() if not isinstance(v, dict | list)}
-            nested = {k: v for k, v in value.items() if isinstance(v, dict | list)}
-            if flat:
-                sec.table(
-                    ["key", "value"], [[k, _cell(v)] for k, v in flat.items()], caption=key, precision=6
-                )
-            for k, v in nested.items():
-                scalars[f"{key}.{k}"] = _short(v)
-        else:
-            scalars[key] = _short(value)
-    if scalars:
-        sec.key_values(scalars, caption="other fields of the output file")
+    shown = {"T_camera_laser"}
+    rows: list[list[Cell]] = []
+    for key, label in (
+        ("laser_in_camera", "laser in the camera frame"),
+        ("camera_in_laser", "camera in the laser frame"),
+    ):
+        v = mapping.get(key)
+        if isinstance(v, dict) and "xyz" in v and "rpy" in v:
+            shown.add(key)
+            xyz, rpy = (list(map(float, v["xyz"])), list(map(float, v["rpy"])))
+            rows.append([label, *[1000.0 * x for x in xyz], *[math.degrees(r) for r in rpy]])
+    if rows:
+        sec.table(
+            ["URDF pose", "x [mm]", "y [mm]", "z [mm]", "roll [°]", "pitch [°]", "yaw [°]"],
+            rows,
+            caption="xyz / rpy of the child frame in its parent (fixed axes, R = Rz·Ry·Rx)",
+            precision=3,
+        )
+    sigma = mapping.get("sigma")
+    if isinstance(sigma, dict) and "rotation_deg_about_camera_xyz" in sigma:
+        shown.add("sigma")
+        r = list(map(float, sigma["rotation_deg_about_camera_xyz"]))
+        t = list(map(float, sigma.get("translation_mm_camera_xyz", [math.nan] * 3)))
+        sec.table(
+            ["σ (1σ)", "about / along x", "y", "z"],
+            [["rotation [°]", *r], ["translation [mm]", *t]],
+            caption="Standard deviations of the six parameters (camera axes), as the command estimated them",
+            precision=4,
+        )
+    residuals = mapping.get("residuals")
+    if isinstance(residuals, dict):
+        shown.add("residuals")
+        sec.table(
+            ["residual", "value"],
+            [[k, _cell(v)] for k, v in residuals.items()],
+            caption="Residual statistics of the fit",
+            precision=4,
+        )
+    used = mapping.get("poses_used")
+    rejected = mapping.get("poses_rejected")
+    if isinstance(used, list) or isinstance(rejected, list):
+        shown.update({"poses_used", "poses_rejected"})
+        prow: list[list[Cell]] = [[str(p), Badge("used", "good"), ""] for p in used or []]
+        for item in rejected or []:
+            pose, reason = (item.get("pose"), item.get("reason")) if isinstance(item, dict) else (item, "")
+            prow.append([str(pose), Badge("rejected", "warn"), str(reason)])
+        sec.table(
+            ["still pose", "status", "reason"],
+            prow,
+            summary=f"still poses: {len(used or [])} used, {len(rejected or [])} rejected",
+        )
+    stp = mapping.get("static_transform_publisher")
+    if isinstance(stp, dict):
+        shown.add("static_transform_publisher")
+        sec.pre(
+            "\n".join(f"# {k}\n{v}" for k, v in stp.items()), summary="static_transform_publisher", open=True
+        )
+    rest = {k: _short(v) for k, v in mapping.items() if k not in shown}
+    if rest:
+        sec.key_values(rest, caption="other fields of the output file")
 
 
 def _cell(v: Any) -> Any:
@@ -1127,8 +1200,7 @@ def _extrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], met
         return
     d = data[f"extrinsics_{method}"]
     _mapping_blocks(sec, d["mapping"])
-    for f in d["figures"]:
-        sec.figure_file(f, f.stem.replace("_", " "), fig_id=f"extrinsics-{method}-{f.stem}")
+    _command_figures(sec, d["figures"], "extrinsics", f"extrinsics-{method}")
     _printed(sec, rec)
 
 
@@ -1140,29 +1212,49 @@ def _error_section(
     sec = rep.section("Calibration error against the truth", SECTION_IDS["calibration_error"])
     sec.paragraph(
         "The estimated T_camera_laser of each method (read from its output YAML) against the simulator's "
-        "true transform: the angle of R_est⁻¹·R_true and the distance between the translations; Δt per "
-        "axis in the camera frame (x right, y down, z forward)."
+        "true transform: the angle of R_est·R_trueᵀ and the distance between the translations. Per axis "
+        "(camera frame: x right, y down, z forward) the error next to the σ the command reported: an honest "
+        "σ has |error| < 2σ about 95 % of the time."
     )
-    rows, errors = [], []
+    rows: list[list[Cell]] = []
+    detail: list[list[Cell]] = []
+    errors = []
     for m in METHODS:
         r = recs[f"extrinsics_{m}"]
+        goal = f"≤ {GOALS[f'{m}_rotation_deg']}° · ≤ {GOALS[f'{m}_translation_mm']:g} mm"
         if f"{m}_rotation_err_deg" not in n:
-            rows.append([m, None, None, None, None, None, f"{r.status}: {r.message}"])
+            rows.append([m, None, None, goal, Badge(r.status, STATUS_BADGE[r.status])])
             continue
-        dt = data[f"extrinsics_{m}"]["dt_mm"]
+        d = data[f"extrinsics_{m}"]
         rot, tr = n[f"{m}_rotation_err_deg"], n[f"{m}_translation_err_mm"]
-        rows.append([m, fmt_deg(rot), fmt_mm(tr), dt[0], dt[1], dt[2], "ok"])
+        met = rot <= GOALS[f"{m}_rotation_deg"] and tr <= GOALS[f"{m}_translation_mm"]
+        rows.append(
+            [m, fmt_deg(rot), fmt_mm(tr), goal, Badge("met" if met else "not met", "good" if met else "warn")]
+        )
         errors.append(MethodError(m, rot, tr, GOALS[f"{m}_rotation_deg"], GOALS[f"{m}_translation_mm"]))
-    sec.table(
-        ["method", "rotation error", "translation error", "Δt x [mm]", "Δt y [mm]", "Δt z [mm]", "status"],
-        rows,
-        precision=2,
-    )
+        sigma = d["mapping"].get("sigma") if isinstance(d["mapping"].get("sigma"), dict) else {}
+        s_rot = sigma.get("rotation_deg_about_camera_xyz") or [math.nan] * 3
+        s_tr = sigma.get("translation_mm_camera_xyz") or [math.nan] * 3
+        for what, unit, err, sig in (
+            ("rotation", "°", d["drot_deg"], s_rot),
+            ("translation", "mm", d["dt_mm"], s_tr),
+        ):
+            for axis, e, sg in zip("xyz", err, sig, strict=True):
+                sgf = float(sg)
+                ratio = abs(e) / sgf if sgf > 0 else math.nan
+                detail.append([m, f"{what} {axis} [{unit}]", e, sgf, ratio])
+    sec.table(["method", "rotation error", "translation error", "goal", "goal met"], rows)
     if errors:
         sec.figure(
             calibration_error_chart(errors),
             "Error of each method against the truth; dashed: the goal.",
             fig_id="calibration-error-chart",
+        )
+        sec.table(
+            ["method", "axis", "error", "reported σ", "|error| / σ"],
+            detail,
+            caption="Error per axis against the reported standard deviation",
+            precision=3,
         )
     else:
         sec.available = False

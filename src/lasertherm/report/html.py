@@ -95,12 +95,14 @@ class KeyValues:
 
 @dataclass(frozen=True)
 class Table:
-    """A table: ``headers`` (M,), ``rows`` (N, M) of cells; numeric cells are right-aligned."""
+    """A table: ``headers`` (M,), ``rows`` (N, M) of cells; numeric cells are right-aligned. With
+    ``summary`` the table is folded (``<details>``) under that line."""
 
     headers: tuple[str, ...]
     rows: tuple[tuple[Cell, ...], ...]
     caption: str | None = None
     precision: int = 3
+    summary: str | None = None
 
     def __post_init__(self) -> None:
         for i, row in enumerate(self.rows):
@@ -132,10 +134,13 @@ class Table:
                 cells.append(f"<td{cls}>{esc(format_cell(c, self.precision))}</td>")
             body.append("<tr>" + "".join(cells) + "</tr>")
         cap = f"<caption>{esc(self.caption)}</caption>" if self.caption else ""
-        return (
+        table = (
             f'<div class="table-wrap"><table>{cap}<thead><tr>{head}</tr></thead>'
             f"<tbody>{''.join(body)}</tbody></table></div>"
         )
+        if self.summary is None:
+            return table
+        return f"<details><summary>{esc(self.summary)}</summary>{table}</details>"
 
 
 @dataclass(frozen=True)
@@ -224,8 +229,9 @@ class Section:
         rows: Iterable[Sequence[Cell]],
         caption: str | None = None,
         precision: int = 3,
+        summary: str | None = None,
     ) -> Section:
-        self.blocks.append(Table(tuple(headers), tuple(tuple(r) for r in rows), caption, precision))
+        self.blocks.append(Table(tuple(headers), tuple(tuple(r) for r in rows), caption, precision, summary))
         return self
 
     def figure(
@@ -392,7 +398,7 @@ margin-bottom:22px}
 .section.unavailable{opacity:.8;background:#fafbfc}
 p{margin:8px 0}
 .table-wrap{overflow-x:auto;margin:12px 0}
-table{border-collapse:collapse;width:100%;font-size:13.5px}
+table{border-collapse:collapse;width:auto;min-width:min(100%,520px);font-size:13.5px}
 caption{text-align:left;color:var(--muted);font-size:13px;padding:0 0 6px}
 th,td{padding:6px 10px;border-bottom:1px solid var(--line);text-align:left}
 th{white-space:nowrap}
@@ -413,7 +419,8 @@ background:#fff;display:block}
 .figure.half{width:calc(50% - 14px);margin:10px 10px 10px 0}
 .figure.half img{width:100%}
 figcaption{color:var(--muted);font-size:13px;margin-top:6px;max-width:760px}
-pre{background:#141821;color:#d8dee9;padding:12px 14px;border-radius:8px;overflow-x:auto;
+pre{white-space:pre-wrap;word-break:break-word;background:#141821;color:#d8dee9;padding:12px 14px;
+border-radius:8px;overflow-x:auto;
 font:12.5px/1.45 var(--mono)}
 details{margin:10px 0}summary{cursor:pointer;color:var(--info);font-size:14px}
 .notice{border-radius:8px;padding:10px 14px;margin:10px 0;font-size:14px}
