@@ -265,3 +265,40 @@ def test_command_availability_and_capture(tmp_path: Path) -> None:
     rc, _, err = run_command(["agreement"])  # argparse usage error: captured, not raised
     assert rc == 2
     assert "usage" in err
+
+
+def test_every_stage_ran_in_this_build(demo: DemoResult) -> None:
+    # all modules of the demo are in the build: nothing may be missing or skipped
+    assert {s.key: s.status for s in demo.stages} == {k: "ok" for k, _ in STAGES}
+
+
+def test_missing_and_failed_stages_are_shown_not_faked(tmp_path: Path) -> None:
+    from lasertherm.demo import DemoSettings, StageRecord, build_report, environment
+
+    records = [
+        StageRecord(k, title, status="missing", message=f"{k} is not in this build") for k, title in STAGES
+    ]
+    records[3].status, records[3].message, records[3].stderr = "failed", "boom", "Traceback: boom"
+    rep = build_report(
+        records=records,
+        data={},
+        numbers={},
+        seed=7,
+        quick=True,
+        settings=DemoSettings.for_mode(True),
+        environment=environment(),
+    )
+    page = rep.render()
+    for key, sid in STAGE_SECTION.items():
+        sec = text_of(section(page, sid))
+        if key == "intrinsics":
+            assert "Failed: boom" in sec
+            assert "Traceback: boom" in sec
+        else:
+            assert f"Not available in this build: {key} is not in this build" in sec
+    t = tiles(page)
+    assert "n/a" in t["intrinsics"]
+    assert "failed" in t["intrinsics"]
+    assert "not available in this build" in t["agreement"]
+    assert "score-bad" in page  # the failed stage's tile is red
+    assert "No extrinsic calibration was produced" in text_of(section(page, "calibration-error"))
