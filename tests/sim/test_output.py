@@ -18,6 +18,7 @@ from lasertherm.cli.main import main
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import open_bag
 from lasertherm.io.camera_yaml import load_camera_yaml
+from lasertherm.io.extrinsics_yaml import load_extrinsics
 from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion, write_session
 
 
@@ -54,6 +55,8 @@ def test_write_session_round_trip(tmp_path: Path, fmt: str) -> None:
     truth = yaml.safe_load(files.truth_yaml.read_text())
     T = RigidTransform.from_matrix(truth["T_camera_laser"])
     assert np.allclose(T.matrix, s.rig.T_camera_laser.matrix)
+    # the truth file is a valid extrinsics file for `fuse` (any YAML with a T_camera_laser key)
+    assert np.allclose(load_extrinsics(files.truth_yaml).matrix, s.rig.T_camera_laser.matrix)
     assert len(truth["poses"]) == 2 and truth["poses"][0]["end_ns"] > truth["poses"][0]["start_ns"]
 
 

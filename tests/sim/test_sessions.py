@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lasertherm.calibration.target import default_target
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sim import Session, default_rig, simulate_extrinsics
 from lasertherm.sim.render import project_cv
@@ -108,3 +109,14 @@ def test_degenerate_poses_share_one_orientation_and_hinge_gap_shows_cold_line() 
     i = int(np.argmin(np.abs(scan.angles - np.arctan2(apex[1], apex[0]))))
     window = scan.ranges[i - 3 : i + 4]
     assert np.nanmax(window) > np.hypot(apex[0], apex[1]) + 0.5
+
+
+@pytest.mark.parametrize(("angle", "height", "width"), [(120.0, 0.6, 0.4), (165.0, 0.9, 0.6)])
+def test_other_target_geometries_are_placed_in_view(angle: float, height: float, width: float) -> None:
+    rig = default_rig()
+    target = default_target(hinge_angle_deg=angle, height=height, width=width)
+    s = simulate_extrinsics(rig, target, n_poses=4, seed=1, with_noir=False, still_s=0.1, move_s=0.1)
+    assert s.target is target
+    for p in s.truth["poses"]:
+        T = RigidTransform.from_matrix(p["T_laser_target"])
+        assert check_target_pose(rig, target, T, with_noir=False) == []
