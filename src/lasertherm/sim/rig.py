@@ -188,6 +188,8 @@ def default_rig(
     noir_offset: npt.ArrayLike = (0.015, -0.004, 0.212),
     noir_misalignment_deg: npt.ArrayLike = (-0.8, 1.1, -0.6),
     laser_height: float = 1.0,
+    netd_k: float = 0.08,
+    blur_sigma_px: float = 1.0,
 ) -> SimRig:
     """The default rig: thermal camera ≈ 16 cm above the laser, NoIR ≈ 5 cm above the thermal camera, both
     looking forward with a misalignment of 1–2°, laser level at ``laser_height`` in a 12 m × 8 m room at
@@ -200,6 +202,6 @@ def default_rig(
         T_noir_laser=mounting(noir_offset, noir_misalignment_deg),
         T_world_laser=T_world_laser,
         laser=LaserSpec(range_sigma=range_sigma),
-        thermal_spec=ThermalSpec(rate_hz=thermal_rate_hz),
+        thermal_spec=ThermalSpec(rate_hz=thermal_rate_hz, blur_sigma_px=blur_sigma_px, netd_k=netd_k),
         noir_spec=NoirSpec(rate_hz=noir_rate_hz),
     )
