@@ -89,6 +89,8 @@ def bland_altman(
     n = int(ref.size)
     if n < 3:
         raise InputError(f"agreement needs at least 3 complete pairs, got {n}")
+    if max(float(np.max(np.abs(ref))), float(np.max(np.abs(mea)))) > 1e100:
+        raise InputError("agreement values beyond 1e100 are not measurements (their squares overflow)")
     d = mea - ref
     bias = float(np.mean(d))
     sd = float(np.std(d, ddof=1))
