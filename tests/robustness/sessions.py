@@ -132,7 +132,10 @@ def truncate(bag: Path, fraction: float) -> None:
 
 def run_cli(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, str]:
     capsys.readouterr()
-    rc = main([str(a) for a in argv])
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse rejects an option: usage, then "prog: error: ..." (status 2)
+        rc = int(exc.code or 0)
     out, err = capsys.readouterr()
     return rc, out, err
 

@@ -387,3 +387,85 @@ def test_solve_pnp_bad_pairs(sim: Any, tmp_path: Path, capsys: Capsys, csv: str,
     before = files_in(tmp_path)
     rc, _o, err = run_cli(capsys, "solve-pnp", p, "--camera", sim.thermal_yaml, "-o", tmp_path / "e.yaml")
     assert_clean_failure(rc, err, "solve-pnp", expect, tmp_path, before)
+
+
+def _ci(source: Path, out: Path, *extra: object) -> list[object]:
+    return [
+        "calibrate-intrinsics",
+        source,
+        "--pattern",
+        "chessboard",
+        "--rows",
+        "6",
+        "--cols",
+        "9",
+        "--spacing",
+        "0.025",
+        "-o",
+        out,
+        "-q",
+        *extra,
+    ]
+
+
+def test_intrinsics_image_folder_faults(tmp_path: Path, capsys: Capsys, shared_dir: Path) -> None:
+    """Real chessboard photos (shared/) mixed with a damaged file, an image of another size, an empty
+    folder."""
+    import cv2
+
+    src = shared_dir / "data" / "opencv-chessboard-left"
+    imgs = tmp_path / "in" / "imgs"
+    imgs.mkdir(parents=True)
+    for name in ("left01.jpg", "left02.jpg", "left03.jpg"):
+        (imgs / name).write_bytes((src / name).read_bytes())
+    (imgs / "left04.jpg").write_bytes((src / "left04.jpg").read_bytes()[:2000])  # cut-off JPEG
+    before = files_in(tmp_path)
+    out = tmp_path / "c.yaml"
+    rc, _o, err = run_cli(capsys, *_ci(imgs, out))
+    assert_clean_failure(rc, err, "calibrate-intrinsics", "left04.jpg", tmp_path, before)
+    (imgs / "left04.jpg").unlink()
+    small = cv2.resize(cv2.imread(str(src / "left05.jpg")), (320, 240))
+    cv2.imwrite(str(imgs / "left05.png"), small)
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_ci(imgs, out))
+    assert_clean_failure(rc, err, "calibrate-intrinsics", "320x240", tmp_path, before)
+    empty = tmp_path / "in" / "empty"
+    empty.mkdir()
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_ci(empty, out))
+    assert_clean_failure(rc, err, "calibrate-intrinsics", "no image|image", tmp_path, before)
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "expect"),
+    [
+        ("--band", "40,30", "band"),
+        ("--band", "warm", "band|LOW,HIGH"),
+        ("--window", "-1", "window|negative"),
+        ("--tolerance-ms", "-5", "tolerance|negative"),
+        ("--thermal-encoding", "kelvin", "encoding"),
+        ("--thermal-encoding", "0,-100", "scale"),
+    ],
+)
+def test_fuse_bad_options(
+    sim: Any, tmp_path: Path, capsys: Capsys, option: str, value: str, expect: str
+) -> None:
+    rc, _o, err = run_cli(capsys, *_fuse(sim, sim.fusion_bags["bag"], tmp_path / "d.jsonl", option, value))
+    assert_clean_failure(rc, err, "fuse", expect, tmp_path)
+
+
+def test_calibrate_extrinsics_bad_encoding_option(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    rc, _o, err = run_cli(capsys, *_ce(sim, sim.ext_bag, tmp_path / "e.yaml", "--thermal-encoding", "1,2,3"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "encoding", tmp_path)
+
+
+@pytest.mark.parametrize("kind", ["bag", "db3", "mcap"])
+def test_info_on_truncated_bag_reports_the_damage(
+    sim: Any, tmp_path: Path, capsys: Capsys, kind: str
+) -> None:
+    bag = copy_bag(sim.fusion_bags[kind], tmp_path / "cut" / sim.fusion_bags[kind].name)
+    truncate(bag, 0.5)
+    rc, out, err = run_cli(capsys, "info", bag)
+    assert rc == 0, err
+    assert "/scan" in out
+    assert "note: bag is damaged" in out
