@@ -9,6 +9,7 @@ in the scan plane with Gaussian range noise; the thermal image is ray-cast from 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import cv2
@@ -21,6 +22,7 @@ from lasertherm.sensors import LaserScan, ThermalFrame
 N_BEAMS = 3600
 
 
+@functools.cache
 def rig_camera() -> CameraModel:
     return CameraModel.from_fov(
         382, 288, np.radians(62.0), np.radians(49.0), D=[-0.05, 0.01, 0.0005, -0.0003, 0.0]
@@ -88,6 +90,20 @@ def make_scan(scene: Scene, rng: np.random.Generator, sigma: float = 0.01, stamp
     return LaserScan(stamp_ns, -np.pi, inc, r, range_min=0.05, range_max=30.0)
 
 
+_RAYS: dict[int, tuple[CameraModel, np.ndarray]] = {}
+
+
+def _pixel_rays(camera: CameraModel) -> np.ndarray:
+    """Unit rays of every pixel centre (cached per camera object: undistortion is the slow part)."""
+    hit = _RAYS.get(id(camera))
+    if hit is None or hit[0] is not camera:
+        vv, uu = np.mgrid[0 : camera.height, 0 : camera.width]
+        uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float)
+        hit = (camera, camera.unproject(uv))
+        _RAYS[id(camera)] = hit
+    return hit[1]
+
+
 def make_thermal(
     scene: Scene,
     camera: CameraModel,
@@ -96,9 +112,7 @@ def make_thermal(
     blur_px: float = 1.5,
     stamp_ns: int = 0,
 ) -> ThermalFrame:
-    vv, uu = np.mgrid[0 : camera.height, 0 : camera.width]
-    uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float)
-    rays_cam = camera.unproject(uv)
+    rays_cam = _pixel_rays(camera)
     T_laser_camera = T_camera_laser.inverse()
     rays = rays_cam @ T_laser_camera.R.T
     o = T_laser_camera.t

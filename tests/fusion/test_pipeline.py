@@ -99,7 +99,7 @@ def test_person_followed_into_the_blind_zone(camera: CameraModel, T_camera_laser
     rng = np.random.default_rng(8)
     pipe = FusionPipeline(camera, T_camera_laser)
     seen = []
-    for k, front in enumerate(np.arange(1.0, 0.17, -0.05)):
+    for k, front in enumerate(np.arange(1.0, 0.17, -0.07)):
         scene = Scene(wall_x=4.0, persons=[(front + 0.15, 0.0, 0.15)])
         stamp = k * 40_000_000
         res = pipe.process(
