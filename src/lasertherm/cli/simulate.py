@@ -144,7 +144,10 @@ def run(args: argparse.Namespace) -> int:
     for r in results:
         print(f"{r.name:24s} {r.n_scans:6d} {r.n_thermal:8d} {r.n_noir:6d} {r.seconds:6.1f}  {r.note}")
     print(f"true T_camera_laser: rvec {np.round(rvec, 5).tolist()}  tvec {np.round(tvec, 4).tolist()} m")
-    print("files: <bag>, thermal.yaml, noir.yaml, truth.yaml (+ target.yaml, truth.csv) per session folder")
+    for r in results:
+        extra = [p.name for p in (r.files.target_yaml, r.files.truth_csv) if p is not None]
+        names = ", ".join(["thermal.yaml", "noir.yaml", "truth.yaml", *extra])
+        print(f"  {r.files.bag}  (+ {names})")
     return 0
 
 
