@@ -445,6 +445,7 @@ def walk_sqlite(path: str | Path, scan: Ros2SalvageScan) -> Iterator[RawMessage]
                 scan.notes.append(
                     f"{name}: file is cut off: {db.n_pages} of {db.header_pages} database pages present"
                 )
+                scan.file_size += (db.header_pages - db.n_pages) * db.page_size  # the size it had
             yield from _walk_sqlite_db(db, name, scan)
             scan.bytes_read += min(size, db.n_pages * db.page_size)
 
