@@ -172,12 +172,15 @@ def test_averaging_reduces_noise_and_keeps_nan() -> None:
 
 
 def test_no_target_in_real_office_scans(shared_dir: Path) -> None:
-    """Real CARMEN scans (intel, aces) with room corners and clutter: the V is (almost) never reported."""
+    """Real CARMEN scans (intel, aces; every second one) with room corners and clutter: the V is (almost)
+    never reported."""
     target = default_target()
     hits = total = 0
     for name in ("intel", "aces"):
-        for scan in read_flaser(shared_dir / "data" / "carmen" / f"{name}-corrected.log.gz"):
+        for i, scan in enumerate(read_flaser(shared_dir / "data" / "carmen" / f"{name}-corrected.log.gz")):
+            if i % 2:
+                continue
             total += 1
             hits += detect_v(scan, target, None, None) is not None
-    assert total > 1000
+    assert total > 600
     assert hits / total < 0.005

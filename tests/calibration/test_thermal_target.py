@@ -23,7 +23,7 @@ def test_corners_sub_pixel_and_pose_among_candidates(
     cam = small_camera()
     outline = outline_model(target)
     T_ct = true_extrinsic() @ pose_laser_target(15.0, 10.0, -6.0, 1.9, 0.2, 0.45 * height)
-    frame = make_thermal(target, T_ct, cam, blur=1.0, netd=0.08, rng=np.random.default_rng(1))
+    frame = make_thermal(target, T_ct, cam, blur=1.0, netd=0.08, rng=np.random.default_rng(1), ss=2)
     obs = detect_target(frame.temperature_c, cam, target)
     assert obs is not None
     truth, _ = cam.project(T_ct.apply(outline.corners_target))
@@ -42,7 +42,7 @@ def test_edges_unbiased_with_blur_and_warm_gradient() -> None:
     cam = small_camera()
     outline = outline_model(target)
     T_ct = true_extrinsic() @ pose_laser_target(-10.0, 0.0, 0.0, 1.7, 0.0, 0.4)
-    frame = make_thermal(target, T_ct, cam, blur=1.3)
+    frame = make_thermal(target, T_ct, cam, blur=1.3, ss=2)
     img = frame.temperature_c.astype(np.float64)
     hot = img > 30
     grad = np.linspace(3.0, -3.0, cam.height)[:, None] * np.ones((1, cam.width))

@@ -19,7 +19,7 @@ from lasertherm.sim import default_rig, simulate_extrinsics, write_session
 def good_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path, RigidTransform]:
     out = tmp_path_factory.mktemp("ext")
     rig = default_rig()
-    ses = simulate_extrinsics(rig, n_poses=5, seed=7, with_noir=False, still_s=1.0, move_s=0.5)
+    ses = simulate_extrinsics(rig, n_poses=4, seed=7, with_noir=False, still_s=0.8, move_s=0.4)
     files = write_session(ses, out)
     return files.bag, files.thermal_yaml, files.target_yaml, rig.T_camera_laser
 

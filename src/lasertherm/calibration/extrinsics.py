@@ -88,6 +88,8 @@ class ExtrinsicsConfig:
     max_sigma_rot_deg: float = 0.15
     max_sigma_trans_mm: float = 5.0
     max_hypotheses: int = 4
+    rival_fraction: float = 0.75
+    ambiguity_ratio: float = 1.5
     end_trim_beams: int = 1
 
 
@@ -391,12 +393,13 @@ def _mean_transform(Ts: list[RigidTransform]) -> RigidTransform:
     return RigidTransform(R, np.mean([T.t for T in Ts], axis=0))
 
 
-def initial_estimate(
+def initial_estimates(
     poses: Sequence[PoseData], target: Target, outline: OutlineModel, config: ExtrinsicsConfig
-) -> RigidTransform:
-    """Consensus closed-form estimate of ``T_camera_laser``: the per-pose candidate agreed on by most poses
+) -> list[tuple[RigidTransform, int]]:
+    """Consensus closed-form estimates of ``T_camera_laser``: the per-pose candidate agreed on by most poses
     (within ``consensus_rot_deg`` / ``consensus_trans``), averaged with the nearest candidate of each
-    agreeing pose."""
+    agreeing pose; and, if another candidate outside that cluster is agreed on by almost as many poses
+    (``rival_fraction``), that rival too. Returns ``[(T, n_agreeing_poses), ...]``, best first."""
     per_pose = [_candidates_of_pose(pd, target, outline) for pd in poses]
     flat = [(k, c[0]) for k, cs in enumerate(per_pose) for c in cs]
     if not flat:
@@ -409,23 +412,43 @@ def initial_estimate(
     ts = np.stack([T.t for _, T in flat])
     owner = np.array([k for k, _ in flat])
     cos_tol = np.cos(rot_tol)
-    best_i, best_score = 0, (-1, 0.0)
+    scores: list[tuple[int, float]] = []
+    closes = []
     for i in range(len(flat)):
         cosang = (np.einsum("ijk,jk->i", Rs, Rs[i]) - 1.0) / 2.0
         dist = np.linalg.norm(ts - ts[i], axis=1)
         close = (cosang >= cos_tol) & (dist <= config.consensus_trans)
-        score = (len(set(owner[close].tolist())), -float(np.sum(dist[close])))
-        if score > best_score:
-            best_i, best_score = i, score
-    cosang = (np.einsum("ijk,jk->i", Rs, Rs[best_i]) - 1.0) / 2.0
-    dist = np.linalg.norm(ts - ts[best_i], axis=1)
-    cost = (1.0 - cosang) / (1.0 - cos_tol) + dist / config.consensus_trans
-    members = []
-    for k in range(len(poses)):
-        idx = np.flatnonzero((owner == k) & (cosang >= cos_tol) & (dist <= config.consensus_trans))
-        if idx.size:
-            members.append(flat[int(idx[np.argmin(cost[idx])])][1])
-    return _mean_transform(members)
+        closes.append(close)
+        scores.append((len(set(owner[close].tolist())), -float(np.sum(dist[close]))))
+
+    def estimate(i: int) -> RigidTransform:
+        cosang = (np.einsum("ijk,jk->i", Rs, Rs[i]) - 1.0) / 2.0
+        dist = np.linalg.norm(ts - ts[i], axis=1)
+        cost = (1.0 - cosang) / (1.0 - cos_tol) + dist / config.consensus_trans
+        members = []
+        for k in range(len(poses)):
+            idx = np.flatnonzero((owner == k) & closes[i])
+            if idx.size:
+                members.append(flat[int(idx[np.argmin(cost[idx])])][1])
+        return _mean_transform(members)
+
+    order = sorted(range(len(flat)), key=lambda i: scores[i], reverse=True)
+    best = order[0]
+    out = [(estimate(best), scores[best][0])]
+    for i in order[1:]:
+        if scores[i][0] < max(config.min_poses, config.rival_fraction * scores[best][0]):
+            break
+        if not closes[best][i]:
+            out.append((estimate(i), scores[i][0]))
+            break
+    return out
+
+
+def initial_estimate(
+    poses: Sequence[PoseData], target: Target, outline: OutlineModel, config: ExtrinsicsConfig
+) -> RigidTransform:
+    """The best of :func:`initial_estimates`."""
+    return initial_estimates(poses, target, outline, config)[0][0]
 
 
 def choose_hypotheses(
@@ -575,24 +598,16 @@ def degeneracy_check(cov: Array, config: ExtrinsicsConfig) -> str | None:
     )
 
 
-def solve_extrinsics(
+def _solve_from(
+    T_cl0: RigidTransform,
     poses: Sequence[PoseData],
     camera: CameraModel,
     target: Target,
-    config: ExtrinsicsConfig | None = None,
-    rejected: Sequence[tuple[str, str]] = (),
-    check_degeneracy: bool = True,
-) -> ExtrinsicsResult:
-    """Initial estimate, joint robust solve, outlier poses, covariance, degeneracy check."""
-    cfg = config or ExtrinsicsConfig()
-    outline = outline_model(target)
-    rej = list(rejected)
-    if len(poses) < cfg.min_poses:
-        raise CalibrationError(
-            f"only {len(poses)} usable still pose(s) with the target seen by laser and camera (need at least "
-            f"{cfg.min_poses}); record more poses, holding the target still for a second at each"
-        )
-    T_cl0 = initial_estimate(poses, target, outline, cfg)
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+    rej: list[tuple[str, str]],
+) -> tuple[_Solution, list[_Pose], list[tuple[str, str]]]:
+    """Hypotheses per pose, joint solve and outlier-pose rejection from one initial ``T_camera_laser``."""
     work: list[_Pose] = []
     chosen = choose_hypotheses(poses, T_cl0, camera, target, outline, cfg)
     med = float(np.median([r for _, r in chosen])) if chosen else 0.0
@@ -625,6 +640,53 @@ def solve_extrinsics(
     if sol is None:
         problem = _Problem(work, target, outline, camera)
         sol = _solve(problem, T_cl0, [p.T_ct0 for p in work], cfg)
+    return sol, work, rej
+
+
+def solve_extrinsics(
+    poses: Sequence[PoseData],
+    camera: CameraModel,
+    target: Target,
+    config: ExtrinsicsConfig | None = None,
+    rejected: Sequence[tuple[str, str]] = (),
+    check_degeneracy: bool = True,
+) -> ExtrinsicsResult:
+    """Initial estimate, joint robust solve, outlier poses, covariance, degeneracy check."""
+    cfg = config or ExtrinsicsConfig()
+    outline = outline_model(target)
+    if len(poses) < cfg.min_poses:
+        raise CalibrationError(
+            f"only {len(poses)} usable still pose(s) with the target seen by laser and camera (need at least "
+            f"{cfg.min_poses}); record more poses, holding the target still for a second at each"
+        )
+    seeds = initial_estimates(poses, target, outline, cfg)
+    runs = []
+    for T_seed, _ in seeds:
+        try:
+            runs.append(_solve_from(T_seed, poses, camera, target, outline, cfg, list(rejected)))
+        except CalibrationError:
+            if len(seeds) == 1:
+                raise
+    if not runs:
+        raise CalibrationError(
+            "no consistent solution: the poses' laser and image features disagree; check the target file"
+        )
+    runs.sort(key=lambda r: r[0].chi2 / r[0].dof)
+    sol, work, rej = runs[0]
+    if len(runs) > 1:
+        other = runs[1][0]
+        far = (
+            sol.T_cl.rotation_angle_to(other.T_cl) > np.deg2rad(0.5)
+            or sol.T_cl.translation_distance_to(other.T_cl) > 0.01
+        )
+        if far and other.chi2 / other.dof < cfg.ambiguity_ratio * sol.chi2 / sol.dof:
+            dz = float(np.linalg.norm(sol.T_cl.t - other.T_cl.t) * 1000.0)
+            raise CalibrationError(
+                "the poses fit two different extrinsics equally well (they differ by "
+                f"{np.rad2deg(sol.T_cl.rotation_angle_to(other.T_cl)):.2f}° and {dz:.0f} mm: the scan height "
+                "above or below the target's middle is ambiguous when all poses are at one tilt); tilt the "
+                "target about its horizontal axis (lean it towards and away from the sensors) at some poses"
+            )
     if check_degeneracy:
         reason = degeneracy_check(sol.cov, cfg)
         if reason is not None:
