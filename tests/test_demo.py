@@ -278,7 +278,8 @@ def test_missing_and_failed_stages_are_shown_not_faked(tmp_path: Path) -> None:
     records = [
         StageRecord(k, title, status="missing", message=f"{k} is not in this build") for k, title in STAGES
     ]
-    records[3].status, records[3].message, records[3].stderr = "failed", "boom", "Traceback: boom"
+    (intr,) = (r for r in records if r.key == "intrinsics")
+    intr.status, intr.message, intr.stderr = "failed", "boom", "Traceback: boom"
     rep = build_report(
         records=records,
         data={},
@@ -302,3 +303,18 @@ def test_missing_and_failed_stages_are_shown_not_faked(tmp_path: Path) -> None:
     assert "not available in this build" in t["agreement"]
     assert "score-bad" in page  # the failed stage's tile is red
     assert "No extrinsic calibration was produced" in text_of(section(page, "calibration-error"))
+
+
+def test_radiator_only_recording(demo: DemoResult, page: str) -> None:
+    st = demo.stage("fuse_radiator")
+    assert st.status == "ok", st.message
+    rows = [json.loads(line) for line in st.outputs["detections"].read_text().splitlines() if line.strip()]
+    assert rows
+    false = sum(bool(r["persons"]) for r in rows)
+    sec = text_of(section(page, "fusion"))
+    assert f"frames with a (false) person {false}" in sec
+    temps = [r["hottest"]["temperature_c"] for r in rows if r["hottest"]]
+    assert f"{float(np.median(temps)):.1f} °C" in sec
+    pictures = {f.read_bytes() for f in st.outputs["overlay_dir"].glob("overlay_*.png")}
+    assert embedded(page, "overlay-radiator") in pictures
+    assert f"false in {len(rows) + int(demo.numbers['fusion_empty_frames'])} frames" in tiles(page)["fusion"]

@@ -73,6 +73,7 @@ class DemoSettings:
     still_s: float
     move_s: float
     fusion_walk_speed: float | None
+    radiator_duration_s: float
     max_views: int
     n_overlays: int = 5
 
@@ -85,6 +86,7 @@ class DemoSettings:
                 still_s=0.9,
                 move_s=0.4,
                 fusion_walk_speed=3.0,
+                radiator_duration_s=2.0,
                 max_views=10,
                 n_overlays=4,
             )
@@ -94,6 +96,7 @@ class DemoSettings:
             still_s=1.5,
             move_s=0.7,
             fusion_walk_speed=None,
+            radiator_duration_s=4.0,
             max_views=40,
             n_overlays=5,
         )
@@ -190,10 +193,12 @@ STAGES: list[tuple[str, str]] = [
     ("sim_intrinsics", "simulate: intrinsics session"),
     ("sim_extrinsics", "simulate: extrinsics session"),
     ("sim_fusion", "simulate: fusion session"),
+    ("sim_radiator", "simulate: radiator-only session"),
     ("intrinsics", "calibrate-intrinsics"),
     ("extrinsics_target", "calibrate-extrinsics --method target"),
     ("extrinsics_noir", "calibrate-extrinsics --method noir"),
     ("fuse", "fuse"),
+    ("fuse_radiator", "fuse (radiator only)"),
     ("agreement", "agreement"),
     ("report", "render report.html"),
 ]
@@ -355,6 +360,14 @@ def stage_sim_fusion(ctx: _Context, rec: StageRecord) -> None:
         kwargs["paths"] = [PersonPath(w, speed=speed, pause_s=0.2) for w in FUSION_SCENARIOS["persons"]]
     session = fn(_rig(ctx), **kwargs)
     _write(ctx, rec, "fusion", session)
+
+
+def stage_sim_radiator(ctx: _Context, rec: StageRecord) -> None:
+    fn = _sim_function("simulate_fusion")
+    session = fn(
+        _rig(ctx), scenario="radiator_only", seed=ctx.seed, duration_s=ctx.settings.radiator_duration_s
+    )
+    _write(ctx, rec, "radiator", session)
 
 
 # ---- stages: commands ---------------------------------------------------------------------------
@@ -581,6 +594,32 @@ def stage_fuse(ctx: _Context, rec: StageRecord) -> None:
     rec.outputs["measurements"] = measurements
 
 
+def stage_fuse_radiator(ctx: _Context, rec: StageRecord) -> None:
+    """fuse on the empty room with the 55 °C radiator: the hottest object, and no person may be reported."""
+    if not command_available("fuse"):
+        raise _StageMissingError("the fuse command is not in this build")
+    files = _need(ctx, "radiator", "radiator-only bag")
+    camera = _thermal_camera(ctx, rec)
+    extrinsics = _extrinsics_for_fusion(ctx, rec)
+    out = ctx.out / "fusion_radiator"
+    detections = out / "detections.jsonl"
+    overlay_dir = out / "overlays"
+    argv = [
+        "fuse", str(files.bag), "--camera", str(camera), "--extrinsics", str(extrinsics),
+        "-o", str(detections), "--overlay-dir", str(overlay_dir),
+    ]  # fmt: skip
+    ctx.cli(rec, argv)
+    rec.outputs.update({"detections": detections, "overlay_dir": overlay_dir})
+    rows = [json.loads(line) for line in detections.read_text(encoding="utf-8").splitlines() if line.strip()]
+    hottest = [r["hottest"] for r in rows if r.get("hottest")]
+    ctx.data["fusion_radiator"] = {"detections": rows, "overlays": _pngs(overlay_dir), "hottest": hottest}
+    ctx.numbers["radiator_frames"] = float(len(rows))
+    ctx.numbers["radiator_false_frames"] = float(sum(bool(r.get("persons")) for r in rows))
+    if hottest:
+        ctx.numbers["radiator_hottest_c"] = float(np.median([h["temperature_c"] for h in hottest]))
+        ctx.numbers["radiator_hottest_range_m"] = float(np.median([h["range_m"] for h in hottest]))
+
+
 def _printed_number(text: str, pattern: str) -> float | None:
     """The first number captured by ``pattern`` in a command's printed output (None if absent)."""
     import re
@@ -686,10 +725,12 @@ def _stage_functions() -> dict[str, Callable[[_Context, StageRecord], None]]:
         "sim_intrinsics": stage_sim_intrinsics,
         "sim_extrinsics": stage_sim_extrinsics,
         "sim_fusion": stage_sim_fusion,
+        "sim_radiator": stage_sim_radiator,
         "intrinsics": stage_intrinsics,
         "extrinsics_target": lambda c, r: stage_extrinsics(c, r, "target"),
         "extrinsics_noir": lambda c, r: stage_extrinsics(c, r, "noir"),
         "fuse": stage_fuse,
+        "fuse_radiator": stage_fuse_radiator,
         "agreement": stage_agreement,
     }
 
@@ -989,12 +1030,13 @@ def _scorecard(rep: Report, records: list[StageRecord], n: dict[str, float], qui
         na("Fusion range bias", "agreement", SECTION_IDS["agreement"])
     if "fusion_detection_pct" in n:
         d = n["fusion_detection_pct"]
-        false = int(n.get("fusion_false_frames", 0))
+        false = int(n.get("fusion_false_frames", 0) + n.get("radiator_false_frames", 0))
+        empty = int(n.get("fusion_empty_frames", 0) + n.get("radiator_frames", 0))
         rep.score(
             "Person detection rate",
             f"{d:.1f} %",
             f"of {int(n['fusion_frames_with_person'])} frames with a person in view · {false} false in "
-            f"{int(n.get('fusion_empty_frames', 0))} empty · goal ≥ 99 %",
+            f"{empty} frames without a person · goal ≥ 99 %, 0 false",
             status=_status(d >= g["detection_pct"] and false == 0, quick),
             target=SECTION_IDS["fusion"],
         )
@@ -1294,17 +1336,57 @@ def _pick_overlays(
     return [(cands[j][1], cands[j][2]) for j in sorted(chosen)]
 
 
-def _fusion_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: dict[str, float], k: int) -> None:
+def _fusion_section(
+    rep: Report, recs: dict[str, StageRecord], data: dict[str, Any], n: dict[str, float], k: int
+) -> None:
+    sec = rep.section("Fusion: persons at several distances", SECTION_IDS["fusion"])
+    persons_ok = _fusion_persons(sec, recs["fuse"], data, n, k)
+    sec.heading("The empty room with the radiator")
+    sec.paragraph(
+        "fuse on a recording of the room with only the 55 °C radiator in view: the paper's hottest-object "
+        "rule finds the radiator; no person may be reported."
+    )
+    radiator_ok = _stage_state(sec, recs["fuse_radiator"])
+    if radiator_ok:
+        d = data["fusion_radiator"]
+        sec.key_values(
+            {
+                "fused frames": int(n.get("radiator_frames", 0)),
+                "frames with a (false) person": int(n.get("radiator_false_frames", 0)),
+                "hottest object (median)": _hottest_text(n),
+            }
+        )
+        if d["overlays"]:
+            f = d["overlays"][len(d["overlays"]) // 2]
+            sec.figure_file(
+                f,
+                f"{f.name}: the radiator is the hottest object, and no person",
+                fig_id="overlay-radiator",
+                size="half",
+            )
+        _printed(sec, recs["fuse_radiator"])
+    sec.available = persons_ok or radiator_ok
+
+
+def _hottest_text(n: dict[str, float]) -> str:
+    if "radiator_hottest_c" not in n:
+        return "–"
+    return f"{n['radiator_hottest_c']:.1f} °C at {n['radiator_hottest_range_m']:.2f} m"
+
+
+def _fusion_persons(
+    sec: Section, rec: StageRecord, data: dict[str, Any], n: dict[str, float], k: int
+) -> bool:
+    """The persons recording: numbers, timeline, overlays. Returns whether the stage ran."""
     from lasertherm.report.figures import range_timeline_chart
 
-    sec = rep.section("Fusion: persons at several distances", SECTION_IDS["fusion"])
     sec.paragraph(
         "fuse on the simulated bag of persons walking at 0.5–10 m: every beam in the camera's view gets the "
         "temperature of its pixel; warm clusters in the human band with a plausible width are persons, "
         "reported with the distance to the nearest point of the body. Overlays as the command drew them."
     )
     if not _stage_state(sec, rec):
-        return
+        return False
     d = data["fusion"]
     pairs = d["pairs"]
     sec.key_values(
@@ -1348,6 +1430,7 @@ def _fusion_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: dict
     if not picks:
         sec.notice("No overlay picture with a detected person was written.", "warn")
     _printed(sec, rec)
+    return True
 
 
 def _agreement_section(rep: Report, rec: StageRecord, data: dict[str, Any]) -> None:
@@ -1468,7 +1551,7 @@ def build_report(
     _extrinsics_section(rep, recs["extrinsics_target"], data, "target")
     _extrinsics_section(rep, recs["extrinsics_noir"], data, "noir")
     _error_section(rep, recs, data, numbers)
-    _fusion_section(rep, recs["fuse"], data, numbers, settings.n_overlays)
+    _fusion_section(rep, recs, data, numbers, settings.n_overlays)
     _agreement_section(rep, recs["agreement"], data)
     _metadata_section(rep, records, data, seed, quick, settings, environment)
     return rep

@@ -81,6 +81,16 @@ class Paragraph:
 
 
 @dataclass(frozen=True)
+class Heading:
+    """A sub-heading inside a section (``<h3>``)."""
+
+    text: str
+
+    def html(self) -> str:
+        return f"<h3>{esc(self.text)}</h3>"
+
+
+@dataclass(frozen=True)
 class KeyValues:
     """A two-column definition list (``key: value``)."""
 
@@ -198,7 +208,7 @@ class Notice:
         return f'<div class="notice notice-{self.kind}">{esc(self.text)}</div>'
 
 
-Block = Paragraph | KeyValues | Table | Figure | Preformatted | Notice
+Block = Heading | Paragraph | KeyValues | Table | Figure | Preformatted | Notice
 
 
 @dataclass
@@ -209,6 +219,10 @@ class Section:
     section_id: str
     blocks: list[Block] = field(default_factory=list)
     available: bool = True
+
+    def heading(self, text: str) -> Section:
+        self.blocks.append(Heading(text))
+        return self
 
     def paragraph(self, text: str) -> Section:
         self.blocks.append(Paragraph(text))
@@ -395,6 +409,7 @@ a.score:hover{box-shadow:0 2px 10px rgba(20,30,50,.08)}
 .section{background:var(--card);border:1px solid var(--line);border-radius:12px;padding:18px 22px;
 margin-bottom:22px}
 .section h2{margin:0 0 10px;font-size:19px;font-weight:650}
+.section h3{margin:22px 0 6px;font-size:15.5px;font-weight:650;color:#39414f}
 .section.unavailable{opacity:.8;background:#fafbfc}
 p{margin:8px 0}
 .table-wrap{overflow-x:auto;margin:12px 0}
