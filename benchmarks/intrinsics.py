@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -22,8 +23,9 @@ import yaml
 
 from lasertherm.calibration.intrinsics import IntrinsicsConfig, View, calibrate_from_frames, calibrate_views
 from lasertherm.calibration.patterns import DetectorConfig, PatternSpec
+from lasertherm.errors import LasertermError
 from lasertherm.io.images import iter_images
-from lasertherm.sim import default_rig, simulate_intrinsics
+from lasertherm.sim import BoardSpec, default_rig, simulate_intrinsics
 
 CHESS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "opencv-chessboard-left"
 
@@ -69,17 +71,24 @@ def simulated(seeds: int, n_views: int, frames_per_view: int) -> None:
         "| RMS px | Δfx % | Δfy % | Δcx px | Δcy px | time s |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    cases = [("thermal", True), ("thermal", False), ("noir", True)]
-    for camera, hot in cases:
-        for seed in range(seeds if camera == "thermal" else 1):
+    # (label, camera, hot circles, rig, board, distance range, seeds)
+    hard_rig = replace(rig, thermal_spec=replace(rig.thermal_spec, blur_sigma_px=1.5, netd_k=0.15))
+    harder_rig = replace(rig, thermal_spec=replace(rig.thermal_spec, blur_sigma_px=2.0, netd_k=0.3))
+    cases = [
+        ("hot", "thermal", True, rig, BoardSpec(), None, seeds),
+        ("cold", "thermal", False, rig, BoardSpec(), None, seeds),
+        ("hot, 5 K, blur 1.5 px, NETD 0.15 K, 0.6-1.4 m", "thermal", True, hard_rig,
+         BoardSpec(circle_temp_c=32.0), (0.6, 1.4), 1),
+        ("hot, 3 K, blur 2 px, NETD 0.3 K, 0.6-1.6 m", "thermal", True, harder_rig,
+         BoardSpec(circle_temp_c=30.0), (0.6, 1.6), 1),
+        ("dark on bright board", "noir", True, rig, BoardSpec(), None, 1),
+    ]  # fmt: skip
+    for kind, camera, hot, sim_rig, board, dist, n_seeds in cases:
+        for seed in range(n_seeds):
             s = simulate_intrinsics(
-                rig,
-                n_views=n_views,
-                seed=seed,
-                camera=camera,
-                frames_per_view=frames_per_view,
-                hot_circles=hot,
-            )
+                sim_rig, n_views=n_views, seed=seed, camera=camera, frames_per_view=frames_per_view,
+                hot_circles=hot, board=board, distance_range=dist,
+            )  # fmt: skip
             b = s.truth["board"]
             pattern = PatternSpec("circles", b["rows"], b["cols"], b["spacing"])
             data = (
@@ -87,11 +96,14 @@ def simulated(seeds: int, n_views: int, frames_per_view: int) -> None:
             )
             found: dict[int, bool] = {}
             t0 = time.perf_counter()
-            r = calibrate_from_frames(
-                ((str(i), f) for i, f in enumerate(data)),
-                pattern,
-                on_frame=found.__setitem__,
-            )
+            try:
+                r = calibrate_from_frames(
+                    ((str(i), f) for i, f in enumerate(data)), pattern, on_frame=found.__setitem__
+                )
+            except LasertermError as err:
+                print(f"| {camera} | {kind} | {seed} | {sum(found.values())}/{len(found)} frames | – | – | – "
+                      f"| failed: {str(err)[:60]}… | | | | | |")  # fmt: skip
+                continue
             dt = time.perf_counter() - t0
             views = s.truth["views"]
             full = [found[frames_per_view * k + f] for k, v in enumerate(views) if v["fully_visible"]
@@ -99,7 +111,6 @@ def simulated(seeds: int, n_views: int, frames_per_view: int) -> None:
             part = [found[frames_per_view * k + f] for k, v in enumerate(views) if not v["fully_visible"]
                     for f in range(frames_per_view)]  # fmt: skip
             true = rig.thermal if camera == "thermal" else rig.noir
-            kind = ("hot" if hot else "cold") if camera == "thermal" else "dark on bright board"
             c = r.camera
             print(
                 f"| {camera} | {kind} | {seed} | {sum(full)}/{len(full)} "

@@ -94,7 +94,8 @@ def per_view_errors_png(result: IntrinsicsResult) -> bytes:
     ax.set_xlabel("view")
     ax.set_ylabel("RMS reprojection error [px]")
     if len(views) <= 30:
-        ax.set_xticks(x, [v.name for v in views], rotation=90, fontsize=6)
+        labels = [v.name if len(v.name) <= 16 else "…" + v.name[-12:] for v in views]
+        ax.set_xticks(x, labels, rotation=90, fontsize=6)
     ax.set_yscale("log" if np.nanmax(errs) > 20 * np.nanmedian(errs) else "linear")
     ax.legend(fontsize=8)
     ax.set_title("per-view error (red: rejected as outlier)", fontsize=9)
