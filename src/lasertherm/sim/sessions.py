@@ -744,7 +744,7 @@ class PersonPath:
 
 FUSION_SCENARIOS: dict[str, tuple[tuple[tuple[float, float], ...], ...]] = {
     "persons": (
-        ((0.6, 0.0), (1.2, 18.0), (2.5, -15.0), (4.0, 20.0), (6.0, -10.0), (8.0, -14.0), (10.0, -4.0)),
+        ((0.5, 0.0), (1.2, 18.0), (2.5, -15.0), (4.0, 20.0), (6.0, -10.0), (8.0, -14.0), (10.0, -4.0)),
     ),
     "radiator_only": (),
     "multi": (
@@ -797,11 +797,12 @@ def simulate_fusion(
     range_sigma: float | None = None,
     progress: bool = False,
 ) -> Session:
-    """A fusion recording: persons walking in front of the rig (``scenario="persons"``: one person from 0.6
+    """A fusion recording: persons walking in front of the rig (``scenario="persons"``: one person from 0.5
     to 10 m at bearings −15…+20°; ``"multi"``: three persons at once; ``"radiator_only"``: the empty room with
     the 55 °C radiator, which is in view in every scenario unless ``radiator=False``).
 
-    The waypoints of the scenario are jittered by the seed (±2° bearing, ±3 % range). Truth rows per scan:
+    The waypoints of the scenario are jittered by the seed (±2° bearing; ±3 % range except the first and
+    the last). Truth rows per scan:
     ``n_persons`` whose nearest body point is inside the thermal image and seen by the laser,
     ``nearest_range_m`` (noiseless, laser origin to the nearest body point in the scan plane; NaN if none),
     ``nearest_bearing_deg``, ``n_persons_total``.
@@ -818,7 +819,7 @@ def simulate_fusion(
         for wps in FUSION_SCENARIOS[scenario]:
             jittered = tuple(
                 (
-                    r * float(rng_scene.uniform(0.97, 1.03)) if k else r,
+                    r * float(rng_scene.uniform(0.97, 1.03)) if 0 < k < len(wps) - 1 else r,
                     b + float(rng_scene.uniform(-2.0, 2.0)),
                 )
                 for k, (r, b) in enumerate(wps)
