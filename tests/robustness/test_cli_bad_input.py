@@ -469,3 +469,25 @@ def test_info_on_truncated_bag_reports_the_damage(
     assert rc == 0, err
     assert "/scan" in out
     assert "note: bag is damaged" in out
+
+
+def test_noir_method_without_its_inputs(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    rc, _o, err = run_cli(capsys, *_ce(sim, sim.ext_bag, tmp_path / "e.yaml", "--method", "noir"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "noir", tmp_path)
+    argv = _ce(sim, sim.ext_bag, tmp_path / "e.yaml", "--method", "noir", "--noir-camera", sim.noir_yaml)
+    rc, _o, err = run_cli(capsys, *argv)  # the session was recorded without the NoIR camera
+    line = assert_clean_failure(rc, err, "calibrate-extrinsics", "/noir/image_raw", tmp_path)
+    assert "topics present" in line
+
+
+def test_fuse_without_camera_file_or_camera_info(
+    sim: Any, tmp_path: Path, capsys: Capsys, shared_dir: Path
+) -> None:
+    room = np.full((288, 382), 21.0, np.float32)
+    bag = carmen_bag(
+        tmp_path / "in" / "nocam.bag", shared_dir / "data" / "carmen" / "aces-corrected.log.gz", 5, room
+    )
+    before = files_in(tmp_path)
+    out = tmp_path / "d.jsonl"
+    rc, _o, err = run_cli(capsys, "fuse", bag, "--extrinsics", sim.truth_extrinsics, "-o", out)
+    assert_clean_failure(rc, err, "fuse", "--camera", tmp_path, before)
