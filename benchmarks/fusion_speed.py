@@ -7,6 +7,9 @@ frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--b
    scenes, single-threaded (BLAS/OpenCV threads pinned to 1).
 2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (reading,
    decoding mono16, pairing, fusing, JSONL writing), without and with overlays: bag seconds per wall second.
+
+Both wall-clock and CPU-time (``time.process_time``) rates are printed: on a machine shared with other
+jobs the wall-clock rate understates what one core does.
 """
 
 # ruff: noqa: E402  (thread limits must be set before numpy and OpenCV are imported)
@@ -43,7 +46,7 @@ SCENES = {
 }
 
 
-def bench_process(n_frames: int) -> list[tuple[str, float, float]]:
+def bench_process(n_frames: int) -> list[tuple[str, float, float, float]]:
     cam, T = rig_camera(), rig_extrinsics()
     rows = []
     for name, scene in SCENES.items():
@@ -52,17 +55,18 @@ def bench_process(n_frames: int) -> list[tuple[str, float, float]]:
         frame = make_thermal(scene, cam, T, rng)
         pipe = FusionPipeline(cam, T)
         pipe.process(scans[0], frame)  # warm-up (caches the in-view beams)
-        best = np.inf
+        best, best_cpu = np.inf, np.inf
         for _ in range(3):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for k in range(n_frames):
                 pipe.process(scans[k % len(scans)], frame)
             best = min(best, time.perf_counter() - t0)
-        rows.append((name, n_frames / best, 1e6 * best / n_frames))
+            best_cpu = min(best_cpu, time.process_time() - c0)
+        rows.append((name, n_frames / best, n_frames / best_cpu, 1e6 * best_cpu / n_frames))
     return rows
 
 
-def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
+def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float, float]]:
     cam, T = rig_camera(), rig_extrinsics()
     rng = np.random.default_rng(1)
     scene = SCENES["three persons + radiator"]
@@ -78,8 +82,10 @@ def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
             w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * 40_000_000 + 2_000_000, noisy))
     rows = []
     for label, overlay in (("JSONL only", None), ("JSONL + overlay PNGs", str(tmp / "ov"))):
+        c0 = time.process_time()
         s = fuse_bag(str(bag), cam, T, str(tmp / "det.jsonl"), overlay_dir=overlay)
-        rows.append((label, s.frames_fused / s.wall_s, seconds / s.wall_s))
+        cpu = time.process_time() - c0
+        rows.append((label, s.frames_fused / s.wall_s, seconds / s.wall_s, seconds / cpu))
     return rows
 
 
@@ -90,16 +96,17 @@ def main() -> None:
     args = ap.parse_args()
     cv2.setNumThreads(1)
     print("FusionPipeline.process, 3600 beams, 382x288 frame, one core")
-    print("| scene | frames/s | µs/frame |\n|---|---:|---:|")
-    for name, fps, us in bench_process(args.frames):
-        print(f"| {name} | {fps:.0f} | {us:.0f} |")
+    print("| scene | frames/s (wall) | frames/s (CPU time) | CPU µs/frame |\n|---|---:|---:|---:|")
+    for name, fps, fps_cpu, us in bench_process(args.frames):
+        print(f"| {name} | {fps:.0f} | {fps_cpu:.0f} | {us:.0f} |")
     with tempfile.TemporaryDirectory() as tmp:
         print(
             f"\nbag pass ({args.bag_seconds:.0f} s recording: 50 Hz scans, 25 Hz mono16 frames, ROS 1 .bag)"
         )
-        print("| outputs | fused frames/s | × real time |\n|---|---:|---:|")
-        for label, fps, rt in bench_bag(args.bag_seconds, Path(tmp)):
-            print(f"| {label} | {fps:.0f} | {rt:.1f} |")
+        print("| outputs | fused frames/s (wall) | × real time (wall) | × real time (CPU time) |")
+        print("|---|---:|---:|---:|")
+        for label, fps, rt, rt_cpu in bench_bag(args.bag_seconds, Path(tmp)):
+            print(f"| {label} | {fps:.0f} | {rt:.1f} | {rt_cpu:.1f} |")
 
 
 if __name__ == "__main__":
