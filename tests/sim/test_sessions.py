@@ -62,9 +62,10 @@ def test_extrinsics_session_streams_and_poses_are_in_view(ext: Session) -> None:
         # every triangle is crossed by the scan plane, and the scan really sees the cut
         tri_l = T.apply(target.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
         scan = next(s for s in ext.scans if p["start_ns"] < s.stamp_ns < p["end_ns"])
-        for tri in tri_l:
+        for k, tri in enumerate(tri_l):
             cut = plane_cut(tri)
             assert cut is not None
+            assert np.allclose(p["scan_cuts_laser"][k], cut)
             mid = cut.mean(axis=0)
             i = int(np.argmin(np.abs(np.angle(np.exp(1j * (scan.angles - np.arctan2(mid[1], mid[0])))))))
             assert abs(scan.ranges[i] - np.hypot(mid[0], mid[1])) < 0.05

@@ -396,6 +396,16 @@ class PoseTimeline:
         return make_transform(R, (1 - s) * A.t + s * B.t), None
 
 
+def _scan_cuts(target: Target, T_laser_target: RigidTransform) -> list[list[list[float]] | None]:
+    """Per triangle, the noiseless segment (2 points, laser frame, metres) where the scan plane crosses it."""
+    tri_l = T_laser_target.apply(target.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
+    out: list[list[list[float]] | None] = []
+    for tri in tri_l:
+        cut = plane_cut(tri)
+        out.append(None if cut is None else [[float(v) for v in p] for p in cut])
+    return out
+
+
 def simulate_extrinsics(
     rig: SimRig,
     target: Target | None = None,
@@ -426,6 +436,7 @@ def simulate_extrinsics(
         degenerate: all poses at one orientation (see :func:`sample_target_poses`).
         poses: explicit ``T_laser_target`` still poses instead of sampled ones.
     Truth: ``poses`` (per still pose: ``T_laser_target``, ``T_camera_target``, ``T_noir_target``,
+    ``scan_cuts_laser`` (per triangle the two end points where the scan plane crosses it, laser frame),
     ``start_ns``, ``end_ns``) besides the rig truth.
     """
     if target is None:
@@ -475,6 +486,7 @@ def simulate_extrinsics(
                 "T_laser_target": _matrix_list(T),
                 "T_camera_target": _matrix_list(rig.T_camera_laser @ T),
                 "T_noir_target": _matrix_list(rig.T_noir_laser @ T),
+                "scan_cuts_laser": _scan_cuts(target, T),
                 "start_ns": rig.stamp0_ns + round(t0 * 1e9),
                 "end_ns": rig.stamp0_ns + round(t1 * 1e9),
                 "start_s": t0,
