@@ -82,3 +82,9 @@ def test_cli_simulate_extrinsics(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert (tmp_path / "target.yaml").exists() and (tmp_path / "thermal.yaml").exists()
     # an existing bag is refused with a one-line error, exit 2
     assert main(["simulate", "extrinsics", str(tmp_path), "--poses", "2", "--no-noir", "--quiet"]) == 2
+
+
+def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
+    assert main(["simulate", "extrinsics", str(tmp_path / "a"), "--seed", "-1", "--quiet"]) == 2
+    assert main(["simulate", "fusion", str(tmp_path / "b"), "--thermal-rate", "0", "--quiet"]) == 2
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -45,6 +45,12 @@ class SimulateResult:
 
 def simulate_dataset(args: argparse.Namespace, progress: bool = True) -> list[SimulateResult]:
     """Simulate and write what ``args`` asks for; returns one :class:`SimulateResult` per session."""
+    if args.seed < 0:
+        raise InputError("--seed must be a non-negative integer")
+    if args.poses < 1 or args.views < 1:
+        raise InputError("--poses and --views must be at least 1")
+    if not (args.range_sigma >= 0 and args.thermal_rate > 0 and args.noir_rate > 0):
+        raise InputError("--range-sigma must be >= 0 and the frame rates > 0")
     rig = default_rig(
         range_sigma=args.range_sigma, thermal_rate_hz=args.thermal_rate, noir_rate_hz=args.noir_rate
     )
