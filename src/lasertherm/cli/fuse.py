@@ -11,7 +11,6 @@ is reported.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
 import time
@@ -28,7 +27,8 @@ from lasertherm.fusion.pipeline import FusionConfig, FusionPipeline, FusionResul
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import StreamPairer, open_bag
-from lasertherm.io.files import atomic_write, load_yaml, write_bytes_atomic
+from lasertherm.io.extrinsics_yaml import load_extrinsics
+from lasertherm.io.files import atomic_write, write_bytes_atomic
 from lasertherm.sensors import LaserScan, ThermalEncoding
 
 
@@ -84,21 +84,8 @@ class FuseSummary:
 
 
 def load_extrinsics_file(path: str) -> RigidTransform:
-    """``T_camera_laser`` from an extrinsics YAML (via ``lasertherm.io.extrinsics_yaml`` when present)."""
-    try:
-        mod = importlib.import_module("lasertherm.io.extrinsics_yaml")
-    except ModuleNotFoundError:
-        mod = None
-    if mod is not None:
-        T = mod.load_extrinsics(path)
-        assert isinstance(T, RigidTransform)
-        return T
-    data = load_yaml(path, "extrinsics file")
-    if "T_camera_laser" not in data:
-        raise InputError(
-            f"extrinsics file {path!r} has no T_camera_laser; is it the output of calibrate-extrinsics?"
-        )
-    return RigidTransform.from_matrix(data["T_camera_laser"])
+    """``T_camera_laser`` from an extrinsics YAML (:func:`lasertherm.io.extrinsics_yaml.load_extrinsics`)."""
+    return load_extrinsics(path)
 
 
 def _scans_ahead(it: Iterator[LaserScan]) -> Iterator[LaserScan | None]:
