@@ -9,6 +9,7 @@ import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -159,3 +160,26 @@ def assert_clean_failure(
     left = files_in(out_dir) - (before or set())
     assert not left, f"files left behind: {sorted(left)}"
     return errors[0]
+
+
+def restamped_bag(src: Path, dst: Path, scan_stamp: Any, frame_stamp: Any) -> Path:
+    """Copy of a fusion bag with new header stamps ``scan_stamp(ns)`` / ``frame_stamp(ns)`` (order kept)."""
+    import dataclasses
+
+    from lasertherm.io.bags import open_bag
+
+    with open_bag(src) as b:
+        scans = list(b.scans("/scan"))
+        frames = list(b.thermal("/thermal/image_raw"))
+    items = sorted(
+        [(s.stamp_ns, 0, s) for s in scans] + [(f.stamp_ns, 1, f) for f in frames], key=lambda t: (t[0], t[1])
+    )
+    with BagWriter(dst, "bag") as w:
+        for _t, kind, x in items:
+            if kind == 0:
+                w.write_scan("/scan", dataclasses.replace(x, stamp_ns=scan_stamp(x.stamp_ns)))
+            else:
+                w.write_thermal(
+                    "/thermal/image_raw", dataclasses.replace(x, stamp_ns=frame_stamp(x.stamp_ns))
+                )
+    return dst
