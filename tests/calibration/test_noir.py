@@ -284,3 +284,36 @@ def test_recording_without_noir_frames_fails(recording) -> None:  # type: ignore
             rig.noir,
             session.target,
         )
+
+
+def test_calibrate_extrinsics_method_noir_cli(recording, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """End to end through the bag: ``lasertherm calibrate-extrinsics BAG --method noir``."""
+    import yaml
+
+    from lasertherm.cli.main import main
+    from lasertherm.io.extrinsics_yaml import load_extrinsics
+    from lasertherm.sim.output import write_session
+
+    session, _, _ = recording
+    files = write_session(session, tmp_path)
+    out = tmp_path / "extrinsics.yaml"
+    args = [
+        "calibrate-extrinsics",
+        str(files.bag),
+        "--camera",
+        str(files.thermal_yaml),
+        "--target",
+        str(files.target_yaml),
+        "-o",
+        str(out),
+        "--method",
+        "noir",
+    ]
+    assert main(args) == 2  # no --noir-camera: one-line error, no file
+    assert "--noir-camera" in capsys.readouterr().err
+    assert not out.exists()
+    assert main([*args, "--noir-camera", str(files.noir_yaml)]) == 0
+    T = load_extrinsics(out)
+    assert np.degrees(T.rotation_angle_to(session.rig.T_camera_laser)) <= 0.5
+    assert T.translation_distance_to(session.rig.T_camera_laser) <= 0.020
+    assert yaml.safe_load(out.read_text())["method"] == "noir"

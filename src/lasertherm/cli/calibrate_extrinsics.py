@@ -61,7 +61,13 @@ def _run_noir(rec: Recording) -> ExtrinsicsResult:
         raise InputError("--method noir needs --noir-camera noir.yaml (the NoIR camera's intrinsics)")
     noir_camera = load_camera_yaml(rec.args.noir_camera)
     result: ExtrinsicsResult = noir_mod.calibrate_noir(
-        rec.scans, rec.thermal, rec.noir or [], rec.camera, noir_camera, rec.target
+        rec.scans,
+        rec.thermal,
+        rec.noir or [],
+        rec.camera,
+        noir_camera,
+        rec.target,
+        noir_mod.NoirConfig(mapping=getattr(rec.args, "noir_mapping", "homography")),
     )
     return result
 
@@ -95,6 +101,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--noir-camera", default=None, help="NoIR camera intrinsics (--method noir)")
     p.add_argument("--noir-topic", default="/noir/image_raw", help="NoIR image topic (--method noir)")
+    p.add_argument(
+        "--noir-mapping",
+        choices=["homography", "affine"],
+        default="homography",
+        help="NoIR -> thermal mapping (--method noir): plane homography (default) or the paper's affine",
+    )
     p.add_argument("--camera-frame", default="thermal", help="frame name of the camera for TF output")
     p.add_argument("--laser-frame", default="laser", help="frame name of the laser for TF output")
     p.set_defaults(func=run)
