@@ -10,6 +10,7 @@ Data:
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import cv2
@@ -104,6 +105,12 @@ def test_cli_on_real_folder_writes_yaml_and_report(
     assert "RMS reprojection error" in out.read_text().splitlines()[1]
     for name in ("detections.png", "per_view_errors.png", "coverage.png", "intrinsics.json"):
         assert (tmp_path / "rep" / name).stat().st_size > 1000
+    text = (tmp_path / "rep" / "intrinsics.json").read_text()
+    summary = json.loads(text, parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}"))
+    assert summary["rms_px"] == pytest.approx(
+        float(printed.split("RMS reprojection error: ")[1].split()[0]), abs=1e-3
+    )
+    assert [v["status"] for v in summary["views"]].count("used") == 13
 
 
 def test_cli_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

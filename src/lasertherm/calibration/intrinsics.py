@@ -176,7 +176,7 @@ class IntrinsicsResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON/YAML-able summary (numbers the report shows)."""
+        """JSON/YAML-able summary (numbers the report shows); NaN (not evaluated) becomes None."""
         c = self.camera
         return {
             "image_size": list(self.image_size),
@@ -190,7 +190,7 @@ class IntrinsicsResult:
             "K": c.K.tolist(),
             "D": c.D.tolist(),
             "rms_px": self.rms,
-            "sigma": dict(self.sigma),
+            "sigma": {k: _finite_or_none(v) for k, v in self.sigma.items()},
             "n_frames": self.n_frames,
             "n_found": self.n_found,
             "views": [
@@ -199,13 +199,17 @@ class IntrinsicsResult:
                     "name": v.name,
                     "status": v.status,
                     "reason": v.reason,
-                    "error_px": v.error_px,
+                    "error_px": _finite_or_none(v.error_px),
                     "coverage": list(v.coverage),
-                    "sharpness": v.sharpness,
+                    "sharpness": _finite_or_none(v.sharpness),
                 }
                 for v in self.views
             ],
         }
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 # ---- coverage and selection ---------------------------------------------------------------------

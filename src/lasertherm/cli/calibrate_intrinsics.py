@@ -119,7 +119,7 @@ def write_report(result: IntrinsicsResult, out_dir: str | os.PathLike[str]) -> l
     out.mkdir(parents=True, exist_ok=True)
     paths = save_intrinsics_figures(result, out)
     js = out / "intrinsics.json"
-    write_text_atomic(js, json.dumps(result.to_dict(), indent=2, allow_nan=True) + "\n")
+    write_text_atomic(js, json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n")
     return [*paths, js]
 
 
