@@ -123,7 +123,7 @@ class FusionResult:
     def to_json_dict(self) -> dict[str, Any]:
         """The JSONL record of ``lasertherm fuse`` (issue 10 schema, plus ``in_blind_zone`` per person)."""
         return {
-            "stamp": self.stamp_ns * 1e-9,
+            "stamp": self.stamp_ns / 1e9,
             "persons": [p.to_json_dict() for p in self.persons],
             "hottest": None if self.hottest is None else self.hottest.to_json_dict(),
         }
