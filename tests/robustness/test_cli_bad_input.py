@@ -527,3 +527,15 @@ def test_fuse_header_stamps_all_zero(sim: Any, tmp_path: Path, capsys: Capsys) -
     before = files_in(tmp_path)
     rc, _o, err = run_cli(capsys, *_fuse(sim, bag, tmp_path / "d.jsonl"))
     assert_clean_failure(rc, err, "fuse", "stamp", tmp_path, before)
+
+
+def test_intrinsics_too_few_views(tmp_path: Path, capsys: Capsys) -> None:
+    """Two board views, three frames each (the duplicates collapse into one view each)."""
+    from lasertherm.sim import default_rig, simulate_intrinsics, write_session
+
+    s = simulate_intrinsics(default_rig(), n_views=2, frames_per_view=3, seed=4)
+    bag = write_session(s, tmp_path / "in").bag
+    before = files_in(tmp_path)
+    argv = ["calibrate-intrinsics", bag, "--pattern", "circles", "--rows", "4", "--cols", "5"]
+    rc, _o, err = run_cli(capsys, *argv, "--spacing", "0.04", "-o", tmp_path / "c.yaml", "-q")
+    assert_clean_failure(rc, err, "calibrate-intrinsics", "good views.*need at least", tmp_path, before)
