@@ -112,7 +112,7 @@ class DetectorConfig:
         refine: refine circle centres by :func:`refine_blob_centres` (off by default: on blurred synthetic
             thermal frames the blob detector's multi-threshold centres on the upscaled frame are more
             accurate, 0.023 px vs 0.034 px RMS; see docs/intrinsics.md).
-        max_homography_error: reject a grid whose points deviate from a smooth (cubic) map of the pattern by
+        max_grid_residual: reject a grid whose points deviate from a smooth (cubic) map of the pattern by
             more than this fraction of the smallest neighbour distance (in pixels) + 0.5 px.
         edge_margin: reject a grid with a point closer than this fraction of the neighbour distance (pixels,
             at least 2 px) to the image border (partial / cut boards).
@@ -130,7 +130,7 @@ class DetectorConfig:
     min_working_size: int = 800
     max_upscale: int = 4
     refine: bool = False
-    max_homography_error: float = 0.2
+    max_grid_residual: float = 0.2
     edge_margin: float = 0.4
     corner_window: int | None = None
     max_blob_factor: float = 3.0
@@ -360,7 +360,7 @@ def check_grid(
 
     Rejects: wrong point count, non-finite points, points within the edge margin of the border (partial
     boards), collapsed grids, and grids whose largest deviation from a smooth map of the pattern
-    (:func:`grid_fit_residual`) exceeds ``max_homography_error`` × the smallest neighbour distance + 0.5 px
+    (:func:`grid_fit_residual`) exceeds ``max_grid_residual`` × the smallest neighbour distance + 0.5 px
     (wrong order / a blob too many).
 
     Args:
@@ -379,7 +379,7 @@ def check_grid(
     if np.any(uv[:, 1] < -0.5 + m) or np.any(uv[:, 1] > h - 0.5 - m):
         return "grid touches the image border (partial board)"
     worst = grid_fit_residual(uv, pattern)
-    if not worst <= cfg.max_homography_error * d_min + 0.5:
+    if not worst <= cfg.max_grid_residual * d_min + 0.5:
         return (
             f"points deviate {worst:.1f} px from a smooth image of the grid (wrong order or a spurious point)"
         )
