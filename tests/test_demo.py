@@ -36,6 +36,7 @@ from lasertherm.demo import (
 
 STAGE_SECTION = {
     "intrinsics": "intrinsics",
+    "intrinsics_noir": "intrinsics",
     "extrinsics_target": "extrinsics-target",
     "extrinsics_noir": "extrinsics-noir",
     "fuse": "fusion",
@@ -123,16 +124,21 @@ def test_every_section_present_and_missing_stages_marked(demo: DemoResult, page:
     assert embedded(page, "stage-timings").startswith(b"\x89PNG")
 
 
-def test_intrinsics_numbers_are_the_printed_ones(demo: DemoResult, page: str) -> None:
-    st = demo.stage("intrinsics")
+@pytest.mark.parametrize(("key", "sim_key", "truth_file"), [
+    ("intrinsics", "sim_intrinsics", "thermal_yaml"), ("intrinsics_noir", "sim_intrinsics_noir", "noir_yaml"),
+])  # fmt: skip
+def test_intrinsics_numbers_are_the_printed_ones(
+    demo: DemoResult, page: str, key: str, sim_key: str, truth_file: str
+) -> None:
+    st = demo.stage(key)
     if st.status != "ok":
         pytest.skip(f"intrinsics stage {st.status}: {st.message}")
     sec = text_of(section(page, "intrinsics"))
-    (rms,) = printed(demo, "intrinsics", r"RMS reprojection error: ([0-9.]+) px")
+    (rms,) = printed(demo, key, r"RMS reprojection error: ([0-9.]+) px")
     assert f"{rms} px" in sec
     fx, fy, cx, cy = printed(
         demo,
-        "intrinsics",
+        key,
         r"fx = ([0-9.]+) ± [0-9.]+\s+fy = ([0-9.]+) ± [0-9.]+\s+cx = ([0-9.]+) .*cy = ([0-9.]+)",
     )
     est = yaml.safe_load(st.outputs["camera_yaml"].read_text())
@@ -141,18 +147,23 @@ def test_intrinsics_numbers_are_the_printed_ones(demo: DemoResult, page: str) ->
         assert f"{value:.2f}" == shown  # the YAML holds what the command printed
         assert f"{value:.4f}" in sec  # and the report shows the YAML's value
     # scorecard: error against the truth, from the written camera YAML and the simulator's camera YAML
-    true = yaml.safe_load(demo.stage("sim_intrinsics").outputs["thermal_yaml"].read_text())
+    true = yaml.safe_load(demo.stage(sim_key).outputs[truth_file].read_text())
     Kt = np.reshape(true["camera_matrix"]["data"], (3, 3))
-    tile = tiles(page)["intrinsics"]
-    assert fmt_pct(100 * (K[0, 0] - Kt[0, 0]) / Kt[0, 0]) in tile
-    assert fmt_pct(100 * (K[1, 1] - Kt[1, 1]) / Kt[1, 1]) in tile
-    assert fmt_px(K[0, 2] - Kt[0, 2]) in tile
-    assert fmt_px(K[1, 2] - Kt[1, 2]) in tile
+    shown = tiles(page)["intrinsics"] if key == "intrinsics" else sec  # the scorecard shows the thermal one
+    fmt4 = "{:.4f}".format
+    checks = (
+        (fmt_pct, fmt4)[key != "intrinsics"](100 * (K[0, 0] - Kt[0, 0]) / Kt[0, 0]),
+        (fmt_pct, fmt4)[key != "intrinsics"](100 * (K[1, 1] - Kt[1, 1]) / Kt[1, 1]),
+        (fmt_px, fmt4)[key != "intrinsics"](K[0, 2] - Kt[0, 2]),
+        (fmt_px, fmt4)[key != "intrinsics"](K[1, 2] - Kt[1, 2]),
+    )
+    for text in checks:
+        assert text in shown
     # every figure the command wrote is embedded unchanged
     figs = sorted(st.outputs["report_dir"].glob("*.png"))
     assert figs
     for f in figs:
-        assert embedded(page, f"intrinsics-{f.stem}") == f.read_bytes()
+        assert embedded(page, f"{key.replace('_', '-')}-{f.stem}") == f.read_bytes()
 
 
 def _rotation_deg(A: np.ndarray, B: np.ndarray) -> float:

@@ -191,10 +191,12 @@ class _StageFailedError(Exception):
 
 STAGES: list[tuple[str, str]] = [
     ("sim_intrinsics", "simulate: intrinsics session"),
+    ("sim_intrinsics_noir", "simulate: NoIR intrinsics session"),
     ("sim_extrinsics", "simulate: extrinsics session"),
     ("sim_fusion", "simulate: fusion session"),
     ("sim_radiator", "simulate: radiator-only session"),
     ("intrinsics", "calibrate-intrinsics"),
+    ("intrinsics_noir", "calibrate-intrinsics (NoIR)"),
     ("extrinsics_target", "calibrate-extrinsics --method target"),
     ("extrinsics_noir", "calibrate-extrinsics --method noir"),
     ("fuse", "fuse"),
@@ -204,6 +206,9 @@ STAGES: list[tuple[str, str]] = [
 ]
 
 METHODS = ("target", "noir")
+
+#: Session kind (and output folder) of each camera's intrinsics recording.
+INTRINSICS_KIND = {"thermal": "intrinsics", "noir": "intrinsics_noir"}
 
 
 # ---- running commands ---------------------------------------------------------------------------
@@ -327,12 +332,11 @@ def _write(ctx: _Context, rec: StageRecord, kind: str, session: Any) -> None:
     }
 
 
-def stage_sim_intrinsics(ctx: _Context, rec: StageRecord) -> None:
+def stage_sim_intrinsics(ctx: _Context, rec: StageRecord, camera: str = "thermal") -> None:
     fn = _sim_function("simulate_intrinsics")
-    session = fn(_rig(ctx), n_views=ctx.settings.intrinsics_views, seed=ctx.seed, camera="thermal")
-    _write(ctx, rec, "intrinsics", session)
-    board = getattr(session, "board", None)
-    ctx.data["board"] = board
+    session = fn(_rig(ctx), n_views=ctx.settings.intrinsics_views, seed=ctx.seed, camera=camera)
+    _write(ctx, rec, INTRINSICS_KIND[camera], session)
+    ctx.data.setdefault("board", getattr(session, "board", None))
 
 
 def stage_sim_extrinsics(ctx: _Context, rec: StageRecord) -> None:
@@ -411,16 +415,18 @@ def _pattern_args(ctx: _Context) -> list[str]:
     return ["--pattern", kind, "--rows", str(rows), "--cols", str(cols), "--spacing", repr(spacing)]
 
 
-def stage_intrinsics(ctx: _Context, rec: StageRecord) -> None:
+def stage_intrinsics(ctx: _Context, rec: StageRecord, camera: str = "thermal") -> None:
+    """calibrate-intrinsics on the circle-grid bag of ``camera`` (``thermal`` or ``noir``)."""
     if not command_available("calibrate-intrinsics"):
         raise _StageMissingError("the calibrate-intrinsics command is not in this build")
-    files = _need(ctx, "intrinsics", "circle-grid bag")
-    out = ctx.out / "intrinsics"
-    cam_yaml = out / "thermal.yaml"
+    kind = INTRINSICS_KIND[camera]
+    files = _need(ctx, kind, "circle-grid bag")
+    out = ctx.out / kind
+    cam_yaml = out / f"{camera}.yaml"
     report_dir = out / "report"
     argv = [
-        "calibrate-intrinsics", str(files.bag), *_pattern_args(ctx), "--topic", "/thermal/image_raw",
-        "--max-views", str(ctx.settings.max_views), "--camera-name", "thermal",
+        "calibrate-intrinsics", str(files.bag), *_pattern_args(ctx), "--topic", f"/{camera}/image_raw",
+        "--max-views", str(ctx.settings.max_views), "--camera-name", camera,
         "-o", str(cam_yaml), "--report", str(report_dir), "--quiet",
     ]  # fmt: skip
     ctx.cli(rec, argv)
@@ -429,25 +435,25 @@ def stage_intrinsics(ctx: _Context, rec: StageRecord) -> None:
 
     est = load_camera_yaml(cam_yaml)
     summary = json.loads((report_dir / "intrinsics.json").read_text(encoding="utf-8"))
-    truth_cam = load_camera_yaml(files.thermal_yaml)
-    params = _intrinsic_rows(est, truth_cam, summary.get("sigma", {}))
-    d = {
+    truth_path = files.thermal_yaml if camera == "thermal" else files.noir_yaml
+    rec.outputs["truth_camera_yaml"] = Path(truth_path)
+    truth_cam = load_camera_yaml(truth_path)
+    ctx.data[kind] = {
         "camera_yaml": str(cam_yaml),
         "summary": summary,
-        "params": params,
+        "params": _intrinsic_rows(est, truth_cam, summary.get("sigma", {})),
         "figures": _pngs(report_dir),
     }
-    ctx.data["intrinsics"] = d
-    n = ctx.numbers
-    n["intrinsics_rms_px"] = float(summary["rms_px"])
-    n["intrinsics_fx_err_pct"] = 100.0 * (est.fx - truth_cam.fx) / truth_cam.fx
-    n["intrinsics_fy_err_pct"] = 100.0 * (est.fy - truth_cam.fy) / truth_cam.fy
-    n["intrinsics_cx_err_px"] = est.cx - truth_cam.cx
-    n["intrinsics_cy_err_px"] = est.cy - truth_cam.cy
+    n, pre = ctx.numbers, f"{kind}_"
+    n[pre + "rms_px"] = float(summary["rms_px"])
+    n[pre + "fx_err_pct"] = 100.0 * (est.fx - truth_cam.fx) / truth_cam.fx
+    n[pre + "fy_err_pct"] = 100.0 * (est.fy - truth_cam.fy) / truth_cam.fy
+    n[pre + "cx_err_px"] = est.cx - truth_cam.cx
+    n[pre + "cy_err_px"] = est.cy - truth_cam.cy
     views = summary.get("views", [])
-    n["intrinsics_views_used"] = float(sum(v.get("status") == "used" for v in views))
-    n["intrinsics_frames"] = float(summary.get("n_frames", 0))
-    n["intrinsics_found"] = float(summary.get("n_found", 0))
+    n[pre + "views_used"] = float(sum(v.get("status") == "used" for v in views))
+    n[pre + "frames"] = float(summary.get("n_frames", 0))
+    n[pre + "found"] = float(summary.get("n_found", 0))
 
 
 def _intrinsic_rows(est: Any, truth: Any, sigma: dict[str, float]) -> list[dict[str, Any]]:
@@ -501,9 +507,13 @@ def stage_extrinsics(ctx: _Context, rec: StageRecord, method: str) -> None:
         "--target", str(files.target_yaml), "-o", str(result_yaml), "--report", str(report_dir),
     ]  # fmt: skip
     if method == "noir":
-        argv[6:6] = ["--noir-camera", str(files.noir_yaml)]
-        note = "NoIR intrinsics: the simulator's (the demo calibrates the thermal camera only)"
-        rec.message = (rec.message + "; " if rec.message else "") + note
+        noir = ctx.data.get("intrinsics_noir", {}).get("camera_yaml")
+        if noir is None:
+            noir = files.noir_yaml
+            note = "runs on the simulator's true NoIR intrinsics (calibrate-intrinsics (NoIR) produced none)"
+            rec.message = (rec.message + "; " if rec.message else "") + note
+            ctx.notes.append(f"{rec.title}: {note}")
+        argv[6:6] = ["--noir-camera", str(noir)]
     ctx.cli(rec, argv)
     rec.outputs.update({"extrinsics_yaml": result_yaml, "report_dir": report_dir})
     mapping = _load_extrinsics_mapping(result_yaml)
@@ -723,10 +733,12 @@ def stage_agreement(ctx: _Context, rec: StageRecord) -> None:
 def _stage_functions() -> dict[str, Callable[[_Context, StageRecord], None]]:
     return {
         "sim_intrinsics": stage_sim_intrinsics,
+        "sim_intrinsics_noir": lambda c, r: stage_sim_intrinsics(c, r, "noir"),
         "sim_extrinsics": stage_sim_extrinsics,
         "sim_fusion": stage_sim_fusion,
         "sim_radiator": stage_sim_radiator,
         "intrinsics": stage_intrinsics,
+        "intrinsics_noir": lambda c, r: stage_intrinsics(c, r, "noir"),
         "extrinsics_target": lambda c, r: stage_extrinsics(c, r, "target"),
         "extrinsics_noir": lambda c, r: stage_extrinsics(c, r, "noir"),
         "fuse": stage_fuse,
@@ -869,9 +881,11 @@ def headline(result: DemoResult) -> list[str]:
                 f"translation error {n[f'{m}_translation_err_mm']:.1f} mm vs truth"
             )
     if "fusion_detection_pct" in n:
+        false = int(n.get("fusion_false_frames", 0) + n.get("radiator_false_frames", 0))
+        empty = int(n.get("fusion_empty_frames", 0) + n.get("radiator_frames", 0))
         lines.append(
             f"fusion: person detected in {n['fusion_detection_pct']:.1f} % of frames with a person in view; "
-            f"{int(n.get('fusion_false_frames', 0))} frames with a false person"
+            f"a false person in {false} of {empty} frames without one"
         )
     if "fusion_bias_cm" in n:
         lines.append(
@@ -1072,16 +1086,26 @@ def _pipeline_section(rep: Report, records: list[StageRecord], notes: list[str])
         sec.pre("\n".join(f"$ {c}" for c in cmds), summary="the commands, ready to re-run")
 
 
-def _intrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: dict[str, float]) -> None:
-    sec = rep.section("Intrinsics: thermal camera", SECTION_IDS["intrinsics"])
+def _intrinsics_section(rep: Report, recs: dict[str, StageRecord], data: dict[str, Any]) -> None:
+    sec = rep.section("Intrinsics: thermal and NoIR cameras", SECTION_IDS["intrinsics"])
     sec.paragraph(
-        "calibrate-intrinsics on the simulated bag of a heated 9×6 circle grid (3.75 cm spacing): blob "
-        "detection on the 16-bit thermal frames, view selection for coverage, OpenCV calibration with "
-        "outlier-view rejection. Parameters against the simulator's true camera:"
+        "calibrate-intrinsics on simulated bags of a heated 9×6 circle grid (3.75 cm spacing), seen by the "
+        "thermal camera (16-bit frames, hot circles) and by the NoIR camera (8-bit): blob detection, view "
+        "selection for coverage, OpenCV calibration with outlier-view rejection. Parameters against the "
+        "simulator's true cameras."
     )
+    ok = []
+    for camera, title in (("thermal", "Thermal camera"), ("noir", "NoIR camera")):
+        kind = INTRINSICS_KIND[camera]
+        sec.heading(title)
+        ok.append(_intrinsics_camera(sec, recs[kind], data, kind))
+    sec.available = any(ok)
+
+
+def _intrinsics_camera(sec: Section, rec: StageRecord, data: dict[str, Any], kind: str) -> bool:
     if not _stage_state(sec, rec):
-        return
-    d = data["intrinsics"]
+        return False
+    d = data[kind]
     s = d["summary"]
     views = s.get("views", [])
     used = sum(v.get("status") == "used" for v in views)
@@ -1096,7 +1120,7 @@ def _intrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: 
             "camera file": d["camera_yaml"],
         }
     )
-    rows = []
+    rows: list[list[Cell]] = []
     for p in d["params"]:
         err = p["estimate"] - p["truth"]
         rel = 100.0 * err / p["truth"] if p["name"] in ("fx", "fy") and p["truth"] else None
@@ -1107,13 +1131,7 @@ def _intrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: 
         caption="Estimated intrinsics (px; distortion unitless) with OpenCV's standard deviations",
         precision=4,
     )
-    order = ["detections.png", "per_view_errors.png", "coverage.png"]
-    figs = sorted(
-        d["figures"], key=lambda f: (order.index(f.name) if f.name in order else len(order), f.name)
-    )
-    for f in figs:
-        size: FigureSize = "wide" if f.name == "detections.png" else "half"
-        sec.figure_file(f, FIGURE_CAPTIONS.get(f.name, f.name), fig_id=f"intrinsics-{f.stem}", size=size)
+    _command_figures(sec, d["figures"], "intrinsics", kind.replace("_", "-"))
     bad = [v for v in views if v.get("status") != "used"]
     if views:
         sec.table(
@@ -1124,6 +1142,7 @@ def _intrinsics_section(rep: Report, rec: StageRecord, data: dict[str, Any], n: 
             summary=f"per-view table ({len(views)} views)",
         )
     _printed(sec, rec)
+    return True
 
 
 def _command_figures(sec: Section, figures: list[Path], kind: str, prefix: str) -> None:
@@ -1284,7 +1303,8 @@ def _error_section(
             for axis, e, sg in zip("xyz", err, sig, strict=True):
                 sgf = float(sg)
                 ratio = abs(e) / sgf if sgf > 0 else math.nan
-                detail.append([m, f"{what} {axis} [{unit}]", e, sgf, ratio])
+                within = Badge("yes", "good") if ratio <= 2.0 else Badge("no", "warn")
+                detail.append([m, f"{what} {axis} [{unit}]", e, sgf, ratio, within])
     sec.table(["method", "rotation error", "translation error", "goal", "goal met"], rows)
     if errors:
         sec.figure(
@@ -1293,7 +1313,7 @@ def _error_section(
             fig_id="calibration-error-chart",
         )
         sec.table(
-            ["method", "axis", "error", "reported σ", "|error| / σ"],
+            ["method", "axis", "error", "reported σ", "|error| / σ", "within 2σ"],
             detail,
             caption="Error per axis against the reported standard deviation",
             precision=3,
@@ -1547,7 +1567,7 @@ def build_report(
     rep = Report("lasertherm — laser × thermal calibration and fusion report", subtitle, footer)
     _scorecard(rep, records, numbers, quick, seed)
     _pipeline_section(rep, records, data.get("notes", []))
-    _intrinsics_section(rep, recs["intrinsics"], data, numbers)
+    _intrinsics_section(rep, recs, data)
     _extrinsics_section(rep, recs["extrinsics_target"], data, "target")
     _extrinsics_section(rep, recs["extrinsics_noir"], data, "noir")
     _error_section(rep, recs, data, numbers)
