@@ -183,3 +183,28 @@ def restamped_bag(src: Path, dst: Path, scan_stamp: Any, frame_stamp: Any) -> Pa
                     "/thermal/image_raw", dataclasses.replace(x, stamp_ns=frame_stamp(x.stamp_ns))
                 )
     return dst
+
+
+def bag_with_bad_frames(src: Path, dst: Path, good: int) -> Path:
+    """Copy of a fusion bag whose thermal frames after the first ``good`` ones are ``yuv422`` images."""
+    from lasertherm.io.bags import open_bag
+
+    with open_bag(src) as b:
+        scans = list(b.scans("/scan"))
+        frames = list(b.thermal("/thermal/image_raw"))
+    items = sorted(
+        [(s.stamp_ns, 0, s) for s in scans] + [(f.stamp_ns, 1, f) for f in frames], key=lambda t: (t[0], t[1])
+    )
+    k = 0
+    with BagWriter(dst, "bag") as w:
+        for _t, kind, x in items:
+            if kind == 0:
+                w.write_scan("/scan", x)
+                continue
+            k += 1
+            if k <= good:
+                w.write_thermal("/thermal/image_raw", x)
+            else:
+                px = np.zeros((x.height, x.width, 2), np.uint8)
+                w.write_image("/thermal/image_raw", Image(x.stamp_ns, px, "yuv422", "thermal"))
+    return dst

@@ -539,3 +539,22 @@ def test_intrinsics_too_few_views(tmp_path: Path, capsys: Capsys) -> None:
     argv = ["calibrate-intrinsics", bag, "--pattern", "circles", "--rows", "4", "--cols", "5"]
     rc, _o, err = run_cli(capsys, *argv, "--spacing", "0.04", "-o", tmp_path / "c.yaml", "-q")
     assert_clean_failure(rc, err, "calibrate-intrinsics", "good views.*need at least", tmp_path, before)
+
+
+def test_fuse_keeps_the_frames_before_undecodable_ones(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """The thermal stream turns into an unknown encoding after 8 frames: those 8 are fused and kept, the
+    rest are reported as skipped (an unusable stream from its first frame is an error, see above)."""
+    from sessions import bag_with_bad_frames
+
+    tmp_in = tmp_path / "in"
+    tmp_in.mkdir()
+    bag = bag_with_bad_frames(sim.fusion_bags["bag"], tmp_in / "mid.bag", 8)
+    full_out = tmp_path / "full.jsonl"
+    rc, _o, _e = run_cli(capsys, *_fuse(sim, sim.fusion_bags["bag"], full_out))
+    assert rc == 0
+    out = tmp_path / "d.jsonl"
+    rc, stdout, err = run_cli(capsys, *_fuse(sim, bag, out))
+    assert rc == 0, err
+    got = _jsonl(out)
+    assert got == _jsonl(full_out)[:8]
+    assert "frame 9 skipped (image encoding 'yuv422' is not supported" in stdout

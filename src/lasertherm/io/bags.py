@@ -286,17 +286,33 @@ class BagReader:
         progress: bool = False,
     ) -> Iterator[ThermalFrame]:
         """Thermal frames of ``topic`` in °C (``mono16``/``16UC1`` via ``thermal``, default Optris;
-        ``32FC1`` as is). Any other encoding raises :class:`EncodingError`."""
-        for msg in self.raw_messages(topic, IMAGE_TYPES, progress):
-            arr, enc = image_array(msg)
-            yield ThermalFrame(
-                _stamp_ns(msg.header), decode_thermal(arr, enc, thermal), str(msg.header.frame_id)
-            )
+        ``32FC1`` as is). Any other encoding raises :class:`EncodingError` — on the first frame; a later
+        frame that cannot be decoded (a damaged message) is skipped and noted in :attr:`skipped`."""
+        n_ok = 0
+        for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress), start=1):
+            try:
+                arr, enc = image_array(msg)
+                temps = decode_thermal(arr, enc, thermal)
+            except EncodingError as err:
+                if n_ok == 0:
+                    raise  # the stream itself is unusable (wrong topic or encoding)
+                self.skipped.append(f"{topic}: frame {k} skipped ({err})")
+                continue
+            n_ok += 1
+            yield ThermalFrame(_stamp_ns(msg.header), temps, str(msg.header.frame_id))
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
         """Images of ``topic`` as :class:`Image` (pixels as stored, no temperature conversion)."""
-        for msg in self.raw_messages(topic, IMAGE_TYPES, progress):
-            arr, enc = image_array(msg)
+        n_ok = 0
+        for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress), start=1):
+            try:
+                arr, enc = image_array(msg)
+            except EncodingError as err:
+                if n_ok == 0:
+                    raise  # the stream itself is unusable
+                self.skipped.append(f"{topic}: image {k} skipped ({err})")
+                continue
+            n_ok += 1
             yield Image(_stamp_ns(msg.header), arr, enc, str(msg.header.frame_id))
 
     def image_encoding(self, topic: str) -> str | None:
