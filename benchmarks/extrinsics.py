@@ -110,7 +110,11 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=6, help="seeds per setting")
     ap.add_argument("--crb-seeds", type=int, default=10, help="seeds for the CRB / sigma table")
     ap.add_argument("--quick", action="store_true", help="2 seeds per setting, 4 for the CRB table")
+    ap.add_argument("--robustness-only", action="store_true", help="only the slit / degenerate table")
     args = ap.parse_args()
+    if args.robustness_only:
+        robustness(max(2, args.seeds // 2))
+        return
     seeds = 2 if args.quick else args.seeds
     crb_seeds = 4 if args.quick else args.crb_seeds
     head = (
@@ -156,6 +160,26 @@ def main() -> None:
     for r in main_runs + pose_runs + noise_runs:
         if r.failed:
             print(f"- failed: poses {r.n_poses}, σ {r.sigma_mm} mm, seed {r.seed}: {r.failed}")
+    robustness(max(2, seeds // 2))
+
+
+def robustness(seeds: int) -> None:
+    """Slit along the hinge (1 cm each side) and degenerate recordings (all poses upright, one tilt)."""
+    print("\n## Target with a hinge slit, and degenerate recordings (12 poses, σ = 8 mm)\n")
+    print("| case | seed | outcome |")
+    print("|---|---|---|")
+    for s in range(seeds):
+        r = one(12, 8.0, 300 + s, crb=False, hinge_gap=0.01)
+        out = r.failed or f"rot {r.rot_deg:.3f}°, trans {r.trans_mm:.2f} mm, {r.seconds:.1f} s"
+        print(f"| hinge slit 1 cm | {300 + s} | {out} |")
+    for s in range(seeds):
+        r = one(12, 8.0, 400 + s, crb=False, degenerate=True)
+        out = (
+            f"refused: {r.failed}"
+            if r.failed
+            else f"NOT refused: rot {r.rot_deg:.3f}°, trans {r.trans_mm:.2f} mm"
+        )
+        print(f"| degenerate (one tilt) | {400 + s} | {out} |")
 
 
 if __name__ == "__main__":

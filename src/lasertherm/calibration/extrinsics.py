@@ -10,7 +10,9 @@ edge points of the target's four outline sides in the (averaged) thermal image.
    distances (three unknown edge parameters), which gives ``T_target_laser`` by Kabsch and so a candidate
    ``T_camera_laser = T_camera_target T_target_laser``. The candidate agreed on by most poses wins (this also
    resolves the half-turn ambiguity with the laser and the image together); its agreeing candidates are
-   averaged.
+   averaged. Per pose, the hypothesis that fits best with it (the target pose refined with the extrinsic
+   held fixed) is kept. A rival cluster agreed on by almost as many poses is solved too; if it fits about
+   as well, the recording is refused as ambiguous (all poses at one tilt).
 2. One joint robust nonlinear least squares (``scipy.optimize.least_squares``, soft-L1) over
    ``T_camera_laser`` and all ``T_camera_target_k`` (bundle-adjustment style), every residual divided by its
    noise:
