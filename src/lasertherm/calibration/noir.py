@@ -421,8 +421,7 @@ def find_outline(
     sig = np.zeros(4)
     t_in_all: list[float] = []
     t_out_all: list[float] = []
-    for half_px in (cfg.profile_half_px, cfg.profile_half_px / 2.0):
-        s = np.arange(-half_px, half_px + 1e-9, 0.25)
+    for shrink in (1.0, 0.5):
         centre = corners_uv.mean(axis=0)
         edge_uv, edge_xy, t_in_all, t_out_all = [], [], [], []
         for i in range(4):
@@ -430,11 +429,14 @@ def find_outline(
             length = float(np.linalg.norm(b - a))
             if length < 20:
                 return None
+            # profile half-length: at most profile_half_px, less on a small (far) target
+            half_px = shrink * min(cfg.profile_half_px, max(4.0, 0.12 * length))
+            s = np.arange(-half_px, half_px + 1e-9, 0.25)
             t_dir = (b - a) / length
             nrm = np.array([-t_dir[1], t_dir[0]])
             if nrm @ ((a + b) / 2 - centre) < 0:
                 nrm = -nrm  # outward
-            ex = max(0.12, (half_px + 2.0) / length)
+            ex = max(0.08, (half_px + 2.0) / length)  # profiles off the neighbouring sides
             ts = np.linspace(ex, 1 - ex, max(int(length * (1 - 2 * ex)), 8))
             base = a[None] + ts[:, None] * (b - a)[None]
             pts = base[:, None, :] + s[None, :, None] * nrm[None, None, :]
