@@ -558,3 +558,23 @@ def test_fuse_keeps_the_frames_before_undecodable_ones(sim: Any, tmp_path: Path,
     got = _jsonl(out)
     assert got == _jsonl(full_out)[:8]
     assert "frame 9 skipped (image encoding 'yuv422' is not supported" in stdout
+
+
+@pytest.mark.parametrize(
+    ("argv", "command", "expect"),
+    [
+        (["simulate", "extrinsics", "{out}", "--poses", "0", "--quiet"], "simulate", "at least 1"),
+        (["simulate", "fusion", "{out}", "--range-sigma", "-1", "--quiet"], "simulate", "range-sigma"),
+        (["simulate", "fusion", "{out}", "--thermal-rate", "0", "--quiet"], "simulate", "rates"),
+        (["export-tf", "{bad}"], "export-tf", "not a rigid transform"),
+        (["export-tf", "{none}"], "export-tf", "does not exist"),
+    ],
+)
+def test_other_commands_on_bad_input(
+    tmp_path: Path, capsys: Capsys, argv: list[str], command: str, expect: str
+) -> None:
+    (tmp_path / "bad.yaml").write_text("T_camera_laser: [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\n")
+    before = files_in(tmp_path)
+    names = {"out": tmp_path / "sim", "bad": tmp_path / "bad.yaml", "none": tmp_path / "none.yaml"}
+    rc, _o, err = run_cli(capsys, *(a.format(**names) for a in argv))
+    assert_clean_failure(rc, err, command, expect, tmp_path, before)
