@@ -54,8 +54,10 @@ def crossings(right_frac: float = 0.08) -> tuple[np.ndarray, np.ndarray, np.ndar
     return p_left, apex, p_right
 
 
-def render(seed: int = 0, holes: bool = False, stripe_peak: float = 110.0) -> np.ndarray:
-    """A NoIR-like frame (uint8): dark room, two faint plates (38 and 46 DN), stripe σ = 2.5 px."""
+def render(
+    seed: int = 0, holes: bool = False, stripe_peak: float = 110.0, stripe_sigma: float = 2.5
+) -> np.ndarray:
+    """A NoIR-like frame (uint8): dark room, two faint plates (38 and 46 DN), a Gaussian stripe (σ px)."""
     ss = 4
     big = np.zeros((480 * ss, 640 * ss), np.float64)
     for poly, dn in (((LEFT, TOP, BOTTOM), 38.0), ((TOP, RIGHT, BOTTOM), 46.0)):
@@ -75,7 +77,7 @@ def render(seed: int = 0, holes: bool = False, stripe_peak: float = 110.0) -> np
     d = np.full(u.shape, np.inf)
     for a, b in segs:
         d = np.minimum(d, _seg_dist(u, v, a, b))
-    stripe = stripe_peak * np.exp(-0.5 * (d / 2.5) ** 2)
+    stripe = stripe_peak * np.exp(-0.5 * (d / stripe_sigma) ** 2)
     if holes:  # laser-cut holes in the plates: the stripe vanishes over two short stretches
         for c in (p_left + 0.45 * (apex - p_left), apex + 0.6 * (p_right - apex)):
             stripe[np.hypot(u - c[0], v - c[1]) < 7] = 0.0
@@ -107,9 +109,10 @@ def test_ridge_points_lie_on_the_stripe_not_on_plate_edges() -> None:
     assert np.all(d < 8)  # nothing along the plate edges far from the stripe
 
 
-@pytest.mark.parametrize("holes", [False, True])
-def test_crossings_and_corners_subpixel(holes: bool) -> None:
-    ob = observe_noir_image(render(seed=1, holes=holes), CAM)
+@pytest.mark.parametrize(("holes", "sigma"), [(False, 2.5), (True, 2.5), (False, 1.2), (False, 5.0)])
+def test_crossings_and_corners_subpixel(holes: bool, sigma: float) -> None:
+    """Sub-pixel crossings for a thin, a broad and a holed stripe."""
+    ob = observe_noir_image(render(seed=1, holes=holes, stripe_sigma=sigma), CAM)
     truth = np.stack(crossings())
     got = to_uv(ob.crossings_xy)
     assert np.all(np.linalg.norm(got - truth, axis=1) < 0.3), got - truth

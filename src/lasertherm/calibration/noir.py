@@ -594,7 +594,7 @@ def observe_noir_image(
     )
     lines: list[tuple[Array, Array]] = []
     n_in: list[int] = []
-    for o, sel in ((outer[0], side * o0_side > 0), (outer[1], side * o0_side < 0)):
+    for sel in (side * o0_side > 0, side * o0_side < 0):  # the half of outer[0], then of outer[1]
         p = pts[sel]
         if p.shape[0] < cfg.min_line_points:
             raise CalibrationError("too few scan-line points on one triangle of the target in the NoIR image")
@@ -603,7 +603,6 @@ def observe_noir_image(
             raise CalibrationError("the scan line on one triangle is not straight in the NoIR image")
         lines.append((c, d))
         n_in.append(int(inl.sum()))
-        del o
     # the apex: each half's line meets the hinge diagonal (well conditioned, unlike the two nearly
     # collinear halves meeting each other); the mean of the two
     hits = [_intersect(c, d, corners_xy[ha], hd) for c, d in lines]
