@@ -77,10 +77,12 @@ def test_camera_from_camera_info_and_tolerance(tmp_path: Path, capsys: pytest.Ca
     out = tmp_path / "det.jsonl"
     assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out)]) == 0
     assert len(out.read_text().splitlines()) == 4
-    # a tolerance below the 3 ms offset pairs nothing: exit 1, an empty file and a hint
-    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out), "--tolerance-ms", "2"]) == 1
-    assert out.read_text() == ""
-    assert "tolerance" in capsys.readouterr().err
+    # a tolerance below the 3 ms offset pairs nothing: a one-line error (exit 2) and no file
+    out.unlink()
+    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out), "--tolerance-ms", "2"]) == 2
+    assert not out.exists()
+    err = capsys.readouterr().err.strip()
+    assert "tolerance" in err and "+0.003 s" in err and len(err.splitlines()) == 1
 
 
 def test_errors_are_one_line_and_leave_no_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -5,12 +5,14 @@ readers side by side, each frame is paired with the scan nearest in header stamp
 (:class:`lasertherm.io.bags.StreamPairer`), fused by :class:`lasertherm.fusion.FusionPipeline`, and written
 as one JSON line (atomically: the JSONL file appears only when the whole bag is done). Overlay pictures (PNG)
 and an MCAP file for Foxglove are optional. A damaged bag is read as far as it goes; what was skipped and why
-is reported.
+is reported. When no frame pairs with a scan (clocks apart, wrong tolerance) or a stream's header stamps are
+all equal (a driver that does not stamp), ``fuse`` fails with the reason and writes nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -88,6 +90,54 @@ def load_extrinsics_file(path: str) -> RigidTransform:
     return load_extrinsics(path)
 
 
+class _StampCheck:
+    """Watches the header stamps of both streams; :meth:`check` raises when pairing by stamp failed."""
+
+    def __init__(self) -> None:
+        self.frame_first: int | None = None
+        self.scan_first: int | None = None
+        self.frames_constant = True
+        self.scans_constant = True
+        self.n_frames = 0
+        self.n_scans = 0
+
+    def see_frame(self, stamp_ns: int) -> None:
+        self.n_frames += 1
+        if self.frame_first is None:
+            self.frame_first = stamp_ns
+        elif stamp_ns != self.frame_first:
+            self.frames_constant = False
+
+    def see_scan(self, stamp_ns: int) -> None:
+        self.n_scans += 1
+        if self.scan_first is None:
+            self.scan_first = stamp_ns
+        elif stamp_ns != self.scan_first:
+            self.scans_constant = False
+
+    def check(self, summary: FuseSummary, scan_topic: str, thermal_topic: str, tolerance_ms: float) -> None:
+        for topic, n, constant, first in (
+            (thermal_topic, self.n_frames, self.frames_constant, self.frame_first),
+            (scan_topic, self.n_scans, self.scans_constant, self.scan_first),
+        ):
+            if n >= 2 and constant:
+                raise InputError(
+                    f"all {n} header stamps of {topic} are {first} ns, so frames cannot be paired with scans "
+                    "by time; record with drivers that stamp their messages"
+                )
+        if self.n_frames == 0:
+            raise InputError(f"no readable thermal frame on {thermal_topic}; check the topic and the bag")
+        if summary.frames_fused == 0:
+            offset = ""
+            if self.frame_first is not None and self.scan_first is not None:
+                dt = (self.frame_first - self.scan_first) * 1e-9
+                offset = f"; the first frame is stamped {dt:+.3f} s from the first scan (clocks apart?)"
+            raise InputError(
+                f"none of {self.n_frames} thermal frames could be paired with one of {self.n_scans} scans "
+                f"within {tolerance_ms:g} ms{offset}; check the topics, --tolerance-ms or the clocks"
+            )
+
+
 def _scans_ahead(it: Iterator[LaserScan]) -> Iterator[LaserScan | None]:
     yield from it
     while True:
@@ -142,6 +192,8 @@ def fuse_bag(
             from lasertherm.io.mcap_out import FusionMcapWriter
 
             mcap = FusionMcapWriter(mcap_path, T_camera_laser)
+        stamps = _StampCheck()
+        overlays_written: list[Path] = []
         render = None
         if overlay_dir or mcap is not None:
             from lasertherm.report.overlay import render_overlay
@@ -151,7 +203,9 @@ def fuse_bag(
             with atomic_write(output, "w") as out:
                 for frame in frames_bag.thermal(thermal_topic, thermal_encoding, progress=progress):
                     summary.frames_read += 1
+                    stamps.see_frame(frame.stamp_ns)
                     while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
+                        stamps.see_scan(pending.stamp_ns)
                         pairer.add_scan(pending)
                         summary.scans_read += 1
                         pending = next(scans)
@@ -176,21 +230,27 @@ def fuse_bag(
                         if overlay_dir:
                             ok, buf = cv2.imencode(".png", img)
                             if ok:
-                                name = f"overlay_{summary.frames_fused - 1:06d}.png"
-                                write_bytes_atomic(Path(overlay_dir) / name, buf.tobytes())
+                                name = Path(overlay_dir) / f"overlay_{summary.frames_fused - 1:06d}.png"
+                                write_bytes_atomic(name, buf.tobytes())
+                                overlays_written.append(name)
                         if mcap is not None:
                             mcap.write(res, img)
                     if on_result is not None:
                         on_result(res, frame)
                 # count the scans left after the last frame too
                 while pending is not None:
+                    stamps.see_scan(pending.stamp_ns)
                     summary.scans_read += 1
                     pending = next(scans)
+                stamps.check(summary, scan_topic, thermal_topic, cfg.tolerance_ms)
             if mcap is not None:
                 mcap.close()
         except BaseException:
             if mcap is not None:
                 mcap.abort()
+            for f in overlays_written:
+                with contextlib.suppress(OSError):
+                    f.unlink()
             raise
         summary.skipped = list(dict.fromkeys(frames_bag.skipped + scans_bag.skipped))
     summary.track_ids = sorted(tracks)
@@ -234,9 +294,6 @@ def run(args: argparse.Namespace) -> int:
         + (f"; overlays: {args.overlay_dir}" if args.overlay_dir else "")
         + (f"; mcap: {args.mcap}" if args.mcap else "")
     )
-    if summary.frames_fused == 0:
-        print("no frame could be paired with a scan: check the topics and --tolerance-ms", file=sys.stderr)
-        return 1
     return 0
 
 
