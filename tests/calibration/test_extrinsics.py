@@ -87,6 +87,9 @@ def test_outlier_pose_rejected_and_crb_close_to_covariance() -> None:
     assert "pose 5" in [p for p, _ in res.poses_rejected]
     T = true_extrinsic()
     assert np.rad2deg(res.T_camera_laser.rotation_angle_to(T)) < 0.2
+    # deterministic: the same input gives the same calibration, bit for bit
+    again = solve_extrinsics([*data[:5], bad], small_camera(), target, CFG)
+    assert np.array_equal(again.T_camera_laser.matrix, res.T_camera_laser.matrix)
     truth = [T @ poses[int(lbl.split()[1])] for lbl in res.poses_used]
     crb = cramer_rao_bound(res, small_camera(), target, T, truth, CFG)
     s_crb = np.sqrt(np.diag(crb))

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from synth_v import make_scan, pose_laser_target, small_camera
 
 from lasertherm.calibration.laser_features import (
@@ -184,3 +186,24 @@ def test_no_target_in_real_office_scans(shared_dir: Path) -> None:
             hits += detect_v(scan, target, None, None) is not None
     assert total > 600
     assert hits / total < 0.005
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(3, 800),
+    inc=st.sampled_from([0.0017453, -0.0017453, 0.0174533, 2 * np.pi / 800]),
+    values=st.lists(
+        st.one_of(st.floats(-5, 100), st.sampled_from([0.0, np.inf, -np.inf, np.nan, 1e300])),
+        min_size=1,
+        max_size=40,
+    ),
+)
+def test_arbitrary_scans_never_crash(n: int, inc: float, values: list[float]) -> None:
+    """Property: NaN, ±Inf, zeros, negative and huge ranges of any length and resolution give a V or None."""
+    if abs(inc) * n > 2 * np.pi:
+        n = int(2 * np.pi / abs(inc))
+    r = np.resize(np.asarray(values, dtype=np.float64), n)
+    scan = LaserScan(0, -1.0, inc, r, range_min=0.05, range_max=30.0)
+    for cam in (small_camera(), None):
+        v = detect_v(scan, default_target(), cam)
+        assert v is None or np.all(np.isfinite(v.apex_laser))

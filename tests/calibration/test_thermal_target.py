@@ -61,6 +61,13 @@ def test_no_target_in_cold_or_flat_images() -> None:
     assert detect_target(21.0 + rng.normal(0, 0.1, (cam.height, cam.width)), cam) is None
     with pytest.raises(CalibrationError):
         detect_target(np.zeros((10, 10)), cam)
+    nan = np.full((cam.height, cam.width), np.nan)
+    assert detect_target(nan, cam) is None
+    saturated = np.full((cam.height, cam.width), 21.0)
+    saturated[40:100, 50:150] = 500.0  # a saturated rectangle is a quadrilateral but not the V's PnP
+    obs = detect_target(saturated, cam)
+    if obs is not None:
+        assert np.all(np.isfinite(obs.corners_uv))
 
 
 def test_outline_of_non_v_target_is_refused() -> None:
