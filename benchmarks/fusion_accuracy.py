@@ -31,7 +31,8 @@ from lasertherm.io.bags import pair_nearest
 from lasertherm.sim import default_rig
 from lasertherm.sim.sessions import simulate_fusion
 
-BANDS = (0.6, 1.0, 2.0, 4.0, 7.0, 10.5)
+BANDS = (0.5, 0.6, 1.0, 2.0, 4.0, 7.0, 10.5)
+ACCEPTANCE = (0.6, 10.5)  # issue 10: |bias| <= 1 cm, LoA within +-3 cm from 0.6 to 10 m
 
 
 def run_session(scenario: str, seed: int) -> list[dict[str, float]]:
@@ -81,11 +82,13 @@ def main() -> None:
     print("nearest-person range − truth, scenario 'persons' (cm): robust fit | raw cluster minimum")
     print("| band (m) | frames | bias | sd | 95 % LoA | raw bias | raw sd | raw 95 % LoA |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
-    for lo, hi in [*itertools.pairwise(BANDS), (BANDS[0], BANDS[-1])]:
+    for lo, hi in [*itertools.pairwise(BANDS), ACCEPTANCE, (BANDS[0], BANDS[-1])]:
         sel = [r for r in single if lo <= r["truth"] < hi]
         d = np.array([r["range"] - r["truth"] for r in sel])
         draw = np.array([r["raw_min"] - r["truth"] for r in sel])
-        label = f"{lo:g}–{hi:g}" if (lo, hi) != (BANDS[0], BANDS[-1]) else f"all {lo:g}–{hi:g}"
+        label = (
+            f"{lo:g}–{hi:g}" if (lo, hi) not in (ACCEPTANCE, (BANDS[0], BANDS[-1])) else f"all {lo:g}–{hi:g}"
+        )
         print(f"| {label} | {len(sel)} " + ba(d) + ba(draw)[1:])
 
     print("\ndetection and false positives (fused frames)")
