@@ -379,6 +379,8 @@ def test_intrinsics_pattern_never_found(sim: Any, tmp_path: Path, capsys: Capsys
             id="collinear",
         ),
         ("x,y,u,v\n1,0,ten,10\n", "number"),
+        ("x,y,u,v\n" + "1,0,10,10\n" * 5, "NaN|degenerate|same|distinct"),  # one pair five times
+        ("x,y,u,v\n1,0,-5000,10\n2,1,9000,10\n3,-1,30,-7000\n4,2,40,10\n5,0,1e9,10\n", "agree"),
     ],
 )
 def test_solve_pnp_bad_pairs(sim: Any, tmp_path: Path, capsys: Capsys, csv: str, expect: str) -> None:
