@@ -1,6 +1,7 @@
 """Determinism: the same input gives the same calibration, bit for bit — twice in one process and in two
-fresh processes with different hash seeds (set/dict order, thread scheduling). The output files are
-compared byte for byte, leaving out only the ``date`` and ``command_line`` entries. Simulated sessions."""
+fresh processes with different hash seeds (set/dict order), one of them on a single thread (BLAS/OpenCV
+reduction order). The output files are compared byte for byte, leaving out only the ``date`` and
+``command_line`` entries. Simulated sessions."""
 
 from __future__ import annotations
 
@@ -41,8 +42,12 @@ def test_strip_volatile_keeps_everything_else() -> None:
     assert strip_volatile(text) == "# keep\na: 1\nb:\n- 2\n"
 
 
-def _subprocess(argv: list[object], seed: str) -> None:
-    env = {**os.environ, "PYTHONHASHSEED": seed}
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+ONE_THREAD = dict.fromkeys(THREAD_VARS, "1")
+
+
+def _subprocess(argv: list[object], seed: str, single_thread: bool = False) -> None:
+    env = {**os.environ, "PYTHONHASHSEED": seed, **(ONE_THREAD if single_thread else {})}
     proc = subprocess.run(
         [sys.executable, "-m", "lasertherm.cli.main", *(str(a) for a in argv)],
         env=env,
@@ -76,7 +81,7 @@ def test_extrinsic_calibration_is_bit_for_bit_repeatable(sim: Any, tmp_path: Pat
         outs.append(out)
     for k, seed in enumerate(("1", "4242")):
         out = tmp_path / f"proc{k}.yaml"
-        _subprocess(_ce(sim, out), seed)
+        _subprocess(_ce(sim, out), seed, single_thread=k == 1)  # the second one on a single thread
         outs.append(out)
     texts = [strip_volatile(p.read_text(encoding="utf-8")) for p in outs]
     data = yaml.safe_load(texts[0])
