@@ -65,6 +65,7 @@ def test_calibrates_simulated_bag(
     ):
         assert key in data
     assert (tmp_path / "report" / "scan_fits.png").is_file()
+    assert data["command_line"].startswith("lasertherm calibrate-extrinsics ")
     assert "static_transform_publisher" in capsys.readouterr().out
 
 

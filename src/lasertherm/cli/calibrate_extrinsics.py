@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     runner, needs_noir = METHODS[args.method]
     rec = read_recording(args, needs_noir)
     result = runner(rec)
-    command = "lasertherm " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    command = _command_line(args)
     mapping = extrinsics_to_dict(
         result.T_camera_laser,
         sigma=result.sigma,
@@ -157,6 +157,18 @@ def run(args: argparse.Namespace) -> int:
     save_extrinsics(args.output, mapping)
     _print_summary(result, args)
     return 0
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command as run (rebuilt from the parsed arguments, so it is right however it was called)."""
+    parts = ["lasertherm", "calibrate-extrinsics", args.bag, "--camera", args.camera, "--target", args.target]
+    parts += ["-o", args.output, "--scan-topic", args.scan_topic, "--thermal-topic", args.thermal_topic]
+    parts += ["--method", args.method, "--thermal-encoding", args.thermal_encoding]
+    if args.report:
+        parts += ["--report", args.report]
+    if args.noir_camera:
+        parts += ["--noir-camera", args.noir_camera, "--noir-topic", args.noir_topic]
+    return " ".join(shlex.quote(str(a)) for a in parts)
 
 
 def _print_summary(result: ExtrinsicsResult, args: argparse.Namespace) -> None:
