@@ -495,11 +495,6 @@ def test_fuse_without_camera_file_or_camera_info(
     assert_clean_failure(rc, err, "fuse", "--camera", tmp_path, before)
 
 
-@pytest.mark.xfail(
-    reason="defect (cli/fuse.py): when no frame pairs with a scan, fuse exits 1 (not 2) with the reason "
-    "after the summary and leaves an empty detections file",
-    strict=True,
-)
 def test_fuse_clocks_an_hour_apart(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """Thermal header stamps one hour after the scans': nothing can be paired."""
     from sessions import restamped_bag
@@ -514,11 +509,6 @@ def test_fuse_clocks_an_hour_apart(sim: Any, tmp_path: Path, capsys: Capsys) -> 
     assert_clean_failure(rc, err, "fuse", "paired|tolerance|clock", tmp_path, before)
 
 
-@pytest.mark.xfail(
-    reason="defect (cli/fuse.py / io pairing): with all header stamps zero every frame is fused with the "
-    "first scan, exit 0, no warning",
-    strict=True,
-)
 def test_fuse_header_stamps_all_zero(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """A driver that leaves header stamps at zero: pairing by header stamp is meaningless."""
     from sessions import restamped_bag
