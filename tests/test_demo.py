@@ -18,6 +18,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 import yaml
@@ -76,10 +77,23 @@ def tiles(page: str) -> dict[str, str]:
 
 def embedded(page: str, fig_id: str) -> bytes:
     m = re.search(
-        rf'<figure class="[^"]*" id="{re.escape(fig_id)}"><img src="data:image/png;base64,([^"]+)"', page
+        rf'<figure class="[^"]*" id="{re.escape(fig_id)}"><img src="data:image/(?:png|jpeg);base64,([^"]+)"',
+        page,
     )
     assert m, f"figure {fig_id!r} missing"
     return base64.b64decode(m.group(1))
+
+
+def same_picture(shown: bytes, path: Path) -> bool:
+    """The page shows the file: the same bytes, or (files over 1 MB) a JPEG of the same picture."""
+    data = path.read_bytes()
+    if shown == data:
+        return True
+    if len(data) <= 1_000_000 or not shown.startswith(b"\xff\xd8\xff"):
+        return False
+    a = cv2.imdecode(np.frombuffer(shown, np.uint8), cv2.IMREAD_COLOR).astype(float)
+    b = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR).astype(float)
+    return a.shape == b.shape and float(np.mean(np.abs(a - b))) < 3.0
 
 
 def printed(demo: DemoResult, key: str, pattern: str) -> list[str]:
@@ -163,7 +177,7 @@ def test_intrinsics_numbers_are_the_printed_ones(
     figs = sorted(st.outputs["report_dir"].glob("*.png"))
     assert figs
     for f in figs:
-        assert embedded(page, f"{key.replace('_', '-')}-{f.stem}") == f.read_bytes()
+        assert same_picture(embedded(page, f"{key.replace('_', '-')}-{f.stem}"), f)
 
 
 def _rotation_deg(A: np.ndarray, B: np.ndarray) -> float:
@@ -192,7 +206,7 @@ def test_extrinsics_numbers_are_the_written_ones(demo: DemoResult, page: str, me
     assert trans in tiles(page)["calibration-error"]
     assert embedded(page, "calibration-error-chart").startswith(b"\x89PNG")
     for f in sorted(st.outputs["report_dir"].glob("*.png")):
-        assert embedded(page, f"extrinsics-{method}-{f.stem}") == f.read_bytes()
+        assert same_picture(embedded(page, f"extrinsics-{method}-{f.stem}"), f)
 
 
 def _truth_rows(path: Path) -> list[dict[str, Any]]:
@@ -222,11 +236,11 @@ def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> Non
     assert seen > 0
     assert f"{100 * found / seen:.1f} %" in tiles(page)["fusion"]
     # overlay pictures at several distances: files written by fuse --overlay-dir, embedded unchanged
-    overlay_files = {f.read_bytes() for f in st.outputs["overlay_dir"].glob("overlay_*.png")}
+    overlay_files = sorted(st.outputs["overlay_dir"].glob("overlay_*.png"))
     ids = re.findall(r'id="(overlay-\d+)"', sec_html)
     assert len(ids) >= min(3, len(overlay_files))
     for fid in ids:
-        assert embedded(page, fid) in overlay_files
+        assert any(same_picture(embedded(page, fid), f) for f in overlay_files)
     assert embedded(page, "fusion-timeline").startswith(b"\x89PNG")
 
 
@@ -243,7 +257,7 @@ def test_agreement_numbers_are_the_printed_ones(demo: DemoResult, page: str) -> 
         assert f"{v} cm" in tile
         assert f"{v} cm" in sec
     assert fmt_cm(float(bias)) == f"{bias} cm"
-    assert embedded(page, "bland-altman") == st.outputs["plot"].read_bytes()
+    assert same_picture(embedded(page, "bland-altman"), st.outputs["plot"])
     summary = json.loads(st.outputs["json"].read_text())
     assert f"pairs {summary['n']}" in sec
 
@@ -326,6 +340,6 @@ def test_radiator_only_recording(demo: DemoResult, page: str) -> None:
     assert f"frames with a (false) person {false}" in sec
     temps = [r["hottest"]["temperature_c"] for r in rows if r["hottest"]]
     assert f"{float(np.median(temps)):.1f} °C" in sec
-    pictures = {f.read_bytes() for f in st.outputs["overlay_dir"].glob("overlay_*.png")}
-    assert embedded(page, "overlay-radiator") in pictures
+    pictures = sorted(st.outputs["overlay_dir"].glob("overlay_*.png"))
+    assert any(same_picture(embedded(page, "overlay-radiator"), f) for f in pictures)
     assert f"false in {len(rows) + int(demo.numbers['fusion_empty_frames'])} frames" in tiles(page)["fusion"]

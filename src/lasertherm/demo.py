@@ -1145,6 +1145,19 @@ def _intrinsics_camera(sec: Section, rec: StageRecord, data: dict[str, Any], kin
     return True
 
 
+def _embed(
+    sec: Section, path: str | os.PathLike[str], caption: str, fig_id: str, size: FigureSize = "auto"
+) -> None:
+    """Embed an image file a command wrote; one over 1 MB is shown as JPEG (the file itself is unchanged)."""
+    from lasertherm.report.figures import compact_image
+
+    data = Path(path).read_bytes()
+    shown = compact_image(data)
+    if shown is not data:
+        caption += f" (shown as JPEG; the original PNG is {path})"
+    sec.figure(shown, caption, fig_id, size=size)
+
+
 def _command_figures(sec: Section, figures: list[Path], kind: str, prefix: str) -> None:
     """Embed the PNGs a command wrote (its --report folder), known ones first, with their captions."""
     order = FIGURE_ORDER[kind]
@@ -1153,7 +1166,7 @@ def _command_figures(sec: Section, figures: list[Path], kind: str, prefix: str) 
     for f in figs:
         size: FigureSize = "wide" if f.name == order[0] else ("half" if n_rest > 1 else "auto")
         caption = FIGURE_CAPTIONS.get(f.name, f.stem.replace("_", " "))
-        sec.figure_file(f, caption, fig_id=f"{prefix}-{f.stem}", size=size)
+        _embed(sec, f, caption, fig_id=f"{prefix}-{f.stem}", size=size)
 
 
 def _mapping_blocks(sec: Section, mapping: dict[str, Any]) -> None:
@@ -1378,7 +1391,8 @@ def _fusion_section(
         )
         if d["overlays"]:
             f = d["overlays"][len(d["overlays"]) // 2]
-            sec.figure_file(
+            _embed(
+                sec,
                 f,
                 f"{f.name}: the radiator is the hottest object, and no person",
                 fig_id="overlay-radiator",
@@ -1440,7 +1454,8 @@ def _fusion_persons(
         )
     picks = _pick_overlays(pairs, d["overlays"], k)
     for j, (f, p) in enumerate(picks, start=1):
-        sec.figure_file(
+        _embed(
+            sec,
             f,
             f"{f.name}: true range {p['truth_range_m']:.2f} m, reported {p['range_m']:.2f} m, "
             f"{p['n_detected']} person(s)",
@@ -1496,8 +1511,11 @@ def _agreement_section(rep: Report, rec: StageRecord, data: dict[str, Any]) -> N
             caption="Error per distance band (of the true range)",
             precision=2,
         )
-    sec.figure_file(
-        data["agreement"]["plot"], "Bland–Altman plot, as agreement --plot drew it.", fig_id="bland-altman"
+    _embed(
+        sec,
+        data["agreement"]["plot"],
+        "Bland–Altman plot, as agreement --plot drew it.",
+        fig_id="bland-altman",
     )
     _printed(sec, rec)
 

@@ -48,3 +48,17 @@ def test_image_png_round_trip() -> None:
     img = np.zeros((12, 16, 3), np.uint8)
     img[2:5, 3:9] = (10, 200, 30)
     assert np.array_equal(decode(image_png(img)), img)
+
+
+def test_compact_image_keeps_small_and_shrinks_big() -> None:
+    from lasertherm.report.figures import compact_image
+
+    small = image_png(np.zeros((8, 8, 3), np.uint8))
+    assert compact_image(small) is small
+    noisy = np.random.default_rng(0).integers(0, 256, (600, 800, 3), dtype=np.uint8)
+    big = image_png(noisy)
+    assert len(big) > 1_000_000
+    out = compact_image(big)
+    assert out.startswith(b"\xff\xd8\xff")
+    assert len(out) < len(big)
+    assert decode(out).shape == noisy.shape

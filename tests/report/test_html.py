@@ -141,7 +141,7 @@ def test_format_cell_and_esc() -> None:
 def test_bad_input_rejected() -> None:
     rep = Report("x")
     sec = rep.section("a")
-    with pytest.raises(ValueError, match="not a PNG"):
+    with pytest.raises(ValueError, match="not a PNG or JPEG"):
         sec.figure(b"GIF89a", "no")
     with pytest.raises(ValueError, match="cells"):
         sec.table(["a", "b"], [[1]])
@@ -175,3 +175,10 @@ def test_badge_cells() -> None:
     page = rep.render()
     assert '<span class="badge badge-good">ok &lt;1&gt;</span>' in page
     assert '<span class="badge badge-na">missing</span>' in page
+
+
+def test_jpeg_figures_get_their_mime_type() -> None:
+    jpeg = b"\xff\xd8\xff\xe0" + b"\x00" * 16  # the magic is what the builder checks
+    rep = Report("x")
+    rep.section("a").figure(jpeg, "photo", fig_id="p")
+    assert 'src="data:image/jpeg;base64,' in rep.render()

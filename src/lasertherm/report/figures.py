@@ -160,3 +160,19 @@ def stage_timings_chart(names: Sequence[str], seconds: Sequence[float], statuses
     ax.spines[["top", "right"]].set_visible(False)
     fig.tight_layout()
     return figure_png(fig)
+
+
+def compact_image(data: bytes, max_bytes: int = 1_000_000, quality: int = 88) -> bytes:
+    """``data`` (PNG) unchanged if it has at most ``max_bytes``, else re-encoded as JPEG (``quality``).
+
+    For embedding big photo-like figures (mosaics of camera frames compress badly as PNG) in a page.
+    """
+    if len(data) <= max_bytes:
+        return data
+    import cv2
+
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        return data
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    return bytes(buf.tobytes()) if ok and len(buf) < len(data) else data

@@ -2,7 +2,7 @@
 
 A :class:`Report` holds a title, a summary *scorecard* (a row of headline numbers, each with a status
 colour), and an ordered list of :class:`Section` objects. A section holds blocks: paragraphs, key/value
-lists, tables, figures (PNG bytes embedded as ``data:image/png;base64``), preformatted text (a command's
+lists, tables, figures (PNG or JPEG bytes embedded as ``data:`` URIs), preformatted text (a command's
 printed output) and notices ("not available in this build"). :meth:`Report.render` returns one HTML string
 with the stylesheet inlined and a table of contents; :meth:`Report.write` writes it atomically.
 
@@ -43,6 +43,7 @@ class Badge:
 Cell = str | int | float | Badge | None
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+JPEG_MAGIC = b"\xff\xd8\xff"
 
 
 def esc(text: object) -> str:
@@ -155,7 +156,7 @@ class Table:
 
 @dataclass(frozen=True)
 class Figure:
-    """A PNG image embedded as base64, with a caption. ``fig_id`` becomes the element id.
+    """A PNG (or JPEG) image embedded as base64, with a caption. ``fig_id`` becomes the element id.
 
     ``size``: ``auto`` (natural size, at most the page width), ``wide`` (on a line of its own), ``half`` (two
     side by side, scaled to half the page width).
@@ -168,15 +169,19 @@ class Figure:
     size: FigureSize = "auto"
 
     def __post_init__(self) -> None:
-        if not self.png.startswith(PNG_MAGIC):
-            raise ValueError(f"figure {self.fig_id!r}: data is not a PNG image")
+        if not (self.png.startswith(PNG_MAGIC) or self.png.startswith(JPEG_MAGIC)):
+            raise ValueError(f"figure {self.fig_id!r}: data is not a PNG or JPEG image")
+
+    @property
+    def mime(self) -> str:
+        return "image/png" if self.png.startswith(PNG_MAGIC) else "image/jpeg"
 
     def html(self) -> str:
         b64 = base64.b64encode(self.png).decode("ascii")
         cls = "figure" if self.size == "auto" else f"figure {self.size}"
         return (
             f'<figure class="{cls}" id="{esc(self.fig_id)}">'
-            f'<img src="data:image/png;base64,{b64}" alt="{esc(self.alt or self.caption)}" loading="lazy">'
+            f'<img src="data:{self.mime};base64,{b64}" alt="{esc(self.alt or self.caption)}" loading="lazy">'
             f"<figcaption>{esc(self.caption)}</figcaption></figure>"
         )
 
