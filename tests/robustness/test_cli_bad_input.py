@@ -237,12 +237,6 @@ def test_one_or_two_still_poses(sim: Any, tmp_path: Path, capsys: Capsys, n_pose
     assert_clean_failure(rc, err, "calibrate-extrinsics", "pose", tmp_path, before)
 
 
-@pytest.mark.xfail(
-    reason="defect (calibration/extrinsics.py): with every pose at one orientation calibrate-extrinsics "
-    "exits 0 with a wrong translation (camera y -0.08 m, truth +0.16 m: the mirror ambiguity about the "
-    "target's mid-height) and sigma 2.3 mm",
-    strict=True,
-)
 def test_degenerate_poses(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """Every pose at the same orientation: the height of the scan plane on the target is ambiguous (a
     plane cutting the V above its mid-height or as far below gives the same wing lengths)."""
@@ -250,7 +244,7 @@ def test_degenerate_poses(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     before = files_in(tmp_path)
     rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
     assert_clean_failure(
-        rc, err, "calibrate-extrinsics", "degenerate|orientation|observ|pose", tmp_path, before
+        rc, err, "calibrate-extrinsics", "two different extrinsics equally well.*tilt", tmp_path, before
     )
 
 
