@@ -240,10 +240,6 @@ def test_extrinsics_yaml_mutations(tmp_path: Path) -> None:
             mod.load_extrinsics(_write(sub, d))
 
 
-@pytest.mark.xfail(
-    reason="defect (io/extrinsics_yaml.py): a huge integer in T_camera_laser raises OverflowError",
-    strict=True,
-)
 def test_extrinsics_every_single_mutation() -> None:
     mod = _extrinsics_module()
     base = _extrinsics_dict()

@@ -50,7 +50,11 @@ def extrinsics_from_dict(data: dict[str, Any], source: str = "<dict>") -> RigidT
     if len(flat) != 16 or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in flat):
         raise InputError(f"extrinsics file {source!r}: T_camera_laser must be a 4x4 list of numbers")
     try:
-        return RigidTransform.from_matrix(np.asarray(flat, dtype=np.float64).reshape(4, 4))
+        M = np.asarray(flat, dtype=np.float64).reshape(4, 4)
+    except OverflowError as err:
+        raise InputError(f"extrinsics file {source!r}: T_camera_laser holds a number too large") from err
+    try:
+        return RigidTransform.from_matrix(M)
     except InputError as err:
         raise InputError(
             f"extrinsics file {source!r}: T_camera_laser is not a rigid transform: {err}"
