@@ -564,3 +564,18 @@ def test_other_commands_on_bad_input(
     names = {"out": tmp_path / "sim", "bad": tmp_path / "bad.yaml", "none": tmp_path / "none.yaml"}
     rc, _o, err = run_cli(capsys, *(a.format(**names) for a in argv))
     assert_clean_failure(rc, err, command, expect, tmp_path, before)
+
+
+@pytest.mark.xfail(
+    reason="defect (cli/fuse.py): Optris frames decoded with --thermal-encoding lepton-centikelvin read as "
+    "-260 °C; fuse reports 0 persons and a -260 °C hottest target with exit 0 and no warning",
+    strict=True,
+)
+def test_fuse_wrong_thermal_encoding_is_not_silent(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """Temperatures far outside anything a thermal camera sees indoors point to a wrong --thermal-encoding;
+    the tool must say so (a warning or an error), not report an empty room."""
+    out = tmp_path / "d.jsonl"
+    _rc, stdout, err = run_cli(
+        capsys, *_fuse(sim, sim.fusion_bags["bag"], out, "--thermal-encoding", "lepton-centikelvin")
+    )
+    assert "--thermal-encoding" in stdout + err
