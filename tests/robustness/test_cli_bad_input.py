@@ -579,3 +579,24 @@ def test_fuse_wrong_thermal_encoding_is_not_silent(sim: Any, tmp_path: Path, cap
         capsys, *_fuse(sim, sim.fusion_bags["bag"], out, "--thermal-encoding", "lepton-centikelvin")
     )
     assert "--thermal-encoding" in stdout + err
+
+
+def test_calibrate_with_wrong_intrinsics_refuses(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """A camera file of the right size but wrong focal length (+15 %) and no distortion: the residuals do
+    not fit together, so no calibration is written."""
+    import yaml
+
+    d = yaml.safe_load(sim.thermal_yaml.read_text())
+    d["camera_matrix"]["data"][0] *= 1.15
+    d["camera_matrix"]["data"][4] *= 1.15
+    d["distortion_coefficients"]["data"] = [0.0] * 5
+    cam = tmp_path / "in" / "wrong.yaml"
+    cam.parent.mkdir()
+    cam.write_text(yaml.safe_dump(d))
+    argv = _ce(sim, sim.ext_bag, tmp_path / "e.yaml")
+    argv[argv.index(sim.thermal_yaml)] = cam
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *argv)
+    assert_clean_failure(
+        rc, err, "calibrate-extrinsics", "poorly determined|residual|intrinsic", tmp_path, before
+    )
