@@ -208,3 +208,25 @@ def bag_with_bad_frames(src: Path, dst: Path, good: int) -> Path:
                 px = np.zeros((x.height, x.width, 2), np.uint8)
                 w.write_image("/thermal/image_raw", Image(x.stamp_ns, px, "yuv422", "thermal"))
     return dst
+
+
+def bag_with_odd_frame(src: Path, dst: Path, index: int) -> Path:
+    """Copy of a fusion bag whose thermal frame number ``index`` (1-based) is cropped to 300x200."""
+    from lasertherm.io.bags import open_bag
+
+    with open_bag(src) as b:
+        scans = list(b.scans("/scan"))
+        frames = list(b.thermal("/thermal/image_raw"))
+    items = sorted(
+        [(s.stamp_ns, 0, s) for s in scans] + [(f.stamp_ns, 1, f) for f in frames], key=lambda t: (t[0], t[1])
+    )
+    k = 0
+    with BagWriter(dst, "bag") as w:
+        for _t, kind, x in items:
+            if kind == 0:
+                w.write_scan("/scan", x)
+                continue
+            k += 1
+            frame = x if k != index else ThermalFrame(x.stamp_ns, x.temperature_c[:200, :300])
+            w.write_thermal("/thermal/image_raw", frame)
+    return dst

@@ -600,3 +600,21 @@ def test_calibrate_with_wrong_intrinsics_refuses(sim: Any, tmp_path: Path, capsy
     assert_clean_failure(
         rc, err, "calibrate-extrinsics", "poorly determined|residual|intrinsic", tmp_path, before
     )
+
+
+def test_fuse_frame_of_another_size_mid_stream(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """Frame 9 of 20 is 300x200: the camera file no longer fits, the run stops with the reason and leaves
+    neither detections nor overlay pictures."""
+    from sessions import bag_with_odd_frame
+
+    tmp_in = tmp_path / "in"
+    tmp_in.mkdir()
+    bag = bag_with_odd_frame(sim.fusion_bags["bag"], tmp_in / "odd.bag", 9)
+    before = files_in(tmp_path)
+    argv = _fuse(
+        sim, bag, tmp_path / "d.jsonl", "--overlay-dir", tmp_path / "ov", "--mcap", tmp_path / "f.mcap"
+    )
+    rc, _o, err = run_cli(capsys, *argv)
+    left = files_in(tmp_path) - before
+    assert left <= {"ov"}, left  # at most the (empty) overlay folder
+    assert_clean_failure(rc, err, "fuse", "382x288.*300x200", tmp_path, before | left)
