@@ -320,10 +320,12 @@ def _write(ctx: _Context, rec: StageRecord, kind: str, session: Any) -> None:
         p = getattr(files, name, None)
         if p is not None:
             rec.outputs[name] = Path(p)
-    counts = (
-        f"{len(session.scans)} scans, {len(session.thermal)} thermal frames, {len(session.noir)} NoIR frames"
-    )
-    rec.message = counts
+    counts = {
+        "scans": len(session.scans),
+        "thermal frames": len(session.thermal),
+        "NoIR frames": len(session.noir),
+    }
+    rec.message = ", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" → {Path(files.bag).name}"
     ctx.data.setdefault("sessions", {})[kind] = {
         "scans": len(session.scans),
         "thermal": len(session.thermal),
@@ -1070,14 +1072,15 @@ def _scorecard(rep: Report, records: list[StageRecord], n: dict[str, float], qui
 def _pipeline_section(rep: Report, records: list[StageRecord], notes: list[str]) -> None:
     sec = rep.section("Pipeline", SECTION_IDS["pipeline"])
     sec.paragraph(
-        "The demo simulated three recordings with known truth, wrote them as ROS bags, and ran the "
+        "The demo simulated recordings with known truth, wrote them as ROS bags, and ran the "
         "lasertherm commands on those bags exactly as on a real recording. Every number below is read "
         "back from the files the commands wrote or from what they printed."
     )
     rows: list[list[Cell]] = []
     for i, r in enumerate(records, start=1):
         badge = Badge(r.status, STATUS_BADGE[r.status])
-        rows.append([i, r.title, badge, round(r.seconds, 1), r.message])
+        seconds = None if r.key == "report" else round(r.seconds, 1)  # still running while it is drawn
+        rows.append([i, r.title, badge, seconds, r.message])
     sec.table(["#", "stage", "status", "time [s]", "note"], rows, precision=1)
     for note in notes:
         sec.notice(note, "warn")
@@ -1154,7 +1157,7 @@ def _embed(
     data = Path(path).read_bytes()
     shown = compact_image(data)
     if shown is not data:
-        caption += f" (shown as JPEG; the original PNG is {path})"
+        caption = caption.rstrip(".") + f" (shown as JPEG; the original PNG is {path})."
     sec.figure(shown, caption, fig_id, size=size)
 
 

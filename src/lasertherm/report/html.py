@@ -400,7 +400,7 @@ text-decoration:none;font-size:14px}
 .toc-n{color:var(--muted);font-variant-numeric:tabular-nums;min-width:1.2em}
 .toc li.toc-na a{color:var(--na);text-decoration:line-through}
 main{min-width:0}
-.scorecard{display:grid;grid-template-columns:repeat(auto-fit,minmax(165px,1fr));gap:12px;
+.scorecard{display:grid;grid-template-columns:repeat(auto-fit,minmax(250px,1fr));gap:12px;
 margin-bottom:22px}
 .score{display:block;background:var(--card);border:1px solid var(--line);
 border-left:5px solid var(--info);
@@ -409,7 +409,7 @@ a.score:hover{box-shadow:0 2px 10px rgba(20,30,50,.08)}
 .score-good{border-left-color:var(--good)}.score-warn{border-left-color:var(--warn)}
 .score-bad{border-left-color:var(--bad)}.score-na{border-left-color:var(--na);opacity:.75}
 .score-label{font-size:12px;text-transform:uppercase;letter-spacing:.06em;color:var(--muted)}
-.score-value{font-size:19px;font-weight:650;margin:2px 0;font-variant-numeric:tabular-nums}
+.score-value{font-size:21px;font-weight:650;margin:2px 0;font-variant-numeric:tabular-nums}
 .score-detail{font-size:12.5px;color:var(--muted)}
 .section{background:var(--card);border:1px solid var(--line);border-radius:12px;padding:18px 22px;
 margin-bottom:22px}
