@@ -230,3 +230,26 @@ def bag_with_odd_frame(src: Path, dst: Path, index: int) -> Path:
             frame = x if k != index else ThermalFrame(x.stamp_ns, x.temperature_c[:200, :300])
             w.write_thermal("/thermal/image_raw", frame)
     return dst
+
+
+def bag_with_dead_pixels(src: Path, dst: Path, fraction: float) -> Path:
+    """Copy of a bag with its thermal frames as ``32FC1`` and a fixed ``fraction`` of pixels NaN (dead
+    pixels, as some drivers mark them)."""
+    from lasertherm.io.bags import open_bag
+
+    with open_bag(src) as b:
+        scans = list(b.scans("/scan"))
+        frames = list(b.thermal("/thermal/image_raw"))
+    mask = np.random.default_rng(0).random(frames[0].temperature_c.shape) < fraction
+    items = sorted(
+        [(s.stamp_ns, 0, s) for s in scans] + [(f.stamp_ns, 1, f) for f in frames], key=lambda t: (t[0], t[1])
+    )
+    with BagWriter(dst, "bag") as w:
+        for _t, kind, x in items:
+            if kind == 0:
+                w.write_scan("/scan", x)
+                continue
+            t = x.temperature_c.copy()
+            t[mask] = np.nan
+            w.write_thermal("/thermal/image_raw", ThermalFrame(x.stamp_ns, t), encoding="32FC1")
+    return dst

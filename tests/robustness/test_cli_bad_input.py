@@ -618,3 +618,27 @@ def test_fuse_frame_of_another_size_mid_stream(sim: Any, tmp_path: Path, capsys:
     left = files_in(tmp_path) - before
     assert left <= {"ov"}, left  # at most the (empty) overlay folder
     assert_clean_failure(rc, err, "fuse", "382x288.*300x200", tmp_path, before | left)
+
+
+@pytest.mark.xfail(
+    reason="defect (calibration/still_poses.py frame_motion counts NaN pixels as changed): with 1 % dead "
+    "(NaN) pixels calibrate-extrinsics says 'no still poses in the recording'",
+    strict=True,
+)
+def test_calibrate_with_dead_pixels(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """A 32FC1 thermal stream with 1 % of its pixels NaN (dead pixels): the calibration works and is right."""
+    import yaml
+    from sessions import bag_with_dead_pixels
+
+    from lasertherm.geometry.transforms import RigidTransform
+
+    tmp_in = tmp_path / "in"
+    tmp_in.mkdir()
+    bag = bag_with_dead_pixels(sim.ext_bag, tmp_in / "dead.bag", 0.01)
+    out = tmp_path / "e.yaml"
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, out))
+    assert rc == 0, err
+    got = RigidTransform.from_matrix(yaml.safe_load(out.read_text())["T_camera_laser"])
+    truth = RigidTransform.from_matrix(yaml.safe_load(sim.truth_extrinsics.read_text())["T_camera_laser"])
+    assert np.degrees(got.rotation_angle_to(truth)) < 0.5
+    assert got.translation_distance_to(truth) < 0.02
