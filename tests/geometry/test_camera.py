@@ -96,3 +96,12 @@ def test_size_check() -> None:
     assert cam.with_size_check(382, 288) is cam
     with pytest.raises(CameraModelError, match="382x288"):
         cam.with_size_check(640, 480)
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_unproject_accepts_strided_arrays(model: str) -> None:
+    # columns sliced out of a wider table are not contiguous; OpenCV's fisheye code misreads them
+    cam = CameraModel(382, 288, K, model, np.array(MODELS[model]))  # type: ignore[arg-type]
+    uv, _ = cam.project(_points(50, seed=4))
+    table = np.concatenate([np.zeros((50, 1)), uv, np.ones((50, 1))], axis=1)
+    assert np.allclose(cam.undistort_pixels(table[:, 1:3]), cam.undistort_pixels(uv.copy()), atol=1e-12)

@@ -194,7 +194,9 @@ class CameraModel:
 
     def undistort_pixels(self, uv: npt.ArrayLike) -> Array:
         """Normalised, undistorted coordinates ``(X/Z, Y/Z)`` of distorted pixels; (N, 2) -> (N, 2)."""
-        pts = np.asarray(uv, dtype=np.float64).reshape(-1, 1, 2)
+        pts = np.ascontiguousarray(
+            np.asarray(uv, dtype=np.float64).reshape(-1, 1, 2)
+        )  # OpenCV needs contiguous
         if pts.shape[0] == 0:
             return np.zeros((0, 2))
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
