@@ -1556,10 +1556,9 @@ def _metadata_section(
     )
     for kind, s in (data.get("sessions") or {}).items():
         sec.key_values(s, caption=f"{kind} session")
+    timed = [r for r in records if r.key != "report"]  # the page is drawn while its own stage runs
     sec.figure(
-        stage_timings_chart(
-            [r.title for r in records], [r.seconds for r in records], [r.status for r in records]
-        ),
+        stage_timings_chart([r.title for r in timed], [r.seconds for r in timed], [r.status for r in timed]),
         "Wall time per stage.",
         fig_id="stage-timings",
     )

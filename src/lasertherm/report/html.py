@@ -400,7 +400,7 @@ text-decoration:none;font-size:14px}
 .toc-n{color:var(--muted);font-variant-numeric:tabular-nums;min-width:1.2em}
 .toc li.toc-na a{color:var(--na);text-decoration:line-through}
 main{min-width:0}
-.scorecard{display:grid;grid-template-columns:repeat(auto-fit,minmax(250px,1fr));gap:12px;
+.scorecard{display:grid;grid-template-columns:repeat(3,minmax(0,1fr));gap:12px;
 margin-bottom:22px}
 .score{display:block;background:var(--card);border:1px solid var(--line);
 border-left:5px solid var(--info);
@@ -451,6 +451,7 @@ background:#e7f5ff;color:#1864ab}
 .badge-good{background:#ebfbee;color:#2b8a3e}.badge-bad{background:#fff5f5;color:#c92a2a}
 .badge-warn{background:#fff4e6;color:#d9480f}.badge-na{background:#f1f3f5;color:#868e96}
 footer{color:var(--muted);font-size:12.5px;padding:8px 2px 30px}
-@media (max-width:900px){.layout{grid-template-columns:1fr}.toc{position:static}}
+@media (max-width:900px){.layout{grid-template-columns:1fr}.toc{position:static}
+.scorecard{grid-template-columns:1fr}}
 @media print{.toc{display:none}.layout{display:block}.section{break-inside:avoid-page}}
 """.strip()
