@@ -12,6 +12,7 @@ import pytest
 from conftest import all_finite, camera
 from lasertherm.calibration.laser_features import NOMINAL_T_CAMERA_LASER, detect_v
 from lasertherm.calibration.target import default_target
+from lasertherm.errors import InputError
 from lasertherm.io.carmen import read_flaser
 from lasertherm.sensors import LaserScan
 
@@ -59,3 +60,32 @@ def test_carmen_scans_have_no_nan_points(carmen_scans: dict[str, list[LaserScan]
             pts = s.points()
             assert all_finite(pts[s.valid])
             assert np.all(np.isnan(pts[~s.valid, 0]))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "FLASER 3 1 2\n",  # fewer ranges than n
+        "FLASER -2 1 2 3 4 5 6 7 8 9 10\n",
+        "FLASER 2 1 2 0 0 0 0 0 0 nan host 5.0\n",  # NaN stamp
+        "FLASER 2 1 2 0 0 0 0 0 0 1e300 host 5.0\n",  # stamp beyond any clock
+        "FLASER x\n",
+    ],
+)
+def test_malformed_flaser_lines(tmp_path: Path, text: str) -> None:
+    p = tmp_path / "bad.log"
+    p.write_text(text)
+    with pytest.raises(InputError, match="line 1"):
+        list(read_flaser(p))
+
+
+def test_cut_off_gzip_log(tmp_path: Path, shared_dir: Path) -> None:
+    """A download that broke off: the scans before the cut are read, then a one-line InputError."""
+    data = (shared_dir / "data" / "carmen" / "intel-corrected.log.gz").read_bytes()
+    p = tmp_path / "cut.log.gz"
+    p.write_bytes(data[:50_000])
+    got: list[LaserScan] = []
+    with pytest.raises(InputError, match="cut off or damaged after line"):
+        got.extend(read_flaser(p))
+    assert len(got) > 10
+    assert all(s.n_beams == 180 for s in got)

@@ -28,25 +28,32 @@ def read_flaser(
         raise InputError(f"CARMEN log {str(p)!r} does not exist; check the path")
     opener = gzip.open if p.suffix == ".gz" else open
     with opener(p, "rt", encoding="ascii", errors="replace") as fh:
-        for lineno, line in enumerate(fh, 1):
-            if not line.startswith("FLASER "):
-                continue
-            parts = line.split()
-            try:
-                n = int(parts[1])
-                ranges = np.asarray([float(v) for v in parts[2 : 2 + n]], dtype=np.float64)
-                stamp = float(parts[2 + n + 6])
-            except (ValueError, IndexError) as err:
-                raise InputError(f"CARMEN log {str(p)!r} line {lineno}: malformed FLASER line") from err
-            if ranges.size != n or n < 2:
-                raise InputError(f"CARMEN log {str(p)!r} line {lineno}: FLASER has fewer ranges than n")
-            inc = fov_rad / (n - 1)
-            yield LaserScan(
-                stamp_ns=round(stamp * 1e9),
-                angle_min=-fov_rad / 2.0,
-                angle_increment=inc,
-                ranges=ranges,
-                range_min=0.01,
-                range_max=max_range,
-                frame_id=frame_id,
-            )
+        lineno = 0
+        try:
+            for lineno, line in enumerate(fh, 1):
+                if not line.startswith("FLASER "):
+                    continue
+                parts = line.split()
+                try:
+                    n = int(parts[1])
+                    ranges = np.asarray([float(v) for v in parts[2 : 2 + n]], dtype=np.float64)
+                    stamp_ns = round(float(parts[2 + n + 6]) * 1e9)
+                except (ValueError, IndexError, OverflowError) as err:
+                    raise InputError(f"CARMEN log {str(p)!r} line {lineno}: malformed FLASER line") from err
+                if ranges.size != n or n < 2:
+                    raise InputError(f"CARMEN log {str(p)!r} line {lineno}: FLASER has fewer ranges than n")
+                inc = fov_rad / (n - 1)
+                yield LaserScan(
+                    stamp_ns=stamp_ns,
+                    angle_min=-fov_rad / 2.0,
+                    angle_increment=inc,
+                    ranges=ranges,
+                    range_min=0.01,
+                    range_max=max_range,
+                    frame_id=frame_id,
+                )
+        except (EOFError, OSError) as err:  # a cut-off or damaged .gz
+            raise InputError(
+                f"CARMEN log {str(p)!r} is cut off or damaged after line {lineno} ({err}); "
+                "use a complete copy"
+            ) from err
