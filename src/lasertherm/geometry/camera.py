@@ -273,5 +273,5 @@ def camera_from_camera_info(msg: Any) -> CameraModel:
             R.reshape(3, 3),
             P.reshape(3, 4),
         )
-    except (AttributeError, ValueError) as err:
+    except (AttributeError, ValueError, TypeError) as err:
         raise CameraModelError(f"not a usable CameraInfo message: {err}") from err
