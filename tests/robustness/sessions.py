@@ -253,3 +253,24 @@ def bag_with_dead_pixels(src: Path, dst: Path, fraction: float) -> Path:
             t[mask] = np.nan
             w.write_thermal("/thermal/image_raw", ThermalFrame(x.stamp_ns, t), encoding="32FC1")
     return dst
+
+
+def bag_with_empty_thermal(src: Path, dst: Path) -> Path:
+    """Copy of a bag whose thermal frames show an empty 21 °C room (with sensor noise)."""
+    from lasertherm.io.bags import open_bag
+
+    with open_bag(src) as b:
+        scans = list(b.scans("/scan"))
+        frames = list(b.thermal("/thermal/image_raw"))
+    rng = np.random.default_rng(0)
+    items = sorted(
+        [(s.stamp_ns, 0, s) for s in scans] + [(f.stamp_ns, 1, f) for f in frames], key=lambda t: (t[0], t[1])
+    )
+    with BagWriter(dst, "bag") as w:
+        for _t, kind, x in items:
+            if kind == 0:
+                w.write_scan("/scan", x)
+                continue
+            room = (21.0 + rng.normal(0.0, 0.05, x.temperature_c.shape)).astype(np.float32)
+            w.write_thermal("/thermal/image_raw", ThermalFrame(x.stamp_ns, room))
+    return dst

@@ -642,3 +642,16 @@ def test_calibrate_with_dead_pixels(sim: Any, tmp_path: Path, capsys: Capsys) ->
     truth = RigidTransform.from_matrix(yaml.safe_load(sim.truth_extrinsics.read_text())["T_camera_laser"])
     assert np.degrees(got.rotation_angle_to(truth)) < 0.5
     assert got.translation_distance_to(truth) < 0.02
+
+
+def test_calibrate_when_only_the_laser_sees_the_target(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
+    """The laser sees the V at its still poses but the thermal stream shows an empty room (target not
+    heated, or a camera looking elsewhere): no calibration."""
+    from sessions import bag_with_empty_thermal
+
+    tmp_in = tmp_path / "in"
+    tmp_in.mkdir()
+    bag = bag_with_empty_thermal(sim.ext_bag, tmp_in / "cold.bag")
+    before = files_in(tmp_path)
+    rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
+    assert_clean_failure(rc, err, "calibrate-extrinsics", "target|pose", tmp_path, before)
