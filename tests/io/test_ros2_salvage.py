@@ -289,6 +289,7 @@ def test_storage_files_natural_order(tmp_path: Path) -> None:
 
 @settings(
     max_examples=12,
+    database=None,
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
@@ -305,3 +306,24 @@ def test_any_truncation_gives_a_bag_error_or_exact_messages(
     f.write_bytes(data[: int(len(data) * fraction)])
     with contextlib.suppress(BagError):
         _check_subsequence(bag)
+
+
+@pytest.mark.parametrize("fmt", ["db3", "mcap"])
+def test_split_bag_without_metadata_reads_every_file_in_order(
+    bags: dict[str, Path], tmp_path: Path, fmt: str
+) -> None:
+    """A recording split into rec_0, rec_1, ... with no metadata.yaml (the recorder was killed): all
+    storage files are read, in natural order; the last one may be cut off."""
+    folder = tmp_path / "split"
+    folder.mkdir()
+    one = _storage(bags[fmt])
+    for k in (0, 1, 10):
+        (folder / f"rec_{k}.{fmt}").write_bytes(one.read_bytes())
+    data = one.read_bytes()
+    (folder / f"rec_10.{fmt}").write_bytes(data[: len(data) // 2])
+    with open_bag(folder) as b:
+        assert b.damaged
+        stamps = [s.stamp_ns for s in b.scans("/scan")]
+    assert len(stamps) > 2 * N_SCANS
+    assert stamps[: 2 * N_SCANS] == [T0 + (i % N_SCANS) * 20_000_000 for i in range(2 * N_SCANS)]
+    assert len(stamps) < 3 * N_SCANS
