@@ -274,3 +274,31 @@ def bag_with_empty_thermal(src: Path, dst: Path) -> Path:
             room = (21.0 + rng.normal(0.0, 0.05, x.temperature_c.shape)).astype(np.float32)
             w.write_thermal("/thermal/image_raw", ThermalFrame(x.stamp_ns, room))
     return dst
+
+
+def _walk_numbers(x: Any) -> list[float]:
+    if isinstance(x, dict):
+        return [v for item in x.values() for v in _walk_numbers(item)]
+    if isinstance(x, list):
+        return [v for item in x for v in _walk_numbers(item)]
+    if isinstance(x, float):
+        return [x]
+    return []
+
+
+def assert_no_nan_in(path: Path) -> None:
+    """Every number in an output file (YAML, JSON or JSON lines) is finite."""
+    import json
+    import math
+
+    import yaml
+
+    text = path.read_text(encoding="utf-8")
+    if path.suffix == ".jsonl":
+        docs = [json.loads(line) for line in text.splitlines() if line.strip()]
+    elif path.suffix == ".json":
+        docs = [json.loads(text)]
+    else:
+        docs = [yaml.safe_load(text)]
+    bad = [v for d in docs for v in _walk_numbers(d) if not math.isfinite(v)]
+    assert not bad, f"{path.name} holds {bad[:5]}"

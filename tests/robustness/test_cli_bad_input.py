@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from sessions import (
     assert_clean_failure,
+    assert_no_nan_in,
     carmen_bag,
     copy_bag,
     extrinsics_session,
@@ -217,6 +218,7 @@ def test_calibrate_truncated_bag_fails_cleanly_or_stays_right(
         assert_clean_failure(rc, err, "calibrate-extrinsics", "pose|target|scan|frame", tmp_path, before)
         return
     assert "damaged" in err
+    assert_no_nan_in(out)
     got = RigidTransform.from_matrix(yaml.safe_load(out.read_text())["T_camera_laser"])
     truth = RigidTransform.from_matrix(yaml.safe_load(sim.truth_extrinsics.read_text())["T_camera_laser"])
     assert np.degrees(got.rotation_angle_to(truth)) < 0.5
@@ -285,6 +287,7 @@ def test_fuse_truncated_bag_keeps_every_frame_it_can(
     rc, stdout, stderr = run_cli(capsys, *_fuse(sim, bag, out))
     assert rc == 0, stderr
     got = _jsonl(out)
+    assert_no_nan_in(out)
     # a prefix of the frames, each fused exactly as from the intact bag; only the last frame may be
     # paired with an earlier scan (its nearest scan lies beyond the cut), still within the tolerance
     assert 0.3 * len(full) <= len(got) < len(full)

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 import yaml
-from sessions import run_cli
+from sessions import assert_no_nan_in, run_cli
 
 Capsys = pytest.CaptureFixture[str]
 VOLATILE = ("date", "command_line")
@@ -84,6 +84,7 @@ def test_extrinsic_calibration_is_bit_for_bit_repeatable(sim: Any, tmp_path: Pat
         _subprocess(_ce(sim, out), seed, single_thread=k == 1)  # the second one on a single thread
         outs.append(out)
     texts = [strip_volatile(p.read_text(encoding="utf-8")) for p in outs]
+    assert_no_nan_in(outs[0])
     data = yaml.safe_load(texts[0])
     assert len(data["T_camera_laser"]) == 4
     assert "T_camera_laser" in texts[0]
@@ -107,6 +108,7 @@ def test_intrinsic_calibration_is_bit_for_bit_repeatable(sim: Any, tmp_path: Pat
     _subprocess([*argv, out], "7")
     outs.append(out)
     texts = [strip_volatile(p.read_text(encoding="utf-8")) for p in outs]
+    assert_no_nan_in(outs[0])
     assert "camera_matrix" in texts[0]
     assert texts[1] == texts[0]
     assert texts[2] == texts[0]
@@ -119,6 +121,7 @@ def test_fusion_is_bit_for_bit_repeatable(sim: Any, tmp_path: Path, capsys: Caps
         argv = ["fuse", sim.fusion_bags[kind], "--camera", sim.thermal_yaml, "--extrinsics"]
         rc, _o, err = run_cli(capsys, *argv, sim.truth_extrinsics, "-o", out)
         assert rc == 0, err
+        assert_no_nan_in(out)
         outs.append(out.read_bytes())
     assert len(outs[0].splitlines()) >= 15
     # the same recording in any of the three bag kinds gives the same detections
