@@ -343,3 +343,59 @@ def test_radiator_only_recording(demo: DemoResult, page: str) -> None:
     pictures = sorted(st.outputs["overlay_dir"].glob("overlay_*.png"))
     assert any(same_picture(embedded(page, "overlay-radiator"), f) for f in pictures)
     assert f"false in {len(rows) + int(demo.numbers['fusion_empty_frames'])} frames" in tiles(page)["fusion"]
+
+
+def test_cli_prints_report_and_headline(
+    demo: DemoResult, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The thin `lasertherm demo` wrapper on the module's run (run_demo is not run a second time)."""
+    import lasertherm.cli.demo as cli_demo
+    from lasertherm.cli.main import main
+    from lasertherm.demo import headline
+
+    calls: list[tuple[Any, ...]] = []
+
+    def fake_run_demo(out: Path, seed: int, quick: bool, progress: bool) -> DemoResult:
+        calls.append((out, seed, quick, progress))
+        return demo
+
+    monkeypatch.setattr(cli_demo, "run_demo", fake_run_demo)
+    assert main(["demo", str(tmp_path / "out"), "--seed", "3", "--quick", "-q"]) == 0
+    assert calls == [(tmp_path / "out", 3, True, False)]
+    out = capsys.readouterr().out
+    assert f"report: {demo.report}" in out
+    for line in headline(demo):
+        assert line in out
+
+
+def test_out_dir_must_be_new_empty_or_a_demo_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lasertherm.cli.main import main
+
+    (tmp_path / "notes.txt").write_text("mine")
+    assert main(["demo", str(tmp_path), "--quick", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "not a lasertherm demo folder" in err
+    assert len(err.strip().splitlines()) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]  # nothing touched
+    assert main(["demo", str(tmp_path / "notes.txt"), "-q"]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+
+
+def test_second_run_in_the_same_folder_replaces_the_first(demo: DemoResult, tmp_path: Path) -> None:
+    from lasertherm.demo import MARKER, _Context, check_inputs
+    from lasertherm.errors import InputError
+
+    # the module's run marked its folder, so a new run may go there
+    assert (demo.out_dir / MARKER).is_file()
+    assert check_inputs(demo.out_dir) == demo.out_dir
+    # a stage's folder is emptied before the stage writes into it (no stale overlays or figures)
+    ctx = _Context(tmp_path, seed=0, quick=True, progress=False)
+    stale = tmp_path / "fusion" / "overlays" / "overlay_000999.png"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"old")
+    assert ctx.fresh(tmp_path / "fusion") == tmp_path / "fusion"
+    assert list((tmp_path / "fusion").iterdir()) == []
+    with pytest.raises(InputError):
+        ctx.fresh(tmp_path.parent / "elsewhere")

@@ -33,6 +33,7 @@ import math
 import os
 import platform
 import shlex
+import shutil
 import sys
 import time
 import traceback
@@ -278,6 +279,17 @@ class _Context:
         self.notes: list[str] = []
         self.rig: Any = None
 
+    def fresh(self, path: Path) -> Path:
+        """An empty folder ``path`` inside OUT_DIR: what a previous demo run left there is removed."""
+        root = self.out.resolve()
+        target = path.resolve()
+        if root not in target.parents:
+            raise InputError(f"{path} is not inside the demo folder {self.out}")  # a bug, not a user error
+        if target.exists():
+            shutil.rmtree(target)
+        target.mkdir(parents=True)
+        return path
+
     def cli(self, rec: StageRecord, argv: list[str]) -> None:
         rec.command = ["lasertherm", *argv]
         rc, out, err = run_command(argv)
@@ -313,7 +325,7 @@ def _rig(ctx: _Context) -> Any:
 
 
 def _write(ctx: _Context, rec: StageRecord, kind: str, session: Any) -> None:
-    files = _sim().write_session(session, ctx.out / "data" / kind, fmt="bag")
+    files = _sim().write_session(session, ctx.fresh(ctx.out / "data" / kind), fmt="bag")
     ctx.files[kind] = files
     ctx.truth[kind] = dict(session.truth)
     for name in ("bag", "thermal_yaml", "noir_yaml", "target_yaml", "truth_yaml", "truth_csv"):
@@ -423,7 +435,7 @@ def stage_intrinsics(ctx: _Context, rec: StageRecord, camera: str = "thermal") -
         raise _StageMissingError("the calibrate-intrinsics command is not in this build")
     kind = INTRINSICS_KIND[camera]
     files = _need(ctx, kind, "circle-grid bag")
-    out = ctx.out / kind
+    out = ctx.fresh(ctx.out / kind)
     cam_yaml = out / f"{camera}.yaml"
     report_dir = out / "report"
     argv = [
@@ -501,7 +513,7 @@ def stage_extrinsics(ctx: _Context, rec: StageRecord, method: str) -> None:
         raise _StageMissingError(f"calibrate-extrinsics --method {method} is not in this build")
     files = _need(ctx, "extrinsics", "V-target bag")
     camera = _thermal_camera(ctx, rec)
-    out = ctx.out / f"extrinsics_{method}"
+    out = ctx.fresh(ctx.out / f"extrinsics_{method}")
     result_yaml = out / "extrinsics.yaml"
     report_dir = out / "report"
     argv = [
@@ -569,7 +581,7 @@ def stage_fuse(ctx: _Context, rec: StageRecord) -> None:
     files = _need(ctx, "fusion", "persons bag")
     camera = _thermal_camera(ctx, rec)
     extrinsics = _extrinsics_for_fusion(ctx, rec)
-    out = ctx.out / "fusion"
+    out = ctx.fresh(ctx.out / "fusion")
     detections = out / "detections.jsonl"
     overlay_dir = out / "overlays"
     argv = [
@@ -613,7 +625,7 @@ def stage_fuse_radiator(ctx: _Context, rec: StageRecord) -> None:
     files = _need(ctx, "radiator", "radiator-only bag")
     camera = _thermal_camera(ctx, rec)
     extrinsics = _extrinsics_for_fusion(ctx, rec)
-    out = ctx.out / "fusion_radiator"
+    out = ctx.fresh(ctx.out / "fusion_radiator")
     detections = out / "detections.jsonl"
     overlay_dir = out / "overlays"
     argv = [
@@ -712,7 +724,7 @@ def stage_agreement(ctx: _Context, rec: StageRecord) -> None:
     if fusion is None:
         raise _StageSkippedError("needs the fused detections")
     measurements = ctx.out / "fusion" / "measurements.csv"
-    out = ctx.out / "agreement"
+    out = ctx.fresh(ctx.out / "agreement")
     plot, summary = out / "bland_altman.png", out / "agreement.json"
     argv = [
         "agreement", str(measurements), "--reference", "truth_range_m", "--measured", "range_m",
@@ -790,15 +802,19 @@ def run_demo(
 ) -> DemoResult:
     """Simulate, calibrate, fuse and evaluate; write ``out_dir/report.html``.
 
+    Raises :class:`InputError` if ``out_dir`` is a file or a non-empty folder not made by the demo.
+
     Args:
-        out_dir: output folder (created). Inside: ``data/`` (the simulated bags and truth), one folder per
-            command with its outputs, and ``report.html`` (self-contained).
+        out_dir: output folder (created; a previous demo run's results in it are replaced). Inside:
+            ``data/`` (the simulated bags and truth), one folder per command with its outputs, and
+            ``report.html`` (self-contained).
         seed: seed of every simulated session (same seed -> same data -> same numbers).
         quick: small sessions (few views, poses and frames) for tests and a first look.
         progress: a tqdm bar over the stages on stderr.
     """
-    out = Path(out_dir)
+    out = check_inputs(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("made by lasertherm demo; a new run replaces what is in this folder\n")
     ctx = _Context(out, seed, quick, progress)
     ctx.data["started"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     records = [StageRecord(key, title) for key, title in STAGES]
@@ -897,11 +913,19 @@ def headline(result: DemoResult) -> list[str]:
     return lines
 
 
+#: Marker file that says a folder is a demo output folder (so that a new run may replace its contents).
+MARKER = ".lasertherm-demo"
+
+
 def check_inputs(out_dir: str | os.PathLike[str]) -> Path:
-    """Validate the output folder argument (exists as a folder or can be created)."""
+    """Check that ``out_dir`` is new, empty or a previous demo's folder (whose results a run replaces)."""
     p = Path(out_dir)
     if p.exists() and not p.is_dir():
         raise InputError(f"{str(p)!r} exists and is not a folder; give another OUT_DIR")
+    if p.is_dir() and any(p.iterdir()) and not (p / MARKER).is_file():
+        raise InputError(
+            f"{str(p)!r} is not empty and not a lasertherm demo folder; give a new or empty OUT_DIR"
+        )
     return p
 
 
