@@ -126,3 +126,40 @@ def test_fusion_is_bit_for_bit_repeatable(sim: Any, tmp_path: Path, capsys: Caps
     assert len(outs[0].splitlines()) >= 15
     # the same recording in any of the three bag kinds gives the same detections
     assert all(o == outs[0] for o in outs[1:])
+
+
+def test_solve_pnp_is_bit_for_bit_repeatable(tmp_path: Path, capsys: Capsys) -> None:
+    """RANSAC over 40 noisy pairs with 6 gross outliers: the same inliers and the same pose every run."""
+    import numpy as np
+
+    from conftest import T_camera_laser, camera
+    from lasertherm.io.camera_yaml import save_camera_yaml
+
+    cam = camera()
+    save_camera_yaml(cam, tmp_path / "cam.yaml")
+    rng = np.random.default_rng(0)
+    a, r = rng.uniform(-0.4, 0.4, 40), rng.uniform(1.0, 6.0, 40)
+    p_laser = np.stack([r * np.cos(a), r * np.sin(a), np.zeros(40)], axis=1)
+    uv, _ = cam.project(T_camera_laser().apply(p_laser))
+    uv += rng.normal(0.0, 0.3, uv.shape)
+    uv[::7] += rng.uniform(-40.0, 40.0, (len(uv[::7]), 2))
+    rows = [
+        f"{p[0]!r},{p[1]!r},{q[0]!r},{q[1]!r}" for p, q in zip(p_laser.tolist(), uv.tolist(), strict=True)
+    ]
+    (tmp_path / "pairs.csv").write_text("x,y,u,v\n" + "\n".join(rows) + "\n")
+    argv: list[object] = ["solve-pnp", tmp_path / "pairs.csv", "--camera", tmp_path / "cam.yaml", "-o"]
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"e{k}.yaml"
+        rc, _o, err = run_cli(capsys, *argv, out)
+        assert rc == 0, err
+        outs.append(out)
+    out = tmp_path / "e_proc.yaml"
+    _subprocess([*argv, out], "99", single_thread=True)
+    outs.append(out)
+    texts = [strip_volatile(p.read_text(encoding="utf-8")) for p in outs]
+    assert_no_nan_in(outs[0])
+    assert texts[1] == texts[0]
+    assert texts[2] == texts[0]
+    t = np.asarray(yaml.safe_load(texts[0])["T_camera_laser"])[:3, 3]
+    assert np.linalg.norm(t - T_camera_laser().t) < 0.01
