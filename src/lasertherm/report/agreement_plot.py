@@ -44,15 +44,23 @@ def plot_agreement(
         ax.axhline(value * scale, color=color, lw=1.4, ls="-" if label == "bias" else "--")
         ax.axhspan(ci[0] * scale, ci[1] * scale, color=color, alpha=0.08, lw=0)
         ax.text(
-            xmax + pad, value * scale, f" {label} {value * scale:+.2f}", va="center", fontsize=8, color=color
+            1.01,
+            value * scale,
+            f"{label}\n{value * scale:+.2f} {unit}",
+            transform=ax.get_yaxis_transform(),
+            va="center",
+            ha="left",
+            fontsize=8,
+            color=color,
+            clip_on=False,
         )
     ax.axhline(0.0, color="black", lw=0.6, alpha=0.4)
-    ax.set_xlim(xmin - pad, xmax + 8 * pad)
+    ax.set_xlim(xmin - pad, xmax + pad)
     ax.set_xlabel(f"mean of {agreement.measured_name} and {agreement.reference_name} [m]")
     ax.set_ylabel(f"{agreement.measured_name} − {agreement.reference_name} [{unit}]")
     ax.set_title(title or f"Bland–Altman, n = {agreement.n}")
     ax.grid(alpha=0.25)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 0.87, 1.0))
     with atomic_write(path, "wb") as fh:
         fig.savefig(fh, format="png")
     plt.close(fig)
