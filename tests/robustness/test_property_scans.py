@@ -225,3 +225,21 @@ def test_fusion_frame_of_another_size_is_a_documented_error(w: int, h: int) -> N
     pipe = FusionPipeline(camera(), T_camera_laser())
     with pytest.raises(LasertermError, match="382x288"):
         pipe.process(v_scan(), ThermalFrame(T0, np.full((h, w), 30.0, np.float32)))
+
+
+@pytest.mark.xfail(
+    reason="defect (fusion/projection.py BeamProjector._prepare): a 1-beam scan whose increment is 360° "
+    "ends in a numpy broadcast ValueError (hit[:2] |= widened[-2:])",
+    strict=True,
+)
+def test_fusion_one_beam_full_circle() -> None:
+    """Found by test_fusion_never_outputs_nan with more examples: one beam 'covering' 360°."""
+    from lasertherm.fusion import FusionPipeline
+
+    pipe = FusionPipeline(camera(), T_camera_laser())
+    scan = LaserScan(T0, 0.0, 2 * math.pi, np.array([3.0]))
+    try:
+        res = pipe.process(scan, ThermalFrame(T0, np.full((288, 382), 30.0, np.float32)))
+    except LasertermError:
+        return
+    json.dumps(res.to_json_dict(), allow_nan=False)
