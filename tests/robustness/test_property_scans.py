@@ -176,7 +176,8 @@ def test_v_with_most_beams_destroyed_is_rejected_or_finite() -> None:
 
 @st.composite
 def frames(draw: st.DrawFn, width: int = 382, height: int = 288) -> np.ndarray:
-    kind = draw(st.sampled_from(["person", "constant", "nan", "saturated", "noise", "mostly_nan"]))
+    kinds = ["person", "constant", "nan", "saturated", "noise", "mostly_nan", "inf"]
+    kind = draw(st.sampled_from(kinds))
     rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
     t = np.full((height, width), 21.0, np.float32)
     if kind == "person":
@@ -190,9 +191,11 @@ def frames(draw: st.DrawFn, width: int = 382, height: int = 288) -> np.ndarray:
         t[:] = 6453.5  # the largest Optris mono16 value
     elif kind == "noise":
         t = rng.normal(30.0, 8.0, (height, width)).astype(np.float32)
-    else:
+    elif kind == "mostly_nan":
         t = rng.normal(33.0, 1.0, (height, width)).astype(np.float32)
         t[rng.random(t.shape) < 0.8] = np.nan
+    else:  # 32FC1 frames may carry ±Inf and float32 extremes
+        t[:, : width // 2] = draw(st.sampled_from([np.inf, -np.inf, 3.4e38, -3.4e38]))
     return t
 
 
