@@ -1,5 +1,6 @@
 """Joint laser–thermal extrinsic solve (simulated poses from tests/calibration/synth_v.py: ray-cast scans
-with noise, rendered thermal images with blur and NETD; the full simulator is in benchmarks/extrinsics.py)."""
+with noise, rendered thermal images with blur and NETD; short simulator recordings (lasertherm.sim) for the
+target with a hinge slit; the full simulator benchmark is in benchmarks/extrinsics.py)."""
 
 from __future__ import annotations
 
@@ -113,3 +114,29 @@ def test_too_few_poses() -> None:
     data = _poses_data(target, standard_poses(2, seed=0), seed=0)
     with pytest.raises(CalibrationError, match="at least"):
         solve_extrinsics(data, small_camera(), target, CFG)
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_hinge_slit_both_methods(seed: int) -> None:
+    """The simulator's V target with a 2 cm slit along the hinge (beams through the gap at the apex, a cold
+    line in the thermal and NoIR images): every still pose is used by both methods, within the issues'
+    accuracy bounds (target method 0.15° / 5 mm, NoIR method 0.5° / 20 mm)."""
+    from lasertherm.calibration.extrinsics import calibrate_target
+    from lasertherm.calibration.noir import calibrate_noir
+    from lasertherm.sim import default_rig, simulate_extrinsics
+
+    s = simulate_extrinsics(
+        default_rig(), n_poses=5, seed=seed, still_s=0.7, move_s=0.3, with_noir=True, hinge_gap=0.02
+    )
+    rig = s.rig
+    res = calibrate_target(s.scans, s.thermal, rig.thermal, s.target)
+    assert len(res.poses_used) == 5, res.poses_rejected
+    assert np.rad2deg(res.T_camera_laser.rotation_angle_to(rig.T_camera_laser)) <= 0.15
+    assert res.T_camera_laser.translation_distance_to(rig.T_camera_laser) <= 0.005
+    # the slit is wider than the fixed 12-beam join limit at some pose: the wings were joined across it
+    gaps = [int(p.v.wings[1].beam_indices[0] - p.v.wings[0].beam_indices[-1]) for p in res.pose_data]
+    assert max(gaps) > 12
+    noir = calibrate_noir(s.scans, s.thermal, s.noir, rig.thermal, rig.noir, s.target)
+    assert len(noir.poses_used) == 5, noir.poses_rejected
+    assert np.rad2deg(noir.T_camera_laser.rotation_angle_to(rig.T_camera_laser)) <= 0.5
+    assert noir.T_camera_laser.translation_distance_to(rig.T_camera_laser) <= 0.020

@@ -9,7 +9,8 @@ Pipeline (:func:`detect_v`):
 3. Mixed pixels / edge artefacts: a beam whose range agrees with neither its left nor its right neighbours
    (linear extrapolation from two beams on each side) is set invalid, as are isolated beams.
 4. Segmentation at depth jumps (``max(jump_min, jump_beams * r * |angle_increment|)``); segments separated
-   by a few beams that look through a slit (a hinge gap) are joined.
+   by beams that look through a slit (a hinge gap: farther or no return, nothing nearer) are joined; the
+   gap allowed grows with the target's slit (the plates' inner edges' distance from the hinge axis).
 5. V fit: the split into two total-least-squares lines with the smallest residual (all splits, O(n) with
    prefix sums), then per-wing robust refits. Apex = intersection of the two lines (sub-beam accuracy).
    Outer end points: the last beam whose echo lies on the line, moved outwards by half a beam plus half the
@@ -66,6 +67,8 @@ class LaserFeatureConfig:
     jump_beams: float = 8.0
     max_gap_beams: int = 12
     max_gap_distance: float = 0.12
+    slit_margin: float = 1.5
+    slit_extra: float = 0.02
     min_points_per_wing: int = 8
     angle_tol_low_deg: float = 9.0
     angle_tol_high_deg: float = 6.0
@@ -269,18 +272,35 @@ def _segments(r: Array, ang: Array, angle_increment: float, cfg: LaserFeatureCon
     return [_Segment(valid[s:e], xy[s:e]) for s, e in zip(starts, ends, strict=True) if e - s >= 2]
 
 
-def _candidates(segs: list[_Segment], r: Array, cfg: LaserFeatureConfig) -> list[_Segment]:
-    """Every segment, and every pair joined across a slit (a few beams seeing farther / nothing)."""
+def _candidates(
+    segs: list[_Segment], r: Array, angle_increment: float, cfg: LaserFeatureConfig, slit: float = 0.0
+) -> list[_Segment]:
+    """Every segment, and every pair joined across a slit (beams seeing farther / nothing in between).
+
+    Two segments are joined if the gap between them is at most ``max(max_gap_beams, beams(slit_allow))``
+    beams and ``max(max_gap_distance, slit_allow)`` metres, where ``slit_allow = slit_margin * slit +
+    slit_extra`` for the target's hinge slit ``slit`` (0: no slit) and ``beams(d) = d / (r |da|) + 3`` at
+    the nearer end's range ``r`` (two mixed pixels and rounding)."""
     out = list(segs)
+    allow = cfg.slit_margin * slit + cfg.slit_extra if slit > 0 else 0.0
+    max_dist = max(cfg.max_gap_distance, allow)
+    never = cfg.max_gap_beams
+    if allow > 0:
+        never = max(never, int(np.ceil(allow / (max(cfg.range_min, 0.05) * abs(angle_increment)))) + 3)
     for i, a in enumerate(segs):
         for b in segs[i + 1 :]:
             gap = int(b.idx[0] - a.idx[-1])
-            if gap > cfg.max_gap_beams:
+            if gap > never:
                 break
-            if np.linalg.norm(b.xy[0] - a.xy[-1]) > cfg.max_gap_distance:
+            near = min(r[a.idx[-1]], r[b.idx[0]])
+            limit = cfg.max_gap_beams
+            if allow > 0:
+                limit = max(limit, int(np.ceil(allow / (near * abs(angle_increment)))) + 3)
+            if gap > limit:
+                continue
+            if np.linalg.norm(b.xy[0] - a.xy[-1]) > max_dist:
                 continue
             between = r[a.idx[-1] + 1 : b.idx[0]]
-            near = min(r[a.idx[-1]], r[b.idx[0]])
             with np.errstate(invalid="ignore"):
                 if np.any(np.isfinite(between) & (between < near + cfg.jump_min)):
                     continue  # something nearer in between: not a slit
@@ -367,6 +387,7 @@ class _VGeometry:
     opening: float
     max_wing: float
     reach: float
+    slit: float = 0.0
 
 
 def _v_geometry(target: Target) -> _VGeometry:
@@ -378,11 +399,16 @@ def _v_geometry(target: Target) -> _VGeometry:
     )
     # reach: the largest distance of a vertex from the hinge axis (the outer vertices)
     reach = span / 2.0
+    slit = 0.0
     if target.n_triangles == 2:
         h0, h1 = hinge_segment(target)
         axis = (h1 - h0) / np.linalg.norm(h1 - h0)
-        reach = float(np.max(np.linalg.norm(np.cross(target.vertices() - h0, axis), axis=1)))
-    return _VGeometry(float(opening), span, reach)
+        dist = np.linalg.norm(np.cross(target.triangles - h0, axis), axis=2)  # (2, 3)
+        reach = float(np.max(dist))
+        # the slit: each plate's inner (hinge-side) edge lies min-distance from the hinge axis; the scan's
+        # two inner ends are at most the sum apart
+        slit = float(np.sum(np.min(dist, axis=1)))
+    return _VGeometry(float(opening), span, reach, slit if slit > 1e-3 else 0.0)
 
 
 # ---- V detection ----------------------------------------------------------------------------------------
@@ -514,7 +540,7 @@ def detect_v(
     ang = scan.angle_min + da * (np.arange(n) + shift).astype(np.float64)
     segs = _segments(r, ang, da, cfg)
     best: tuple[float, tuple[Wing, Wing], Array, float] | None = None
-    for seg in _candidates(segs, r, cfg):
+    for seg in _candidates(segs, r, da, cfg, geom.slit):
         fit = _fit_v(seg, r, ang, da, geom, cfg, n)
         if fit is None or (best is not None and fit[0] >= best[0]):
             continue

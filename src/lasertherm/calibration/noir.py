@@ -60,7 +60,12 @@ from lasertherm.calibration.laser_features import (
 from lasertherm.calibration.pnp import PnPConfig, PnPResult, solve_pnp
 from lasertherm.calibration.still_poses import StillPose, StillPoseConfig, find_still_poses
 from lasertherm.calibration.target import Target
-from lasertherm.calibration.thermal_target import ThermalObservation, ThermalTargetConfig, detect_target
+from lasertherm.calibration.thermal_target import (
+    ThermalObservation,
+    ThermalTargetConfig,
+    detect_target,
+    join_plates,
+)
 from lasertherm.errors import CalibrationError, InputError
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -360,8 +365,11 @@ def _rough_outline(
     lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     if stats[lab, cv2.CC_STAT_AREA] < min_area_px:
         return None
-    contours, _ = cv2.findContours((labels == lab).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    c = max(contours, key=cv2.contourArea).reshape(-1, 2)
+    # a hinge slit separates the two plates: join them, and take the hull of both contours
+    joined = join_plates(labels, stats, lab)
+    contours, _ = cv2.findContours(joined, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    big = max(cv2.contourArea(c) for c in contours)
+    c = np.concatenate([c.reshape(-1, 2) for c in contours if cv2.contourArea(c) >= 0.2 * big])
     quad = _quad_from_hull(c)
     if quad is None:
         return None
