@@ -327,3 +327,10 @@ def test_split_bag_without_metadata_reads_every_file_in_order(
     assert len(stamps) > 2 * N_SCANS
     assert stamps[: 2 * N_SCANS] == [T0 + (i % N_SCANS) * 20_000_000 for i in range(2 * N_SCANS)]
     assert len(stamps) < 3 * N_SCANS
+
+
+@pytest.mark.parametrize("fmt", ["db3", "mcap"])
+def test_metadata_yaml_path_opens_its_bag(bags: dict[str, Path], fmt: str) -> None:
+    with open_bag(bags[fmt] / "metadata.yaml") as b:
+        assert not b.damaged
+        assert b.message_count("/scan") == N_SCANS

@@ -94,7 +94,7 @@ class BagReader:
         p = Path(path)
         if not p.exists():
             raise BagError(f"bag {str(p)!r} does not exist; check the path")
-        if p.is_file() and p.suffix in (".db3", ".mcap"):
+        if p.is_file() and (p.suffix in (".db3", ".mcap") or p.name == "metadata.yaml"):
             p = p.parent  # a ROS 2 bag is its folder (metadata.yaml + storage files)
         self.path = p
         self.skipped: list[str] = []
