@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lasertherm.calibration.target import Target, default_target, load_target, save_target
+from lasertherm.calibration.target import Target, default_target
 from lasertherm.errors import InputError
+from lasertherm.io.target_yaml import load_target, save_target
 
 
 @pytest.mark.parametrize("angle", [150.0, 120.0, 165.0, 60.0])

@@ -81,3 +81,33 @@ def test_cli_missing_column_is_one_line_error(tmp_path: Path, capsys: pytest.Cap
     err = capsys.readouterr().err.strip()
     assert "columns present: a, b" in err
     assert len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("extra", "content", "match"),
+    [
+        (["--bands", "1,x"], b"truth,fused\n1,1\n2,2\n3,3\n", "--bands takes comma-separated numbers"),
+        (["--bands", "3,1"], b"truth,fused\n1,1\n2,2\n3,3\n", "increasing"),
+        ([], b"truth,fused\n1,1\n2,\xff\n3,3\n", "not UTF-8"),
+        ([], b"truth,fused\n1,1\n2,abc\n3,3\n", "not a number"),
+    ],
+)
+def test_cli_bad_csv_and_bands(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], content: bytes, match: str
+) -> None:
+    csv = tmp_path / "m.csv"
+    csv.write_bytes(content)
+    assert main(["agreement", str(csv), "--reference", "truth", "--measured", "fused", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err
+    assert len(err.splitlines()) == 1
+
+
+def test_limit_confidence_interval_matches_bland_altman_1999() -> None:
+    # n = 10, s = 1, bias 0: each limit's CI half width is t(0.975, 9) * sqrt(1/10 + 1.96^2/18)
+    d = np.array([-1.5, -1.0, -0.5, -0.2, 0.0, 0.0, 0.2, 0.5, 1.0, 1.5])
+    d = d / d.std(ddof=1)
+    a = bland_altman(np.zeros(10), d)
+    half = a.loa_high_ci[1] - a.loa_high
+    assert half == pytest.approx(2.262157 * np.sqrt(0.1 + 1.959964**2 / 18), rel=1e-5)
+    assert a.loa_low - a.loa_low_ci[0] == pytest.approx(half)

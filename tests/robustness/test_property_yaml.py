@@ -17,9 +17,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import PROPERTY, all_finite, assert_one_line, camera
-from lasertherm.calibration.target import default_target, load_target, target_from_dict
+from lasertherm.calibration.target import default_target, target_from_dict
 from lasertherm.errors import LasertermError
 from lasertherm.io.camera_yaml import camera_from_dict, camera_to_dict, load_camera_yaml
+from lasertherm.io.target_yaml import load_target
 
 BAD_VALUES: list[Any] = [
     None,

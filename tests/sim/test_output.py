@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import yaml
 
-from lasertherm.calibration.target import load_target
 from lasertherm.cli.main import main
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import open_bag
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics
+from lasertherm.io.target_yaml import load_target
 from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion, write_session
 
 

@@ -6,7 +6,8 @@ the apex is the farthest point of the scan). Wing ``k`` runs along ``d_k = (cos 
 ``a = hinge_angle / 2``; each triangle is ``(hinge bottom, hinge top, outer vertex)`` with the outer
 vertex at ``(gap + width)·d_k``, mid-height. The normals point out of the concave side (towards +x).
 The triangle's outer edges are slanted to the horizontal scan plane, which fixes the scan's height
-(Dong & Isler 2016). Any other set of triangles can be given in a target YAML::
+(Dong & Isler 2016). Any other set of triangles can be given in a target YAML (read and written by
+:mod:`lasertherm.io.target_yaml`)::
 
     triangles:
       - [[x, y, z], [x, y, z], [x, y, z]]   # metres, target frame
@@ -15,7 +16,6 @@ The triangle's outer edges are slanted to the horizontal scan plane, which fixes
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +23,6 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.errors import InputError
-from lasertherm.io.files import dump_yaml, load_yaml, write_text_atomic
 
 Array = npt.NDArray[np.float64]
 
@@ -140,16 +139,3 @@ def target_from_dict(data: dict[str, Any], source: str = "<dict>") -> Target:
     if isinstance(temp, bool) or not isinstance(temp, int | float) or not -300 < temp < 10_000:
         raise InputError(f"target file {source!r}: temperature_c must be a number (°C)")
     return Target(data["triangles"], str(data.get("name", "target")), float(temp))
-
-
-def load_target(path: str | os.PathLike[str]) -> Target:
-    """Load a target YAML (``triangles:`` list of three ``[x, y, z]`` vertices each, metres)."""
-    return target_from_dict(load_yaml(path, "target file"), str(path))
-
-
-def save_target(target: Target, path: str | os.PathLike[str]) -> None:
-    text = (
-        "# lasertherm calibration target: triangles in the target frame, metres (docs/extrinsics.md)\n"
-        + dump_yaml(target.to_dict())
-    )
-    write_text_atomic(path, text)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import math
 from pathlib import Path
@@ -19,6 +20,16 @@ def read_columns(path: str, names: list[str]) -> dict[str, list[float]]:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"measurements file {path!r} does not exist")
+    try:
+        return _read_columns(p, names)
+    except UnicodeDecodeError as err:
+        raise InputError(f"measurements file {path!r} is not UTF-8 text; save it as a UTF-8 CSV") from err
+    except csv.Error as err:
+        raise InputError(f"measurements file {path!r} is not a readable CSV: {err}") from err
+
+
+def _read_columns(p: Path, names: list[str]) -> dict[str, list[float]]:
+    path = str(p)
     with p.open(newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         header = reader.fieldnames or []
@@ -38,9 +49,21 @@ def read_columns(path: str, names: list[str]) -> dict[str, list[float]]:
     return out
 
 
+def _parse_bands(text: str) -> tuple[float, ...]:
+    try:
+        edges = tuple(float(b) for b in text.split(","))
+    except ValueError as err:
+        raise InputError(
+            f"--bands takes comma-separated numbers (metres), e.g. 0,1,2,4,7,10.5; got {text!r}"
+        ) from err
+    if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
+        raise InputError(f"--bands needs at least two increasing edges, got {text!r}")
+    return edges
+
+
 def run(args: argparse.Namespace) -> int:
     cols = read_columns(args.measurements, [args.reference, args.measured])
-    bands = DEFAULT_BANDS if args.bands is None else tuple(float(b) for b in args.bands.split(","))
+    bands = DEFAULT_BANDS if args.bands is None else _parse_bands(args.bands)
     result = bland_altman(cols[args.reference], cols[args.measured], bands, args.reference, args.measured)
     print(format_agreement(result))
     summary: dict[str, Any] = result.to_dict()
@@ -58,7 +81,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p: argparse.ArgumentParser = sub.add_parser(
         "agreement",
         help="Bland–Altman agreement of a measured column against a reference column",
-        description="Bias, sd, 95 %% limits of agreement with confidence intervals, error per distance band.",
+        description="Bias, sd, 95 % limits of agreement with confidence intervals, error per distance band.",
     )
     p.add_argument("measurements", metavar="MEASUREMENTS.csv")
     p.add_argument(

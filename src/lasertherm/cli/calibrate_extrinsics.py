@@ -23,11 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from lasertherm.calibration.extrinsics import ExtrinsicsResult, calibrate_target
-from lasertherm.calibration.target import Target, load_target
+from lasertherm.calibration.target import Target
 from lasertherm.errors import CalibrationError, InputError
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics, static_transform_publisher_line
+from lasertherm.io.target_yaml import load_target
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
 
 

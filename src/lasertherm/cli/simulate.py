@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from lasertherm.calibration.target import default_target, load_target
+from lasertherm.calibration.target import default_target
 from lasertherm.errors import InputError
+from lasertherm.io.target_yaml import load_target
 from lasertherm.sim import (
     Session,
     SessionFiles,

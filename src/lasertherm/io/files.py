@@ -19,6 +19,12 @@ import yaml
 from lasertherm.errors import InputError
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[Any]]:
     """Open a temporary file next to ``path``; on success rename it to ``path``, on error delete it."""
@@ -37,6 +43,8 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[A
         with os.fdopen(fd, mode) as fh:
             yield fh
             fh.flush()
+            # mkstemp creates the file owner-only (0600); give it the mode a plain open() would
+            os.fchmod(fh.fileno(), 0o666 & ~_umask())
             os.fsync(fh.fileno())
         try:
             os.replace(tmp, target)

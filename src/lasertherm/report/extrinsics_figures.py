@@ -16,6 +16,7 @@ import numpy as np
 from lasertherm.calibration.extrinsics import ExtrinsicsResult
 from lasertherm.calibration.target import Target
 from lasertherm.geometry.camera import CameraModel
+from lasertherm.io.files import atomic_write
 
 
 def write_extrinsics_figures(
@@ -50,7 +51,8 @@ def write_extrinsics_figures(
         ax.tick_params(labelsize=6)
     fig.tight_layout()
     p1 = out_dir / "scan_fits.png"
-    fig.savefig(p1, dpi=110)
+    with atomic_write(p1, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
     paths.append(p1)
     fig, axes2 = plt.subplots(1, 3, figsize=(10, 3))
@@ -65,7 +67,8 @@ def write_extrinsics_figures(
         ax.set_title(f"{title} (σ units)", fontsize=9)
     fig.tight_layout()
     p2 = out_dir / "residuals.png"
-    fig.savefig(p2, dpi=110)
+    with atomic_write(p2, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
     paths.append(p2)
     return paths

@@ -10,11 +10,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lasertherm.calibration.target import save_target
 from lasertherm.errors import InputError
 from lasertherm.io.bags import BagWriter
 from lasertherm.io.camera_yaml import save_camera_yaml
 from lasertherm.io.files import dump_yaml, write_text_atomic
+from lasertherm.io.target_yaml import save_target
 from lasertherm.sim.sessions import TOPICS, Session
 
 BAG_SUFFIX = {"bag": ".bag", "db3": "", "mcap": ""}
