@@ -159,3 +159,69 @@ def test_truncated_ros1_bag_reads_what_is_there(tmp_path: Path) -> None:
     assert np.array_equal(
         scans[3].ranges, _scan(3).ranges.astype(np.float32).astype(np.float64), equal_nan=True
     )
+
+
+def test_reads_bags_written_by_plain_rosbags(tmp_path: Path) -> None:
+    """Independent of BagWriter: build the messages with rosbags' own typestore, encode mono16 by the
+    Optris formula by hand, and read them back through lasertherm."""
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    temps = np.array([[20.0, 36.5, -5.2], [100.0, 0.0, 55.5]], dtype=np.float32)
+    raw = np.rint((temps + 100.0) * 10.0).astype("<u2")  # Optris: raw = (°C + 100) * 10
+    for ros1, fmt in ((True, "bag"), (False, "db3"), (False, "mcap")):
+        ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+        Time = ts.types["builtin_interfaces/msg/Time"]
+        Header = ts.types["std_msgs/msg/Header"]
+        hdr_kw = {"seq": 7} if ros1 else {}
+        header = Header(stamp=Time(sec=1_700_000_000, nanosec=5), frame_id="thermal", **hdr_kw)
+        img = ts.types["sensor_msgs/msg/Image"](
+            header=header,
+            height=2,
+            width=3,
+            encoding="mono16",
+            is_bigendian=0,
+            step=6,
+            data=np.frombuffer(raw.tobytes(), dtype=np.uint8),
+        )
+        scan = ts.types["sensor_msgs/msg/LaserScan"](
+            header=header,
+            angle_min=-0.5,
+            angle_max=0.5,
+            angle_increment=0.5,
+            time_increment=0.0,
+            scan_time=0.02,
+            range_min=0.1,
+            range_max=30.0,
+            ranges=np.array([1.0, np.inf, 2.5], dtype=np.float32),
+            intensities=np.zeros(3, np.float32),
+        )
+        path = tmp_path / ("plain.bag" if ros1 else f"plain_{fmt}")
+        if ros1:
+            w1 = Writer1(path)
+            w1.open()
+            c_img = w1.add_connection("/thermal/image_raw", "sensor_msgs/msg/Image", typestore=ts)
+            c_scan = w1.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+            w1.write(c_img, 42, ts.serialize_ros1(img, "sensor_msgs/msg/Image"))
+            w1.write(c_scan, 43, ts.serialize_ros1(scan, "sensor_msgs/msg/LaserScan"))
+            w1.close()
+        else:
+            plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
+            w2 = Writer2(path, version=9, storage_plugin=plugin)
+            w2.open()
+            c_img = w2.add_connection("/thermal/image_raw", "sensor_msgs/msg/Image", typestore=ts)
+            c_scan = w2.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+            w2.write(c_img, 42, ts.serialize_cdr(img, "sensor_msgs/msg/Image"))
+            w2.write(c_scan, 43, ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan"))
+            w2.close()
+        with open_bag(path) as bag:
+            frame = next(bag.thermal("/thermal/image_raw"))
+            got = next(bag.scans("/scan"))
+        # header stamp (not the bag's receive time 42) in integer ns
+        assert frame.stamp_ns == 1_700_000_000_000_000_005
+        assert np.allclose(frame.temperature_c, temps, atol=0.05)
+        assert frame.frame_id == "thermal"
+        assert got.valid.tolist() == [True, False, True]
+        assert np.allclose(got.points()[2], [2.5 * np.cos(0.5), 2.5 * np.sin(0.5), 0.0])
