@@ -60,3 +60,21 @@ def test_nothing_still_or_nothing_at_all() -> None:
     mframes = [f for f in frames if 0.8 < f.stamp_ns * 1e-9 < 1.4]
     assert find_still_poses(moving, mframes, small_camera()) == []
     assert find_still_poses([], frames) == []
+
+
+def test_dead_pixels_do_not_count_as_motion() -> None:
+    """1 % of the pixels NaN in every frame (dead pixels): the same still poses are found."""
+    from lasertherm.sensors import ThermalFrame
+
+    scans, frames, windows = _sequence()
+    rng = np.random.default_rng(5)
+    dead = rng.random(frames[0].temperature_c.shape) < 0.01
+    holed = [
+        ThermalFrame(f.stamp_ns, np.where(dead, np.nan, f.temperature_c).astype(np.float32)) for f in frames
+    ]
+    ffrac, _ = frame_motion(holed)
+    ref, _ = frame_motion(frames)
+    still = np.isfinite(ref) & (ref == 0)
+    assert np.all(ffrac[still] == 0)
+    poses = find_still_poses(scans, holed, small_camera())
+    assert len(poses) == len(windows)

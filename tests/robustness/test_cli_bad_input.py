@@ -368,11 +368,6 @@ def test_intrinsics_pattern_never_found(sim: Any, tmp_path: Path, capsys: Capsys
         pytest.param(
             "x,y,u,v\n1,0,10,10\n2,0,20,10\n3,0,30,10\n4,0,40,10\n5,0,50,10\n6,0,60,10\n",
             "collinear|degenerate|line|solvePnP failed",
-            marks=pytest.mark.xfail(
-                reason="defect (calibration/pnp.py): six collinear laser points give exit 0, t = 30 m and "
-                "sigma 5.7e6 deg instead of a refusal",
-                strict=True,
-            ),
             id="collinear",
         ),
         ("x,y,u,v\n1,0,ten,10\n", "number"),
@@ -623,11 +618,6 @@ def test_fuse_frame_of_another_size_mid_stream(sim: Any, tmp_path: Path, capsys:
     assert_clean_failure(rc, err, "fuse", "382x288.*300x200", tmp_path, before | left)
 
 
-@pytest.mark.xfail(
-    reason="defect (calibration/still_poses.py frame_motion counts NaN pixels as changed): with 1 % dead "
-    "(NaN) pixels calibrate-extrinsics says 'no still poses in the recording'",
-    strict=True,
-)
 def test_calibrate_with_dead_pixels(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """A 32FC1 thermal stream with 1 % of its pixels NaN (dead pixels): the calibration works and is right."""
     import yaml

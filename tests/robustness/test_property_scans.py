@@ -144,7 +144,6 @@ def test_average_scans_of_bad_scans(case: tuple[dict[str, object], bool], k: int
     assert np.allclose(avg.ranges[ok], scan.ranges[ok], rtol=1e-12, atol=0.0)
 
 
-@pytest.mark.xfail(reason="defect: laser_features.average_scans([]) raises ValueError", strict=True)
 def test_average_scans_of_nothing_is_a_documented_error() -> None:
     from lasertherm.calibration import laser_features as lf
 

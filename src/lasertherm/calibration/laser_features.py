@@ -33,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.calibration.target import Target
+from lasertherm.errors import InputError
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan
@@ -692,9 +693,12 @@ def average_scans(
 
     For each beam: the median of the valid ranges, then the mean of those within ``outlier_distance`` of it;
     NaN if fewer than ``min_fraction`` of the scans agree. The stamp is the middle scan's.
+
+    Raises:
+        InputError: ``scans`` is empty.
     """
     if not scans:
-        raise ValueError("no scans to average")
+        raise InputError("no scans to average (an empty still pose); check the scan topic and its stamps")
     first = scans[0]
     rs = np.stack([np.where(s.valid, s.ranges, np.nan) for s in scans if s.n_beams == first.n_beams])
     with np.errstate(invalid="ignore"), warnings.catch_warnings():

@@ -56,6 +56,10 @@ class PnPConfig:
         confidence: RANSAC confidence.
         refine: run ``cv2.solvePnPRefineLM`` on the inliers.
         min_inliers: fewest inliers accepted (at least :data:`MIN_PAIRS`).
+        min_off_line: laser points whose RMS distance from their best-fit line is below this fraction of
+            their RMS spread along it are refused as collinear (degenerate).
+        max_sigma_deg, max_sigma_m: a solution whose largest rotation / translation σ exceeds these is
+            refused as degenerate geometry.
     """
 
     ransac_px: float = 3.0
@@ -63,6 +67,9 @@ class PnPConfig:
     confidence: float = 0.999
     refine: bool = True
     min_inliers: int = MIN_PAIRS
+    min_off_line: float = 0.005
+    max_sigma_deg: float = 5.0
+    max_sigma_m: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -180,6 +187,24 @@ def _refine_pixels(camera: CameraModel, rvec: Array, tvec: Array, P: Array, UV: 
     return np.asarray(sol.x[:3], dtype=np.float64), np.asarray(sol.x[3:], dtype=np.float64)
 
 
+def _check_spread(P: Array, cfg: PnPConfig) -> None:
+    """Refuse laser points that are (nearly) all one point or all on one line: the rotation about that line
+    is then undetermined. Raises :class:`CalibrationError`."""
+    c = P - P.mean(axis=0)
+    sv = np.linalg.svd(c, compute_uv=False)
+    extent = float(sv[0]) / np.sqrt(P.shape[0])
+    if extent < 1e-6:
+        raise CalibrationError(
+            "degenerate geometry: all laser points are the same point; use pairs of distinct points"
+        )
+    off_line = float(sv[1]) / np.sqrt(P.shape[0])
+    if off_line < cfg.min_off_line * extent:
+        raise CalibrationError(
+            f"degenerate geometry: the laser points lie on one line (RMS {1000 * off_line:.2g} mm off it "
+            f"over {extent:.2g} m); add points off that line (other ranges and bearings)"
+        )
+
+
 def solve_pnp(
     p_laser: npt.ArrayLike,
     uv: npt.ArrayLike,
@@ -204,7 +229,8 @@ def solve_pnp(
         A :class:`PnPResult`.
     Raises:
         InputError: shapes wrong, fewer than :data:`MIN_PAIRS` pairs, non-finite values.
-        CalibrationError: no pose explains enough pairs.
+        CalibrationError: no pose explains enough pairs; degenerate geometry (the laser points all one point
+            or on one line, or a solution whose σ exceeds ``max_sigma_deg`` / ``max_sigma_m``).
     """
     cfg = config or PnPConfig()
     # contiguous copies: OpenCV's fisheye bindings misread strided arrays (e.g. columns of a CSV table)
@@ -218,6 +244,7 @@ def solve_pnp(
         )
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(UV))):
         raise InputError("point pairs contain NaN or Inf; remove those rows")
+    _check_spread(P, cfg)
     img, K, D, scale = _opencv_problem(camera, UV, undistorted)
     obj = P.reshape(-1, 1, 3)
     imgp = img.reshape(-1, 1, 2)
@@ -312,6 +339,17 @@ def solve_pnp(
     except np.linalg.LinAlgError:
         cov = np.full((6, 6), np.inf)
     sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    s_rot = float(np.rad2deg(np.max(sigma[:3])))
+    s_trans = float(np.max(sigma[3:]))
+    if (
+        not (np.isfinite(s_rot) and np.isfinite(s_trans))
+        or s_rot > cfg.max_sigma_deg
+        or s_trans > cfg.max_sigma_m
+    ):
+        raise CalibrationError(
+            f"degenerate geometry: the pairs leave the pose undetermined (σ rotation {s_rot:.3g}°, "
+            f"translation {1000 * s_trans:.3g} mm); spread the laser points in range and across the image"
+        )
     return PnPResult(
         T_camera_laser=T,
         errors_px=err_px,

@@ -111,7 +111,9 @@ def scan_motion(
 def frame_motion(
     frames: Sequence[ThermalFrame], config: StillPoseConfig | None = None
 ) -> tuple[Array, float]:
-    """(M,) fraction of pixels that changed against the frame ``lag_s`` earlier, and the noise (K)."""
+    """(M,) fraction of pixels that changed against the frame ``lag_s`` earlier, and the noise (K).
+
+    Only pixels finite in both frames count (dead pixels, NaN, are neither changed nor unchanged)."""
     cfg = config or StillPoseConfig()
     m = len(frames)
     if m == 0:
@@ -127,8 +129,10 @@ def frame_motion(
     for i in range(m):
         if j[i] < 0 or j[i] >= i or sub[i].shape != sub[j[i]].shape:
             continue
-        with np.errstate(invalid="ignore"):
-            frac[i] = float(np.mean(~(np.abs(sub[i] - sub[j[i]]) <= thr)))
+        d = np.abs(sub[i] - sub[j[i]])
+        both = np.isfinite(d)
+        n_both = int(np.count_nonzero(both))
+        frac[i] = float(np.count_nonzero(d[both] > thr)) / n_both if n_both else 1.0
     return frac, netd
 
 
