@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import decode_thermal
 from lasertherm.sim import Session, default_rig, simulate_fusion, simulate_intrinsics
 from lasertherm.sim.frames import quantize_mono16
 from lasertherm.sim.render import project_cv
@@ -53,8 +54,10 @@ def test_mono16_round_trip_and_noise() -> None:
     patch = np.stack([f.temperature_c[130:160, 170:210] for f in s.thermal]).astype(float)
     assert abs(np.median(patch) - 20.0) < 0.06
     assert 0.06 < np.std(patch) < 0.12
-    raw = np.rint((patch + 100.0) * 10.0)
-    assert np.allclose(raw / 10.0 - 100.0, patch, atol=1e-4)
+    # the simulator's temperatures sit on the Optris grid: encoding them by the formula and decoding them
+    # with lasertherm's mono16 decoder gives them back exactly (to float32 precision)
+    raw = np.rint((patch + 100.0) * 10.0).astype(np.uint16)
+    assert np.allclose(decode_thermal(raw, "mono16"), patch, atol=1e-4)
 
 
 def test_radiator_scene_shows_radiator_and_no_person() -> None:
