@@ -75,11 +75,11 @@ class PixelRays:
         )
 
 
-def _world_rays(T_world_cam: RigidTransform, xy: Array) -> tuple[Array, Array]:
+def _world_rays(T_world_optical: RigidTransform, xy: Array) -> tuple[Array, Array]:
     d_cam = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
     d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
-    d = d_cam @ np.asarray(T_world_cam.R).T
-    o = np.broadcast_to(np.asarray(T_world_cam.t), d.shape)
+    d = d_cam @ np.asarray(T_world_optical.R).T
+    o = np.broadcast_to(np.asarray(T_world_optical.t), d.shape)
     return np.ascontiguousarray(o), d
 
 
@@ -112,25 +112,25 @@ class StaticView:
 class CameraRenderer:
     """Renders values (a per-material table: °C or albedo) seen by one camera at a fixed world pose.
 
-    ``T_world_cam`` maps camera optical-frame points into the world. The static primitives are rendered once;
-    dynamic primitives per call.
+    ``T_world_optical`` maps points of the rendering camera's optical frame (thermal or NoIR) into the
+    world. The static primitives are rendered once; dynamic primitives per call.
     """
 
     def __init__(
         self,
         camera: CameraModel,
-        T_world_cam: RigidTransform,
+        T_world_optical: RigidTransform,
         static: Sequence[Primitive],
         value_table: Array,
         supersample: int = 8,
     ) -> None:
         self.camera = camera
-        self.T_world_cam = T_world_cam
+        self.T_world_optical = T_world_optical
         self.static = list(static)
         self.value_table = np.asarray(value_table, dtype=np.float64)
         self.n = int(supersample)
         self.rays = PixelRays(camera)
-        self.o, self.d = _world_rays(T_world_cam, self.rays.centers)
+        self.o, self.d = _world_rays(T_world_optical, self.rays.centers)
         h, w = camera.height, camera.width
         hits = cast(self.o, self.d, self.static)
         label = _label(hits).reshape(h, w)
@@ -184,7 +184,7 @@ class CameraRenderer:
             pu, pv = uu[s : s + chunk], vv[s : s + chunk]
             uv = np.stack([pu, pv], axis=1).astype(np.float64)[:, None, :] + sub[None]
             xy = self.rays.at(uv.reshape(-1, 2))
-            o, d = _world_rays(self.T_world_cam, xy)
+            o, d = _world_rays(self.T_world_optical, xy)
             hits = cast(o, d, static)
             if dynamic:
                 for k, prim in enumerate(dynamic):
@@ -225,10 +225,10 @@ class CameraRenderer:
         corners = np.array(
             [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
         )
-        p_cam = self.T_world_cam.inverse().apply(corners)
-        if np.any(p_cam[:, 2] < 0.05):
+        p_optical = self.T_world_optical.inverse().apply(corners)
+        if np.any(p_optical[:, 2] < 0.05):
             return None
-        xy = p_cam[:, :2] / p_cam[:, 2:]
+        xy = p_optical[:, :2] / p_optical[:, 2:]
         (x0, y0), (x1, y1) = xy.min(axis=0), xy.max(axis=0)
         s = np.linspace(0.0, 1.0, 64)
         outline = np.concatenate(
@@ -283,7 +283,7 @@ class CameraRenderer:
 
     def visible(self, p_world: Array, dynamic: Sequence[Primitive] = (), tol: float = 2e-3) -> BoolArray:
         """(N,) True where nothing hides world point ``p_world`` (N, 3) from this camera's centre."""
-        c = np.asarray(self.T_world_cam.t)
+        c = np.asarray(self.T_world_optical.t)
         d = p_world - c
         dist = np.linalg.norm(d, axis=1)
         d = d / np.maximum(dist, 1e-12)[:, None]

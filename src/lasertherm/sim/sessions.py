@@ -240,10 +240,10 @@ def plane_cut(tri_laser: Array) -> Array | None:
     return np.array(pts)
 
 
-def _in_image(cam: CameraModel, p_cam: Array, margin: float) -> bool:
-    if np.any(p_cam[:, 2] < 0.2):
+def _in_image(cam: CameraModel, p_optical: Array, margin: float) -> bool:
+    if np.any(p_optical[:, 2] < 0.2):
         return False
-    uv = project_cv(cam, p_cam)
+    uv = project_cv(cam, p_optical)
     return bool(
         np.all(uv[:, 0] >= -0.5 + margin)
         and np.all(uv[:, 0] <= cam.width - 0.5 - margin)
@@ -542,16 +542,16 @@ def _stream(
 # ---- intrinsics ------------------------------------------------------------------------------------
 
 
-def _board_view_check(cam: CameraModel, spec: BoardSpec, T_cam_board: RigidTransform) -> tuple[bool, int]:
+def _board_view_check(cam: CameraModel, spec: BoardSpec, T_optical_board: RigidTransform) -> tuple[bool, int]:
     """(fully visible, number of circles whose whole outline is inside the image) for a board pose."""
     centers = spec.object_points()
     phi = np.linspace(0, 2 * np.pi, 12, endpoint=False)
     ring = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], 1) * spec.radius
     pts = (centers[:, None, :] + ring[None]).reshape(-1, 3)
-    p_cam = T_cam_board.apply(pts)
-    if np.any(p_cam[:, 2] < 0.1):
+    p_optical = T_optical_board.apply(pts)
+    if np.any(p_optical[:, 2] < 0.1):
         return False, 0
-    uv = project_cv(cam, p_cam).reshape(centers.shape[0], -1, 2)
+    uv = project_cv(cam, p_optical).reshape(centers.shape[0], -1, 2)
     m = 1.0
     inside = (
         (uv[..., 0] >= -0.5 + m)
@@ -645,7 +645,7 @@ def simulate_intrinsics(
             **{**spec.__dict__, "circle_temp_c": spec.board_temp_c, "board_temp_c": spec.circle_temp_c}
         )
     cam = rig.thermal if camera == "thermal" else rig.noir
-    T_world_cam = rig.T_world_camera if camera == "thermal" else rig.T_world_noir
+    T_world_optical = rig.T_world_camera if camera == "thermal" else rig.T_world_noir
     if distance_range is None:
         distance_range = (0.45, 1.1) if camera == "thermal" else (0.5, 1.3)
     rng_scene = np.random.default_rng([seed, 1])
@@ -658,13 +658,13 @@ def simulate_intrinsics(
     board_primitive(spec, RigidTransform.identity(), mats)  # register the materials
     if camera == "thermal":
         ren = CameraRenderer(
-            cam, T_world_cam, scene.static, mats.table("temperature_c"), rig.thermal_spec.supersample
+            cam, T_world_optical, scene.static, mats.table("temperature_c"), rig.thermal_spec.supersample
         )
         rate = rig.thermal_spec.rate_hz
     else:
         ambient = 230.0  # a lit room for the NoIR board images
         ren = CameraRenderer(
-            cam, T_world_cam, scene.static, mats.table("albedo") * ambient, rig.noir_spec.supersample
+            cam, T_world_optical, scene.static, mats.table("albedo") * ambient, rig.noir_spec.supersample
         )
         rate = rig.noir_spec.rate_hz
     session = Session("intrinsics", rig, board=spec, seed=seed)
@@ -682,8 +682,8 @@ def simulate_intrinsics(
     truth["views"] = []
     t = 0.0
     step = 1.0 / rate
-    for k, (T_cam_board, full, n_in) in enumerate(_progress(views, "views", progress)):
-        dyn: list[Primitive] = [board_primitive(spec, T_world_cam @ T_cam_board, mats)]
+    for k, (T_optical_board, full, n_in) in enumerate(_progress(views, "views", progress)):
+        dyn: list[Primitive] = [board_primitive(spec, T_world_optical @ T_optical_board, mats)]
         values = ren.render(dyn, 6 if camera == "thermal" else 4)
         t0 = t
         for _ in range(frames_per_view):
@@ -698,7 +698,7 @@ def simulate_intrinsics(
         truth["views"].append(
             {
                 "index": k,
-                "T_camera_board": _matrix_list(T_cam_board),
+                "T_camera_board": _matrix_list(T_optical_board),
                 "fully_visible": bool(full),
                 "n_visible": int(n_in),
                 "start_ns": rig.stamp0_ns + round(t0 * 1e9),
@@ -793,8 +793,8 @@ def person_truth(rig: SimRig, prims: Sequence[Primitive]) -> tuple[float, float]
                 best, best_pt = float(dist[i]), pts[i]
     if best_pt is None:
         return float("inf"), float("nan")
-    p_l = rig.T_world_laser.inverse().apply(np.array([best_pt[0], best_pt[1], o[2]]))
-    return best, float(np.arctan2(p_l[1], p_l[0]))
+    p_laser = rig.T_world_laser.inverse().apply(np.array([best_pt[0], best_pt[1], o[2]]))
+    return best, float(np.arctan2(p_laser[1], p_laser[0]))
 
 
 def simulate_fusion(
@@ -863,11 +863,13 @@ def simulate_fusion(
             r, b = person_truth(rig, prims)
             if not np.isfinite(r):
                 continue
-            p_l = np.array([[r * np.cos(b), r * np.sin(b), 0.0]])
-            p_c = rig.T_camera_laser.apply(p_l)
-            uv = project_cv(cam, p_c)[0]
+            p_laser = np.array([[r * np.cos(b), r * np.sin(b), 0.0]])
+            p_camera = rig.T_camera_laser.apply(p_laser)
+            uv = project_cv(cam, p_camera)[0]
             in_img = (
-                p_c[0, 2] > 0.05 and -0.5 <= uv[0] <= cam.width - 0.5 and -0.5 <= uv[1] <= cam.height - 0.5
+                p_camera[0, 2] > 0.05
+                and -0.5 <= uv[0] <= cam.width - 0.5
+                and -0.5 <= uv[1] <= cam.height - 0.5
             )
             i = int(np.round((b - rig.laser.angle_min) / rig.laser.angle_increment)) % rig.laser.n_beams
             seen = bool(geom.center_range[i] >= r - 0.05)
