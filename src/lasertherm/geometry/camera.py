@@ -203,7 +203,10 @@ class CameraModel:
         if self.distortion_model == "equidistant":
             out = cv2.fisheye.undistortPoints(pts, self.K, self.D.reshape(1, 4), criteria=crit)
         else:
-            out = cv2.undistortPoints(pts, self.K, self.D, criteria=crit)
+            if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4.x: the iteration criteria live here
+                out = cv2.undistortPointsIter(pts, self.K, self.D, None, None, crit)
+            else:  # OpenCV 5: undistortPoints takes them
+                out = cv2.undistortPoints(pts, self.K, self.D, criteria=crit)
         return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
     def unproject(self, uv: npt.ArrayLike) -> Array:

@@ -36,7 +36,11 @@ _CRIT = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
 def undistort(camera: CameraModel, uv: npt.ArrayLike) -> Array:
     """Normalised undistorted ``(X/Z, Y/Z)`` of distorted pixels (N, 2) via ``cv2.undistortPoints``."""
     pts = np.asarray(uv, dtype=np.float64).reshape(-1, 1, 2)
-    out = cv2.undistortPoints(pts, np.asarray(camera.K), np.asarray(camera.D), criteria=_CRIT)
+    K, D = np.asarray(camera.K), np.asarray(camera.D)
+    if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4.x: the iteration criteria live here
+        out = cv2.undistortPointsIter(pts, K, D, None, None, _CRIT)
+    else:  # OpenCV 5: undistortPoints takes them
+        out = cv2.undistortPoints(pts, K, D, criteria=_CRIT)
     return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
 
