@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from scipy.optimize import least_squares
+from scipy.sparse import csr_matrix
 from scipy.spatial.transform import Rotation
 
 from lasertherm.calibration.laser_features import (
@@ -93,6 +94,7 @@ class ExtrinsicsConfig:
     rival_fraction: float = 0.75
     ambiguity_ratio: float = 1.5
     end_trim_beams: int = 1
+    assign_ratio: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -240,6 +242,13 @@ class _Problem:
             tri = np.concatenate([np.full(p.shape[0], P.assign[w_], np.int64) for w_, p in enumerate(P.pts)])
             wp = np.concatenate([np.full(p.shape[0], 1.0 / P.sig_pts[w_]) for w_, p in enumerate(P.pts)])
             self._pts.append((pts, tri, wp))
+        # per pose: the outer edges of each wing's triangle (2 wings, 2 edges, 2 ends, 3), ends, directions
+        self._oe = [np.stack([self.outer[P.assign[w]] for w in range(2)]) for P in poses]
+        self._ends = [
+            (np.stack(P.ends), np.stack(P.dirs), np.asarray(P.sig_ends, dtype=np.float64)) for P in poses
+        ]
+        self._sides_a = np.ascontiguousarray(self.sides[:, 0])
+        self._sides_b = np.ascontiguousarray(self.sides[:, 1])
 
     def n_params(self) -> int:
         return 6 + 6 * len(self.poses)
@@ -251,29 +260,48 @@ class _Problem:
         return T_cl, [_perturb(T_ct0[k], x[6 + 6 * k : 12 + 6 * k]) for k in range(len(self.poses))]
 
     def _raw(self, k: int, R_cl: Array, t_cl: Array, R_ct: Array, t_ct: Array) -> dict[str, Array]:
-        P = self.poses[k]
         n_c = self.n_t @ R_ct.T
         d_c = self.d_t + n_c @ t_ct
         pts, tri, wp = self._pts[k]
         pc = pts @ R_cl.T + t_cl
         plane = (np.einsum("ij,ij->i", pc, n_c[tri]) - d_c[tri]) * wp
+        # scan ends: offset along the scan line to the nearest crossing with an outer edge of the wing's
+        # triangle that lies within the edge (both wings, both edges at once; see _line_crossing)
         R_tl = R_ct.T @ R_cl
         t_tl = R_ct.T @ (t_cl - t_ct)
-        ends = np.zeros(2)
-        for w in range(2):
-            oe = self.outer[P.assign[w]]
-            e_t = R_tl @ P.ends[w] + t_tl
-            u_t = R_tl @ P.dirs[w]
-            s, t = _line_crossing(e_t, u_t, oe[:, 0], oe[:, 1])
-            outside = np.maximum(np.maximum(-t, t - 1.0), 0.0)
-            j = int(np.argmin(outside + 1e-9 * np.abs(s)))
-            ends[w] = s[j] / P.sig_ends[w]
-        A = self.sides[:, 0] @ R_ct.T + t_ct
-        B = self.sides[:, 1] @ R_ct.T + t_ct
-        lines = np.cross(A, B)
+        E, U, sig_e = self._ends[k]
+        oe = self._oe[k]
+        e_t = E @ R_tl.T + t_tl
+        u_t = U @ R_tl.T
+        A = oe[:, :, 0]
+        v = oe[:, :, 1] - A
+        w_ = e_t[:, None, :] - A
+        uu = np.sum(u_t * u_t, axis=1)[:, None]
+        uv = np.einsum("wej,wj->we", v, u_t)
+        vv = np.sum(v * v, axis=2)
+        wu = np.einsum("wej,wj->we", w_, u_t)
+        wv = np.sum(w_ * v, axis=2)
+        det = -uu * vv + uv * uv
+        det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+        s_ = (wu * vv - uv * wv) / det
+        t_ = (uu * -wv - uv * -wu) / det
+        outside = np.maximum(np.maximum(-t_, t_ - 1.0), 0.0)
+        j = np.argmin(outside + 1e-9 * np.abs(s_), axis=1)
+        ends = s_[np.arange(2), j] / sig_e
+        # image edge points to the projected outline sides
+        Ac = self._sides_a @ R_ct.T + t_ct
+        Bc = self._sides_b @ R_ct.T + t_ct
+        lines = np.stack(
+            [
+                Ac[:, 1] * Bc[:, 2] - Ac[:, 2] * Bc[:, 1],
+                Ac[:, 2] * Bc[:, 0] - Ac[:, 0] * Bc[:, 2],
+                Ac[:, 0] * Bc[:, 1] - Ac[:, 1] * Bc[:, 0],
+            ],
+            axis=1,
+        )
         lines = lines / np.hypot(lines[:, 0], lines[:, 1])[:, None]
         xyh, side, wi = self._img[k]
-        edge = np.einsum("ij,ij->i", xyh, lines[side]) * wi
+        edge = (xyh @ lines.T)[np.arange(xyh.shape[0]), side] * wi
         return {"plane": plane, "end": ends, "edge": edge}
 
     def pose_residuals(self, k: int, T_cl: RigidTransform, T_ct: RigidTransform) -> dict[str, Array]:
@@ -470,9 +498,17 @@ def choose_hypotheses(
         for cand in pd.candidates[: config.max_hypotheses]:
             if cand.rms_px > 3.0 * top + 1.0:
                 continue
+            trials = []
             for assign in ((0, 1), (1, 0)):
                 P = _make_pose(pd, cand, assign, config)
                 prob = _Problem([P], target, outline, camera)
+                r0 = prob.residuals(np.zeros(12), T_cl, [P.T_ct0])
+                trials.append((float(np.sqrt(np.mean(r0 * r0))), P, prob))
+            # the wing -> triangle assignment that fits far worse before refinement is not refined
+            low = min(t[0] for t in trials)
+            for rms0, P, prob in trials:
+                if rms0 > config.assign_ratio * low:
+                    continue
 
                 def fun(xp: Array, prob: _Problem = prob, P: _Pose = P) -> Array:
                     return prob.residuals(np.concatenate([np.zeros(6), xp]), T_cl, [P.T_ct0])
@@ -536,7 +572,8 @@ def _solve(
     res = least_squares(
         problem.residuals,
         x0,
-        jac=lambda x, a, b: problem.jacobian(x, a, b, central=False),
+        # sparse: each pose's rows touch only the extrinsic's and its own 6 columns (lsmr multiplies faster)
+        jac=lambda x, a, b: csr_matrix(problem.jacobian(x, a, b, central=False)),
         method="trf",
         tr_solver="lsmr",
         loss=config.loss,

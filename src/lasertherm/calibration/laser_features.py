@@ -605,6 +605,9 @@ def outer_edges(target: Target) -> list[list[Array]]:
     return out
 
 
+_EPS3 = 1e-9 * np.eye(3)
+
+
 def place_on_edges(
     apex: Array,
     ends: list[Array],
@@ -632,19 +635,21 @@ def place_on_edges(
     h0, h1 = hinge
     base = np.stack([h0, edges[0][0], edges[1][0]])
     span = np.stack([h1 - h0, edges[0][1] - edges[0][0], edges[1][1] - edges[1][0]])
-    pairs = ((1, 0), (2, 0), (2, 1))
+    ia = np.array([1, 2, 2])
+    ib = np.array([0, 0, 1])
+    rows = np.arange(3)
 
     def residual_jac(z: Array) -> tuple[Array, Array]:
+        """Residuals ``|P_a - P_b| - d`` of the pairs (end0, apex), (end1, apex), (end1, end0) and their
+        Jacobian by the three line parameters."""
         P = base + z[:, None] * span
-        r = np.zeros(3)
+        diff = P[ia] - P[ib]
+        n = np.sqrt(np.sum(diff * diff, axis=1))
+        r = n - d
+        g = diff / np.maximum(n, 1e-12)[:, None]
         J = np.zeros((3, 3))
-        for i, (a, b) in enumerate(pairs):
-            diff = P[a] - P[b]
-            n = float(np.linalg.norm(diff))
-            r[i] = n - d[i]
-            g = diff / max(n, 1e-12)
-            J[i, a] = g @ span[a]
-            J[i, b] = -(g @ span[b])
+        J[rows, ia] = np.sum(g * span[ia], axis=1)
+        J[rows, ib] = -np.sum(g * span[ib], axis=1)
         return r, J
 
     out: list[tuple[Array, Array, Array]] = []
@@ -655,7 +660,7 @@ def place_on_edges(
         for _ in range(30):
             r, J = residual_jac(z)
             try:
-                step = np.linalg.solve(J.T @ J + 1e-9 * np.eye(3), -J.T @ r)
+                step = np.linalg.solve(J.T @ J + _EPS3, -J.T @ r)
             except np.linalg.LinAlgError:
                 break
             z = np.clip(z + step, -0.1, 1.1)

@@ -93,18 +93,16 @@ def scan_motion(
     lag_ns = int(cfg.lag_s * 1e9)
     j = np.searchsorted(stamps, stamps - lag_ns, side="right") - 1
     frac = np.full(n, np.nan)
-    for i in range(n):
-        if j[i] < 0 or j[i] >= i:
-            continue
-        a, b = R[i], R[j[i]]
-        both = np.isfinite(a) & np.isfinite(b)
-        either = np.isfinite(a) | np.isfinite(b)
-        if not either.any():
-            frac[i] = 0.0
-            continue
+    idx = np.flatnonzero((j >= 0) & (j < np.arange(n)))
+    if idx.size:
+        a, b = R[idx], R[j[idx]]
+        fa, fb = np.isfinite(a), np.isfinite(b)
+        both = fa & fb
+        either = fa | fb
         with np.errstate(invalid="ignore"):
             changed = (both & (np.abs(a - b) > thr)) | (either & ~both)
-        frac[i] = float(changed.sum()) / float(max(either.sum(), 1))
+        n_either = either.sum(axis=1)
+        frac[idx] = np.where(n_either > 0, changed.sum(axis=1) / np.maximum(n_either, 1), 0.0)
     return frac, sigma
 
 
