@@ -164,14 +164,19 @@ def main() -> None:
 
 
 def robustness(seeds: int) -> None:
-    """Slit along the hinge (1 cm each side) and degenerate recordings (all poses upright, one tilt)."""
+    """Slit along the hinge (1, 2, 3 cm from the hinge axis to each plate) and degenerate recordings (all
+    poses upright, one tilt)."""
     print("\n## Target with a hinge slit, and degenerate recordings (12 poses, σ = 8 mm)\n")
     print("| case | seed | outcome |")
     print("|---|---|---|")
-    for s in range(seeds):
-        r = one(12, 8.0, 300 + s, crb=False, hinge_gap=0.01)
-        out = r.failed or f"rot {r.rot_deg:.3f}°, trans {r.trans_mm:.2f} mm, {r.seconds:.1f} s"
-        print(f"| hinge slit 1 cm | {300 + s} | {out} |")
+    for k, gap in enumerate((0.01, 0.02, 0.03)):
+        for s in range(seeds):
+            seed = 300 + 10 * k + s
+            r = one(12, 8.0, seed, crb=False, hinge_gap=gap)
+            out = r.failed or (
+                f"rot {r.rot_deg:.3f}°, trans {r.trans_mm:.2f} mm, {r.used} poses used, {r.seconds:.1f} s"
+            )
+            print(f"| hinge slit {100 * gap:.0f} cm | {seed} | {out} |")
     for s in range(seeds):
         r = one(12, 8.0, 400 + s, crb=False, degenerate=True)
         out = (

@@ -140,3 +140,47 @@ def test_hinge_slit_both_methods(seed: int) -> None:
     assert len(noir.poses_used) == 5, noir.poses_rejected
     assert np.rad2deg(noir.T_camera_laser.rotation_angle_to(rig.T_camera_laser)) <= 0.5
     assert noir.T_camera_laser.translation_distance_to(rig.T_camera_laser) <= 0.020
+
+
+def _asymmetric_v() -> Target:
+    """A V whose triangles differ: widths 0.5 / 0.4 m, outer vertices at 0.3 / 0.5 m height, 150°."""
+    a = np.deg2rad(75.0)
+    tris = []
+    for sign, width, z in ((1.0, 0.5, 0.3), (-1.0, 0.4, 0.5)):
+        d = np.array([np.cos(a), sign * np.sin(a), 0.0])
+        b, t, o = np.zeros(3), np.array([0.0, 0.0, 0.8]), width * d + np.array([0.0, 0.0, z])
+        tris.append([b, o, t] if sign > 0 else [b, t, o])
+    return Target(np.array(tris), name="asymmetric V")
+
+
+def test_recovers_extrinsic_for_asymmetric_v() -> None:
+    """Triangles of different widths whose outer vertices are at different heights (any V works)."""
+    target = _asymmetric_v()
+    poses = [
+        pose_laser_target(y, t, r, d, lat, h)
+        for y, t, r, d, lat, h in [
+            (-20, -15, 5, 1.7, -0.3, 0.3),
+            (15, 0, -8, 2.2, 0.2, 0.45),
+            (5, 15, 3, 1.9, 0.0, 0.35),
+            (-8, 12, -5, 2.6, 0.35, 0.5),
+            (22, -12, 8, 2.0, -0.1, 0.4),
+        ]
+    ]
+    data = _poses_data(target, poses, seed=6)
+    res = solve_extrinsics(data, small_camera(), target, CFG)
+    T = true_extrinsic()
+    assert len(res.poses_used) == 5
+    assert np.rad2deg(res.T_camera_laser.rotation_angle_to(T)) < 0.35
+    assert res.T_camera_laser.translation_distance_to(T) < 0.008
+
+
+def test_targets_that_are_not_a_v_are_refused_with_the_reason() -> None:
+    tri = default_target().triangles
+    with pytest.raises(CalibrationError, match=r"has 3 triangle\(s\).*exactly two") as info:
+        outline_model(Target(np.concatenate([tri, tri[:1] + np.array([0.0, 0.0, 1.0])])))
+    assert "\n" not in str(info.value)
+    # the second triangle's hinge ends 0.1 m inside the first's: the outline is a hexagon
+    short = tri.copy()
+    short[1, :, 2] = np.where(short[1, :, 2] == 0.0, 0.1, np.where(short[1, :, 2] == 0.8, 0.7, 0.4))
+    with pytest.raises(CalibrationError, match=r"miss each other by \d+ mm.*not a quadrilateral"):
+        outline_model(Target(short))

@@ -119,3 +119,19 @@ def test_missing_topic_and_noir_seam(
     )
     assert rc == 2 and not out.exists()
     assert "/nope" in capsys.readouterr().err
+
+
+def test_target_that_is_not_a_v_is_refused_before_reading(
+    good_bag: tuple[Path, Path, Path, RigidTransform], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Three triangles: one line naming the count, exit 2, no output (the bag is not even opened)."""
+    _, cam, _, _ = good_bag
+    tri = [[[0, 0, 0], [0.4, 0.1, 0.4], [0, 0, 0.8]], [[0, 0, 0], [0, 0, 0.8], [0.4, -0.1, 0.4]]]
+    target = tmp_path / "three.yaml"
+    target.write_text(yaml.safe_dump({"triangles": [*tri, [[0, 0, 1], [0.4, 0.1, 1.4], [0, 0, 1.8]]]}))
+    out = tmp_path / "e.yaml"
+    args = ["calibrate-extrinsics", str(tmp_path / "missing.bag"), "--camera", str(cam)]
+    rc = main([*args, "--target", str(target), "-o", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and not out.exists()
+    assert len(err.splitlines()) == 1 and "3 triangle(s)" in err and "two triangles" in err

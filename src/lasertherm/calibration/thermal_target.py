@@ -98,18 +98,25 @@ def _closest_points(a0: Array, a1: Array, b0: Array, b1: Array) -> tuple[Array, 
 
 
 def outline_model(target: Target) -> OutlineModel:
-    """The outline of a V target of two triangles (any sizes, hinge angle, slit). Raises CalibrationError
-    for other targets."""
+    """The outline of a V target of two triangles hinged along a common edge (any sizes, outer vertices at
+    any heights, any hinge angle, a slit whose extended outer edges meet at the hinge ends). Raises
+    CalibrationError, naming what is wrong, for other targets (not two triangles, coplanar, outline not a
+    quadrilateral)."""
     if target.n_triangles != 2:
         raise CalibrationError(
-            f"the target method needs a V of two triangles; the target has {target.n_triangles}"
+            f"the target file has {target.n_triangles} triangle(s), but calibrate-extrinsics needs a V of "
+            "exactly two triangles hinged along a common edge (any sizes, heights and hinge angle); see "
+            "docs/extrinsics.md"
         )
     tri = target.triangles
     n = target.normals()
     d = target.plane_offsets()
     axis = np.cross(n[0], n[1])
     if np.linalg.norm(axis) < 1e-3:
-        raise CalibrationError("the target's two triangles are (nearly) coplanar; a V needs a fold")
+        raise CalibrationError(
+            "the target's two triangles are (nearly) coplanar; calibrate-extrinsics needs a V folded along "
+            "the hinge (an inside angle well below 180°, e.g. 150°)"
+        )
     axis = axis / np.linalg.norm(axis)
     A = np.stack([n[0], n[1], axis])
     p0 = np.linalg.solve(A, np.array([d[0], d[1], axis @ tri[0].mean(axis=0)]))
@@ -136,8 +143,11 @@ def outline_model(target: Target) -> OutlineModel:
     scale = target.size()
     if max(gap_low, gap_high) > 0.003 * scale + 1e-4:
         raise CalibrationError(
-            "the target's outer edges do not meet near the hinge ends; only V targets whose outline is a "
-            "quadrilateral are supported by the target method"
+            "the target's triangles do not end together at the hinge (their outer edges miss each other by "
+            f"{1000 * gap_low:.0f} mm at the lower, {1000 * gap_high:.0f} mm at the upper hinge end), so "
+            "its outline is not a quadrilateral; calibrate-extrinsics needs two triangles hinged along a "
+            "common edge (with a slit: outer edges that, extended, meet at the hinge ends); see "
+            "docs/extrinsics.md"
         )
     corners = np.stack([c_low, O0, c_high, O1])
     side_edges = np.stack([np.stack([L0, O0]), np.stack([O0, H0]), np.stack([H1, O1]), np.stack([O1, L1])])

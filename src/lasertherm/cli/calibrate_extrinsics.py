@@ -24,6 +24,7 @@ from typing import Any
 
 from lasertherm.calibration.extrinsics import ExtrinsicsResult, calibrate_target
 from lasertherm.calibration.target import Target
+from lasertherm.calibration.thermal_target import outline_model
 from lasertherm.errors import CalibrationError, InputError
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.io.camera_yaml import load_camera_yaml
@@ -119,6 +120,7 @@ def read_recording(args: argparse.Namespace, needs_noir: bool) -> Recording:
 
     camera = load_camera_yaml(args.camera)
     target = load_target(args.target)
+    outline_model(target)  # refuse a target that is not a V of two triangles before reading the bag
     encoding = ThermalEncoding.parse(args.thermal_encoding)
     with open_bag(args.bag) as bag:
         bag.require(args.scan_topic, ["sensor_msgs/msg/LaserScan", "sensor_msgs/LaserScan"])
