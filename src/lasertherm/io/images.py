@@ -20,6 +20,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from lasertherm.errors import InputError
 from lasertherm.sensors import Image
@@ -67,6 +68,17 @@ def list_image_files(source: str | os.PathLike[str]) -> list[Path]:
     return sorted(files, key=_natural_key)
 
 
+def _is_cut_off(data: npt.NDArray[np.uint8]) -> bool:
+    """True for a JPEG without its end-of-image marker or a PNG without its IEND chunk."""
+    head = bytes(data[:8])
+    tail = bytes(data[-64:]).rstrip(b"\x00\r\n ")
+    if head[:2] == b"\xff\xd8":
+        return not tail.endswith(b"\xff\xd9")
+    if head == b"\x89PNG\r\n\x1a\n":
+        return b"IEND" not in tail
+    return False
+
+
 def read_image(path: str | os.PathLike[str], stamp_ns: int = 0) -> Image:
     """Read one image file unchanged (8 or 16 bit, grey or colour).
 
@@ -83,6 +95,9 @@ def read_image(path: str | os.PathLike[str], stamp_ns: int = 0) -> Image:
         raise InputError(f"cannot read image {str(p)!r}: {err}; is the file complete?") from err
     if px is None:
         raise InputError(f"cannot decode image {str(p)!r}; the file is damaged or not an image")
+    if _is_cut_off(data):
+        # some OpenCV versions decode the readable part of a cut-off JPEG/PNG without complaint
+        raise InputError(f"image {str(p)!r} is cut off (no end marker); copy the file again")
     if px.dtype not in (np.uint8, np.uint16):
         raise InputError(f"image {str(p)!r} has {px.dtype} pixels; only 8- and 16-bit images are supported")
     if px.ndim == 3 and px.shape[2] == 1:
