@@ -202,11 +202,10 @@ class CameraModel:
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
         if self.distortion_model == "equidistant":
             out = cv2.fisheye.undistortPoints(pts, self.K, self.D.reshape(1, 4), criteria=crit)
-        else:
-            if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4.x: the iteration criteria live here
-                out = cv2.undistortPointsIter(pts, self.K, self.D, None, None, crit)
-            else:  # OpenCV 5: undistortPoints takes them
-                out = cv2.undistortPoints(pts, self.K, self.D, criteria=crit)
+        elif hasattr(cv2, "undistortPointsIter"):  # OpenCV 4.x: the iteration criteria live here
+            out = cv2.undistortPointsIter(pts, self.K, self.D, None, None, crit)
+        else:  # OpenCV 5: undistortPoints takes them
+            out = cv2.undistortPoints(pts, self.K, self.D, criteria=crit)
         return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
     def unproject(self, uv: npt.ArrayLike) -> Array:
