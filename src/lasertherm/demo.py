@@ -533,19 +533,21 @@ def stage_extrinsics(ctx: _Context, rec: StageRecord, method: str) -> None:
     mapping = _load_extrinsics_mapping(result_yaml)
     if "T_camera_laser" not in mapping:
         raise _StageFailedError(f"{result_yaml} has no T_camera_laser")
-    T_est = _transform(mapping["T_camera_laser"])
+    T_camera_laser_est = _transform(mapping["T_camera_laser"])
     T_true = _transform(ctx.truth["extrinsics"]["T_camera_laser"])
-    rot_deg = math.degrees(T_est.rotation_angle_to(T_true))
-    trans_mm = 1000.0 * T_est.translation_distance_to(T_true)
-    dt_mm = 1000.0 * (np.asarray(T_est.t) - np.asarray(T_true.t))
+    rot_deg = math.degrees(T_camera_laser_est.rotation_angle_to(T_true))
+    trans_mm = 1000.0 * T_camera_laser_est.translation_distance_to(T_true)
+    dt_mm = 1000.0 * (np.asarray(T_camera_laser_est.t) - np.asarray(T_true.t))
     from scipy.spatial.transform import Rotation
 
     # rotation error about the camera axes: R_est = exp([δ]×) R_true
-    drot_deg = np.degrees(Rotation.from_matrix(np.asarray(T_est.R) @ np.asarray(T_true.R).T).as_rotvec())
+    drot_deg = np.degrees(
+        Rotation.from_matrix(np.asarray(T_camera_laser_est.R) @ np.asarray(T_true.R).T).as_rotvec()
+    )
     ctx.data[f"extrinsics_{method}"] = {
         "yaml": str(result_yaml),
         "mapping": mapping,
-        "T": T_est,
+        "T": T_camera_laser_est,
         "dt_mm": [float(v) for v in dt_mm],
         "drot_deg": [float(v) for v in drot_deg],
         "figures": _pngs(report_dir),

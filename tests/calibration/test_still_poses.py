@@ -30,9 +30,11 @@ def _sequence() -> tuple[list, list, list[tuple[float, float]]]:  # type: ignore
         make_scan(target, pose_at(t), sigma=0.008, rng=rng, stamp_ns=int(t * 1e9), n_beams=1800)
         for t in np.arange(0.0, 2.2, 0.02)
     ]
-    T_cl = true_extrinsic()
+    T_camera_laser = true_extrinsic()
     frames = [
-        make_thermal(target, T_cl @ pose_at(t), cam, netd=0.08, rng=rng, ss=1, stamp_ns=int(t * 1e9))
+        make_thermal(
+            target, T_camera_laser @ pose_at(t), cam, netd=0.08, rng=rng, ss=1, stamp_ns=int(t * 1e9)
+        )
         for t in np.arange(0.0, 2.2, 0.1)
     ]
     return scans, frames, [(0.0, 0.8), (1.4, 2.2)]

@@ -22,17 +22,19 @@ def test_corners_sub_pixel_and_pose_among_candidates(
     target = default_target(angle, height, width, gap)
     cam = small_camera()
     outline = outline_model(target)
-    T_ct = true_extrinsic() @ pose_laser_target(15.0, 10.0, -6.0, 1.9, 0.2, 0.45 * height)
-    frame = make_thermal(target, T_ct, cam, blur=1.0, netd=0.08, rng=np.random.default_rng(1), ss=2)
+    T_camera_target = true_extrinsic() @ pose_laser_target(15.0, 10.0, -6.0, 1.9, 0.2, 0.45 * height)
+    frame = make_thermal(
+        target, T_camera_target, cam, blur=1.0, netd=0.08, rng=np.random.default_rng(1), ss=2
+    )
     obs = detect_target(frame.temperature_c, cam, target)
     assert obs is not None
-    truth, _ = cam.project(T_ct.apply(outline.corners_target))
+    truth, _ = cam.project(T_camera_target.apply(outline.corners_target))
     d = np.linalg.norm(obs.corners_uv[:, None] - truth[None], axis=2).min(axis=1)
     assert d.max() < 0.15  # sub-pixel corners from undistorted edge-line fits
     cands = pose_candidates(obs, cam, outline, target)
-    best = min(c.T_camera_target.rotation_angle_to(T_ct) for c in cands)
+    best = min(c.T_camera_target.rotation_angle_to(T_camera_target) for c in cands)
     # the true pose (or its half-turn twin for the symmetric target) is among the candidates
-    twin = min(abs(np.pi - c.T_camera_target.rotation_angle_to(T_ct)) for c in cands)
+    twin = min(abs(np.pi - c.T_camera_target.rotation_angle_to(T_camera_target)) for c in cands)
     assert min(best, twin) < np.deg2rad(1.5)
 
 
@@ -41,15 +43,15 @@ def test_edges_unbiased_with_blur_and_warm_gradient() -> None:
     target = default_target()
     cam = small_camera()
     outline = outline_model(target)
-    T_ct = true_extrinsic() @ pose_laser_target(-10.0, 0.0, 0.0, 1.7, 0.0, 0.4)
-    frame = make_thermal(target, T_ct, cam, blur=1.3, ss=2)
+    T_camera_target = true_extrinsic() @ pose_laser_target(-10.0, 0.0, 0.0, 1.7, 0.0, 0.4)
+    frame = make_thermal(target, T_camera_target, cam, blur=1.3, ss=2)
     img = frame.temperature_c.astype(np.float64)
     hot = img > 30
     grad = np.linspace(3.0, -3.0, cam.height)[:, None] * np.ones((1, cam.width))
     img = img + np.where(hot, grad, 0.0)
     obs = detect_target(img, cam, target)
     assert obs is not None
-    truth, _ = cam.project(T_ct.apply(outline.corners_target))
+    truth, _ = cam.project(T_camera_target.apply(outline.corners_target))
     d = np.linalg.norm(obs.corners_uv[:, None] - truth[None], axis=2).min(axis=1)
     assert d.max() < 0.2
 

@@ -117,7 +117,7 @@ class _Pose:
 
     data: PoseData
     assign: tuple[int, int]
-    T_ct0: RigidTransform
+    T_camera_target_init: RigidTransform
     pts: list[Array]  # per wing (n, 3) laser frame
     sig_pts: list[float]
     ends: list[Array]
@@ -254,10 +254,12 @@ class _Problem:
         return 6 + 6 * len(self.poses)
 
     def transforms(
-        self, x: Array, T_cl0: RigidTransform, T_ct0: Sequence[RigidTransform]
+        self, x: Array, T_camera_laser_init: RigidTransform, T_camera_target_init: Sequence[RigidTransform]
     ) -> tuple[RigidTransform, list[RigidTransform]]:
-        T_cl = _perturb(T_cl0, x[:6])
-        return T_cl, [_perturb(T_ct0[k], x[6 + 6 * k : 12 + 6 * k]) for k in range(len(self.poses))]
+        T_camera_laser = _perturb(T_camera_laser_init, x[:6])
+        return T_camera_laser, [
+            _perturb(T_camera_target_init[k], x[6 + 6 * k : 12 + 6 * k]) for k in range(len(self.poses))
+        ]
 
     def _raw(self, k: int, R_cl: Array, t_cl: Array, R_ct: Array, t_ct: Array) -> dict[str, Array]:
         n_c = self.n_t @ R_ct.T
@@ -304,17 +306,27 @@ class _Problem:
         edge = (xyh @ lines.T)[np.arange(xyh.shape[0]), side] * wi
         return {"plane": plane, "end": ends, "edge": edge}
 
-    def pose_residuals(self, k: int, T_cl: RigidTransform, T_ct: RigidTransform) -> dict[str, Array]:
+    def pose_residuals(
+        self, k: int, T_camera_laser: RigidTransform, T_camera_target: RigidTransform
+    ) -> dict[str, Array]:
         """Normalised residuals of pose ``k`` by kind: ``plane``, ``end``, ``edge``."""
-        return self._raw(k, T_cl.R, T_cl.t, T_ct.R, T_ct.t)
+        return self._raw(k, T_camera_laser.R, T_camera_laser.t, T_camera_target.R, T_camera_target.t)
 
-    def residuals(self, x: Array, T_cl0: RigidTransform, T_ct0: Sequence[RigidTransform]) -> Array:
-        R_cl = _rodrigues(x[:3]) @ T_cl0.R
-        t_cl = T_cl0.t + x[3:6]
+    def residuals(
+        self, x: Array, T_camera_laser_init: RigidTransform, T_camera_target_init: Sequence[RigidTransform]
+    ) -> Array:
+        R_cl = _rodrigues(x[:3]) @ T_camera_laser_init.R
+        t_cl = T_camera_laser_init.t + x[3:6]
         out = []
         for k in range(len(self.poses)):
             xk = x[6 + 6 * k : 12 + 6 * k]
-            r = self._raw(k, R_cl, t_cl, _rodrigues(xk[:3]) @ T_ct0[k].R, T_ct0[k].t + xk[3:])
+            r = self._raw(
+                k,
+                R_cl,
+                t_cl,
+                _rodrigues(xk[:3]) @ T_camera_target_init[k].R,
+                T_camera_target_init[k].t + xk[3:],
+            )
             out.extend([r["plane"], r["end"], r["edge"]])
         return np.concatenate(out)
 
@@ -332,16 +344,23 @@ class _Problem:
         return np.concatenate(rows)
 
     def jacobian(
-        self, x: Array, T_cl0: RigidTransform, T_ct0: Sequence[RigidTransform], central: bool = True
+        self,
+        x: Array,
+        T_camera_laser_init: RigidTransform,
+        T_camera_target_init: Sequence[RigidTransform],
+        central: bool = True,
     ) -> Array:
         """Dense Jacobian by grouped differences (each pose's parameters only touch its rows)."""
         h = 1e-6 if central else 1e-7
-        r0 = self.residuals(x, T_cl0, T_ct0)
+        r0 = self.residuals(x, T_camera_laser_init, T_camera_target_init)
 
         def diff(dx: Array) -> Array:
             if central:
-                return (self.residuals(x + dx, T_cl0, T_ct0) - self.residuals(x - dx, T_cl0, T_ct0)) / (2 * h)
-            return (self.residuals(x + dx, T_cl0, T_ct0) - r0) / h
+                return (
+                    self.residuals(x + dx, T_camera_laser_init, T_camera_target_init)
+                    - self.residuals(x - dx, T_camera_laser_init, T_camera_target_init)
+                ) / (2 * h)
+            return (self.residuals(x + dx, T_camera_laser_init, T_camera_target_init) - r0) / h
 
         J = np.zeros((r0.size, self.n_params()))
         rows = []
@@ -412,9 +431,9 @@ def _candidates_of_pose(
         for A_t, E0_t, E1_t in sols:
             src = np.stack([A_l, E_l[0], E_l[1]])
             dst = np.stack([A_t, E0_t, E1_t])
-            T_tl = _kabsch(src, dst)
+            T_target_laser = _kabsch(src, dst)
             for cand in pd.candidates:
-                out.append((cand.T_camera_target @ T_tl, cand, assign))
+                out.append((cand.T_camera_target @ T_target_laser, cand, assign))
     return out
 
 
@@ -483,14 +502,15 @@ def initial_estimate(
 
 def choose_hypotheses(
     poses: Sequence[PoseData],
-    T_cl: RigidTransform,
+    T_camera_laser: RigidTransform,
     camera: CameraModel,
     target: Target,
     outline: OutlineModel,
     config: ExtrinsicsConfig,
 ) -> list[tuple[_Pose, float]]:
-    """Per pose: the image hypothesis and wing assignment that fit best with ``T_cl`` held fixed (the pose's
-    ``T_camera_target`` refined by a small robust least squares), and its normalised RMS residual."""
+    """Per pose: the image hypothesis and wing assignment that fit best with ``T_camera_laser`` held fixed
+    (the pose's ``T_camera_target`` refined by a small robust least squares), and its normalised RMS
+    residual."""
     out: list[tuple[_Pose, float]] = []
     for pd in poses:
         best: tuple[_Pose, float] | None = None
@@ -502,7 +522,7 @@ def choose_hypotheses(
             for assign in ((0, 1), (1, 0)):
                 P = _make_pose(pd, cand, assign, config)
                 prob = _Problem([P], target, outline, camera)
-                r0 = prob.residuals(np.zeros(12), T_cl, [P.T_ct0])
+                r0 = prob.residuals(np.zeros(12), T_camera_laser, [P.T_camera_target_init])
                 trials.append((float(np.sqrt(np.mean(r0 * r0))), P, prob))
             # the wing -> triangle assignment that fits far worse before refinement is not refined
             low = min(t[0] for t in trials)
@@ -511,12 +531,14 @@ def choose_hypotheses(
                     continue
 
                 def fun(xp: Array, prob: _Problem = prob, P: _Pose = P) -> Array:
-                    return prob.residuals(np.concatenate([np.zeros(6), xp]), T_cl, [P.T_ct0])
+                    return prob.residuals(
+                        np.concatenate([np.zeros(6), xp]), T_camera_laser, [P.T_camera_target_init]
+                    )
 
                 sol = least_squares(
                     fun, np.zeros(6), method="trf", loss=config.loss, f_scale=config.f_scale, max_nfev=8
                 )
-                P.T_ct0 = _perturb(P.T_ct0, sol.x)
+                P.T_camera_target_init = _perturb(P.T_camera_target_init, sol.x)
                 r = fun(np.zeros(6))
                 rms = float(np.sqrt(np.mean(r * r)))
                 if best is None or rms < best[1]:
@@ -544,7 +566,7 @@ def _make_pose(pd: PoseData, cand: PoseCandidate, assign: tuple[int, int], confi
     return _Pose(
         data=pd,
         assign=assign,
-        T_ct0=cand.T_camera_target,
+        T_camera_target_init=cand.T_camera_target,
         pts=pts,
         sig_pts=[max(pd.v.wings[w].rms, config.min_range_sigma) for w in range(2)],
         ends=[pd.v.wings[w].end_laser for w in range(2)],
@@ -557,8 +579,8 @@ def _make_pose(pd: PoseData, cand: PoseCandidate, assign: tuple[int, int], confi
 
 @dataclass
 class _Solution:
-    T_cl: RigidTransform
-    T_ct: list[RigidTransform]
+    T_camera_laser: RigidTransform
+    T_camera_target: list[RigidTransform]
     cov: Array
     chi2: float
     dof: int
@@ -566,7 +588,10 @@ class _Solution:
 
 
 def _solve(
-    problem: _Problem, T_cl0: RigidTransform, T_ct0: list[RigidTransform], config: ExtrinsicsConfig
+    problem: _Problem,
+    T_camera_laser_init: RigidTransform,
+    T_camera_target_init: list[RigidTransform],
+    config: ExtrinsicsConfig,
 ) -> _Solution:
     x0 = np.zeros(problem.n_params())
     res = least_squares(
@@ -578,18 +603,18 @@ def _solve(
         tr_solver="lsmr",
         loss=config.loss,
         f_scale=config.f_scale,
-        args=(T_cl0, T_ct0),
+        args=(T_camera_laser_init, T_camera_target_init),
         x_scale="jac",
         xtol=1e-10,
         ftol=1e-10,
         gtol=1e-10,
         max_nfev=60,
     )
-    T_cl, T_ct = problem.transforms(res.x, T_cl0, T_ct0)
+    T_camera_laser, T_camera_target = problem.transforms(res.x, T_camera_laser_init, T_camera_target_init)
     # re-linearise at the solution (x = 0 around it) for the covariance
     z = np.zeros(problem.n_params())
-    r = problem.residuals(z, T_cl, T_ct)
-    J = problem.jacobian(z, T_cl, T_ct)
+    r = problem.residuals(z, T_camera_laser, T_camera_target)
+    J = problem.jacobian(z, T_camera_laser, T_camera_target)
     H = J.T @ J
     dof = max(r.size - problem.n_params(), 1)
     chi2 = float(r @ r)
@@ -598,8 +623,12 @@ def _solve(
     except np.linalg.LinAlgError:
         cov = np.linalg.pinv(H)
     cov = cov * max(1.0, chi2 / dof)
-    per_pose = [problem.pose_residuals(k, T_cl, T_ct[k]) for k in range(len(problem.poses))]
-    return _Solution(T_cl, T_ct, np.asarray(cov[:6, :6], dtype=np.float64), chi2, dof, per_pose)
+    per_pose = [
+        problem.pose_residuals(k, T_camera_laser, T_camera_target[k]) for k in range(len(problem.poses))
+    ]
+    return _Solution(
+        T_camera_laser, T_camera_target, np.asarray(cov[:6, :6], dtype=np.float64), chi2, dof, per_pose
+    )
 
 
 _MOTION_ADVICE = {
@@ -638,7 +667,7 @@ def degeneracy_check(cov: Array, config: ExtrinsicsConfig) -> str | None:
 
 
 def _solve_from(
-    T_cl0: RigidTransform,
+    T_camera_laser_init: RigidTransform,
     poses: Sequence[PoseData],
     camera: CameraModel,
     target: Target,
@@ -648,7 +677,7 @@ def _solve_from(
 ) -> tuple[_Solution, list[_Pose], list[tuple[str, str]]]:
     """Hypotheses per pose, joint solve and outlier-pose rejection from one initial ``T_camera_laser``."""
     work: list[_Pose] = []
-    chosen = choose_hypotheses(poses, T_cl0, camera, target, outline, cfg)
+    chosen = choose_hypotheses(poses, T_camera_laser_init, camera, target, outline, cfg)
     med = float(np.median([r for _, r in chosen])) if chosen else 0.0
     for P, rms in chosen:
         if rms > max(cfg.max_initial_rms, cfg.outlier_factor * 2 * med):
@@ -663,7 +692,7 @@ def _solve_from(
                 "record more poses with the whole target in the image and in the scan"
             )
         problem = _Problem(work, target, outline, camera)
-        sol = _solve(problem, T_cl0, [p.T_ct0 for p in work], cfg)
+        sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
         pose_rms = np.array([np.sqrt(np.mean(np.concatenate(list(r.values())) ** 2)) for r in sol.per_pose])
         limit = max(cfg.outlier_min_rms, cfg.outlier_factor * float(np.median(pose_rms)))
         bad = np.flatnonzero(pose_rms > limit)
@@ -671,14 +700,14 @@ def _solve_from(
             break
         worst = int(bad[np.argmax(pose_rms[bad])])
         rej.append((work[worst].data.label, f"outlier (normalised RMS residual {pose_rms[worst]:.1f})"))
-        T_cl0 = sol.T_cl
+        T_camera_laser_init = sol.T_camera_laser
         for k in range(len(work)):
-            work[k].T_ct0 = sol.T_ct[k]
+            work[k].T_camera_target_init = sol.T_camera_target[k]
         del work[worst]
         sol = None
     if sol is None:
         problem = _Problem(work, target, outline, camera)
-        sol = _solve(problem, T_cl0, [p.T_ct0 for p in work], cfg)
+        sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
     return sol, work, rej
 
 
@@ -715,14 +744,15 @@ def solve_extrinsics(
     if len(runs) > 1:
         other = runs[1][0]
         far = (
-            sol.T_cl.rotation_angle_to(other.T_cl) > np.deg2rad(0.5)
-            or sol.T_cl.translation_distance_to(other.T_cl) > 0.01
+            sol.T_camera_laser.rotation_angle_to(other.T_camera_laser) > np.deg2rad(0.5)
+            or sol.T_camera_laser.translation_distance_to(other.T_camera_laser) > 0.01
         )
         if far and other.chi2 / other.dof < cfg.ambiguity_ratio * sol.chi2 / sol.dof:
-            dz = float(np.linalg.norm(sol.T_cl.t - other.T_cl.t) * 1000.0)
+            dz = float(np.linalg.norm(sol.T_camera_laser.t - other.T_camera_laser.t) * 1000.0)
             raise CalibrationError(
                 "the poses fit two different extrinsics equally well (they differ by "
-                f"{np.rad2deg(sol.T_cl.rotation_angle_to(other.T_cl)):.2f}° and {dz:.0f} mm: the scan height "
+                f"{np.rad2deg(sol.T_camera_laser.rotation_angle_to(other.T_camera_laser)):.2f}° and "
+                f"{dz:.0f} mm: the scan height "
                 "above or below the target's middle is ambiguous when all poses are at one tilt); tilt the "
                 "target about its horizontal axis (lean it towards and away from the sensors) at some poses"
             )
@@ -735,10 +765,10 @@ def solve_extrinsics(
     scale = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
     info_eig = np.linalg.eigvalsh(np.linalg.pinv(scale @ sol.cov @ scale))
     return ExtrinsicsResult(
-        T_camera_laser=sol.T_cl,
+        T_camera_laser=sol.T_camera_laser,
         covariance=sol.cov,
         sigma=sigma,
-        T_camera_target=tuple(sol.T_ct),
+        T_camera_target=tuple(sol.T_camera_target),
         poses_used=tuple(p.data.label for p in work),
         poses_rejected=tuple(rej),
         residuals=_residual_stats(work, sol),
@@ -792,13 +822,13 @@ def cramer_rao_bound(
     cfg = config or ExtrinsicsConfig()
     outline = outline_model(target)
     work = []
-    for pd, T_ct in zip(result.pose_data, T_camera_target_true, strict=True):
-        uv, _ = camera.project(T_ct.apply(outline.corners_target))
+    for pd, T_camera_target in zip(result.pose_data, T_camera_target_true, strict=True):
+        uv, _ = camera.project(T_camera_target.apply(outline.corners_target))
         labels = tuple(int(np.argmin(np.linalg.norm(uv - c, axis=1))) for c in pd.thermal.corners_uv)
         if sorted(labels) != list(range(outline.n_corners)):
             raise CalibrationError("the true target pose does not match the image corners of a pose")
-        cand = PoseCandidate(T_ct, labels, 0.0)
-        assign = _assignment_at(pd, T_ct, T_camera_laser_true, target)
+        cand = PoseCandidate(T_camera_target, labels, 0.0)
+        assign = _assignment_at(pd, T_camera_target, T_camera_laser_true, target)
         work.append(_make_pose(pd, cand, assign, cfg))
     problem = _Problem(work, target, outline, camera)
     z = np.zeros(problem.n_params())
@@ -807,15 +837,15 @@ def cramer_rao_bound(
 
 
 def _assignment_at(
-    pd: PoseData, T_ct: RigidTransform, T_cl: RigidTransform, target: Target
+    pd: PoseData, T_camera_target: RigidTransform, T_camera_laser: RigidTransform, target: Target
 ) -> tuple[int, int]:
-    n_c = target.normals() @ T_ct.R.T
-    d_c = target.plane_offsets() + n_c @ T_ct.t
+    n_c = target.normals() @ T_camera_target.R.T
+    d_c = target.plane_offsets() + n_c @ T_camera_target.t
     cost = []
     for assign in ((0, 1), (1, 0)):
         c = 0.0
         for w in range(2):
-            pc = T_cl.apply(pd.v.wings[w].points_laser)
+            pc = T_camera_laser.apply(pd.v.wings[w].points_laser)
             c += float(np.sum((pc @ n_c[assign[w]] - d_c[assign[w]]) ** 2))
         cost.append(c)
     return (0, 1) if cost[0] <= cost[1] else (1, 0)
