@@ -55,7 +55,10 @@ def test_round_trip_and_full_mapping(tmp_path: Path) -> None:
     assert data["poses_rejected"] == [{"pose": "pose 2", "reason": "no V"}]
     assert data["sigma"]["translation_mm_camera_xyz"] == [0.3, 0.6, 0.1]
     assert data["static_transform_publisher"]["ros1"].startswith("rosrun tf2_ros static_transform_publisher")
-    assert "--frame-id thermal --child-frame-id laser" in data["static_transform_publisher"]["ros2"]
+    assert (
+        "--frame-id thermal_optical_frame --child-frame-id laser"
+        in data["static_transform_publisher"]["ros2"]
+    )
 
 
 def test_any_mapping_with_the_key(tmp_path: Path) -> None:

@@ -30,6 +30,7 @@ from lasertherm.geometry.camera import CameraModel
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics, static_transform_publisher_line
 from lasertherm.io.target_yaml import load_target
+from lasertherm.ros.tf_export import DEFAULT_CAMERA_FRAME, DEFAULT_LASER_FRAME
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
 
 
@@ -109,8 +110,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         default="homography",
         help="NoIR -> thermal mapping (--method noir): plane homography (default) or the paper's affine",
     )
-    p.add_argument("--camera-frame", default="thermal", help="frame name of the camera for TF output")
-    p.add_argument("--laser-frame", default="laser", help="frame name of the laser for TF output")
+    p.add_argument(
+        "--camera-frame",
+        default=None,
+        help="TF frame of the camera (default: the thermal frames' frame_id, else thermal_optical_frame)",
+    )
+    p.add_argument(
+        "--laser-frame",
+        default=None,
+        help="TF frame of the laser (default: the scans' header frame_id, else laser)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -140,6 +149,10 @@ def read_recording(args: argparse.Namespace, needs_noir: bool) -> Recording:
 def run(args: argparse.Namespace) -> int:
     runner, needs_noir = METHODS[args.method]
     rec = read_recording(args, needs_noir)
+    if args.camera_frame is None:
+        args.camera_frame = rec.thermal[0].frame_id or DEFAULT_CAMERA_FRAME
+    if args.laser_frame is None:
+        args.laser_frame = rec.scans[0].frame_id or DEFAULT_LASER_FRAME
     result = runner(rec)
     command = _command_line(args)
     mapping = extrinsics_to_dict(
@@ -193,5 +206,6 @@ def _print_summary(result: ExtrinsicsResult, args: argparse.Namespace) -> None:
         )
     for pose, reason in result.poses_rejected:
         print(f"rejected {pose}: {reason}")
-    print(static_transform_publisher_line(T, args.camera_frame, args.laser_frame, 1))
+    print("ROS 1: " + static_transform_publisher_line(T, args.camera_frame, args.laser_frame, 1))
+    print("ROS 2: " + static_transform_publisher_line(T, args.camera_frame, args.laser_frame, 2))
     print(f"wrote {args.output}")

@@ -25,7 +25,13 @@ from lasertherm import __version__
 from lasertherm.errors import InputError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.files import dump_yaml, load_yaml, write_text_atomic
-from lasertherm.ros.tf_export import ros1_args, ros2_args, static_transform
+from lasertherm.ros.tf_export import (
+    DEFAULT_CAMERA_FRAME,
+    DEFAULT_LASER_FRAME,
+    ros1_args,
+    ros2_args,
+    static_transform,
+)
 
 
 def load_extrinsics(path: str | os.PathLike[str]) -> RigidTransform:
@@ -73,7 +79,10 @@ def _xyz_rpy(T: RigidTransform) -> dict[str, list[float]]:
 
 
 def static_transform_publisher_line(
-    T_camera_laser: RigidTransform, parent: str = "thermal", child: str = "laser", ros: int = 1
+    T_camera_laser: RigidTransform,
+    parent: str = DEFAULT_CAMERA_FRAME,
+    child: str = DEFAULT_LASER_FRAME,
+    ros: int = 1,
 ) -> str:
     """A ready ``static_transform_publisher`` command for the pose of the laser in the camera frame
     (``ros=1``: ``rosrun tf2_ros static_transform_publisher x y z qx qy qz qw parent child``; ``ros=2``: the
@@ -96,8 +105,8 @@ def extrinsics_to_dict(
     method: str = "target",
     command_line: str | None = None,
     extra: dict[str, Any] | None = None,
-    camera_frame: str = "thermal",
-    laser_frame: str = "laser",
+    camera_frame: str = DEFAULT_CAMERA_FRAME,
+    laser_frame: str = DEFAULT_LASER_FRAME,
     date: str | None = None,
 ) -> dict[str, Any]:
     """The full output mapping (see the module doc). ``sigma``: ``[rx, ry, rz]`` degrees about the camera
