@@ -50,7 +50,7 @@ from scipy import ndimage
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from lasertherm.calibration.extrinsics import ExtrinsicsResult
+from lasertherm.calibration.extrinsics import ExtrinsicsResult, PoseData
 from lasertherm.calibration.laser_features import (
     NOMINAL_T_CAMERA_LASER,
     LaserFeatureConfig,
@@ -789,6 +789,7 @@ class NoirPose:
         v: the laser-side V.
         p_laser: (3, 3) laser edge points in left-to-right image order (laser frame, metres).
         uv_thermal: (3, 2) their thermal pixels (after the mapping); NaN rows where dropped.
+        stamp_ns: header stamp of the pose's (averaged) scan, integer ns.
     """
 
     label: str
@@ -798,6 +799,7 @@ class NoirPose:
     v: VObservation
     p_laser: Array
     uv_thermal: Array = field(default_factory=lambda: np.full((3, 2), np.nan))
+    stamp_ns: int = 0
 
 
 def laser_points_left_to_right(v: VObservation, guess: RigidTransform) -> Array:
@@ -830,7 +832,15 @@ def observe_pose(
         raise CalibrationError("target not found in the thermal image")
     nobs = observe_noir_image(noir_gray, noir_camera, cfg)
     perm = match_outlines(_to_xy(noir_camera, nobs.corners_uv), _to_xy(thermal_camera, th.corners_uv))
-    return NoirPose(label, nobs, th, perm, v, laser_points_left_to_right(v, cfg.T_camera_laser_guess))
+    return NoirPose(
+        label,
+        nobs,
+        th,
+        perm,
+        v,
+        laser_points_left_to_right(v, cfg.T_camera_laser_guess),
+        stamp_ns=scan.stamp_ns,
+    )
 
 
 def map_pose(
@@ -1075,6 +1085,12 @@ def to_extrinsics_result(result: NoirResult) -> ExtrinsicsResult:
         residuals=residuals,
         information_eigen=np.asarray(info, dtype=np.float64),
         method="noir",
+        # per pose: the laser V (for the scan figures) and the PnP errors of its pairs (pixels)
+        pose_data=tuple(PoseData(p.label, p.stamp_ns, p.v, p.thermal, ()) for p in result.poses),
+        pose_residuals=tuple(
+            {"pnp_px": np.asarray(pnp.errors_px[result.pair_pose == k], dtype=np.float64)}
+            for k in range(len(result.poses))
+        ),
     )
 
 

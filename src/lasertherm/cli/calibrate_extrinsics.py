@@ -198,7 +198,12 @@ def _print_summary(result: ExtrinsicsResult, args: argparse.Namespace) -> None:
         f"translation {s[3]:.1f} {s[4]:.1f} {s[5]:.1f} mm"
     )
     r = result.residuals
-    if r:
+    if "pnp_rmse_px" in r:
+        print(
+            f"residuals: PnP reprojection RMS {r['pnp_rmse_px']:.3f} px, median {r['pnp_median_px']:.3f} px, "
+            f"max {r['pnp_max_px']:.3f} px ({int(r['pairs_inliers'])} of {int(r['pairs'])} pairs inliers)"
+        )
+    elif r:
         print(
             f"residuals: laser-plane {r.get('laser_plane_rms_mm', float('nan')):.2f} mm, "
             f"edge ends {r.get('laser_end_rms_mm', float('nan')):.2f} mm, "

@@ -55,16 +55,21 @@ def write_extrinsics_figures(
         fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
     paths.append(p1)
-    fig, axes2 = plt.subplots(1, 3, figsize=(10, 3))
-    for ax, kind, title in zip(
-        axes2,
-        ("plane", "end", "edge"),
-        ("laser point to plane", "scan end to edge", "image edge point"),
-        strict=True,
-    ):
-        vals = np.concatenate([r[kind] for r in result.pose_residuals] or [np.zeros(0)])
+    titles = {
+        "plane": "laser point to plane (σ units)",
+        "end": "scan end to edge (σ units)",
+        "edge": "image edge point (σ units)",
+        "pnp_px": "PnP reprojection error (px)",
+    }
+    kinds = [k for k in titles if any(np.size(r.get(k, ())) for r in result.pose_residuals)]
+    fig, axes2 = plt.subplots(1, max(len(kinds), 1), figsize=(3.4 * max(len(kinds), 1), 3), squeeze=False)
+    if not kinds:
+        axes2[0, 0].text(0.5, 0.5, "no residuals", ha="center", va="center")
+        axes2[0, 0].set_axis_off()
+    for ax, kind in zip(axes2[0], kinds, strict=False):
+        vals = np.concatenate([np.asarray(r.get(kind, ()), dtype=np.float64) for r in result.pose_residuals])
         ax.hist(vals, bins=40, color="tab:gray")
-        ax.set_title(f"{title} (σ units)", fontsize=9)
+        ax.set_title(titles[kind], fontsize=9)
     fig.tight_layout()
     p2 = out_dir / "residuals.png"
     with atomic_write(p2, "wb") as fh:
