@@ -31,14 +31,16 @@ COMMAND_MODULES: list[str] = [
 ]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every command (or only the modules named in ``only``, which keeps the
+    start-up of one command from importing the others)."""
     parser = argparse.ArgumentParser(
         prog="lasertherm",
         description="Fuse a 2D laser scanner with a thermal camera: calibrate, fuse, find persons.",
     )
     parser.add_argument("--version", action="version", version=f"lasertherm {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
+    for name in COMMAND_MODULES if only is None else [m for m in COMMAND_MODULES if m in only]:
         try:
             module = importlib.import_module(f"lasertherm.cli.{name}")
         except ModuleNotFoundError as err:
@@ -49,8 +51,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _requested_module(argv: Sequence[str]) -> str | None:
+    """The command module the first positional argument names (``fuse``, ``calibrate-extrinsics`` ...)."""
+    for token in argv:
+        if token.startswith("-"):
+            return None  # an option before the command (--help, --version): build everything
+        name = token.replace("-", "_")
+        return name if name in COMMAND_MODULES else None
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    module = _requested_module(argv)
+    parser = build_parser(None if module is None else [module])
+    if module is not None and module.replace("_", "-") not in _command_names(parser):
+        parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
@@ -64,6 +80,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lasertherm {args.command}: interrupted", file=sys.stderr)
         return 130
     return int(rc or 0)
+
+
+def _command_names(parser: argparse.ArgumentParser) -> set[str]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return set(action.choices)
+    return set()
 
 
 if __name__ == "__main__":
