@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from robust_common import all_finite, camera
 
-from conftest import all_finite, camera
 from lasertherm.calibration.laser_features import NOMINAL_T_CAMERA_LASER, detect_v
 from lasertherm.calibration.target import default_target
 from lasertherm.errors import InputError

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sessions import (
+from robust_sessions import (
     assert_clean_failure,
     assert_no_nan_in,
     carmen_bag,
@@ -489,7 +489,7 @@ def test_fuse_without_camera_file_or_camera_info(
 
 def test_fuse_clocks_an_hour_apart(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """Thermal header stamps one hour after the scans': nothing can be paired."""
-    from sessions import restamped_bag
+    from robust_sessions import restamped_bag
 
     tmp_in = tmp_path / "in"
     tmp_in.mkdir()
@@ -503,7 +503,7 @@ def test_fuse_clocks_an_hour_apart(sim: Any, tmp_path: Path, capsys: Capsys) -> 
 
 def test_fuse_header_stamps_all_zero(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """A driver that leaves header stamps at zero: pairing by header stamp is meaningless."""
-    from sessions import restamped_bag
+    from robust_sessions import restamped_bag
 
     tmp_in = tmp_path / "in"
     tmp_in.mkdir()
@@ -528,7 +528,7 @@ def test_intrinsics_too_few_views(tmp_path: Path, capsys: Capsys) -> None:
 def test_fuse_keeps_the_frames_before_undecodable_ones(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """The thermal stream turns into an unknown encoding after 8 frames: those 8 are fused and kept, the
     rest are reported as skipped (an unusable stream from its first frame is an error, see above)."""
-    from sessions import bag_with_bad_frames
+    from robust_sessions import bag_with_bad_frames
 
     tmp_in = tmp_path / "in"
     tmp_in.mkdir()
@@ -603,7 +603,7 @@ def test_calibrate_with_wrong_intrinsics_refuses(sim: Any, tmp_path: Path, capsy
 def test_fuse_frame_of_another_size_mid_stream(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """Frame 9 of 20 is 300x200: the camera file no longer fits, the run stops with the reason and leaves
     neither detections nor overlay pictures."""
-    from sessions import bag_with_odd_frame
+    from robust_sessions import bag_with_odd_frame
 
     tmp_in = tmp_path / "in"
     tmp_in.mkdir()
@@ -621,7 +621,7 @@ def test_fuse_frame_of_another_size_mid_stream(sim: Any, tmp_path: Path, capsys:
 def test_calibrate_with_dead_pixels(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """A 32FC1 thermal stream with 1 % of its pixels NaN (dead pixels): the calibration works and is right."""
     import yaml
-    from sessions import bag_with_dead_pixels
+    from robust_sessions import bag_with_dead_pixels
 
     from lasertherm.geometry.transforms import RigidTransform
 
@@ -640,7 +640,7 @@ def test_calibrate_with_dead_pixels(sim: Any, tmp_path: Path, capsys: Capsys) ->
 def test_calibrate_when_only_the_laser_sees_the_target(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """The laser sees the V at its still poses but the thermal stream shows an empty room (target not
     heated, or a camera looking elsewhere): no calibration."""
-    from sessions import bag_with_empty_thermal
+    from robust_sessions import bag_with_empty_thermal
 
     tmp_in = tmp_path / "in"
     tmp_in.mkdir()

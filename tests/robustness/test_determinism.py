@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 import yaml
-from sessions import assert_no_nan_in, run_cli
+from robust_sessions import assert_no_nan_in, run_cli
 
 Capsys = pytest.CaptureFixture[str]
 VOLATILE = ("date", "command_line")
@@ -131,8 +131,8 @@ def test_fusion_is_bit_for_bit_repeatable(sim: Any, tmp_path: Path, capsys: Caps
 def test_solve_pnp_is_bit_for_bit_repeatable(tmp_path: Path, capsys: Capsys) -> None:
     """RANSAC over 40 noisy pairs with 6 gross outliers: the same inliers and the same pose every run."""
     import numpy as np
+    from robust_common import T_camera_laser, camera
 
-    from conftest import T_camera_laser, camera
     from lasertherm.io.camera_yaml import save_camera_yaml
 
     cam = camera()

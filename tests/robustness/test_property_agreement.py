@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from sessions import assert_clean_failure, run_cli
+from robust_common import PROPERTY, all_finite
+from robust_sessions import assert_clean_failure, run_cli
 
-from conftest import PROPERTY, all_finite
 from lasertherm.errors import LasertermError
 from lasertherm.evaluation.agreement import bland_altman
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from sessions import storage_file
+from robust_sessions import storage_file
 
 from lasertherm.errors import LasertermError
 from lasertherm.geometry.camera import CameraModel

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from robust_common import PROPERTY, all_finite, assert_one_line
 
-from conftest import PROPERTY, all_finite, assert_one_line
 from lasertherm.errors import LasertermError
 from lasertherm.geometry.camera import camera_from_camera_info
 

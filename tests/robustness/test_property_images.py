@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from robust_common import PROPERTY, all_finite, camera
 
-from conftest import PROPERTY, all_finite, camera
 from lasertherm.calibration.patterns import PatternSpec, detect_grid, normalize_frame
 from lasertherm.errors import LasertermError
 
@@ -103,21 +103,14 @@ def test_detect_grid_finds_finite_grid_or_nothing(img: np.ndarray, pattern: Patt
     assert np.all((det.uv >= -0.5) & (det.uv <= np.array([w - 0.5, h - 0.5])))
 
 
-# Known defect (owner: patterns.py): empty and 2-channel arrays end in a cv2.error.
-_DEFECT_PATTERNS = pytest.mark.xfail(
-    reason="defect: patterns.normalize_frame lets empty/2-channel arrays through to OpenCV (cv2.error)",
-    strict=True,
-)
-
-
 @pytest.mark.parametrize(
     "shape",
     [
-        pytest.param((0, 0), marks=_DEFECT_PATTERNS),
-        pytest.param((0, 5), marks=_DEFECT_PATTERNS),
+        (0, 0),
+        (0, 5),
         (5,),
         (),
-        pytest.param((4, 4, 2), marks=_DEFECT_PATTERNS),
+        (4, 4, 2),
         (2, 3, 4, 5),
     ],
 )
@@ -169,11 +162,6 @@ def test_calibrate_from_bad_frames_raises_documented_errors() -> None:
         calibrate_from_frames(mixed, pattern)
 
 
-@pytest.mark.xfail(
-    reason="defect: intrinsics.calibrate_from_frames indexes arr.shape[1] before checking the frame "
-    "is an image (IndexError / cv2.error)",
-    strict=True,
-)
 @pytest.mark.parametrize("frame", [np.zeros(5), np.zeros(()), np.zeros((0, 0))])
 def test_calibrate_from_frames_that_are_not_images(frame: np.ndarray) -> None:
     from lasertherm.calibration.intrinsics import calibrate_from_frames

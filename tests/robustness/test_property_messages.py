@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
+from robust_common import PROPERTY, all_finite
 
-from conftest import PROPERTY, all_finite
 from lasertherm.errors import LasertermError
 from lasertherm.io.bags import image_array
 from lasertherm.ros.node import scan_from_ros1, thermal_from_ros1

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from robust_common import PROPERTY, T0, T_camera_laser, all_finite, camera, v_scan
 
-from conftest import PROPERTY, T0, T_camera_laser, all_finite, camera, v_scan
 from lasertherm.calibration.target import default_target
 from lasertherm.errors import InputError, LasertermError
 from lasertherm.sensors import LaserScan, ThermalFrame
@@ -229,11 +229,6 @@ def test_fusion_frame_of_another_size_is_a_documented_error(w: int, h: int) -> N
         pipe.process(v_scan(), ThermalFrame(T0, np.full((h, w), 30.0, np.float32)))
 
 
-@pytest.mark.xfail(
-    reason="defect (fusion/projection.py BeamProjector._prepare): a 1-beam scan whose increment is 360° "
-    "ends in a numpy broadcast ValueError (hit[:2] |= widened[-2:])",
-    strict=True,
-)
 def test_fusion_one_beam_full_circle() -> None:
     """Found by test_fusion_never_outputs_nan with more examples: one beam 'covering' 360°."""
     from lasertherm.fusion import FusionPipeline

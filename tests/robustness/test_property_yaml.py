@@ -15,8 +15,8 @@ import pytest
 import yaml
 from hypothesis import given
 from hypothesis import strategies as st
+from robust_common import PROPERTY, all_finite, assert_one_line, camera
 
-from conftest import PROPERTY, all_finite, assert_one_line, camera
 from lasertherm.calibration.target import default_target, target_from_dict
 from lasertherm.errors import LasertermError
 from lasertherm.io.camera_yaml import camera_from_dict, camera_to_dict, load_camera_yaml
@@ -210,7 +210,7 @@ def _extrinsics_module() -> Any:
 
 
 def _extrinsics_dict() -> dict[str, Any]:
-    from conftest import T_camera_laser
+    from robust_common import T_camera_laser
 
     return {"T_camera_laser": T_camera_laser().matrix.tolist(), "method": "target"}
 

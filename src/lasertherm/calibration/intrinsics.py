@@ -497,6 +497,8 @@ def calibrate_from_frames(
     for idx, (name, pixels) in enumerate(frames):
         arr = np.asarray(pixels)
         n_frames += 1
+        if arr.ndim not in (2, 3) or 0 in arr.shape[:2]:
+            raise InputError(f"{name} is not an image (array of shape {arr.shape})")
         fsize = (int(arr.shape[1]), int(arr.shape[0]))
         if size is None:
             size, first_name = fsize, name

@@ -171,6 +171,8 @@ def normalize_frame(pixels: npt.ArrayLike, low_percentile: float = 0.1, high_per
         (H, W) uint8.
     """
     a = np.asarray(pixels)
+    if a.ndim not in (2, 3) or 0 in a.shape[:2] or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
+        raise InputError(f"a frame must be (H, W) or (H, W, 1|3|4) with H, W >= 1, got shape {a.shape}")
     if a.ndim == 3:
         if a.shape[2] == 1:
             a = a[:, :, 0]

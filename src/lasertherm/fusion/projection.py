@@ -149,7 +149,7 @@ class BeamProjector:
             for k in range(5):
                 widened[idx + k] = True
             hit = widened[2:-2]
-            if abs(scan.angle_increment) * a.size >= 2 * np.pi * (1 - 1e-9):  # full circle wraps
+            if a.size >= 2 and abs(scan.angle_increment) * a.size >= 2 * np.pi * (1 - 1e-9):  # wraps
                 hit[:2] |= widened[-2:]
                 hit[-2:] |= widened[:2]
         self._cand = np.flatnonzero(hit).astype(np.intp)
