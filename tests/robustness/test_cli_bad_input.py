@@ -7,6 +7,7 @@ keeps every frame it can fuse. Simulated sessions (lasertherm.sim) and real CARM
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -564,19 +565,17 @@ def test_other_commands_on_bad_input(
     assert_clean_failure(rc, err, command, expect, tmp_path, before)
 
 
-@pytest.mark.xfail(
-    reason="defect (cli/fuse.py): Optris frames decoded with --thermal-encoding lepton-centikelvin read as "
-    "-260 °C; fuse reports 0 persons and a -260 °C hottest target with exit 0 and no warning",
-    strict=True,
-)
 def test_fuse_wrong_thermal_encoding_is_not_silent(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     """Temperatures far outside anything a thermal camera sees indoors point to a wrong --thermal-encoding;
     the tool must say so (a warning or an error), not report an empty room."""
     out = tmp_path / "d.jsonl"
-    _rc, stdout, err = run_cli(
+    rc, _stdout, err = run_cli(
         capsys, *_fuse(sim, sim.fusion_bags["bag"], out, "--thermal-encoding", "lepton-centikelvin")
     )
-    assert "--thermal-encoding" in stdout + err
+    assert rc == 0
+    assert re.search(
+        r"warning: the first thermal frame reads -26\d\.\d °C \(median\); is --thermal-encoding right", err
+    )
 
 
 def test_calibrate_with_wrong_intrinsics_refuses(sim: Any, tmp_path: Path, capsys: Capsys) -> None:

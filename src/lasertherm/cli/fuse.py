@@ -138,6 +138,18 @@ class _StampCheck:
             )
 
 
+def _warn_implausible_temperatures(temperature_c: Any) -> None:
+    """Warn (stderr) when a frame's median lies outside -50..150 °C: most likely a wrong --thermal-encoding
+    (e.g. Optris counts decoded as Lepton centikelvin read as -260 °C)."""
+    t = np.asarray(temperature_c)[np.isfinite(temperature_c)]
+    if t.size and not -50.0 <= float(np.median(t)) <= 150.0:
+        print(
+            f"warning: the first thermal frame reads {float(np.median(t)):.1f} °C (median); "
+            "is --thermal-encoding right for this camera?",
+            file=sys.stderr,
+        )
+
+
 def _scans_ahead(it: Iterator[LaserScan]) -> Iterator[LaserScan | None]:
     yield from it
     while True:
@@ -203,6 +215,8 @@ def fuse_bag(
             with atomic_write(output, "w") as out:
                 for frame in frames_bag.thermal(thermal_topic, thermal_encoding, progress=progress):
                     summary.frames_read += 1
+                    if summary.frames_read == 1:
+                        _warn_implausible_temperatures(frame.temperature_c)
                     stamps.see_frame(frame.stamp_ns)
                     while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
                         stamps.see_scan(pending.stamp_ns)
