@@ -144,3 +144,16 @@ def test_strided_inputs_fisheye() -> None:
     b = solve_pnp(p.copy(), uv.copy(), cam)
     assert np.allclose(a.T_camera_laser.matrix, b.T_camera_laser.matrix)
     assert np.rad2deg(a.T_camera_laser.rotation_angle_to(T)) < 0.3
+
+
+def test_mostly_disagreeing_pairs_are_refused() -> None:
+    """Almost half of the pairs wrong (as with a wrong camera file): the inliers alone would give a
+    confident, wrong pose, so the solve is refused (synthetic)."""
+    rng = np.random.default_rng(5)
+    cam_true = CameraModel(382, 288, np.array([[420.0, 0, 190.0], [0, 420.0, 143.0], [0, 0, 1]]))
+    T = RigidTransform.from_rvec_tvec([1.2, -1.2, 1.2], [0.0, 0.16, 0.0])
+    p_laser = np.stack([rng.uniform(1.0, 4.0, 30), rng.uniform(-1.5, 1.5, 30), rng.uniform(-0.3, 0.3, 30)], 1)
+    uv, _ = cam_true.project(T.apply(p_laser))
+    uv[:14] += rng.uniform(-60, 60, (14, 2))  # almost half the pairs are wrong
+    with pytest.raises(CalibrationError, match="agree with one pose"):
+        solve_pnp(p_laser, uv, cam_true)

@@ -60,6 +60,8 @@ class PnPConfig:
             their RMS spread along it are refused as collinear (degenerate).
         max_sigma_deg, max_sigma_m: a solution whose largest rotation / translation σ exceeds these is
             refused as degenerate geometry.
+        min_inlier_fraction: a pose that fewer than this fraction of the pairs agree with is refused: when
+            most pairs disagree the camera model or the pairs are wrong, and the inliers' σ would hide it.
     """
 
     ransac_px: float = 3.0
@@ -70,6 +72,7 @@ class PnPConfig:
     min_off_line: float = 0.005
     max_sigma_deg: float = 5.0
     max_sigma_m: float = 0.5
+    min_inlier_fraction: float = 0.6
 
 
 @dataclass(frozen=True)
@@ -324,6 +327,13 @@ def solve_pnp(
         raise CalibrationError(
             f"only {int(np.count_nonzero(inliers))} of {n} point pairs agree with one pose within "
             f"{cfg.ransac_px} px; check the pairs or raise --ransac-px"
+        )
+    n_in = int(np.count_nonzero(inliers))
+    if n_in < cfg.min_inlier_fraction * n:
+        raise CalibrationError(
+            f"only {n_in} of {n} point pairs ({n_in / n:.0%}) agree with one pose within {cfg.ransac_px} px; "
+            "with this many outliers the camera file (intrinsics, distortion, image size) or the pairs are "
+            "wrong — check them"
         )
     T = RigidTransform.from_rvec_tvec(rvec, tvec)
     if not np.all(T.apply(P[inliers])[:, 2] > 0):
