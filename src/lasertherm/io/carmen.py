@@ -22,7 +22,8 @@ def read_flaser(
     path: str | os.PathLike[str], fov_rad: float = np.pi, max_range: float = 50.0, frame_id: str = "laser"
 ) -> Iterator[LaserScan]:
     """Yield the ``FLASER`` scans of a CARMEN log as :class:`LaserScan` (beam spacing ``fov / (n - 1)``,
-    from ``-fov / 2``); lines that cannot be parsed raise :class:`InputError` with the line number."""
+    from ``-fov / 2``). Readings at or beyond ``max_range`` (CARMEN's "no return") become ``+Inf``.
+    Lines that cannot be parsed raise :class:`InputError` with the line number."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"CARMEN log {str(p)!r} does not exist; check the path")
@@ -42,6 +43,9 @@ def read_flaser(
                     raise InputError(f"CARMEN log {str(p)!r} line {lineno}: malformed FLASER line") from err
                 if ranges.size != n or n < 2:
                     raise InputError(f"CARMEN log {str(p)!r} line {lineno}: FLASER has fewer ranges than n")
+                # CARMEN writes "no return" as the scanner's maximum reading (50 m, or more for some
+                # loggers): REP-117 calls that +Inf, not a point at that distance
+                ranges[ranges >= max_range] = np.inf
                 inc = fov_rad / (n - 1)
                 yield LaserScan(
                     stamp_ns=stamp_ns,
