@@ -577,13 +577,17 @@ def _extrinsics_for_fusion(ctx: _Context, rec: StageRecord) -> Path:
     return Path(truth.truth_yaml)
 
 
-def stage_fuse(ctx: _Context, rec: StageRecord) -> None:
+def _run_fuse(
+    ctx: _Context, rec: StageRecord, session: str, what: str, out_name: str
+) -> tuple[Any, Path, Path, Path, Path, list[dict[str, Any]]]:
+    """Run ``lasertherm fuse`` on a simulated session's bag; returns ``(files, camera, extrinsics, out,
+    overlay_dir, rows)`` with the JSONL rows read back."""
     if not command_available("fuse"):
         raise _StageMissingError("the fuse command is not in this build")
-    files = _need(ctx, "fusion", "persons bag")
+    files = _need(ctx, session, what)
     camera = _thermal_camera(ctx, rec)
     extrinsics = _extrinsics_for_fusion(ctx, rec)
-    out = ctx.fresh(ctx.out / "fusion")
+    out = ctx.fresh(ctx.out / out_name)
     detections = out / "detections.jsonl"
     overlay_dir = out / "overlays"
     argv = [
@@ -593,6 +597,11 @@ def stage_fuse(ctx: _Context, rec: StageRecord) -> None:
     ctx.cli(rec, argv)
     rec.outputs.update({"detections": detections, "overlay_dir": overlay_dir})
     rows = [json.loads(line) for line in detections.read_text(encoding="utf-8").splitlines() if line.strip()]
+    return files, camera, extrinsics, out, overlay_dir, rows
+
+
+def stage_fuse(ctx: _Context, rec: StageRecord) -> None:
+    files, camera, extrinsics, out, overlay_dir, rows = _run_fuse(ctx, rec, "fusion", "persons bag", "fusion")
     truth_rows = _read_truth_csv(Path(files.truth_csv))
     pairs = _join_truth(rows, truth_rows)
     ctx.data["fusion"] = {
@@ -622,21 +631,9 @@ def stage_fuse(ctx: _Context, rec: StageRecord) -> None:
 
 def stage_fuse_radiator(ctx: _Context, rec: StageRecord) -> None:
     """fuse on the empty room with the 55 °C radiator: the hottest object, and no person may be reported."""
-    if not command_available("fuse"):
-        raise _StageMissingError("the fuse command is not in this build")
-    files = _need(ctx, "radiator", "radiator-only bag")
-    camera = _thermal_camera(ctx, rec)
-    extrinsics = _extrinsics_for_fusion(ctx, rec)
-    out = ctx.fresh(ctx.out / "fusion_radiator")
-    detections = out / "detections.jsonl"
-    overlay_dir = out / "overlays"
-    argv = [
-        "fuse", str(files.bag), "--camera", str(camera), "--extrinsics", str(extrinsics),
-        "-o", str(detections), "--overlay-dir", str(overlay_dir),
-    ]  # fmt: skip
-    ctx.cli(rec, argv)
-    rec.outputs.update({"detections": detections, "overlay_dir": overlay_dir})
-    rows = [json.loads(line) for line in detections.read_text(encoding="utf-8").splitlines() if line.strip()]
+    _files, _camera, _extrinsics, _out, overlay_dir, rows = _run_fuse(
+        ctx, rec, "radiator", "radiator-only bag", "fusion_radiator"
+    )
     hottest = [r["hottest"] for r in rows if r.get("hottest")]
     ctx.data["fusion_radiator"] = {"detections": rows, "overlays": _pngs(overlay_dir), "hottest": hottest}
     ctx.numbers["radiator_frames"] = float(len(rows))
