@@ -145,8 +145,8 @@ def test_intrinsics_numbers_are_the_printed_ones(
     demo: DemoResult, page: str, key: str, sim_key: str, truth_file: str
 ) -> None:
     st = demo.stage(key)
-    if st.status != "ok":
-        pytest.skip(f"intrinsics stage {st.status}: {st.message}")
+    # every module is in this build: a stage that did not run is a failure, not a skip
+    assert st.status == "ok", f"intrinsics stage {st.status}: {st.message}"
     sec = text_of(section(page, "intrinsics"))
     (rms,) = printed(demo, key, r"RMS reprojection error: ([0-9.]+) px")
     assert f"{rms} px" in sec
@@ -188,8 +188,8 @@ def _rotation_deg(A: np.ndarray, B: np.ndarray) -> float:
 @pytest.mark.parametrize("method", ["target", "noir"])
 def test_extrinsics_numbers_are_the_written_ones(demo: DemoResult, page: str, method: str) -> None:
     st = demo.stage(f"extrinsics_{method}")
-    if st.status != "ok":
-        pytest.skip(f"extrinsics {method} stage {st.status}: {st.message}")
+    # every module is in this build: a stage that did not run is a failure, not a skip
+    assert st.status == "ok", f"extrinsics {method} stage {st.status}: {st.message}"
     out = yaml.safe_load(st.outputs["extrinsics_yaml"].read_text())
     T = np.asarray(out["T_camera_laser"], dtype=float)
     sec = text_of(section(page, f"extrinsics-{method}"))
@@ -216,8 +216,8 @@ def _truth_rows(path: Path) -> list[dict[str, Any]]:
 
 def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> None:
     st = demo.stage("fuse")
-    if st.status != "ok":
-        pytest.skip(f"fuse stage {st.status}: {st.message}")
+    # every module is in this build: a stage that did not run is a failure, not a skip
+    assert st.status == "ok", f"fuse stage {st.status}: {st.message}"
     sec_html = section(page, "fusion")
     sec = text_of(sec_html)
     (blind,) = printed(demo, "fuse", r"blind zone: nearer than ([0-9.]+) m")
@@ -246,8 +246,8 @@ def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> Non
 
 def test_agreement_numbers_are_the_printed_ones(demo: DemoResult, page: str) -> None:
     st = demo.stage("agreement")
-    if st.status != "ok":
-        pytest.skip(f"agreement stage {st.status}: {st.message}")
+    # every module is in this build: a stage that did not run is a failure, not a skip
+    assert st.status == "ok", f"agreement stage {st.status}: {st.message}"
     (bias,) = printed(demo, "agreement", r"bias\s+([-+][0-9.]+)")
     (lo,) = printed(demo, "agreement", r"LoA low\s+([-+][0-9.]+)")
     (hi,) = printed(demo, "agreement", r"LoA high\s+([-+][0-9.]+)")
