@@ -135,3 +135,29 @@ def test_target_that_is_not_a_v_is_refused_before_reading(
     err = capsys.readouterr().err.strip()
     assert rc == 2 and not out.exists()
     assert len(err.splitlines()) == 1 and "3 triangle(s)" in err and "two triangles" in err
+
+
+def test_guess_file_is_used_and_checked_first(
+    good_bag: tuple[Path, Path, Path, RigidTransform], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--guess`` takes any YAML with T_camera_laser (here the simulator's truth file, 3° off); a broken
+    guess file fails with one line before the bag is read, and writes nothing."""
+    bag, cam, target, T_true = good_bag
+    rough = RigidTransform.from_rvec_tvec([0.0, np.deg2rad(3.0), 0.0], [0.02, 0.0, 0.0]) @ T_true
+    guess = tmp_path / "guess.yaml"
+    guess.write_text(yaml.safe_dump({"T_camera_laser": rough.matrix.tolist()}))
+    out = tmp_path / "extrinsics.yaml"
+    base = ["calibrate-extrinsics", str(bag), "--camera", str(cam), "--target", str(target), "-o", str(out)]
+    assert main([*base, "--guess", str(guess)]) == 0
+    T = load_extrinsics(out)
+    assert np.rad2deg(T.rotation_angle_to(T_true)) < 0.3
+    assert "--guess" in yaml.safe_load(out.read_text())["command_line"]
+    out.unlink()
+    capsys.readouterr()
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("T_camera_laser: [[1, 0], [0, 1]]\n")
+    assert main([*base, "--guess", str(broken)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "T_camera_laser" in err
+    assert len(err.splitlines()) == 1
+    assert not out.exists()

@@ -22,13 +22,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lasertherm.calibration.extrinsics import ExtrinsicsResult, calibrate_target
+from lasertherm.calibration.extrinsics import ExtrinsicsConfig, ExtrinsicsResult, calibrate_target
+from lasertherm.calibration.laser_features import NOMINAL_T_CAMERA_LASER
 from lasertherm.calibration.target import Target
 from lasertherm.calibration.thermal_target import outline_model
 from lasertherm.errors import CalibrationError, InputError
 from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.camera_yaml import load_camera_yaml
-from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics, static_transform_publisher_line
+from lasertherm.io.extrinsics_yaml import (
+    extrinsics_to_dict,
+    load_extrinsics,
+    save_extrinsics,
+    static_transform_publisher_line,
+)
 from lasertherm.io.target_yaml import load_target
 from lasertherm.ros.tf_export import DEFAULT_CAMERA_FRAME, DEFAULT_LASER_FRAME
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
@@ -46,8 +53,16 @@ class Recording:
     noir: list[Image] | None = None
 
 
+def _guess(rec: Recording) -> RigidTransform:
+    """The rough mount that gates the beams to the camera's view and orders the scan's end points: the
+    ``--guess`` file's ``T_camera_laser``, else the nominal mount (camera looking along laser +x)."""
+    path = getattr(rec.args, "guess", None)
+    return NOMINAL_T_CAMERA_LASER if path is None else load_extrinsics(path)
+
+
 def _run_target(rec: Recording) -> ExtrinsicsResult:
-    return calibrate_target(rec.scans, rec.thermal, rec.camera, rec.target)
+    config = ExtrinsicsConfig(T_camera_laser_guess=_guess(rec))
+    return calibrate_target(rec.scans, rec.thermal, rec.camera, rec.target, config)
 
 
 def _run_noir(rec: Recording) -> ExtrinsicsResult:
@@ -70,7 +85,9 @@ def _run_noir(rec: Recording) -> ExtrinsicsResult:
         rec.camera,
         noir_camera,
         rec.target,
-        noir_mod.NoirConfig(mapping=getattr(rec.args, "noir_mapping", "homography")),
+        noir_mod.NoirConfig(
+            mapping=getattr(rec.args, "noir_mapping", "homography"), T_camera_laser_guess=_guess(rec)
+        ),
     )
     return result
 
@@ -111,6 +128,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="NoIR -> thermal mapping (--method noir): plane homography (default) or the paper's affine",
     )
     p.add_argument(
+        "--guess",
+        metavar="EXTRINSICS.yaml",
+        default=None,
+        help="rough T_camera_laser of the mount (any YAML with that key; a few degrees and centimetres are "
+        "enough); default: camera looking along the laser's +x axis. Needed for cameras mounted sideways, "
+        "tilted or upside down",
+    )
+    p.add_argument(
         "--camera-frame",
         default=None,
         help="TF frame of the camera (default: the thermal frames' frame_id, else thermal_optical_frame)",
@@ -148,6 +173,8 @@ def read_recording(args: argparse.Namespace, needs_noir: bool) -> Recording:
 
 def run(args: argparse.Namespace) -> int:
     runner, needs_noir = METHODS[args.method]
+    if getattr(args, "guess", None):
+        load_extrinsics(args.guess)  # a broken --guess file fails before the bag is read
     rec = read_recording(args, needs_noir)
     if args.camera_frame is None:
         args.camera_frame = rec.thermal[0].frame_id or DEFAULT_CAMERA_FRAME
@@ -184,6 +211,8 @@ def _command_line(args: argparse.Namespace) -> str:
         parts += ["--report", args.report]
     if args.noir_camera:
         parts += ["--noir-camera", args.noir_camera, "--noir-topic", args.noir_topic]
+    if getattr(args, "guess", None):
+        parts += ["--guess", args.guess]
     return " ".join(shlex.quote(str(a)) for a in parts)
 
 
