@@ -8,6 +8,7 @@ the smallest ``t > EPS`` of a hit (``+inf`` for a miss) and ``material`` (M,) th
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -24,17 +25,18 @@ def _miss(m: int) -> tuple[Array, IntArray]:
     return np.full(m, np.inf), np.full(m, -1, dtype=np.int64)
 
 
-class Primitive:
-    """Base class: a surface with a material index."""
+class Primitive(abc.ABC):
+    """Abstract base: a surface with a material index."""
 
     material: int = 0
 
-    def intersect(self, o: Array, d: Array) -> tuple[Array, IntArray]:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abc.abstractmethod
+    def intersect(self, o: Array, d: Array) -> tuple[Array, IntArray]:
+        """``(t, material)`` of the first hit of each ray (see the module docstring)."""
 
-    def bounds(self) -> tuple[Array, Array]:  # pragma: no cover - interface
+    @abc.abstractmethod
+    def bounds(self) -> tuple[Array, Array]:
         """Axis-aligned bounding box ``(lo, hi)`` of the primitive, world frame."""
-        raise NotImplementedError
 
 
 @dataclass
