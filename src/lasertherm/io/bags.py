@@ -49,8 +49,12 @@ _DTYPES: dict[str, tuple[Any, int]] = {
 }
 
 
-def _stamp_ns(header: Any) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+def header_stamp_ns(header: Any) -> int:
+    """Integer ns of a header stamp: rosbags / ROS 2 (``sec``, ``nanosec``) or rospy (``secs``, ``nsecs``)."""
+    st = header.stamp
+    if hasattr(st, "secs"):
+        return int(st.secs) * 1_000_000_000 + int(st.nsecs)
+    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 
 
 def image_array(msg: Any) -> tuple[npt.NDArray[Any], str]:
@@ -299,7 +303,7 @@ class BagReader:
                 self.skipped.append(f"{topic}: frame {k} skipped ({err})")
                 continue
             n_ok += 1
-            yield ThermalFrame(_stamp_ns(msg.header), temps, str(msg.header.frame_id))
+            yield ThermalFrame(header_stamp_ns(msg.header), temps, str(msg.header.frame_id))
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
         """Images of ``topic`` as :class:`Image` (pixels as stored, no temperature conversion)."""
@@ -313,7 +317,7 @@ class BagReader:
                 self.skipped.append(f"{topic}: image {k} skipped ({err})")
                 continue
             n_ok += 1
-            yield Image(_stamp_ns(msg.header), arr, enc, str(msg.header.frame_id))
+            yield Image(header_stamp_ns(msg.header), arr, enc, str(msg.header.frame_id))
 
     def image_encoding(self, topic: str) -> str | None:
         """Encoding of the first message of an image topic (None if it has no messages)."""
@@ -379,9 +383,9 @@ def open_bag(path: str | os.PathLike[str]) -> BagReader:
 
 
 def scan_from_msg(msg: Any) -> LaserScan:
-    """A :class:`LaserScan` from a deserialised ``sensor_msgs/LaserScan``."""
+    """A :class:`LaserScan` from a ``sensor_msgs/LaserScan`` (rosbags, ROS 2 or rospy message)."""
     return LaserScan(
-        stamp_ns=_stamp_ns(msg.header),
+        stamp_ns=header_stamp_ns(msg.header),
         angle_min=float(msg.angle_min),
         angle_increment=float(msg.angle_increment),
         ranges=np.asarray(msg.ranges, dtype=np.float64),

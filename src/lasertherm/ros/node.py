@@ -233,21 +233,17 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
 
 def stamp_ns(header: Any) -> int:
     """Integer nanoseconds of a ROS 1 header stamp (``secs``, ``nsecs``)."""
-    return int(header.stamp.secs) * 1_000_000_000 + int(header.stamp.nsecs)
+    from lasertherm.io.bags import header_stamp_ns
+
+    return header_stamp_ns(header)
 
 
 def scan_from_ros1(msg: Any) -> LaserScan:
-    """A :class:`LaserScan` from a ROS 1 ``sensor_msgs/LaserScan`` (ranges kept as they come, REP-117)."""
-    return LaserScan(
-        stamp_ns=stamp_ns(msg.header),
-        angle_min=float(msg.angle_min),
-        angle_increment=float(msg.angle_increment),
-        ranges=np.asarray(msg.ranges, dtype=np.float64),
-        intensities=np.asarray(msg.intensities, dtype=np.float64),
-        range_min=float(msg.range_min),
-        range_max=float(msg.range_max),
-        frame_id=str(msg.header.frame_id),
-    )
+    """A :class:`LaserScan` from a ROS 1 ``sensor_msgs/LaserScan`` (ranges kept as they come, REP-117);
+    the same conversion as for bag messages."""
+    from lasertherm.io.bags import scan_from_msg
+
+    return scan_from_msg(msg)
 
 
 def image_pixels_ros1(msg: Any) -> tuple[npt.NDArray[Any], str]:
