@@ -65,6 +65,7 @@ from lasertherm.calibration.thermal_target import (
     ThermalTargetConfig,
     detect_target,
     join_plates,
+    quad_from_hull,
 )
 from lasertherm.errors import CalibrationError, InputError
 from lasertherm.geometry.camera import CameraModel
@@ -329,20 +330,6 @@ def _inside_polygon(xy: Array, poly: Array, margin: float) -> BoolArray:
     return ok
 
 
-def _quad_from_hull(points: Array) -> Array | None:
-    hull = cv2.convexHull(points.astype(np.int32))
-    peri = cv2.arcLength(hull, True)
-    for frac in (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.1):
-        approx = cv2.approxPolyDP(hull, frac * peri, True)
-        if len(approx) == 4:
-            q = approx.reshape(4, 2).astype(np.float64)
-            area = 0.5 * np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1])
-            return q if area < 0 else q[::-1].copy()
-        if len(approx) < 4:
-            return None
-    return None
-
-
 def _rough_outline(
     painted: Array, keep: npt.NDArray[np.bool_], min_area_px: float, rng: np.random.Generator
 ) -> Array | None:
@@ -370,7 +357,7 @@ def _rough_outline(
     contours, _ = cv2.findContours(joined, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     big = max(cv2.contourArea(c) for c in contours)
     c = np.concatenate([c.reshape(-1, 2) for c in contours if cv2.contourArea(c) >= 0.2 * big])
-    quad = _quad_from_hull(c)
+    quad = quad_from_hull(c)
     if quad is None:
         return None
     pts = c[keep[c[:, 1], c[:, 0]]].astype(np.float64)

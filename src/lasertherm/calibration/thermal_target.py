@@ -230,14 +230,10 @@ def join_plates(
     return out
 
 
-def _rough_quad(mask: npt.NDArray[np.uint8]) -> Array | None:
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
-        return None
-    big = max(cv2.contourArea(c) for c in contours)
-    # the plates of a V with a slit are separate contours: the outline is the hull of all large ones
-    c = np.concatenate([c for c in contours if cv2.contourArea(c) >= 0.2 * big])
-    hull = cv2.convexHull(c)
+def quad_from_hull(points: npt.ArrayLike) -> Array | None:
+    """(4, 2) corners of the convex hull of ``points`` (pixels) simplified to a quadrilateral, counter-
+    clockwise as displayed (v down); None if the hull is not close to a quadrilateral."""
+    hull = cv2.convexHull(np.asarray(points).astype(np.int32))
     peri = cv2.arcLength(hull, True)
     for frac in (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.1):
         approx = cv2.approxPolyDP(hull, frac * peri, True)
@@ -249,6 +245,16 @@ def _rough_quad(mask: npt.NDArray[np.uint8]) -> Array | None:
         if len(approx) < 4:
             return None
     return None
+
+
+def _rough_quad(mask: npt.NDArray[np.uint8]) -> Array | None:
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    big = max(cv2.contourArea(c) for c in contours)
+    # the plates of a V with a slit are separate contours: the outline is the hull of all large ones
+    c = np.concatenate([c for c in contours if cv2.contourArea(c) >= 0.2 * big])
+    return quad_from_hull(c)
 
 
 def _clean_step(
