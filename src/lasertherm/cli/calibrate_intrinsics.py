@@ -36,11 +36,15 @@ def iter_source_frames(
     topic: str = "/thermal/image_raw",
     thermal: ThermalEncoding | None = None,
     progress: bool = False,
+    on_warning: Callable[[str], None] | None = None,
 ) -> Iterator[tuple[str, npt.NDArray[Any]]]:
     """``(name, pixels)`` of every frame of a bag topic or an image folder / glob / file, in order.
 
     Bag thermal topics (``mono16``/``16UC1``/``32FC1``) give °C (decoded with ``thermal``); other bag image
     topics and image files give their pixels as stored (8/16 bit; the detector stretches each frame).
+    A damaged bag is read as far as it goes: once its frames are read, ``on_warning`` gets each note of
+    what was skipped (the bag reader's ``skipped``: cut off, undecodable messages), as the other commands
+    print them.
     """
     from lasertherm.io.images import is_image_source, iter_images
 
@@ -64,6 +68,9 @@ def iter_source_frames(
         else:
             for img in bag.images(topic, progress=progress):
                 yield f"{topic}@{img.stamp_ns * 1e-9:.3f}", np.asarray(img.pixels)
+        if on_warning is not None:
+            for reason in dict.fromkeys(bag.skipped):
+                on_warning(reason)
 
 
 def calibrate_source(
@@ -78,11 +85,13 @@ def calibrate_source(
     progress: bool = False,
     camera_name: str = "camera",
     on_frame: Callable[[int, bool], None] | None = None,
+    on_warning: Callable[[str], None] | None = None,
 ) -> IntrinsicsResult:
     """Calibrate from a bag topic or an image folder / glob (what the command does, without output).
 
-    ``on_frame(frame_index, found)`` is called after each frame (progress, per-frame detection record)."""
-    frames = iter_source_frames(source, topic, thermal, progress)
+    ``on_frame(frame_index, found)`` is called after each frame (progress, per-frame detection record);
+    ``on_warning(note)`` for each part of a damaged bag that could not be read (before the solve)."""
+    frames = iter_source_frames(source, topic, thermal, progress, on_warning)
     return calibrate_from_frames(
         frames,
         pattern,
@@ -159,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
         keep_frames=args.report is not None,
         progress=not args.quiet and sys.stderr.isatty(),
         camera_name=args.camera_name,
+        on_warning=lambda reason: print(f"warning: {reason}", file=sys.stderr),
     )
     command_line = _command_line(args)
     save_camera_yaml(result.camera, args.output, comment=header_comment(result, command_line))
