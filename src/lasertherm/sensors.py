@@ -224,3 +224,75 @@ def decode_thermal(
     raise EncodingError(
         f"image encoding {encoding!r} carries no temperature; thermal frames must be mono16, 16UC1 or 32FC1"
     )
+
+
+@dataclass(frozen=True)
+class MultiEchoScan:
+    """A multi-echo scan (``sensor_msgs/MultiEchoLaserScan`` without ROS): up to E echoes per beam.
+
+    Attributes:
+        stamp_ns, angle_min, angle_increment, range_min, range_max, frame_id: as :class:`LaserScan`.
+        ranges: (N, E) metres, NaN where a beam has fewer than E echoes (echoes in the order received).
+        intensities: (N, E) or (N, 0), zeros/NaN where no echo.
+    """
+
+    stamp_ns: int
+    angle_min: float
+    angle_increment: float
+    ranges: FloatArray
+    intensities: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    range_min: float = 0.0
+    range_max: float = float("inf")
+    frame_id: str = "laser"
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.ranges, dtype=np.float64)
+        if r.ndim == 1:
+            r = r[:, None]
+        if r.ndim != 2 or r.shape[0] == 0:
+            raise InputError(f"multi-echo scan ranges must be (beams, echoes), got shape {r.shape}")
+        inten = np.asarray(self.intensities, dtype=np.float64)
+        if inten.size == 0:
+            inten = np.zeros((r.shape[0], 0))
+        elif inten.ndim == 1:
+            inten = inten[:, None]
+        if inten.shape[1] and inten.shape != r.shape:
+            raise InputError(f"multi-echo scan has ranges {r.shape} but intensities {inten.shape}")
+        object.__setattr__(self, "ranges", r)
+        object.__setattr__(self, "intensities", inten)
+        object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
+
+    @property
+    def n_beams(self) -> int:
+        return int(self.ranges.shape[0])
+
+    def solid_echo(self, min_relative_intensity: float = 0.0) -> LaserScan:
+        """A :class:`LaserScan` with, per beam, the echo most likely on a solid surface: the **last** valid
+        echo (smoke, dust and glass give the early ones) whose intensity is at least
+        ``min_relative_intensity`` times the beam's strongest echo (0: the last valid echo)."""
+        r = self.ranges
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max)
+            if self.intensities.shape[1] and min_relative_intensity > 0:
+                inten = np.where(ok, np.nan_to_num(self.intensities), 0.0)
+                ok &= inten >= min_relative_intensity * inten.max(axis=1, keepdims=True)
+        cols = np.arange(r.shape[1])
+        last = np.where(ok, cols[None, :], -1).max(axis=1)
+        rows = np.arange(r.shape[0])
+        pick = np.maximum(last, 0)
+        ranges = np.where(last >= 0, r[rows, pick], np.inf)
+        inten_out = (
+            np.where(last >= 0, self.intensities[rows, pick], 0.0)
+            if self.intensities.shape[1]
+            else np.zeros(0)
+        )
+        return LaserScan(
+            stamp_ns=self.stamp_ns,
+            angle_min=self.angle_min,
+            angle_increment=self.angle_increment,
+            ranges=ranges,
+            intensities=np.nan_to_num(inten_out),
+            range_min=self.range_min,
+            range_max=self.range_max,
+            frame_id=self.frame_id,
+        )

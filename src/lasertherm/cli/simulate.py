@@ -87,7 +87,11 @@ def simulate_dataset(args: argparse.Namespace, progress: bool = True) -> list[Si
                 ),
             )
         )
-    if kind in ("fusion", "all"):
+    if getattr(args, "smoke", None) is not None:
+        if kind != "fusion":
+            raise InputError("--smoke applies to 'simulate fusion'")
+        jobs += _smoke_jobs(rig, args, progress)
+    elif kind in ("fusion", "all"):
         scenarios = ["persons", "radiator_only", "multi"] if args.scenario == "all" else [args.scenario]
         for sc in scenarios:
             jobs.append(
@@ -128,6 +132,22 @@ def simulate_dataset(args: argparse.Namespace, progress: bool = True) -> list[Si
     return results
 
 
+def _smoke_jobs(rig: Any, args: argparse.Namespace, progress: bool) -> list[tuple[str, Any]]:
+    """Fusion sessions in smoke (``--smoke``): the scenario names map to lasertherm.sim.smoke's."""
+    from lasertherm.sim.smoke import parse_smoke, simulate_smoke
+
+    spec = parse_smoke(args.smoke)
+    names = {"persons": "walk", "multi": "multi", "radiator_only": "empty", "lying": "lying"}
+    wanted = ["walk", "lying", "multi", "empty"] if args.scenario == "all" else [names[args.scenario]]
+    return [
+        (
+            f"smoke_{spec.name}_{sc}",
+            lambda sc=sc: simulate_smoke(rig, spec, scenario=sc, seed=args.seed, progress=progress),
+        )
+        for sc in wanted
+    ]
+
+
 def _note(session: Session) -> str:
     if session.kind == "extrinsics":
         return f"{len(session.truth['poses'])} still poses"
@@ -135,6 +155,15 @@ def _note(session: Session) -> str:
         views = session.truth["views"]
         return f"{len(views)} views, {sum(v['fully_visible'] for v in views)} fully visible"
     rows = session.truth_rows
+    smoke = session.truth.get("smoke")
+    if smoke is not None:
+        v = [row["visibility_m"] for row in rows]
+        prefix = f"smoke {smoke['name']} (visibility {min(v):.1f}-{max(v):.1f} m), "
+        return prefix + _note_persons(rows)
+    return _note_persons(rows)
+
+
+def _note_persons(rows: list[dict[str, Any]]) -> str:
     r = np.array([row["nearest_range_m"] for row in rows], dtype=float)
     if np.all(np.isnan(r)):
         return "no person in view"
@@ -173,9 +202,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--camera", choices=("thermal", "noir", "both"), default="both", help="intrinsics camera")
     p.add_argument(
         "--scenario",
-        choices=("persons", "radiator_only", "multi", "all"),
+        choices=("persons", "radiator_only", "multi", "lying", "all"),
         default="all",
-        help="fusion scenario (default all)",
+        help="fusion scenario (default all; lying: with --smoke, a person lying on the floor too)",
+    )
+    p.add_argument(
+        "--smoke",
+        metavar="DENSITY",
+        help="fusion in smoke: light, medium, dense or a visibility in metres (docs/simulator.md)",
     )
     p.add_argument(
         "--range-sigma", type=float, default=0.008, help="laser range noise, metres (default 0.008)"

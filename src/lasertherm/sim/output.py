@@ -55,10 +55,17 @@ def truth_csv_text(rows: list[dict[str, Any]]) -> str:
     """CSV text of fusion truth rows (``nan`` where no person is in view)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(TRUTH_CSV_COLUMNS)
+    # extra scalar columns of a session (e.g. visibility_m in smoke) follow the fixed ones
+    extra = [
+        k
+        for k, v in (rows[0] if rows else {}).items()
+        if k not in TRUTH_CSV_COLUMNS and isinstance(v, int | float)
+    ]
+    columns = TRUTH_CSV_COLUMNS + extra
+    w.writerow(columns)
     for r in rows:
         out = []
-        for c in TRUTH_CSV_COLUMNS:
+        for c in columns:
             v = r.get(c, "")
             if isinstance(v, float):
                 out.append("nan" if math.isnan(v) else repr(v))

@@ -285,6 +285,18 @@ class CameraRenderer:
         self._supersample(values, _edge_mask(label) & near, dynamic, label, supersample)
         return values
 
+    def depth(self, dynamic: Sequence[Primitive] = ()) -> Array:
+        """(h, w) distance (m) from the camera centre to the surface seen at each pixel centre (``inf``:
+        nothing): the path length of smoke between camera and surface (:mod:`lasertherm.sim.smoke`)."""
+        h, w = self.camera.height, self.camera.width
+        t = self.static_view.hits.t.copy()
+        for prim in dynamic:
+            idx = self._dynamic_pixels([prim])
+            idx = np.arange(h * w) if idx is None else idx
+            if idx.size:
+                t[idx] = np.minimum(t[idx], cast(self.o[idx], self.d[idx], [prim]).t)
+        return t.reshape(h, w)
+
     def visible(self, p_world: Array, dynamic: Sequence[Primitive] = (), tol: float = 2e-3) -> BoolArray:
         """(N,) True where nothing hides world point ``p_world`` (N, 3) from this camera's centre."""
         c = np.asarray(self.T_world_optical.t)
