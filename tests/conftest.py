@@ -1,4 +1,5 @@
-"""Shared test fixtures. `shared_dir` is ../shared from the project root (real data, see its README)."""
+"""Shared test fixtures. Real data is found by :func:`realdata.real_data` (tests/data, else ../shared/data;
+see tests/data/README.md); ``shared_dir`` is the shared folder itself, for tests that need it whole."""
 
 from __future__ import annotations
 
@@ -6,12 +7,13 @@ from pathlib import Path
 
 import pytest
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-SHARED_DIR = PROJECT_ROOT.parent / "shared"
+from realdata import shared_dir as _shared_dir
 
 
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:
-    if not SHARED_DIR.is_dir():
-        pytest.fail(f"shared data folder {SHARED_DIR} is missing; it must sit next to the project root")
-    return SHARED_DIR
+    """The shared folder (../shared beside the project root, or $LASERTHERM_SHARED); skips when absent."""
+    path = _shared_dir()
+    if not path.is_dir():
+        pytest.skip(f"needs the shared data folder {path} (not in a fresh clone; set $LASERTHERM_SHARED)")
+    return path

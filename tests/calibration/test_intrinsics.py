@@ -31,9 +31,16 @@ from lasertherm.cli.main import main
 from lasertherm.errors import CalibrationError, DetectionError, InputError
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.images import iter_images
+from realdata import real_data
 
 ROOT = Path(__file__).resolve().parents[2]
-CHESS = ROOT / ".." / "shared" / "data" / "opencv-chessboard-left"
+
+
+def _chess() -> Path:
+    """OpenCV's chessboard sample (REAL; vendored in tests/data)."""
+    return real_data("opencv-chessboard-left")
+
+
 CHESS_PATTERN = PatternSpec("chessboard", 6, 9, 0.025)
 CIRCLES = PatternSpec("circles", 6, 9, 0.0375)
 K_TRUE = np.array([[420.0, 0.0, 190.0], [0.0, 420.0, 145.0], [0.0, 0.0, 1.0]])
@@ -42,7 +49,7 @@ SIZE = (382, 288)
 
 
 def _published() -> dict[str, np.ndarray]:
-    text = (CHESS / "left_intrinsics.yml").read_text()
+    text = (_chess() / "left_intrinsics.yml").read_text()
     text = text.replace("%YAML:1.0", "").replace("!!opencv-matrix", "")
     data = yaml.safe_load(text)
     assert data["flags"] == 2 and data["board_width"] == 9 and data["board_height"] == 6
@@ -50,7 +57,7 @@ def _published() -> dict[str, np.ndarray]:
 
 
 def _chess_frames() -> list[tuple[str, np.ndarray]]:
-    return [(name, img.gray()) for name, img in iter_images(CHESS)]
+    return [(name, img.gray()) for name, img in iter_images(_chess())]
 
 
 # ---- real data ------------------------------------------------------------------------------------
@@ -92,7 +99,7 @@ def test_cli_on_real_folder_writes_yaml_and_report(
     out = tmp_path / "left.yaml"
     rc = main(
         [
-            "calibrate-intrinsics", str(CHESS), "--pattern", "chessboard", "--rows", "6", "--cols", "9",
+            "calibrate-intrinsics", str(_chess()), "--pattern", "chessboard", "--rows", "6", "--cols", "9",
             "--spacing", "0.025", "--fix-aspect-ratio", "--report", str(tmp_path / "rep"), "-o", str(out),
         ]
     )  # fmt: skip
@@ -116,7 +123,7 @@ def test_cli_on_real_folder_writes_yaml_and_report(
 def test_cli_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "x.yaml"
     args = ["--pattern", "circles", "--rows", "6", "--cols", "9", "--spacing", "0.0375", "-o", str(out)]
-    assert main(["calibrate-intrinsics", str(CHESS / "left0[1-3].jpg"), *args]) == 2
+    assert main(["calibrate-intrinsics", str(_chess() / "left0[1-3].jpg"), *args]) == 2
     err = capsys.readouterr().err
     assert "was not found in any of the 3 frames" in err and len(err.strip().splitlines()) == 1
     assert main(["calibrate-intrinsics", str(tmp_path / "nothing"), *args]) == 2

@@ -3,8 +3,6 @@ real CARMEN office scans from shared/data/carmen for the false-positive check)."
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -22,6 +20,7 @@ from lasertherm.calibration.target import Target, default_target
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.carmen import read_flaser
 from lasertherm.sensors import LaserScan
+from realdata import real_data
 
 
 def _true_features(target: Target, T_laser_target: RigidTransform) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -173,13 +172,13 @@ def test_averaging_reduces_noise_and_keeps_nan() -> None:
     assert v is not None and max(w.rms for w in v.wings) < 0.004
 
 
-def test_no_target_in_real_office_scans(shared_dir: Path) -> None:
+def test_no_target_in_real_office_scans() -> None:
     """Real CARMEN scans (intel, aces; every second one) with room corners and clutter: the V is (almost)
     never reported."""
     target = default_target()
     hits = total = 0
     for name in ("intel", "aces"):
-        for i, scan in enumerate(read_flaser(shared_dir / "data" / "carmen" / f"{name}-corrected.log.gz")):
+        for i, scan in enumerate(read_flaser(real_data(f"carmen/{name}-corrected.log.gz"))):
             if i % 2:
                 continue
             total += 1

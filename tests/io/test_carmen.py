@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import itertools
-from pathlib import Path
 
 import numpy as np
 
 from lasertherm.io.carmen import read_flaser
+from realdata import real_data
 
 
-def test_real_aces_log_no_return_readings_become_inf(shared_dir: Path) -> None:
-    scans = list(itertools.islice(read_flaser(shared_dir / "data/carmen/aces-corrected.log.gz"), 300))
+def test_real_aces_log_no_return_readings_become_inf() -> None:
+    scans = list(itertools.islice(read_flaser(real_data("carmen/aces-corrected.log.gz")), 300))
     assert len(scans) == 300
     s = scans[0]
     assert s.n_beams == 180
@@ -26,7 +26,7 @@ def test_real_aces_log_no_return_readings_become_inf(shared_dir: Path) -> None:
     assert stamps == sorted(stamps)
 
 
-def test_real_intel_log_reads(shared_dir: Path) -> None:
-    scans = list(itertools.islice(read_flaser(shared_dir / "data/carmen/intel-corrected.log.gz"), 50))
+def test_real_intel_log_reads() -> None:
+    scans = list(itertools.islice(read_flaser(real_data("carmen/intel-corrected.log.gz")), 50))
     assert len(scans) == 50
     assert all(np.isfinite(s.points()[s.valid]).all() for s in scans)

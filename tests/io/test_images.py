@@ -14,8 +14,7 @@ import pytest
 
 from lasertherm.errors import InputError
 from lasertherm.io.images import is_image_source, iter_images, list_image_files, read_image
-
-SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "opencv-chessboard-left"
+from realdata import real_data
 
 
 def _write_set(folder: Path) -> dict[str, np.ndarray]:
@@ -75,7 +74,7 @@ def test_clear_errors(tmp_path: Path) -> None:
 
 
 def test_real_opencv_folder() -> None:
-    files = list_image_files(SHARED)
+    files = list_image_files(real_data("opencv-chessboard-left"))
     assert [p.name for p in files][:2] == ["left01.jpg", "left02.jpg"]
     assert len(files) == 13
     img = read_image(files[0])

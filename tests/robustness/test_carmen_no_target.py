@@ -15,15 +15,14 @@ from lasertherm.calibration.target import default_target
 from lasertherm.errors import InputError
 from lasertherm.io.carmen import read_flaser
 from lasertherm.sensors import LaserScan
+from realdata import real_data
 
 LOGS = ("intel", "aces")
 
 
 @pytest.fixture(scope="module")
-def carmen_scans(shared_dir: Path) -> dict[str, list[LaserScan]]:
-    out = {
-        name: list(read_flaser(shared_dir / "data" / "carmen" / f"{name}-corrected.log.gz")) for name in LOGS
-    }
+def carmen_scans() -> dict[str, list[LaserScan]]:
+    out = {name: list(read_flaser(real_data(f"carmen/{name}-corrected.log.gz"))) for name in LOGS}
     assert len(out["intel"]) == 910
     assert len(out["aces"]) == 440
     return out
@@ -79,9 +78,9 @@ def test_malformed_flaser_lines(tmp_path: Path, text: str) -> None:
         list(read_flaser(p))
 
 
-def test_cut_off_gzip_log(tmp_path: Path, shared_dir: Path) -> None:
+def test_cut_off_gzip_log(tmp_path: Path) -> None:
     """A download that broke off: the scans before the cut are read, then a one-line InputError."""
-    data = (shared_dir / "data" / "carmen" / "intel-corrected.log.gz").read_bytes()
+    data = real_data("carmen/intel-corrected.log.gz").read_bytes()
     p = tmp_path / "cut.log.gz"
     p.write_bytes(data[:50_000])
     got: list[LaserScan] = []

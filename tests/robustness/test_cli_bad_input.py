@@ -25,6 +25,8 @@ from robust_sessions import (
     truncate,
 )
 
+from realdata import real_data
+
 Capsys = pytest.CaptureFixture[str]
 
 
@@ -169,12 +171,10 @@ def test_missing_topic_lists_the_topics_present(sim: Any, tmp_path: Path, capsys
 
 
 @pytest.mark.parametrize("encoding", ["yuv422", "bgr8"])
-def test_unknown_or_non_thermal_encoding(
-    sim: Any, tmp_path: Path, capsys: Capsys, shared_dir: Path, encoding: str
-) -> None:
+def test_unknown_or_non_thermal_encoding(sim: Any, tmp_path: Path, capsys: Capsys, encoding: str) -> None:
     bag = carmen_bag(
         tmp_path / "in" / "enc.bag",
-        shared_dir / "data" / "carmen" / "aces-corrected.log.gz",
+        real_data("carmen/aces-corrected.log.gz"),
         5,
         np.full((288, 382), 21.0, np.float32),
         encoding,
@@ -252,15 +252,11 @@ def test_degenerate_poses(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
 
 
 @pytest.mark.parametrize("log", ["intel", "aces"])
-def test_real_office_scans_without_target(
-    sim: Any, tmp_path: Path, capsys: Capsys, shared_dir: Path, log: str
-) -> None:
+def test_real_office_scans_without_target(sim: Any, tmp_path: Path, capsys: Capsys, log: str) -> None:
     """Real CARMEN scans (no target) with an empty warm room in the thermal stream."""
     rng = np.random.default_rng(0)
     room = (21.0 + rng.normal(0, 0.1, (288, 382))).astype(np.float32)
-    bag = carmen_bag(
-        tmp_path / "in" / "office.bag", shared_dir / "data" / "carmen" / f"{log}-corrected.log.gz", 60, room
-    )
+    bag = carmen_bag(tmp_path / "in" / "office.bag", real_data(f"carmen/{log}-corrected.log.gz"), 60, room)
     before = files_in(tmp_path)
     rc, _o, err = run_cli(capsys, *_ce(sim, bag, tmp_path / "e.yaml"))
     assert_clean_failure(rc, err, "calibrate-extrinsics", "target|pose|V", tmp_path, before)
@@ -403,12 +399,12 @@ def _ci(source: Path, out: Path, *extra: object) -> list[object]:
     ]
 
 
-def test_intrinsics_image_folder_faults(tmp_path: Path, capsys: Capsys, shared_dir: Path) -> None:
+def test_intrinsics_image_folder_faults(tmp_path: Path, capsys: Capsys) -> None:
     """Real chessboard photos (shared/) mixed with a damaged file, an image of another size, an empty
     folder."""
     import cv2
 
-    src = shared_dir / "data" / "opencv-chessboard-left"
+    src = real_data("opencv-chessboard-left")
     imgs = tmp_path / "in" / "imgs"
     imgs.mkdir(parents=True)
     for name in ("left01.jpg", "left02.jpg", "left03.jpg"):
@@ -475,13 +471,9 @@ def test_noir_method_without_its_inputs(sim: Any, tmp_path: Path, capsys: Capsys
     assert "topics present" in line
 
 
-def test_fuse_without_camera_file_or_camera_info(
-    sim: Any, tmp_path: Path, capsys: Capsys, shared_dir: Path
-) -> None:
+def test_fuse_without_camera_file_or_camera_info(sim: Any, tmp_path: Path, capsys: Capsys) -> None:
     room = np.full((288, 382), 21.0, np.float32)
-    bag = carmen_bag(
-        tmp_path / "in" / "nocam.bag", shared_dir / "data" / "carmen" / "aces-corrected.log.gz", 5, room
-    )
+    bag = carmen_bag(tmp_path / "in" / "nocam.bag", real_data("carmen/aces-corrected.log.gz"), 5, room)
     before = files_in(tmp_path)
     out = tmp_path / "d.jsonl"
     rc, _o, err = run_cli(capsys, "fuse", bag, "--extrinsics", sim.truth_extrinsics, "-o", out)

@@ -5,8 +5,6 @@ and nothing it returns holds NaN. Simulated images (built here); one real chessb
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from robust_common import PROPERTY, all_finite, camera
 
 from lasertherm.calibration.patterns import PatternSpec, detect_grid, normalize_frame
 from lasertherm.errors import LasertermError
+from realdata import real_data
 
 PATTERNS = [
     PatternSpec("chessboard", 6, 9, 0.025),
@@ -123,10 +122,10 @@ def test_detect_grid_on_arrays_that_are_not_images(shape: tuple[int, ...]) -> No
     assert det is None
 
 
-def test_real_chessboard_is_found_and_damaged_copies_do_not_crash(shared_dir: Path) -> None:
+def test_real_chessboard_is_found_and_damaged_copies_do_not_crash() -> None:
     """The real OpenCV sample left01.jpg: found; then cropped, saturated and NaN-holed copies: found with
     finite corners or not found."""
-    img = cv2.imread(str(shared_dir / "data" / "opencv-chessboard-left" / "left01.jpg"), cv2.IMREAD_GRAYSCALE)
+    img = cv2.imread(str(real_data("opencv-chessboard-left/left01.jpg")), cv2.IMREAD_GRAYSCALE)
     assert img is not None
     pattern = PATTERNS[0]
     det = detect_grid(img, pattern)
