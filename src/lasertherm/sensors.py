@@ -29,6 +29,10 @@ class LaserScan:
         intensities: (N,) or (0,) unitless.
         range_min, range_max: metres; a finite range is valid only within [range_min, range_max].
         frame_id: the laser frame's name.
+        time_increment: seconds between the measurements of consecutive beams (ROS ``time_increment``;
+            0 = an instantaneous scan). Beam ``i`` was measured at ``stamp + i * time_increment``: the header
+            stamp is the first beam's time (ROS convention).
+        scan_time: seconds between scans (ROS ``scan_time``; 0 = unknown).
     """
 
     stamp_ns: int
@@ -39,6 +43,8 @@ class LaserScan:
     range_min: float = 0.0
     range_max: float = float("inf")
     frame_id: str = "laser"
+    time_increment: float = 0.0
+    scan_time: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, int | np.integer):
@@ -49,7 +55,7 @@ class LaserScan:
             raise InputError("scan has no beams")
         if inten.size not in (0, ranges.size):
             raise InputError(f"scan has {ranges.size} ranges but {inten.size} intensities")
-        for name in ("angle_min", "angle_increment", "range_min"):
+        for name in ("angle_min", "angle_increment", "range_min", "time_increment", "scan_time"):
             if not np.isfinite(getattr(self, name)):
                 raise InputError(f"scan {name} must be finite")
         if self.angle_increment == 0.0:
@@ -67,6 +73,8 @@ class LaserScan:
         object.__setattr__(self, "angle_increment", float(self.angle_increment))
         object.__setattr__(self, "range_min", float(self.range_min))
         object.__setattr__(self, "range_max", float(self.range_max))
+        object.__setattr__(self, "time_increment", float(self.time_increment))
+        object.__setattr__(self, "scan_time", float(self.scan_time))
         object.__setattr__(self, "ranges", ranges)
         object.__setattr__(self, "intensities", inten)
 
@@ -95,6 +103,10 @@ class LaserScan:
     @property
     def stamp_s(self) -> float:
         return self.stamp_ns * 1e-9
+
+    def beam_times_s(self) -> FloatArray:
+        """(N,) seconds of each beam's measurement after the header stamp: ``i * time_increment``."""
+        return self.time_increment * np.arange(self.ranges.size, dtype=np.float64)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ COMMAND_MODULES: list[str] = [
     "calibrate_extrinsics",
     "solve_pnp",
     "fuse",
+    "time_offset",
     "agreement",
     "export_tf",
     "ros1_node",

@@ -87,7 +87,10 @@ def simulate_dataset(args: argparse.Namespace, progress: bool = True) -> list[Si
                 ),
             )
         )
-    if getattr(args, "smoke", None) is not None:
+    turn, latency = getattr(args, "turn", None), getattr(args, "thermal_latency", None)
+    if turn is not None or latency is not None:
+        jobs = _turning_job(args, rig, turn, latency, progress)
+    elif getattr(args, "smoke", None) is not None:
         if kind != "fusion":
             raise InputError("--smoke applies to 'simulate fusion'")
         jobs += _smoke_jobs(rig, args, progress)
@@ -145,6 +148,35 @@ def _smoke_jobs(rig: Any, args: argparse.Namespace, progress: bool) -> list[tupl
             lambda sc=sc: simulate_smoke(rig, spec, scenario=sc, seed=args.seed, progress=progress),
         )
         for sc in wanted
+    ]
+
+
+def _turning_job(
+    args: argparse.Namespace, rig: Any, turn: float | None, latency: float | None, progress: bool
+) -> list[tuple[str, Any]]:
+    """``--turn`` / ``--thermal-latency``: one fusion session on a turning rig (lasertherm.sim.turning)."""
+    from lasertherm.sim.turning import simulate_turning
+
+    if args.kind != "fusion":
+        raise InputError("--turn and --thermal-latency make a fusion recording; use 'simulate fusion'")
+    turn_v = 40.0 if turn is None else float(turn)
+    lat_v = 0.0 if latency is None else float(latency)
+    dur = float(getattr(args, "duration", None) or 10.0)
+    if not (np.isfinite(turn_v) and abs(turn_v) <= 360 and np.isfinite(lat_v) and abs(lat_v) < 1 and dur > 0):
+        raise InputError("--turn must be within ±360 deg/s, --thermal-latency within ±1 s, --duration > 0")
+    return [
+        (
+            "fusion_turning",
+            lambda: simulate_turning(
+                rig,
+                turn_deg_s=turn_v,
+                thermal_latency_s=lat_v,
+                seed=args.seed,
+                duration_s=dur,
+                sweep=not getattr(args, "instant_scans", False),
+                progress=progress,
+            ),
+        )
     ]
 
 
@@ -222,6 +254,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--degenerate", action="store_true", help="extrinsics: all poses at one orientation")
     p.add_argument("--no-noir", action="store_true", help="no NoIR frames")
+    p.add_argument(
+        "--turn", type=float, metavar="DEG_PER_S", help="fusion on a rig turning to and fro at this peak rate"
+    )
+    p.add_argument(
+        "--thermal-latency", type=float, metavar="S", help="thermal frames stamped this late (turning rig)"
+    )
+    p.add_argument("--duration", type=float, help="turning rig: seconds recorded (default 10)")
+    p.add_argument(
+        "--instant-scans", action="store_true", help="turning rig: time_increment 0 (no per-beam times)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
     return p

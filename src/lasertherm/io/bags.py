@@ -393,7 +393,15 @@ def scan_from_msg(msg: Any) -> LaserScan:
         range_min=float(msg.range_min),
         range_max=float(msg.range_max),
         frame_id=str(msg.header.frame_id),
+        time_increment=_finite_or_zero(getattr(msg, "time_increment", 0.0)),
+        scan_time=_finite_or_zero(getattr(msg, "scan_time", 0.0)),
     )
+
+
+def _finite_or_zero(value: Any) -> float:
+    """A message's ``time_increment``/``scan_time`` as a float; NaN/Inf (broken drivers) read as 0."""
+    v = float(value)
+    return v if np.isfinite(v) else 0.0
 
 
 # ---- writing ---------------------------------------------------------------------------------------
@@ -496,8 +504,8 @@ class BagWriter:
             angle_min=float(scan.angle_min),
             angle_max=float(scan.angle_min + (n - 1) * scan.angle_increment),
             angle_increment=float(scan.angle_increment),
-            time_increment=0.0,
-            scan_time=0.0,
+            time_increment=float(scan.time_increment),
+            scan_time=float(scan.scan_time),
             range_min=float(scan.range_min),
             range_max=float(scan.range_max) if np.isfinite(scan.range_max) else 1e9,
             ranges=np.asarray(scan.ranges, dtype=np.float32),

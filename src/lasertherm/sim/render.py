@@ -127,13 +127,14 @@ class CameraRenderer:
         static: Sequence[Primitive],
         value_table: Array,
         supersample: int = 8,
+        rays: PixelRays | None = None,
     ) -> None:
         self.camera = camera
         self.T_world_optical = T_world_optical
         self.static = list(static)
         self.value_table = np.asarray(value_table, dtype=np.float64)
         self.n = int(supersample)
-        self.rays = PixelRays(camera)
+        self.rays = rays if rays is not None else PixelRays(camera)  # reusable: a moving camera
         self.o, self.d = _world_rays(T_world_optical, self.rays.centers)
         h, w = camera.height, camera.width
         hits = cast(self.o, self.d, self.static)
