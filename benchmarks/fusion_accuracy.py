@@ -26,8 +26,8 @@ import time
 
 import numpy as np
 
+from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
-from lasertherm.io.bags import pair_nearest
 from lasertherm.sim import default_rig
 from lasertherm.sim.sessions import simulate_fusion
 

@@ -121,7 +121,7 @@ class ThermalFrame:
 
     stamp_ns: int
     temperature_c: npt.NDArray[np.float32]
-    frame_id: str = "thermal"
+    frame_id: str = "thermal_optical_frame"
 
     def __post_init__(self) -> None:
         t = np.asarray(self.temperature_c, dtype=np.float32)

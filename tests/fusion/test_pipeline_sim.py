@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
-from lasertherm.io.bags import pair_nearest
 
 sim = pytest.importorskip("lasertherm.sim.sessions")
 from lasertherm.sim import Session, default_rig  # noqa: E402

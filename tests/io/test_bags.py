@@ -10,7 +10,7 @@ import pytest
 
 from lasertherm.errors import BagError, EncodingError, InputError
 from lasertherm.geometry.camera import CameraModel
-from lasertherm.io.bags import BagWriter, StreamPairer, open_bag, pair_nearest
+from lasertherm.io.bags import BagWriter, open_bag
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
 
 T0 = 1_700_000_000_123_456_789
@@ -114,24 +114,6 @@ def test_writer_is_atomic(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(InputError, match="unknown bag format"):
         BagWriter(tmp_path / "x", "zip")
-
-
-def test_pairing_by_header_stamp() -> None:
-    scans = [_scan(i) for i in range(5)]  # 20 ms apart
-    frames = [
-        ThermalFrame(T0 + 41_000_000, np.zeros((2, 2))),
-        ThermalFrame(T0 + 500_000_000, np.zeros((2, 2))),
-    ]
-    pairs = pair_nearest(scans, frames, tolerance_ns=5_000_000)
-    assert len(pairs) == 1
-    assert pairs[0][0].stamp_ns == T0 + 40_000_000
-    sp = StreamPairer(tolerance_ns=5_000_000)
-    for s in scans:
-        sp.add_scan(s)
-    match = sp.match(T0 + 59_000_000)
-    assert match is not None
-    assert match.stamp_ns == T0 + 60_000_000
-    assert sp.match(T0 + 200_000_000) is None
 
 
 def test_truncated_ros1_bag_reads_what_is_there(tmp_path: Path) -> None:

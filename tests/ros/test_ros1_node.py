@@ -24,7 +24,8 @@ import subprocess
 import sys
 import time
 import xmlrpc.client
-from dataclasses import fields
+from collections.abc import Iterator
+from dataclasses import dataclass, fields
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -82,8 +83,24 @@ def test_params_defaults_overrides_and_errors() -> None:
     assert (p.scan_topic, p.thermal_topic, p.camera_frame, p.laser_frame) == (
         "/scan",
         "/thermal/image_raw",
-        "thermal_optical_frame",
+        "",
+        "",
+    )
+    # Frame names: the extrinsics file's unless set; else the ROS-style defaults.
+    assert (
+        p.with_frames("cam_optical_frame", "r2000").camera_frame,
+        p.with_frames(None, None).laser_frame,
+    ) == (
+        "cam_optical_frame",
         "laser",
+    )
+    set_names = NodeParams.from_getter({"camera_frame": "a", "extrinsics_file": "e"}.get)
+    assert set_names.with_frames("b", "c").camera_frame == "a"
+    with pytest.raises(InputError, match="not a valid ROS frame id"):
+        NodeParams.from_getter({"camera_frame": "thermal;touch /tmp/x;#", "extrinsics_file": "e"}.get)
+    # The same pairing tolerance as `fuse` by default (one rule, one default).
+    assert (
+        NodeParams.from_getter(lambda k, d: d, {"extrinsics_file": "e"}).fusion_config().tolerance_ms == 15.0
     )
     cfg = p.fusion_config()
     assert (cfg.band_c, cfg.hottest_window_c, cfg.tolerance_ms) == ((28.0, 38.0), 3.0, 20.0)
@@ -178,6 +195,19 @@ def test_launch_package_files(tmp_path: Path) -> None:
     # Every launch parameter is a node parameter.
     names = {p.get("name") for p in node.findall("param")}
     assert names == {f.name for f in fields(NodeParams)}
+    # ... with the node's defaults (an <arg> default, or a literal value).
+    root = ET.fromstring(launch_text)
+    arg_defaults = {a.get("name"): a.get("default") for a in root.findall("arg")}
+    for p in node.findall("param"):
+        value = p.get("value", "")
+        if value.startswith("$(arg "):
+            value = arg_defaults[value[6:-1]] or ""
+        default = next(f.default for f in fields(NodeParams) if f.name == p.get("name"))
+        if p.get("name") in ("extrinsics_file",):
+            continue
+        assert type(default)(value if not isinstance(default, bool) else value == "true") == default, p.get(
+            "name"
+        )
     exe = pkg / "lasertherm_ros1_node"
     assert os.access(exe, os.X_OK)
     assert exe.read_text().splitlines()[-1].endswith(' ros1-node "$@"')
@@ -282,84 +312,18 @@ def _wait_master(uri: str, proc: subprocess.Popen[bytes], deadline: float) -> No
     raise AssertionError(f"roscore did not answer on {uri}")
 
 
-# ---- the simulated recording ---------------------------------------------------------------------------
+@dataclass
+class RosCore:
+    """One roscore for the module (127.0.0.1, a free port; ROS_HOME/ROS_LOG_DIR in a temporary folder)."""
 
-SLOP_S = 0.01  # the simulator's frames are 7 ms before a scan and 13 ms after the previous one
-
-
-def _recording(seed: int = 3) -> tuple[Any, dict[str, np.ndarray]]:
-    """1.5 s of the simulator (lasertherm.sim.simulate_fusion, default rig): one person walking from 2.0 m at
-    +5° to 3.2 m at -8° in the room with the radiator; 50 Hz scans (3600 beams) and 10 Hz thermal frames.
-
-    Returns the session and the arrays the driver publishes, exactly as they go on the wire: ranges and
-    intensities as float32, frames as Optris mono16 counts.
-    """
-    from lasertherm.sim import default_rig
-    from lasertherm.sim.sessions import PersonPath, simulate_fusion
-
-    rig = default_rig()
-    path = PersonPath(((2.0, 5.0), (3.2, -8.0)), pause_s=0.2)
-    session = simulate_fusion(rig, paths=[path], duration_s=1.5, seed=seed)
-    s0 = session.scans[0]
-    arrays = {
-        "scan_stamps": np.array([s.stamp_ns for s in session.scans], dtype=np.int64),
-        "angle_min": np.float64(s0.angle_min),
-        "angle_increment": np.float64(s0.angle_increment),
-        "range_min": np.float64(s0.range_min),
-        "range_max": np.float64(s0.range_max),
-        "ranges": np.array([s.ranges for s in session.scans], dtype=np.float32),
-        "intensities": np.array([s.intensities for s in session.scans], dtype=np.float32),
-        "frame_stamps": np.array([f.stamp_ns for f in session.thermal], dtype=np.int64),
-        "raw": np.array(
-            [ThermalEncoding().encode(f.temperature_c) for f in session.thermal], dtype=np.uint16
-        ),
-    }
-    return session, arrays
+    env: dict[str, str]
+    procs: Processes
+    root: Path
 
 
-def _wire_scan(a: dict[str, np.ndarray], i: int) -> Any:
-    from lasertherm.sensors import LaserScan
-
-    return LaserScan(
-        int(a["scan_stamps"][i]),
-        float(a["angle_min"]),
-        float(a["angle_increment"]),
-        a["ranges"][i].astype(np.float64),
-        a["intensities"][i].astype(np.float64),
-        float(a["range_min"]),
-        float(a["range_max"]),
-    )
-
-
-@pytest.mark.ros1
-def test_node_fuses_live_against_a_real_roscore(ros1: None, tmp_path: Path) -> None:
-    from lasertherm.fusion import FusionPipeline
-    from lasertherm.io.bags import pair_nearest
-    from lasertherm.io.camera_yaml import save_camera_yaml
-    from lasertherm.io.files import dump_yaml
-    from lasertherm.sensors import ThermalFrame
-
-    session, arrays = _recording()
-    camera, T_camera_laser = session.rig.thermal, session.rig.T_camera_laser
-    save_camera_yaml(camera, tmp_path / "thermal.yaml")
-    (tmp_path / "extrinsics.yaml").write_text(
-        dump_yaml({"T_camera_laser": [[float(v) for v in row] for row in T_camera_laser.matrix]})
-    )
-    np.savez(tmp_path / "messages.npz", **arrays)
-    # What `fuse` computes offline: each frame with the nearest scan within the slop, in order.
-    scans = [_wire_scan(arrays, i) for i in range(len(arrays["scan_stamps"]))]
-    frames = [
-        ThermalFrame(int(t), ThermalEncoding().decode(raw))
-        for t, raw in zip(arrays["frame_stamps"], arrays["raw"], strict=True)
-    ]
-    pairs = pair_nearest(scans, frames, int(SLOP_S * 1e9))
-    assert len(pairs) == len(frames) == 15
-    offline = FusionPipeline(camera, T_camera_laser)
-    expected = [json.dumps(offline.process(sc, fr).to_json_dict(), separators=(",", ":")) for sc, fr in pairs]
-    truth = {row["stamp_ns"]: row for row in session.truth_rows}
-    truth_ranges = [truth[sc.stamp_ns]["nearest_range_m"] for sc, _ in pairs]
-    assert all(truth[sc.stamp_ns]["n_persons"] == 1 for sc, _ in pairs)
-
+@pytest.fixture(scope="module")
+def roscore(ros1: None, tmp_path_factory: pytest.TempPathFactory) -> Iterator[RosCore]:
+    root = tmp_path_factory.mktemp("roscore")
     port = _free_port()
     env = dict(os.environ)
     for key in ("ROS_HOSTNAME", "ROS_NAMESPACE", "PYTHONPATH"):
@@ -367,99 +331,22 @@ def test_node_fuses_live_against_a_real_roscore(ros1: None, tmp_path: Path) -> N
     env.update(
         ROS_MASTER_URI=f"http://127.0.0.1:{port}",
         ROS_IP="127.0.0.1",
-        ROS_HOME=str(tmp_path / "ros_home"),
-        ROS_LOG_DIR=str(tmp_path / "ros_log"),
+        ROS_HOME=str(root / "ros_home"),
+        ROS_LOG_DIR=str(root / "ros_log"),
         PYTHONUNBUFFERED="1",
     )
-    config = {
-        "data": str(tmp_path / "messages.npz"),
-        "camera": str(tmp_path / "thermal.yaml"),
-        "node": NODE_NAME,
-        "connect_timeout": 20.0,
-        "result_timeout": 15.0,
-        "speed": 1.0,
-    }
-    (tmp_path / "driver.json").write_text(json.dumps(config))
-    make_launch_package(tmp_path / "ros_packages")
+    make_launch_package(root / "ros_packages")
     env["ROS_PACKAGE_PATH"] = os.pathsep.join(
-        [str(tmp_path / "ros_packages"), *filter(None, [os.environ.get("ROS_PACKAGE_PATH")])]
+        [str(root / "ros_packages"), *filter(None, [os.environ.get("ROS_PACKAGE_PATH")])]
     )
     procs = Processes()
     try:
-        core = procs.start("roscore", ["roscore", "-p", str(port)], env, tmp_path / "roscore.log")
+        core = procs.start("roscore", ["roscore", "-p", str(port)], env, root / "roscore.log")
         _wait_master(env["ROS_MASTER_URI"], core, time.monotonic() + 20)
         procs.remember_children(core)
-        # The node through the example launch file, as a user starts it (roslaunch finds the running master).
-        launch = procs.start(
-            "roslaunch",
-            [
-                "roslaunch",
-                LAUNCH_PACKAGE,
-                LAUNCH_FILE,
-                f"extrinsics:={tmp_path / 'extrinsics.yaml'}",
-                f"slop:={SLOP_S}",
-                "queue_size:=50",  # 1 s of scans: a busy CI machine may delay one input's thread
-                "camera_frame:=thermal_optical_frame",
-                "laser_frame:=laser",
-            ],
-            env,
-            tmp_path / "node.log",
-        )
-        driver = subprocess.run(
-            [sys.executable, __file__, "--driver", str(tmp_path / "driver.json")],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=50,
-            check=False,
-            start_new_session=True,
-        )
-        node_alive = launch.poll() is None
-        procs.remember_children(launch)
+        yield RosCore(env, procs, root)
     finally:
         procs.stop_all()
-    node_log = (tmp_path / "node.log").read_text(errors="replace")[-3000:]
-    assert driver.returncode == 0, f"driver failed:\n{driver.stderr[-3000:]}\nnode log:\n{node_log}"
-    got = json.loads(driver.stdout.strip().splitlines()[-1])
-    assert node_alive, f"the node died:\n{node_log}"
-    assert got["connected"], f"the node never subscribed:\n{node_log}"
-    assert launch.returncode == 0, f"roslaunch did not shut down cleanly on SIGINT:\n{node_log}"
-    assert "process has died" not in node_log, node_log
-
-    # Every frame fused with the right scan, in order, exactly as `fuse` does it offline (the same JSON text).
-    assert (got["published_scans"], got["published_frames"]) == (len(scans), len(frames))
-    assert got["detections"] == expected, node_log
-    detections = [json.loads(line) for line in got["detections"]]
-    for det, truth_m in zip(detections, truth_ranges, strict=True):
-        assert len(det["persons"]) == 1
-        assert abs(det["persons"][0]["range_m"] - truth_m) <= 0.03
-        assert not det["persons"][0]["in_blind_zone"]
-    # Markers: DELETEALL, then a cylinder and a text per person, in the laser frame, at the person.
-    assert len(got["persons"]) == len(frames)
-    for markers, det in zip(got["persons"], detections, strict=True):
-        assert [m["action"] for m in markers] == [3, 0, 0]  # DELETEALL, ADD, ADD
-        assert {m["frame"] for m in markers} == {"laser"}
-        body, label = markers[1], markers[2]
-        assert (body["type"], label["type"]) == (3, 9)  # CYLINDER, TEXT_VIEW_FACING
-        person = det["persons"][0]
-        b, rad = np.radians(person["bearing_deg"]), max(person["width_m"] / 2, 0.05)
-        # The body cylinder touches the nearest body point, along its bearing.
-        np.testing.assert_allclose(
-            [body["x"], body["y"]], (person["range_m"] + rad) * np.array([np.cos(b), np.sin(b)]), atol=2e-3
-        )
-        assert abs(float(label["text"].split()[-2]) - person["range_m"]) <= 0.005
-    # The overlay picture (bgr8, the thermal image upscaled plus header and legend, not blank).
-    ov = got["overlay"]
-    assert ov is not None, node_log
-    assert ov["encoding"] == "bgr8"
-    assert ov["height"] >= 2 * camera.height and ov["width"] >= 2 * camera.width  # ~overlay_scale 2
-    assert ov["bytes"] == ov["height"] * ov["width"] * 3 and ov["std"] > 5
-    # The static transform: laser in the camera optical frame = T_camera_laser.
-    tf = got["tf"]
-    assert (tf["parent"], tf["child"]) == ("thermal_optical_frame", "laser")
-    np.testing.assert_allclose(tf["t"], T_camera_laser.t, atol=1e-9)
-    np.testing.assert_allclose(tf["q"], T_camera_laser.as_quaternion(), atol=1e-9)
-    # Nothing the test started is left running.
     for _name, p in procs.procs:
         assert p.poll() is not None
     for pgid in procs.extra_groups:
@@ -467,35 +354,207 @@ def test_node_fuses_live_against_a_real_roscore(ros1: None, tmp_path: Path) -> N
             os.killpg(pgid, 0)
 
 
-# ---- the driver (runs in its own process: ``python test_ros1_node.py --driver config.json``) ---------
+# ---- the simulated recording ---------------------------------------------------------------------------
 
 
-def _ros_time(rospy: Any, ns: int) -> Any:
-    return rospy.Time(ns // 1_000_000_000, ns % 1_000_000_000)
+@dataclass(frozen=True)
+class Recording:
+    bag: Path
+    thermal_yaml: Path
+    extrinsics: Path
+    fuse_lines: list[str]
+    truth_ranges: dict[int, float]
+    T_camera_laser: Any
 
 
-def _driver(config_path: str) -> int:
-    """Publish the recorded pairs to the node, collect what it publishes, print one JSON object."""
-    from lasertherm.io.camera_yaml import load_camera_yaml
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
+    """2 s of the simulator written as a ROS 1 bag (lasertherm.sim, default rig): one person walking from
+    2.0 m at +5° to 3.2 m at -8° in the room with the radiator; 50 Hz scans (3600 beams), 10 Hz mono16 thermal
+    frames and CameraInfo. The extrinsics file is written as ``calibrate-extrinsics`` writes it (frame names
+    from the bag's header frame_ids); ``fuse`` runs on the bag at default parameters."""
+    from lasertherm.cli.main import main
+    from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics
+    from lasertherm.sim import default_rig
+    from lasertherm.sim.output import write_session
+    from lasertherm.sim.sessions import PersonPath, simulate_fusion
+
+    out = tmp_path_factory.mktemp("recording")
+    rig = default_rig()
+    path = PersonPath(((2.0, 5.0), (3.2, -8.0)), pause_s=0.2)
+    session = simulate_fusion(rig, paths=[path], duration_s=2.0, seed=3)
+    files = write_session(session, out, "bag", name="walk")
+    ext = out / "extrinsics.yaml"
+    save_extrinsics(
+        ext,
+        extrinsics_to_dict(
+            rig.T_camera_laser,
+            camera_frame=session.thermal[0].frame_id,
+            laser_frame=session.scans[0].frame_id,
+        ),
+    )
+    jsonl = out / "detections.jsonl"
+    args = ["fuse", str(files.bag), "--extrinsics", str(ext), "--camera", str(files.thermal_yaml)]
+    assert main([*args, "-o", str(jsonl)]) == 0
+    lines = jsonl.read_text().splitlines()
+    assert len(lines) == len(session.thermal) == 20
+    truth = {int(r["stamp_ns"]): float(r["nearest_range_m"]) for r in session.truth_rows}
+    return Recording(files.bag, files.thermal_yaml, ext, lines, truth, rig.T_camera_laser)
+
+
+def _start_node(core: RosCore, rec: Recording, log: Path, *extra: str) -> subprocess.Popen[bytes]:
+    """The node through the example launch file and the generated lasertherm_ros package, as a user starts
+    it (roslaunch finds the running master); default parameters except ``extra``."""
+    argv = [
+        "roslaunch",
+        LAUNCH_PACKAGE,
+        LAUNCH_FILE,
+        f"extrinsics:={rec.extrinsics}",
+        f"camera:={rec.thermal_yaml}",
+    ]
+    return core.procs.start("roslaunch", [*argv, *extra], core.env, log)
+
+
+def _rosbag_play(core: RosCore, bag: Path, *extra: str) -> None:
+    res = subprocess.run(
+        ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
+         *extra, str(bag)],
+        env=core.env, capture_output=True, text=True, timeout=60, check=False, start_new_session=True,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+
+
+def _start_recorder(core: RosCore, config: dict[str, Any], name: str) -> subprocess.Popen[str]:
+    path = core.root / f"{name}.json"
+    path.write_text(json.dumps(config))
+    p = subprocess.Popen(
+        [sys.executable, __file__, "--recorder", str(path)],
+        env=core.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    assert p.stdout is not None
+    line = p.stdout.readline()  # "ready" once subscribed to the node
+    assert line.strip() == "ready", f"recorder: {line!r} {p.stderr.read() if p.poll() is not None else ''}"
+    return p
+
+
+def _finish_recorder(p: subprocess.Popen[str]) -> dict[str, Any]:
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, err[-3000:]
+    result: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
+    return result
+
+
+def _stop(core: RosCore, p: subprocess.Popen[bytes]) -> None:
+    """Stop a process this test started (SIGINT to its group, as Ctrl-C would)."""
+    core.procs.remember_children(p)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(p.pid, signal.SIGINT)
+    p.wait(timeout=15)
+
+
+def _bag_frame_ids(bag: Path) -> dict[str, str]:
+    """header.frame_id of the first message per topic, read with Debian's rosbag (not lasertherm)."""
+    code = (
+        "import json, sys, rosbag\n"
+        "ids = {}\n"
+        "with rosbag.Bag(sys.argv[1]) as b:\n"
+        "    for topic, msg, _ in b.read_messages():\n"
+        "        ids.setdefault(topic, msg.header.frame_id)\n"
+        "print(json.dumps(ids))\n"
+    )
+    res = subprocess.run(["/usr/bin/python3", "-c", code, str(bag)], capture_output=True, text=True,
+                         timeout=60, check=True)  # fmt: skip
+    ids: dict[str, str] = json.loads(res.stdout)
+    return ids
+
+
+@pytest.mark.ros1
+def test_rosbag_play_into_the_node_equals_fuse_and_tf2_resolves_the_bag_frames(
+    roscore: RosCore, recording: Recording
+) -> None:
+    """The node at default parameters, fed by `rosbag play` of the simulated bag twice (the second pass
+    jumps back in time), publishes exactly the lines `fuse` writes for the bag, twice; tf2 (Debian's
+    tf2_ros, a BufferCore fed by a TransformListener) resolves the frame names found in the bag."""
+    ids = _bag_frame_ids(recording.bag)
+    camera_frame, laser_frame = ids["/thermal/image_raw"], ids["/scan"]
+    assert camera_frame.endswith("_optical_frame")  # as ROS names optical frames
+    assert ids["/thermal/camera_info"] == camera_frame
+    n = len(recording.fuse_lines)
+    log = roscore.root / "node_play.log"
+    launch = _start_node(roscore, recording, log)
+    try:
+        rec = _start_recorder(
+            roscore,
+            {"node": NODE_NAME, "expected": 2 * n, "timeout": 40.0, "tf": [camera_frame, laser_frame]},
+            "play",
+        )
+        _rosbag_play(roscore, recording.bag, "-r", "2")
+        _rosbag_play(roscore, recording.bag, "-r", "2")
+        got = _finish_recorder(rec)
+        node_alive = launch.poll() is None
+    finally:
+        _stop(roscore, launch)
+    node_log = log.read_text(errors="replace")
+    assert node_alive, node_log[-3000:]
+    assert launch.returncode == 0, f"roslaunch did not shut down cleanly on SIGINT:\n{node_log[-3000:]}"
+    assert "process has died" not in node_log, node_log[-3000:]
+    # Byte for byte what `fuse` wrote, on the first and on the second pass (time went back in between).
+    assert got["detections"][:n] == recording.fuse_lines, node_log[-3000:]
+    assert got["detections"][n:] == recording.fuse_lines, node_log[-3000:]
+    assert node_log.count("Detected jump back in time") == 1, node_log[-3000:]
+    for line in recording.fuse_lines:
+        det = json.loads(line)
+        (person,) = det["persons"]
+        stamp = min(recording.truth_ranges, key=lambda k: abs(k - det["stamp"] * 1e9))  # the scan's stamp
+        assert abs(person["range_m"] - recording.truth_ranges[stamp]) <= 0.03
+    # Markers: DELETEALL, then a cylinder and a text per person, in the bag's laser frame, at the person.
+    assert len(got["persons"]) == 2 * n
+    for markers, line in zip(got["persons"], recording.fuse_lines * 2, strict=True):
+        assert [m["action"] for m in markers] == [3, 0, 0]  # DELETEALL, ADD, ADD
+        assert {m["frame"] for m in markers} == {laser_frame}
+        body, label = markers[1], markers[2]
+        assert (body["type"], label["type"]) == (3, 9)  # CYLINDER, TEXT_VIEW_FACING
+        person = json.loads(line)["persons"][0]
+        b, rad = np.radians(person["bearing_deg"]), max(person["width_m"] / 2, 0.05)
+        np.testing.assert_allclose(
+            [body["x"], body["y"]], (person["range_m"] + rad) * np.array([np.cos(b), np.sin(b)]), atol=2e-3
+        )
+        assert abs(float(label["text"].split()[-2]) - person["range_m"]) <= 0.005
+    # The overlay picture (bgr8, the thermal image upscaled plus header and legend, not blank).
+    ov = got["overlay"]
+    assert ov is not None and ov["encoding"] == "bgr8" and ov["frame"] == camera_frame
+    assert ov["bytes"] == ov["height"] * ov["width"] * 3 and ov["std"] > 5
+    # tf2 resolves the bag's frames: laser in the camera optical frame = T_camera_laser.
+    tf = got["tf"]
+    assert "error" not in tf, tf
+    np.testing.assert_allclose(tf["t"], recording.T_camera_laser.t, atol=1e-9)
+    np.testing.assert_allclose(tf["q"], recording.T_camera_laser.as_quaternion(), atol=1e-9)
+
+
+# ---- the recorder (runs in its own process: ``python test_ros1_node.py --recorder config.json``) -------
+
+
+def _recorder(config_path: str) -> int:
+    """Subscribe to the node, say "ready", collect until ``expected`` detections (or the timeout), look the
+    TF up with tf2, print one JSON object."""
     from lasertherm.ros.node import import_ros1
 
     cfg = json.loads(Path(config_path).read_text())
-    data = np.load(cfg["data"])
-    camera = load_camera_yaml(cfg["camera"])
     ros = import_ros1()
     rospy, sm = ros.rospy, ros.sensor_msgs
-    rospy.init_node("lasertherm_test_driver", disable_signals=True)
+    import tf2_ros
+
+    rospy.init_node("lasertherm_test_recorder", anonymous=True, disable_signals=True)
     node = "/" + cfg["node"]
     got: dict[str, Any] = {"detections": [], "persons": [], "overlay": None, "tf": None}
-
-    def on_detections(msg: Any) -> None:
-        got["detections"].append(msg.data)
+    buffer = tf2_ros.Buffer()
+    listener = tf2_ros.TransformListener(buffer)
 
     def on_persons(msg: Any) -> None:
         got["persons"].append(
             [
                 {"type": m.type, "action": m.action, "frame": m.header.frame_id, "x": m.pose.position.x,
-                 "y": m.pose.position.y, "text": m.text}
+                 "y": m.pose.position.y, "z": m.pose.position.z, "height": m.scale.z, "text": m.text}
                 for m in msg.markers
             ]
         )  # fmt: skip
@@ -509,86 +568,38 @@ def _driver(config_path: str) -> int:
                 "encoding": msg.encoding,
                 "bytes": len(msg.data),
                 "std": float(px.std()),
+                "frame": msg.header.frame_id,
             }
 
-    def on_tf(msg: Any) -> None:
-        for t in msg.transforms:
-            tr, q = t.transform.translation, t.transform.rotation
-            got["tf"] = {"parent": t.header.frame_id, "child": t.child_frame_id,
-                         "t": [tr.x, tr.y, tr.z], "q": [q.x, q.y, q.z, q.w]}  # fmt: skip
-
     subs = [
-        rospy.Subscriber(node + "/detections", ros.std_msgs.String, on_detections),
+        rospy.Subscriber(
+            node + "/detections", ros.std_msgs.String, lambda m: got["detections"].append(m.data)
+        ),
         rospy.Subscriber(node + "/persons", ros.visualization_msgs.MarkerArray, on_persons),
         rospy.Subscriber(node + "/overlay", sm.Image, on_overlay),
-        rospy.Subscriber("/tf_static", ros.tf2_msgs.TFMessage, on_tf),
     ]
-    info = sm.CameraInfo()
-    info.header.frame_id = "thermal_optical_frame"
-    info.width, info.height = camera.width, camera.height
-    info.distortion_model = camera.distortion_model
-    info.D = [float(v) for v in camera.D]
-    info.K = [float(v) for v in np.ravel(camera.K)]
-    info.R = [float(v) for v in np.ravel(camera.R_rect)]
-    info.P = [float(v) for v in np.ravel(camera.P)]
-    pub_info = rospy.Publisher("/thermal/camera_info", sm.CameraInfo, queue_size=1, latch=True)
-    pub_info.publish(info)
-    pub_scan = rospy.Publisher("/scan", sm.LaserScan, queue_size=100)
-    pub_img = rospy.Publisher("/thermal/image_raw", sm.Image, queue_size=100)
-
-    deadline = time.monotonic() + cfg["connect_timeout"]
-    while time.monotonic() < deadline and not (
-        pub_scan.get_num_connections() and pub_img.get_num_connections()
-        and all(s.get_num_connections() for s in subs[:3])
-    ):  # fmt: skip
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not all(s.get_num_connections() for s in subs):
         time.sleep(0.05)
-    connected = time.monotonic() < deadline
     time.sleep(0.3)  # let the node's side of the new connections settle
-    events = sorted(
-        [(int(t), 0, i) for i, t in enumerate(data["scan_stamps"])]
-        + [(int(t), 1, j) for j, t in enumerate(data["frame_stamps"])]
-    )
-    n_scans = n_frames = 0
-    start_wall, start_stamp = time.monotonic(), events[0][0]
-    for stamp, kind, i in events if connected else []:
-        wait = start_wall + (stamp - start_stamp) * 1e-9 / cfg["speed"] - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
-        if kind == 0:
-            scan = sm.LaserScan()
-            scan.header.stamp = _ros_time(rospy, stamp)
-            scan.header.frame_id = "laser"
-            scan.angle_min = float(data["angle_min"])
-            scan.angle_increment = float(data["angle_increment"])
-            scan.angle_max = scan.angle_min + scan.angle_increment * (data["ranges"].shape[1] - 1)
-            scan.time_increment = 0.0
-            scan.scan_time = 0.02
-            scan.range_min, scan.range_max = float(data["range_min"]), float(data["range_max"])
-            scan.ranges = data["ranges"][i].tolist()
-            scan.intensities = data["intensities"][i].tolist()
-            pub_scan.publish(scan)
-            n_scans += 1
-        else:
-            raw = np.ascontiguousarray(data["raw"][i].astype("<u2"))
-            img = sm.Image()
-            img.header.stamp = _ros_time(rospy, stamp)
-            img.header.frame_id = "thermal_optical_frame"
-            img.height, img.width = raw.shape
-            img.encoding, img.is_bigendian, img.step = "mono16", 0, raw.shape[1] * 2
-            img.data = raw.tobytes()
-            pub_img.publish(img)
-            n_frames += 1
-    n = n_frames
-    deadline = time.monotonic() + cfg["result_timeout"]
-    while time.monotonic() < deadline and (len(got["detections"]) < n or got["tf"] is None):
+    print("ready", flush=True)
+    deadline = time.monotonic() + cfg["timeout"]
+    while time.monotonic() < deadline and len(got["detections"]) < cfg["expected"]:
         time.sleep(0.05)
-    time.sleep(0.2)
-    got["connected"] = connected
-    got["published_scans"], got["published_frames"] = n_scans, n_frames
+    time.sleep(0.3)  # anything beyond the expected count shows up as a failure
+    if cfg.get("tf"):
+        parent, child = cfg["tf"]
+        try:
+            t = buffer.lookup_transform(parent, child, rospy.Time(0), rospy.Duration(5.0))
+            tr, q = t.transform.translation, t.transform.rotation
+            got["tf"] = {"t": [tr.x, tr.y, tr.z], "q": [q.x, q.y, q.z, q.w]}
+        except tf2_ros.TransformException as err:
+            got["tf"] = {"error": f"{type(err).__name__}: {err}"}
+    del listener
     print(json.dumps(got))
-    rospy.signal_shutdown("driver done")
+    rospy.signal_shutdown("recorder done")
     return 0
 
 
-if __name__ == "__main__" and len(sys.argv) == 3 and sys.argv[1] == "--driver":
-    sys.exit(_driver(sys.argv[2]))
+if __name__ == "__main__" and len(sys.argv) == 3 and sys.argv[1] == "--recorder":
+    sys.exit(_recorder(sys.argv[2]))

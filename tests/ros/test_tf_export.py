@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import re
+import shlex
+import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -20,10 +22,12 @@ from lasertherm.ros.tf_export import (
     fmt_number,
     ros1_args,
     ros2_args,
+    shell_command,
     static_transform,
     transform_from_ros1_args,
     transform_from_ros2_args,
     urdf_joint,
+    validate_frame_id,
 )
 
 # The laser 5 cm left of, 10 cm below and 2 cm behind... expressed in the camera optical frame; the camera
@@ -157,7 +161,7 @@ def test_export_text_formats_and_errors() -> None:
         export_text(tf, "sdf")
     with pytest.raises(InputError, match="two different names"):
         static_transform(T_KNOWN, camera_frame="laser", laser_frame="laser")
-    with pytest.raises(InputError, match="without spaces"):
+    with pytest.raises(InputError, match="not a valid ROS frame id"):
         static_transform(T_KNOWN, camera_frame="my camera")
     with pytest.raises(InputError, match="8 or 9 arguments"):
         transform_from_ros1_args(["1", "2", "a", "b"])
@@ -208,3 +212,89 @@ def test_export_tf_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["export-tf", str(tmp_path / "missing.yaml")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "missing.yaml" in err
+
+
+HOSTILE_FRAMES = [
+    "thermal;touch${IFS}/tmp/x;#",
+    "$(touch /tmp/x)",
+    "`id`",
+    "a b",
+    "thermal'",
+    'x"y',
+    "cam|sh",
+    "cam>out",
+    "cam&",
+    "cam\nrm",
+    "",
+    "/thermal",  # tf2 refuses a leading slash
+    "thermal/",
+    "a//b",
+    "1cam",
+    "cam-front",
+    "kamera_\u00e4",
+]
+
+
+@pytest.mark.parametrize("name", HOSTILE_FRAMES)
+def test_frame_names_follow_ros_rules(name: str) -> None:
+    with pytest.raises(InputError, match="not a valid ROS frame id"):
+        validate_frame_id(name)
+    with pytest.raises(InputError, match="not a valid ROS frame id"):
+        static_transform(T_KNOWN, camera_frame=name)
+
+
+@pytest.mark.parametrize("name", ["thermal_optical_frame", "optris", "r2000/cam_front", "Cam_1", "a/_b/2"])
+def test_valid_frame_names_pass(name: str) -> None:
+    assert validate_frame_id(name) == name
+    tf = static_transform(T_KNOWN, camera_frame=name)
+    for line in export_text(tf).splitlines():
+        words = shlex.split(line) if line.startswith(("rosrun ", "ros2 run ")) else []
+        if words:
+            parent = words[words.index("--frame-id") + 1] if "--frame-id" in words else words[-2]
+            assert parent == name
+
+
+def test_printed_commands_are_shell_quoted_words(tmp_path: Path) -> None:
+    """shell_command (used for every printed command) gives a POSIX shell back the same words, and a hostile
+    word stays a word: run by sh, nothing is executed (no file appears)."""
+    words = [
+        "static_transform_publisher",
+        "0.1",
+        *[w for w in HOSTILE_FRAMES if w and "\n" not in w],
+        "laser",
+    ]
+    line = shell_command(words)
+    res = subprocess.run(
+        ["sh", "-c", 'printf "%s\\n" ' + line], capture_output=True, text=True, check=True, cwd=tmp_path
+    )
+    assert res.stdout.splitlines() == words
+    assert list(tmp_path.iterdir()) == []
+    assert shell_command(["a b", "c;d", "e"]) == "'a b' 'c;d' e"
+    assert shlex.split(shell_command(words)) == words
+
+
+def test_export_tf_takes_the_frame_names_from_the_extrinsics_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lasertherm.cli.main import main
+    from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics
+
+    ext = tmp_path / "extrinsics.yaml"
+    save_extrinsics(
+        ext, extrinsics_to_dict(T_KNOWN, camera_frame="optris_optical_frame", laser_frame="r2000")
+    )
+    assert main(["export-tf", str(ext), "--format", "ros2"]) == 0
+    tf = transform_from_ros2_args(capsys.readouterr().out.splitlines()[-1].split()[4:])
+    assert (tf.parent, tf.child) == ("optris_optical_frame", "r2000")
+    assert main(["export-tf", str(ext), "--format", "ros2", "--invert"]) == 0
+    tf = transform_from_ros2_args(capsys.readouterr().out.splitlines()[-1].split()[4:])
+    assert (tf.parent, tf.child) == ("r2000", "optris_optical_frame")
+    assert main(["export-tf", str(ext), "--format", "ros2", "--parent", "cam"]) == 0
+    tf = transform_from_ros2_args(capsys.readouterr().out.splitlines()[-1].split()[4:])
+    assert (tf.parent, tf.child) == ("cam", "r2000")
+    # A hostile name in a (hand-edited) extrinsics file is refused with one line, nothing printed to run.
+    text = ext.read_text().replace("parent: optris_optical_frame", "parent: 'thermal;touch${IFS}/tmp/x;#'")
+    ext.write_text(text)
+    assert main(["export-tf", str(ext)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1 and "not a valid ROS frame id" in err

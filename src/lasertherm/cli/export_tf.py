@@ -35,12 +35,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--parent",
         default=None,
-        help=f"parent frame name (default {DEFAULT_CAMERA_FRAME}, or {DEFAULT_LASER_FRAME} with --invert)",
+        help="parent frame name (default: the camera frame stored in the extrinsics file, else "
+        f"{DEFAULT_CAMERA_FRAME}; the laser frame with --invert)",
     )
     p.add_argument(
         "--child",
         default=None,
-        help=f"child frame name (default {DEFAULT_LASER_FRAME}, or {DEFAULT_CAMERA_FRAME} with --invert)",
+        help="child frame name (default: the laser frame stored in the extrinsics file, else "
+        f"{DEFAULT_LASER_FRAME}; the camera frame with --invert)",
     )
     p.add_argument(
         "--invert",
@@ -54,15 +56,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lasertherm.io.extrinsics_yaml import load_extrinsics
+    from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
 
-    T_camera_laser = load_extrinsics(args.extrinsics)
+    T_camera_laser, file_camera, file_laser = load_extrinsics_frames(args.extrinsics)
+    file_camera, file_laser = file_camera or DEFAULT_CAMERA_FRAME, file_laser or DEFAULT_LASER_FRAME
     if args.invert:
-        laser = args.parent or DEFAULT_LASER_FRAME
-        camera = args.child or DEFAULT_CAMERA_FRAME
+        laser = args.parent or file_laser
+        camera = args.child or file_camera
     else:
-        camera = args.parent or DEFAULT_CAMERA_FRAME
-        laser = args.child or DEFAULT_LASER_FRAME
+        camera = args.parent or file_camera
+        laser = args.child or file_laser
     tf = static_transform(
         T_camera_laser, camera_frame=camera, laser_frame=laser, laser_is_child=not args.invert
     )

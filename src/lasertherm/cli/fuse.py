@@ -2,7 +2,8 @@
 
 ``fuse_bag`` streams the bag (it never holds the whole recording): thermal frames and scans are read by two
 readers side by side, each frame is paired with the scan nearest in header stamp within the tolerance
-(:class:`lasertherm.io.bags.StreamPairer`), fused by :class:`lasertherm.fusion.FusionPipeline`, and written
+(:class:`lasertherm.fusion.pairing.StreamPairer`, the same rule as the ROS 1 node), fused by
+:class:`lasertherm.fusion.FusionPipeline`, and written
 as one JSON line (atomically: the JSONL file appears only when the whole bag is done). Overlay pictures (PNG)
 and an MCAP file for Foxglove are optional. A damaged bag is read as far as it goes; what was skipped and why
 is reported. When no frame pairs with a scan (clocks apart, wrong tolerance) or a stream's header stamps are
@@ -25,13 +26,14 @@ import cv2
 import numpy as np
 
 from lasertherm.errors import InputError
+from lasertherm.fusion.pairing import Paired, StreamPairer, TimeJump
 from lasertherm.fusion.pipeline import FusionConfig, FusionPipeline, FusionResult
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
-from lasertherm.io.bags import StreamPairer, open_bag
+from lasertherm.io.bags import open_bag
 from lasertherm.io.extrinsics_yaml import load_extrinsics
 from lasertherm.io.files import atomic_write, write_bytes_atomic
-from lasertherm.sensors import LaserScan, ThermalEncoding
+from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame
 
 
 @dataclass
@@ -196,7 +198,7 @@ def fuse_bag(
                 raise InputError(f"{info} has no messages; pass --camera thermal.yaml")
         pipe = FusionPipeline(camera, T_camera_laser, cfg)
         summary.blind_zone_m = pipe.blind_zone_m
-        pairer = StreamPairer(tol_ns, keep_ns=max(2 * tol_ns, 1_000_000_000))
+        pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(tol_ns)
         scans = _scans_ahead(scans_bag.scans(scan_topic))
         pending = next(scans)
         mcap = None
@@ -213,49 +215,62 @@ def fuse_bag(
             render = render_overlay
         try:
             with atomic_write(output, "w") as out:
+
+                def handle(events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> None:
+                    nonlocal first_stamp, last_stamp
+                    for ev in events:
+                        if isinstance(ev, TimeJump):
+                            print(f"warning: {ev.message()}", file=sys.stderr)
+                            pipe.reset()
+                            continue
+                        if ev.scan is None:
+                            summary.frames_unpaired += 1
+                            continue
+                        frame = ev.frame
+                        res: FusionResult = pipe.process(ev.scan, frame)
+                        summary.frames_fused += 1
+                        out.write(json.dumps(res.to_json_dict(), separators=(",", ":")) + "\n")
+                        first_stamp = res.stamp_ns if first_stamp is None else first_stamp
+                        last_stamp = res.stamp_ns
+                        if res.persons:
+                            summary.frames_with_person += 1
+                            tracks.update(p.track_id for p in res.persons)
+                            near = min(p.range_m for p in res.persons)
+                            if not (summary.nearest_range_m <= near):
+                                summary.nearest_range_m = near
+                            summary.persons_in_blind_zone += sum(p.in_blind_zone for p in res.persons)
+                        if render is not None:
+                            img = render(frame, res)
+                            if overlay_dir:
+                                ok, buf = cv2.imencode(".png", img)
+                                if ok:
+                                    name = Path(overlay_dir) / f"overlay_{summary.frames_fused - 1:06d}.png"
+                                    write_bytes_atomic(name, buf.tobytes())
+                                    overlays_written.append(name)
+                            if mcap is not None:
+                                mcap.write(res, img)
+                        if on_result is not None:
+                            on_result(res, frame)
+
                 for frame in frames_bag.thermal(thermal_topic, thermal_encoding, progress=progress):
                     summary.frames_read += 1
                     if summary.frames_read == 1:
                         _warn_implausible_temperatures(frame.temperature_c)
                     stamps.see_frame(frame.stamp_ns)
+                    # Scans up to one beyond the frame's tolerance window: that one decides the frame.
                     while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
                         stamps.see_scan(pending.stamp_ns)
-                        pairer.add_scan(pending)
+                        handle(pairer.add_scan(pending))
                         summary.scans_read += 1
                         pending = next(scans)
-                    scan = pairer.match(frame.stamp_ns)
-                    if scan is None:
-                        summary.frames_unpaired += 1
-                        continue
-                    res: FusionResult = pipe.process(scan, frame)
-                    summary.frames_fused += 1
-                    out.write(json.dumps(res.to_json_dict(), separators=(",", ":")) + "\n")
-                    first_stamp = res.stamp_ns if first_stamp is None else first_stamp
-                    last_stamp = res.stamp_ns
-                    if res.persons:
-                        summary.frames_with_person += 1
-                        tracks.update(p.track_id for p in res.persons)
-                        near = min(p.range_m for p in res.persons)
-                        if not (summary.nearest_range_m <= near):
-                            summary.nearest_range_m = near
-                        summary.persons_in_blind_zone += sum(p.in_blind_zone for p in res.persons)
-                    if render is not None:
-                        img = render(frame, res)
-                        if overlay_dir:
-                            ok, buf = cv2.imencode(".png", img)
-                            if ok:
-                                name = Path(overlay_dir) / f"overlay_{summary.frames_fused - 1:06d}.png"
-                                write_bytes_atomic(name, buf.tobytes())
-                                overlays_written.append(name)
-                        if mcap is not None:
-                            mcap.write(res, img)
-                    if on_result is not None:
-                        on_result(res, frame)
-                # count the scans left after the last frame too
+                    handle(pairer.add_frame(frame))
+                # the scans left after the last frame decide the last frames; the rest count too
                 while pending is not None:
                     stamps.see_scan(pending.stamp_ns)
+                    handle(pairer.add_scan(pending))
                     summary.scans_read += 1
                     pending = next(scans)
+                handle(pairer.flush())
                 stamps.check(summary, scan_topic, thermal_topic, cfg.tolerance_ms)
             if mcap is not None:
                 mcap.close()

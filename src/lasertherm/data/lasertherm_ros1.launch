@@ -20,10 +20,11 @@
   <arg name="thermal_topic" default="/thermal/image_raw" doc="Optris: /optris/thermal_image (mono16 raw, 32FC1 in °C)"/>
   <arg name="camera_info_topic" default="/thermal/camera_info"/>
   <arg name="thermal_encoding" default="optris" doc="mono16 scale: optris (raw/10-100), lepton-centikelvin or SCALE,OFFSET"/>
-  <arg name="slop" default="0.05" doc="seconds: largest stamp difference of a scan/frame pair"/>
-  <arg name="queue_size" default="10" doc="messages per input the synchroniser keeps"/>
-  <arg name="camera_frame" default="thermal_optical_frame"/>
-  <arg name="laser_frame" default="laser"/>
+  <arg name="slop" default="0.015" doc="seconds: largest stamp difference of a scan/frame pair (fuse tolerance)"/>
+  <arg name="queue_size" default="200" doc="messages per input buffered; frames waiting for their scan"/>
+  <arg name="pair_timeout" default="0.5" doc="seconds without a scan after which waiting frames are paired"/>
+  <arg name="camera_frame" default="" doc="empty: the name stored in the extrinsics file, else thermal_optical_frame"/>
+  <arg name="laser_frame" default="" doc="empty: the name stored in the extrinsics file, else laser"/>
   <arg name="band_low_c" default="28.0" doc="human surface-temperature band, °C (fuse band)"/>
   <arg name="band_high_c" default="38.0"/>
   <arg name="hottest_window_c" default="3.0" doc="the paper's window below t_max, °C (fuse window)"/>
@@ -40,6 +41,7 @@
     <param name="thermal_encoding" value="$(arg thermal_encoding)"/>
     <param name="slop" value="$(arg slop)"/>
     <param name="queue_size" value="$(arg queue_size)"/>
+    <param name="pair_timeout" value="$(arg pair_timeout)"/>
     <param name="camera_frame" value="$(arg camera_frame)"/>
     <param name="laser_frame" value="$(arg laser_frame)"/>
     <param name="publish_overlay" value="$(arg publish_overlay)"/>

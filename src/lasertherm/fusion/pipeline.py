@@ -211,6 +211,10 @@ class FusionPipeline:
         self._bz_ranges = blind_zone_ranges(camera, T_camera_laser, self._bz_bearings)
         self._bz_fin = np.flatnonzero(np.isfinite(self._bz_ranges))
 
+    def reset(self) -> None:
+        """Forget the person tracks (time went backwards: a looped bag, a restarted simulation)."""
+        self.tracker.reset()
+
     def blind_zone_at(self, bearing_rad: float) -> float:
         """Blind-zone range at a bearing (interpolated from a table over the horizontal field of view)."""
         c = float(self._bz_bearings[self._bz_bearings.size // 2])

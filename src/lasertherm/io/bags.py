@@ -11,7 +11,6 @@ under its name only when it was closed without error).
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import os
 import shutil
@@ -19,7 +18,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Literal, Protocol, TypeVar
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -578,70 +577,3 @@ class BagWriter:
 
     def write_string(self, topic: str, stamp_ns: int, text: str) -> None:
         self._write(topic, "std_msgs/msg/String", stamp_ns, self._msg("std_msgs/msg/String", data=text))
-
-
-# ---- pairing ---------------------------------------------------------------------------------------
-
-
-class _Stamped(Protocol):
-    @property
-    def stamp_ns(self) -> int: ...
-
-
-A = TypeVar("A", bound=_Stamped)
-B = TypeVar("B", bound=_Stamped)
-
-
-def pair_nearest(scans: Sequence[A], frames: Sequence[B], tolerance_ns: int) -> list[tuple[A, B]]:
-    """Pair each frame with the scan nearest to it in header stamp, if within ``tolerance_ns``.
-
-    Args:
-        scans: stamped items sorted or not (sorted here by stamp).
-        frames: stamped items; each yields at most one pair.
-        tolerance_ns: the largest accepted ``|scan.stamp_ns - frame.stamp_ns|``.
-    Returns:
-        ``[(scan, frame), ...]`` in frame order. Frames without a scan within tolerance are left out.
-    """
-    if tolerance_ns < 0:
-        raise InputError("pairing tolerance must be >= 0")
-    ordered = sorted(scans, key=lambda s: s.stamp_ns)
-    stamps = [s.stamp_ns for s in ordered]
-    pairs: list[tuple[A, B]] = []
-    for f in frames:
-        i = bisect.bisect_left(stamps, f.stamp_ns)
-        best: A | None = None
-        best_dt = tolerance_ns + 1
-        for j in (i - 1, i):
-            if 0 <= j < len(stamps):
-                dt = abs(stamps[j] - f.stamp_ns)
-                if dt < best_dt:
-                    best, best_dt = ordered[j], dt
-        if best is not None:
-            pairs.append((best, f))
-    return pairs
-
-
-class StreamPairer:
-    """Pair two time-ordered streams on the fly (for bags too large to hold): feed scans with
-    :meth:`add_scan`; :meth:`match` returns the nearest buffered scan within tolerance for a frame.
-    Keeps only scans within ``keep_ns`` of the newest one."""
-
-    def __init__(self, tolerance_ns: int, keep_ns: int = 2_000_000_000) -> None:
-        self.tolerance_ns = int(tolerance_ns)
-        self.keep_ns = int(keep_ns)
-        self._scans: list[LaserScan] = []
-
-    def add_scan(self, scan: LaserScan) -> None:
-        self._scans.append(scan)
-        newest = scan.stamp_ns
-        while self._scans and newest - self._scans[0].stamp_ns > self.keep_ns:
-            self._scans.pop(0)
-
-    def match(self, stamp_ns: int) -> LaserScan | None:
-        best: LaserScan | None = None
-        best_dt = self.tolerance_ns + 1
-        for s in self._scans:
-            dt = abs(s.stamp_ns - stamp_ns)
-            if dt < best_dt:
-                best, best_dt = s, dt
-        return best

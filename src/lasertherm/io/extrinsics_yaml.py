@@ -30,7 +30,9 @@ from lasertherm.ros.tf_export import (
     DEFAULT_LASER_FRAME,
     ros1_args,
     ros2_args,
+    shell_command,
     static_transform,
+    validate_frame_id,
 )
 
 
@@ -67,6 +69,29 @@ def extrinsics_from_dict(data: dict[str, Any], source: str = "<dict>") -> RigidT
         ) from err
 
 
+def extrinsics_frames(data: dict[str, Any], source: str = "<dict>") -> tuple[str | None, str | None]:
+    """The TF frame names an extrinsics mapping stores: ``(camera_frame, laser_frame)`` from
+    ``laser_in_camera`` (``parent``, ``child``), else ``camera_in_laser`` (``child``, ``parent``); None where
+    the file has none (a hand-written file with just ``T_camera_laser``). Names are validated
+    (:func:`lasertherm.ros.tf_export.validate_frame_id`)."""
+    camera = laser = None
+    lic, cil = data.get("laser_in_camera"), data.get("camera_in_laser")
+    if isinstance(lic, dict):
+        camera, laser = lic.get("parent"), lic.get("child")
+    elif isinstance(cil, dict):
+        camera, laser = cil.get("child"), cil.get("parent")
+    out: list[str | None] = []
+    for name, what in ((camera, "camera"), (laser, "laser")):
+        out.append(None if name is None else validate_frame_id(str(name), f"{source}: {what}"))
+    return out[0], out[1]
+
+
+def load_extrinsics_frames(path: str | os.PathLike[str]) -> tuple[RigidTransform, str | None, str | None]:
+    """``(T_camera_laser, camera_frame, laser_frame)`` of an extrinsics YAML (:func:`extrinsics_frames`)."""
+    data = load_yaml(path, "extrinsics file")
+    return extrinsics_from_dict(data, str(path)), *extrinsics_frames(data, str(path))
+
+
 def _floats(a: npt.ArrayLike) -> list[float]:
     return [float(v) for v in np.ravel(np.asarray(a, dtype=np.float64))]
 
@@ -89,9 +114,9 @@ def static_transform_publisher_line(
     Humble+ flag form)."""
     tf = static_transform(T_camera_laser, camera_frame=parent, laser_frame=child)
     if ros == 1:
-        return "rosrun tf2_ros static_transform_publisher " + " ".join(ros1_args(tf, "quaternion"))
+        return "rosrun tf2_ros static_transform_publisher " + shell_command(ros1_args(tf, "quaternion"))
     if ros == 2:
-        return "ros2 run tf2_ros static_transform_publisher " + " ".join(ros2_args(tf, "quaternion"))
+        return "ros2 run tf2_ros static_transform_publisher " + shell_command(ros2_args(tf, "quaternion"))
     raise InputError(f"ros must be 1 or 2, got {ros!r}")
 
 

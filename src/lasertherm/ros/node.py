@@ -4,8 +4,9 @@ Imported only by ``lasertherm ros1-node``; nothing else in lasertherm imports RO
 inside :func:`import_ros1` (never at module level), so the pure helpers here (message conversion, marker and
 JSON building) work and are tested without ROS.
 
-Data flow (one call per synchronised pair, ``message_filters.ApproximateTimeSynchronizer`` with an explicit
-``~slop``):
+Data flow (each frame fused with the scan nearest in header stamp within ``~slop``: the pairing of
+``lasertherm fuse``, :class:`lasertherm.fusion.pairing.StreamPairer`, so that the node fed by ``rosbag play``
+publishes exactly the lines ``fuse`` writes for the bag):
 
     sensor_msgs/LaserScan  -> lasertherm.sensors.LaserScan (header stamp, REP-117 ranges as they come)
     sensor_msgs/Image      -> lasertherm.sensors.ThermalFrame (mono16/16UC1: ``°C = raw*scale + offset``,
@@ -37,6 +38,7 @@ import math
 import os
 import sys
 import threading
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from types import ModuleType, SimpleNamespace
@@ -46,8 +48,11 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.errors import InputError, LasertermError
+from lasertherm.fusion.pairing import Paired, StreamPairer, TimeJump
+from lasertherm.fusion.pipeline import FusionConfig
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.ros.tf_export import validate_frame_id
 from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 INSTALL_HINT = (
@@ -62,7 +67,6 @@ ROS1_PYTHON_DIRS: tuple[str, ...] = ("/usr/lib/python3/dist-packages", "/opt/ros
 #: The ROS 1 modules the node uses, as attribute names of :class:`Ros1Modules`.
 _ROS_MODULES: dict[str, str] = {
     "rospy": "rospy",
-    "message_filters": "message_filters",
     "sensor_msgs": "sensor_msgs.msg",
     "std_msgs": "std_msgs.msg",
     "geometry_msgs": "geometry_msgs.msg",
@@ -77,10 +81,9 @@ class RosUnavailableError(LasertermError):
 
 @dataclass(frozen=True)
 class Ros1Modules:
-    """The imported ROS 1 modules (rospy, message_filters and the message packages' ``.msg`` modules)."""
+    """The imported ROS 1 modules (rospy and the message packages' ``.msg`` modules)."""
 
     rospy: ModuleType
-    message_filters: ModuleType
     sensor_msgs: ModuleType
     std_msgs: ModuleType
     geometry_msgs: ModuleType
@@ -131,9 +134,15 @@ class NodeParams:
         camera_info_topic: thermal ``sensor_msgs/CameraInfo`` (used when ``camera_file`` is empty).
         camera_file: ROS camera_calibration YAML of the thermal camera (takes precedence over the topic).
         extrinsics_file: extrinsics YAML with ``T_camera_laser`` (required).
-        slop: seconds; the largest stamp difference of a synchronised scan/frame pair.
-        queue_size: messages per input the synchroniser keeps.
-        camera_frame, laser_frame: TF frame names; markers are stamped in ``laser_frame``.
+        slop: seconds; the largest stamp difference of a scan/frame pair (``fuse --tolerance-ms``; the
+            default is the same).
+        queue_size: messages per input topic buffered before the node drops the oldest (rospy subscriber
+            queues), and frames kept waiting for their scan.
+        pair_timeout: seconds (wall clock) without a scan after which waiting frames are paired with the
+            scans at hand (the end of a bag; a stalled laser).
+        camera_frame, laser_frame: TF frame names; markers are stamped in ``laser_frame``. Empty (default):
+            the names stored in the extrinsics file (``laser_in_camera``: ``calibrate-extrinsics`` takes
+            them from the bag's ``header.frame_id``), else ``thermal_optical_frame`` / ``laser``.
         publish_overlay: publish ``~overlay`` (rendered only while someone subscribes to it).
         overlay_scale: integer upscaling of the thermal image in the overlay picture.
         publish_tf: publish the extrinsics on ``/tf_static``.
@@ -151,10 +160,11 @@ class NodeParams:
     camera_info_topic: str = "/thermal/camera_info"
     camera_file: str = ""
     extrinsics_file: str = ""
-    slop: float = 0.05
-    queue_size: int = 10
-    camera_frame: str = "thermal_optical_frame"
-    laser_frame: str = "laser"
+    slop: float = FusionConfig.tolerance_ms / 1e3
+    queue_size: int = 200
+    pair_timeout: float = 0.5
+    camera_frame: str = ""
+    laser_frame: str = ""
     publish_overlay: bool = True
     overlay_scale: int = 2
     publish_tf: bool = True
@@ -167,8 +177,6 @@ class NodeParams:
 
     def fusion_config(self) -> Any:
         """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
-        from lasertherm.fusion import FusionConfig
-
         return FusionConfig(
             band_c=(self.band_low_c, self.band_high_c),
             hottest_window_c=self.hottest_window_c,
@@ -194,6 +202,8 @@ class NodeParams:
         params = cls(**values)
         if not (params.slop > 0 and math.isfinite(params.slop)):
             raise InputError(f"~slop must be a positive number of seconds, got {params.slop}")
+        if not (params.pair_timeout > 0 and math.isfinite(params.pair_timeout)):
+            raise InputError(f"~pair_timeout must be a positive number of seconds, got {params.pair_timeout}")
         if not 1 <= params.overlay_scale <= 8:
             raise InputError(f"~overlay_scale must be an integer from 1 to 8, got {params.overlay_scale}")
         if params.queue_size < 1:
@@ -202,9 +212,25 @@ class NodeParams:
             raise InputError(
                 "no extrinsics: set ~extrinsics_file (or --extrinsics) to a YAML with T_camera_laser"
             )
-        if params.camera_frame == params.laser_frame:
+        for name in ("camera_frame", "laser_frame"):
+            if getattr(params, name):
+                validate_frame_id(getattr(params, name), f"~{name}")
+        if params.camera_frame and params.camera_frame == params.laser_frame:
             raise InputError(f"~camera_frame and ~laser_frame are both {params.camera_frame!r}")
         return params
+
+    def with_frames(self, camera_frame: str | None, laser_frame: str | None) -> NodeParams:
+        """Fill empty ``camera_frame`` / ``laser_frame`` from the extrinsics file's names (None: not stored
+        there), else the defaults ``thermal_optical_frame`` / ``laser``."""
+        from dataclasses import replace
+
+        from lasertherm.ros.tf_export import DEFAULT_CAMERA_FRAME, DEFAULT_LASER_FRAME
+
+        camera = self.camera_frame or camera_frame or DEFAULT_CAMERA_FRAME
+        laser = self.laser_frame or laser_frame or DEFAULT_LASER_FRAME
+        if camera == laser:
+            raise InputError(f"camera and laser frame are both {camera!r}; set ~camera_frame or ~laser_frame")
+        return replace(self, camera_frame=camera, laser_frame=laser)
 
 
 def _coerce(name: str, value: Any, default: Any) -> Any:
@@ -312,7 +338,14 @@ PERSON_HEIGHT_M = 1.7
 
 
 class FusionNode:
-    """Subscribes, synchronises, fuses, publishes. Construct after ``rospy.init_node``."""
+    """Subscribes, pairs, fuses, publishes. Construct after ``rospy.init_node``; then :meth:`start_watch`.
+
+    Pairing: every scan and frame goes into one :class:`lasertherm.fusion.pairing.StreamPairer` (the rule of
+    ``lasertherm fuse``); a frame is fused once a scan later than its tolerance window arrived, or after
+    ``~pair_timeout`` s without any scan. The callbacks of both topics share one lock, so pairs are fused
+    and published in frame order and the person tracks see them in order. Time going backwards (stamps,
+    or ``/clock`` with ``use_sim_time``) clears the pairing buffers and the tracks with one warning.
+    """
 
     def __init__(
         self,
@@ -329,6 +362,8 @@ class FusionNode:
         self.thermal = ThermalEncoding.parse(params.thermal_encoding)
         self._lock = threading.Lock()
         self.n_processed = 0
+        self.n_unpaired = 0
+        self.n_time_jumps = 0
         rospy = ros.rospy
         # The static transform first: it does not depend on the fusion.
         self.pub_tf = None
@@ -337,21 +372,25 @@ class FusionNode:
             self.pub_tf.publish(self.tf_message())
         from lasertherm.fusion import FusionPipeline
 
-        self.pipeline = FusionPipeline(camera, T_camera_laser, config or params.fusion_config())
-        self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=10)
-        self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=10)
+        cfg = config or params.fusion_config()
+        self.pipeline = FusionPipeline(camera, T_camera_laser, cfg)
+        self.pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(
+            round(cfg.tolerance_ms * 1e6), max_pending=params.queue_size
+        )
+        self._last_scan_wall = time.monotonic()
+        self._last_clock_ns: int | None = None
+        self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=100)
+        self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=100)
         self.pub_overlay = (
             rospy.Publisher("~overlay", ros.sensor_msgs.Image, queue_size=2)
             if params.publish_overlay
             else None
         )
-        mf = ros.message_filters
+        q = params.queue_size
         self._subs = [
-            mf.Subscriber(params.scan_topic, ros.sensor_msgs.LaserScan),
-            mf.Subscriber(params.thermal_topic, ros.sensor_msgs.Image),
+            rospy.Subscriber(params.scan_topic, ros.sensor_msgs.LaserScan, self.on_scan, queue_size=q),
+            rospy.Subscriber(params.thermal_topic, ros.sensor_msgs.Image, self.on_image, queue_size=q),
         ]
-        self._sync = mf.ApproximateTimeSynchronizer(self._subs, params.queue_size, params.slop)
-        self._sync.registerCallback(self.on_pair)
 
     # ---- messages out -------------------------------------------------------------------------------
     def tf_message(self) -> Any:
@@ -430,27 +469,87 @@ class FusionNode:
         msg.data = bgr.tobytes()
         return msg
 
-    # ---- callback -----------------------------------------------------------------------------------
-    def on_pair(self, scan_msg: Any, image_msg: Any) -> None:
-        rospy = self.ros.rospy
+    # ---- callbacks ----------------------------------------------------------------------------------
+    def on_scan(self, msg: Any) -> None:
         try:
-            scan = scan_from_ros1(scan_msg)
-            frame = thermal_from_ros1(image_msg, self.thermal)
+            scan = scan_from_ros1(msg)
+        except LasertermError as err:
+            self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a scan: {err}")
+            return
+        with self._lock:
+            self._last_scan_wall = time.monotonic()
+            self._handle(self.pairer.add_scan(scan))
+
+    def on_image(self, msg: Any) -> None:
+        try:
+            frame = thermal_from_ros1(msg, self.thermal)
             if (frame.width, frame.height) != self.camera.size:
                 raise InputError(
                     f"thermal image is {frame.width}x{frame.height} but the camera model is "
                     f"{self.camera.width}x{self.camera.height}; check ~camera_file / ~camera_info_topic"
                 )
-            with self._lock:
-                result = self.pipeline.process(scan, frame)
-                self.n_processed += 1
         except LasertermError as err:
-            rospy.logwarn_throttle(5.0, f"lasertherm: skipped a scan/frame pair: {err}")
+            self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a thermal frame: {err}")
             return
+        with self._lock:
+            self._handle(self.pairer.add_frame(frame))
+
+    def tick(self) -> None:
+        """Called periodically (:meth:`start_watch`): pair frames that waited ``~pair_timeout`` s without a
+        scan, and watch ``/clock`` (with ``use_sim_time``) for a jump back."""
+        rospy = self.ros.rospy
+        with self._lock:
+            events: list[Paired[LaserScan, ThermalFrame] | TimeJump] = []
+            if self.pairer.pending and time.monotonic() - self._last_scan_wall > self.params.pair_timeout:
+                events += self.pairer.flush()
+            if rospy.get_param("/use_sim_time", False):
+                now = rospy.get_rostime()
+                now_ns = int(now.secs) * 1_000_000_000 + int(now.nsecs)
+                if self._last_clock_ns is not None and now_ns < self._last_clock_ns:
+                    events += self.pairer.clock_jumped(self._last_clock_ns, now_ns)
+                self._last_clock_ns = now_ns
+            self._handle(events)
+
+    def start_watch(self, period_s: float = 0.05) -> threading.Thread:
+        """Run :meth:`tick` every ``period_s`` (wall clock, so it runs while ``/clock`` stands still)."""
+        rospy = self.ros.rospy
+
+        def loop() -> None:
+            while not rospy.is_shutdown():
+                time.sleep(period_s)
+                self.tick()
+
+        th = threading.Thread(target=loop, name="lasertherm-watch", daemon=True)
+        th.start()
+        return th
+
+    def _handle(self, events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> None:
+        """Fuse and publish decided pairs in order (caller holds the lock)."""
+        for ev in events:
+            if isinstance(ev, TimeJump):
+                self.pipeline.reset()
+                self.n_time_jumps += 1
+                self.ros.rospy.logwarn(f"lasertherm: {ev.message()}")
+                continue
+            if ev.scan is None:
+                self.n_unpaired += 1
+                continue
+            self.on_pair(ev.scan, ev.frame)
+
+    def on_pair(self, scan: LaserScan, frame: ThermalFrame) -> None:
+        """Fuse one pair and publish ``~detections``, ``~persons`` and (if watched) ``~overlay``."""
+        result = self.pipeline.process(scan, frame)
+        self.n_processed += 1
         self.pub_detections.publish(self.ros.std_msgs.String(data=detections_line(result)))
-        self.pub_persons.publish(self.marker_array(result, scan_msg.header.stamp))
+        self.pub_persons.publish(self.marker_array(result, self._time(scan.stamp_ns)))
         if self.pub_overlay is not None and self.pub_overlay.get_num_connections() > 0:
-            self.pub_overlay.publish(self.overlay_message(frame, result, image_msg.header))
+            header = self.ros.std_msgs.Header()
+            header.stamp = self._time(frame.stamp_ns)
+            header.frame_id = frame.frame_id
+            self.pub_overlay.publish(self.overlay_message(frame, result, header))
+
+    def _time(self, ns: int) -> Any:
+        return self.ros.rospy.Time(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
 def wait_for_camera(ros: Ros1Modules, params: NodeParams) -> CameraModel:
@@ -488,21 +587,27 @@ def run_node(
     Returns 0 on a clean shutdown. Raises :class:`LasertermError` for a missing ROS, bad parameters or files.
     """
     ros = import_ros1()
-    from lasertherm.io.extrinsics_yaml import load_extrinsics
+    from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
 
     rospy = ros.rospy
     rospy.init_node(node_name, argv=[node_name, *ros_args])
     params = NodeParams.from_getter(lambda name, default: rospy.get_param("~" + name, default), overrides)
-    T_camera_laser = load_extrinsics(params.extrinsics_file)
+    T_camera_laser, file_camera, file_laser = load_extrinsics_frames(params.extrinsics_file)
+    params = params.with_frames(file_camera, file_laser)
     camera = wait_for_camera(ros, params)
     node = FusionNode(ros, params, camera, T_camera_laser)
+    node.start_watch()
     rospy.loginfo(
-        f"lasertherm: fusing {params.scan_topic} + {params.thermal_topic} (slop {params.slop:g} s); "
+        f"lasertherm: fusing {params.scan_topic} + {params.thermal_topic} "
+        f"(nearest scan within {params.slop:g} s); "
         f"publishing {rospy.resolve_name('~detections')}, {rospy.resolve_name('~persons')}"
         + (f", {rospy.resolve_name('~overlay')}" if params.publish_overlay else "")
     )
     rospy.spin()
-    rospy.loginfo(f"lasertherm: processed {node.n_processed} scan/frame pairs")
+    rospy.loginfo(
+        f"lasertherm: fused {node.n_processed} scan/frame pairs, {node.n_unpaired} frame(s) without a scan "
+        f"within the slop, {node.n_time_jumps} jump(s) back in time"
+    )
     return 0
 
 
@@ -524,7 +629,6 @@ _PACKAGE_XML = """<?xml version="1.0"?>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
-  <exec_depend>message_filters</exec_depend>
 </package>
 """
 

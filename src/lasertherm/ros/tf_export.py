@@ -25,6 +25,8 @@ form is the one to prefer; the outputs say so when ``|pitch|`` is within 1° of 
 from __future__ import annotations
 
 import math
+import re
+import shlex
 import warnings
 from dataclasses import dataclass
 
@@ -38,10 +40,33 @@ FORMATS = ("urdf", "ros1", "ros2", "all")
 _GIMBAL_MARGIN_RAD = math.radians(1.0)
 
 
-def _check_frame(name: str, what: str) -> str:
-    if not name or any(c.isspace() for c in name) or any(c in name for c in "\"'<>&"):
-        raise InputError(f"{what} frame name {name!r} must be non-empty, without spaces or quotes")
+#: A ROS graph resource name (wiki.ros.org/Names) as tf2 wants a frame id: a letter, then letters, digits,
+#: ``_`` or ``/`` (namespaces), without a leading ``/`` (tf2 refuses it), ``//`` or a trailing ``/``.
+_FRAME_ID = re.compile(r"[A-Za-z][A-Za-z0-9_]*(?:/[A-Za-z0-9_]+)*")
+
+
+def validate_frame_id(name: str, what: str = "TF") -> str:
+    """``name`` if it is a valid ROS TF frame id (:data:`_FRAME_ID`), else :class:`InputError`.
+
+    A name that comes from a bag (``header.frame_id``) ends up in printed shell commands and launch files;
+    this refuses anything but the characters ROS names may have (so ``thermal;touch /tmp/x`` never runs).
+    """
+    if not isinstance(name, str) or _FRAME_ID.fullmatch(name) is None:
+        hint = "; drop the leading '/' (tf2 refuses it)" if isinstance(name, str) and name[:1] == "/" else ""
+        raise InputError(
+            f"{what} frame name {name!r} is not a valid ROS frame id (a letter, then letters, digits, '_' or "
+            f"'/'){hint}; give a name like thermal_optical_frame or laser"
+        )
     return name
+
+
+def _check_frame(name: str, what: str) -> str:
+    return validate_frame_id(name, what)
+
+
+def shell_command(args: list[str]) -> str:
+    """``args`` as one POSIX shell command line, each word quoted where needed (:func:`shlex.quote`)."""
+    return " ".join(shlex.quote(a) for a in args)
 
 
 def fmt_number(value: float, decimals: int = 9) -> str:
@@ -120,7 +145,7 @@ def _gimbal_note(tf: StaticTransform, prefix: str) -> list[str]:
 
 def urdf_joint(tf: StaticTransform, joint_name: str | None = None, decimals: int = 9) -> str:
     """A URDF fixed-joint snippet (``<joint type="fixed">``, ``<origin xyz rpy>`` of child in parent)."""
-    name = joint_name or f"{tf.parent}_to_{tf.child}"
+    name = joint_name or node_name(tf)
     _check_frame(name, "joint")
     xyz = " ".join(fmt_number(float(v), decimals) for v in tf.xyz)
     rpy = " ".join(fmt_number(float(v), decimals) for v in tf.rpy)
@@ -169,10 +194,15 @@ def ros2_args(tf: StaticTransform, rotation: str = "quaternion", decimals: int =
     return [*args, "--frame-id", tf.parent, "--child-frame-id", tf.child]
 
 
+def node_name(tf: StaticTransform) -> str:
+    """A ROS node / URDF joint name for the relation: ``<parent>_to_<child>`` with ``/`` as ``_``."""
+    return f"{tf.parent}_to_{tf.child}".replace("/", "_")
+
+
 def ros1_text(tf: StaticTransform, decimals: int = 9) -> str:
     """ROS 1 commands (rpy and quaternion forms) and a launch-file ``<node>`` line, ready to paste."""
-    rpy = " ".join(ros1_args(tf, "rpy", decimals))
-    quat = " ".join(ros1_args(tf, "quaternion", decimals))
+    rpy = shell_command(ros1_args(tf, "rpy", decimals))
+    quat = shell_command(ros1_args(tf, "quaternion", decimals))
     lines = [
         f"# ROS 1: pose of {tf.child} in {tf.parent} (x y z yaw pitch roll parent child)",
         *_gimbal_note(tf, "# "),
@@ -181,8 +211,8 @@ def ros1_text(tf: StaticTransform, decimals: int = 9) -> str:
         f"rosrun tf2_ros static_transform_publisher {quat}",
         "# in a launch file",
         (
-            f'<node pkg="tf2_ros" type="static_transform_publisher" name="{tf.parent}_to_{tf.child}" '
-            f'args="{quat}"/>'
+            f'<node pkg="tf2_ros" type="static_transform_publisher" '
+            f'name="{node_name(tf)}" args="{" ".join(ros1_args(tf, "quaternion", decimals))}"/>'
         ),
     ]
     return "\n".join(lines) + "\n"
@@ -190,7 +220,7 @@ def ros1_text(tf: StaticTransform, decimals: int = 9) -> str:
 
 def ros2_text(tf: StaticTransform, decimals: int = 9) -> str:
     """The ROS 2 (Humble+) command with flag arguments, ready to paste."""
-    args = " ".join(ros2_args(tf, "quaternion", decimals))
+    args = shell_command(ros2_args(tf, "quaternion", decimals))
     return (
         f"# ROS 2 (Humble and later): pose of {tf.child} in {tf.parent}\n"
         f"ros2 run tf2_ros static_transform_publisher {args}\n"

@@ -26,7 +26,7 @@ def thermal_frame(
     spec: ThermalSpec,
     rng: np.random.Generator,
     stamp_ns: int,
-    frame_id: str = "thermal",
+    frame_id: str = "thermal_optical_frame",
 ) -> ThermalFrame:
     """Optics and sensor: Gaussian blur (``spec.blur_sigma_px``), NETD noise (Gaussian, ``spec.netd_k``),
     quantised to the mono16 encoding (°C = raw / 10 − 100)."""
@@ -55,7 +55,7 @@ def noir_frame(
     stamp_ns: int,
     spots_noir: Array,
     spot_weights: Array,
-    frame_id: str = "noir",
+    frame_id: str = "noir_optical_frame",
 ) -> Image:
     """A NoIR image in the dark: the faintly lit scene (``ambient``, DN) with the laser stripe, mono8.
 

@@ -1,0 +1,255 @@
+"""Which scan a thermal frame is fused with: the ONE pairing rule of ``lasertherm fuse`` and the ROS 1 node.
+
+The rule (:func:`nearest_scan_index`): a frame is paired with the scan whose header stamp is nearest to the
+frame's target time ``t = frame.stamp_ns - frame_delay_ns`` and at most ``tolerance_ns`` away
+(``|scan.stamp_ns - t| <= tolerance_ns``); on a tie the earlier scan wins. A frame with no scan that close
+is unpaired. ``frame_delay_ns`` (default 0) is the hook for a camera whose frames show the world some time
+before their stamp (thermal latency): then ``t`` is the time the frame shows.
+
+:class:`StreamPairer` applies the rule to two live streams (a bag read front to back, or the node's
+subscriptions): scans and frames are fed as they come, in any interleaving of the two streams, and the
+pairs come out in frame order. A frame is *decided* when a scan later than ``t + tolerance_ns`` has been
+seen (no later scan can be nearer when each stream comes in stamp order), or when the caller calls
+:meth:`StreamPairer.flush` (end of the bag; in the node, a frame that waited too long). Because the outcome
+of a frame depends only on the scans around it and not on when the frame arrived relative to them, the node
+fed by ``rosbag play`` pairs exactly as ``fuse`` does on the bag.
+
+Time that goes backwards (``rosbag play -l``, a restarted simulation): a stamp more than ``jump_back_ns``
+earlier than the newest one seen on its stream decides the pending frames with what is buffered (as the end
+of a stream would), emits a :class:`TimeJump` and starts afresh; the caller resets its tracks there.
+
+Pure: no IO, no ROS. Items need only an integer ``stamp_ns`` attribute (``lasertherm.sensors`` types).
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Generic, Literal, Protocol, TypeVar
+
+from lasertherm.errors import InputError
+
+
+class Stamped(Protocol):
+    """Anything with a header stamp in integer nanoseconds."""
+
+    @property
+    def stamp_ns(self) -> int: ...
+
+
+S = TypeVar("S", bound=Stamped)
+F = TypeVar("F", bound=Stamped)
+
+
+def nearest_scan_index(
+    scan_stamps_ns: Sequence[int], target_ns: int, tolerance_ns: int, *, presorted: bool = False
+) -> int | None:
+    """Index of the scan a frame is paired with (module docstring), or None.
+
+    Args:
+        scan_stamps_ns: the candidate scans' header stamps, ns (any order unless ``presorted``).
+        target_ns: the frame's target time, ns (``frame.stamp_ns - frame_delay_ns``).
+        tolerance_ns: the largest accepted ``|scan stamp - target_ns|``, ns (>= 0).
+        presorted: the stamps are ascending (binary search instead of a scan of all of them).
+    Returns:
+        the index into ``scan_stamps_ns`` of the nearest stamp within the tolerance (ties: the earlier
+        stamp; equal stamps: the first), or None.
+    """
+    if tolerance_ns < 0:
+        raise InputError("pairing tolerance must be >= 0")
+    if presorted:
+        window = range(
+            bisect.bisect_left(scan_stamps_ns, target_ns - tolerance_ns),
+            bisect.bisect_right(scan_stamps_ns, target_ns + tolerance_ns),
+        )
+    else:
+        window = range(len(scan_stamps_ns))
+    best: int | None = None
+    best_key = (tolerance_ns + 1, 0)
+    for j in window:
+        s = int(scan_stamps_ns[j])
+        key = (abs(s - target_ns), s)
+        if key < best_key:  # strict: of equal stamps the first wins
+            best, best_key = j, key
+    return best
+
+
+def pair_nearest(
+    scans: Sequence[S], frames: Sequence[F], tolerance_ns: int, *, frame_delay_ns: int = 0
+) -> list[tuple[S, F]]:
+    """Pair whole recordings held in memory by :func:`nearest_scan_index`.
+
+    Args:
+        scans, frames: stamped items (any order); each frame yields at most one pair, a scan may serve
+            several frames.
+        tolerance_ns: the largest accepted ``|scan.stamp_ns - (frame.stamp_ns - frame_delay_ns)|``.
+        frame_delay_ns: see the module docstring (0: pair by the frames' stamps).
+    Returns:
+        ``[(scan, frame), ...]`` in the order of ``frames``; frames without a scan within tolerance left out.
+    """
+    ordered = sorted(scans, key=lambda s: s.stamp_ns)
+    stamps = [s.stamp_ns for s in ordered]
+    pairs: list[tuple[S, F]] = []
+    for f in frames:
+        j = nearest_scan_index(stamps, f.stamp_ns - frame_delay_ns, tolerance_ns, presorted=True)
+        if j is not None:
+            pairs.append((ordered[j], f))
+    return pairs
+
+
+@dataclass(frozen=True)
+class Paired(Generic[S, F]):
+    """A decided frame: ``scan`` is the scan it is fused with, or None (no scan within tolerance)."""
+
+    frame: F
+    scan: S | None
+
+
+@dataclass(frozen=True)
+class TimeJump:
+    """Time went backwards on ``stream`` from ``from_ns`` to ``to_ns``: the pairer has been cleared; reset
+    what depends on time order (person tracks)."""
+
+    stream: Literal["scan", "frame", "clock"]
+    from_ns: int
+    to_ns: int
+
+    def message(self) -> str:
+        """One warning line, in the words of tf2's ``Detected jump back in time``."""
+        return (
+            f"Detected jump back in time of {(self.from_ns - self.to_ns) * 1e-9:.3f} s on the {self.stream} "
+            "stamps; clearing the pairing buffers and person tracks"
+        )
+
+
+Event = Paired[S, F] | TimeJump
+
+
+class StreamPairer(Generic[S, F]):
+    """Streaming form of the pairing rule (module docstring), for bags too large to hold and live topics.
+
+    Feed with :meth:`add_scan` / :meth:`add_frame`; each returns the events it decided, in order: a
+    :class:`Paired` per decided frame (in frame order) and a :class:`TimeJump` where time went back.
+    :meth:`flush` decides every pending frame with the scans buffered (end of the streams).
+
+    Args:
+        tolerance_ns: the largest accepted stamp difference, ns (>= 0).
+        keep_ns: scans older than the newest scan by more than this are dropped (bounded memory); default
+            ``max(2 * tolerance_ns, 1 s)``. A frame arriving later than that after its scans is unpaired.
+        frame_delay_ns: the frames show the world ``frame_delay_ns`` before their stamp (default 0).
+        jump_back_ns: a stamp earlier than its stream's newest by more than this is a jump back in time;
+            default ``max(tolerance_ns, 1 ms)``.
+        max_pending: frames waiting for a later scan; beyond this the oldest is decided at once (a dead scan
+            topic must not grow memory).
+    """
+
+    def __init__(
+        self,
+        tolerance_ns: int,
+        *,
+        keep_ns: int | None = None,
+        frame_delay_ns: int = 0,
+        jump_back_ns: int | None = None,
+        max_pending: int = 1000,
+    ) -> None:
+        if tolerance_ns < 0:
+            raise InputError("pairing tolerance must be >= 0")
+        self.tolerance_ns = int(tolerance_ns)
+        self.keep_ns = int(keep_ns if keep_ns is not None else max(2 * self.tolerance_ns, 1_000_000_000))
+        self.frame_delay_ns = int(frame_delay_ns)
+        jump = jump_back_ns if jump_back_ns is not None else max(self.tolerance_ns, 1_000_000)
+        self.jump_back_ns = int(jump)
+        self.max_pending = max(int(max_pending), 1)
+        self._scans: deque[S] = deque()
+        self._pending: deque[F] = deque()
+        self._newest_scan: int | None = None
+        self._newest_frame: int | None = None
+        self.time_jumps = 0
+
+    # ---- state ----------------------------------------------------------------------------------------
+    @property
+    def pending(self) -> int:
+        """Frames waiting for a later scan."""
+        return len(self._pending)
+
+    @property
+    def newest_ns(self) -> int | None:
+        """The newest stamp seen on either stream since the last reset (None: nothing yet)."""
+        seen = [t for t in (self._newest_scan, self._newest_frame) if t is not None]
+        return max(seen) if seen else None
+
+    def reset(self) -> None:
+        """Forget every buffered scan and pending frame (no events)."""
+        self._scans.clear()
+        self._pending.clear()
+        self._newest_scan = self._newest_frame = None
+
+    # ---- feeding --------------------------------------------------------------------------------------
+    def add_scan(self, scan: S) -> list[Event[S, F]]:
+        """Buffer a scan; returns the frames it decides (and a :class:`TimeJump` if time went back)."""
+        t = int(scan.stamp_ns)
+        events: list[Event[S, F]] = []
+        if self._newest_scan is not None and t < self._newest_scan - self.jump_back_ns:
+            events += self._jump("scan", self._newest_scan, t)
+        self._scans.append(scan)
+        if self._newest_scan is None or t > self._newest_scan:
+            self._newest_scan = t
+        while self._scans and self._newest_scan - self._scans[0].stamp_ns > self.keep_ns:
+            self._scans.popleft()
+        events += self._decide(final=False)
+        return events
+
+    def add_frame(self, frame: F) -> list[Event[S, F]]:
+        """Queue a frame; returns the frames decided now (this one if a later scan is already buffered)."""
+        t = int(frame.stamp_ns)
+        events: list[Event[S, F]] = []
+        if self._newest_frame is not None and t < self._newest_frame - self.jump_back_ns:
+            events += self._jump("frame", self._newest_frame, t)
+        if self._newest_frame is None or t > self._newest_frame:
+            self._newest_frame = t
+        self._pending.append(frame)
+        events += self._decide(final=False)
+        while len(self._pending) > self.max_pending:
+            events.append(self._pair(self._pending.popleft()))
+        return events
+
+    def flush(self, older_than_ns: int | None = None) -> list[Event[S, F]]:
+        """Decide pending frames with the scans buffered: all of them, or those whose stamp is below
+        ``older_than_ns``. Returns their :class:`Paired` events in frame order."""
+        out: list[Event[S, F]] = []
+        while self._pending and (older_than_ns is None or self._pending[0].stamp_ns < older_than_ns):
+            out.append(self._pair(self._pending.popleft()))
+        return out
+
+    def clock_jumped(self, from_ns: int, to_ns: int) -> list[Event[S, F]]:
+        """The clock (``/clock`` with ``use_sim_time``) went back: if the buffers hold stamps of the old
+        timeline (newer than ``to_ns + keep_ns``), decide the pending frames, clear, and emit a
+        :class:`TimeJump`; else (already cleared by the stamps) nothing."""
+        newest = self.newest_ns
+        if newest is None or newest <= to_ns + self.keep_ns:
+            return []
+        return self._jump("clock", from_ns, to_ns)
+
+    # ---- internals ------------------------------------------------------------------------------------
+    def _jump(self, stream: Literal["scan", "frame", "clock"], from_ns: int, to_ns: int) -> list[Event[S, F]]:
+        events: list[Event[S, F]] = list(self.flush())
+        self.reset()
+        self.time_jumps += 1
+        events.append(TimeJump(stream, from_ns, to_ns))
+        return events
+
+    def _decide(self, final: bool) -> list[Event[S, F]]:
+        out: list[Event[S, F]] = []
+        while self._pending:
+            target = self._pending[0].stamp_ns - self.frame_delay_ns
+            if not final and (self._newest_scan is None or self._newest_scan <= target + self.tolerance_ns):
+                break
+            out.append(self._pair(self._pending.popleft()))
+        return out
+
+    def _pair(self, frame: F) -> Paired[S, F]:
+        stamps = [s.stamp_ns for s in self._scans]
+        j = nearest_scan_index(stamps, frame.stamp_ns - self.frame_delay_ns, self.tolerance_ns)
+        return Paired(frame, None if j is None else self._scans[j])

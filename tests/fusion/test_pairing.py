@@ -1,0 +1,154 @@
+"""The one scan/frame pairing rule (lasertherm.fusion.pairing), synthetic stamps.
+
+The streaming pairer must give what the whole-recording rule gives for every interleaving of the two
+streams (that is what makes the live node equal to ``fuse``), and time going backwards must start afresh.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lasertherm.errors import InputError
+from lasertherm.fusion.pairing import (
+    Paired,
+    StreamPairer,
+    TimeJump,
+    nearest_scan_index,
+    pair_nearest,
+)
+
+MS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Item:
+    stamp_ns: int
+    name: str = ""
+
+
+def test_nearest_rule_tolerance_is_inclusive_and_ties_go_to_the_earlier_scan() -> None:
+    stamps = [0, 20 * MS, 40 * MS, 60 * MS]
+    assert nearest_scan_index(stamps, 29 * MS, 15 * MS) == 1
+    assert nearest_scan_index(stamps, 31 * MS, 15 * MS) == 2
+    assert nearest_scan_index(stamps, 30 * MS, 15 * MS) == 1  # tie: earlier scan
+    assert nearest_scan_index(stamps[::-1], 30 * MS, 15 * MS) == 2  # the earlier stamp, whatever the order
+    assert nearest_scan_index(stamps, 75 * MS, 15 * MS) == 3  # exactly at the tolerance
+    assert nearest_scan_index(stamps, 75 * MS + 1, 15 * MS) is None
+    assert nearest_scan_index([], 0, 15 * MS) is None
+    assert nearest_scan_index([5, 5, 5], 5, 0) == 0  # equal stamps: the first
+    for t in range(-20 * MS, 90 * MS, MS // 3):
+        assert nearest_scan_index(stamps, t, 15 * MS, presorted=True) == nearest_scan_index(
+            stamps, t, 15 * MS
+        )
+    with pytest.raises(InputError, match="tolerance"):
+        nearest_scan_index(stamps, 0, -1)
+
+
+def test_pair_nearest_and_frame_delay() -> None:
+    scans = [Item(i * 20 * MS, f"s{i}") for i in range(5)]
+    frames = [Item(41 * MS), Item(500 * MS), Item(59 * MS)]
+    pairs = pair_nearest(scans, frames, 5 * MS)
+    assert [(s.name, f.stamp_ns) for s, f in pairs] == [("s2", 41 * MS), ("s3", 59 * MS)]
+    # A frame showing the world 38 ms before its stamp: 59 ms -> 21 ms -> the scan at 20 ms.
+    delayed = pair_nearest(scans, frames, 5 * MS, frame_delay_ns=38 * MS)
+    assert [s.name for s, _ in delayed] == ["s0", "s1"]
+
+
+def _stream(
+    pairer: StreamPairer[Item, Item], events: list[tuple[str, Item]]
+) -> list[Paired[Item, Item] | TimeJump]:
+    out: list[Paired[Item, Item] | TimeJump] = []
+    for kind, item in events:
+        out += pairer.add_scan(item) if kind == "scan" else pairer.add_frame(item)
+    return out + pairer.flush()
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    scan_gaps=st.lists(st.integers(1, 40), min_size=0, max_size=40),
+    frame_gaps=st.lists(st.integers(1, 120), min_size=1, max_size=15),
+    frame_offset=st.integers(-60, 60),
+    tolerance=st.integers(0, 25),
+    seed=st.integers(0, 2**31),
+)
+def test_streaming_equals_the_whole_recording_rule_for_any_interleaving(
+    scan_gaps: list[int], frame_gaps: list[int], frame_offset: int, tolerance: int, seed: int
+) -> None:
+    scans, t = [], 0
+    for k, g in enumerate(scan_gaps):
+        t += g * MS
+        scans.append(Item(t, f"s{k}"))
+    frames, t = [], frame_offset * MS
+    for k, g in enumerate(frame_gaps):
+        t += g * MS
+        frames.append(Item(t, f"f{k}"))
+    expected = {f.name: s.name for s, f in pair_nearest(scans, frames, tolerance * MS)}
+    # A random interleaving that keeps each stream's order (what two subscriptions deliver).
+    rng = random.Random(seed)
+    events = [("scan", s) for s in scans] + [("frame", f) for f in frames]
+    rng.shuffle(events)
+    order = {"scan": iter(scans), "frame": iter(frames)}
+    events = [(kind, next(order[kind])) for kind, _ in events]
+    got = _stream(StreamPairer(tolerance * MS, keep_ns=10**12), events)
+    assert all(isinstance(e, Paired) for e in got)
+    paired = [e for e in got if isinstance(e, Paired)]
+    assert [e.frame.name for e in paired] == [f.name for f in frames]  # frame order, every frame once
+    assert {e.frame.name: e.scan.name for e in paired if e.scan is not None} == expected
+
+
+def test_a_frame_is_decided_by_the_first_scan_beyond_its_window() -> None:
+    p: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    assert p.add_scan(Item(0, "a")) == []
+    assert p.add_frame(Item(10 * MS, "f")) == []
+    assert p.add_scan(Item(20 * MS, "b")) == []  # 20 <= 10 + 15: a nearer scan may still come
+    (ev,) = p.add_scan(Item(40 * MS, "c"))
+    assert isinstance(ev, Paired) and ev.scan is not None and ev.scan.name == "a"
+    assert p.pending == 0
+
+
+def test_jump_back_in_time_flushes_resets_and_pairs_the_second_pass_like_the_first() -> None:
+    scans = [Item(i * 20 * MS, f"s{i}") for i in range(50)]
+    frames = [Item(7 * MS + i * 100 * MS, f"f{i}") for i in range(10)]
+    events = sorted(
+        [("scan", s) for s in scans] + [("frame", f) for f in frames], key=lambda e: e[1].stamp_ns
+    )
+    once = _stream(StreamPairer(15 * MS), events)
+    p: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    twice = _stream(p, events + events)
+    assert [type(e) for e in twice].count(TimeJump) == 1
+    k = next(i for i, e in enumerate(twice) if isinstance(e, TimeJump))
+    assert twice[:k] == once and twice[k + 1 :] == once
+    jump = twice[k]
+    assert isinstance(jump, TimeJump) and jump.to_ns < jump.from_ns
+    assert "Detected jump back in time" in jump.message()
+    assert p.time_jumps == 1
+    # A step back within the tolerance is jitter, not a jump.
+    q: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    q.add_scan(Item(100 * MS))
+    assert q.add_scan(Item(90 * MS)) == [] and q.time_jumps == 0
+
+
+def test_clock_jump_clears_only_an_old_timeline() -> None:
+    p: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    p.add_scan(Item(5_000 * MS))
+    p.add_frame(Item(5_010 * MS, "f"))
+    ev = p.clock_jumped(5_020 * MS, 0)
+    assert isinstance(ev[0], Paired) and isinstance(ev[-1], TimeJump) and p.pending == 0
+    p.add_scan(Item(10 * MS))
+    assert p.clock_jumped(20 * MS, 0) == []  # the buffers already hold the new timeline
+
+
+def test_bounded_memory() -> None:
+    p: StreamPairer[Item, Item] = StreamPairer(15 * MS, max_pending=3)
+    decided = [e for k in range(10) for e in p.add_frame(Item(k * 100 * MS))]  # no scans at all
+    assert len(decided) == 7 and p.pending == 3
+    assert all(isinstance(e, Paired) and e.scan is None for e in decided)
+    q: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    for k in range(1000):
+        q.add_scan(Item(k * 20 * MS))
+    assert len(q._scans) <= 51  # 1 s of 50 Hz scans
