@@ -44,12 +44,13 @@ def iter_source_frames(
     topics and image files give their pixels as stored (8/16 bit; the detector stretches each frame).
     A damaged bag is read as far as it goes: once its frames are read, ``on_warning`` gets each note of
     what was skipped (the bag reader's ``skipped``: cut off, undecodable messages), as the other commands
-    print them.
+    print them. For image files it gets the image reader's notes (files skipped in the folder, palette
+    colours that are not temperatures: :func:`lasertherm.io.images.iter_images`).
     """
     from lasertherm.io.images import is_image_source, iter_images
 
     if is_image_source(source):
-        items = iter_images(source)
+        items = iter_images(source, on_note=on_warning)
         if progress:
             items = tqdm(items, desc="images", unit="img", leave=False)
         for name, image in items:
