@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -284,3 +285,88 @@ def test_simulated_thermal_bag(tmp_path: Path) -> None:
     assert res.camera.fy == pytest.approx(true.fy, rel=0.003)
     assert abs(res.camera.cx - true.cx) < 1.0 and abs(res.camera.cy - true.cy) < 1.0
     assert res.rms < 0.1
+
+
+# ---- point-level outliers, views at the corners, distortion terms by held-out error (simulated) ------
+
+
+def _views_to_corners(
+    n: int, seed: int, D: np.ndarray, noise: Any = 0.08
+) -> tuple[list[View], list[np.ndarray]]:
+    """Circle-grid views aimed anywhere in the 382x288 image, corners included; ``noise`` is σ (px) or a
+    function of the true points giving σ per point. Returns the views and the true projections."""
+    rng = np.random.default_rng(seed)
+    obj = CIRCLES.object_points()
+    centre = obj.mean(axis=0)
+    views: list[View] = []
+    truth: list[np.ndarray] = []
+    while len(views) < n:
+        R = cv2.Rodrigues(np.array([*rng.uniform(-0.6, 0.6, 2), rng.uniform(-0.3, 0.3)]))[0]
+        ray = np.linalg.solve(K_TRUE, [rng.uniform(0, SIZE[0]), rng.uniform(0, SIZE[1]), 1.0])
+        tvec = ray * rng.uniform(0.6, 1.3) - R @ centre
+        uv = cv2.projectPoints(obj, cv2.Rodrigues(R)[0], tvec, K_TRUE, D)[0].reshape(-1, 2)
+        if not np.all((uv > 4) & (uv < np.array(SIZE) - 5)):
+            continue
+        sigma = noise(uv) if callable(noise) else noise
+        views.append(
+            View(f"v{len(views):02d}", uv + rng.normal(0.0, 1.0, uv.shape) * np.reshape(sigma, (-1, 1)))
+        )
+        truth.append(uv)
+    return views, truth
+
+
+def test_gross_points_are_left_out_not_their_views() -> None:
+    """Six views with one point each 3 px off (a blob merged with a reflection): exactly those points are
+    left out, every view stays in, and the focal length is as good as without the bad points."""
+    views, _ = _views_to_corners(30, seed=21, D=D_TRUE)
+    bad = {3: 7, 8: 0, 12: 53, 17: 26, 22: 30, 27: 45}
+    for v, k in bad.items():
+        uv = views[v].uv.copy()
+        uv[k] += [3.0, -2.0]
+        views[v] = View(views[v].name, uv)
+    res = calibrate_views(views, SIZE, CIRCLES)
+    assert not res.rejected
+    assert {i: r.outlier_points for i, r in enumerate(res.views) if r.outlier_points} == {
+        v: (k,) for v, k in bad.items()
+    }
+    clean = calibrate_views(_views_to_corners(30, seed=21, D=D_TRUE)[0], SIZE, CIRCLES)
+    assert res.camera.fx == pytest.approx(clean.camera.fx, rel=2e-4)
+    assert "outlier points left out: 6 in 6 views" in res.summary()
+    off = calibrate_views(views, SIZE, CIRCLES, IntrinsicsConfig(max_rejections=0))
+    assert all(not r.outlier_points for r in off.views)
+
+
+def test_views_with_three_times_the_median_error_are_kept() -> None:
+    """The issue's real case: 13 views at a median of 0.19 px, two (those reaching the image corners) at
+    0.56 and 0.63 px. Whole-view rejection dropped them; with point-level rejection they stay in (only
+    points off by more than max(1 px, 5 sigma) would go)."""
+    views, _ = _views_to_corners(13, seed=22, D=D_TRUE, noise=0.135)
+    for k, s in ((4, 0.40), (9, 0.45)):
+        views[k] = _views_to_corners(13, seed=22, D=D_TRUE, noise=s)[0][k]
+    res = calibrate_views(views, SIZE, CIRCLES)
+    errs = np.array([v.error_px for v in res.views])
+    assert errs[4] > 2.5 * np.median(errs) and errs[9] > 2.5 * np.median(errs)
+    assert not res.rejected
+    assert res.camera.fx == pytest.approx(420.0, rel=0.01)
+
+
+def test_distortion_terms_chosen_by_heldout_error() -> None:
+    """k3 is fitted only where held-out views show it predicts better: truth with a strong k3 (wide lens,
+    views in the corners) gets k3; truth without k3 keeps k3 = 0 (the richer fit is not better by 1 %)."""
+    strong = np.array([-0.35, 0.25, 0.0, 0.0, -0.8])
+    res = calibrate_views(_views_to_corners(25, seed=23, D=strong, noise=0.05)[0], SIZE, CIRCLES)
+    assert res.model_choice == "plumb_bob"
+    assert res.model_scores["plumb_bob"] < 0.97 * res.model_scores["plumb_bob k3=0"]
+    assert res.camera.D[4] == pytest.approx(-0.8, abs=0.15)
+    res0 = calibrate_views(_views_to_corners(25, seed=24, D=D_TRUE, noise=0.1)[0], SIZE, CIRCLES)
+    assert res0.model_choice == "plumb_bob k3=0" and res0.camera.D[4] == 0.0
+    auto = calibrate_views(
+        _views_to_corners(25, seed=24, D=D_TRUE, noise=0.1)[0],
+        SIZE,
+        CIRCLES,
+        IntrinsicsConfig(distortion_model="auto"),
+    )
+    assert set(auto.model_scores) == {"plumb_bob k3=0", "plumb_bob", "rational_polynomial"}
+    assert auto.camera.distortion_model == (
+        "rational_polynomial" if auto.model_choice == "rational_polynomial" else "plumb_bob"
+    )

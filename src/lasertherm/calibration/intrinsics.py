@@ -10,12 +10,22 @@ Pipeline (:func:`calibrate_from_frames`):
 3. Select at most ``max_views`` views for coverage by farthest-point sampling in the space of the coverage
    parameters ``(x, y, size, skew)`` (the bars of ROS camera_calibration), starting from the view nearest
    to their median. Deterministic (ties broken by frame order).
-4. Solve with ``cv2.calibrateCameraExtended`` (σ of every parameter), compute each view's RMS reprojection
-   error, and while the worst view exceeds the robust threshold
-   ``max(min_outlier_px, outlier_ratio · median, median + outlier_mad · 1.4826 · MAD)`` drop it and solve
-   again. One view with wrongly ordered points otherwise pulls the focal length by several per cent.
-   (``equidistant``: the rejection runs with ``plumb_bob``, as ``cv2.fisheye`` diverges on a grossly wrong
-   view; the final solve is fisheye.)
+4. Solve with ``cv2.calibrateCameraExtended`` (σ of every parameter) and reject outliers at the level of
+   points, not views: the residual scale ``σ = median(|r|) / 1.1774`` (the median of a 2-D Gaussian's
+   residual length is 1.1774 σ) over every used point; a point whose residual exceeds
+   ``max(min_outlier_px, point_outlier_sigma · σ)`` is left out and the solve repeated until no point
+   changes. Only gross errors go (a point 5 σ off has odds of 4e-6 under Gaussian noise): the views that reach
+   the image corners, where the residuals are largest, stay in and keep the distortion determined. A view
+   with more than ``max_outlier_fraction`` of its points out is a wrong detection (a row read backwards,
+   a shifted grid) and is rejected whole; one such view otherwise pulls the focal length by several per
+   cent. (``equidistant``: the rejection runs with ``plumb_bob``, as ``cv2.fisheye`` diverges on a grossly
+   wrong view; the final solve is fisheye.)
+5. Choose the distortion terms by held-out error, not fit RMS (``select_distortion``): ``plumb_bob`` with
+   ``k3`` fixed at 0 or free (``auto`` also: ``rational_polynomial``) are each scored by k-fold
+   cross-validation over the used views (calibrate on the others, pose every held-out view by ``solvePnP``
+   under the model, RMS of its inlier points); the model with fewer terms wins unless the richer one
+   predicts the held-out views better by more than ``select_margin``. A richer model always fits better;
+   only held-out views show whether it also predicts better.
 
 Coverage parameters of a view (all in [0, 1]): ``x``, ``y`` = mean point position over the image width and
 height; ``size`` = sqrt(area of the outer quad / image area); ``skew`` = ``min(1, 2 |π/2 − angle|)`` of the
@@ -46,6 +56,7 @@ from lasertherm.geometry.camera import CameraModel, DistortionModel
 Array = npt.NDArray[np.float64]
 _cv: Any = cv2  # OpenCV's stubs are strict about array dtypes
 ViewStatus = Literal["used", "rejected", "unselected", "blurred"]
+ModelChoice = Literal["plumb_bob", "rational_polynomial", "equidistant", "auto"]
 PARAM_NAMES: dict[str, tuple[str, ...]] = {
     "plumb_bob": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
     "rational_polynomial": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
@@ -58,32 +69,42 @@ class IntrinsicsConfig:
     """Settings of the intrinsic calibration.
 
     Attributes:
-        distortion_model: ``plumb_bob`` (k1 k2 p1 p2 k3), ``rational_polynomial`` or ``equidistant``.
+        distortion_model: ``plumb_bob`` (k1 k2 p1 p2 k3), ``rational_polynomial``, ``equidistant``, or
+            ``auto`` (``plumb_bob`` or ``rational_polynomial``, whichever predicts held-out views better).
         fix_aspect_ratio: keep ``fx / fy = 1`` (OpenCV ``CALIB_FIX_ASPECT_RATIO``).
         max_views: at most this many views enter the solver (coverage selection beyond it).
         min_views: fewer good views than this is an error.
         duplicate_fraction: views whose points are on average closer than this fraction of the grid spacing
             (px) to another view's points count as the same view.
         blur_ratio: views with sharpness below this fraction of the median are rejected as blurred.
-        outlier_ratio, outlier_mad, min_outlier_px: the robust reprojection-error threshold (module doc).
-        max_rejections: at most this many views are dropped as outliers.
+        point_outlier_sigma, min_outlier_px: a point whose residual exceeds
+            ``max(min_outlier_px, point_outlier_sigma · σ)`` is an outlier (module doc, step 4).
+        max_outlier_fraction: a view with more outlier points than this fraction is rejected whole.
+        max_rejections: at most this many views are rejected; 0 turns outlier rejection off (points too).
+        select_distortion: choose the distortion terms by held-out error (module doc, step 5).
+        select_folds: folds of that cross-validation. select_margin: the relative improvement of the
+            held-out RMS a model with more terms must bring to be chosen.
     """
 
-    distortion_model: DistortionModel = "plumb_bob"
+    distortion_model: ModelChoice = "plumb_bob"
     fix_aspect_ratio: bool = False
     max_views: int = 40
     min_views: int = 5
     duplicate_fraction: float = 0.25
     blur_ratio: float = 0.5
-    outlier_ratio: float = 3.0
-    outlier_mad: float = 5.0
-    min_outlier_px: float = 0.5
+    point_outlier_sigma: float = 5.0
+    min_outlier_px: float = 1.0
+    max_outlier_fraction: float = 0.1
     max_rejections: int = 20
+    select_distortion: bool = True
+    select_folds: int = 5
+    select_margin: float = 0.01
 
     def __post_init__(self) -> None:
-        if self.distortion_model not in PARAM_NAMES:
+        if self.distortion_model not in (*PARAM_NAMES, "auto"):
             raise InputError(
-                f"unknown distortion model {self.distortion_model!r}; use one of {', '.join(PARAM_NAMES)}"
+                f"unknown distortion model {self.distortion_model!r}; use one of {', '.join(PARAM_NAMES)} "
+                "or auto"
             )
         if self.max_views < self.min_views or self.min_views < 3:
             raise InputError(f"max_views ({self.max_views}) must be >= min_views ({self.min_views}) >= 3")
@@ -98,10 +119,12 @@ class ViewRecord:
         status: ``used``, ``rejected`` (reprojection outlier), ``unselected`` (coverage selection) or
             ``blurred``.
         reason: why it is not used (empty if used).
-        error_px: RMS reprojection error (px) under the final model (NaN if not evaluated).
+        error_px: RMS reprojection error (px) under the final model, over the inlier points of a used view
+            and over all points of a rejected one (NaN if not evaluated).
         coverage: ``(x, y, size, skew)`` in [0, 1].
         sharpness: see :func:`lasertherm.calibration.patterns.board_sharpness`.
         uv: (N, 2) detected points, pixels.
+        outlier_points: indices of the view's points left out as outliers (step 4 of the module doc).
     """
 
     index: int
@@ -112,6 +135,7 @@ class ViewRecord:
     coverage: tuple[float, float, float, float]
     sharpness: float
     uv: Array = field(repr=False)
+    outlier_points: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -127,6 +151,9 @@ class IntrinsicsResult:
         n_frames: frames read. n_found: frames with a complete grid (before de-duplication).
         image_size: ``(width, height)``. pattern, config: what was used.
         frames: 8-bit frames of the used and rejected views, by view index (for figures; may be empty).
+        model_scores: held-out (cross-validated) RMS, px, of each distortion model tried (step 5; empty if
+            none was chosen). model_choice: the chosen one (``plumb_bob k3=0``, ``plumb_bob``, ...).
+        outlier_threshold_px: the point-outlier threshold of the last rejection round (NaN if off).
     """
 
     camera: CameraModel
@@ -139,6 +166,9 @@ class IntrinsicsResult:
     pattern: PatternSpec
     config: IntrinsicsConfig
     frames: dict[int, npt.NDArray[np.uint8]] = field(default_factory=dict, repr=False)
+    model_scores: dict[str, float] = field(default_factory=dict)
+    model_choice: str = ""
+    outlier_threshold_px: float = float("nan")
 
     @property
     def used(self) -> list[ViewRecord]:
@@ -172,6 +202,16 @@ class IntrinsicsResult:
             lines.append(
                 f"per-view RMS: median {np.median(errs):.3f} px, max {worst.error_px:.3f} px ({worst.name})"
             )
+        n_out = sum(len(v.outlier_points) for v in self.used)
+        if n_out:
+            n_views = sum(bool(v.outlier_points) for v in self.used)
+            lines.append(
+                f"outlier points left out: {n_out} in {n_views} views (residual > "
+                f"{self.outlier_threshold_px:.2f} px)"
+            )
+        if self.model_scores:
+            tried = ", ".join(f"{k} {v:.4f} px" for k, v in self.model_scores.items())
+            lines.append(f"distortion terms by held-out RMS ({tried}): {self.model_choice}")
         lines.extend(f"rejected {v.name}: {v.reason}" for v in self.rejected)
         return "\n".join(lines)
 
@@ -202,9 +242,12 @@ class IntrinsicsResult:
                     "error_px": _finite_or_none(v.error_px),
                     "coverage": list(v.coverage),
                     "sharpness": _finite_or_none(v.sharpness),
+                    "outlier_points": list(v.outlier_points),
                 }
                 for v in self.views
             ],
+            "model_choice": self.model_choice,
+            "heldout_rms_px": {k: _finite_or_none(v) for k, v in self.model_scores.items()},
         }
 
 
@@ -262,21 +305,34 @@ class _Solution:
     rms: float
     per_view: Array
     sigma: dict[str, float]
+    rvecs: list[Array]
+    tvecs: list[Array]
 
 
 def _solve(
-    obj: Array, views: Sequence[Array], image_size: tuple[int, int], cfg: IntrinsicsConfig
+    obj: Array,
+    views: Sequence[Array],
+    image_size: tuple[int, int],
+    cfg: IntrinsicsConfig,
+    model: DistortionModel,
+    masks: Sequence[npt.NDArray[np.bool_]] | None = None,
+    fix_k3: bool = False,
+    fast: bool = False,
 ) -> _Solution:
-    objs = [obj.astype(np.float32)] * len(views)
-    imgs = [v.astype(np.float32).reshape(-1, 1, 2) for v in views]
-    names = PARAM_NAMES[cfg.distortion_model]
+    """Calibrate ``model`` from the views' points (only those in ``masks``, if given). ``fast`` (for the
+    cross-validation folds): plain ``cv2.calibrateCamera`` to a relative change of 1e-9, no σ, no per-view
+    errors."""
+    sel = [np.ones(obj.shape[0], bool) for _ in views] if masks is None else list(masks)
+    objs = [obj[m].astype(np.float32) for m in sel]
+    imgs = [v[m].astype(np.float32).reshape(-1, 1, 2) for v, m in zip(views, sel, strict=True)]
+    names = PARAM_NAMES[model]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     try:
-        if cfg.distortion_model == "equidistant":
+        if model == "equidistant":
             flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
             # cv2.fisheye wants float64 (1, N, 3) / (1, N, 2) arrays
-            objs64 = [obj.reshape(1, -1, 3).astype(np.float64)] * len(views)
-            imgs64 = [v.reshape(1, -1, 2).astype(np.float64) for v in views]
+            objs64 = [o.reshape(1, -1, 3).astype(np.float64) for o in objs]
+            imgs64 = [v.reshape(1, -1, 2).astype(np.float64) for v in imgs]
             # initial K from a pinhole solve (OpenCV's default guess fails on narrow lenses)
             K_init = np.asarray(_cv.calibrateCamera(objs, imgs, image_size, None, None)[1], dtype=np.float64)
             flags |= cv2.fisheye.CALIB_USE_INTRINSIC_GUESS
@@ -289,14 +345,32 @@ def _solve(
                 per.append(math.sqrt(float(np.mean(np.sum((pr - im).reshape(-1, 2) ** 2, axis=1)))))
             sigma = dict.fromkeys(names, float("nan"))
             return _Solution(
-                np.asarray(K, float), np.asarray(D, float).ravel(), float(rms), np.array(per), sigma
+                np.asarray(K, float),
+                np.asarray(D, float).ravel(),
+                float(rms),
+                np.array(per),
+                sigma,
+                [np.asarray(r, float).ravel() for r in rvecs],
+                [np.asarray(t, float).ravel() for t in tvecs],
             )
         flags = 0
         K0 = np.eye(3)
         if cfg.fix_aspect_ratio:
             flags |= cv2.CALIB_FIX_ASPECT_RATIO
-        if cfg.distortion_model == "rational_polynomial":
+        if model == "rational_polynomial":
             flags |= cv2.CALIB_RATIONAL_MODEL
+        elif fix_k3:
+            flags |= cv2.CALIB_FIX_K3
+        if fast:
+            crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-9)
+            rms, K, D, rvecs, tvecs = _cv.calibrateCamera(
+                objs, imgs, image_size, K0, None, flags=flags, criteria=crit
+            )
+            n_coef = {"plumb_bob": 5, "rational_polynomial": 8}[model]
+            return _Solution(
+                np.asarray(K, float), np.asarray(D, float).ravel()[:n_coef], float(rms), np.zeros(0), {},
+                [np.asarray(r, float).ravel() for r in rvecs], [np.asarray(t, float).ravel() for t in tvecs],
+            )  # fmt: skip
         out = _cv.calibrateCameraExtended(objs, imgs, image_size, K0, None, flags=flags, criteria=crit)
     except cv2.error as err:
         raise CalibrationError(
@@ -309,34 +383,51 @@ def _solve(
     sigma = {n: float(std[i]) if i < std.size else float("nan") for i, n in enumerate(names)}
     if cfg.fix_aspect_ratio:
         sigma["fx"] = sigma["fy"] * K[0, 0] / K[1, 1]
-    n_coef = {"plumb_bob": 5, "rational_polynomial": 8}[cfg.distortion_model]
-    return _Solution(K, D[:n_coef], rms, per_view, sigma)
+    n_coef = {"plumb_bob": 5, "rational_polynomial": 8}[model]
+    rvecs = [np.asarray(r, float).ravel() for r in out[3]]
+    tvecs = [np.asarray(t, float).ravel() for t in out[4]]
+    return _Solution(K, D[:n_coef], rms, per_view, sigma, rvecs, tvecs)
 
 
-def _view_error(obj: Array, uv: Array, K: Array, D: Array, model: str) -> float:
-    """RMS reprojection error (px) of one view under a fixed model (pose by PnP)."""
+def _project(obj: Array, rvec: Array, tvec: Array, K: Array, D: Array, model: str) -> Array:
+    o = obj.astype(np.float64).reshape(-1, 1, 3)
+    if model == "equidistant":
+        pr, _ = cv2.fisheye.projectPoints(o.reshape(1, -1, 3), rvec, tvec, K, D.reshape(1, 4))
+    else:
+        pr, _ = cv2.projectPoints(o, rvec, tvec, K, D)
+    return np.asarray(pr, np.float64).reshape(-1, 2)
+
+
+def _pose(obj: Array, uv: Array, K: Array, D: Array, model: str) -> tuple[Array, Array] | None:
+    """Pose of a view under a fixed model (``solvePnP`` + LM refinement), or None."""
     img = uv.astype(np.float64).reshape(-1, 1, 2)
     o = obj.astype(np.float64).reshape(-1, 1, 3)
     if model == "equidistant":
         und = cv2.fisheye.undistortPoints(img, K, D.reshape(1, 4))
         ok, r, t = cv2.solvePnP(o, und, np.eye(3), None)
-        if not ok:
-            return float("nan")
-        pr, _ = cv2.fisheye.projectPoints(o.reshape(1, -1, 3), r, t, K, D.reshape(1, 4))
     else:
         ok, r, t = cv2.solvePnP(o, img, K, D)
-        if not ok:
-            return float("nan")
-        r, t = cv2.solvePnPRefineLM(o, img, K, D, r, t)
-        pr, _ = cv2.projectPoints(o, r, t, K, D)
-    return math.sqrt(float(np.mean(np.sum((pr - img).reshape(-1, 2) ** 2, axis=1))))
+        if ok:
+            r, t = cv2.solvePnPRefineLM(o, img, K, D, r, t)
+    if not ok:
+        return None
+    return np.asarray(r, np.float64), np.asarray(t, np.float64)
 
 
-def robust_threshold(errors: Array, cfg: IntrinsicsConfig) -> float:
-    """``max(min_outlier_px, outlier_ratio · median, median + outlier_mad · 1.4826 · MAD)``, px."""
-    med = float(np.median(errors))
-    mad = 1.4826 * float(np.median(np.abs(errors - med)))
-    return max(cfg.min_outlier_px, cfg.outlier_ratio * med, med + cfg.outlier_mad * mad)
+def _view_error(obj: Array, uv: Array, K: Array, D: Array, model: str) -> float:
+    """RMS reprojection error (px) of one view under a fixed model (pose by PnP)."""
+    pose = _pose(obj, uv, K, D, model)
+    if pose is None:
+        return float("nan")
+    pr = _project(obj, pose[0], pose[1], K, D, model)
+    return math.sqrt(float(np.mean(np.sum((pr - uv) ** 2, axis=1))))
+
+
+def point_threshold(residuals: Array, cfg: IntrinsicsConfig) -> float:
+    """``max(min_outlier_px, point_outlier_sigma · median(residuals) / 1.1774)``, px (``residuals``: the
+    lengths of the 2-D reprojection residuals of the inlier points)."""
+    sigma = float(np.median(residuals)) / 1.1774
+    return max(cfg.min_outlier_px, cfg.point_outlier_sigma * sigma)
 
 
 @dataclass(frozen=True)
@@ -346,6 +437,64 @@ class View:
     name: str
     uv: Array
     sharpness: float = float("nan")
+
+
+# (model, k3 fixed, label), simplest first
+_Candidate = tuple[DistortionModel, bool, str]
+
+
+def _candidates(cfg: IntrinsicsConfig) -> list[_Candidate]:
+    if cfg.distortion_model == "equidistant":
+        return [("equidistant", False, "equidistant")]
+    if cfg.distortion_model == "rational_polynomial":
+        return [("rational_polynomial", False, "rational_polynomial")]
+    out: list[_Candidate] = [("plumb_bob", False, "plumb_bob")]
+    if cfg.select_distortion:
+        out.insert(0, ("plumb_bob", True, "plumb_bob k3=0"))
+    if cfg.distortion_model == "auto":
+        out.append(("rational_polynomial", False, "rational_polynomial"))
+    return out
+
+
+def heldout_rms(
+    obj: Array,
+    views: Sequence[Array],
+    masks: Sequence[npt.NDArray[np.bool_]],
+    image_size: tuple[int, int],
+    cfg: IntrinsicsConfig,
+    model: DistortionModel,
+    fix_k3: bool = False,
+    folds: int = 5,
+) -> float:
+    """k-fold cross-validated reprojection RMS (px): view ``i`` is in fold ``i mod k``; each fold is
+    calibrated from the others and its views are posed by ``solvePnP`` under that model; RMS over their
+    ``masks`` points. ``inf`` if a fold cannot be calibrated."""
+    n = len(views)
+    k = max(2, min(folds, n))
+    sq: list[Array] = []
+    for f in range(k):
+        train = [i for i in range(n) if i % k != f]
+        try:
+            sol = _solve(
+                obj,
+                [views[i] for i in train],
+                image_size,
+                cfg,
+                model,
+                [masks[i] for i in train],
+                fix_k3,
+                True,
+            )
+        except CalibrationError:
+            return float("inf")
+        for i in range(f, n, k):
+            m = masks[i]
+            pose = _pose(obj[m], views[i][m], sol.K, sol.D, model)
+            if pose is None:
+                return float("inf")
+            pr = _project(obj[m], pose[0], pose[1], sol.K, sol.D, model)
+            sq.append(np.sum((pr - views[i][m]) ** 2, axis=1))
+    return math.sqrt(float(np.mean(np.concatenate(sq))))
 
 
 def calibrate_views(
@@ -358,7 +507,8 @@ def calibrate_views(
     n_found: int | None = None,
     camera_name: str = "camera",
 ) -> IntrinsicsResult:
-    """Select, solve, reject outliers, solve again (steps 2–4 of the module docstring).
+    """Select, solve, reject outlier points (and wrong views), choose the distortion terms, solve again
+    (steps 2–5 of the module docstring).
 
     Args:
         views: detected views (each ``uv`` (N, 2) px in the pattern's point order).
@@ -396,34 +546,81 @@ def calibrate_views(
             f"only {len(used)} good views of the {pattern.cols}x{pattern.rows} {pattern.kind} pattern "
             f"(need at least {cfg.min_views}); {hint}"
         )
-    # cv2.fisheye diverges on a grossly wrong view: reject outliers with the pinhole model, then solve fisheye
-    reject_cfg = replace(cfg, distortion_model="plumb_bob") if cfg.distortion_model == "equidistant" else cfg
-    sol = _solve(obj, [views[i].uv for i in used], image_size, reject_cfg)
-    for _ in range(cfg.max_rejections):
-        thr = robust_threshold(sol.per_view, cfg)
-        worst = int(np.argmax(sol.per_view))
-        if sol.per_view[worst] <= thr:
-            break
-        if len(used) - 1 < cfg.min_views:
-            raise CalibrationError(
-                f"too many inconsistent views: rejecting {views[used[worst]].name} "
-                f"({sol.per_view[worst]:.2f} px) would leave fewer than {cfg.min_views}; {hint}"
+    # outliers are found with the full model of the family (cv2.fisheye diverges on a grossly wrong view:
+    # plumb_bob for equidistant)
+    reject_model: DistortionModel = (
+        "rational_polynomial" if cfg.distortion_model == "rational_polynomial" else "plumb_bob"
+    )
+    masks = {i: np.ones(pattern.n_points, bool) for i in used}
+
+    def solve(model: DistortionModel, fix_k3: bool = False, fast: bool = False) -> _Solution:
+        uvs = [views[i].uv for i in used]
+        return _solve(obj, uvs, image_size, cfg, model, [masks[i] for i in used], fix_k3, fast)
+
+    sol = solve(reject_model, fast=True)  # the rejection rounds need no σ; the final solve gives it
+    n_rejected, thr = 0, float("nan")
+    for _ in range(pattern.n_points + cfg.max_rejections if cfg.max_rejections > 0 else 0):
+        res = {
+            i: np.linalg.norm(_project(obj, r, t, sol.K, sol.D, reject_model) - views[i].uv, axis=1)
+            for i, r, t in zip(used, sol.rvecs, sol.tvecs, strict=True)
+        }
+        thr = point_threshold(np.concatenate([res[i][masks[i]] for i in used]), cfg)
+        new = {i: res[i] <= thr for i in used}
+        frac = {i: 1.0 - float(np.mean(new[i])) for i in used}
+        worst = max(used, key=lambda i: (frac[i], float(np.sqrt(np.mean(res[i] ** 2)))))
+        if frac[worst] > cfg.max_outlier_fraction and n_rejected < cfg.max_rejections:
+            k_out = int(np.sum(~new[worst]))
+            if len(used) - 1 < cfg.min_views:
+                raise CalibrationError(
+                    f"too many inconsistent views: rejecting {views[worst].name} ({k_out} of "
+                    f"{pattern.n_points} points off by more than {thr:.2f} px) would leave fewer than "
+                    f"{cfg.min_views}; {hint}"
+                )
+            used.remove(worst)
+            masks.pop(worst)
+            status[worst] = "rejected"
+            reason[worst] = (
+                f"{k_out} of {pattern.n_points} points off by more than {thr:.2f} px (5 sigma): "
+                "a wrong detection (points out of order or a spurious blob)"
             )
-        i = used.pop(worst)
-        status[i] = "rejected"
-        reason[i] = f"reprojection error {sol.per_view[worst]:.2f} px > threshold {thr:.2f} px"
-        sol = _solve(obj, [views[i].uv for i in used], image_size, reject_cfg)
-    if reject_cfg is not cfg:
-        sol = _solve(obj, [views[i].uv for i in used], image_size, cfg)
+            n_rejected += 1
+        elif all(np.array_equal(new[i] & masks[i], masks[i]) for i in used):
+            break  # no further point beyond the threshold
+        else:
+            masks = {i: masks[i] & new[i] for i in used}  # once out, a point stays out: this terminates
+        sol = solve(reject_model, fast=True)
+    candidates = _candidates(cfg)
+    scores: dict[str, float] = {}
+    choice = candidates[-1]
+    if len(candidates) > 1 and len(used) >= 4:
+        scores = {
+            label: heldout_rms(
+                obj,
+                [views[i].uv for i in used],
+                [masks[i] for i in used],
+                image_size,
+                cfg,
+                model,
+                fix_k3,
+                cfg.select_folds,
+            )
+            for model, fix_k3, label in candidates
+        }
+        choice = candidates[0]
+        for cand in candidates[1:]:
+            if scores[cand[2]] < scores[choice[2]] * (1.0 - cfg.select_margin):
+                choice = cand
+    sol = solve(choice[0], choice[1])
+    final_model = choice[0]
     errors = np.full(n, np.nan)
     errors[used] = sol.per_view
     for i in range(n):
         if status[i] == "rejected":
-            errors[i] = _view_error(obj, views[i].uv, sol.K, sol.D, cfg.distortion_model)
+            errors[i] = _view_error(obj, views[i].uv, sol.K, sol.D, final_model)
     K = sol.K.copy()
     K[0, 1] = 0.0
     try:
-        camera = CameraModel(image_size[0], image_size[1], K, cfg.distortion_model, sol.D, camera_name)
+        camera = CameraModel(image_size[0], image_size[1], K, final_model, sol.D, camera_name)
     except InputError as err:
         raise CalibrationError(f"the calibration is implausible ({err}); {hint}") from err
     records = [
@@ -436,6 +633,7 @@ def calibrate_views(
             coverage=(float(cover[i, 0]), float(cover[i, 1]), float(cover[i, 2]), float(cover[i, 3])),
             sharpness=float(sharp[i]),
             uv=views[i].uv,
+            outlier_points=tuple(int(k) for k in np.flatnonzero(~masks[i])) if i in masks else (),
         )
         for i in range(n)
     ]
@@ -449,6 +647,9 @@ def calibrate_views(
         image_size=image_size,
         pattern=pattern,
         config=cfg,
+        model_scores=scores,
+        model_choice=choice[2],
+        outlier_threshold_px=thr,
     )
 
 
@@ -544,10 +745,7 @@ def calibrate_from_frames(
         views, size, pattern, cfg, n_frames=n_frames, n_found=n_found, camera_name=camera_name
     )
     # re-index records by frame number; keep thumbnails of used/rejected views only
-    records = [
-        ViewRecord(kept[r.index][0], r.name, r.status, r.reason, r.error_px, r.coverage, r.sharpness, r.uv)
-        for r in res.views
-    ]
+    records = [replace(r, index=kept[r.index][0]) for r in res.views]
     frames_out = {
         r.index: thumbs[r.index] for r in records if r.status in ("used", "rejected") and r.index in thumbs
     }
@@ -562,4 +760,7 @@ def calibrate_from_frames(
         pattern=pattern,
         config=cfg,
         frames=frames_out,
+        model_scores=res.model_scores,
+        model_choice=res.model_choice,
+        outlier_threshold_px=res.outlier_threshold_px,
     )

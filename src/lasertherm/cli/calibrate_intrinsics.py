@@ -209,8 +209,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--distortion-model",
-        choices=("plumb_bob", "rational_polynomial", "equidistant"),
+        choices=("plumb_bob", "rational_polynomial", "equidistant", "auto"),
         default="plumb_bob",
+        help="plumb_bob (k3 fitted only if held-out views show it predicts better), rational_polynomial, "
+        "equidistant, or auto (plumb_bob or rational_polynomial by held-out error); default %(default)s",
     )
     p.add_argument("--fix-aspect-ratio", action="store_true", help="keep fx = fy (CALIB_FIX_ASPECT_RATIO)")
     p.add_argument("--max-views", type=int, default=40, help="views used at most (default %(default)s)")

@@ -22,7 +22,8 @@ def draw_detection(frame8: U8, view: ViewRecord, image_size: tuple[int, int], mi
     """The view's grid drawn on its 8-bit frame (BGR, H x W x 3), upscaled so the shorter side ≥ ``min_side``.
 
     Points are joined in their order (so a wrongly ordered grid shows as a tangle); green = used,
-    red = rejected; the first point is ringed; the view's RMS error is written in the corner.
+    red = rejected; the first point is ringed; points left out as outliers are ringed red; the view's RMS
+    error is written in the corner.
     """
     img: U8 = np.asarray(
         cv2.cvtColor(frame8, cv2.COLOR_GRAY2BGR) if frame8.ndim == 2 else frame8.copy(), dtype=np.uint8
@@ -40,6 +41,10 @@ def draw_detection(frame8: U8, view: ViewRecord, image_size: tuple[int, int], mi
     for p in pts:
         cv2.circle(img, (int(p[0]), int(p[1])), r * 4, colour, 1, cv2.LINE_AA, shift=2)
     cv2.circle(img, (int(pts[0, 0]), int(pts[0, 1])), r * 12, (0, 200, 255), 1, cv2.LINE_AA, shift=2)
+    for k in view.outlier_points:
+        cv2.circle(
+            img, (int(pts[k, 0]), int(pts[k, 1])), r * 8, _COLOURS["rejected"], 2, cv2.LINE_AA, shift=2
+        )
     label = f"{view.name}  {view.error_px:.2f} px" + ("  REJECTED" if view.status == "rejected" else "")
     cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
     cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)

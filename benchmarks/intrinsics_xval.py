@@ -1,0 +1,371 @@
+"""Cross-validated intrinsics: how well does a calibration predict views it has not seen? (issue 14 part 3)
+
+No truth exists for real images, so this measures what a calibration is for. k-fold cross-validation over the
+views of a set: calibrate on the other folds, then pose each held-out view with ``solvePnP`` (+ LM refinement)
+under the calibrated model and take the reprojection RMS of all its points (no point is dropped when scoring).
+Two methods, the same views (only views both detectors found):
+
+- ``OpenCV``: the textbook procedure. Chessboards: ``findChessboardCorners`` + ``cornerSubPix`` (11×11
+  window, as OpenCV's calibration sample); circle grids: ``findCirclesGrid`` with OpenCV's default blob
+  detector. Then ``cv2.calibrateCamera`` (flags 0, plumb_bob) on every training view.
+- ``lasertherm``: ``lasertherm.calibration.patterns.detect_grid`` + ``calibrate_views`` with its defaults
+  (what ``calibrate-intrinsics`` does).
+
+Every held-out view is scored twice: on the method's own detections (``own``: the whole pipeline, the way a
+user meets it), and on OpenCV's detections for both models (``same pts``: only the model differs). Ratios are
+lasertherm / OpenCV (< 1: lasertherm predicts unseen views better); pooled RMS over all held-out points.
+A third comparison runs ``cv2.calibrateCamera`` on lasertherm's detections (only the model step differs).
+On simulated sets the truth also gives ``truth``: the RMS distance between the model's prediction (posed on
+the noisy held-out points) and the true projections, i.e. the prediction error without the measurement noise.
+
+Sets:
+
+- REAL ``opencv-left``: OpenCV's chessboard sample left01..14 (tests/data, else ../shared/data or
+  $LASERTHERM_SHARED/data); REAL ``opencv-right``: the right camera of the same stereo sample
+  (benchmarks/data/opencv-chessboard-right, Apache 2.0, see its README).
+- SIMULATED ``thermal-render``: ray-cast heated 9×6 circle grid (lasertherm.sim) with blur 1.5 px, NETD
+  0.15 K, 5 K contrast, frames stored as 8 bit (as camera exports are).
+- SIMULATED ``points-*``: circle centres of a 640×512 thermal camera (f 770 px, strong barrel distortion) at
+  30 poses reaching the image corners, with the perspective bias of real circle centres (the centroid of the
+  projected circle, not the projected centre), per-view smooth error fields (uneven heating), Gaussian or
+  Student-t noise and a few gross point outliers: 0.1–0.3 px RMS like real thermal calibrations.
+
+Usage: .venv/bin/python benchmarks/intrinsics_xval.py [--folds 10] [--seeds 2] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from lasertherm.calibration.intrinsics import IntrinsicsConfig, View, calibrate_views
+from lasertherm.calibration.patterns import DetectorConfig, PatternSpec, detect_grid, normalize_frame
+from lasertherm.io.images import iter_images
+
+ROOT = Path(__file__).resolve().parents[1]
+Array = np.ndarray
+_cv: Any = cv2
+
+
+def real_folder(name: str) -> Path | None:
+    """``name`` in tests/data, benchmarks/data, $LASERTHERM_SHARED/data or ../shared/data."""
+    roots = [ROOT / "tests" / "data", ROOT / "benchmarks" / "data"]
+    if os.environ.get("LASERTHERM_SHARED"):
+        roots.append(Path(os.environ["LASERTHERM_SHARED"]) / "data")
+    roots.append(ROOT.parent / "shared" / "data")
+    for r in roots:
+        if (r / name).is_dir():
+            return r / name
+    return None
+
+
+@dataclass
+class XSet:
+    """One cross-validation set: the same views seen by both detectors (and the truth, if simulated)."""
+
+    name: str
+    kind: str  # "real" | "sim"
+    size: tuple[int, int]
+    pattern: PatternSpec
+    uv_lt: list[Array]  # lasertherm's detections (N, 2) per view
+    uv_cv: list[Array]  # OpenCV's detections, same views
+    truth_uv: list[Array] | None = None  # true projections of the points (simulated)
+    note: str = ""
+
+
+# ---- detectors ------------------------------------------------------------------------------------
+
+
+def opencv_detect(img8: Array, pattern: PatternSpec) -> Array | None:
+    if pattern.kind == "chessboard":
+        found, c = cv2.findChessboardCorners(
+            img8, pattern.pattern_size, None, cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+        if not found:
+            return None
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 1e-4)
+        c = _cv.cornerSubPix(img8, c, (11, 11), (-1, -1), crit)
+        return np.asarray(c, np.float64).reshape(-1, 2)
+    flags = cv2.CALIB_CB_ASYMMETRIC_GRID if pattern.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
+    for im in (img8, 255 - img8):  # OpenCV's default blob detector looks for dark blobs
+        found, c = cv2.findCirclesGrid(im, pattern.pattern_size, None, flags)
+        if found:
+            return np.asarray(c, np.float64).reshape(-1, 2)
+    return None
+
+
+def detect_both(
+    frames: Sequence[tuple[str, Array]], pattern: PatternSpec, truths: Sequence[Array] | None = None
+) -> tuple[list[Array], list[Array], list[Array], int]:
+    lt, cv, tr = [], [], []
+    for k, (_, px) in enumerate(frames):
+        img8 = normalize_frame(px)
+        d = detect_grid(px, pattern, DetectorConfig())
+        c = opencv_detect(img8, pattern)
+        if d is None or c is None:
+            continue
+        if np.median(np.linalg.norm(d.uv - c, axis=1)) > 2.0:  # reversed order: align with OpenCV's
+            if np.median(np.linalg.norm(d.uv[::-1] - c, axis=1)) > 2.0:
+                continue
+            c = c[::-1].copy()
+        lt.append(d.uv)
+        cv.append(c)
+        if truths is not None:  # a symmetric grid may be found in either order: align the truth
+            t = truths[k]
+            if np.median(np.linalg.norm(t - d.uv, axis=1)) > np.median(
+                np.linalg.norm(t[::-1] - d.uv, axis=1)
+            ):
+                t = t[::-1].copy()
+            tr.append(t)
+    return lt, cv, tr, len(frames)
+
+
+# ---- sets -----------------------------------------------------------------------------------------
+
+
+def real_sets() -> list[XSet]:
+    out = []
+    pattern = PatternSpec("chessboard", 6, 9, 0.025)
+    for name, folder in (
+        ("opencv-left", "opencv-chessboard-left"),
+        ("opencv-right", "opencv-chessboard-right"),
+    ):
+        path = real_folder(folder)
+        if path is None:
+            print(f"(skipped real set {name}: {folder} not found)")
+            continue
+        frames = [(n, im.gray()) for n, im in iter_images(path)]
+        lt, cv, _, n = detect_both(frames, pattern)
+        size = (frames[0][1].shape[1], frames[0][1].shape[0])
+        out.append(XSet(name, "real", size, pattern, lt, cv, None, f"{len(lt)}/{n} images"))
+    return out
+
+
+def render_set(seed: int, n_views: int) -> XSet:
+    from lasertherm.sim import BoardSpec, default_rig, simulate_intrinsics
+
+    rig = default_rig()
+    rig = replace(rig, thermal_spec=replace(rig.thermal_spec, blur_sigma_px=1.5, netd_k=0.15))
+    s = simulate_intrinsics(
+        rig, n_views=n_views, seed=seed, frames_per_view=1, board=BoardSpec(circle_temp_c=32.0),
+        distance_range=(0.45, 1.2), partial_fraction=0.0,
+    )  # fmt: skip
+    b = s.truth["board"]
+    pattern = PatternSpec("circles", b["rows"], b["cols"], b["spacing"])
+    obj = pattern.object_points()
+    cam = rig.thermal
+    truths = []
+    for v in s.truth["views"]:
+        T = np.asarray(v["T_camera_board"], float)
+        rvec = cv2.Rodrigues(T[:3, :3])[0]
+        truths.append(cv2.projectPoints(obj, rvec, T[:3, 3], cam.K, cam.D)[0].reshape(-1, 2))
+    frames = [(str(i), normalize_frame(f.temperature_c)) for i, f in enumerate(s.thermal)]  # 8-bit export
+    lt, cv, tr, n = detect_both(frames, pattern, truths)
+    return XSet(
+        f"thermal-render s{seed}", "sim", (cam.width, cam.height), pattern, lt, cv, tr,
+        f"{len(lt)}/{n} frames, blur 1.5 px, NETD 0.15 K, 5 K, 8 bit",
+    )  # fmt: skip
+
+
+SIM_K = np.array([[770.0, 0.0, 322.0], [0.0, 772.0, 251.0], [0.0, 0.0, 1.0]])
+SIM_D = np.array([-0.32, 0.14, 0.0008, -0.0005, -0.03])
+SIM_SIZE = (640, 512)
+
+
+def _circle_centroid(obj: Array, radius: float, rvec: Array, tvec: Array) -> Array:
+    """Image centroid of each projected circle (N, 2): where a blob detector puts the centre."""
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    ring = np.stack([radius * np.cos(t), radius * np.sin(t), np.zeros_like(t)], axis=1)
+    pts = (obj[:, None, :] + ring[None]).reshape(-1, 3)
+    uv = cv2.projectPoints(pts, rvec, tvec, SIM_K, SIM_D)[0].reshape(obj.shape[0], -1, 2)
+    x, y = uv[..., 0], uv[..., 1]
+    xn, yn = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    cross = x * yn - xn * y
+    area = cross.sum(axis=1) / 2
+    cx = ((x + xn) * cross).sum(axis=1) / (6 * area)
+    cy = ((y + yn) * cross).sum(axis=1) / (6 * area)
+    return np.stack([cx, cy], axis=1)
+
+
+def point_set(seed: int, sigma: float, kind: str, outliers: float) -> XSet:
+    """Simulated circle-centre detections with truth (see the module docstring)."""
+    rng = np.random.default_rng([seed, 14])
+    pattern = PatternSpec("circles", 6, 9, 0.0375)
+    obj = pattern.object_points()
+    centre = obj.mean(axis=0)
+    lt, tr = [], []
+    while len(lt) < 30:
+        z = rng.uniform(0.45, 1.3)
+        ang = rng.uniform(-0.7, 0.7, 2)
+        R = cv2.Rodrigues(np.array([ang[0], ang[1], rng.uniform(-0.3, 0.3)]))[0]
+        # aim anywhere in the image, corners included
+        u, v = rng.uniform(0, SIM_SIZE[0]), rng.uniform(0, SIM_SIZE[1])
+        ray = np.linalg.solve(SIM_K, [u, v, 1.0])
+        t = ray * z - R @ centre
+        rvec = cv2.Rodrigues(R)[0]
+        true = cv2.projectPoints(obj, rvec, t, SIM_K, SIM_D)[0].reshape(-1, 2)
+        if (
+            (R @ obj.T + t[:, None])[2].min() < 0.2
+            or np.any(true < 8)
+            or np.any(true > np.array(SIM_SIZE) - 9)
+        ):
+            continue
+        meas = _circle_centroid(obj, 0.011, rvec, t)
+        # uneven heating: a smooth error field over the board (linear in board position), 0.3 sigma
+        g = rng.normal(0, 0.3 * sigma, (2, 3))
+        xy = (obj[:, :2] - centre[:2]) / 0.15
+        meas = meas + np.column_stack([np.ones(len(obj)), xy]) @ g.T
+        if kind == "t":
+            noise = rng.standard_t(3, (len(obj), 2)) * sigma / math.sqrt(3.0)
+        else:
+            noise = rng.normal(0, sigma, (len(obj), 2))
+        meas = meas + noise
+        bad = rng.random(len(obj)) < outliers
+        meas[bad] += rng.normal(0, 1.5, (int(bad.sum()), 2))
+        lt.append(meas)
+        tr.append(true)
+    label = f"points-{kind}{sigma:g}" + (f"+{100 * outliers:g}%out" if outliers else "")
+    return XSet(
+        f"{label} s{seed}", "sim", SIM_SIZE, pattern, lt, [u.copy() for u in lt], tr,
+        f"30 views, sigma {sigma} px {'Student-t3' if kind == 't' else 'Gaussian'}, "
+        f"{100 * outliers:g} % outliers",
+    )  # fmt: skip
+
+
+# ---- calibration methods and scoring ----------------------------------------------------------------
+
+Model = tuple[Array, Array]  # K, D
+
+
+def opencv_method(xs: XSet, train: list[int]) -> Model:
+    obj = xs.pattern.object_points().astype(np.float32)
+    imgs = [xs.uv_cv[i].astype(np.float32).reshape(-1, 1, 2) for i in train]
+    _, K, D, _, _ = _cv.calibrateCamera([obj] * len(imgs), imgs, xs.size, None, None)
+    return np.asarray(K, float), np.asarray(D, float).ravel()
+
+
+def opencv_on_lt_method(xs: XSet, train: list[int]) -> Model:
+    """``cv2.calibrateCamera`` (flags 0) on lasertherm's detections: only the model step differs."""
+    return opencv_method(replace(xs, uv_cv=xs.uv_lt), train)
+
+
+def lasertherm_method(xs: XSet, train: list[int]) -> Model:
+    views = [View(str(i), xs.uv_lt[i]) for i in train]
+    cfg = IntrinsicsConfig(max_views=max(40, len(views)))
+    cam = calibrate_views(views, xs.size, xs.pattern, cfg).camera
+    return cam.K, np.asarray(cam.D, float)
+
+
+def pose_and_project(obj: Array, uv: Array, K: Array, D: Array) -> Array:
+    o = obj.reshape(-1, 1, 3).astype(np.float64)
+    img = uv.reshape(-1, 1, 2).astype(np.float64)
+    _, r, t = cv2.solvePnP(o, img, K, D)
+    r, t = cv2.solvePnPRefineLM(o, img, K, D, r, t)
+    return np.asarray(cv2.projectPoints(o, r, t, K, D)[0], float).reshape(-1, 2)
+
+
+@dataclass
+class Scores:
+    own: float
+    same: float
+    truth: float
+    per_view_own: list[float]
+    seconds: float
+
+
+def xval(xs: XSet, method: Callable[[XSet, list[int]], Model], own: str, folds: int) -> Scores:
+    n = len(xs.uv_lt)
+    k = min(folds, n)
+    obj = xs.pattern.object_points()
+    se_own, se_same, se_truth, per_view = [], [], [], []
+    t0 = time.perf_counter()
+    for f in range(k):
+        test = [i for i in range(n) if i % k == f]
+        train = [i for i in range(n) if i % k != f]
+        K, D = method(xs, train)
+        for i in test:
+            uv_own = xs.uv_lt[i] if own == "lt" else xs.uv_cv[i]
+            pr = pose_and_project(obj, uv_own, K, D)
+            e = np.sum((pr - uv_own) ** 2, axis=1)
+            se_own.append(e)
+            per_view.append(math.sqrt(float(np.mean(e))))
+            pr_cv = pose_and_project(obj, xs.uv_cv[i], K, D)
+            se_same.append(np.sum((pr_cv - xs.uv_cv[i]) ** 2, axis=1))
+            if xs.truth_uv:
+                se_truth.append(np.sum((pr - xs.truth_uv[i]) ** 2, axis=1))
+    rms = lambda es: math.sqrt(float(np.mean(np.concatenate(es)))) if es else float("nan")  # noqa: E731
+    return Scores(rms(se_own), rms(se_same), rms(se_truth), per_view, time.perf_counter() - t0)
+
+
+def fit_rms(xs: XSet) -> tuple[float, float]:
+    """Median per-view RMS of OpenCV's detections about OpenCV's all-view fit, and of the truth (sim)."""
+    K, D = opencv_method(xs, list(range(len(xs.uv_cv))))
+    obj = xs.pattern.object_points()
+    per = [math.sqrt(float(np.mean(np.sum((pose_and_project(obj, u, K, D) - u) ** 2, 1)))) for u in xs.uv_cv]
+    noise = float("nan")
+    if xs.truth_uv:
+        noise = math.sqrt(
+            float(
+                np.mean(
+                    [np.mean(np.sum((a - b) ** 2, 1)) for a, b in zip(xs.uv_lt, xs.truth_uv, strict=True)]
+                )
+            )
+        )
+    return float(np.median(per)), noise
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--folds", type=int, default=10)
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--render-views", type=int, default=30)
+    ap.add_argument("--quick", action="store_true", help="real sets and one simulated point set only")
+    args = ap.parse_args()
+    sets = real_sets()
+    for seed in range(args.seeds if not args.quick else 1):
+        sets.append(point_set(seed, 0.1, "g", 0.0))
+        if not args.quick:
+            sets.append(point_set(seed, 0.2, "g", 0.02))
+            sets.append(point_set(seed, 0.3, "t", 0.0))
+    if not args.quick:
+        for seed in range(args.seeds):
+            sets.append(render_set(seed, args.render_views))
+    print(f"### Held-out view RMS, {args.folds}-fold cross-validation over views (px)\n")
+    print(
+        "| set | data | views | fit RMS (median view) | noise vs truth | OpenCV own | lasertherm own "
+        "| ratio own "
+        "| OpenCV same pts | lasertherm same pts | ratio same | calibrateCamera on lasertherm pts | ratio "
+        "| OpenCV truth | lasertherm truth | ratio truth | worst view OpenCV / lasertherm |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for xs in sets:
+        cvs = xval(xs, opencv_method, "cv", args.folds)
+        lts = xval(xs, lasertherm_method, "lt", args.folds)
+        cvl = xval(xs, opencv_on_lt_method, "lt", args.folds)
+        med, noise = fit_rms(xs)
+        tr = (
+            f"{cvs.truth:.3f} | {lts.truth:.3f} | {lts.truth / cvs.truth:.3f}" if xs.truth_uv else "– | – | –"
+        )
+        print(
+            f"| {xs.name} | {xs.kind}: {xs.note} | {len(xs.uv_lt)} | {med:.3f} "
+            f"| {'–' if math.isnan(noise) else f'{noise:.3f}'} "
+            f"| {cvs.own:.3f} | {lts.own:.3f} | {lts.own / cvs.own:.3f} "
+            f"| {cvs.same:.3f} | {lts.same:.3f} | {lts.same / cvs.same:.3f} "
+            f"| {cvl.own:.3f} | {lts.own / cvl.own:.3f} | {tr} "
+            f"| {max(cvs.per_view_own):.2f} / {max(lts.per_view_own):.2f} |",
+            flush=True,
+        )
+    print()
+
+
+if __name__ == "__main__":
+    main()
