@@ -5,8 +5,11 @@
 # afterwards, 1 otherwise (the ROS 1 integration test then skips with a message).
 # The packages install for Debian's /usr/bin/python3; docs/ros.md tells how the venv python uses them.
 set -eu
+# The node needs the first line; the tests check interop with ROS's own tools from the second line:
+# tf2_ros (lookupTransform), rosbag (check, play), check_urdf, camera_calibration_parsers.
 PACKAGES="ros-core python3-rospy python3-sensor-msgs python3-std-msgs python3-geometry-msgs \
-python3-visualization-msgs python3-tf2-msgs python3-message-filters"
+python3-visualization-msgs python3-tf2-msgs \
+python3-tf2-ros python3-rosbag liburdfdom-tools python3-camera-calibration-parsers"
 
 missing=""
 for p in $PACKAGES; do
@@ -19,7 +22,7 @@ if [ -z "$missing" ]; then
     exit 0
 fi
 if ! command -v apt-get >/dev/null 2>&1; then
-    echo "install-ros1: apt-get not found; install ROS 1 Noetic (rospy, sensor_msgs, visualization_msgs, tf2_msgs, message_filters) by hand:$missing" >&2
+    echo "install-ros1: apt-get not found; install ROS 1 Noetic (rospy, sensor_msgs, visualization_msgs, tf2_msgs, tf2_ros, rosbag, urdfdom tools, camera_calibration_parsers) by hand:$missing" >&2
     exit 1
 fi
 SUDO=""
@@ -31,7 +34,7 @@ if [ "$(id -u)" != 0 ]; then
         exit 1
     fi
 fi
-echo "install-ros1: installing$missing (apt-get, about 20 s)" >&2
+echo "install-ros1: installing$missing (apt-get, about 40 s)" >&2
 export DEBIAN_FRONTEND=noninteractive
 if ! $SUDO apt-get update -qq >/dev/null; then
     echo "install-ros1: apt-get update failed; no ROS 1 packages installed" >&2

@@ -207,3 +207,31 @@ def test_reads_bags_written_by_plain_rosbags(tmp_path: Path) -> None:
         assert frame.frame_id == "thermal"
         assert got.valid.tolist() == [True, False, True]
         assert np.allclose(got.points()[2], [2.5 * np.cos(0.5), 2.5 * np.sin(0.5), 0.0])
+
+
+def test_ros1_bags_store_definitions_as_rosbag_record_does(tmp_path: Path) -> None:
+    """The ROS 1 writer stores the full definition text (comments, dependent types after ``MSG:`` lines)
+    with the md5sum rosbags computes, and counts header.seq per topic (read back through rosbags)."""
+    from rosbags.rosbag1 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    from lasertherm.io.bags import ros1_message_definition
+
+    path = tmp_path / "rec.bag"
+    with BagWriter(path, "bag") as w:
+        for i in range(3):
+            w.write_scan("/scan", _scan(i))
+            w.write_thermal("/thermal/image_raw", ThermalFrame(T0 + i, np.full((2, 3), 21.0)))
+    store = get_typestore(Stores.ROS1_NOETIC)
+    with Reader(path) as r:
+        for conn in r.connections:
+            known = ros1_message_definition(conn.msgtype)
+            assert known is not None
+            assert conn.msgdef.data == known[0] and conn.digest == known[1]
+            assert conn.msgdef.data.startswith("#")  # the .msg file's comments
+            assert "\nMSG: std_msgs/Header\n" in conn.msgdef.data
+            assert store.generate_msgdef(conn.msgtype)[1] == conn.digest
+        seqs: dict[str, list[int]] = {}
+        for conn, _t, raw in r.messages():
+            seqs.setdefault(conn.topic, []).append(store.deserialize_ros1(raw, conn.msgtype).header.seq)
+    assert seqs == {"/scan": [0, 1, 2], "/thermal/image_raw": [0, 1, 2]}

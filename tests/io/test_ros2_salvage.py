@@ -334,3 +334,44 @@ def test_metadata_yaml_path_opens_its_bag(bags: dict[str, Path], fmt: str) -> No
     with open_bag(bags[fmt] / "metadata.yaml") as b:
         assert not b.damaged
         assert b.message_count("/scan") == N_SCANS
+
+
+def test_a_standalone_mcap_file_is_not_damaged_and_a_cut_one_says_what_was_lost(
+    bags: dict[str, Path], tmp_path: Path
+) -> None:
+    """An .mcap file on its own (no metadata.yaml beside it: copied out of its folder, or written by a
+    non-ROS tool) that reads to its end with right CRCs is a complete bag; cut off, it is damaged and the
+    note says where it breaks off."""
+    alone = tmp_path / "alone.mcap"
+    alone.write_bytes(_storage(bags["mcap"]).read_bytes())
+    with open_bag(alone) as b:
+        assert not b.damaged and b.complete
+        assert b.message_count("/scan") == N_SCANS
+        assert len(list(b.scans("/scan"))) == N_SCANS
+        assert b.skipped == []
+    data = alone.read_bytes()
+    pos, data_end = 8, None  # the top-level records: find the DataEnd record (opcode 0x0F)
+    while pos + 9 <= len(data):
+        op, length = data[pos], int.from_bytes(data[pos + 1 : pos + 9], "little")
+        if op == 0x0F:
+            data_end = pos
+            break
+        pos += 9 + length
+    assert data_end is not None
+    for cut_at, words in (
+        (len(data) // 2, "breaks off inside a chunk"),
+        (data_end, "without the MCAP data-end"),
+    ):
+        cut = tmp_path / f"cut_{cut_at}.mcap"
+        cut.write_bytes(data[:cut_at])
+        with open_bag(cut) as b:
+            assert b.damaged
+            list(b.scans("/scan"))
+            note = " ".join(b.skipped)
+        assert "damaged" in note and cut.name in note and words in note, note
+        assert "metadata" not in note  # a missing metadata.yaml is not the damage of a standalone file
+    # Cut inside the summary (after the data-end record): every message is there, only the index is lost.
+    cut = tmp_path / "no_summary.mcap"
+    cut.write_bytes(data[: data_end + 20])
+    with open_bag(cut) as b:
+        assert not b.damaged and len(list(b.scans("/scan"))) == N_SCANS

@@ -469,6 +469,44 @@ def _bag_frame_ids(bag: Path) -> dict[str, str]:
 
 
 @pytest.mark.ros1
+def test_rosbag_check_trusts_the_simulators_bags(ros1: None, recording: Recording, tmp_path: Path) -> None:
+    """`rosbag check` (Debian's rosbag) on the simulator's ROS 1 bags: no migrations; Debian's rosbag reads
+    header.seq counting up per topic, as `rosbag record` of a rospy/roscpp publisher stores it."""
+    from lasertherm.io.bags import BagWriter
+
+    # Every type the writer knows, in one bag (the fusion recording has LaserScan, Image and CameraInfo).
+    other = tmp_path / "strings.bag"
+    with BagWriter(other, "bag") as w:
+        w.write_string("/notes", 1_700_000_000_000_000_000, "hello")
+    for bag in (recording.bag, other):
+        res = subprocess.run(
+            ["rosbag", "check", str(bag)], capture_output=True, text=True, timeout=60, check=False
+        )
+        assert res.returncode == 0 and "Bag file does not need any migrations." in res.stdout, (
+            res.stdout + res.stderr
+        )
+    code = (
+        "import json, sys, rosbag\n"
+        "seq = {}\n"
+        "with rosbag.Bag(sys.argv[1]) as b:\n"
+        "    for topic, msg, _ in b.read_messages():\n"
+        "        seq.setdefault(topic, []).append(msg.header.seq)\n"
+        "print(json.dumps(seq))\n"
+    )
+    res = subprocess.run(
+        ["/usr/bin/python3", "-c", code, str(recording.bag)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    seqs = json.loads(res.stdout)
+    assert set(seqs) == {"/scan", "/thermal/image_raw", "/thermal/camera_info"}
+    for topic, values in seqs.items():
+        assert values == list(range(len(values))), topic
+
+
+@pytest.mark.ros1
 def test_rosbag_play_into_the_node_equals_fuse_and_tf2_resolves_the_bag_frames(
     roscore: RosCore, recording: Recording
 ) -> None:

@@ -37,7 +37,12 @@ from lasertherm.io.extrinsics_yaml import (
     static_transform_publisher_line,
 )
 from lasertherm.io.target_yaml import load_target
-from lasertherm.ros.tf_export import DEFAULT_CAMERA_FRAME, DEFAULT_LASER_FRAME
+from lasertherm.ros.tf_export import (
+    DEFAULT_CAMERA_FRAME,
+    DEFAULT_LASER_FRAME,
+    frame_from_header,
+    validate_frame_id,
+)
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
 
 
@@ -175,11 +180,18 @@ def run(args: argparse.Namespace) -> int:
     runner, needs_noir = METHODS[args.method]
     if getattr(args, "guess", None):
         load_extrinsics(args.guess)  # a broken --guess file fails before the bag is read
+    for name, option in ((args.camera_frame, "--camera-frame"), (args.laser_frame, "--laser-frame")):
+        if name is not None:
+            validate_frame_id(name, option)
     rec = read_recording(args, needs_noir)
     if args.camera_frame is None:
-        args.camera_frame = rec.thermal[0].frame_id or DEFAULT_CAMERA_FRAME
+        args.camera_frame = frame_from_header(
+            rec.thermal[0].frame_id, DEFAULT_CAMERA_FRAME, "thermal image", "--camera-frame"
+        )
     if args.laser_frame is None:
-        args.laser_frame = rec.scans[0].frame_id or DEFAULT_LASER_FRAME
+        args.laser_frame = frame_from_header(
+            rec.scans[0].frame_id, DEFAULT_LASER_FRAME, "scan", "--laser-frame"
+        )
     result = runner(rec)
     command = _command_line(args)
     mapping = extrinsics_to_dict(

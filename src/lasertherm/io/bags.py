@@ -12,6 +12,7 @@ under its name only when it was closed without error).
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import shutil
 import tempfile
@@ -120,10 +121,14 @@ class BagReader:
                     + "); is it a complete ROS 1 .bag or ROS 2 bag folder?"
                 ) from err
             self._salvage = salvage
-            self.skipped.append(
-                f"bag is damaged ({detail}); read {salvage.fraction:.0%} of it, up to where it breaks off"
-                + (f" ({salvage.stop_reason})" if salvage.stop_reason else "")
-            )
+            if not self.complete and Path(path).suffix == ".mcap" and Path(path).is_file():
+                # a standalone .mcap: "no metadata.yaml" is not the damage; what was lost is
+                self.skipped.append(f"bag is damaged: {salvage.stop_reason or 'unreadable records'}")
+            elif not self.complete:
+                self.skipped.append(
+                    f"bag is damaged ({detail}); read {salvage.fraction:.0%} of it, up to where it breaks off"
+                    + (f" ({salvage.stop_reason})" if salvage.stop_reason else "")
+                )
         if self._salvage is not None:
             self.is_ros1 = self._salvage.is_ros1
         else:
@@ -156,9 +161,16 @@ class BagReader:
         return sum(int(c.msgcount) for c in self._reader.connections if c.topic == topic)
 
     @property
+    def complete(self) -> bool:
+        """False only when data was lost. A standalone ``.mcap`` file (no ``metadata.yaml`` beside it), which
+        is read record by record, is complete when it reads to its end with every chunk CRC right."""
+        return self._salvage is None or bool(getattr(self._salvage, "complete", False))
+
+    @property
     def damaged(self) -> bool:
-        """True if the bag had to be read without its index (truncated or cut-off recording)."""
-        return self._salvage is not None
+        """True if data was lost (truncated or cut-off recording, corrupted chunks); the reasons are in
+        :attr:`skipped`."""
+        return not self.complete
 
     @property
     def start_ns(self) -> int:
@@ -406,6 +418,24 @@ def _finite_or_zero(value: Any) -> float:
 # ---- writing ---------------------------------------------------------------------------------------
 
 
+@functools.cache
+def _ros1_definitions() -> dict[str, tuple[str, str]]:
+    import importlib.resources
+    import json
+
+    text = (importlib.resources.files("lasertherm") / "data" / "ros1_message_definitions.json").read_text(
+        encoding="utf-8"
+    )
+    return {k: (v["definition"], v["md5sum"]) for k, v in json.loads(text).items()}
+
+
+def ros1_message_definition(msgtype: str) -> tuple[str, str] | None:
+    """``(definition, md5sum)`` of a ROS 1 message type as ``rosbag record`` stores it (genpy's full text of
+    Debian's ROS 1 message packages, ``scripts/ros1-message-definitions.py``), or None for other types.
+    ``msgtype`` in either spelling (``sensor_msgs/LaserScan`` or ``sensor_msgs/msg/LaserScan``)."""
+    return _ros1_definitions().get(msgtype.replace("/msg/", "/"))
+
+
 class BagWriter:
     """Write lasertherm types to a ROS 1 ``.bag`` (``fmt="bag"``) or a ROS 2 bag folder (``"db3"`` or
     ``"mcap"``). The output appears at ``path`` only after :meth:`close` succeeds (atomic rename).
@@ -428,6 +458,7 @@ class BagWriter:
         self._ros1 = fmt == "bag"
         self.typestore = get_typestore(Stores.ROS1_NOETIC if self._ros1 else Stores.ROS2_HUMBLE)
         self._conns: dict[str, Any] = {}
+        self._seq: dict[str, int] = {}
         self._writer: Any
         if self._ros1:
             from rosbags.rosbag1 import Writer as Writer1
@@ -475,17 +506,33 @@ class BagWriter:
     def _msg(self, msgtype: str, **fields: Any) -> Any:
         return self.typestore.types[msgtype](**fields)
 
-    def _header(self, stamp_ns: int, frame_id: str) -> Any:
+    def _header(self, stamp_ns: int, frame_id: str, topic: str) -> Any:
+        """A header; ROS 1: ``seq`` counts the messages of the topic from 0, as a rospy/roscpp publisher."""
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
         stamp = self._msg("builtin_interfaces/msg/Time", sec=sec, nanosec=nsec)
         if self._ros1:
-            return self._msg("std_msgs/msg/Header", seq=0, stamp=stamp, frame_id=frame_id)
+            seq = self._seq.get(topic, 0)
+            self._seq[topic] = seq + 1
+            return self._msg("std_msgs/msg/Header", seq=seq, stamp=stamp, frame_id=frame_id)
         return self._msg("std_msgs/msg/Header", stamp=stamp, frame_id=frame_id)
+
+    def _add_connection(self, topic: str, msgtype: str) -> Any:
+        if self._ros1:
+            # The definition text as `rosbag record` stores it (comments, dependent types), so that
+            # `rosbag check` finds nothing to migrate; the md5sum is the same either way (checked).
+            known = ros1_message_definition(msgtype)
+            msgdef, md5sum = self.typestore.generate_msgdef(msgtype)
+            if known is not None and known[1] == md5sum:
+                msgdef = known[0]
+            return self._writer.add_connection(
+                topic, msgtype, msgdef=msgdef, md5sum=md5sum, callerid="/lasertherm", latching=0
+            )
+        return self._writer.add_connection(topic, msgtype, typestore=self.typestore)
 
     def _write(self, topic: str, msgtype: str, stamp_ns: int, msg: Any) -> None:
         conn = self._conns.get(topic)
         if conn is None:
-            conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+            conn = self._add_connection(topic, msgtype)
             self._conns[topic] = conn
         elif conn.msgtype != msgtype:
             raise InputError(f"topic {topic!r} already carries {conn.msgtype}, cannot write {msgtype}")
@@ -499,7 +546,7 @@ class BagWriter:
         n = scan.n_beams
         msg = self._msg(
             "sensor_msgs/msg/LaserScan",
-            header=self._header(scan.stamp_ns, scan.frame_id),
+            header=self._header(scan.stamp_ns, scan.frame_id, topic),
             angle_min=float(scan.angle_min),
             angle_max=float(scan.angle_min + (n - 1) * scan.angle_increment),
             angle_increment=float(scan.angle_increment),
@@ -519,7 +566,7 @@ class BagWriter:
         h, w = a.shape[:2]
         msg = self._msg(
             "sensor_msgs/msg/Image",
-            header=self._header(stamp_ns, frame_id),
+            header=self._header(stamp_ns, frame_id, topic),
             height=h,
             width=w,
             encoding=enc,
@@ -564,7 +611,7 @@ class BagWriter:
             mats = {k.lower(): v for k, v in mats.items()}
         msg = self._msg(
             "sensor_msgs/msg/CameraInfo",
-            header=self._header(stamp_ns, frame_id),
+            header=self._header(stamp_ns, frame_id, topic),
             height=camera.height,
             width=camera.width,
             distortion_model=camera.distortion_model,

@@ -164,6 +164,7 @@ def _walk_mcap_buffer(buf: bytes, name: str, scan: Ros2SalvageScan) -> Iterator[
     state = _McapState(scan)
     size = len(buf)
     read_to = len(MCAP_MAGIC)
+    ended = False  # reached DataEnd/Footer: the data section is complete
     try:
         for op, cs, ce, complete in _mcap_records(buf, len(MCAP_MAGIC), size):
             if not complete and op != 0x06:
@@ -185,8 +186,15 @@ def _walk_mcap_buffer(buf: bytes, name: str, scan: Ros2SalvageScan) -> Iterator[
                     break
             elif op in (0x0F, 0x02):  # DataEnd / Footer: the data section is over
                 read_to = size
+                ended = True
                 break
             read_to = ce
+        else:
+            if not ended:  # (a break ends the loop otherwise)
+                scan.notes.append(
+                    f"{name}: ends at byte {size} without the MCAP data-end record and summary (the recorder "
+                    "stopped before closing the file): whatever it recorded after that is lost"
+                )
     except (ValueError, struct.error) as err:
         scan.notes.append(f"{name}: corrupted after byte {read_to} ({err})")
     scan.bytes_read += read_to
@@ -584,6 +592,10 @@ class Ros2Salvage:
         self.start_ns, self.end_ns = start_ns, end_ns
         self.n_messages = n
         self.typestore = get_typestore(Stores.ROS2_HUMBLE)
+        #: Nothing was lost: a standalone ``.mcap`` file (the bag given as the file, without a readable
+        #: ``metadata.yaml``) read to its data-end record with every chunk CRC right. A folder without its
+        #: ``metadata.yaml`` stays damaged: the recorder was killed, and storage files may be missing.
+        self.complete = path.is_file() and path.suffix == ".mcap" and not scan.notes
 
     @classmethod
     def try_open(cls, path: Path) -> Ros2Salvage | None:

@@ -57,7 +57,7 @@ from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, decode_
 
 INSTALL_HINT = (
     "ROS 1 (rospy) is not installed; on Debian/Ubuntu run `sudo scripts/install-ros1.sh` (apt-get install "
-    "ros-core python3-rospy python3-sensor-msgs python3-message-filters python3-visualization-msgs "
+    "ros-core python3-rospy python3-sensor-msgs python3-visualization-msgs "
     "python3-tf2-msgs) or source a ROS Noetic setup.bash"
 )
 

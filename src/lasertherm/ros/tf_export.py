@@ -60,6 +60,21 @@ def validate_frame_id(name: str, what: str = "TF") -> str:
     return name
 
 
+def frame_from_header(frame_id: str, default: str, what: str, option: str) -> str:
+    """The TF frame name a message's ``header.frame_id`` gives: empty -> ``default``; one leading ``/``
+    (tf1-era bags) dropped, as tf2 does; anything else invalid -> :class:`InputError` naming ``option``."""
+    name = frame_id[1:] if frame_id.startswith("/") and not frame_id.startswith("//") else frame_id
+    if not name:
+        return default
+    try:
+        return validate_frame_id(name, what)
+    except InputError as err:
+        raise InputError(
+            f"the bag's {what} header.frame_id {frame_id!r} is not a valid ROS frame id (a letter, then "
+            f"letters, digits, '_' or '/'); pass {option} NAME"
+        ) from err
+
+
 def _check_frame(name: str, what: str) -> str:
     return validate_frame_id(name, what)
 
