@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fusion"))
 from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
 
-from lasertherm.cli.fuse import fuse_bag
+import lasertherm as lt
 from lasertherm.fusion import FusionPipeline
 from lasertherm.io.bags import BagWriter
 from lasertherm.sensors import ThermalFrame
@@ -83,7 +83,7 @@ def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float, float]
     rows = []
     for label, overlay in (("JSONL only", None), ("JSONL + overlay PNGs", str(tmp / "ov"))):
         c0 = time.process_time()
-        s = fuse_bag(str(bag), cam, T, str(tmp / "det.jsonl"), overlay_dir=overlay)
+        s = lt.fuse_to_files(bag, cam, T, tmp / "det.jsonl", overlay_dir=overlay)
         cpu = time.process_time() - c0
         rows.append((label, s.frames_fused / s.wall_s, seconds / s.wall_s, seconds / cpu))
     return rows

@@ -313,8 +313,6 @@ def _sim_function(name: str) -> Callable[..., Any]:
     fn = getattr(sim, name, None)
     if fn is None:
         raise _StageMissingError(f"lasertherm.sim.{name} is not in this build")
-    if getattr(sim, "write_session", None) is None:
-        raise _StageMissingError("lasertherm.sim.write_session is not in this build")
     return fn  # type: ignore[no-any-return]
 
 
@@ -325,7 +323,9 @@ def _rig(ctx: _Context) -> Any:
 
 
 def _write(ctx: _Context, rec: StageRecord, kind: str, session: Any) -> None:
-    files = _sim().write_session(session, ctx.fresh(ctx.out / "data" / kind), fmt="bag")
+    from lasertherm.io.sessions import write_session
+
+    files = write_session(session, ctx.fresh(ctx.out / "data" / kind), fmt="bag")
     ctx.files[kind] = files
     ctx.truth[kind] = dict(session.truth)
     for name in ("bag", "thermal_yaml", "noir_yaml", "target_yaml", "truth_yaml", "truth_csv"):

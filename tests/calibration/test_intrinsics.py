@@ -259,7 +259,8 @@ def test_simulated_thermal_bag(tmp_path: Path) -> None:
     fx, fy within 0.3 %, cx, cy within 1 px; ≥ 90 % of the fully visible boards detected, no partial
     board detected."""
     from lasertherm.cli.calibrate_intrinsics import calibrate_source
-    from lasertherm.sim import default_rig, simulate_intrinsics, write_session
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig, simulate_intrinsics
 
     rig = default_rig()
     per_view = 2

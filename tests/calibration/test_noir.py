@@ -295,7 +295,7 @@ def test_calibrate_extrinsics_method_noir_cli(recording, tmp_path, capsys) -> No
 
     from lasertherm.cli.main import main
     from lasertherm.io.extrinsics_yaml import load_extrinsics
-    from lasertherm.sim.output import write_session
+    from lasertherm.io.sessions import write_session
 
     session, _, _ = recording
     files = write_session(session, tmp_path)

@@ -12,7 +12,8 @@ import yaml
 from lasertherm.cli.main import main
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.extrinsics_yaml import load_extrinsics
-from lasertherm.sim import default_rig, simulate_extrinsics, write_session
+from lasertherm.io.sessions import write_session
+from lasertherm.sim import default_rig, simulate_extrinsics
 
 
 @pytest.fixture(scope="module")

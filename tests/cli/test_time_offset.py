@@ -13,7 +13,8 @@ from turning_sessions import static_session, turning_session
 
 from lasertherm.cli.main import main
 from lasertherm.io.files import dump_yaml, load_yaml, write_text_atomic
-from lasertherm.sim import Session, write_session
+from lasertherm.io.sessions import write_session
+from lasertherm.sim import Session
 
 
 def _write(session: Session, folder: Path) -> tuple[Path, Path, Path]:

@@ -35,7 +35,8 @@ class Sim:
 
 
 def build(root: Path) -> Sim:
-    from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion, write_session
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion
 
     rig = default_rig()
     ext = simulate_extrinsics(rig, n_poses=5, seed=3, still_s=0.8, move_s=0.4, with_noir=False)
@@ -67,7 +68,8 @@ def build(root: Path) -> Sim:
 
 
 def _intrinsics(root: Path) -> Path:
-    from lasertherm.sim import default_rig, simulate_intrinsics, write_session
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig, simulate_intrinsics
 
     s = simulate_intrinsics(default_rig(), n_views=10, frames_per_view=1, seed=3)
     return write_session(s, root / "int").bag
@@ -75,7 +77,8 @@ def _intrinsics(root: Path) -> Path:
 
 def extrinsics_session(root: Path, **kwargs: object) -> Path:
     """A further extrinsics bag (e.g. ``n_poses=2`` or ``degenerate=True``)."""
-    from lasertherm.sim import default_rig, simulate_extrinsics, write_session
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig, simulate_extrinsics
 
     args: dict[str, object] = {"seed": 5, "still_s": 0.8, "move_s": 0.4, "with_noir": False, **kwargs}
     s = simulate_extrinsics(default_rig(), **args)  # type: ignore[arg-type]

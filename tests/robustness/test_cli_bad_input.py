@@ -508,7 +508,8 @@ def test_fuse_header_stamps_all_zero(sim: Any, tmp_path: Path, capsys: Capsys) -
 
 def test_intrinsics_too_few_views(tmp_path: Path, capsys: Capsys) -> None:
     """Two board views, three frames each (the duplicates collapse into one view each)."""
-    from lasertherm.sim import default_rig, simulate_intrinsics, write_session
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig, simulate_intrinsics
 
     s = simulate_intrinsics(default_rig(), n_views=2, frames_per_view=3, seed=4)
     bag = write_session(s, tmp_path / "in").bag

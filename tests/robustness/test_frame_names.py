@@ -14,7 +14,7 @@ from lasertherm.errors import InputError
 from lasertherm.io.bags import BagWriter
 from lasertherm.io.camera_yaml import save_camera_yaml
 from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics
-from lasertherm.ros.tf_export import frame_from_header
+from lasertherm.io.tf_export import frame_from_header
 from lasertherm.sensors import LaserScan, ThermalFrame
 
 HOSTILE = "thermal;touch${IFS}/tmp/x;#"

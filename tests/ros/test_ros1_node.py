@@ -375,8 +375,8 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     from the bag's header frame_ids); ``fuse`` runs on the bag at default parameters."""
     from lasertherm.cli.main import main
     from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics
+    from lasertherm.io.sessions import write_session
     from lasertherm.sim import default_rig
-    from lasertherm.sim.output import write_session
     from lasertherm.sim.sessions import PersonPath, simulate_fusion
 
     out = tmp_path_factory.mktemp("recording")

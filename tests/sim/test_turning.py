@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fusion"))
 from turning_sessions import light_rig, turning_session
 
 from lasertherm.io.bags import open_bag
-from lasertherm.sim import write_session
+from lasertherm.io.sessions import write_session
 from lasertherm.sim.turning import TurnProfile, _box_blur_u
 
 

@@ -5,103 +5,28 @@
         [--thermal-encoding optris|lepton-centikelvin|SCALE,OFFSET] \\
         [--noir-camera noir.yaml] [--noir-topic /noir/image_raw]
 
-Methods are dispatched through :data:`METHODS` (name -> runner). ``target`` is
-:func:`lasertherm.calibration.extrinsics.calibrate_target`; ``noir`` (issue 9) calls
-``lasertherm.calibration.noir.calibrate_noir(scans, frames, noir_images, camera, noir_camera, target)`` which
-must return an :class:`~lasertherm.calibration.extrinsics.ExtrinsicsResult` (``method="noir"``).
+A thin wrapper over :func:`lasertherm.calibrate_extrinsics` (methods: its
+:data:`~lasertherm.api.calibrations.EXTRINSICS_METHODS`); prints the result and writes the YAML.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import shlex
-import sys
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lasertherm.calibration.extrinsics import ExtrinsicsConfig, ExtrinsicsResult, calibrate_target
-from lasertherm.calibration.laser_features import NOMINAL_T_CAMERA_LASER
-from lasertherm.calibration.target import Target
-from lasertherm.calibration.thermal_target import outline_model
-from lasertherm.errors import CalibrationError, InputError
-from lasertherm.geometry.camera import CameraModel
-from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.api.calibrations import EXTRINSICS_METHODS, ExtrinsicsCalibration, calibrate_extrinsics
 from lasertherm.io.camera_yaml import load_camera_yaml
-from lasertherm.io.extrinsics_yaml import (
-    extrinsics_to_dict,
-    load_extrinsics,
-    save_extrinsics,
-    static_transform_publisher_line,
-)
+from lasertherm.io.extrinsics_yaml import load_extrinsics, static_transform_publisher_line
 from lasertherm.io.target_yaml import load_target
-from lasertherm.ros.tf_export import (
-    DEFAULT_CAMERA_FRAME,
-    DEFAULT_LASER_FRAME,
-    frame_from_header,
-    validate_frame_id,
-)
-from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
+from lasertherm.io.tf_export import validate_frame_id
+from lasertherm.sensors import ThermalEncoding
 
+__all__ = ["METHODS", "add_parser", "run"]
 
-@dataclass
-class Recording:
-    """What a method gets: the streams of the bag and the loaded files."""
-
-    scans: list[LaserScan]
-    thermal: list[ThermalFrame]
-    camera: CameraModel
-    target: Target
-    args: argparse.Namespace
-    noir: list[Image] | None = None
-
-
-def _guess(rec: Recording) -> RigidTransform:
-    """The rough mount that gates the beams to the camera's view and orders the scan's end points: the
-    ``--guess`` file's ``T_camera_laser``, else the nominal mount (camera looking along laser +x)."""
-    path = getattr(rec.args, "guess", None)
-    return NOMINAL_T_CAMERA_LASER if path is None else load_extrinsics(path)
-
-
-def _run_target(rec: Recording) -> ExtrinsicsResult:
-    config = ExtrinsicsConfig(T_camera_laser_guess=_guess(rec))
-    return calibrate_target(rec.scans, rec.thermal, rec.camera, rec.target, config)
-
-
-def _run_noir(rec: Recording) -> ExtrinsicsResult:
-    try:
-        noir_mod = importlib.import_module("lasertherm.calibration.noir")
-    except ModuleNotFoundError as err:
-        if err.name != "lasertherm.calibration.noir":
-            raise
-        raise CalibrationError(
-            "--method noir needs lasertherm.calibration.noir, which this installation lacks; "
-            "use --method target"
-        ) from err
-    if rec.args.noir_camera is None:
-        raise InputError("--method noir needs --noir-camera noir.yaml (the NoIR camera's intrinsics)")
-    noir_camera = load_camera_yaml(rec.args.noir_camera)
-    result: ExtrinsicsResult = noir_mod.calibrate_noir(
-        rec.scans,
-        rec.thermal,
-        rec.noir or [],
-        rec.camera,
-        noir_camera,
-        rec.target,
-        noir_mod.NoirConfig(
-            mapping=getattr(rec.args, "noir_mapping", "homography"), T_camera_laser_guess=_guess(rec)
-        ),
-    )
-    return result
-
-
-#: Calibration methods: name -> (runner, needs NoIR images).
-METHODS: dict[str, tuple[Callable[[Recording], ExtrinsicsResult], bool]] = {
-    "target": (_run_target, False),
-    "noir": (_run_noir, True),
-}
+#: The methods ``--method`` offers (the library's registry).
+METHODS = EXTRINSICS_METHODS
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -154,63 +79,35 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def read_recording(args: argparse.Namespace, needs_noir: bool) -> Recording:
-    from lasertherm.io.bags import open_bag
-
-    camera = load_camera_yaml(args.camera)
-    target = load_target(args.target)
-    outline_model(target)  # refuse a target that is not a V of two triangles before reading the bag
-    encoding = ThermalEncoding.parse(args.thermal_encoding)
-    with open_bag(args.bag) as bag:
-        bag.require(args.scan_topic, ["sensor_msgs/msg/LaserScan", "sensor_msgs/LaserScan"])
-        bag.require(args.thermal_topic, ["sensor_msgs/msg/Image", "sensor_msgs/Image"])
-        scans = list(bag.scans(args.scan_topic))
-        frames = list(bag.thermal(args.thermal_topic, encoding))
-        noir = list(bag.images(args.noir_topic)) if needs_noir else None
-        for reason in bag.skipped:
-            print(f"warning: {reason}", file=sys.stderr)
-    if not scans:
-        raise InputError(f"topic {args.scan_topic} has no readable scans")
-    if not frames:
-        raise InputError(f"topic {args.thermal_topic} has no readable thermal frames")
-    return Recording(scans, frames, camera, target, args, noir)
-
-
 def run(args: argparse.Namespace) -> int:
-    runner, needs_noir = METHODS[args.method]
-    if getattr(args, "guess", None):
-        load_extrinsics(args.guess)  # a broken --guess file fails before the bag is read
     for name, option in ((args.camera_frame, "--camera-frame"), (args.laser_frame, "--laser-frame")):
         if name is not None:
-            validate_frame_id(name, option)
-    rec = read_recording(args, needs_noir)
-    if args.camera_frame is None:
-        args.camera_frame = frame_from_header(
-            rec.thermal[0].frame_id, DEFAULT_CAMERA_FRAME, "thermal image", "--camera-frame"
-        )
-    if args.laser_frame is None:
-        args.laser_frame = frame_from_header(
-            rec.scans[0].frame_id, DEFAULT_LASER_FRAME, "scan", "--laser-frame"
-        )
-    result = runner(rec)
-    command = _command_line(args)
-    mapping = extrinsics_to_dict(
-        result.T_camera_laser,
-        sigma=result.sigma,
-        residuals=result.residuals,
-        poses_used=result.poses_used,
-        poses_rejected=result.poses_rejected,
-        method=result.method,
-        command_line=command,
+            validate_frame_id(name, option)  # a bad option fails before any file is read
+    guess = load_extrinsics(args.guess) if args.guess else None  # a broken --guess fails before the bag
+    camera = load_camera_yaml(args.camera)
+    target = load_target(args.target)
+    encoding = ThermalEncoding.parse(args.thermal_encoding)
+    noir_camera = load_camera_yaml(args.noir_camera) if args.noir_camera else None
+    cal = calibrate_extrinsics(
+        args.bag,
+        camera,
+        target,
+        args.method,
+        scan_topic=args.scan_topic,
+        thermal_topic=args.thermal_topic,
+        thermal_encoding=encoding,
+        noir_camera=noir_camera,
+        noir_topic=args.noir_topic,
+        noir_mapping=args.noir_mapping,
+        guess=guess,
         camera_frame=args.camera_frame,
         laser_frame=args.laser_frame,
     )
+    args.camera_frame, args.laser_frame = cal.camera_frame, cal.laser_frame
     if args.report:
-        from lasertherm.report.extrinsics_figures import write_extrinsics_figures
-
-        write_extrinsics_figures(result, rec.camera, rec.target, Path(args.report))
-    save_extrinsics(args.output, mapping)
-    _print_summary(result, args)
+        cal.save_report(Path(args.report))
+    cal.save(args.output, command_line=_command_line(args))
+    _print_summary(cal, args)
     return 0
 
 
@@ -228,7 +125,8 @@ def _command_line(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(str(a)) for a in parts)
 
 
-def _print_summary(result: ExtrinsicsResult, args: argparse.Namespace) -> None:
+def _print_summary(cal: ExtrinsicsCalibration, args: argparse.Namespace) -> None:
+    result = cal.result
     T = result.T_camera_laser
     s = result.sigma
     print(f"T_camera_laser ({result.method}, {len(result.poses_used)} poses used):")

@@ -1,77 +1,32 @@
 """``lasertherm calibrate-intrinsics``: intrinsic calibration from a bag topic or an image folder.
 
-Thin wrapper: :func:`calibrate_source` reads the frames (bag via :mod:`lasertherm.io.bags`, folders/globs
-via :mod:`lasertherm.io.images`) and calls :func:`lasertherm.calibration.intrinsics.calibrate_from_frames`;
+Thin wrapper over :func:`lasertherm.calibrate_intrinsics` (which reads the frames of a bag of any kind or
+an image folder / glob and calls :func:`lasertherm.calibration.intrinsics.calibrate_from_frames`);
 :func:`run` prints the summary, writes the ROS camera YAML (atomically) and, with ``--report``, figures.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import shlex
 import sys
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-from tqdm import tqdm
-
-from lasertherm import __version__
-from lasertherm.calibration.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_from_frames
+from lasertherm.api.calibrations import (
+    calibrate_intrinsics,
+    iter_source_frames,
+    write_intrinsics_report,
+)
+from lasertherm.api.calibrations import intrinsics_header as header_comment
+from lasertherm.calibration.intrinsics import IntrinsicsConfig, IntrinsicsResult
 from lasertherm.calibration.patterns import PATTERN_KINDS, DetectorConfig, PatternSpec
-from lasertherm.errors import InputError
-from lasertherm.io.camera_yaml import save_camera_yaml
-from lasertherm.io.files import write_text_atomic
 from lasertherm.sensors import ThermalEncoding
 
-THERMAL_ENCODINGS = ("mono16", "16uc1", "32fc1")
+__all__ = ["add_parser", "calibrate_source", "header_comment", "iter_source_frames", "run", "write_report"]
 
-
-def iter_source_frames(
-    source: str,
-    topic: str = "/thermal/image_raw",
-    thermal: ThermalEncoding | None = None,
-    progress: bool = False,
-    on_warning: Callable[[str], None] | None = None,
-) -> Iterator[tuple[str, npt.NDArray[Any]]]:
-    """``(name, pixels)`` of every frame of a bag topic or an image folder / glob / file, in order.
-
-    Bag thermal topics (``mono16``/``16UC1``/``32FC1``) give °C (decoded with ``thermal``); other bag image
-    topics and image files give their pixels as stored (8/16 bit; the detector stretches each frame).
-    A damaged bag is read as far as it goes: once its frames are read, ``on_warning`` gets each note of
-    what was skipped (the bag reader's ``skipped``: cut off, undecodable messages), as the other commands
-    print them. For image files it gets the image reader's notes (files skipped in the folder, palette
-    colours that are not temperatures: :func:`lasertherm.io.images.iter_images`).
-    """
-    from lasertherm.io.images import is_image_source, iter_images
-
-    if is_image_source(source):
-        items = iter_images(source, on_note=on_warning)
-        if progress:
-            items = tqdm(items, desc="images", unit="img", leave=False)
-        for name, image in items:
-            yield name, np.asarray(image.pixels)
-        return
-    if not os.path.exists(source):
-        raise InputError(f"source {source!r} does not exist; give a bag or an image folder / glob")
-    from lasertherm.io.bags import IMAGE_TYPES, open_bag
-
-    with open_bag(source) as bag:
-        bag.require(topic, IMAGE_TYPES)
-        enc = (bag.image_encoding(topic) or "").lower()
-        if enc in THERMAL_ENCODINGS:
-            for frame in bag.thermal(topic, thermal, progress=progress):
-                yield f"{topic}@{frame.stamp_ns * 1e-9:.3f}", np.asarray(frame.temperature_c)
-        else:
-            for img in bag.images(topic, progress=progress):
-                yield f"{topic}@{img.stamp_ns * 1e-9:.3f}", np.asarray(img.pixels)
-        if on_warning is not None:
-            for reason in dict.fromkeys(bag.skipped):
-                on_warning(reason)
+#: ``--report``: figures and ``intrinsics.json`` (the library's ``write_intrinsics_report``).
+write_report = write_intrinsics_report
 
 
 def calibrate_source(
@@ -86,51 +41,20 @@ def calibrate_source(
     progress: bool = False,
     camera_name: str = "camera",
     on_frame: Callable[[int, bool], None] | None = None,
-    on_warning: Callable[[str], None] | None = None,
 ) -> IntrinsicsResult:
-    """Calibrate from a bag topic or an image folder / glob (what the command does, without output).
-
-    ``on_frame(frame_index, found)`` is called after each frame (progress, per-frame detection record);
-    ``on_warning(note)`` for each part of a damaged bag that could not be read (before the solve)."""
-    frames = iter_source_frames(source, topic, thermal, progress, on_warning)
-    return calibrate_from_frames(
-        frames,
+    """Calibrate from a bag topic or an image folder / glob (:func:`lasertherm.calibrate_intrinsics`)."""
+    return calibrate_intrinsics(
+        source,
         pattern,
         config,
         detector,
+        topic=topic,
+        thermal_encoding=thermal,
         keep_frames=keep_frames,
+        progress=progress,
         camera_name=camera_name,
         on_frame=on_frame,
-    )
-
-
-def header_comment(result: IntrinsicsResult, command_line: str | None = None) -> str:
-    lines = [
-        f"lasertherm {__version__} calibrate-intrinsics",
-        (
-            f"RMS reprojection error {result.rms:.4f} px; views used {len(result.used)}, "
-            f"rejected {len(result.rejected)}, frames {result.n_frames}"
-        ),
-        (
-            f"pattern {result.pattern.kind} {result.pattern.cols}x{result.pattern.rows}, "
-            f"spacing {result.pattern.spacing} m"
-        ),
-    ]
-    if command_line:
-        lines.append(f"command: {command_line}")
-    return "\n".join(lines)
-
-
-def write_report(result: IntrinsicsResult, out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Figures (detections, per-view errors, coverage) and ``intrinsics.json`` into ``out_dir``."""
-    from lasertherm.report.intrinsics_figures import save_intrinsics_figures
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = save_intrinsics_figures(result, out)
-    js = out / "intrinsics.json"
-    write_text_atomic(js, json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n")
-    return [*paths, js]
+    ).result
 
 
 def _command_line(args: argparse.Namespace) -> str:
@@ -159,24 +83,22 @@ def run(args: argparse.Namespace) -> int:
         polarity=args.polarity, corner_window=args.corner_window, refine=args.refine_centres
     )
     thermal = ThermalEncoding.parse(args.thermal_encoding) if args.thermal_encoding else None
-    result = calibrate_source(
+    cal = calibrate_intrinsics(
         args.source,
         pattern,
         config,
         detector,
         topic=args.topic,
-        thermal=thermal,
+        thermal_encoding=thermal,
         keep_frames=args.report is not None,
         progress=not args.quiet and sys.stderr.isatty(),
         camera_name=args.camera_name,
-        on_warning=lambda reason: print(f"warning: {reason}", file=sys.stderr),
     )
-    command_line = _command_line(args)
-    save_camera_yaml(result.camera, args.output, comment=header_comment(result, command_line))
-    print(result.summary())
+    cal.save(args.output, command_line=_command_line(args))
+    print(cal.summary())
     print(f"wrote {args.output}")
     if args.report is not None:
-        for p in write_report(result, args.report):
+        for p in cal.save_report(args.report):
             print(f"wrote {p}")
     return 0
 

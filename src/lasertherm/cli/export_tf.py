@@ -7,7 +7,7 @@ import sys
 from typing import Any
 
 from lasertherm.io.files import write_text_atomic
-from lasertherm.ros.tf_export import (
+from lasertherm.io.tf_export import (
     DEFAULT_CAMERA_FRAME,
     DEFAULT_LASER_FRAME,
     FORMATS,

@@ -2,8 +2,10 @@
 
 Each sub-command lives in its own module ``lasertherm.cli.<name>`` with a function
 ``add_parser(subparsers) -> argparse.ArgumentParser`` that registers the command and sets ``func`` (a thin
-wrapper that calls a library function and prints its result). Known errors (:class:`LasertermError`) are
-printed as one line on stderr with exit status 2; anything else keeps its traceback.
+wrapper that calls a library function and prints its result). Every module of :data:`COMMAND_MODULES` must
+import: one that does not is a packaging error and fails loudly (it never silently drops a command). Known
+errors (:class:`LaserthermError`) are printed as one line on stderr with exit status 2; warnings
+(:class:`LaserthermWarning`) as one ``warning: ...`` line each; anything else keeps its traceback.
 """
 
 from __future__ import annotations
@@ -11,10 +13,13 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from typing import TextIO
 
 from lasertherm import __version__
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LasertermError, LaserthermWarning
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMAND_MODULES: list[str] = [
@@ -42,13 +47,7 @@ def build_parser(only: Sequence[str] | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"lasertherm {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES if only is None else [m for m in COMMAND_MODULES if m in only]:
-        try:
-            module = importlib.import_module(f"lasertherm.cli.{name}")
-        except ModuleNotFoundError as err:
-            if err.name == f"lasertherm.cli.{name}":
-                continue  # command not built (yet); it simply does not appear
-            raise
-        module.add_parser(sub)
+        importlib.import_module(f"lasertherm.cli.{name}").add_parser(sub)
     return parser
 
 
@@ -73,7 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
-        rc = args.func(args)
+        with _one_line_warnings():
+            rc = args.func(args)
     except LasertermError as err:
         print(f"lasertherm {args.command}: error: {err}", file=sys.stderr)
         return 2
@@ -81,6 +81,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lasertherm {args.command}: interrupted", file=sys.stderr)
         return 130
     return int(rc or 0)
+
+
+@contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    """Show each :class:`LaserthermWarning` as one ``warning: <message>`` line on stderr (every time)."""
+    shown = warnings.showwarning
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        if issubclass(category, LaserthermWarning):
+            print(f"warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", LaserthermWarning)
+        warnings.showwarning = show
+        yield
 
 
 def _command_names(parser: argparse.ArgumentParser) -> set[str]:

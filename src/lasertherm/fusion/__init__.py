@@ -1,12 +1,14 @@
 """Laser–thermal fusion: a temperature per beam, the paper's hottest target, tracked warm persons.
 
-Core algorithms only (no IO, plotting or ROS). Entry point: :class:`FusionPipeline`.
+Core algorithms only (no IO, plotting or ROS). Entry point: :class:`FusionPipeline`; settings:
+:class:`FusionConfig` (:mod:`lasertherm.fusion.config`). Fusing a whole recording is
+:func:`lasertherm.fuse` (the front door, which reads bags).
 """
 
+from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import ClusterVerdict, PersonDetection, detect_persons, nearest_point
 from lasertherm.fusion.pipeline import (
-    FusionConfig,
     FusionPipeline,
     FusionResult,
     blind_zone_range,

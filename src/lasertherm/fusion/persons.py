@@ -37,16 +37,13 @@ Everything is in the laser frame; bearings are REP-103 angles (counter-clockwise
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.projection import ProjectedBeams
 from lasertherm.sensors import LaserScan
-
-if TYPE_CHECKING:
-    from lasertherm.fusion.pipeline import FusionConfig
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,0 +1,21 @@
+"""Files and recordings: ROS 1 / ROS 2 bags (:mod:`.bags`, :mod:`.recording`), camera / extrinsics / target
+YAML, image folders, TF text exports, MCAP output, simulated sessions on disk, atomic writes.
+
+Imports nothing from report, ros or cli. The submodules are not imported by this package.
+"""
+
+__all__ = [
+    "bags",
+    "camera_yaml",
+    "carmen",
+    "extrinsics_yaml",
+    "files",
+    "images",
+    "mcap_out",
+    "recording",
+    "ros1_salvage",
+    "ros2_salvage",
+    "sessions",
+    "target_yaml",
+    "tf_export",
+]

@@ -25,7 +25,7 @@ from lasertherm import __version__
 from lasertherm.errors import InputError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.files import dump_yaml, load_yaml, write_text_atomic
-from lasertherm.ros.tf_export import (
+from lasertherm.io.tf_export import (
     DEFAULT_CAMERA_FRAME,
     DEFAULT_LASER_FRAME,
     ros1_args,
@@ -73,7 +73,7 @@ def extrinsics_frames(data: dict[str, Any], source: str = "<dict>") -> tuple[str
     """The TF frame names an extrinsics mapping stores: ``(camera_frame, laser_frame)`` from
     ``laser_in_camera`` (``parent``, ``child``), else ``camera_in_laser`` (``child``, ``parent``); None where
     the file has none (a hand-written file with just ``T_camera_laser``). Names are validated
-    (:func:`lasertherm.ros.tf_export.validate_frame_id`)."""
+    (:func:`lasertherm.io.tf_export.validate_frame_id`)."""
     camera = laser = None
     lic, cil = data.get("laser_in_camera"), data.get("camera_in_laser")
     if isinstance(lic, dict):

@@ -47,13 +47,28 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm import __version__
 from lasertherm.errors import InputError, LasertermError
+from lasertherm.fusion import FusionPipeline
+from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.pairing import Paired, StreamPairer, TimeJump
-from lasertherm.fusion.pipeline import FusionConfig
-from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
 from lasertherm.geometry.transforms import RigidTransform
-from lasertherm.ros.tf_export import validate_frame_id
+from lasertherm.io.bags import header_stamp_ns, image_array, scan_from_msg
+from lasertherm.io.camera_yaml import load_camera_yaml
+from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
+from lasertherm.io.files import write_text_atomic
+from lasertherm.io.tf_export import (
+    DEFAULT_CAMERA_FRAME,
+    DEFAULT_LASER_FRAME,
+    static_transform,
+    validate_frame_id,
+)
+from lasertherm.report.overlay import render_overlay
 from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
+
+#: The fusion's defaults (the node's ``~band_*`` / ``~hottest_window_c`` defaults are these).
+_FUSION_DEFAULTS = FusionConfig()
 
 INSTALL_HINT = (
     "ROS 1 (rospy) is not installed; on Debian/Ubuntu run `sudo scripts/install-ros1.sh` (apt-get install "
@@ -171,9 +186,9 @@ class NodeParams:
     tf_laser_is_parent: bool = False
     thermal_encoding: str = "optris"
     camera_info_timeout: float = 10.0
-    band_low_c: float = 28.0
-    band_high_c: float = 38.0
-    hottest_window_c: float = 3.0
+    band_low_c: float = _FUSION_DEFAULTS.band_c[0]
+    band_high_c: float = _FUSION_DEFAULTS.band_c[1]
+    hottest_window_c: float = _FUSION_DEFAULTS.hottest_window_c
 
     def fusion_config(self) -> Any:
         """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
@@ -224,8 +239,6 @@ class NodeParams:
         there), else the defaults ``thermal_optical_frame`` / ``laser``."""
         from dataclasses import replace
 
-        from lasertherm.ros.tf_export import DEFAULT_CAMERA_FRAME, DEFAULT_LASER_FRAME
-
         camera = self.camera_frame or camera_frame or DEFAULT_CAMERA_FRAME
         laser = self.laser_frame or laser_frame or DEFAULT_LASER_FRAME
         if camera == laser:
@@ -259,23 +272,17 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
 
 def stamp_ns(header: Any) -> int:
     """Integer nanoseconds of a ROS 1 header stamp (``secs``, ``nsecs``)."""
-    from lasertherm.io.bags import header_stamp_ns
-
     return header_stamp_ns(header)
 
 
 def scan_from_ros1(msg: Any) -> LaserScan:
     """A :class:`LaserScan` from a ROS 1 ``sensor_msgs/LaserScan`` (ranges kept as they come, REP-117);
     the same conversion as for bag messages."""
-    from lasertherm.io.bags import scan_from_msg
-
     return scan_from_msg(msg)
 
 
 def image_pixels_ros1(msg: Any) -> tuple[npt.NDArray[Any], str]:
     """The pixel array and encoding of a ROS 1 ``sensor_msgs/Image`` (``data`` is ``bytes`` in rospy)."""
-    from lasertherm.io.bags import image_array
-
     data = msg.data
     buf = np.frombuffer(data, dtype=np.uint8) if isinstance(data, bytes | bytearray) else np.asarray(data)
     view = SimpleNamespace(
@@ -370,8 +377,6 @@ class FusionNode:
         if params.publish_tf:
             self.pub_tf = rospy.Publisher("/tf_static", ros.tf2_msgs.TFMessage, queue_size=1, latch=True)
             self.pub_tf.publish(self.tf_message())
-        from lasertherm.fusion import FusionPipeline
-
         cfg = config or params.fusion_config()
         self.pipeline = FusionPipeline(camera, T_camera_laser, cfg)
         self.pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(
@@ -395,8 +400,6 @@ class FusionNode:
     # ---- messages out -------------------------------------------------------------------------------
     def tf_message(self) -> Any:
         """``tf2_msgs/TFMessage`` with the extrinsics: laser in camera (``T_camera_laser``) or the inverse."""
-        from lasertherm.ros.tf_export import static_transform
-
         st = static_transform(
             self.T_camera_laser,
             camera_frame=self.params.camera_frame,
@@ -455,8 +458,6 @@ class FusionNode:
         return arr
 
     def overlay_message(self, frame: ThermalFrame, result: Any, header: Any) -> Any:
-        from lasertherm.report.overlay import render_overlay
-
         bgr = np.ascontiguousarray(
             render_overlay(frame, result, scale=self.params.overlay_scale), dtype=np.uint8
         )
@@ -555,11 +556,7 @@ class FusionNode:
 def wait_for_camera(ros: Ros1Modules, params: NodeParams) -> CameraModel:
     """The thermal camera: ``~camera_file`` if set, else the first CameraInfo on ``~camera_info_topic``."""
     if params.camera_file:
-        from lasertherm.io.camera_yaml import load_camera_yaml
-
         return load_camera_yaml(params.camera_file)
-    from lasertherm.geometry.camera import camera_from_camera_info
-
     rospy = ros.rospy
     rospy.loginfo(f"lasertherm: waiting for CameraInfo on {params.camera_info_topic}")
     try:
@@ -587,8 +584,6 @@ def run_node(
     Returns 0 on a clean shutdown. Raises :class:`LasertermError` for a missing ROS, bad parameters or files.
     """
     ros = import_ros1()
-    from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
-
     rospy = ros.rospy
     rospy.init_node(node_name, argv=[node_name, *ros_args])
     params = NodeParams.from_getter(lambda name, default: rospy.get_param("~" + name, default), overrides)
@@ -650,9 +645,6 @@ def make_launch_package(directory: str | os.PathLike[str]) -> str:
     """
     import importlib.resources
     import shlex
-
-    from lasertherm import __version__
-    from lasertherm.io.files import write_text_atomic
 
     pkg = os.path.join(os.fspath(directory), LAUNCH_PACKAGE)
     launch = (importlib.resources.files("lasertherm") / "data" / LAUNCH_FILE).read_text(encoding="utf-8")

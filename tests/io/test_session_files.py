@@ -18,8 +18,9 @@ from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import open_bag
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics
+from lasertherm.io.sessions import write_session
 from lasertherm.io.target_yaml import load_target
-from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion, write_session
+from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion
 
 
 @pytest.mark.parametrize("fmt", ["bag", "mcap"])

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from lasertherm.errors import InputError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.files import dump_yaml
-from lasertherm.ros.tf_export import (
+from lasertherm.io.tf_export import (
     export_text,
     fmt_number,
     ros1_args,

@@ -1,0 +1,478 @@
+"""Fuse a recording: :func:`fuse` yields one :class:`~lasertherm.fusion.FusionResult` per fused frame.
+
+``fuse(recording, camera, T_camera_laser)`` streams the bag (it never holds the whole recording): thermal
+frames and scans are read by two readers side by side, each frame is paired with the scan nearest in header
+stamp within the tolerance (:class:`lasertherm.fusion.pairing.StreamPairer`, the same rule as the ROS 1 node;
+time that jumps back resets the tracks with a warning) and fused by
+:class:`lasertherm.fusion.FusionPipeline`. The returned :class:`FusionRun` is the iterator; while and after
+it runs it counts what it read (:attr:`FusionRun.summary`). When no frame pairs with a scan (clocks apart,
+wrong tolerance) or a stream's header stamps are all equal (a driver that does not stamp), the iteration
+ends with :class:`lasertherm.errors.InputError` giving the reason.
+
+Writing is separate: sinks (:class:`JsonlSink`, :class:`OverlaySink`, :class:`McapSink`) take each result;
+:func:`fuse_to_files` is ``lasertherm fuse``: the loop over :func:`fuse` with the sinks asked for, every
+file written atomically (nothing is left behind when the run fails).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+import warnings
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.errors import InputError, LaserthermWarning
+from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.pairing import Paired, StreamPairer, TimeJump
+from lasertherm.fusion.pipeline import FusionPipeline, FusionResult
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.io.bags import IMAGE_TYPES, SCAN_TYPES
+from lasertherm.io.files import atomic_write, write_bytes_atomic
+from lasertherm.io.recording import Recording, open_recording
+from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame
+
+__all__ = [
+    "FuseSummary",
+    "FusionRun",
+    "FusionSink",
+    "JsonlSink",
+    "McapSink",
+    "OverlaySink",
+    "fuse",
+    "fuse_to_files",
+]
+
+
+@dataclass
+class FuseSummary:
+    """What a fusion run did.
+
+    Attributes:
+        frames_read: thermal frames read; frames_fused: those paired with a scan and fused.
+        frames_unpaired: frames without a scan within the tolerance; scans_read: scans read.
+        frames_with_person: fused frames with at least one person; track_ids: distinct person tracks.
+        nearest_range_m: smallest person range seen (NaN if none); blind_zone_m: blind-zone range.
+        persons_in_blind_zone: detections flagged ``in_blind_zone``.
+        skipped: reasons for messages that could not be read (damaged bags).
+        wall_s: processing time; bag_s: span of the fused stamps (for the real-time factor).
+        outputs: files written.
+    """
+
+    frames_read: int = 0
+    frames_fused: int = 0
+    frames_unpaired: int = 0
+    scans_read: int = 0
+    frames_with_person: int = 0
+    track_ids: list[int] = field(default_factory=list)
+    nearest_range_m: float = float("nan")
+    blind_zone_m: float = float("nan")
+    persons_in_blind_zone: int = 0
+    skipped: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+    bag_s: float = 0.0
+    outputs: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    def format(self) -> str:
+        rt = f", {self.bag_s / self.wall_s:.1f}x real time" if self.wall_s > 0 and self.bag_s > 0 else ""
+        lines = [
+            (
+                f"fused {self.frames_fused} of {self.frames_read} thermal frames, {self.scans_read} scans "
+                f"({self.frames_unpaired} without a scan within tolerance) in {self.wall_s:.2f} s{rt}"
+            ),
+            f"persons: {len(self.track_ids)} track(s), in {self.frames_with_person} frame(s)"
+            + (f", nearest {self.nearest_range_m:.2f} m" if np.isfinite(self.nearest_range_m) else ""),
+            f"blind zone: nearer than {self.blind_zone_m:.2f} m the scan line is outside the thermal image"
+            + (f" ({self.persons_in_blind_zone} detection(s) flagged)" if self.persons_in_blind_zone else ""),
+        ]
+        if self.skipped:
+            lines.append(f"skipped ({len(self.skipped)}): " + "; ".join(self.skipped[:5]))
+            if len(self.skipped) > 5:
+                lines.append(f"  ... and {len(self.skipped) - 5} more")
+        return "\n".join(lines)
+
+
+class _StampCheck:
+    """Watches the header stamps of both streams; :meth:`check` raises when pairing by stamp failed."""
+
+    def __init__(self) -> None:
+        self.frame_first: int | None = None
+        self.scan_first: int | None = None
+        self.frames_constant = True
+        self.scans_constant = True
+        self.n_frames = 0
+        self.n_scans = 0
+
+    def see_frame(self, stamp_ns: int) -> None:
+        self.n_frames += 1
+        if self.frame_first is None:
+            self.frame_first = stamp_ns
+        elif stamp_ns != self.frame_first:
+            self.frames_constant = False
+
+    def see_scan(self, stamp_ns: int) -> None:
+        self.n_scans += 1
+        if self.scan_first is None:
+            self.scan_first = stamp_ns
+        elif stamp_ns != self.scan_first:
+            self.scans_constant = False
+
+    def check(self, frames_fused: int, scan_topic: str, thermal_topic: str, tolerance_ms: float) -> None:
+        for topic, n, constant, first in (
+            (thermal_topic, self.n_frames, self.frames_constant, self.frame_first),
+            (scan_topic, self.n_scans, self.scans_constant, self.scan_first),
+        ):
+            if n >= 2 and constant:
+                raise InputError(
+                    f"all {n} header stamps of {topic} are {first} ns, so frames cannot be paired with scans "
+                    "by time; record with drivers that stamp their messages"
+                )
+        if self.n_frames == 0:
+            raise InputError(f"no readable thermal frame on {thermal_topic}; check the topic and the bag")
+        if frames_fused == 0:
+            offset = ""
+            if self.frame_first is not None and self.scan_first is not None:
+                dt = (self.frame_first - self.scan_first) * 1e-9
+                offset = f"; the first frame is stamped {dt:+.3f} s from the first scan (clocks apart?)"
+            raise InputError(
+                f"none of {self.n_frames} thermal frames could be paired with one of {self.n_scans} scans "
+                f"within {tolerance_ms:g} ms{offset}; check the topics, --tolerance-ms or the clocks"
+            )
+
+
+def _warn_implausible_temperatures(temperature_c: Any) -> None:
+    """Warn when a frame's median lies outside -50..150 °C: most likely a wrong --thermal-encoding
+    (e.g. Optris counts decoded as Lepton centikelvin read as -260 °C)."""
+    t = np.asarray(temperature_c)[np.isfinite(temperature_c)]
+    if t.size and not -50.0 <= float(np.median(t)) <= 150.0:
+        warnings.warn(
+            f"the first thermal frame reads {float(np.median(t)):.1f} °C (median); "
+            "is --thermal-encoding right for this camera?",
+            LaserthermWarning,
+            stacklevel=3,
+        )
+
+
+def _scans_ahead(it: Iterator[LaserScan]) -> Iterator[LaserScan | None]:
+    yield from it
+    while True:
+        yield None
+
+
+def _camera_from_bag(rec: Recording, thermal_topic: str, camera_info_topic: str | None) -> CameraModel:
+    info = camera_info_topic or thermal_topic.rsplit("/", 1)[0] + "/camera_info"
+    if info not in rec.topics():
+        raise InputError(
+            f"no --camera file given and the bag has no {info} topic; pass --camera thermal.yaml"
+        )
+    camera = rec.camera_info(info)
+    if camera is None:
+        raise InputError(f"{info} has no messages; pass --camera thermal.yaml")
+    return camera
+
+
+class FusionRun:
+    """The iterator :func:`fuse` returns: one :class:`FusionResult` per fused frame, in frame order.
+
+    Each result carries its thermal frame (``result.frame``) for sinks that draw on it. :attr:`summary`
+    counts frames, scans, persons and tracks as the run goes; :attr:`pipeline` is the
+    :class:`FusionPipeline` (its blind zone, its tracker). Iterate once.
+    """
+
+    def __init__(
+        self,
+        recording: Recording,
+        camera: CameraModel,
+        T_camera_laser: RigidTransform,
+        config: FusionConfig,
+        scan_topic: str,
+        thermal_topic: str,
+        thermal_encoding: ThermalEncoding | None,
+        progress: bool,
+    ) -> None:
+        self.recording = recording
+        self.config = config
+        self.scan_topic = scan_topic
+        self.thermal_topic = thermal_topic
+        self.pipeline = FusionPipeline(camera, T_camera_laser, config)
+        self.summary = FuseSummary(blind_zone_m=self.pipeline.blind_zone_m)
+        self._tracks: set[int] = set()
+        self._first_stamp: int | None = None
+        self._last_stamp = 0
+        self._t0 = time.perf_counter()
+        self._it = self._run(thermal_encoding, progress)
+
+    def __iter__(self) -> Iterator[FusionResult]:
+        return self
+
+    def __next__(self) -> FusionResult:
+        return next(self._it)
+
+    def _run(self, thermal_encoding: ThermalEncoding | None, progress: bool) -> Iterator[FusionResult]:
+        cfg, summary, rec = self.config, self.summary, self.recording
+        tol_ns = round(cfg.tolerance_ms * 1e6)
+        pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(tol_ns)
+        scans = _scans_ahead(rec.scans(self.scan_topic))
+        pending = next(scans)
+        stamps = _StampCheck()
+        for frame in rec.thermal(self.thermal_topic, thermal_encoding, progress=progress):
+            summary.frames_read += 1
+            if summary.frames_read == 1:
+                _warn_implausible_temperatures(frame.temperature_c)
+            stamps.see_frame(frame.stamp_ns)
+            # Scans up to one beyond the frame's tolerance window: that one decides the frame.
+            while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
+                stamps.see_scan(pending.stamp_ns)
+                yield from self._fuse(pairer.add_scan(pending))
+                summary.scans_read += 1
+                pending = next(scans)
+            yield from self._fuse(pairer.add_frame(frame))
+        # the scans left after the last frame decide the last frames; the rest count too
+        while pending is not None:
+            stamps.see_scan(pending.stamp_ns)
+            yield from self._fuse(pairer.add_scan(pending))
+            summary.scans_read += 1
+            pending = next(scans)
+        yield from self._fuse(pairer.flush())
+        summary.skipped = list(rec.skipped)
+        self._finish()
+        stamps.check(summary.frames_fused, self.scan_topic, self.thermal_topic, cfg.tolerance_ms)
+
+    def _fuse(self, events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> Iterator[FusionResult]:
+        """Fuse the pairs the pairer decided (a time jump resets the tracks, with a warning)."""
+        for ev in events:
+            if isinstance(ev, TimeJump):
+                warnings.warn(ev.message(), LaserthermWarning, stacklevel=3)
+                self.pipeline.reset()
+                continue
+            if ev.scan is None:
+                self.summary.frames_unpaired += 1
+                continue
+            res = self.pipeline.process(ev.scan, ev.frame)
+            res.frame = ev.frame
+            self.summary.frames_fused += 1
+            self._count(res)
+            yield res
+
+    def _count(self, res: FusionResult) -> None:
+        s = self.summary
+        self._first_stamp = res.stamp_ns if self._first_stamp is None else self._first_stamp
+        self._last_stamp = res.stamp_ns
+        if res.persons:
+            s.frames_with_person += 1
+            self._tracks.update(p.track_id for p in res.persons)
+            near = min(p.range_m for p in res.persons)
+            if not (s.nearest_range_m <= near):
+                s.nearest_range_m = near
+            s.persons_in_blind_zone += sum(p.in_blind_zone for p in res.persons)
+        self._finish()
+
+    def _finish(self) -> None:
+        s = self.summary
+        s.track_ids = sorted(self._tracks)
+        s.wall_s = time.perf_counter() - self._t0
+        s.bag_s = 0.0 if self._first_stamp is None else (self._last_stamp - self._first_stamp) * 1e-9
+
+
+def fuse(
+    recording: str | os.PathLike[str] | Recording,
+    camera: CameraModel | None,
+    T_camera_laser: RigidTransform,
+    config: FusionConfig | None = None,
+    *,
+    scan_topic: str = "/scan",
+    thermal_topic: str = "/thermal/image_raw",
+    camera_info_topic: str | None = None,
+    thermal_encoding: ThermalEncoding | None = None,
+    progress: bool = False,
+) -> FusionRun:
+    """Fuse a recording frame by frame (module docstring); iterate the result for the FusionResults.
+
+    Args:
+        recording: a :class:`Recording` or the path of any bag kind.
+        camera: the thermal camera; ``None``: the bag's CameraInfo (``camera_info_topic``, default the
+            thermal topic's ``camera_info`` sibling).
+        T_camera_laser: extrinsics, ``p_camera = T_camera_laser @ p_laser``.
+        config: thresholds (:class:`lasertherm.fusion.FusionConfig`; default its defaults).
+        scan_topic, thermal_topic: the topics (``sensor_msgs/LaserScan``, ``sensor_msgs/Image``).
+        thermal_encoding: raw ``mono16`` -> °C (default Optris).
+        progress: a progress bar over the thermal frames on stderr.
+    Raises:
+        BagError / InputError: a missing topic, no camera, (while iterating) no frame paired with a scan.
+    """
+    rec = open_recording(recording)
+    rec.require(thermal_topic, IMAGE_TYPES)
+    rec.require(scan_topic, SCAN_TYPES)
+    if camera is None:
+        camera = _camera_from_bag(rec, thermal_topic, camera_info_topic)
+    return FusionRun(
+        rec,
+        camera,
+        T_camera_laser,
+        config or FusionConfig(),
+        scan_topic,
+        thermal_topic,
+        thermal_encoding,
+        progress,
+    )
+
+
+# ---- sinks -------------------------------------------------------------------------------------------
+
+
+class FusionSink(Protocol):
+    """Takes the results of a run: :meth:`write` each, then :meth:`close` (commit) or :meth:`abort`."""
+
+    def write(self, result: FusionResult) -> None: ...
+
+    def close(self) -> None: ...
+
+    def abort(self) -> None: ...
+
+
+class JsonlSink:
+    """One JSON line per result (:meth:`FusionResult.to_json_dict`, the ``lasertherm fuse`` schema); the file
+    appears, complete, on :meth:`close` (atomic write), never on :meth:`abort`."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self._cm = atomic_write(self.path, "w")
+        self._fh = self._cm.__enter__()
+
+    def write(self, result: FusionResult) -> None:
+        self._fh.write(json.dumps(result.to_json_dict(), separators=(",", ":")) + "\n")
+
+    def close(self) -> None:
+        self._cm.__exit__(None, None, None)
+
+    def abort(self) -> None:
+        err = InputError("aborted")
+        with contextlib.suppress(InputError):
+            self._cm.__exit__(type(err), err, None)
+
+
+def _render(result: FusionResult) -> npt.NDArray[np.uint8]:
+    from lasertherm.report.overlay import render_overlay
+
+    if not isinstance(result.frame, ThermalFrame):
+        raise InputError("an overlay needs the result's thermal frame (results of lasertherm.fuse carry it)")
+    return render_overlay(result.frame, result)
+
+
+class OverlaySink:
+    """An overlay PNG per result, ``overlay_<i:06d>.png`` for the ``i``-th result (the ``i``-th JSONL line),
+    each written atomically; :meth:`abort` removes the ones written."""
+
+    def __init__(self, directory: str | os.PathLike[str]) -> None:
+        self.directory = Path(directory)
+        self.written: list[Path] = []
+        self._n = 0
+
+    def write(self, result: FusionResult, image: npt.NDArray[np.uint8] | None = None) -> None:
+        img = _render(result) if image is None else image
+        ok, buf = cv2.imencode(".png", img)
+        if ok:
+            name = self.directory / f"overlay_{self._n:06d}.png"
+            write_bytes_atomic(name, buf.tobytes())
+            self.written.append(name)
+        self._n += 1
+
+    def close(self) -> None:
+        pass
+
+    def abort(self) -> None:
+        for f in self.written:
+            with contextlib.suppress(OSError):
+                f.unlink()
+
+
+class McapSink:
+    """Overlays and detections in an MCAP file for Foxglove (:mod:`lasertherm.io.mcap_out`)."""
+
+    def __init__(self, path: str | os.PathLike[str], T_camera_laser: RigidTransform) -> None:
+        from lasertherm.io.mcap_out import FusionMcapWriter
+
+        self.path = Path(path)
+        self._w = FusionMcapWriter(str(path), T_camera_laser)
+
+    def write(self, result: FusionResult, image: npt.NDArray[np.uint8] | None = None) -> None:
+        self._w.write(result, _render(result) if image is None else image)
+
+    def close(self) -> None:
+        self._w.close()
+
+    def abort(self) -> None:
+        self._w.abort()
+
+
+def fuse_to_files(
+    recording: str | os.PathLike[str] | Recording,
+    camera: CameraModel | None,
+    T_camera_laser: RigidTransform,
+    output: str | os.PathLike[str],
+    *,
+    config: FusionConfig | None = None,
+    scan_topic: str = "/scan",
+    thermal_topic: str = "/thermal/image_raw",
+    camera_info_topic: str | None = None,
+    thermal_encoding: ThermalEncoding | None = None,
+    overlay_dir: str | os.PathLike[str] | None = None,
+    mcap_path: str | os.PathLike[str] | None = None,
+    progress: bool = False,
+    sinks: Sequence[FusionSink] = (),
+) -> FuseSummary:
+    """``lasertherm fuse``: :func:`fuse` into a JSONL file and, if asked, overlay PNGs and an MCAP file.
+
+    Every file is complete or absent: when the run fails (no pairing, a damaged stream, Ctrl-C) what was
+    written is removed. ``sinks``: further sinks fed with every result (closed or aborted with the others).
+    Returns the run's :class:`FuseSummary` (``outputs``: the files written).
+    """
+    run = fuse(
+        recording,
+        camera,
+        T_camera_laser,
+        config,
+        scan_topic=scan_topic,
+        thermal_topic=thermal_topic,
+        camera_info_topic=camera_info_topic,
+        thermal_encoding=thermal_encoding,
+        progress=progress,
+    )
+    mcap = McapSink(mcap_path, T_camera_laser) if mcap_path else None
+    overlays = OverlaySink(overlay_dir) if overlay_dir else None
+    drawn: list[McapSink | OverlaySink] = [s for s in (overlays, mcap) if s is not None]
+    opened: list[FusionSink] = [*drawn, *sinks]
+    try:
+        jsonl = JsonlSink(output)
+        opened.insert(0, jsonl)
+        for res in run:
+            jsonl.write(res)
+            if drawn:
+                img = _render(res)
+                for d in drawn:
+                    d.write(res, img)
+            for s in sinks:
+                s.write(res)
+        for s in opened:
+            s.close()
+    except BaseException:
+        for s in opened:
+            s.abort()
+        raise
+    summary = run.summary
+    summary.outputs = (
+        [str(output)] + ([str(overlay_dir)] if overlay_dir else []) + ([str(mcap_path)] if mcap_path else [])
+    )
+    return summary
