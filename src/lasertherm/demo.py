@@ -640,7 +640,8 @@ def stage_fuse_radiator(ctx: _Context, rec: StageRecord) -> None:
     ctx.numbers["radiator_false_frames"] = float(sum(bool(r.get("persons")) for r in rows))
     if hottest:
         ctx.numbers["radiator_hottest_c"] = float(np.median([h["temperature_c"] for h in hottest]))
-        ctx.numbers["radiator_hottest_range_m"] = float(np.median([h["range_m"] for h in hottest]))
+        ranged = [h["range_m"] for h in hottest if h["range_m"] is not None]
+        ctx.numbers["radiator_hottest_range_m"] = float(np.median(ranged)) if ranged else math.nan
 
 
 def _printed_number(text: str, pattern: str) -> float | None:
@@ -683,7 +684,7 @@ def _join_truth(rows: list[dict[str, Any]], truth_rows: list[dict[str, float]]) 
             continue
         t = truth_rows[i]
         persons = r.get("persons") or []
-        nearest = min((float(p["range_m"]) for p in persons), default=math.nan)
+        nearest = min((float(p["range_m"]) for p in persons if p["range_m"] is not None), default=math.nan)
         n_true = t.get("n_persons", math.nan)
         pairs.append(
             {

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 
-from lasertherm.fusion.persons import detect_persons, nearest_point
+from lasertherm.fusion.persons import ClusterVerdict, detect_persons, nearest_point
 from lasertherm.fusion.pipeline import FusionConfig, FusionPipeline
 from lasertherm.fusion.projection import ProjectedBeams
 from lasertherm.geometry.camera import CameraModel
@@ -136,9 +136,15 @@ def test_person_against_a_wall_is_found_by_its_warm_bulge(
     rng = np.random.default_rng(23)
     pipe = FusionPipeline(camera, T_camera_laser, FusionConfig(jump_abs_m=0.5))
     scene = Scene(wall_x=3.0, persons=[(2.75, 0.2, 0.2)])
-    res = pipe.process(make_scan(scene, rng), make_thermal(scene, camera, T_camera_laser, rng))
-    assert [v.reason for v in res.verdicts if v.accepted] == ["person (warm run)"]
+    scan = make_scan(scene, rng)
+    frame = make_thermal(scene, camera, T_camera_laser, rng)
+    res = pipe.process(scan, frame)
     assert len(res.persons) == 1
+    # the laser-only detector finds it as a warm run bulging out of the wall cluster
+    verdicts: list[ClusterVerdict] = []
+    beams = pipe.projector.project(scan, frame.temperature_c)
+    detect_persons(scan, beams, pipe.config, camera.fx * abs(scan.angle_increment), verdicts)
+    assert [v.reason for v in verdicts if v.accepted] == ["person (warm run)"]
     assert res.persons[0].range_m == pytest.approx(person_truth(2.75, 0.2, 0.2), abs=0.02)
 
 

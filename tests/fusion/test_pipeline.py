@@ -49,15 +49,28 @@ def test_json_record_schema_and_determinism(camera: CameraModel, T_camera_laser:
         outs.append(json.dumps(res.to_json_dict()))
     assert outs[0] == outs[1]
     rec = json.loads(outs[0])
-    assert set(rec) == {"stamp", "persons", "hottest"}
+    assert set(rec) == {"stamp", "persons", "hottest", "smoke"}
+    assert rec["smoke"] == {"fraction": 0.0, "detected": False}  # clear air, a closed room
     assert rec["stamp"] == pytest.approx(1_700_000_000.123456789)
     assert len(rec["persons"]) == 2
     for p in rec["persons"]:
-        assert set(p) == {"range_m", "bearing_deg", "temperature_c", "width_m", "track_id", "in_blind_zone"}
+        assert set(p) == {
+            "range_m",
+            "range_source",
+            "bearing_deg",
+            "bearing_extent_deg",
+            "temperature_c",
+            "width_m",
+            "track_id",
+            "in_blind_zone",
+        }
+        assert p["range_source"] == "laser"
+        lo, hi = p["bearing_extent_deg"]
+        assert lo < p["bearing_deg"] < hi
     assert [p["range_m"] for p in rec["persons"]] == sorted(p["range_m"] for p in rec["persons"])
     near, far = rec["persons"]
     assert near["bearing_deg"] < 0 < far["bearing_deg"]  # REP-103: left of the robot (y > 0) is positive
-    assert set(rec["hottest"]) == {"range_m", "bearing_deg", "temperature_c"}
+    assert set(rec["hottest"]) == {"range_m", "range_source", "bearing_deg", "temperature_c"}
     assert rec["hottest"]["temperature_c"] > 50
     assert res.blind_zone_m == pytest.approx(0.35, abs=0.01)
 
@@ -125,8 +138,10 @@ def test_person_followed_into_the_blind_zone(camera: CameraModel, T_camera_laser
         make_scan(near, rng, stamp_ns=40_000_000), make_thermal(near, camera, T_camera_laser, rng)
     )
     assert all(p.in_blind_zone for p in res.persons)  # found by its sides, flagged: the front is not in view
-    nearer = Scene(wall_x=4.0, persons=[(0.32, 0.0, 0.15)])  # front at 0.17 m: nothing in view
+    nearer = Scene(wall_x=4.0, persons=[(0.32, 0.0, 0.15)])  # front at 0.17 m: no beam in view
     res = pipe2.process(
         make_scan(nearer, rng, stamp_ns=80_000_000), make_thermal(nearer, camera, T_camera_laser, rng)
     )
-    assert res.persons == []
+    # the camera still sees the body above the scan line: found in the image, its range from the laser
+    assert len(res.persons) == 1 and res.persons[0].in_blind_zone
+    assert res.persons[0].range_m == pytest.approx(0.17, abs=0.02)

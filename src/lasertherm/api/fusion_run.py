@@ -61,6 +61,8 @@ class FuseSummary:
         frames_read: thermal frames read; frames_fused: those paired with a scan and fused.
         frames_unpaired: frames without a scan within the tolerance; scans_read: scans read.
         frames_with_person: fused frames with at least one person; track_ids: distinct person tracks.
+        frames_person_no_range: frames with persons but none with a range (smoke, below the scan plane).
+        frames_smoke: frames flagged as smoky (``smoke.detected``).
         nearest_range_m: smallest person range seen (NaN if none); blind_zone_m: blind-zone range.
         persons_in_blind_zone: detections flagged ``in_blind_zone``.
         skipped: reasons for messages that could not be read (damaged bags).
@@ -73,6 +75,8 @@ class FuseSummary:
     frames_unpaired: int = 0
     scans_read: int = 0
     frames_with_person: int = 0
+    frames_person_no_range: int = 0
+    frames_smoke: int = 0
     track_ids: list[int] = field(default_factory=list)
     nearest_range_m: float = float("nan")
     blind_zone_m: float = float("nan")
@@ -93,10 +97,13 @@ class FuseSummary:
                 f"({self.frames_unpaired} without a scan within tolerance) in {self.wall_s:.2f} s{rt}"
             ),
             f"persons: {len(self.track_ids)} track(s), in {self.frames_with_person} frame(s)"
-            + (f", nearest {self.nearest_range_m:.2f} m" if np.isfinite(self.nearest_range_m) else ""),
+            + (f", nearest {self.nearest_range_m:.2f} m" if np.isfinite(self.nearest_range_m) else "")
+            + (f"; no range in {self.frames_person_no_range}" if self.frames_person_no_range else ""),
             f"blind zone: nearer than {self.blind_zone_m:.2f} m the scan line is outside the thermal image"
             + (f" ({self.persons_in_blind_zone} detection(s) flagged)" if self.persons_in_blind_zone else ""),
         ]
+        if self.frames_smoke:
+            lines.append(f"smoke: {self.frames_smoke} frame(s) flagged (isolated echoes or no return)")
         if self.skipped:
             lines.append(f"skipped ({len(self.skipped)}): " + "; ".join(self.skipped[:5]))
             if len(self.skipped) > 5:
@@ -270,11 +277,14 @@ class FusionRun:
         s = self.summary
         self._first_stamp = res.stamp_ns if self._first_stamp is None else self._first_stamp
         self._last_stamp = res.stamp_ns
+        s.frames_smoke += res.smoke_detected
         if res.persons:
             s.frames_with_person += 1
             self._tracks.update(p.track_id for p in res.persons)
-            near = min(p.range_m for p in res.persons)
-            if not (s.nearest_range_m <= near):
+            ranged = [p.range_m for p in res.persons if p.range_m is not None]
+            s.frames_person_no_range += not ranged
+            near = min(ranged, default=np.inf)
+            if np.isfinite(near) and not (s.nearest_range_m <= near):
                 s.nearest_range_m = near
             s.persons_in_blind_zone += sum(p.in_blind_zone for p in res.persons)
         self._finish()

@@ -16,7 +16,8 @@ from lasertherm.io.files import write_text_atomic
 
 
 def read_columns(path: str, names: list[str]) -> dict[str, list[float]]:
-    """Read numeric columns of a CSV file (empty cells and 'nan' become NaN)."""
+    """Read numeric columns of a CSV file (empty cells, 'nan' and 'null'/'None' — a person without a range
+    in ``fuse``'s JSON — become NaN)."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"measurements file {path!r} does not exist")
@@ -43,7 +44,8 @@ def _read_columns(p: Path, names: list[str]) -> dict[str, list[float]]:
             for n in names:
                 cell = (row.get(n) or "").strip()
                 try:
-                    out[n].append(float(cell) if cell else math.nan)
+                    missing = not cell or cell.lower() in ("null", "none")
+                    out[n].append(math.nan if missing else float(cell))
                 except ValueError as err:
                     raise InputError(f"{path}:{lineno}: column {n!r} holds {cell!r}, not a number") from err
     return out
@@ -66,7 +68,12 @@ def run(args: argparse.Namespace) -> int:
     bands = DEFAULT_BANDS if args.bands is None else _parse_bands(args.bands)
     result = bland_altman(cols[args.reference], cols[args.measured], bands, args.reference, args.measured)
     print(format_agreement(result))
+    ref, mea = cols[args.reference], cols[args.measured]
+    no_measure = sum(1 for r, m in zip(ref, mea, strict=True) if math.isfinite(r) and not math.isfinite(m))
+    if no_measure:
+        print(f"{no_measure} row(s) with a reference but no measured value (range null) left out")
     summary: dict[str, Any] = result.to_dict()
+    summary["rows_without_measurement"] = no_measure
     if args.json:
         write_text_atomic(args.json, json.dumps(summary, indent=2) + "\n")
     if args.plot:

@@ -5,7 +5,7 @@ Core algorithms only (no IO, plotting or ROS). Entry point: :class:`FusionPipeli
 :func:`lasertherm.fuse` (the front door, which reads bags).
 """
 
-from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.config import FusionConfig, SurfaceConfig, ThermalPersonConfig
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import ClusterVerdict, PersonDetection, detect_persons, nearest_point
 from lasertherm.fusion.pipeline import (
@@ -16,6 +16,8 @@ from lasertherm.fusion.pipeline import (
     optical_axis_bearing,
 )
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, project_beams, sample_bilinear
+from lasertherm.fusion.surface import Surface, smoke_fraction, solid_surface
+from lasertherm.fusion.thermal_persons import ThermalBlob, ThermalPersonDetector, ThermalPersons
 from lasertherm.fusion.tracking import PersonTracker, Track
 
 __all__ = [
@@ -28,6 +30,12 @@ __all__ = [
     "PersonDetection",
     "PersonTracker",
     "ProjectedBeams",
+    "Surface",
+    "SurfaceConfig",
+    "ThermalBlob",
+    "ThermalPersonConfig",
+    "ThermalPersonDetector",
+    "ThermalPersons",
     "Track",
     "blind_zone_range",
     "blind_zone_ranges",
@@ -37,4 +45,6 @@ __all__ = [
     "optical_axis_bearing",
     "project_beams",
     "sample_bilinear",
+    "smoke_fraction",
+    "solid_surface",
 ]

@@ -6,14 +6,72 @@ defaults from here. Pure data: no IO, no ROS.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from lasertherm.errors import InputError
 
-__all__ = ["FusionConfig"]
+__all__ = ["FusionConfig", "SurfaceConfig", "ThermalPersonConfig"]
+
+
+@dataclass(frozen=True)
+class ThermalPersonConfig:
+    """Thresholds of the image person detector (:mod:`lasertherm.fusion.thermal_persons`). °C, pixels.
+
+    Attributes:
+        band_slack_c: the band's lower edge may be this much lower for the body's apparent temperature.
+        min_contrast_c: a person is at least this much warmer than the background around it.
+        background_px: side of the opening's square (warm structures narrower than this are removed).
+        background_percentile: percentile of the image that bounds the background from above.
+        min_seed_px, min_area_px, min_size_px: smallest seed count, area and width/height of a person.
+        max_extent_deg: widest bearing extent of one person.
+        max_median_below_top_c: a region whose median temperature is above ``band_c[1]`` minus this is a
+            hot object dimmed into the band (a radiator seen through dense smoke), not a person in clothes.
+        assumed_range_m: range at which pixel rays are turned into laser-frame bearings.
+    """
+
+    band_slack_c: float = 4.0
+    min_contrast_c: float = 2.5
+    background_px: int = 61
+    background_percentile: float = 20.0
+    min_seed_px: int = 6
+    min_area_px: int = 20
+    min_size_px: int = 3
+    max_extent_deg: float = 65.0
+    max_median_below_top_c: float = 0.7
+    assumed_range_m: float = 3.0
+
+
+@dataclass(frozen=True)
+class SurfaceConfig:
+    """Thresholds of :func:`lasertherm.fusion.surface.solid_surface` (see its module). Metres, degrees.
+
+    Attributes:
+        edge_margin: fraction of the window's width left out at each edge (mixed pixels, halo).
+        link_gap_deg: largest bearing step between two linked beams.
+        link_tol_m, link_tol_rel: largest range difference of two linked beams.
+        min_beams, min_support, min_span: smallest surface (beams; share of the window's beams; share of
+            the window's width between its first and last beam).
+        max_rms_m, max_rms_rel: largest RMS of the surface's ranges about a parabola in bearing.
+        strong_support: share of the window's beams above which a surface needs no confirmation over time.
+        confirm_m: largest range change (plus ``track_max_speed · dt``) between frames for a confirmation.
+        front_depth_m: depth of the nearest-point fit window.
+    """
+
+    edge_margin: float = 0.1
+    link_gap_deg: float = 1.0
+    link_tol_m: float = 0.05
+    link_tol_rel: float = 0.01
+    min_beams: int = 4
+    min_support: float = 0.12
+    min_span: float = 0.4
+    max_rms_m: float = 0.03
+    max_rms_rel: float = 0.005
+    strong_support: float = 0.5
+    confirm_m: float = 0.25
+    front_depth_m: float = 0.04
 
 
 @dataclass(frozen=True)
@@ -39,6 +97,10 @@ class FusionConfig:
         track_gate_m, track_max_speed_mps, track_max_age_s: tracker gating (:mod:`.tracking`).
         coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
             ``in_blind_zone`` and the temperature last measured).
+        thermal: the image person detector (:class:`ThermalPersonConfig`, :mod:`.thermal_persons`).
+        surface: the solid-surface range rule (:class:`SurfaceConfig`, :mod:`.surface`).
+        smoke_threshold: a frame whose smoke fraction (:func:`.surface.smoke_fraction`) reaches this is
+            flagged ``smoke.detected``.
     """
 
     band_c: tuple[float, float] = (28.0, 38.0)
@@ -61,6 +123,9 @@ class FusionConfig:
     track_max_speed_mps: float = 2.5
     track_max_age_s: float = 1.0
     coast_blind_zone: bool = True
+    thermal: ThermalPersonConfig = field(default_factory=ThermalPersonConfig)
+    surface: SurfaceConfig = field(default_factory=SurfaceConfig)
+    smoke_threshold: float = 0.1
 
     def __post_init__(self) -> None:
         lo, hi = self.band_c

@@ -50,26 +50,33 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass
 class PersonDetection:
-    """One warm person on the scan line.
+    """One person: always a bearing and an angular extent; a range only from a solid surface.
 
     Attributes:
-        range_m: distance from the laser origin to the nearest point of the body, metres (robust fit).
-        bearing_rad: angle of that point (REP-103), radians.
-        temperature_c: median temperature of the body's core beams in the band, °C.
-        width_m: chord from the cluster's first to its last point, metres.
-        centroid_laser: (2,) mean x, y of the cluster's points in the laser frame, metres (used for tracking).
-        beam_first, beam_last: scan indices of the cluster's first and last beam.
-        n_beams: valid beams in the cluster; n_core: in-view core beams used for the temperature test.
-        raw_min_range_m: the plain minimum range of the cluster (for comparison; biased short).
+        range_m: distance from the laser origin to the nearest point of the body, metres (robust fit), or
+            ``None`` when no solid surface of the body was seen (smoke, below the scan plane).
+        bearing_rad: angle of that point (REP-103), radians; without a range, the middle of the person in
+            the thermal image.
+        temperature_c: the body's temperature, °C (median of its beams in the band; without a range the
+            median of its pixels, apparent: through smoke it is pulled toward the smoke's).
+        width_m: chord from the body's first to its last beam, metres (``None`` without a range).
+        centroid_laser: (2,) mean x, y of the body's beams in the laser frame, metres (for tracking), or
+            ``None`` without a range.
+        beam_first, beam_last: scan indices of the body's first and last beam (``-1`` without a range).
+        n_beams: beams on the body; n_core: in-view beams used for the temperature.
+        raw_min_range_m: the plain minimum range of the body's beams (NaN without a range).
         track_id: set by the tracker (``-1`` until then).
         in_blind_zone: True if ``range_m`` is below the blind-zone range (set by the pipeline).
+        bearing_extent_rad: (low, high) bearings of the person in the thermal image, radians (None only for
+            detections from the laser alone: the laser-only detector and the blind-zone coasting).
+        range_source: ``"laser"`` or ``"none"``.
     """
 
-    range_m: float
+    range_m: float | None
     bearing_rad: float
     temperature_c: float
-    width_m: float
-    centroid_laser: FloatArray
+    width_m: float | None
+    centroid_laser: FloatArray | None
     beam_first: int
     beam_last: int
     n_beams: int
@@ -77,17 +84,30 @@ class PersonDetection:
     raw_min_range_m: float
     track_id: int = -1
     in_blind_zone: bool = False
+    bearing_extent_rad: tuple[float, float] | None = None
+    range_source: str = "laser"
 
     @property
     def bearing_deg(self) -> float:
         return float(np.degrees(self.bearing_rad))
 
-    def to_json_dict(self) -> dict[str, float | int | bool]:
+    @property
+    def has_range(self) -> bool:
+        return self.range_m is not None
+
+    def sort_key(self) -> tuple[float, float]:
+        """Persons with a range first, nearest first; then those without, by bearing."""
+        return (self.range_m, 0.0) if self.range_m is not None else (float("inf"), self.bearing_rad)
+
+    def to_json_dict(self) -> dict[str, float | int | bool | str | list[float] | None]:
+        ext = self.bearing_extent_rad or (self.bearing_rad, self.bearing_rad)
         return {
-            "range_m": round(self.range_m, 4),
+            "range_m": None if self.range_m is None else round(self.range_m, 4),
+            "range_source": self.range_source if self.range_m is not None else "none",
             "bearing_deg": round(self.bearing_deg, 3),
+            "bearing_extent_deg": [round(float(np.degrees(ext[0])), 3), round(float(np.degrees(ext[1])), 3)],
             "temperature_c": round(self.temperature_c, 2),
-            "width_m": round(self.width_m, 3),
+            "width_m": None if self.width_m is None else round(self.width_m, 3),
             "track_id": int(self.track_id),
             "in_blind_zone": bool(self.in_blind_zone),
         }
@@ -357,6 +377,7 @@ def detect_persons(
                 if around.size < config.min_core_beams:
                     continue
                 det = _detection(scan, vidx, r_all, rs, re_, 0.0, int(run.size), w_run, config)
+                assert det.range_m is not None
                 bump = float(np.median(around)) - det.range_m
                 if bump < config.min_bump_m:
                     continue
@@ -372,5 +393,5 @@ def detect_persons(
                 verdict(False, "not warm", warm_fraction=frac)
             else:
                 verdict(False, "implausible width", width_m=width)
-    persons.sort(key=lambda d: d.range_m)
+    persons.sort(key=PersonDetection.sort_key)
     return persons

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -25,10 +26,22 @@ from lasertherm.fusion.persons import (
     PersonDetection,
     ScanClusters,
     cluster_scan,
-    detect_persons,
     nearest_point,
 )
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams
+from lasertherm.fusion.surface import (
+    Surface,
+    extend_run,
+    inliers,
+    smoke_fraction,
+    solid_surface,
+    window_indices,
+)
+from lasertherm.fusion.thermal_persons import (
+    ThermalBlob,
+    ThermalPersonDetector,
+    ThermalPersons,
+)
 from lasertherm.fusion.tracking import PersonTracker
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -50,6 +63,9 @@ class FusionResult:
         frame_stamp_ns: the thermal frame's stamp.
         verdicts: why each warm cluster was or was not a person.
         frame: the thermal frame fused (set by :func:`lasertherm.fuse`, for sinks that draw on it).
+        smoke_fraction: share of the in-view beams that look like smoke (:func:`.surface.smoke_fraction`).
+        smoke_detected: ``smoke_fraction`` at or above ``FusionConfig.smoke_threshold``.
+        thermal_persons: the persons found in the thermal image (before ranges).
     """
 
     stamp_ns: int
@@ -60,13 +76,17 @@ class FusionResult:
     frame_stamp_ns: int = 0
     verdicts: list[ClusterVerdict] = field(default_factory=list)
     frame: ThermalFrame | None = field(default=None, repr=False)
+    smoke_fraction: float = 0.0
+    smoke_detected: bool = False
+    thermal_persons: ThermalPersons | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The JSONL record of ``lasertherm fuse`` (issue 10 schema, plus ``in_blind_zone`` per person)."""
+        """The JSONL record of ``lasertherm fuse`` (docs/fusion.md: persons with ``range_m`` or null)."""
         return {
             "stamp": self.stamp_ns / 1e9,
             "persons": [p.to_json_dict() for p in self.persons],
             "hottest": None if self.hottest is None else self.hottest.to_json_dict(),
+            "smoke": {"fraction": round(self.smoke_fraction, 3), "detected": bool(self.smoke_detected)},
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -155,6 +175,9 @@ class FusionPipeline:
         self._bz_bearings = np.linspace(axis - half, axis + half, 73)
         self._bz_ranges = blind_zone_ranges(camera, T_camera_laser, self._bz_bearings)
         self._bz_fin = np.flatnonzero(np.isfinite(self._bz_ranges))
+        self.thermal_detector = ThermalPersonDetector(
+            camera, T_camera_laser, self.config.band_c, self.config.rim_px, self.config.thermal
+        )
 
     def reset(self) -> None:
         """Forget the person tracks (time went backwards: a looped bag, a restarted simulation)."""
@@ -176,18 +199,247 @@ class FusionPipeline:
             temps, frame_stamp = np.asarray(frame, dtype=np.float32), scan.stamp_ns
         beams = self.projector.project(scan, temps)
         cfg = self.config
-        hottest = hottest_target(beams, cfg.hottest_window_c)
-        px_per_beam = self.camera.fx * abs(scan.angle_increment)
-        verdicts: list[ClusterVerdict] = []
+        hottest = hottest_target(beams, cfg.hottest_window_c, scan, cfg.surface)
         clusters = cluster_scan(scan, cfg)
-        persons = detect_persons(scan, beams, cfg, px_per_beam, verdicts, clusters)
-        for p in persons:
-            p.in_blind_zone = bool(p.range_m < self.blind_zone_at(p.bearing_rad))
-        self.tracker.update(scan.stamp_ns, persons)
+        found = self.thermal_detector.detect(temps)
+        persons = [ps for blob in found.blobs for ps in self._persons_of_blob(scan, beams, found, blob)]
+        # strongly supported surfaces are ranges at once; weak ones only if the track's last candidate agrees
+        weak: list[tuple[PersonDetection, Surface]] = []
+        for p, surf in persons:
+            if surf is not None and surf.support >= cfg.surface.strong_support:
+                self._set_range(scan, p, surf)
+            elif surf is not None:
+                weak.append((p, surf))
+        dets = [p for p, _ in persons]
+        self.tracker.update(scan.stamp_ns, dets)
+        for p, surf in weak:
+            tr = self.tracker.track_of(p)
+            if tr is None or not np.isfinite(tr.candidate_m):
+                continue
+            dt = (scan.stamp_ns - tr.candidate_ns) * 1e-9
+            if 0 < dt <= cfg.track_max_age_s / 2 and abs(surf.range_m - tr.candidate_m) <= (
+                cfg.surface.confirm_m + cfg.track_max_speed_mps * dt
+            ):
+                self._set_range(scan, p, surf)
+                tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
+                tr.has_range = True
+        for p, surf in persons:
+            tr = self.tracker.track_of(p)
+            if tr is not None and surf is not None:
+                tr.candidate_m, tr.candidate_ns = surf.range_m, scan.stamp_ns
         if cfg.coast_blind_zone:
-            persons += self._coast_into_blind_zone(scan, clusters, persons)
-            persons.sort(key=lambda d: d.range_m)
-        return FusionResult(scan.stamp_ns, persons, hottest, beams, self.blind_zone_m, frame_stamp, verdicts)
+            dets += self._coast_into_blind_zone(scan, clusters, dets)
+        dets.sort(key=PersonDetection.sort_key)
+        frac = smoke_fraction(scan, beams.index, cfg.surface)
+        return FusionResult(
+            scan.stamp_ns,
+            dets,
+            hottest,
+            beams,
+            self.blind_zone_m,
+            frame_stamp,
+            smoke_fraction=frac,
+            smoke_detected=frac >= cfg.smoke_threshold,
+            thermal_persons=found,
+        )
+
+    def _persons_of_blob(
+        self, scan: LaserScan, beams: ProjectedBeams, found: ThermalPersons, blob: ThermalBlob
+    ) -> list[tuple[PersonDetection, Surface | None]]:
+        """The person(s) of one image region with the solid surface that may give each its range.
+
+        A region may hold several persons who touch in the image (one behind the other at the same
+        temperature; a standing person's legs on a person lying on the floor). After the first person's
+        surface, each part of the region's extent beside it is another person if it holds a solid surface
+        at another range (more than ``confirm_m`` away), or, without one, if the region's pixels there form
+        a part at least ``max(2°, 0.3 ×`` the first person's width) wide (then without a range).
+        """
+        cfg = self.config
+        surf, verdict = self._surface_in(scan, beams, found, blob, *blob.extent_rad)
+        if verdict == "not a person":
+            return []
+        if surf is None and (
+            verdict == "no surface" or blob.extent_rad[1] - blob.extent_rad[0] > np.radians(8.0)
+        ):
+            # a wide region: perhaps more than one person, a surface covering only a part of it
+            surf, verdict = self._surface_in(scan, beams, found, blob, *blob.extent_rad, local=True)
+        if surf is None:
+            return [(self._blob_detection(blob, blob.extent_rad), None)]
+        first = self._blob_detection(blob, blob.extent_rad)
+        t_on = self._temperature_on(beams, found, blob, surf)
+        if t_on is not None:
+            first.temperature_c, first.n_core = t_on
+        out: list[tuple[PersonDetection, Surface | None]] = [(first, surf)]
+        a0, a1 = self._surface_extent(scan, surf)
+        step = abs(scan.angle_increment)
+        min_part = max(np.radians(2.0), 0.3 * (a1 - a0))
+        lo, hi = blob.extent_rad
+        parts = [(lo, a0 - 3 * step), (a1 + 3 * step, hi)]
+        for plo, phi in parts:
+            if phi - plo < min_part:
+                continue
+            other, _why = self._surface_in(scan, beams, found, blob, plo, phi)
+            if other is not None and abs(other.range_m - surf.range_m) > cfg.surface.confirm_m:
+                det = self._blob_detection(blob, self._surface_extent(scan, other))
+                det.bearing_rad = other.bearing_rad
+                t2 = self._temperature_on(beams, found, blob, other)
+                if t2 is not None:
+                    det.temperature_c, det.n_core = t2
+                out.append((det, other))
+                continue
+            if other is not None:
+                continue  # the same body's surface: part of the first person
+            part = self._pixel_part(found, blob, plo, phi)
+            if part is not None and part[1][1] - part[1][0] >= min_part:
+                det = self._blob_detection(blob, part[1])
+                det.bearing_rad, det.temperature_c = part[0], part[2]
+                out.append((det, None))
+        # the first person's extent: the region without the other persons' parts
+        if len(out) > 1:
+            first.bearing_extent_rad = (
+                max(lo, a0 - 3 * step) if lo < a0 - min_part else lo,
+                min(hi, a1 + 3 * step) if hi > a1 + min_part else hi,
+            )
+        return out
+
+    def _pixel_part(
+        self, found: ThermalPersons, blob: ThermalBlob, lo: float, hi: float
+    ) -> tuple[float, tuple[float, float], float] | None:
+        """(bearing, extent, median temperature) of the largest connected set of ``blob``'s pixels with an
+        azimuth in ``[lo, hi]``, if it has at least three times the smallest person area."""
+        u0, v0, u1, v1 = blob.bbox
+        lab = found.labels[v0 : v1 + 1, u0 : u1 + 1] == blob.label
+        az = self.thermal_detector.azimuth[v0 : v1 + 1, u0 : u1 + 1]
+        mask = (lab & (az >= lo) & (az <= hi)).astype(np.uint8)
+        if np.count_nonzero(mask) < 3 * self.config.thermal.min_area_px:
+            return None
+        _n, cc, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        if stats[k, cv2.CC_STAT_AREA] < 3 * self.config.thermal.min_area_px:
+            return None
+        sel = cc == k
+        a = az[sel]
+        temps = (
+            found.temperature_c[v0 : v1 + 1, u0 : u1 + 1][sel] if found.temperature_c is not None else None
+        )
+        t = float(np.median(temps)) if temps is not None else blob.temperature_c
+        return float(np.median(a)), (float(np.min(a)), float(np.max(a))), t
+
+    @staticmethod
+    def _surface_extent(scan: LaserScan, surf: Surface) -> tuple[float, float]:
+        a = scan.angle_min + scan.angle_increment * surf.index.astype(np.float64)
+        return float(np.min(a)), float(np.max(a))
+
+    def _blob_detection(self, blob: ThermalBlob, extent: tuple[float, float]) -> PersonDetection:
+        return PersonDetection(
+            range_m=None,
+            bearing_rad=blob.bearing_rad,
+            temperature_c=blob.temperature_c,
+            width_m=None,
+            centroid_laser=None,
+            beam_first=-1,
+            beam_last=-1,
+            n_beams=0,
+            n_core=0,
+            raw_min_range_m=float("nan"),
+            bearing_extent_rad=extent,
+            range_source="none",
+        )
+
+    def _temperature_on(
+        self, beams: ProjectedBeams, found: ThermalPersons, blob: ThermalBlob, surf: Surface
+    ) -> tuple[float, int] | None:
+        pos, in_view = self._in_view(beams, surf.index)
+        if not np.any(in_view):
+            return None
+        p = pos[in_view]
+        on = found.contains(blob, beams.uv_camera[p])
+        t_on = beams.temperature_c[p][on]
+        lo, hi = self.config.band_c
+        t_band = t_on[(t_on >= lo - self.config.thermal.band_slack_c) & (t_on <= hi)]
+        return (float(np.median(t_band)), int(t_band.size)) if t_band.size else None
+
+    @staticmethod
+    def _in_view(
+        beams: ProjectedBeams, index: npt.NDArray[np.intp]
+    ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
+        if beams.size == 0:
+            return np.zeros(index.size, dtype=np.intp), np.zeros(index.size, dtype=bool)
+        pos = np.minimum(np.searchsorted(beams.index, index), beams.size - 1)
+        return pos, np.asarray(beams.index[pos] == index, dtype=bool)
+
+    def _surface_in(
+        self,
+        scan: LaserScan,
+        beams: ProjectedBeams,
+        found: ThermalPersons,
+        blob: ThermalBlob,
+        lo: float,
+        hi: float,
+        local: bool = False,
+    ) -> tuple[Surface | None, str]:
+        """The solid surface of a person between bearings ``lo`` and ``hi`` (or None, and why); ``local``:
+        a surface covering only a part of the window (:func:`.surface.solid_surface`)."""
+        cfg = self.config
+        sc = cfg.surface
+        surf = solid_surface(scan, lo, hi, sc, local_min_width_m=2 * cfg.min_width_m if local else None)
+        if surf is None:
+            return None, "no surface"
+        # the surface's beams must land on the person's pixels (a person lying below the scan plane has
+        # the wall behind it in its extent, and the wall's beams land on the wall); beams out of view are
+        # allowed only in the blind zone
+        pos, in_view = self._in_view(beams, surf.index)
+        if np.count_nonzero(in_view) >= sc.min_beams:
+            on = found.contains(blob, beams.uv_camera[pos[in_view]])
+            if float(np.mean(on)) < 0.5:
+                return None, "surface not on the person"
+        elif surf.range_m >= self.blind_zone_at(surf.bearing_rad):
+            return None, "surface out of view"
+        # the whole body: grow the surface outward over linked beams (the window was shrunk at its edges)
+        n_win = window_indices(scan, lo, hi).size
+        grown = extend_run(scan, surf.index, max(3, n_win // 2), sc)
+        a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
+        r = scan.ranges[grown]
+        order = np.argsort(a)
+        a, r = a[order], r[order]
+        keep = inliers(a, r)
+        rng, bearing = nearest_point(a[keep], r[keep], sc.front_depth_m)
+        width = float(
+            np.hypot(r[-1] * np.cos(a[-1]) - r[0] * np.cos(a[0]), r[-1] * np.sin(a[-1]) - r[0] * np.sin(a[0]))
+        )
+        surf = Surface(rng, bearing, np.sort(grown), surf.support, surf.rms_m, width)
+        # the laser may veto the image (a warm patch on a wall, a warm pipe) only when it clearly sees the
+        # object: a weakly supported surface in smoke may be a pile-up of echoes, which vetoes nothing
+        strong = surf.support >= sc.strong_support and not local
+        # a warm patch flush with a wall: the surface runs on through both edges of the warm region
+        overshoot = n_win // 3
+        w_lo, w_hi = window_indices(scan, lo, hi)[[0, -1]] if n_win else (0, 0)
+        if grown.size and grown.min() < w_lo - overshoot and grown.max() > w_hi + overshoot:
+            inside = (grown >= w_lo) & (grown <= w_hi)
+            outside_r = scan.ranges[grown[~inside]]
+            if float(np.median(outside_r)) - rng < cfg.min_bump_m:
+                return None, "not a person" if strong else "no surface"
+        if local:
+            return surf, "person"
+        ext_width = (hi - lo) * rng
+        if ext_width < cfg.min_width_m:
+            return None, "not a person" if strong else "no surface"  # too narrow (a warm pipe)
+        if ext_width > cfg.max_width_m:
+            return None, "no surface"  # wider than one person: perhaps several (searched locally)
+        return surf, "person"
+
+    def _set_range(self, scan: LaserScan, p: PersonDetection, surf: Surface) -> None:
+        a = scan.angle_min + scan.angle_increment * surf.index.astype(np.float64)
+        r = scan.ranges[surf.index]
+        p.range_m = surf.range_m
+        p.range_source = "laser"
+        p.bearing_rad = surf.bearing_rad
+        p.width_m = surf.width_m
+        p.centroid_laser = np.array([float(np.mean(r * np.cos(a))), float(np.mean(r * np.sin(a)))])
+        p.beam_first, p.beam_last = int(surf.index.min()), int(surf.index.max())
+        p.n_beams = int(surf.index.size)
+        p.raw_min_range_m = float(np.min(r))
+        p.in_blind_zone = bool(surf.range_m < self.blind_zone_at(surf.bearing_rad))
 
     def _coast_into_blind_zone(
         self, scan: LaserScan, clusters: ScanClusters, persons: list[PersonDetection]
@@ -198,7 +450,7 @@ class FusionPipeline:
         n_cl = int(clusters.starts.size)
         if n_cl == 0 or clusters.vidx.size == 0:
             return out
-        taken = [(p.beam_first, p.beam_last) for p in persons]
+        taken = [(p.beam_first, p.beam_last) for p in persons if p.range_m is not None]
         for tr in self.tracker.tracks:
             if tr.last_stamp_ns == scan.stamp_ns:
                 continue
@@ -236,6 +488,7 @@ class FusionPipeline:
                     n_core=0,
                     raw_min_range_m=float(np.min(r)),
                     in_blind_zone=True,
+                    range_source="laser",
                 )
                 if best is None or d < best[0]:
                     best = (d, det)

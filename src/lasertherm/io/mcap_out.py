@@ -37,6 +37,8 @@ from lasertherm.geometry.transforms import RigidTransform
 OVERLAY_TOPIC = "/fusion/overlay"
 DETECTIONS_TOPIC = "/fusion/detections"
 MARKERS_TOPIC = "/fusion/markers"
+#: a person without a range gets only a text label this far along its bearing (metres)
+NO_RANGE_LABEL_M = 1.5
 TF_STATIC_TOPIC = "/tf_static"
 
 
@@ -215,7 +217,16 @@ class FusionMcapWriter:
         markers = [self._marker(stamp, 0, 3, (0, 0, 0), (1, 1, 1), (0, 0, 0, 0), action=3)]  # DELETEALL
         for k, p in enumerate(result.persons):
             c, s = np.cos(p.bearing_rad), np.sin(p.bearing_rad)
-            rad = max(p.width_m / 2.0, 0.05)
+            if p.range_m is None:  # no range: a label along the bearing only (no invented position)
+                cx, cy = NO_RANGE_LABEL_M * c, NO_RANGE_LABEL_M * s
+                label = f"#{p.track_id} {p.temperature_c:.1f} C no range"
+                markers.append(
+                    self._marker(
+                        stamp, 2 * k + 2, 9, (cx, cy, 0.5), (0.0, 0.0, 0.2), (0.4, 0.9, 1, 1), text=label
+                    )
+                )
+                continue
+            rad = max((p.width_m or 0.1) / 2.0, 0.05)
             cx, cy = (p.range_m + rad) * c, (p.range_m + rad) * s
             rgba = (1.0, 0.55, 0.1, 0.8) if not p.in_blind_zone else (1.0, 0.1, 0.1, 0.8)
             markers.append(self._marker(stamp, 2 * k + 1, 3, (cx, cy, 0.0), (2 * rad, 2 * rad, 1.7), rgba))

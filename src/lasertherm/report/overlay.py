@@ -185,20 +185,40 @@ def render_overlay(
             cv2.circle(view, (x, y), s // 2, (255, 255, 255), 1, cv2.LINE_AA)
 
     fy = float(scale) * 1.0
+    blobs = result.thermal_persons.blobs if result.thermal_persons is not None else []
     for p in result.persons:
-        sel = (beams.index >= p.beam_first) & (beams.index <= p.beam_last)
-        if not np.any(sel):
-            continue
-        px = to_px(beams.uv_camera[sel])
-        x0, x1 = int(px[:, 0].min()), int(px[:, 0].max())
-        yc = int(np.median(px[:, 1]))
-        half_h = int(np.clip(fy * 110.0 / max(p.range_m, 0.3), 8 * scale, view.shape[0] / 2))
-        box_col = (80, 255, 80) if not p.in_blind_zone else (0, 200, 255)
         pad = 2 * scale
-        y0b, y1b = max(yc - half_h, 0), min(yc + half_h // 2, view.shape[0] - 1)
+        if p.range_m is None:
+            # no range (smoke, below the scan plane): the person's region in the image, in cyan
+            blob = min(
+                blobs,
+                key=lambda b: (
+                    abs(b.extent_rad[0] - (p.bearing_extent_rad or (9.0, 9.0))[0])
+                    + abs(b.extent_rad[1] - (p.bearing_extent_rad or (9.0, 9.0))[1])
+                ),
+                default=None,
+            )
+            if blob is None:
+                continue
+            u0, v0, u1, v1 = blob.bbox
+            (x0, y0b), (x1, y1b) = (
+                tuple(int(v) for v in to_px(np.array([[u, v]], float))[0]) for u, v in ((u0, v0), (u1, v1))
+            )
+            box_col = (255, 230, 0)
+            label = f"{p.temperature_c:.1f} {DEG}C {DOT} no range"
+        else:
+            sel = (beams.index >= p.beam_first) & (beams.index <= p.beam_last)
+            if not np.any(sel):
+                continue
+            px = to_px(beams.uv_camera[sel])
+            x0, x1 = int(px[:, 0].min()), int(px[:, 0].max())
+            yc = int(np.median(px[:, 1]))
+            half_h = int(np.clip(fy * 110.0 / max(p.range_m, 0.3), 8 * scale, view.shape[0] / 2))
+            box_col = (80, 255, 80) if not p.in_blind_zone else (0, 200, 255)
+            y0b, y1b = max(yc - half_h, 0), min(yc + half_h // 2, view.shape[0] - 1)
+            label = f"{p.temperature_c:.1f} {DEG}C {DOT} {p.range_m:.2f} m"
         cv2.rectangle(view, (x0 - pad, y0b), (x1 + pad, y1b), (0, 0, 0), 3, cv2.LINE_AA)
         cv2.rectangle(view, (x0 - pad, y0b), (x1 + pad, y1b), box_col, 1, cv2.LINE_AA)
-        label = f"{p.temperature_c:.1f} {DEG}C {DOT} {p.range_m:.2f} m"
         tag = f"#{p.track_id}" + (" blind zone" if p.in_blind_zone else "")
         tw, th = text_size(label, fs * 1.15, 1)
         lx = int(np.clip((x0 + x1) // 2 - tw // 2, 2, view.shape[1] - tw - 2))
@@ -212,8 +232,11 @@ def render_overlay(
     text += f"   persons: {len(result.persons)}"
     if result.hottest is not None:
         ht = result.hottest
-        text += f"   hottest: {ht.temperature_c:.1f} {DEG}C {DOT} {ht.range_m:.2f} m"
+        rng = "no range" if ht.range_m is None else f"{ht.range_m:.2f} m"
+        text += f"   hottest: {ht.temperature_c:.1f} {DEG}C {DOT} {rng}"
     text += f"   blind zone < {result.blind_zone_m:.2f} m"
+    if result.smoke_detected:
+        text += f"   SMOKE {100 * result.smoke_fraction:.0f} %"
     put_text(canvas, text, (6, header - 8), fs, (235, 235, 235))
 
     # colour bars

@@ -318,6 +318,8 @@ class PersonMarker:
         diameter: the cluster's width (at least 0.1 m), metres.
         label: ``"#<track> <temperature> C <range> m"``.
         in_blind_zone: the person is closer than the camera's blind-zone range.
+        has_range: False for a person seen only in the thermal image (``range_m`` null): then ``x, y`` is
+            where its label goes, 1.5 m along its bearing, and no body marker is drawn.
     """
 
     x: float
@@ -325,14 +327,19 @@ class PersonMarker:
     diameter: float
     label: str
     in_blind_zone: bool
+    has_range: bool = True
 
 
 def person_markers(result: Any) -> list[PersonMarker]:
     """The persons of a :class:`FusionResult` as marker descriptions."""
     out: list[PersonMarker] = []
     for p in result.persons:
-        rad = max(float(p.width_m) / 2.0, 0.05)
         c, s = math.cos(p.bearing_rad), math.sin(p.bearing_rad)
+        if p.range_m is None:  # no range (smoke, below the scan plane): a label along the bearing only
+            label = f"#{p.track_id} {p.temperature_c:.1f} C no range"
+            out.append(PersonMarker(1.5 * c, 1.5 * s, 0.0, label, False, has_range=False))
+            continue
+        rad = max(float(p.width_m or 0.1) / 2.0, 0.05)
         reach = float(p.range_m) + rad
         label = f"#{p.track_id} {p.temperature_c:.1f} C {p.range_m:.2f} m"
         out.append(PersonMarker(reach * c, reach * s, 2 * rad, label, bool(p.in_blind_zone)))
@@ -442,6 +449,8 @@ class FusionNode:
                 (1.0, 0.1, 0.1) if pm.in_blind_zone else (1.0, 0.55, 0.1)
             )
             body.color.a = 0.8
+            if not pm.has_range:  # no body where no range was measured: the label alone
+                body.action = 2  # DELETE (keeps the ids paired)
             label = vm.Marker()
             label.header = body.header
             label.ns = "persons"

@@ -341,7 +341,8 @@ def simulate_smoke(
     ``lying`` replace the scenario's persons. Truth rows per scan: those of :func:`simulate_fusion`
     (``n_persons``, ``nearest_range_m``, ``nearest_bearing_deg``, ``n_persons_total``) plus
     ``visibility_m``, ``bearings_deg`` (every person in the thermal view: standing ones at the nearest point,
-    lying ones at the body's centre) and ``n_below_plane``.
+    lying ones at the body's centre), ``standing_ranges_m`` / ``standing_bearings_deg`` (the standing persons
+    in view, noiseless nearest points) and ``n_below_plane``.
     """
     spec = smoke if isinstance(smoke, SmokeSpec) else parse_smoke(str(smoke))
     rng_scene = np.random.default_rng([seed, 1])
@@ -415,6 +416,8 @@ def simulate_smoke(
                 "visibility_m": vis,
                 "n_below_plane": len(lying_bearings),
                 "bearings_deg": bearings + lying_bearings,
+                "standing_ranges_m": list(ranges),
+                "standing_bearings_deg": list(bearings),
             }
         )
     for t, stamp in _progress(_stamps(rig, duration, rig.thermal_spec.rate_hz, 0.013), "thermal", progress):

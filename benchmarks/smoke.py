@@ -1,0 +1,146 @@
+"""Persons in smoke: seen, right range, wrong range, false persons, per density (docs/fusion.md).
+
+    .venv/bin/python benchmarks/smoke.py [--seeds 2] [--densities light,medium,dense] [--hot-smoke 35]
+        [--scenarios walk,lying,multi,empty] [--duration 8] [--variants]
+
+Simulated recordings (lasertherm.sim.smoke) with the true calibration, fused frame by frame as
+``lasertherm fuse`` does (each thermal frame paired with the nearest scan within 15 ms). Per fused frame:
+
+- *seen*: of the persons in the thermal view (standing ones with their nearest point in view, lying ones on
+  the floor), the share with a reported person within 3° of bearing;
+- *right range*: of the frames whose nearest standing person is in view, the share where the person reported
+  at that bearing has a range within 0.3 m of the truth;
+- *wrong range*: the share of frames with any reported range more than 0.3 m from the truth of the person at
+  its bearing (or a range for a person that is not there);
+- *false persons*: frames with a reported person more than 5° from every true person (scenario ``empty``: any
+  person at all).
+
+``--variants`` also runs the model's variations the detector must not depend on: hot smoke, weaker echoes,
+more clumps, a noisier scanner, stronger LWIR extinction.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.io.bags import pair_nearest
+from lasertherm.sim import default_rig
+from lasertherm.sim.smoke import SMOKE_DENSITIES, SmokeSpec, simulate_smoke
+
+
+@dataclass
+class Tally:
+    persons: int = 0
+    seen: int = 0
+    range_frames: int = 0
+    right: int = 0
+    frames: int = 0
+    wrong: int = 0
+    false: int = 0
+    empty_frames: int = 0
+
+    def add(self, other: Tally) -> None:
+        for k in self.__dataclass_fields__:
+            setattr(self, k, getattr(self, k) + getattr(other, k))
+
+
+def _ang(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def evaluate(session: Any) -> Tally:
+    rig = session.rig
+    pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
+    truth = {r["stamp_ns"]: r for r in session.truth_rows}
+    tally = Tally()
+    for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
+        res = pipe.process(scan, frame)
+        row = truth[scan.stamp_ns]
+        tally.frames += 1
+        bearings = list(row["bearings_deg"])
+        rep = [(p.bearing_deg, p.range_m) for p in res.persons]
+        for b in bearings:
+            tally.persons += 1
+            tally.seen += any(_ang(b, rb) <= 3.0 for rb, _ in rep)
+        if not bearings:
+            tally.empty_frames += 1
+        tally.false += any(all(_ang(b, rb) > 5.0 for b in bearings) for rb, _ in rep)
+        near_r, near_b = row["nearest_range_m"], row["nearest_bearing_deg"]
+        if np.isfinite(near_r):
+            tally.range_frames += 1
+            close = [(abs(rb - near_b), r) for rb, r in rep if _ang(rb, near_b) <= 3.0]
+            if close:
+                r = min(close)[1]
+                tally.right += r is not None and abs(r - near_r) <= 0.3
+        # every reported range against the standing person at its bearing
+        wrong = False
+        standing = [
+            (b, r)
+            for b, r in zip(
+                row.get("standing_bearings_deg", []), row.get("standing_ranges_m", []), strict=True
+            )
+        ]
+        for rb, r in rep:
+            if r is None:
+                continue
+            cands = [tr for b, tr in standing if _ang(b, rb) <= 5.0]
+            if not cands or min(abs(r - tr) for tr in cands) > 0.3:
+                wrong = True
+        tally.wrong += wrong
+    return tally
+
+
+def _pct(a: int, b: int) -> str:
+    return f"{100.0 * a / b:.1f} %" if b else "–"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--densities", default="light,medium,dense")
+    ap.add_argument("--scenarios", default="walk,lying,multi,empty")
+    ap.add_argument("--duration", type=float, default=None, help="seconds per session (default: the path's)")
+    ap.add_argument("--hot-smoke", type=float, default=None, help="smoke radiance temperature, °C")
+    ap.add_argument("--variants", action="store_true", help="also run variations of the smoke model")
+    args = ap.parse_args()
+    rig = default_rig()
+    variants: list[tuple[str, dict[str, Any]]] = [("default", {})]
+    if args.variants:
+        variants += [
+            ("hot smoke 38 °C", {"smoke_temp_c": 38.0}),
+            ("weak echoes (sensitivity ×5 worse)", {"min_intensity": 0.025}),
+            ("many clumps (6/s, 1-10°)", {"clumps_per_s": 6.0, "clump_width_deg": (1.0, 10.0)}),
+            ("echoes nearer (mean 0.6 V)", {"echo_length": 0.6}),
+            ("LWIR extinction 5 % of laser", {"lwir_ratio": 0.05}),
+        ]
+    print("| variant | density | frames | seen | right range | wrong range | false persons | s |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    for vname, changes in variants:
+        for dens in args.densities.split(","):
+            spec = SmokeSpec(SMOKE_DENSITIES.get(dens, 0.0) or float(dens))
+            if args.hot_smoke is not None:
+                spec = replace(spec, smoke_temp_c=args.hot_smoke)
+            spec = replace(spec, **changes)
+            total = Tally()
+            t0 = time.perf_counter()
+            for sc in args.scenarios.split(","):
+                for seed in range(args.seeds):
+                    s = simulate_smoke(rig, spec, scenario=sc, seed=seed, duration_s=args.duration)
+                    total.add(evaluate(s))
+            dt = time.perf_counter() - t0
+            print(
+                f"| {vname} | {dens} | {total.frames} | {_pct(total.seen, total.persons)} | "
+                f"{_pct(total.right, total.range_frames)} | {_pct(total.wrong, total.frames)} | "
+                f"{_pct(total.false, total.frames)} | {dt:.0f} |",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

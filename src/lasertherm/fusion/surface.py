@@ -1,0 +1,235 @@
+"""A range only from a solid surface: runs of neighbouring beams with nearly equal ranges.
+
+In smoke a 2D laser's first echo often comes from the smoke in front of the body, or the beam returns
+nothing. Smoke echoes are scattered in range (the distance to the first registering echo is random, roughly
+exponential with the visibility) while a body gives neighbouring beams with nearly equal ranges. So a range
+is taken only from beams that agree on a surface:
+
+1. **Linking.** Inside a bearing window (a person's extent from the thermal image, shrunk by
+   ``edge_margin`` of its width each side), two valid beams at most ``link_gap_deg`` apart are linked when
+   their ranges differ by at most ``tol = max(link_tol_m, link_tol_rel · r)``. Beams between them may be
+   smoke echoes or dropouts: a body seen through smoke is a surface with holes.
+2. **Surfaces** are the connected sets of linked beams. One is *solid* when it has at least
+   ``min_beams`` beams and at least ``min_support`` of the window's beams, spans at least ``min_span`` of
+   the window, and its ranges follow a smooth profile (RMS about a fitted parabola at most
+   ``max_rms_m + max_rms_rel · r``; a pile-up of smoke echoes wanders in range).
+3. The solid surface with the most beams wins (isolated echoes and echoes far in front of the body's own run
+   have fewer). Its range is the robust nearest point (:func:`lasertherm.fusion.persons.nearest_point`) of
+   its beams.
+
+No solid surface: no range (``None``), never a guess. The pipeline adds the thermal check (the surface's beams
+must land on the person's pixels) and the check over time (a weakly supported surface must agree with the
+previous frame's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from lasertherm.fusion.config import SurfaceConfig
+from lasertherm.fusion.persons import nearest_point
+from lasertherm.sensors import LaserScan
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A solid surface inside a bearing window.
+
+    Attributes:
+        range_m, bearing_rad: robust nearest point of its beams.
+        index: (K,) scan indices of its beams; support: K over the window's beam count; rms_m: profile RMS.
+        width_m: chord between its first and last beam.
+    """
+
+    range_m: float
+    bearing_rad: float
+    index: IntArray
+    support: float
+    rms_m: float
+    width_m: float
+
+
+def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
+    """Scan indices whose beam angle lies in ``[lo_rad, hi_rad]`` (angles wrapped to the scan's range)."""
+    inc = scan.angle_increment
+    n = scan.n_beams
+    i0 = (lo_rad - scan.angle_min) / inc
+    i1 = (hi_rad - scan.angle_min) / inc
+    a, b = (i0, i1) if i0 <= i1 else (i1, i0)
+    idx = np.arange(int(np.ceil(a)), int(np.floor(b)) + 1)
+    full = abs(inc) * n >= 2 * np.pi * (1 - 1e-9)
+    if full:
+        return np.asarray(idx % n, dtype=np.intp)
+    return np.asarray(idx[(idx >= 0) & (idx < n)], dtype=np.intp)
+
+
+def _profile_rms(a: FloatArray, r: FloatArray) -> float:
+    if r.size < 4:
+        return 0.0
+    x = a - a.mean()
+    coef = np.polyfit(x, r, 2)
+    return float(np.sqrt(np.mean((r - np.polyval(coef, x)) ** 2)))
+
+
+def inliers(a: FloatArray, r: FloatArray, floor_m: float = 0.015) -> npt.NDArray[np.bool_]:
+    """Beams of a surface that lie on its profile: residual about a parabola in bearing within
+    ``max(3 σ, floor_m)`` (σ from the median absolute residual). A smoke echo just in front of the body links
+    to its beams but sits off the profile; clear-air noise keeps almost every beam."""
+    if r.size < 6:
+        return np.ones(r.size, dtype=bool)
+    x = a - a.mean()
+    res = r - np.polyval(np.polyfit(x, r, 2), x)
+    sigma = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+    keep = np.abs(res - np.median(res)) <= max(3.0 * sigma, floor_m)
+    return keep if np.count_nonzero(keep) >= 5 else np.ones(r.size, dtype=bool)
+
+
+def solid_surface(
+    scan: LaserScan,
+    lo_rad: float,
+    hi_rad: float,
+    config: SurfaceConfig | None = None,
+    local_min_width_m: float | None = None,
+) -> Surface | None:
+    """The best solid surface between bearings ``lo_rad`` and ``hi_rad`` (module docstring), or ``None``.
+
+    ``local_min_width_m``: for a region that may hold more than one person, the surface need not span the
+    window: its support is counted over its own span and its chord must be at least this wide (the
+    reported ``support`` stays the share of the whole window, so that it needs confirmation over time)."""
+    cfg = config or SurfaceConfig()
+    m = cfg.edge_margin * (hi_rad - lo_rad)
+    win = window_indices(scan, lo_rad + m, hi_rad - m)
+    n_win = int(win.size)
+    if n_win < cfg.min_beams:
+        return None
+    valid = scan.valid[win]
+    idx = win[valid]
+    if idx.size < cfg.min_beams:
+        return None
+    r = scan.ranges[idx]
+    pos = np.flatnonzero(valid)  # position in the window (monotone in bearing)
+    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    rows, cols = [], []
+    for k in range(1, gap + 1):
+        if k >= idx.size:
+            break
+        i = np.arange(idx.size - k)
+        j = i + k
+        ok = (pos[j] - pos[i] <= gap) & (
+            np.abs(r[j] - r[i]) <= np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
+        )
+        rows.append(i[ok])
+        cols.append(j[ok])
+    if not rows:
+        return None
+    ri, ci = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(idx.size, idx.size))
+    n_comp, comp = connected_components(graph, directed=False)
+    sizes = np.bincount(comp, minlength=n_comp)
+    best: Surface | None = None
+    for c in np.argsort(-sizes, kind="stable"):
+        k = int(sizes[c])
+        if k < cfg.min_beams or (local_min_width_m is None and k < cfg.min_support * n_win):
+            break
+        sel = np.flatnonzero(comp == c)
+        span = (pos[sel[-1]] - pos[sel[0]] + 1) / n_win
+        if local_min_width_m is None and span < cfg.min_span:
+            continue
+        if local_min_width_m is not None:
+            if k < cfg.min_support * (pos[sel[-1]] - pos[sel[0]] + 1):
+                continue
+            r_mid = float(np.median(r[sel]))
+            if r_mid * abs(scan.angle_increment) * (pos[sel[-1]] - pos[sel[0]]) < local_min_width_m:
+                continue
+        a = scan.angle_min + scan.angle_increment * idx[sel].astype(np.float64)
+        rr = r[sel]
+        rms = _profile_rms(a, rr)
+        if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)):
+            continue
+        order = np.argsort(a)
+        a, rr = a[order], rr[order]
+        keep = inliers(a, rr)
+        rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
+        order = np.arange(a.size)
+        a0, a1 = float(a[order[0]]), float(a[order[-1]])
+        r0, r1 = float(rr[order[0]]), float(rr[order[-1]])
+        width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
+        best = Surface(rng, bearing, idx[sel], k / n_win, rms, width)
+        break
+    return best
+
+
+def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | None = None) -> list[IntArray]:
+    """Split scan indices (increasing) into runs of neighbouring beams with nearly equal ranges (gaps up to
+    ``link_gap_deg``, steps up to the link tolerance); runs shorter than ``min_beams`` are dropped."""
+    cfg = config or SurfaceConfig()
+    if index.size == 0:
+        return []
+    r = scan.ranges[index]
+    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
+    brk = (np.diff(index) > gap) | (np.abs(np.diff(r)) > tol)
+    runs = np.split(index, np.flatnonzero(brk) + 1)
+    return [run for run in runs if run.size >= cfg.min_beams]
+
+
+def smoke_fraction(scan: LaserScan, index: IntArray, config: SurfaceConfig | None = None) -> float:
+    """Share of the beams ``index`` (e.g. those in the camera's field of view) that look like smoke: no
+    return, or an isolated echo (no beam within two positions on either side at a range within the link
+    tolerance). Clear air in a closed room gives about 0; open space beyond the scanner's reach counts too."""
+    cfg = config or SurfaceConfig()
+    if index.size == 0:
+        return 0.0
+    n = scan.n_beams
+    r = np.where(scan.valid, scan.ranges, np.nan)
+    ri = r[index]
+    linked = np.zeros(index.size, dtype=bool)
+    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.nan_to_num(ri, nan=0.0))
+    for k in (-2, -1, 1, 2):
+        rj = r[(index + k) % n]
+        with np.errstate(invalid="ignore"):
+            linked |= np.abs(rj - ri) <= tol
+    return float(np.count_nonzero(~linked)) / float(index.size)
+
+
+def extend_run(
+    scan: LaserScan, index: IntArray, max_extra: int, config: SurfaceConfig | None = None
+) -> IntArray:
+    """``index`` (increasing scan indices of a surface) grown outward over neighbouring valid beams that link
+    to its end beams (gap and range step as in :func:`solid_surface`), at most ``max_extra`` positions each
+    side: the whole body in clear air, where the bearing window was shrunk at its edges."""
+    cfg = config or SurfaceConfig()
+    if index.size == 0:
+        return index
+    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    n = scan.n_beams
+    valid = scan.valid
+    out = [int(i) for i in index]
+    for step in (-1, 1):
+        end = int(index[0] if step < 0 else index[-1])
+        moved = 0
+        while moved < max_extra:
+            nxt = None
+            for k in range(1, gap + 1):
+                j = end + step * k
+                if not 0 <= j < n:
+                    break
+                if valid[j]:
+                    r0, r1 = float(scan.ranges[end]), float(scan.ranges[j])
+                    if abs(r1 - r0) <= max(cfg.link_tol_m, cfg.link_tol_rel * min(r0, r1)):
+                        nxt = j
+                    break
+            if nxt is None:
+                break
+            moved += abs(nxt - end)
+            end = nxt
+            out.append(end)
+    return np.asarray(np.unique(out), dtype=np.intp)

@@ -1,0 +1,278 @@
+"""Persons found in the thermal image itself: bearing and angular extent, whether or not the laser sees them.
+
+The paper names image-based person detection as future work (§4). A thermal camera at 8–14 µm sees through
+smoke almost unchanged while a 905 nm laser gets echoes from the smoke before the body (or none at all), so
+every person is found here first and only then given a range (:mod:`lasertherm.fusion.surface`).
+
+1. **Hot objects and their rim.** Pixels hotter than the human band (``t > band_c[1]``, a radiator) and every
+   pixel within ``rim_px`` of them are excluded: the blurred edge of a hot object passes through the band.
+2. **Background.** A grey-scale opening (erode, then dilate) with a square of ``background_px`` removes every
+   warm structure narrower than that and leaves the background under it (walls, floor, and through smoke
+   their apparent temperature, which grows with distance in hot smoke). A body wider than the square (a
+   person close by) survives the opening, so the background is the smaller of the opening and the image's
+   ``background_percentile`` (its cool part).
+3. **Seeds and regions.** Seeds are pixels inside the (widened) band ``[band_c[0] - band_slack_c,
+   band_c[1]]`` at least ``min_contrast_c`` above that background; the regions are the connected sets
+   (8-neighbours) of in-band, non-rim pixels that hold at least ``min_seed_px`` seeds. ``band_slack_c``
+   allows for smoke between camera and body pulling the body's apparent temperature towards the smoke's.
+4. **Size and shape.** A region must have ``min_area_px`` pixels, be at least ``min_size_px`` wide and
+   high, span at most ``max_extent_deg`` of bearing (a warm wall seen through hot smoke spans the image),
+   and stand ``min_contrast_c`` above the median of a ring of background pixels around it. Its median
+   temperature must be at least ``max_median_below_top_c`` below the band's top: a clothed body is mostly
+   at 28–34 °C, a radiator dimmed by dense smoke into the band is nearly uniform near its top.
+   Regions that overlap in bearing and are vertically close (a head above a collar; legs below a hot
+   object's excluded rim) are parts of one person and are merged.
+5. **Halo.** The optics blur a body onto the background beside it; the extent is taken from the pixels of
+   the region above the half level ``(t_body + t_ring) / 2`` (``t_body``: the region's 80th percentile),
+   which for a symmetric point-spread function is where the body's edge is, not where its halo fades out.
+6. **Bearing.** Every pixel's ray is turned into the laser frame once per camera; the extent is the range of
+   the half-level pixels' azimuths, the bearing the median azimuth of the half-level pixels (REP-103). The
+   camera centre is a few centimetres from the laser's, so the azimuths are those of the point at
+   ``assumed_range_m`` along each ray (the pipeline refines a person's bearing when a range is found).
+
+A person lying on the floor (below the scan plane) is found the same way; it simply has no laser range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from lasertherm.fusion.config import ThermalPersonConfig
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ThermalBlob:
+    """A person in the thermal image.
+
+    Attributes:
+        label: the region's number in :attr:`ThermalPersons.labels`.
+        bearing_rad: median azimuth of the half-level pixels, laser frame (REP-103), radians.
+        extent_rad: (low, high) azimuths of the half-level pixels, radians.
+        temperature_c: 80th percentile of the region, °C (apparent: through smoke, pulled toward the smoke's).
+        background_c: median of the ring of background pixels around the region, °C.
+        area_px: pixels of the region; bbox: (u0, v0, u1, v1) of the half-level pixels, inclusive.
+        elevation_rad: (low, high) elevation of the half-level pixels in the laser frame (0 = scan plane).
+    """
+
+    label: int
+    bearing_rad: float
+    extent_rad: tuple[float, float]
+    temperature_c: float
+    background_c: float
+    area_px: int
+    bbox: tuple[int, int, int, int]
+    elevation_rad: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class ThermalPersons:
+    """The persons of one frame, the label image (0: no person; ``label`` of a :class:`ThermalBlob`) and
+    the frame's temperatures (°C, NaN filled)."""
+
+    blobs: list[ThermalBlob]
+    labels: npt.NDArray[np.int32]
+    temperature_c: npt.NDArray[np.float32] | None = None
+
+    def contains(self, blob: ThermalBlob, uv: FloatArray, margin_px: int = 2) -> npt.NDArray[np.bool_]:
+        """(M,) True where pixel positions ``uv`` (M, 2) lie on ``blob`` (within ``margin_px``)."""
+        h, w = self.labels.shape
+        u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
+        v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
+        u0, v0, u1, v1 = blob.bbox
+        m = margin_px
+        sub = (self.labels[max(v0 - m, 0) : v1 + m + 1, max(u0 - m, 0) : u1 + m + 1] == blob.label).astype(
+            np.uint8
+        )
+        if m > 0:
+            sub = cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8))
+        du, dv = u - max(u0 - m, 0), v - max(v0 - m, 0)
+        inside = (du >= 0) & (dv >= 0) & (du < sub.shape[1]) & (dv < sub.shape[0])
+        out = np.zeros(uv.shape[0], dtype=bool)
+        out[inside] = sub[dv[inside], du[inside]] > 0
+        return out
+
+
+class ThermalPersonDetector:
+    """Finds persons in thermal frames of one camera (module docstring); caches the pixel bearings.
+
+    Args:
+        camera: the thermal camera model.
+        T_camera_laser: extrinsics, ``p_camera = T_camera_laser @ p_laser``.
+        band_c: the human surface-temperature band (low, high), °C.
+        rim_px: pixels this close to a pixel hotter than the band are a hot object's rim.
+        config: :class:`ThermalPersonConfig`.
+    """
+
+    def __init__(
+        self,
+        camera: CameraModel,
+        T_camera_laser: RigidTransform,
+        band_c: tuple[float, float],
+        rim_px: float,
+        config: ThermalPersonConfig | None = None,
+    ) -> None:
+        self.camera = camera
+        self.band_c = band_c
+        self.rim_px = rim_px
+        self.config = config or ThermalPersonConfig()
+        self.T_laser_camera = T_camera_laser.inverse()
+        h, w = camera.height, camera.width
+        vv, uu = np.mgrid[0:h, 0:w]
+        rays_camera = camera.unproject(np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64))
+        self._rays_laser = rays_camera @ self.T_laser_camera.R.T  # (H*W, 3) directions in the laser frame
+        self.azimuth = self.azimuth_at(self.config.assumed_range_m).reshape(h, w)
+        d = self._rays_laser
+        self.elevation = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])).reshape(h, w)
+
+    def azimuth_at(self, range_m: float, flat_index: npt.NDArray[np.intp] | None = None) -> FloatArray:
+        """Laser-frame azimuth (rad) of the point on each pixel ray whose horizontal distance from the laser
+        origin is ``range_m`` (all pixels, or the flat indices given)."""
+        d = self._rays_laser if flat_index is None else self._rays_laser[flat_index]
+        c = self.T_laser_camera.t
+        dxy = d[:, :2]
+        a = np.sum(dxy * dxy, axis=1)
+        b = 2.0 * (dxy @ c[:2])
+        cc = float(c[:2] @ c[:2]) - range_m * range_m
+        s = (-b + np.sqrt(np.maximum(b * b - 4 * a * cc, 0.0))) / np.maximum(2 * a, 1e-12)
+        p = c[:2] + s[:, None] * dxy
+        return np.asarray(np.arctan2(p[:, 1], p[:, 0]), dtype=np.float64)
+
+    def detect(self, temperature_c: npt.NDArray[np.float32]) -> ThermalPersons:
+        """The persons of one frame ((H, W) °C; NaN pixels are treated as background)."""
+        cfg = self.config
+        lo, hi = self.band_c
+        t = np.asarray(temperature_c, dtype=np.float32)
+        finite = np.isfinite(t)
+        if not np.all(finite):
+            fill = float(np.median(t[finite])) if np.any(finite) else 0.0
+            t = np.where(finite, t, np.float32(fill)).astype(np.float32)
+        hot = (t > hi).astype(np.uint8)
+        r = int(np.ceil(self.rim_px))
+        rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
+        k = np.ones((cfg.background_px, cfg.background_px), np.uint8)
+        background = cv2.dilate(cv2.erode(t, k, borderType=cv2.BORDER_REPLICATE), k)
+        # a body wider than the square survives the opening: compare with the image's cool part too
+        background = np.minimum(background, np.float32(np.percentile(t, cfg.background_percentile)))
+        in_band = (t >= lo - cfg.band_slack_c) & (t <= hi) & ~rim
+        seeds = in_band & (t - background >= cfg.min_contrast_c)
+        labels_img = np.zeros(t.shape, dtype=np.int32)
+        if not np.any(seeds):
+            return ThermalPersons([], labels_img, t)
+        n, lab = cv2.connectedComponents(in_band.astype(np.uint8), connectivity=8)
+        seed_count = np.bincount(lab[seeds], minlength=n)
+        area = np.bincount(lab.ravel(), minlength=n)
+        blobs: list[ThermalBlob] = []
+        cands: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], float, float, int, float, float]] = []
+        max_ext = np.radians(cfg.max_extent_deg)
+        ring_k = np.ones((7, 7), np.uint8)
+        for L in np.flatnonzero((seed_count >= cfg.min_seed_px) & (area >= cfg.min_area_px)):
+            if L == 0:
+                continue
+            ys, xs = np.nonzero(lab == L)
+            v0, v1, u0, u1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
+            if u1 - u0 + 1 < cfg.min_size_px or v1 - v0 + 1 < cfg.min_size_px:
+                continue
+            vals = t[ys, xs]
+            t_body = float(np.percentile(vals, 80))
+            # ring of background pixels around the region (not in band, not hot)
+            pad = 6
+            sv0, sv1 = max(v0 - pad, 0), min(v1 + pad + 1, t.shape[0])
+            su0, su1 = max(u0 - pad, 0), min(u1 + pad + 1, t.shape[1])
+            sub = (lab[sv0:sv1, su0:su1] == L).astype(np.uint8)
+            ring = (
+                (cv2.dilate(sub, ring_k) > 0)
+                & (sub == 0)
+                & ~in_band[sv0:sv1, su0:su1]
+                & ~rim[sv0:sv1, su0:su1]
+            )
+            if np.count_nonzero(ring) >= 4:
+                t_ring = float(np.median(t[sv0:sv1, su0:su1][ring]))
+            else:  # the region fills its surroundings: compare with the opened background
+                t_ring = float(np.median(background[ys, xs]))
+            if t_body - t_ring < cfg.min_contrast_c:
+                continue
+            half = vals >= 0.5 * (t_body + t_ring)
+            if np.count_nonzero(half) < cfg.min_size_px:
+                continue
+            hy, hx = ys[half], xs[half]
+            az = self.azimuth[hy, hx]
+            a_lo, a_hi = float(np.min(az)), float(np.max(az))
+            if a_hi - a_lo > max_ext:
+                continue
+            cands.append((hy, hx, t_body, t_ring, int(ys.size), a_lo, a_hi))
+        groups = _merge_parts(cands, rim)
+        for members in groups:
+            hy = np.concatenate([cands[i][0] for i in members])
+            hx = np.concatenate([cands[i][1] for i in members])
+            az = self.azimuth[hy, hx]
+            a_lo, a_hi = float(np.min(az)), float(np.max(az))
+            if a_hi - a_lo > max_ext:
+                continue
+            t_med = float(np.median(t[hy, hx]))
+            if t_med > hi - cfg.max_median_below_top_c:
+                continue
+            el = self.elevation[hy, hx]
+            main = max(members, key=lambda i: cands[i][4])
+            labels_img[hy, hx] = len(blobs) + 1
+            blobs.append(
+                ThermalBlob(
+                    label=len(blobs) + 1,
+                    bearing_rad=float(np.median(az)),
+                    extent_rad=(a_lo, a_hi),
+                    temperature_c=t_med,
+                    background_c=cands[main][3],
+                    area_px=sum(cands[i][4] for i in members),
+                    bbox=(int(hx.min()), int(hy.min()), int(hx.max()), int(hy.max())),
+                    elevation_rad=(float(np.min(el)), float(np.max(el))),
+                )
+            )
+        return ThermalPersons(blobs, labels_img, t)
+
+
+def _merge_parts(
+    cands: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], float, float, int, float, float]],
+    rim: npt.NDArray[np.bool_],
+) -> list[list[int]]:
+    """Groups of regions that are parts of one person: bearing extents overlapping by at least half of the
+    narrower one, and vertically close (a head separated from the torso by a cool collar or a gap) or
+    separated only by the excluded rim of a hot object behind the person (a radiator behind the legs)."""
+    n = len(cands)
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    rows = [(int(c[0].min()), int(c[0].max())) for c in cands]
+    for i in range(n):
+        for j in range(i + 1, n):
+            lo = max(cands[i][5], cands[j][5])
+            hi = min(cands[i][6], cands[j][6])
+            narrow = min(cands[i][6] - cands[i][5], cands[j][6] - cands[j][5])
+            if hi - lo < 0.5 * narrow:
+                continue
+            gap = max(rows[i][0], rows[j][0]) - min(rows[i][1], rows[j][1])
+            tall = max(rows[i][1] - rows[i][0], rows[j][1] - rows[j][0])
+            close = gap <= 0.3 * tall + 3
+            if not close:
+                c0 = max(int(cands[i][1].min()), int(cands[j][1].min()))
+                c1 = min(int(cands[i][1].max()), int(cands[j][1].max()))
+                r0, r1 = min(rows[i][1], rows[j][1]) + 1, max(rows[i][0], rows[j][0])
+                between = rim[r0:r1, c0 : c1 + 1]
+                close = c1 >= c0 and between.size > 0 and float(np.mean(between)) >= 0.5
+            if close:
+                parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return list(groups.values())
