@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
-from lasertherm.io.bags import pair_nearest
 from lasertherm.sim import default_rig
 from lasertherm.sim.smoke import SMOKE_DENSITIES, SmokeSpec, simulate_smoke
 

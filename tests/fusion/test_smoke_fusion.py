@@ -10,12 +10,12 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 
 from lasertherm.fusion.hottest import hottest_target
+from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
 from lasertherm.fusion.projection import ProjectedBeams
 from lasertherm.fusion.surface import smoke_fraction, solid_surface
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
-from lasertherm.io.bags import pair_nearest
 from lasertherm.sensors import LaserScan
 
 
