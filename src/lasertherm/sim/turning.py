@@ -13,8 +13,11 @@ not:
   horizontal box blur of that many pixels (edges get wider, they do not move).
 
 Truth: per scan (``Session.truth_rows``, the usual fusion columns at mid-sweep plus ``yaw_deg``, the rig's
-yaw at the stamp) and per thermal frame (``truth["frames"]``: ``stamp_ns``, ``exposure_ns``, ``n_persons``
-in the thermal view at the exposure instant, ``nearest_range_m``, ``nearest_bearing_deg``, ``yaw_deg``).
+yaw at the stamp, ``persons`` and ``all_persons``) and per thermal frame (``truth["frames"]``: ``stamp_ns``,
+``exposure_ns``, ``n_persons`` in the thermal view at the exposure instant, ``persons`` (their
+``[range_m, bearing_deg]``), ``all_persons`` (every person, in view or not), ``nearest_range_m``,
+``nearest_bearing_deg``, ``yaw_deg``). Bearings are in the laser frame at that
+instant; ranges are noiseless (laser origin to the nearest body point in the scan plane).
 """
 
 from __future__ import annotations
@@ -212,11 +215,12 @@ def simulate_turning(
         rig's pose at ``t``."""
         rig_t = replace(rig, T_world_laser=_pose(rig, yaw0, float(turn.yaw(t))))
         allp = [_person_prims(rig, p, t, mats) for p in paths]  # placed in the start pose's frame
-        ranges, bearings = [], []
+        ranges, bearings, everyone = [], [], []
         for k, prims in enumerate(allp):
             r, b = person_truth(rig_t, prims)
             if not np.isfinite(r):
                 continue
+            everyone.append([float(r), float(np.rad2deg(b))])
             p_laser = np.array([[r * np.cos(b), r * np.sin(b), 0.0]])
             p_camera = rig.T_camera_laser.apply(p_laser)
             uv = project_cv(rig.thermal, p_camera)[0]
@@ -238,6 +242,8 @@ def simulate_turning(
                 bearings.append(b)
         k = int(np.argmin(ranges)) if ranges else -1
         return {
+            "persons": [[float(r), float(np.rad2deg(b))] for r, b in zip(ranges, bearings, strict=True)],
+            "all_persons": everyone,
             "n_persons": len(ranges),
             "nearest_range_m": float(ranges[k]) if ranges else float("nan"),
             "nearest_bearing_deg": float(np.rad2deg(bearings[k])) if ranges else float("nan"),

@@ -1,0 +1,104 @@
+"""Fuse a late thermal frame with the scan turned to the frame's moment of exposure.
+
+A frame stamped ``s`` with the camera's delay ``τ`` (``thermal_latency_s``) was exposed at ``t = s - τ``.
+The pairing rule (``lasertherm.fusion.pairing`` where present: the scan nearest to ``t`` within the
+tolerance) picks the scan; a turning rig has turned by up to ``ω · 10 ms`` between that scan and ``t``
+(0.6° at 63 °/s and 50 Hz: a person's edge moves by 3 px), and each beam of a sweeping scanner has its own
+time. :class:`ExposureAligner` therefore turns the picked scan to ``t``
+(:func:`lasertherm.fusion.motion.scan_at`) with the yaw rate measured between it and its neighbour scan on
+the side of ``t`` (scan-to-scan ICP, :func:`lasertherm.fusion.motion.match_scans`), or with a yaw track
+given from odometry or an IMU.
+
+Feed every scan with :meth:`ExposureAligner.add_scan` (it keeps the last ``keep`` scans for the neighbour
+look-up), then call :meth:`ExposureAligner.at_exposure` for each paired frame. Pure: no IO, no ROS.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from lasertherm.errors import InputError
+from lasertherm.fusion.motion import YawTrack, match_scans, scan_at, sweep_mid_ns
+from lasertherm.sensors import LaserScan
+
+
+def exposure_ns(frame_stamp_ns: int, thermal_latency_s: float) -> int:
+    """The moment a frame stamped ``frame_stamp_ns`` was exposed: ``stamp - thermal_latency_s``, ns."""
+    return int(frame_stamp_ns) - round(float(thermal_latency_s) * 1e9)
+
+
+class ExposureAligner:
+    """Turns paired scans to the exposure instant of their frame (module docstring).
+
+    Args:
+        thermal_latency_s: the camera's delay, seconds (positive: stamps late).
+        track: the rig's yaw from elsewhere (odometry, IMU); default: measured between neighbour scans.
+        keep: scans kept for the neighbour look-up.
+    """
+
+    def __init__(self, thermal_latency_s: float, track: YawTrack | None = None, keep: int = 16) -> None:
+        if not abs(float(thermal_latency_s)) < 1.0:
+            raise InputError(f"thermal latency {thermal_latency_s} s is not below 1 s in magnitude")
+        self.thermal_latency_s = float(thermal_latency_s)
+        self.track = track
+        self._scans: deque[LaserScan] = deque(maxlen=max(int(keep), 2))
+        self._rates: dict[tuple[int, int], float] = {}
+        self._last_rate = 0.0
+        self.match_failures = 0
+
+    def add_scan(self, scan: LaserScan) -> None:
+        if self._scans and scan.stamp_ns <= self._scans[-1].stamp_ns:
+            if scan.stamp_ns < self._scans[-1].stamp_ns:  # time went back (a replayed bag): start afresh
+                self.reset()
+            else:
+                return
+        self._scans.append(scan)
+
+    def reset(self) -> None:
+        self._scans.clear()
+        self._rates.clear()
+
+    def exposure_ns(self, frame_stamp_ns: int) -> int:
+        return exposure_ns(frame_stamp_ns, self.thermal_latency_s)
+
+    def _rate(self, a: LaserScan, b: LaserScan) -> float:
+        """Yaw rate (rad/s) between two scans by ICP (cached by their stamps)."""
+        key = (a.stamp_ns, b.stamp_ns)
+        if key not in self._rates:
+            dt = (sweep_mid_ns(b) - sweep_mid_ns(a)) * 1e-9
+            m = match_scans(a, b, self._last_rate * dt)
+            if m.ok and dt > 0:
+                self._last_rate = m.yaw_rad / dt
+            else:
+                self.match_failures += 1
+            self._rates[key] = self._last_rate
+            while len(self._rates) > 64:
+                self._rates.pop(next(iter(self._rates)))
+        return self._rates[key]
+
+    def local_track(self, scan: LaserScan, t_ns: int) -> YawTrack:
+        """A yaw track around ``scan`` and ``t_ns``: the given one, or two samples from ``scan`` and its
+        neighbour on the side of ``t_ns`` (the other side if that one is not buffered yet)."""
+        if self.track is not None:
+            return self.track
+        scans = list(self._scans)
+        k = next((i for i, s in enumerate(scans) if s.stamp_ns == scan.stamp_ns), None)
+        if k is None:
+            scans.append(scan)
+            scans.sort(key=lambda s: s.stamp_ns)
+            k = next(i for i, s in enumerate(scans) if s is scan)
+        later = t_ns >= sweep_mid_ns(scan)
+        order = (k + 1, k - 1) if later else (k - 1, k + 1)
+        j = next((i for i in order if 0 <= i < len(scans)), None)
+        t0 = sweep_mid_ns(scan)
+        if j is None:
+            return YawTrack.from_samples([t0, t0 + 1], [0.0, self._last_rate * 1e-9])
+        a, b = (scans[k], scans[j]) if j > k else (scans[j], scans[k])
+        w = self._rate(a, b)
+        return YawTrack.from_samples([t0, t0 + 1_000_000_000], [0.0, w])
+
+    def at_exposure(self, scan: LaserScan, frame_stamp_ns: int) -> LaserScan:
+        """``scan`` turned to the exposure instant of the frame stamped ``frame_stamp_ns``, stamped with
+        that instant."""
+        t = self.exposure_ns(frame_stamp_ns)
+        return scan_at(scan, self.local_track(scan, t), t)
