@@ -32,7 +32,8 @@ import numpy.typing as npt
 
 from lasertherm.errors import InputError, LaserthermWarning
 from lasertherm.fusion.config import FusionConfig
-from lasertherm.fusion.pairing import Paired, StreamPairer, TimeJump
+from lasertherm.fusion.exposure import make_pairer
+from lasertherm.fusion.pairing import Paired, TimeJump
 from lasertherm.fusion.pipeline import FusionPipeline, FusionResult
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -68,6 +69,8 @@ class FuseSummary:
         skipped: reasons for messages that could not be read (damaged bags).
         wall_s: processing time; bag_s: span of the fused stamps (for the real-time factor).
         outputs: files written.
+        thermal_latency_s, thermal_latency_sigma_s: the camera delay fused with (None: pairing by the
+            stamps) and its σ when estimated (``auto``).
     """
 
     frames_read: int = 0
@@ -85,6 +88,8 @@ class FuseSummary:
     wall_s: float = 0.0
     bag_s: float = 0.0
     outputs: list[str] = field(default_factory=list)
+    thermal_latency_s: float | None = None
+    thermal_latency_sigma_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -104,6 +109,14 @@ class FuseSummary:
         ]
         if self.frames_smoke:
             lines.append(f"smoke: {self.frames_smoke} frame(s) flagged (isolated echoes or no return)")
+        if self.thermal_latency_s is not None:
+            sigma = self.thermal_latency_sigma_s
+            lines.insert(
+                1,
+                f"thermal latency: {self.thermal_latency_s * 1e3:.1f} ms"
+                + (f" ± {sigma * 1e3:.1f} ms (estimated)" if sigma is not None else "")
+                + ": each frame fused with the scan turned to its exposure instant",
+            )
         if self.skipped:
             lines.append(f"skipped ({len(self.skipped)}): " + "; ".join(self.skipped[:5]))
             if len(self.skipped) > 5:
@@ -208,8 +221,10 @@ class FusionRun:
         thermal_topic: str,
         thermal_encoding: ThermalEncoding | None,
         progress: bool,
+        thermal_latency_s: float | None = None,
     ) -> None:
         self.recording = recording
+        self.thermal_latency_s = thermal_latency_s
         self.config = config
         self.scan_topic = scan_topic
         self.thermal_topic = thermal_topic
@@ -230,7 +245,8 @@ class FusionRun:
     def _run(self, thermal_encoding: ThermalEncoding | None, progress: bool) -> Iterator[FusionResult]:
         cfg, summary, rec = self.config, self.summary, self.recording
         tol_ns = round(cfg.tolerance_ms * 1e6)
-        pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(tol_ns)
+        # the one pairing rule; with a thermal latency at the exposure instant, the scan turned to it
+        pairer = make_pairer(tol_ns, self.thermal_latency_s)
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
         stamps = _StampCheck()
@@ -307,6 +323,8 @@ def fuse(
     camera_info_topic: str | None = None,
     thermal_encoding: ThermalEncoding | None = None,
     progress: bool = False,
+    thermal_latency: float | str | None = None,
+    auto_latency_s: float = 10.0,
 ) -> FusionRun:
     """Fuse a recording frame by frame (module docstring); iterate the result for the FusionResults.
 
@@ -319,15 +337,37 @@ def fuse(
         scan_topic, thermal_topic: the topics (``sensor_msgs/LaserScan``, ``sensor_msgs/Image``).
         thermal_encoding: raw ``mono16`` -> °C (default Optris).
         progress: a progress bar over the thermal frames on stderr.
+        thermal_latency: the camera's delay, seconds (frames exposed that long before their stamps), or
+            ``"auto"`` (estimated on the first ``auto_latency_s`` seconds, :mod:`lasertherm.api.latency`):
+            each frame is paired with the scan nearest to its exposure instant and that scan is turned to
+            the instant (:mod:`lasertherm.fusion.exposure`); results are stamped with the exposure instant.
+            None: pairing by the stamps as they are.
     Raises:
         BagError / InputError: a missing topic, no camera, (while iterating) no frame paired with a scan.
+        LatencyUnobservableError: ``"auto"`` on a recording that cannot tell the delay.
     """
     rec = open_recording(recording)
     rec.require(thermal_topic, IMAGE_TYPES)
     rec.require(scan_topic, SCAN_TYPES)
     if camera is None:
         camera = _camera_from_bag(rec, thermal_topic, camera_info_topic)
-    return FusionRun(
+    sigma = None
+    if thermal_latency == "auto":
+        from lasertherm.api.latency import time_offset_bag
+
+        est = time_offset_bag(
+            rec.path,
+            camera,
+            T_camera_laser,
+            scan_topic=scan_topic,
+            thermal_topic=thermal_topic,
+            thermal_encoding=thermal_encoding,
+            max_seconds=auto_latency_s,
+        )
+        thermal_latency, sigma = est.thermal_latency_s, est.sigma_s
+    if isinstance(thermal_latency, str):
+        raise InputError(f"thermal latency must be seconds or 'auto', not {thermal_latency!r}")
+    run = FusionRun(
         rec,
         camera,
         T_camera_laser,
@@ -336,7 +376,10 @@ def fuse(
         thermal_topic,
         thermal_encoding,
         progress,
+        thermal_latency,
     )
+    run.summary.thermal_latency_s, run.summary.thermal_latency_sigma_s = thermal_latency, sigma
+    return run
 
 
 # ---- sinks -------------------------------------------------------------------------------------------
@@ -442,6 +485,7 @@ def fuse_to_files(
     mcap_path: str | os.PathLike[str] | None = None,
     progress: bool = False,
     sinks: Sequence[FusionSink] = (),
+    thermal_latency: float | str | None = None,
 ) -> FuseSummary:
     """``lasertherm fuse``: :func:`fuse` into a JSONL file and, if asked, overlay PNGs and an MCAP file.
 
@@ -459,6 +503,7 @@ def fuse_to_files(
         camera_info_topic=camera_info_topic,
         thermal_encoding=thermal_encoding,
         progress=progress,
+        thermal_latency=thermal_latency,
     )
     mcap = McapSink(mcap_path, T_camera_laser) if mcap_path else None
     overlays = OverlaySink(overlay_dir) if overlay_dir else None

@@ -35,6 +35,11 @@ def run(args: argparse.Namespace) -> int:
     T = load_extrinsics(args.extrinsics)
     config = FusionConfig(band_c=args.band, tolerance_ms=args.tolerance_ms, hottest_window_c=args.window)
     enc = ThermalEncoding.parse(args.thermal_encoding) if args.thermal_encoding else None
+    latency = None
+    if args.thermal_latency is not None:
+        from lasertherm.io.latency_yaml import parse_thermal_latency
+
+        latency = parse_thermal_latency(args.thermal_latency)
     summary = fuse_to_files(
         args.bag,
         camera,
@@ -47,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
         overlay_dir=args.overlay_dir,
         mcap_path=args.mcap,
         progress=sys.stderr.isatty(),
+        thermal_latency=latency,
     )
     print(summary.format())
     print(
@@ -80,6 +86,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         type=float,
         default=_DEFAULTS.tolerance_ms,
         help="max scan-frame stamp difference (%(default)g)",
+    )
+    p.add_argument(
+        "--thermal-latency",
+        metavar="SECONDS|auto|FILE",
+        help="the camera's delay (frames exposed that long before their stamps; auto: estimated on the "
+        "first 10 s; FILE: from 'time-offset -o'): pair at the exposure instant, scans turned to it",
     )
     p.add_argument(
         "--band",

@@ -23,6 +23,12 @@ def _add_options(p: argparse.ArgumentParser, defaults: Any) -> None:
         help="thermal camera YAML (sets ~camera_file; default: wait for ~camera_info_topic)",
     )
     p.add_argument("--name", default=defaults, help="node name (default lasertherm)")
+    p.add_argument(
+        "--thermal-latency",
+        default=defaults,
+        metavar="SECONDS|auto|FILE",
+        help="the camera's delay, as fuse --thermal-latency (sets ~thermal_latency)",
+    )
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -58,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     extrinsics = late_args.extrinsics or args.extrinsics
     camera = late_args.camera or args.camera
     name = late_args.name or args.name or "lasertherm"
+    latency = late_args.thermal_latency or args.thermal_latency
     unknown = [a for a in ros_args if a.startswith("-")]
     if unknown:
         from lasertherm.errors import InputError
@@ -73,5 +80,5 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from lasertherm.ros.node import run_node
 
-    overrides = {"extrinsics_file": extrinsics, "camera_file": camera}
+    overrides = {"extrinsics_file": extrinsics, "camera_file": camera, "thermal_latency": latency}
     return run_node(ros_args, node_name=name, overrides=overrides)

@@ -31,6 +31,8 @@
   <arg name="publish_overlay" default="true"/>
   <arg name="publish_tf" default="true"/>
   <arg name="tf_laser_is_parent" default="false" doc="true: publish laser_frame -> camera_frame (the laser already has a parent)"/>
+  <arg name="thermal_latency" default="" doc="camera delay: empty (stamps as they are), seconds, auto or a time-offset YAML (fuse --thermal-latency)"/>
+  <arg name="auto_latency_s" default="10.0" doc="seconds of the warm-up for thermal_latency auto"/>
 
   <node pkg="lasertherm_ros" type="lasertherm_ros1_node" name="lasertherm" output="screen" required="true">
     <param name="extrinsics_file" value="$(arg extrinsics)"/>
@@ -52,5 +54,7 @@
     <param name="band_low_c" value="$(arg band_low_c)"/>
     <param name="band_high_c" value="$(arg band_high_c)"/>
     <param name="hottest_window_c" value="$(arg hottest_window_c)"/>
+    <param name="thermal_latency" value="$(arg thermal_latency)"/>
+    <param name="auto_latency_s" value="$(arg auto_latency_s)"/>
   </node>
 </launch>

@@ -10,16 +10,20 @@ the side of ``t`` (scan-to-scan ICP, :func:`lasertherm.fusion.motion.match_scans
 given from odometry or an IMU.
 
 Feed every scan with :meth:`ExposureAligner.add_scan` (it keeps the last ``keep`` scans for the neighbour
-look-up), then call :meth:`ExposureAligner.at_exposure` for each paired frame. Pure: no IO, no ROS.
+look-up), then call :meth:`ExposureAligner.at_exposure` for each paired frame. :class:`ExposurePairer`
+does both around the one pairing rule (:class:`lasertherm.fusion.pairing.StreamPairer` with the frame
+delay); :func:`make_pairer` is what ``fuse`` and the ROS 1 node construct. Pure: no IO, no ROS.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from typing import Any
 
 from lasertherm.errors import InputError
 from lasertherm.fusion.motion import YawTrack, match_scans, scan_at, sweep_mid_ns
-from lasertherm.sensors import LaserScan
+from lasertherm.fusion.pairing import Event, Paired, StreamPairer, TimeJump
+from lasertherm.sensors import LaserScan, ThermalFrame
 
 
 def exposure_ns(frame_stamp_ns: int, thermal_latency_s: float) -> int:
@@ -102,3 +106,76 @@ class ExposureAligner:
         that instant."""
         t = self.exposure_ns(frame_stamp_ns)
         return scan_at(scan, self.local_track(scan, t), t)
+
+
+class ExposurePairer:
+    """The pairing rule of :mod:`lasertherm.fusion.pairing` for a late camera, with the scans turned.
+
+    A :class:`lasertherm.fusion.pairing.StreamPairer` with ``frame_delay_ns = τ`` (each frame paired with
+    the scan nearest to its exposure instant, within the tolerance) whose pairs come out with the scan
+    turned to the exposure instant by an :class:`ExposureAligner`. Same interface as the
+    :class:`StreamPairer` (``add_scan``, ``add_frame``, ``flush``, ``clock_jumped``, ``pending``, ``reset``),
+    so ``fuse`` and the ROS 1 node use it alike (:func:`make_pairer`).
+    """
+
+    def __init__(
+        self,
+        tolerance_ns: int,
+        thermal_latency_s: float,
+        *,
+        track: YawTrack | None = None,
+        **pairer_kw: Any,
+    ) -> None:
+        self.aligner = ExposureAligner(thermal_latency_s, track)
+        self.pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(
+            tolerance_ns, frame_delay_ns=round(thermal_latency_s * 1e9), **pairer_kw
+        )
+        self.tolerance_ns = self.pairer.tolerance_ns
+
+    @property
+    def pending(self) -> int:
+        return self.pairer.pending
+
+    @property
+    def time_jumps(self) -> int:
+        return self.pairer.time_jumps
+
+    def _turn(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
+        out: list[Event[LaserScan, ThermalFrame]] = []
+        for ev in events:
+            if isinstance(ev, TimeJump):
+                self.aligner.reset()
+                out.append(ev)
+            elif ev.scan is None:
+                out.append(ev)
+            else:
+                out.append(Paired(ev.frame, self.aligner.at_exposure(ev.scan, ev.frame.stamp_ns)))
+        return out
+
+    def add_scan(self, scan: LaserScan) -> list[Event[LaserScan, ThermalFrame]]:
+        self.aligner.add_scan(scan)
+        return self._turn(self.pairer.add_scan(scan))
+
+    def add_frame(self, frame: ThermalFrame) -> list[Event[LaserScan, ThermalFrame]]:
+        return self._turn(self.pairer.add_frame(frame))
+
+    def flush(self, older_than_ns: int | None = None) -> list[Event[LaserScan, ThermalFrame]]:
+        return self._turn(self.pairer.flush(older_than_ns))
+
+    def clock_jumped(self, from_ns: int, to_ns: int) -> list[Event[LaserScan, ThermalFrame]]:
+        return self._turn(self.pairer.clock_jumped(from_ns, to_ns))
+
+    def reset(self) -> None:
+        self.pairer.reset()
+        self.aligner.reset()
+
+
+def make_pairer(
+    tolerance_ns: int, thermal_latency_s: float | None = None, **pairer_kw: Any
+) -> StreamPairer[LaserScan, ThermalFrame] | ExposurePairer:
+    """The pairer of ``fuse`` and the ROS 1 node: the plain nearest-stamp :class:`StreamPairer` when no
+    latency is given (``None``), else an :class:`ExposurePairer` (also for 0: a sweeping scan is then
+    still turned to the frame's stamp beam by beam)."""
+    if thermal_latency_s is None:
+        return StreamPairer(tolerance_ns, **pairer_kw)
+    return ExposurePairer(tolerance_ns, thermal_latency_s, **pairer_kw)

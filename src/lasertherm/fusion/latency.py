@@ -384,3 +384,45 @@ def estimate_thermal_latency(
         match_failures=scorer.match_failures,
         notes=notes,
     )
+
+
+class LatencyWarmup:
+    """Collects the first ``window_s`` seconds of a live stream for the delay estimate (the ROS 1 node's
+    ``~thermal_latency: auto``): feed scans and frames; when :attr:`ready`, call :meth:`estimate`. A
+    recording that cannot tell raises :class:`LatencyUnobservableError`; :meth:`restart` then drops the
+    data so the next window is tried (the robot may start turning later)."""
+
+    def __init__(
+        self,
+        camera: CameraModel,
+        T_camera_laser: RigidTransform,
+        window_s: float = 10.0,
+        config: LatencyConfig | None = None,
+    ) -> None:
+        if not window_s > 0:
+            raise InputError(f"the latency warm-up must last a positive time, got {window_s} s")
+        self.camera, self.T_camera_laser = camera, T_camera_laser
+        self.window_ns = round(window_s * 1e9)
+        self.config = config or LatencyConfig()
+        self.scans: list[LaserScan] = []
+        self.frames: list[ThermalFrame] = []
+
+    def add_scan(self, scan: LaserScan) -> None:
+        self.scans.append(scan)
+
+    def add_frame(self, frame: ThermalFrame) -> None:
+        if len(self.frames) < 4 * self.config.max_frames:
+            self.frames.append(frame)
+
+    @property
+    def ready(self) -> bool:
+        return bool(self.scans) and self.scans[-1].stamp_ns - self.scans[0].stamp_ns >= self.window_ns
+
+    def estimate(self) -> LatencyEstimate:
+        return estimate_thermal_latency(
+            self.camera, self.T_camera_laser, self.scans, self.frames, config=self.config
+        )
+
+    def restart(self) -> None:
+        self.scans.clear()
+        self.frames.clear()

@@ -104,7 +104,7 @@ def match_points(
     ``max(3 · median, 5 cm)`` (and ``max_dist_m``) or at a depth edge of ``p_prev`` (no normal) are left
     out. Each step solves the linearised least squares of the distances along the neighbour's normal
     (point-to-line: the points of two scans are not the same points of a wall, so point-to-point ICP would
-    be biased). Stops when the update is below 1e-7 rad and 1e-6 m."""
+    be biased). Stops when the update is below 1e-6 rad and 1e-5 m."""
     if p_prev.shape[0] < 10 or p_cur.shape[0] < 10:
         return ScanMatch(float(yaw0), np.asarray(t0, dtype=np.float64), float("nan"), 0, False)
     tree = tree if tree is not None else cKDTree(p_prev)
@@ -132,12 +132,12 @@ def match_points(
         yaw += float(step[0])
         t = t + step[1:]
         rms = float(np.sqrt(np.mean(res**2)))
-        if abs(float(step[0])) < 1e-7 and float(np.linalg.norm(step[1:])) < 1e-6:
+        if abs(float(step[0])) < 1e-6 and float(np.linalg.norm(step[1:])) < 1e-5:
             break
     return ScanMatch(yaw, t, rms, n_in, n_in >= 30)
 
 
-def match_scans(prev: LaserScan, cur: LaserScan, yaw0: float = 0.0, *, max_points: int = 1200) -> ScanMatch:
+def match_scans(prev: LaserScan, cur: LaserScan, yaw0: float = 0.0, *, max_points: int = 600) -> ScanMatch:
     """``T_prev_cur`` of two scans by ICP (:func:`match_points`) on at most ``max_points`` beams each."""
     return match_points(_points(prev, 4 * max_points), _points(cur, max_points), yaw0)
 
@@ -224,7 +224,7 @@ class ScanMatcher:
     The guess of each match is the previous yaw change (constant turn rate). A match with too few inliers
     (an empty scan, a different scanner) restarts from the guess, noted in :attr:`failures`."""
 
-    def __init__(self, track: YawTrack | None = None, max_points: int = 1200) -> None:
+    def __init__(self, track: YawTrack | None = None, max_points: int = 600) -> None:
         self.track = track if track is not None else YawTrack()
         self.max_points = int(max_points)
         self.failures = 0
@@ -267,7 +267,7 @@ class ScanMatcher:
         return self._yaw
 
 
-def yaw_track_from_scans(scans: Sequence[LaserScan], max_points: int = 1200) -> tuple[YawTrack, int]:
+def yaw_track_from_scans(scans: Sequence[LaserScan], max_points: int = 600) -> tuple[YawTrack, int]:
     """The rig's yaw over a list of scans (time order) and the number of failed matches."""
     m = ScanMatcher(max_points=max_points)
     for s in sorted(scans, key=lambda s: s.stamp_ns):

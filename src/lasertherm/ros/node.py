@@ -51,7 +51,7 @@ from lasertherm import __version__
 from lasertherm.errors import InputError, LasertermError
 from lasertherm.fusion import FusionPipeline
 from lasertherm.fusion.config import FusionConfig
-from lasertherm.fusion.pairing import Paired, StreamPairer, TimeJump
+from lasertherm.fusion.pairing import Paired, TimeJump
 from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import header_stamp_ns, image_array, scan_from_msg
@@ -168,6 +168,10 @@ class NodeParams:
         camera_info_timeout: seconds to wait for the first CameraInfo.
         band_low_c, band_high_c: human surface-temperature band, °C (``fuse --band``).
         hottest_window_c: the paper's window below ``t_max`` for the hottest target, °C (``fuse --window``).
+        thermal_latency: the camera's delay (``fuse --thermal-latency``): empty (pair by the stamps),
+            seconds, ``auto`` (estimated on the first ``auto_latency_s`` seconds, nothing published before)
+            or a file written by ``time-offset -o``.
+        auto_latency_s: seconds of the warm-up for ``thermal_latency: auto``.
     """
 
     scan_topic: str = "/scan"
@@ -189,6 +193,8 @@ class NodeParams:
     band_low_c: float = _FUSION_DEFAULTS.band_c[0]
     band_high_c: float = _FUSION_DEFAULTS.band_c[1]
     hottest_window_c: float = _FUSION_DEFAULTS.hottest_window_c
+    thermal_latency: str = ""
+    auto_latency_s: float = 10.0
 
     def fusion_config(self) -> Any:
         """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
@@ -223,6 +229,14 @@ class NodeParams:
             raise InputError(f"~overlay_scale must be an integer from 1 to 8, got {params.overlay_scale}")
         if params.queue_size < 1:
             raise InputError(f"~queue_size must be at least 1, got {params.queue_size}")
+        if params.thermal_latency:
+            from lasertherm.io.latency_yaml import parse_thermal_latency
+
+            parse_thermal_latency(params.thermal_latency)  # refuses a bad value before anything runs
+        if not (params.auto_latency_s > 0 and math.isfinite(params.auto_latency_s)):
+            raise InputError(
+                f"~auto_latency_s must be a positive number of seconds, got {params.auto_latency_s}"
+            )
         if not params.extrinsics_file:
             raise InputError(
                 "no extrinsics: set ~extrinsics_file (or --extrinsics) to a YAML with T_camera_laser"
@@ -386,8 +400,18 @@ class FusionNode:
             self.pub_tf.publish(self.tf_message())
         cfg = config or params.fusion_config()
         self.pipeline = FusionPipeline(camera, T_camera_laser, cfg)
-        self.pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(
-            round(cfg.tolerance_ms * 1e6), max_pending=params.queue_size
+        # the one pairing rule of `fuse`; with ~thermal_latency at the exposure instant, scans turned to it
+        from lasertherm.fusion.exposure import make_pairer
+        from lasertherm.fusion.latency import LatencyWarmup
+        from lasertherm.io.latency_yaml import parse_thermal_latency
+
+        latency = parse_thermal_latency(params.thermal_latency) if params.thermal_latency else None
+        self.warmup = (
+            LatencyWarmup(camera, T_camera_laser, params.auto_latency_s) if latency == "auto" else None
+        )
+        self._tol_ns = round(cfg.tolerance_ms * 1e6)
+        self.pairer = make_pairer(
+            self._tol_ns, None if latency == "auto" else latency, max_pending=params.queue_size
         )
         self._last_scan_wall = time.monotonic()
         self._last_clock_ns: int | None = None
@@ -488,6 +512,9 @@ class FusionNode:
             return
         with self._lock:
             self._last_scan_wall = time.monotonic()
+            if self.warmup is not None:
+                self._warm_up(scan)
+                return
             self._handle(self.pairer.add_scan(scan))
 
     def on_image(self, msg: Any) -> None:
@@ -502,7 +529,36 @@ class FusionNode:
             self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a thermal frame: {err}")
             return
         with self._lock:
+            if self.warmup is not None:
+                self.warmup.add_frame(frame)
+                return
             self._handle(self.pairer.add_frame(frame))
+
+    def _warm_up(self, scan: LaserScan) -> None:
+        """``~thermal_latency: auto``: collect, then estimate the delay and start fusing with it (caller holds
+        the lock). A window that cannot tell is logged and the next one tried."""
+        from lasertherm.fusion.exposure import make_pairer
+
+        wu = self.warmup
+        assert wu is not None
+        wu.add_scan(scan)
+        if not wu.ready:
+            return
+        rospy = self.ros.rospy
+        try:
+            est = wu.estimate()
+        except LasertermError as err:
+            rospy.logwarn(f"lasertherm: {err}; trying the next {self.params.auto_latency_s:g} s")
+            wu.restart()
+            return
+        rospy.loginfo(
+            f"lasertherm: thermal latency {est.thermal_latency_s * 1e3:.1f} ms ± {est.sigma_s * 1e3:.1f} ms "
+            f"(estimated on {est.n_frames} frames); fusing at the exposure instants from now on"
+        )
+        self.pairer = make_pairer(self._tol_ns, est.thermal_latency_s, max_pending=self.params.queue_size)
+        for s in wu.scans[-50:]:  # the scans around the next frames' exposures
+            self.pairer.add_scan(s)
+        self.warmup = None
 
     def tick(self) -> None:
         """Called periodically (:meth:`start_watch`): pair frames that waited ``~pair_timeout`` s without a
