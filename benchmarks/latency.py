@@ -15,8 +15,10 @@ Per session:
   ``turned`` — that scan turned to the exposure instant (``ExposureAligner``, ``fuse --thermal-latency``).
   Truth at the instant the result describes (the scan's mid-sweep for ``ignored``, the exposure for the
   others): ``found`` = persons in the thermal view with a detection within 0.3 m of their nearest point, over
-  all (frame, person in view); ``bias`` = mean (reported nearest range - true nearest range) where the nearest
-  person was found; ``false`` = detections farther than 0.5 m from every person.
+  all (frame, person in view), a detection needing a laser range; ``bias`` = mean (reported nearest range -
+  true nearest range) where the nearest person was found; ``false`` = detections farther than 0.5 m from
+  every person (persons from the image alone, without a range: bearing farther from every person's nearest
+  point than its half-width, 0.25 m, plus 1°).
 
 Run: ``nice .venv/bin/python benchmarks/latency.py [--seeds 2] [--quick]``.
 """
@@ -88,7 +90,8 @@ def score(results: list[tuple[FusionResult, dict[str, Any]]]) -> dict[str, float
     bias = []
     for res, truth in results:
         tps = [_xy(r, b) for r, b in truth["persons"]]
-        dets = [_xy(p.range_m, p.bearing_deg) for p in res.persons]
+        ranged = [p for p in res.persons if p.range_m is not None]
+        dets = [_xy(p.range_m, p.bearing_deg) for p in ranged if p.range_m is not None]
         for tp in tps:
             n_truth += 1
             n_found += any(np.linalg.norm(d - tp) < 0.3 for d in dets)
@@ -96,10 +99,19 @@ def score(results: list[tuple[FusionResult, dict[str, Any]]]) -> dict[str, float
             # a detection of a person partly out of view is not false: compare with every person (all_persons)
             if all(np.linalg.norm(d - _xy(r, b)) > 0.5 for r, b in truth["all_persons"]):
                 n_false += 1
-        if tps and res.persons:
+        for p in res.persons:  # from the image alone (no range): false if its bearing is near no person
+            if p.range_m is None and all(
+                abs(p.bearing_deg - b) > np.degrees(np.arctan2(0.25, r)) + 1.0
+                for r, b in truth["all_persons"]
+            ):
+                n_false += 1
+        if tps and ranged:
             k = int(np.argmin([r for r, _ in truth["persons"]]))
-            near = min(res.persons, key=lambda p: p.range_m)
-            if np.linalg.norm(_xy(near.range_m, near.bearing_deg) - tps[k]) < 0.3:
+            near = min(ranged, key=lambda p: float(p.range_m or np.inf))
+            if (
+                near.range_m is not None
+                and np.linalg.norm(_xy(near.range_m, near.bearing_deg) - tps[k]) < 0.3
+            ):
                 bias.append(near.range_m - truth["persons"][k][0])
     return {
         "found": n_found / max(n_truth, 1),

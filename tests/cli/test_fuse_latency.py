@@ -14,7 +14,7 @@ from turning_sessions import turning_session
 
 from lasertherm.cli.main import main
 from lasertherm.io.files import dump_yaml, write_text_atomic
-from lasertherm.sim import write_session
+from lasertherm.io.sessions import write_session
 
 
 @pytest.fixture(scope="module")
@@ -50,11 +50,19 @@ def _found(lines: list[dict], at: str) -> tuple[int, int, int]:
         def xy(r: float, b: float) -> np.ndarray:
             return r * np.array([np.cos(np.radians(b)), np.sin(np.radians(b))])
 
-        dets = [xy(p["range_m"], p["bearing_deg"]) for p in line["persons"]]
+        # found: a laser range within 0.3 m of the person; false: a detection near no person (one without a
+        # range, from the image alone, e.g. a body cut by the image border: its bearing farther from every
+        # person's nearest point than the person's half-width (0.25 m) plus 1 deg)
+        dets = [xy(p["range_m"], p["bearing_deg"]) for p in line["persons"] if p["range_m"] is not None]
+        bearings = [p["bearing_deg"] for p in line["persons"] if p["range_m"] is None]
         for r, b in f["persons"]:
             total += 1
             found += any(np.linalg.norm(d - xy(r, b)) < 0.3 for d in dets)
         false += sum(all(np.linalg.norm(d - xy(r, b)) > 0.5 for r, b in f["all_persons"]) for d in dets)
+        false += sum(
+            all(abs(bd - b) > np.degrees(np.arctan2(0.25, r)) + 1.0 for r, b in f["all_persons"])
+            for bd in bearings
+        )
     return found, total, false
 
 
