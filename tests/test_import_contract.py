@@ -49,8 +49,6 @@ ALLOWED: dict[tuple[str, str], str] = {
     ("lasertherm.sim", "lasertherm.io.sessions"): "deprecated alias of a name that moved to io",
     # the package's lazy front door: lasertherm.<name> imports the defining module on first use
     ("lasertherm", "*"): "lazy re-exports (PEP 562)",
-    # TEMPORARY (issue 15 step 2 removes it): the demo still runs the commands in-process
-    ("lasertherm.demo", "lasertherm.cli.main"): "the demo harness runs the CLI until it moves to the library",
 }
 
 
@@ -134,7 +132,8 @@ def violations(modules: dict[str, Path]) -> list[str]:
 
 def module_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
     """Module-level imports between lasertherm modules (importing a package's submodule counts as
-    importing the package too, since its ``__init__`` runs first)."""
+    importing the package too, since its ``__init__`` runs first; a module's own ancestor packages are
+    being imported already and do not count)."""
     known = set(modules)
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for mod, path in modules.items():
@@ -146,7 +145,7 @@ def module_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
                 continue
             if target not in known:
                 target = target.rsplit(".", 1)[0]
-            if target in known and target != mod:
+            if target in known and target != mod and not mod.startswith(target + "."):  # not an ancestor
                 graph[mod].add(target)
                 parent = target.rsplit(".", 1)[0]
                 if parent in known and parent != mod and not mod.startswith(parent + "."):

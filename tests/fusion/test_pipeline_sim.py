@@ -14,9 +14,8 @@ import pytest
 
 from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
-
-sim = pytest.importorskip("lasertherm.sim.sessions")
-from lasertherm.sim import Session, default_rig  # noqa: E402
+from lasertherm.sim import Session, default_rig
+from lasertherm.sim import sessions as sim
 
 DISTANCES = [(0.6, 0.0), (1.0, 12.0), (2.0, -15.0), (3.5, 18.0), (5.0, -8.0), (7.0, 6.0), (10.0, -4.0)]
 

@@ -70,7 +70,8 @@ def test_sections_toc_scorecard_and_figures() -> None:
     sec.figure(png, "scan with the fitted V", fig_id="fig-v")
     sec.key_values({"seed": 0, "version": "0.1.0"})
     sec.pre("fx 409.1\nfy 409.3", summary="printed output")
-    rep.section("Fusion").unavailable("module lasertherm.fusion missing")
+    fusion = rep.section("Fusion").notice("Skipped: needs the fused detections", "missing")
+    fusion.available = False
     page = rep.render()
     doc = parse(page)
     assert page.startswith("<!DOCTYPE html>")
@@ -85,7 +86,7 @@ def test_sections_toc_scorecard_and_figures() -> None:
     assert "1.23" in text
     assert "1.2346" not in text
     assert "0.042°" in text
-    assert "Not available in this build: module lasertherm.fusion missing" in text
+    assert "Skipped: needs the fused detections" in text
     assert "toc-na" in page
     assert "score-good" in page
     assert "score-na" in page

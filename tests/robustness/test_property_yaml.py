@@ -206,7 +206,9 @@ def test_target_yaml_integers(tmp_path: Path) -> None:
 
 
 def _extrinsics_module() -> Any:
-    return pytest.importorskip("lasertherm.io.extrinsics_yaml", reason="extrinsics YAML module not built yet")
+    import lasertherm.io.extrinsics_yaml
+
+    return lasertherm.io.extrinsics_yaml
 
 
 def _extrinsics_dict() -> dict[str, Any]:

@@ -39,7 +39,7 @@ from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import IMAGE_TYPES, SCAN_TYPES
 from lasertherm.io.camera_yaml import save_camera_yaml
-from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics
+from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics, static_transform_publisher_line
 from lasertherm.io.files import write_text_atomic
 from lasertherm.io.recording import Recording, open_recording
 from lasertherm.io.tf_export import (
@@ -357,6 +357,35 @@ class ExtrinsicsCalibration:
     @property
     def method(self) -> str:
         return self.result.method
+
+    def summary(self) -> str:
+        """The short human report ``calibrate-extrinsics`` prints: the transform, σ, residuals, rejected
+        poses and ready ``static_transform_publisher`` commands."""
+        result = self.result
+        T, s, r = result.T_camera_laser, result.sigma, result.residuals
+        lines = [f"T_camera_laser ({result.method}, {len(result.poses_used)} poses used):"]
+        lines += ["  [" + ", ".join(f"{v: .6f}" for v in row) + "]" for row in T.matrix]
+        lines.append(
+            f"sigma: rotation {s[0]:.3f} {s[1]:.3f} {s[2]:.3f} deg, "
+            f"translation {s[3]:.1f} {s[4]:.1f} {s[5]:.1f} mm"
+        )
+        if "pnp_rmse_px" in r:
+            lines.append(
+                f"residuals: PnP reprojection RMS {r['pnp_rmse_px']:.3f} px, median {r['pnp_median_px']:.3f} "
+                f"px, max {r['pnp_max_px']:.3f} px ({int(r['pairs_inliers'])} of {int(r['pairs'])} pairs "
+                "inliers)"
+            )
+        elif r:
+            lines.append(
+                f"residuals: laser-plane {r.get('laser_plane_rms_mm', float('nan')):.2f} mm, "
+                f"edge ends {r.get('laser_end_rms_mm', float('nan')):.2f} mm, "
+                f"image edges {r.get('image_edge_rms_px', float('nan')):.3f} px"
+            )
+        lines += [f"rejected {pose}: {reason}" for pose, reason in result.poses_rejected]
+        for ros in (1, 2):
+            line = static_transform_publisher_line(T, self.camera_frame, self.laser_frame, ros)
+            lines.append(f"ROS {ros}: {line}")
+        return "\n".join(lines)
 
     def to_dict(self, command_line: str | None = None) -> dict[str, Any]:
         """The extrinsics YAML mapping (:func:`lasertherm.io.extrinsics_yaml.extrinsics_to_dict`)."""

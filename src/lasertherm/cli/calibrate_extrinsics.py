@@ -18,7 +18,7 @@ from typing import Any
 
 from lasertherm.api.calibrations import EXTRINSICS_METHODS, ExtrinsicsCalibration, calibrate_extrinsics
 from lasertherm.io.camera_yaml import load_camera_yaml
-from lasertherm.io.extrinsics_yaml import load_extrinsics, static_transform_publisher_line
+from lasertherm.io.extrinsics_yaml import load_extrinsics
 from lasertherm.io.target_yaml import load_target
 from lasertherm.io.tf_export import validate_frame_id
 from lasertherm.sensors import ThermalEncoding
@@ -126,30 +126,5 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def _print_summary(cal: ExtrinsicsCalibration, args: argparse.Namespace) -> None:
-    result = cal.result
-    T = result.T_camera_laser
-    s = result.sigma
-    print(f"T_camera_laser ({result.method}, {len(result.poses_used)} poses used):")
-    for row in T.matrix:
-        print("  [" + ", ".join(f"{v: .6f}" for v in row) + "]")
-    print(
-        f"sigma: rotation {s[0]:.3f} {s[1]:.3f} {s[2]:.3f} deg, "
-        f"translation {s[3]:.1f} {s[4]:.1f} {s[5]:.1f} mm"
-    )
-    r = result.residuals
-    if "pnp_rmse_px" in r:
-        print(
-            f"residuals: PnP reprojection RMS {r['pnp_rmse_px']:.3f} px, median {r['pnp_median_px']:.3f} px, "
-            f"max {r['pnp_max_px']:.3f} px ({int(r['pairs_inliers'])} of {int(r['pairs'])} pairs inliers)"
-        )
-    elif r:
-        print(
-            f"residuals: laser-plane {r.get('laser_plane_rms_mm', float('nan')):.2f} mm, "
-            f"edge ends {r.get('laser_end_rms_mm', float('nan')):.2f} mm, "
-            f"image edges {r.get('image_edge_rms_px', float('nan')):.3f} px"
-        )
-    for pose, reason in result.poses_rejected:
-        print(f"rejected {pose}: {reason}")
-    print("ROS 1: " + static_transform_publisher_line(T, args.camera_frame, args.laser_frame, 1))
-    print("ROS 2: " + static_transform_publisher_line(T, args.camera_frame, args.laser_frame, 2))
+    print(cal.summary())
     print(f"wrote {args.output}")

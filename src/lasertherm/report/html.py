@@ -3,8 +3,9 @@
 A :class:`Report` holds a title, a summary *scorecard* (a row of headline numbers, each with a status
 colour), and an ordered list of :class:`Section` objects. A section holds blocks: paragraphs, key/value
 lists, tables, figures (PNG or JPEG bytes embedded as ``data:`` URIs), preformatted text (a command's
-printed output) and notices ("not available in this build"). :meth:`Report.render` returns one HTML string
-with the stylesheet inlined and a table of contents; :meth:`Report.write` writes it atomically.
+printed output) and notices; a section without its result is shown greyed (``available = False``).
+:meth:`Report.render` returns one HTML string with the stylesheet inlined and a table of contents;
+:meth:`Report.write` writes it atomically.
 
 Every piece of text that goes into the page is HTML-escaped here; callers pass plain strings, never markup.
 Only the standard library is used (figures arrive as PNG bytes; see :mod:`lasertherm.report.figures`).
@@ -204,7 +205,7 @@ class Preformatted:
 
 @dataclass(frozen=True)
 class Notice:
-    """A highlighted box: ``info``, ``warn``, or ``missing`` (a stage not available in this build)."""
+    """A highlighted box: ``info``, ``warn``, or ``missing`` (a result that was not produced)."""
 
     text: str
     kind: NoticeKind = "info"
@@ -272,12 +273,6 @@ class Section:
 
     def notice(self, text: str, kind: NoticeKind = "info") -> Section:
         self.blocks.append(Notice(text, kind))
-        return self
-
-    def unavailable(self, reason: str) -> Section:
-        """Mark the section as not available in this build (shown greyed, with ``reason``)."""
-        self.available = False
-        self.blocks.append(Notice(f"Not available in this build: {reason}", "missing"))
         return self
 
     def html(self) -> str:

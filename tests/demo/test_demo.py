@@ -1,10 +1,10 @@
 """The demo end to end on a SMALL simulated session (quick mode; data simulated by lasertherm.sim).
 
 One run of :func:`lasertherm.demo.run_demo` (module fixture) renders the report; the tests check that every
-section and figure is there, that the figures are the files the commands wrote, and that the numbers in the
-page are the ones the commands printed or wrote (parsed here from the captured stdout and the output files,
-independently of the demo's own bookkeeping). A stage whose module is not in the build must be shown as
-"not available in this build", never faked.
+section and figure is there, that the figures are the files the stages wrote, and that the numbers in the
+page are the ones in the stages' result objects and output files (read here from the files and the results,
+independently of the demo's own bookkeeping). A stage that failed or was skipped must be shown as such,
+never faked; each stage's command line is one the CLI accepts.
 """
 
 from __future__ import annotations
@@ -96,12 +96,6 @@ def same_picture(shown: bytes, path: Path) -> bool:
     return a.shape == b.shape and float(np.mean(np.abs(a - b))) < 3.0
 
 
-def printed(demo: DemoResult, key: str, pattern: str) -> list[str]:
-    m = re.search(pattern, demo.stage(key).stdout)
-    assert m, f"{pattern!r} not in what {key} printed:\n{demo.stage(key).stdout}"
-    return list(m.groups())
-
-
 def test_no_stage_failed_and_report_written(demo: DemoResult, page: str) -> None:
     bad = {s.key: (s.message, s.stderr[-2000:]) for s in demo.stages if s.status == "failed"}
     assert not bad, bad
@@ -113,19 +107,14 @@ def test_no_stage_failed_and_report_written(demo: DemoResult, page: str) -> None
     assert not re.search(r"""(src|href)=["'](https?:|//|file:)""", page)
 
 
-def test_every_section_present_and_missing_stages_marked(demo: DemoResult, page: str) -> None:
+def test_every_section_present(demo: DemoResult, page: str) -> None:
     for sid in SECTION_IDS.values():
         section(page, sid)
         assert f'href="#{sid}"' in page  # table of contents
     for key, sid in STAGE_SECTION.items():
-        st = demo.stage(key)
-        sec = text_of(section(page, sid))
-        if st.status == "missing":
-            assert key in demo.missing
-            assert "Not available in this build" in sec
-        elif st.status == "ok":
-            assert "Not available in this build" not in sec
-            assert "unavailable" not in section(page, sid).split(">", 1)[0]
+        assert demo.stage(key).status == "ok"
+        assert "unavailable" not in section(page, sid).split(">", 1)[0]
+        assert "Skipped:" not in text_of(section(page, sid))
     # the pipeline table lists every stage with its status
     pipe = text_of(section(page, "pipeline"))
     for s in demo.stages:
@@ -141,25 +130,23 @@ def test_every_section_present_and_missing_stages_marked(demo: DemoResult, page:
 @pytest.mark.parametrize(("key", "sim_key", "truth_file"), [
     ("intrinsics", "sim_intrinsics", "thermal_yaml"), ("intrinsics_noir", "sim_intrinsics_noir", "noir_yaml"),
 ])  # fmt: skip
-def test_intrinsics_numbers_are_the_printed_ones(
+def test_intrinsics_numbers_are_the_written_ones(
     demo: DemoResult, page: str, key: str, sim_key: str, truth_file: str
 ) -> None:
     st = demo.stage(key)
     # every module is in this build: a stage that did not run is a failure, not a skip
     assert st.status == "ok", f"intrinsics stage {st.status}: {st.message}"
+    cal = st.result  # the library's IntrinsicsCalibration
     sec = text_of(section(page, "intrinsics"))
-    (rms,) = printed(demo, key, r"RMS reprojection error: ([0-9.]+) px")
-    assert f"{rms} px" in sec
-    fx, fy, cx, cy = printed(
-        demo,
-        key,
-        r"fx = ([0-9.]+) ± [0-9.]+\s+fy = ([0-9.]+) ± [0-9.]+\s+cx = ([0-9.]+) .*cy = ([0-9.]+)",
-    )
+    summary = json.loads((st.outputs["report_dir"] / "intrinsics.json").read_text())
+    assert summary["rms_px"] == pytest.approx(cal.rms_px)
+    assert f"{cal.rms_px:.3f} px" in sec
     est = yaml.safe_load(st.outputs["camera_yaml"].read_text())
     K = np.reshape(est["camera_matrix"]["data"], (3, 3))
-    for value, shown in ((K[0, 0], fx), (K[1, 1], fy), (K[0, 2], cx), (K[1, 2], cy)):
-        assert f"{value:.2f}" == shown  # the YAML holds what the command printed
+    assert pytest.approx(cal.camera.K, rel=1e-9) == K  # the YAML holds the result
+    for value in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]):
         assert f"{value:.4f}" in sec  # and the report shows the YAML's value
+    assert sum(v["status"] == "used" for v in summary["views"]) == cal.views_used
     # scorecard: error against the truth, from the written camera YAML and the simulator's camera YAML
     true = yaml.safe_load(demo.stage(sim_key).outputs[truth_file].read_text())
     Kt = np.reshape(true["camera_matrix"]["data"], (3, 3))
@@ -220,10 +207,12 @@ def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> Non
     assert st.status == "ok", f"fuse stage {st.status}: {st.message}"
     sec_html = section(page, "fusion")
     sec = text_of(sec_html)
-    (blind,) = printed(demo, "fuse", r"blind zone: nearer than ([0-9.]+) m")
-    assert f"{blind} m" in sec
+    summary = st.result  # the library's FuseSummary
+    assert f"{summary.blind_zone_m:.2f} m" in sec
     # detection rate recomputed here from detections.jsonl and the simulator's truth CSV
     rows = [json.loads(line) for line in st.outputs["detections"].read_text().splitlines() if line.strip()]
+    assert len(rows) == summary.frames_fused > 0
+    assert sum(bool(r["persons"]) for r in rows) == summary.frames_with_person
     truth = {
         round(float(r["stamp"]), 3): r for r in _truth_rows(demo.stage("sim_fusion").outputs["truth_csv"])
     }
@@ -244,21 +233,24 @@ def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> Non
     assert embedded(page, "fusion-timeline").startswith(b"\x89PNG")
 
 
-def test_agreement_numbers_are_the_printed_ones(demo: DemoResult, page: str) -> None:
+def test_agreement_numbers_are_the_written_ones(demo: DemoResult, page: str) -> None:
     st = demo.stage("agreement")
     # every module is in this build: a stage that did not run is a failure, not a skip
     assert st.status == "ok", f"agreement stage {st.status}: {st.message}"
-    (bias,) = printed(demo, "agreement", r"bias\s+([-+][0-9.]+)")
-    (lo,) = printed(demo, "agreement", r"LoA low\s+([-+][0-9.]+)")
-    (hi,) = printed(demo, "agreement", r"LoA high\s+([-+][0-9.]+)")
+    summary = json.loads(st.outputs["json"].read_text())
+    assert summary == json.loads(json.dumps(st.result.to_dict()))  # the file holds the result
+    # the measurements the agreement is of: the fusion stage's CSV, recomputed here
+    with st.outputs["json"].parent.parent.joinpath("fusion", "measurements.csv").open() as fh:
+        pairs = [r for r in csv.DictReader(fh) if r["truth_range_m"] and r["range_m"]]
+    d = [float(r["range_m"]) - float(r["truth_range_m"]) for r in pairs]
+    assert summary["n"] == len(d)
+    assert summary["bias"] == pytest.approx(float(np.mean(d)), abs=1e-12)
     tile = tiles(page)["agreement"]
     sec = text_of(section(page, "agreement"))
-    for v in (bias, lo, hi):
-        assert f"{v} cm" in tile
-        assert f"{v} cm" in sec
-    assert fmt_cm(float(bias)) == f"{bias} cm"
+    for v in (summary["bias"], summary["loa_low"], summary["loa_high"]):
+        assert fmt_cm(100 * v) in tile
+        assert fmt_cm(100 * v) in sec
     assert same_picture(embedded(page, "bland-altman"), st.outputs["plot"])
-    summary = json.loads(st.outputs["json"].read_text())
     assert f"pairs {summary['n']}" in sec
 
 
@@ -266,30 +258,27 @@ def test_headline_printed_by_the_command(demo: DemoResult) -> None:
     from lasertherm.demo import headline
 
     lines = headline(demo)
-    for key in ("intrinsics", "extrinsics_target", "extrinsics_noir", "agreement"):
-        if demo.stage(key).status == "ok":
-            assert lines, key
-    if demo.stage("agreement").status == "ok":
-        (bias,) = printed(demo, "agreement", r"bias\s+([-+][0-9.]+)")
-        assert any(f"bias {bias} cm" in ln for ln in lines)
+    assert len(lines) == 5  # intrinsics, two extrinsic methods, fusion, agreement
+    bias = json.loads(demo.stage("agreement").outputs["json"].read_text())["bias"]
+    assert any(f"bias {fmt_cm(100 * bias)}" in ln for ln in lines)
+    rot = demo.numbers["target_rotation_err_deg"]
+    assert any(f"rotation error {rot:.3f}°" in ln for ln in lines)
 
 
-def test_command_availability_and_capture(tmp_path: Path) -> None:
-    from lasertherm.demo import command_available, run_command
+def test_each_stage_names_a_command_the_cli_accepts(demo: DemoResult) -> None:
+    """The pipeline's "ready to re-run" commands parse with the CLI's own parser, with the stage's files."""
+    from lasertherm.cli.main import build_parser
 
-    assert command_available("agreement")
-    assert not command_available("no-such-command")
-    assert command_available("calibrate-intrinsics", "--pattern", "circles")
-    assert not command_available("calibrate-intrinsics", "--pattern", "hexagons")
-    rc, out, err = run_command(
-        ["agreement", str(tmp_path / "absent.csv"), "--reference", "a", "--measured", "b"]
-    )
-    assert rc == 2
-    assert out == ""
-    assert "does not exist" in err
-    rc, _, err = run_command(["agreement"])  # argparse usage error: captured, not raised
-    assert rc == 2
-    assert "usage" in err
+    parser = build_parser()
+    commands = [s for s in demo.stages if s.command]
+    assert {s.key for s in commands} >= set(STAGE_SECTION)
+    for s in commands:
+        assert s.command[0] == "lasertherm"
+        args = parser.parse_args(s.command[1:])
+        assert args.command == s.command[1]
+        for name, path in s.outputs.items():
+            if not name.startswith("truth") and path.suffix in (".yaml", ".jsonl", ".json", ".png"):
+                assert str(path) in s.command, (s.key, path)
 
 
 def test_every_stage_ran_in_this_build(demo: DemoResult) -> None:
@@ -300,9 +289,7 @@ def test_every_stage_ran_in_this_build(demo: DemoResult) -> None:
 def test_missing_and_failed_stages_are_shown_not_faked(tmp_path: Path) -> None:
     from lasertherm.demo import DemoSettings, StageRecord, build_report, environment
 
-    records = [
-        StageRecord(k, title, status="missing", message=f"{k} is not in this build") for k, title in STAGES
-    ]
+    records = [StageRecord(k, title, status="skipped", message=f"{k} had no input") for k, title in STAGES]
     (intr,) = (r for r in records if r.key == "intrinsics")
     intr.status, intr.message, intr.stderr = "failed", "boom", "Traceback: boom"
     rep = build_report(
@@ -321,11 +308,11 @@ def test_missing_and_failed_stages_are_shown_not_faked(tmp_path: Path) -> None:
             assert "Failed: boom" in sec
             assert "Traceback: boom" in sec
         else:
-            assert f"Not available in this build: {key} is not in this build" in sec
+            assert f"Skipped: {key} had no input" in sec
     t = tiles(page)
     assert "n/a" in t["intrinsics"]
     assert "failed" in t["intrinsics"]
-    assert "not available in this build" in t["agreement"]
+    assert "skipped" in t["agreement"]
     assert "score-bad" in page  # the failed stage's tile is red
     assert "No extrinsic calibration was produced" in text_of(section(page, "calibration-error"))
 
@@ -384,14 +371,14 @@ def test_out_dir_must_be_new_empty_or_a_demo_folder(
 
 
 def test_second_run_in_the_same_folder_replaces_the_first(demo: DemoResult, tmp_path: Path) -> None:
-    from lasertherm.demo import MARKER, _Context, check_inputs
+    from lasertherm.demo import MARKER, Context, check_inputs
     from lasertherm.errors import InputError
 
     # the module's run marked its folder, so a new run may go there
     assert (demo.out_dir / MARKER).is_file()
     assert check_inputs(demo.out_dir) == demo.out_dir
     # a stage's folder is emptied before the stage writes into it (no stale overlays or figures)
-    ctx = _Context(tmp_path, seed=0, quick=True, progress=False)
+    ctx = Context(tmp_path, seed=0, quick=True, progress=False)
     stale = tmp_path / "fusion" / "overlays" / "overlay_000999.png"
     stale.parent.mkdir(parents=True)
     stale.write_bytes(b"old")
