@@ -23,8 +23,9 @@ Sets:
 - REAL ``opencv-left``: OpenCV's chessboard sample left01..14 (tests/data, else ../shared/data or
   $LASERTHERM_SHARED/data); REAL ``opencv-right``: the right camera of the same stereo sample
   (benchmarks/data/opencv-chessboard-right, Apache 2.0, see its README).
-- SIMULATED ``thermal-render``: ray-cast heated 9×6 circle grid (lasertherm.sim) with blur 1.5 px, NETD
-  0.15 K, 5 K contrast, frames stored as 8 bit (as camera exports are).
+- SIMULATED ``thermal-render-A/B``: ray-cast heated 9×6 circle grid (lasertherm.sim, 382×288) with blur
+  2 px, NETD 0.25–0.3 K, 6–8 K contrast, a per-frame temperature gradient of 1–2 K across the image, row and
+  column fixed-pattern noise, 8-bit frames: 0.1–0.13 px detection noise against the truth.
 - SIMULATED ``points-*``: circle centres of a 640×512 thermal camera (f 770 px, strong barrel distortion) at
   30 poses reaching the image corners, with the perspective bias of real circle centres (the centroid of the
   projected circle, not the projected centre), per-view smooth error fields (uneven heating), Gaussian or
@@ -47,7 +48,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lasertherm.calibration.intrinsics import IntrinsicsConfig, View, calibrate_views
+from lasertherm.calibration.intrinsics import IntrinsicsConfig, View, calibrate_views, calibrate_views_refined
 from lasertherm.calibration.patterns import DetectorConfig, PatternSpec, detect_grid, normalize_frame
 from lasertherm.io.images import iter_images
 
@@ -80,6 +81,8 @@ class XSet:
     uv_cv: list[Array]  # OpenCV's detections, same views
     truth_uv: list[Array] | None = None  # true projections of the points (simulated)
     note: str = ""
+    frames: list[Array] | None = None  # 8-bit frame of each view (for the control-point refinement)
+    polarity: list[str] | None = None
 
 
 # ---- detectors ------------------------------------------------------------------------------------
@@ -103,36 +106,68 @@ def opencv_detect(img8: Array, pattern: PatternSpec) -> Array | None:
     return None
 
 
+@dataclass
+class Detections:
+    """Every view lasertherm's detector found; ``cv[i]`` is OpenCV's detection of it (or None)."""
+
+    lt: list[Array]
+    cv: list[Array | None]
+    truth: list[Array]
+    frames: list[Array]
+    polarity: list[str]
+    n: int
+
+    def sets(
+        self, name: str, kind: str, size: tuple[int, int], pattern: PatternSpec, note: str
+    ) -> tuple[XSet, XSet]:
+        """(views both detectors found, every view lasertherm found)."""
+        both = [i for i, c in enumerate(self.cv) if c is not None]
+        tr = self.truth or None
+        pick = lambda xs, idx: [xs[i] for i in idx]  # noqa: E731
+        a = XSet(
+            name, kind, size, pattern, pick(self.lt, both),
+            [c for c in self.cv if c is not None],
+            pick(tr, both) if tr else None, f"{len(both)}/{self.n} {note}", pick(self.frames, both),
+            pick(self.polarity, both),
+        )  # fmt: skip
+        allv = list(range(len(self.lt)))
+        b = XSet(
+            name, kind, size, pattern, self.lt, [u.copy() for u in self.lt], tr,
+            f"{len(allv)}/{self.n} {note}", self.frames, self.polarity,
+        )  # fmt: skip
+        return a, b
+
+
 def detect_both(
     frames: Sequence[tuple[str, Array]], pattern: PatternSpec, truths: Sequence[Array] | None = None
-) -> tuple[list[Array], list[Array], list[Array], int]:
-    lt, cv, tr = [], [], []
+) -> Detections:
+    out = Detections([], [], [], [], [], len(frames))
     for k, (_, px) in enumerate(frames):
         img8 = normalize_frame(px)
         d = detect_grid(px, pattern, DetectorConfig())
-        c = opencv_detect(img8, pattern)
-        if d is None or c is None:
+        if d is None:
             continue
-        if np.median(np.linalg.norm(d.uv - c, axis=1)) > 2.0:  # reversed order: align with OpenCV's
-            if np.median(np.linalg.norm(d.uv[::-1] - c, axis=1)) > 2.0:
-                continue
-            c = c[::-1].copy()
-        lt.append(d.uv)
-        cv.append(c)
+        c = opencv_detect(img8, pattern)
+        if c is not None and np.median(np.linalg.norm(d.uv - c, axis=1)) > 2.0:  # align with OpenCV's order
+            c = c[::-1].copy() if np.median(np.linalg.norm(d.uv[::-1] - c, axis=1)) <= 2.0 else None
+        out.lt.append(d.uv)
+        out.cv.append(c)
+        out.frames.append(img8)
+        out.polarity.append(d.polarity)
         if truths is not None:  # a symmetric grid may be found in either order: align the truth
             t = truths[k]
             if np.median(np.linalg.norm(t - d.uv, axis=1)) > np.median(
                 np.linalg.norm(t[::-1] - d.uv, axis=1)
             ):
                 t = t[::-1].copy()
-            tr.append(t)
-    return lt, cv, tr, len(frames)
+            out.truth.append(t)
+    return out
 
 
 # ---- sets -----------------------------------------------------------------------------------------
 
 
-def real_sets() -> list[XSet]:
+def real_sets() -> list[tuple[XSet, XSet]]:
     out = []
     pattern = PatternSpec("chessboard", 6, 9, 0.025)
     for name, folder in (
@@ -144,36 +179,55 @@ def real_sets() -> list[XSet]:
             print(f"(skipped real set {name}: {folder} not found)")
             continue
         frames = [(n, im.gray()) for n, im in iter_images(path)]
-        lt, cv, _, n = detect_both(frames, pattern)
         size = (frames[0][1].shape[1], frames[0][1].shape[0])
-        out.append(XSet(name, "real", size, pattern, lt, cv, None, f"{len(lt)}/{n} images"))
+        out.append(detect_both(frames, pattern).sets(name, "real", size, pattern, "images"))
     return out
 
 
-def render_set(seed: int, n_views: int) -> XSet:
+RENDER_CONFIGS = {
+    # name: (blur px, NETD K, circle contrast K, background gradient K, fixed-pattern noise K)
+    "A": (2.0, 0.25, 8.0, 1.0, 0.1),
+    "B": (2.0, 0.3, 6.0, 2.0, 0.15),
+}
+
+
+def render_set(seed: int, n_views: int, config: str) -> tuple[XSet, XSet]:
+    """Ray-cast thermal frames (lasertherm.sim, 382x288) made as hard as real ones: optical blur, NETD,
+    a per-frame linear temperature gradient across the image (uneven heating, drifting ambient), row and
+    column fixed-pattern noise (the same in every frame) and 8-bit export."""
     from lasertherm.sim import BoardSpec, default_rig, simulate_intrinsics
 
+    blur, netd, contrast, grad, fpn = RENDER_CONFIGS[config]
     rig = default_rig()
-    rig = replace(rig, thermal_spec=replace(rig.thermal_spec, blur_sigma_px=1.5, netd_k=0.15))
+    rig = replace(rig, thermal_spec=replace(rig.thermal_spec, blur_sigma_px=blur, netd_k=netd))
+    board = BoardSpec(circle_temp_c=27.0 + contrast, board_temp_c=27.0)
     s = simulate_intrinsics(
-        rig, n_views=n_views, seed=seed, frames_per_view=1, board=BoardSpec(circle_temp_c=32.0),
-        distance_range=(0.45, 1.2), partial_fraction=0.0,
+        rig, n_views=n_views, seed=seed, frames_per_view=1, board=board, distance_range=(0.45, 1.2),
+        partial_fraction=0.0,
     )  # fmt: skip
     b = s.truth["board"]
     pattern = PatternSpec("circles", b["rows"], b["cols"], b["spacing"])
     obj = pattern.object_points()
     cam = rig.thermal
-    truths = []
-    for v in s.truth["views"]:
+    rng = np.random.default_rng([seed, 99])
+    h, w = cam.height, cam.width
+    fixed = rng.normal(0, fpn, (1, w)) + rng.normal(0, fpn, (h, 1))
+    yy, xx = np.mgrid[0:h, 0:w]
+    truths, frames = [], []
+    for k, (v, f) in enumerate(zip(s.truth["views"], s.thermal, strict=True)):
         T = np.asarray(v["T_camera_board"], float)
         rvec = cv2.Rodrigues(T[:3, :3])[0]
         truths.append(cv2.projectPoints(obj, rvec, T[:3, 3], cam.K, cam.D)[0].reshape(-1, 2))
-    frames = [(str(i), normalize_frame(f.temperature_c)) for i, f in enumerate(s.thermal)]  # 8-bit export
-    lt, cv, tr, n = detect_both(frames, pattern, truths)
-    return XSet(
-        f"thermal-render s{seed}", "sim", (cam.width, cam.height), pattern, lt, cv, tr,
-        f"{len(lt)}/{n} frames, blur 1.5 px, NETD 0.15 K, 5 K, 8 bit",
-    )  # fmt: skip
+        g = rng.normal(0, grad, 2)
+        img = f.temperature_c + fixed + g[0] * (xx / w - 0.5) + g[1] * (yy / h - 0.5)
+        frames.append((str(k), normalize_frame(img)))  # 8-bit export
+    note = (
+        f"frames; blur {blur} px, NETD {netd} K, {contrast:g} K contrast, gradient {grad:g} K, FPN {fpn} K, "
+        "8 bit"
+    )
+    return detect_both(frames, pattern, truths).sets(
+        f"thermal-render-{config} s{seed}", "sim", (w, h), pattern, note
+    )
 
 
 SIM_K = np.array([[770.0, 0.0, 322.0], [0.0, 772.0, 251.0], [0.0, 0.0, 1.0]])
@@ -265,6 +319,17 @@ def lasertherm_method(xs: XSet, train: list[int]) -> Model:
     return cam.K, np.asarray(cam.D, float)
 
 
+def lasertherm_refined_method(xs: XSet, train: list[int]) -> Model:
+    """lasertherm with 2 rounds of control-point refinement on fronto-parallel views (needs frames)."""
+    assert xs.frames is not None and xs.polarity is not None
+    views = [View(str(i), xs.uv_lt[i]) for i in train]
+    cfg = IntrinsicsConfig(max_views=max(40, len(views)), refine_rounds=2)
+    res, _ = calibrate_views_refined(
+        views, [xs.frames[i] for i in train], [xs.polarity[i] for i in train], xs.size, xs.pattern, cfg
+    )
+    return res.camera.K, np.asarray(res.camera.D, float)
+
+
 def pose_and_project(obj: Array, uv: Array, K: Array, D: Array) -> Array:
     o = obj.reshape(-1, 1, 3).astype(np.float64)
     img = uv.reshape(-1, 1, 2).astype(np.float64)
@@ -332,25 +397,32 @@ def main() -> None:
     args = ap.parse_args()
     sets = real_sets()
     for seed in range(args.seeds if not args.quick else 1):
-        sets.append(point_set(seed, 0.1, "g", 0.0))
-        if not args.quick:
-            sets.append(point_set(seed, 0.2, "g", 0.02))
-            sets.append(point_set(seed, 0.3, "t", 0.0))
+        for sig, kind, out in ((0.1, "g", 0.0), (0.2, "g", 0.02), (0.3, "t", 0.0))[: 1 if args.quick else 3]:
+            ps = point_set(seed, sig, kind, out)
+            sets.append((ps, ps))
     if not args.quick:
-        for seed in range(args.seeds):
-            sets.append(render_set(seed, args.render_views))
+        for config in RENDER_CONFIGS:
+            for seed in range(args.seeds):
+                sets.append(render_set(seed, args.render_views, config))
+    rows2 = []
     print(f"### Held-out view RMS, {args.folds}-fold cross-validation over views (px)\n")
     print(
         "| set | data | views | fit RMS (median view) | noise vs truth | OpenCV own | lasertherm own "
-        "| ratio own "
-        "| OpenCV same pts | lasertherm same pts | ratio same | calibrateCamera on lasertherm pts | ratio "
-        "| OpenCV truth | lasertherm truth | ratio truth | worst view OpenCV / lasertherm |"
+        "| ratio own | OpenCV same pts | lasertherm same pts | ratio same | OpenCV truth | lasertherm truth "
+        "| ratio truth | worst view OpenCV / lasertherm |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for xs in sets:
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for xs, xs_all in sets:
+        if len(xs.uv_cv) < 6:
+            print(
+                f"| {xs.name} | {xs.kind}: {xs.note} (OpenCV's detector) | {len(xs.uv_cv)} | too few views |"
+            )
+            rows2.append((xs_all, xval(xs_all, opencv_on_lt_method, "lt", args.folds),
+                          xval(xs_all, lasertherm_method, "lt", args.folds),
+                          xval(xs_all, lasertherm_refined_method, "lt", args.folds)))  # fmt: skip
+            continue
         cvs = xval(xs, opencv_method, "cv", args.folds)
         lts = xval(xs, lasertherm_method, "lt", args.folds)
-        cvl = xval(xs, opencv_on_lt_method, "lt", args.folds)
         med, noise = fit_rms(xs)
         tr = (
             f"{cvs.truth:.3f} | {lts.truth:.3f} | {lts.truth / cvs.truth:.3f}" if xs.truth_uv else "– | – | –"
@@ -359,9 +431,28 @@ def main() -> None:
             f"| {xs.name} | {xs.kind}: {xs.note} | {len(xs.uv_lt)} | {med:.3f} "
             f"| {'–' if math.isnan(noise) else f'{noise:.3f}'} "
             f"| {cvs.own:.3f} | {lts.own:.3f} | {lts.own / cvs.own:.3f} "
-            f"| {cvs.same:.3f} | {lts.same:.3f} | {lts.same / cvs.same:.3f} "
-            f"| {cvl.own:.3f} | {lts.own / cvl.own:.3f} | {tr} "
+            f"| {cvs.same:.3f} | {lts.same:.3f} | {lts.same / cvs.same:.3f} | {tr} "
             f"| {max(cvs.per_view_own):.2f} / {max(lts.per_view_own):.2f} |",
+            flush=True,
+        )
+        cvl = xval(xs_all, opencv_on_lt_method, "lt", args.folds)
+        lta = lts if xs_all is xs else xval(xs_all, lasertherm_method, "lt", args.folds)
+        ref = xval(xs_all, lasertherm_refined_method, "lt", args.folds) if xs_all.frames is not None else None
+        rows2.append((xs_all, cvl, lta, ref))
+    print("\n### Variants on lasertherm's detections (held-out RMS on its points; truth where simulated)\n")
+    print(
+        "| set | views | calibrateCamera | lasertherm | ratio | lasertherm + refinement (2 rounds) | ratio "
+        "| truth: calibrateCamera | truth: lasertherm | truth: + refinement |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for xs, cvl, lts, ref in rows2:
+        r_own = f"{ref.own:.3f} | {ref.own / cvl.own:.3f}" if ref else "– | –"
+        t = (
+            f"{cvl.truth:.3f} | {lts.truth:.3f} | {ref.truth:.3f}" if xs.truth_uv and ref else
+            f"{cvl.truth:.3f} | {lts.truth:.3f} | –" if xs.truth_uv else "– | – | –"
+        )  # fmt: skip
+        print(
+            f"| {xs.name} | {cvl.own:.3f} | {lts.own:.3f} | {lts.own / cvl.own:.3f} | {r_own} | {t} |",
             flush=True,
         )
     print()

@@ -92,6 +92,36 @@ def test_real_chessboard_default_detector() -> None:
     assert res.rms < 0.7 * pub["rms"]
     for i, j in ((0, 0), (0, 2), (1, 2)):
         assert res.camera.K[i, j] == pytest.approx(pub["K"][i, j], rel=0.01)
+    assert not res.rejected  # no view is rejected whole (point-level outliers only)
+
+
+def test_real_chessboard_with_control_point_refinement() -> None:
+    """One round of refinement on fronto-parallel views (corners measured again by cornerSubPix on the
+    resampled board): the corners the detector got wrong (left out as outliers, > 1 px off) are measured
+    again and fit (none is left out afterwards); the others move by a few hundredths of a pixel; every view is
+    kept and the calibration stays within 0.3 % (real images: no truth; benchmarks/intrinsics_xval.py has
+    the cross-validation)."""
+    from lasertherm.calibration.intrinsics import calibrate_views_refined
+
+    frames = _chess_frames()
+    base = calibrate_from_frames(frames, CHESS_PATTERN)
+    outliers = sum(len(r.outlier_points) for r in base.views)
+    assert outliers >= 2
+    views = [View(r.name, r.uv) for r in base.views]
+    res, refined = calibrate_views_refined(
+        views, [f for _, f in frames], ["dark-light"] * len(frames), base.image_size, CHESS_PATTERN,
+        IntrinsicsConfig(refine_rounds=1),
+    )  # fmt: skip
+    assert len(res.used) == 13
+    assert sum(len(r.outlier_points) for r in res.views) == 0
+    shifts = np.concatenate(
+        [np.linalg.norm(a.uv - b.uv, axis=1) for a, b in zip(views, refined, strict=True)]
+    )
+    assert 0.01 < np.median(shifts) < 0.1 and shifts.max() < 3.0
+    assert np.sum(shifts > 0.7) <= outliers + 2
+    assert res.rms < base.rms * 1.05
+    for i, j in ((0, 0), (1, 1), (0, 2), (1, 2)):
+        assert res.camera.K[i, j] == pytest.approx(base.camera.K[i, j], rel=0.003)
 
 
 def test_cli_on_real_folder_writes_yaml_and_report(

@@ -84,6 +84,9 @@ class IntrinsicsConfig:
         select_distortion: choose the distortion terms by held-out error (module doc, step 5).
         select_folds: folds of that cross-validation. select_margin: the relative improvement of the
             held-out RMS a model with more terms must bring to be chosen.
+        refine_rounds: rounds of control-point refinement on fronto-parallel undistorted views
+            (:mod:`lasertherm.calibration.control_points`; needs the frames: :func:`calibrate_from_frames`,
+            :func:`calibrate_views_refined`); 0 = off.
     """
 
     distortion_model: ModelChoice = "plumb_bob"
@@ -99,6 +102,7 @@ class IntrinsicsConfig:
     select_distortion: bool = True
     select_folds: int = 5
     select_margin: float = 0.01
+    refine_rounds: int = 0
 
     def __post_init__(self) -> None:
         if self.distortion_model not in (*PARAM_NAMES, "auto"):
@@ -653,6 +657,50 @@ def calibrate_views(
     )
 
 
+def calibrate_views_refined(
+    views: Sequence[View],
+    frames: Sequence[npt.ArrayLike],
+    polarities: Sequence[str],
+    image_size: tuple[int, int],
+    pattern: PatternSpec,
+    config: IntrinsicsConfig | None = None,
+    **kwargs: Any,
+) -> tuple[IntrinsicsResult, list[View]]:
+    """:func:`calibrate_views`, then ``config.refine_rounds`` rounds of: measure the control points of every
+    used view again on its fronto-parallel undistorted resampling under the current model and pose
+    (:func:`lasertherm.calibration.control_points.refine_view`), calibrate again from the refined points.
+
+    Args:
+        views: detections; frames: the frame of each view (same order); polarities: ``hot``/``cold``/
+            ``dark-light`` per view. Others: as :func:`calibrate_views` (``kwargs`` passed on).
+    Returns:
+        The last result and the views it was calibrated from (refined points for the used views).
+    """
+    from lasertherm.calibration.control_points import refine_view
+
+    cfg = config or IntrinsicsConfig()
+    res = calibrate_views(views, image_size, pattern, cfg, **kwargs)
+    obj = pattern.object_points()
+    current = list(views)
+    for _ in range(cfg.refine_rounds):
+        cam = res.camera
+        nxt = list(views)
+        for i, rec in enumerate(res.views):
+            if rec.status != "used":
+                continue
+            pose = _pose(obj, current[i].uv, cam.K, cam.D, cam.distortion_model)
+            if pose is None:
+                continue
+            uv = refine_view(
+                frames[i], views[i].uv, pattern, cam.K, cam.D, pose[0], pose[1], polarities[i],
+                fisheye=cam.distortion_model == "equidistant",
+            )  # fmt: skip
+            nxt[i] = View(views[i].name, uv, views[i].sharpness)
+        current = nxt
+        res = calibrate_views(current, image_size, pattern, cfg, **kwargs)
+    return res, current
+
+
 # ---- from frames --------------------------------------------------------------------------------
 
 
@@ -693,6 +741,7 @@ def calibrate_from_frames(
     first_name = ""
     kept: list[tuple[int, str, GridDetection, tuple[float, float, float, float]]] = []
     thumbs: dict[int, npt.NDArray[np.uint8]] = {}
+    full: dict[int, npt.NDArray[np.uint8]] = {}  # 8-bit frames of the kept views, for the refinement
     n_frames = n_found = 0
     prefer: Any = None
     for idx, (name, pixels) in enumerate(frames):
@@ -726,11 +775,16 @@ def calibrate_from_frames(
             if det.sharpness <= kept[dup][2].sharpness:
                 continue
             thumbs.pop(kept[dup][0], None)
+            full.pop(kept[dup][0], None)
             kept[dup] = (idx, name, det, cov)
         else:
             kept.append((idx, name, det, cov))
-        if keep_frames:
-            thumbs[idx] = _thumbnail(normalize_frame(arr, det_cfg.low_percentile, det_cfg.high_percentile))
+        if keep_frames or cfg.refine_rounds > 0:
+            img8 = normalize_frame(arr, det_cfg.low_percentile, det_cfg.high_percentile)
+            if keep_frames:
+                thumbs[idx] = _thumbnail(img8)
+            if cfg.refine_rounds > 0:
+                full[idx] = img8
     if size is None:
         raise InputError("no frames to calibrate from; check the source path or topic")
     if n_found == 0:
@@ -741,9 +795,15 @@ def calibrate_from_frames(
         )
     kept.sort(key=lambda k: k[0])
     views = [View(name, det.uv, det.sharpness) for (_, name, det, _) in kept]
-    res = calibrate_views(
-        views, size, pattern, cfg, n_frames=n_frames, n_found=n_found, camera_name=camera_name
-    )
+    if cfg.refine_rounds > 0:
+        res, _ = calibrate_views_refined(
+            views, [full[k[0]] for k in kept], [k[2].polarity for k in kept], size, pattern, cfg,
+            n_frames=n_frames, n_found=n_found, camera_name=camera_name,
+        )  # fmt: skip
+    else:
+        res = calibrate_views(
+            views, size, pattern, cfg, n_frames=n_frames, n_found=n_found, camera_name=camera_name
+        )
     # re-index records by frame number; keep thumbnails of used/rejected views only
     records = [replace(r, index=kept[r.index][0]) for r in res.views]
     frames_out = {

@@ -67,7 +67,8 @@ def _command_line(args: argparse.Namespace) -> str:
         parts.append("--fix-aspect-ratio")
     if args.thermal_encoding:
         parts += ["--thermal-encoding", args.thermal_encoding]
-    parts += ["--topic", args.topic, "--max-views", str(args.max_views), "-o", args.output]
+    parts += ["--topic", args.topic, "--max-views", str(args.max_views)]
+    parts += ["--refine-rounds", str(args.refine_rounds), "-o", args.output]
     return " ".join(shlex.quote(a) for a in parts)
 
 
@@ -78,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         fix_aspect_ratio=args.fix_aspect_ratio,
         max_views=args.max_views,
         min_views=min(5, args.max_views),
+        refine_rounds=args.refine_rounds,
     )
     detector = DetectorConfig(
         polarity=args.polarity, corner_window=args.corner_window, refine=args.refine_centres
@@ -146,6 +148,15 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help="chessboard cornerSubPix half window, px (default auto)",
     )
     p.add_argument("--refine-centres", action="store_true", help="weighted-centroid refinement of circles")
+    p.add_argument(
+        "--refine-rounds",
+        type=int,
+        choices=range(6),
+        default=IntrinsicsConfig.refine_rounds,
+        metavar="N",
+        help="rounds of control-point refinement on fronto-parallel undistorted views (0-5; default "
+        "%(default)s)",
+    )
     p.add_argument("--camera-name", default="camera", help="camera_name in the YAML")
     p.add_argument("--report", metavar="DIR", default=None, help="write figures and intrinsics.json here")
     p.add_argument("-o", "--output", required=True, help="camera YAML to write")
