@@ -45,6 +45,14 @@ def test_delay_with_instantaneous_scans_and_another_latency() -> None:
     assert est.thermal_latency_s == pytest.approx(0.03, abs=0.003)
 
 
+def test_delay_of_a_rig_turning_about_a_point_behind_the_laser() -> None:
+    """The robot turns about its centre 35 cm behind the scanner (the laser moves 0.4 m/s sideways): the
+    scan matching tracks the translation too."""
+    s = turning_session(turn_deg_s=50.0, latency_s=0.08, pivot=(-0.35, 0.0))
+    est = _estimate(s)
+    assert est.thermal_latency_s == pytest.approx(0.08, abs=0.003)
+
+
 def test_ignoring_the_sweep_time_shows() -> None:
     """The same sweeping session with time_increment dropped (scans taken as instantaneous) is biased by
     about the time the scanner needs to reach the camera's sector (~10 ms of a 20 ms sweep)."""

@@ -19,7 +19,11 @@ def light_rig() -> SimRig:
 
 @functools.cache
 def turning_session(
-    turn_deg_s: float = 63.0, latency_s: float = 0.065, sweep: bool = True, duration_s: float = 1.2
+    turn_deg_s: float = 63.0,
+    latency_s: float = 0.065,
+    sweep: bool = True,
+    duration_s: float = 1.2,
+    pivot: tuple[float, float] | None = None,
 ) -> Session:
     return simulate_turning(
         light_rig(),
@@ -28,6 +32,7 @@ def turning_session(
         duration_s=duration_s,
         sweep=sweep,
         thermal_supersample=2,
+        pivot_laser=pivot,
     )
 
 

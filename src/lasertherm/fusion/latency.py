@@ -250,8 +250,14 @@ class AlignmentScorer:
             if e.angle.size == 0:
                 continue
             t_edge = e.stamp_ns + e.dt_s * 1e9
-            ang = e.angle + self.track.yaw(t_edge) - float(self.track.yaw(t_exp))
-            p_laser = np.stack([e.range_m * np.cos(ang), e.range_m * np.sin(ang), np.zeros_like(ang)], 1)
+            y_e = float(self.track.yaw(t_exp))
+            ang = e.angle + self.track.yaw(t_edge) - y_e
+            xy = np.stack([e.range_m * np.cos(ang), e.range_m * np.sin(ang)], 1)
+            if self.track.has_translation:  # the laser moved too (a rig turning about another axis)
+                dxy = self.track.position(t_edge) - self.track.position(t_exp)
+                c, s_ = np.cos(-y_e), np.sin(-y_e)
+                xy = xy + np.stack([c * dxy[:, 0] - s_ * dxy[:, 1], s_ * dxy[:, 0] + c * dxy[:, 1]], 1)
+            p_laser = np.concatenate([xy, np.zeros((xy.shape[0], 1))], axis=1)
             uv, front = cam.project(self.T_camera_laser.apply(p_laser))
             inside = (
                 front & (uv[:, 0] >= m) & (uv[:, 0] <= w - 1 - m) & (uv[:, 1] >= m) & (uv[:, 1] <= h - 1 - m)

@@ -149,27 +149,39 @@ def sweep_mid_ns(scan: LaserScan) -> int:
 
 class YawTrack:
     """The rig's yaw against time: samples ``(t_ns, yaw_rad)`` in time order, linear in between,
-    extrapolated at the first/last rate (over at most ``max_extrapolation_s``; beyond it the yaw is held)."""
+    extrapolated at the first/last rate (over at most ``max_extrapolation_s``; beyond it the yaw is held).
+
+    Optionally also the laser's position ``(x, y)`` (metres, in the frame of the first sample: scan
+    matching chains the ICP translations): :meth:`position`; zero when not given."""
 
     def __init__(self, max_extrapolation_s: float = 0.5) -> None:
         self.max_extrapolation_s = float(max_extrapolation_s)
         self._t: list[int] = []
         self._yaw: list[float] = []
+        self._xy: list[tuple[float, float]] = []
 
     @classmethod
-    def from_samples(cls, t_ns: Sequence[int], yaw_rad: Sequence[float]) -> YawTrack:
-        """A track from yaw samples (odometry, an integrated gyro, the simulator's truth), sorted by time."""
+    def from_samples(
+        cls,
+        t_ns: Sequence[int],
+        yaw_rad: Sequence[float],
+        xy_m: Sequence[Sequence[float]] | None = None,
+    ) -> YawTrack:
+        """A track from yaw samples (odometry, an integrated gyro, the simulator's truth), sorted by time;
+        ``xy_m``: the laser's positions at those times (optional)."""
         order = np.argsort(np.asarray(t_ns, dtype=np.int64), kind="stable")
         tr = cls()
         for k in order:
-            tr.add(int(t_ns[k]), float(yaw_rad[k]))
+            x, y = (0.0, 0.0) if xy_m is None else (float(xy_m[k][0]), float(xy_m[k][1]))
+            tr.add(int(t_ns[k]), float(yaw_rad[k]), x, y)
         return tr
 
-    def add(self, t_ns: int, yaw_rad: float) -> None:
+    def add(self, t_ns: int, yaw_rad: float, x_m: float = 0.0, y_m: float = 0.0) -> None:
         if self._t and t_ns <= self._t[-1]:
             raise InputError("yaw samples must come in increasing time")
         self._t.append(int(t_ns))
         self._yaw.append(float(yaw_rad))
+        self._xy.append((float(x_m), float(y_m)))
 
     def drop_before(self, t_ns: int) -> None:
         """Forget samples older than ``t_ns`` (keeps the last one before it, for interpolation)."""
@@ -177,6 +189,7 @@ class YawTrack:
         if k > 0:
             del self._t[:k]
             del self._yaw[:k]
+            del self._xy[:k]
 
     def __len__(self) -> int:
         return len(self._t)
@@ -211,6 +224,20 @@ class YawTrack:
             out = np.where(hi, y[-1] + w1 * np.minimum(tt - ts[-1], lim), out)
         return np.asarray(out, dtype=np.float64)
 
+    @property
+    def has_translation(self) -> bool:
+        return bool(self._xy) and bool(np.any(np.asarray(self._xy) != 0.0))
+
+    def position(self, t_ns: npt.ArrayLike) -> FloatArray:
+        """(..., 2) laser position (metres) at ``t_ns``: linear in between, held beyond the ends."""
+        t = np.asarray(t_ns, dtype=np.float64)
+        if not self._t:
+            raise InputError("the yaw track is empty")
+        ts = (self.times_ns - self._t[0]).astype(np.float64)
+        xy = np.asarray(self._xy, dtype=np.float64)
+        tt = t - self._t[0]
+        return np.stack([np.interp(tt, ts, xy[:, 0]), np.interp(tt, ts, xy[:, 1])], axis=-1)
+
     def rate(self, t_ns: npt.ArrayLike, half_window_s: float = 0.02) -> FloatArray:
         """Yaw rate (rad/s) at ``t_ns``: central difference over ``± half_window_s``."""
         t = np.asarray(t_ns, dtype=np.float64)
@@ -235,6 +262,7 @@ class ScanMatcher:
         self._last_dyaw = 0.0
         self._last_t = np.zeros(2)
         self._yaw = 0.0
+        self._xy = np.zeros(2)
 
     def add(self, scan: LaserScan) -> float:
         """Match ``scan`` with the previous one; returns the yaw (radians) now on the track."""
@@ -257,8 +285,9 @@ class ScanMatcher:
                 self._last_dyaw, self._last_t = m.yaw_rad, m.t_m
             else:
                 self.failures += 1
+            self._xy = self._xy + _rot2(self._yaw) @ self._last_t  # T_odom_cur = T_odom_prev ∘ T_prev_cur
             self._yaw += self._last_dyaw
-        self.track.add(t, self._yaw)
+        self.track.add(t, self._yaw, float(self._xy[0]), float(self._xy[1]))
         self._prev_pts, self._prev_t = pts, t
         self._prev_tree = cKDTree(pts) if pts.shape[0] >= 10 else None
         self._prev_normals = line_normals(pts)

@@ -139,8 +139,14 @@ def _in_camera_sector(
     return keep
 
 
-def _pose(rig: SimRig, yaw0: float, yaw: float) -> RigidTransform:
-    return make_transform(rot("z", yaw0 + yaw), rig.T_world_laser.t)
+def _pose(rig: SimRig, yaw0: float, yaw: float, pivot: Array | None = None) -> RigidTransform:
+    """``T_world_laser`` of the rig turned by ``yaw`` from its start pose about the vertical axis through
+    ``pivot`` (laser frame of the start pose, metres; None: the laser's own axis)."""
+    if pivot is None:
+        return make_transform(rot("z", yaw0 + yaw), rig.T_world_laser.t)
+    p = np.array([pivot[0], pivot[1], 0.0])
+    c = rig.T_world_laser.t + rot("z", yaw0) @ p  # the pivot in the world
+    return make_transform(rot("z", yaw0 + yaw), c - rot("z", yaw0 + yaw) @ p)
 
 
 def simulate_turning(
@@ -158,6 +164,7 @@ def simulate_turning(
     extras: bool = True,
     radiator: bool = True,
     thermal_supersample: int = 4,
+    pivot_laser: tuple[float, float] | None = None,
     progress: bool = False,
 ) -> Session:
     """A fusion recording on a turning rig with late thermal stamps (module docstring).
@@ -169,12 +176,16 @@ def simulate_turning(
         integration_s: thermal integration time (motion smear), seconds.
         paths: persons (default :data:`TURNING_PERSONS`, waypoints jittered by the seed).
         extras: the heating pipe, door frame and pillar of :func:`turning_extras`.
+        pivot_laser: the rig turns about the vertical axis through this point ``(x, y)`` of the start pose's
+            laser frame (a robot turning on the spot with the scanner ahead of its centre); None: about the
+            laser's own axis. The laser then moves too: every beam is cast from the origin at its own time.
     """
     if not (np.isfinite(thermal_latency_s) and abs(thermal_latency_s) < 1.0):
         raise InputError("the thermal latency must be finite and below 1 s")
     if duration_s <= 0 or integration_s < 0:
         raise InputError("the duration must be positive and the integration time not negative")
     turn = TurnProfile(turn_deg_s, period_s, profile)
+    pivot = None if pivot_laser is None else np.asarray(pivot_laser, dtype=np.float64)
     rng_scene = np.random.default_rng([seed, 1])
     rng = np.random.default_rng([seed, 2])
     if paths is None:
@@ -213,7 +224,7 @@ def simulate_turning(
     def truth_at(t: float) -> dict[str, Any]:
         """Persons whose nearest body point is in the thermal image and not hidden from the laser, at the
         rig's pose at ``t``."""
-        rig_t = replace(rig, T_world_laser=_pose(rig, yaw0, float(turn.yaw(t))))
+        rig_t = replace(rig, T_world_laser=_pose(rig, yaw0, float(turn.yaw(t)), pivot))
         allp = [_person_prims(rig, p, t, mats) for p in paths]  # placed in the start pose's frame
         ranges, bearings, everyone = [], [], []
         for k, prims in enumerate(allp):
@@ -258,11 +269,16 @@ def simulate_turning(
         t = k / spec.rate_hz
         stamp = rig.stamp0_ns + round(t * 1e9)
         yaw_k = float(turn.yaw(t))
-        ren = LaserRenderer(spec, _pose(rig, yaw0, yaw_k), [], refl)
-        delta = np.repeat(turn.yaw(t + dt_beam * np.arange(n)) - yaw_k, s)  # extra yaw per sub-ray
+        ren = LaserRenderer(spec, _pose(rig, yaw0, yaw_k, pivot), [], refl)
+        yaw_beams = turn.yaw(t + dt_beam * np.arange(n))
+        delta = np.repeat(yaw_beams - yaw_k, s)  # extra yaw per sub-ray
         c, sn = np.cos(delta), np.sin(delta)
         d = ren.d.copy()
         ren.d = np.stack([c * d[:, 0] - sn * d[:, 1], sn * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+        if pivot is not None:  # the laser origin moves with the turn: each beam from where it was then
+            o = np.array([_pose(rig, yaw0, float(y), pivot).t for y in yaw_beams[:: max(1, n // 64)]])
+            idx = np.minimum(np.arange(n) // max(1, n // 64), o.shape[0] - 1)
+            ren.o = np.ascontiguousarray(np.repeat(o[idx], s, axis=0))
         ren._sub_angles = np.mod(ren._sub_angles + delta, 2 * np.pi)
         ren.static = static
         ren.static_hits = cast(ren.o, ren.d, static)
@@ -288,7 +304,7 @@ def simulate_turning(
     for j in _progress(list(range(n_frames)), "thermal", progress):
         t = 0.013 + j / rate
         stamp = rig.stamp0_ns + round((t + thermal_latency_s) * 1e9)
-        T_world_camera = _pose(rig, yaw0, float(turn.yaw(t))) @ T_laser_camera
+        T_world_camera = _pose(rig, yaw0, float(turn.yaw(t)), pivot) @ T_laser_camera
         seen = [static[i] for i in _in_camera_sector(static, T_world_camera, half_fov)]
         cren = CameraRenderer(rig.thermal, T_world_camera, seen, temps, thermal_supersample, rays=rays)
         values = cren.render(persons_at(t), thermal_supersample)
@@ -309,7 +325,9 @@ def simulate_turning(
         "profile": profile,
         "peak_rate_deg_s": float(turn_deg_s),
         "period_s": float(period_s),
-        "about": "the laser's z axis (the laser origin stays put)",
+        "about": "the laser's z axis (the laser origin stays put)"
+        if pivot is None
+        else f"the vertical axis through {list(map(float, pivot))} m of the start pose's laser frame",
     }
     truth["thermal_latency_s"] = float(thermal_latency_s)
     truth["integration_s"] = float(integration_s)
