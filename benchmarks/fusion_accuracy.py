@@ -52,7 +52,7 @@ def run_session(scenario: str, seed: int) -> list[dict[str, float]]:
                 "n_found": len(res.persons),
                 "range": near.range_m if near else np.nan,
                 "raw_min": near.raw_min_range_m if near else np.nan,
-                "hottest": res.hottest.range_m if res.hottest else np.nan,
+                "hottest": res.hottest.range_m if res.hottest and res.hottest.range_m is not None else np.nan,
                 "blind": bool(near.in_blind_zone) if near else False,
             }
         )

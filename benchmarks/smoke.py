@@ -59,8 +59,10 @@ def evaluate(session: Any) -> Tally:
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
     tally = Tally()
+    index = {s.stamp_ns: i for i, s in enumerate(session.scans)}
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
-        res = pipe.process(scan, frame)
+        i = index[scan.stamp_ns]
+        res = pipe.process(scan, frame, session.scans[max(i - 2, 0) : i + 3])
         row = truth[scan.stamp_ns]
         tally.frames += 1
         bearings = list(row["bearings_deg"])

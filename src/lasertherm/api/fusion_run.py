@@ -258,6 +258,7 @@ class FusionRun:
             # Scans up to one beyond the frame's tolerance window: that one decides the frame.
             while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
                 stamps.see_scan(pending.stamp_ns)
+                self.pipeline.observe_scan(pending)  # the frame's other scans (ranges in smoke)
                 yield from self._fuse(pairer.add_scan(pending))
                 summary.scans_read += 1
                 pending = next(scans)
@@ -265,6 +266,7 @@ class FusionRun:
         # the scans left after the last frame decide the last frames; the rest count too
         while pending is not None:
             stamps.see_scan(pending.stamp_ns)
+            self.pipeline.observe_scan(pending)
             yield from self._fuse(pairer.add_scan(pending))
             summary.scans_read += 1
             pending = next(scans)

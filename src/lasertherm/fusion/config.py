@@ -56,6 +56,9 @@ class SurfaceConfig:
             the window's width between its first and last beam).
         max_rms_m, max_rms_rel: largest RMS of the surface's ranges about a parabola in bearing.
         strong_support: share of the window's beams above which a surface needs no confirmation over time.
+        context_ms: scans this close to the paired one are the frame's other scans (their echoes join).
+        moderate_support, moderate_beams: a surface with at least this share and this many beams needs no
+            confirmation either (a far body through medium smoke); weaker ones must agree with the last.
         confirm_m: largest range change (plus ``track_max_speed · dt``) between frames for a confirmation.
         front_depth_m: depth of the nearest-point fit window.
     """
@@ -70,6 +73,9 @@ class SurfaceConfig:
     max_rms_m: float = 0.03
     max_rms_rel: float = 0.005
     strong_support: float = 0.5
+    moderate_support: float = 0.25
+    moderate_beams: int = 8
+    context_ms: float = 25.0
     confirm_m: float = 0.25
     front_depth_m: float = 0.04
 

@@ -12,6 +12,7 @@ the scan plane with the full camera model; a person nearer than it is flagged ``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,7 +29,7 @@ from lasertherm.fusion.persons import (
     cluster_scan,
     nearest_point,
 )
-from lasertherm.fusion.projection import BeamProjector, ProjectedBeams
+from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, sample_bilinear
 from lasertherm.fusion.surface import (
     Surface,
     extend_run,
@@ -175,13 +176,17 @@ class FusionPipeline:
         self._bz_bearings = np.linspace(axis - half, axis + half, 73)
         self._bz_ranges = blind_zone_ranges(camera, T_camera_laser, self._bz_bearings)
         self._bz_fin = np.flatnonzero(np.isfinite(self._bz_ranges))
+        self._recent: list[LaserScan] = []
+        self._context: list[LaserScan] = []
         self.thermal_detector = ThermalPersonDetector(
             camera, T_camera_laser, self.config.band_c, self.config.rim_px, self.config.thermal
         )
 
     def reset(self) -> None:
-        """Forget the person tracks (time went backwards: a looped bag, a restarted simulation)."""
+        """Forget the person tracks and the recent scans (time went backwards: a looped bag, a restarted
+        simulation)."""
         self.tracker.reset()
+        self._recent = []
 
     def blind_zone_at(self, bearing_rad: float) -> float:
         """Blind-zone range at a bearing (interpolated from a table over the horizontal field of view)."""
@@ -191,8 +196,29 @@ class FusionPipeline:
             return self.blind_zone_m
         return float(np.interp(b, self._bz_bearings[self._bz_fin], self._bz_ranges[self._bz_fin]))
 
-    def process(self, scan: LaserScan, frame: ThermalFrame | npt.NDArray[np.float32]) -> FusionResult:
-        """Fuse one scan with one thermal frame (``ThermalFrame`` or an (H, W) °C array)."""
+    def observe_scan(self, scan: LaserScan) -> None:
+        """Remember a scan of the stream (every scan, paired or not): :meth:`process` uses the scans within
+        ``surface.context_ms`` of the paired one as the other scans of the frame (smoke, module
+        :mod:`.surface`). Keeps the last 0.5 s."""
+        self._recent.append(scan)
+        while self._recent and scan.stamp_ns - self._recent[0].stamp_ns > 500_000_000:
+            self._recent.pop(0)
+        if self._recent and scan.stamp_ns < self._recent[0].stamp_ns:
+            self._recent = [scan]
+
+    def process(
+        self,
+        scan: LaserScan,
+        frame: ThermalFrame | npt.NDArray[np.float32],
+        context: Sequence[LaserScan] | None = None,
+    ) -> FusionResult:
+        """Fuse one scan with one thermal frame (``ThermalFrame`` or an (H, W) °C array).
+
+        ``context``: the other scans of the frame (default: those given to :meth:`observe_scan` within
+        ``surface.context_ms`` of ``scan``); a person's range may gather the echoes of all of them."""
+        half = round(self.config.surface.context_ms * 1e6)
+        pool = self._recent if context is None else context
+        self._context = [c for c in pool if c is not scan and abs(c.stamp_ns - scan.stamp_ns) <= half]
         if isinstance(frame, ThermalFrame):
             temps, frame_stamp = frame.temperature_c, frame.stamp_ns
         else:
@@ -206,7 +232,13 @@ class FusionPipeline:
         # strongly supported surfaces are ranges at once; weak ones only if the track's last candidate agrees
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
-            if surf is not None and surf.support >= cfg.surface.strong_support:
+            if surf is not None and (
+                surf.support >= cfg.surface.strong_support
+                or (
+                    surf.support >= cfg.surface.moderate_support
+                    and surf.index.size >= cfg.surface.moderate_beams
+                )
+            ):
                 self._set_range(scan, p, surf)
             elif surf is not None:
                 weak.append((p, surf))
@@ -289,8 +321,16 @@ class FusionPipeline:
                 continue
             if other is not None:
                 continue  # the same body's surface: part of the first person
+            # without a surface the image alone splits off another person only beside a clearly seen first
+            # surface, or where the part is as wide as the first person (a surface seen through smoke has
+            # holes: the rest of its own body is no second person)
             part = self._pixel_part(found, blob, plo, phi)
-            if part is not None and part[1][1] - part[1][0] >= min_part:
+            wide = part is not None and part[1][1] - part[1][0] >= max(min_part, a1 - a0)
+            if (
+                part is not None
+                and (wide or surf.support >= cfg.surface.strong_support)
+                and (part[1][1] - part[1][0] >= min_part)
+            ):
                 det = self._blob_detection(blob, part[1])
                 det.bearing_rad, det.temperature_c = part[0], part[2]
                 out.append((det, None))
@@ -346,15 +386,26 @@ class FusionPipeline:
             range_source="none",
         )
 
+    def _project(
+        self, angle_rad: npt.NDArray[np.float64], range_m: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+        """Pixels of scan-plane points ``range (cos a, sin a, 0)`` and whether they are in the image."""
+        p = np.stack(
+            [range_m * np.cos(angle_rad), range_m * np.sin(angle_rad), np.zeros_like(range_m)], axis=1
+        )
+        uv, front = self.camera.project(self.T_camera_laser.apply(p))
+        return uv, np.asarray(front & self.camera.in_image(uv), dtype=bool)
+
     def _temperature_on(
         self, beams: ProjectedBeams, found: ThermalPersons, blob: ThermalBlob, surf: Surface
     ) -> tuple[float, int] | None:
-        pos, in_view = self._in_view(beams, surf.index)
-        if not np.any(in_view):
+        if found.temperature_c is None:
             return None
-        p = pos[in_view]
-        on = found.contains(blob, beams.uv_camera[p])
-        t_on = beams.temperature_c[p][on]
+        uv, in_img = self._project(surf.angle_rad, surf.points_range_m)
+        if not np.any(in_img):
+            return None
+        on = found.contains(blob, uv[in_img])
+        t_on = sample_bilinear(found.temperature_c, uv[in_img][on])
         lo, hi = self.config.band_c
         t_band = t_on[(t_on >= lo - self.config.thermal.band_slack_c) & (t_on <= hi)]
         return (float(np.median(t_band)), int(t_band.size)) if t_band.size else None
@@ -382,32 +433,44 @@ class FusionPipeline:
         a surface covering only a part of the window (:func:`.surface.solid_surface`)."""
         cfg = self.config
         sc = cfg.surface
-        surf = solid_surface(scan, lo, hi, sc, local_min_width_m=2 * cfg.min_width_m if local else None)
+        surf = solid_surface(
+            scan, lo, hi, sc, local_min_width_m=2 * cfg.min_width_m if local else None, context=self._context
+        )
         if surf is None:
             return None, "no surface"
-        # the surface's beams must land on the person's pixels (a person lying below the scan plane has
-        # the wall behind it in its extent, and the wall's beams land on the wall); beams out of view are
+        # the surface's echoes must land on the person's pixels (a person lying below the scan plane has
+        # the wall behind it in its extent, and the wall's beams land on the wall); echoes out of view are
         # allowed only in the blind zone
-        pos, in_view = self._in_view(beams, surf.index)
-        if np.count_nonzero(in_view) >= sc.min_beams:
-            on = found.contains(blob, beams.uv_camera[pos[in_view]])
+        uv, in_img = self._project(surf.angle_rad, surf.points_range_m)
+        if np.count_nonzero(in_img) >= sc.min_beams:
+            on = found.contains(blob, uv[in_img])
             if float(np.mean(on)) < 0.5:
                 return None, "surface not on the person"
         elif surf.range_m >= self.blind_zone_at(surf.bearing_rad):
             return None, "surface out of view"
-        # the whole body: grow the surface outward over linked beams (the window was shrunk at its edges)
+        # the whole body: grow the main scan's part outward over linked beams (the window was shrunk at its
+        # edges); in clear air that is the whole body, as one scan sees it
         n_win = window_indices(scan, lo, hi).size
-        grown = extend_run(scan, surf.index, max(3, n_win // 2), sc)
-        a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
-        r = scan.ranges[grown]
-        order = np.argsort(a)
-        a, r = a[order], r[order]
-        keep = inliers(a, r)
-        rng, bearing = nearest_point(a[keep], r[keep], sc.front_depth_m)
-        width = float(
-            np.hypot(r[-1] * np.cos(a[-1]) - r[0] * np.cos(a[0]), r[-1] * np.sin(a[-1]) - r[0] * np.sin(a[0]))
-        )
-        surf = Surface(rng, bearing, np.sort(grown), surf.support, surf.rms_m, width)
+        if surf.main_index.size >= sc.min_beams and surf.main_index.size >= 0.8 * surf.index.size:
+            grown = extend_run(scan, surf.main_index, max(3, n_win // 2), sc)
+            a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
+            r = scan.ranges[grown]
+            order = np.argsort(a)
+            a, r = a[order], r[order]
+            keep = inliers(a, r)
+            rng, bearing = nearest_point(a[keep], r[keep], sc.front_depth_m)
+            width = float(
+                np.hypot(
+                    r[-1] * np.cos(a[-1]) - r[0] * np.cos(a[0]), r[-1] * np.sin(a[-1]) - r[0] * np.sin(a[0])
+                )
+            )
+            idx = np.unique(np.concatenate([grown, surf.index]))
+            a_all = np.concatenate([surf.angle_rad, a[keep]])
+            r_all = np.concatenate([surf.points_range_m, r[keep]])
+            surf = Surface(rng, bearing, idx, surf.support, surf.rms_m, width, a_all, r_all, grown)
+        else:
+            rng = surf.range_m
+            grown = surf.main_index
         # the laser may veto the image (a warm patch on a wall, a warm pipe) only when it clearly sees the
         # object: a weakly supported surface in smoke may be a pile-up of echoes, which vetoes nothing
         strong = surf.support >= sc.strong_support and not local
@@ -429,8 +492,7 @@ class FusionPipeline:
         return surf, "person"
 
     def _set_range(self, scan: LaserScan, p: PersonDetection, surf: Surface) -> None:
-        a = scan.angle_min + scan.angle_increment * surf.index.astype(np.float64)
-        r = scan.ranges[surf.index]
+        a, r = surf.angle_rad, surf.points_range_m
         p.range_m = surf.range_m
         p.range_source = "laser"
         p.bearing_rad = surf.bearing_rad

@@ -24,7 +24,8 @@ previous frame's).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -45,8 +46,10 @@ class Surface:
 
     Attributes:
         range_m, bearing_rad: robust nearest point of its beams.
-        index: (K,) scan indices of its beams; support: K over the window's beam count; rms_m: profile RMS.
-        width_m: chord between its first and last beam.
+        index: (K,) scan indices of its beams (in any of the scans); support: its echoes over the window's
+            beams (times the scans); rms_m: profile RMS; width_m: chord between its first and last beam.
+        angle_rad, points_range_m: its echoes (all scans, sorted by bearing, off-profile ones left out).
+        main_index: scan indices of its echoes in the main scan (the one paired with the frame).
     """
 
     range_m: float
@@ -55,6 +58,9 @@ class Surface:
     support: float
     rms_m: float
     width_m: float
+    angle_rad: FloatArray = field(default_factory=lambda: np.zeros(0))
+    points_range_m: FloatArray = field(default_factory=lambda: np.zeros(0))
+    main_index: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
 
 def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
@@ -98,8 +104,13 @@ def solid_surface(
     hi_rad: float,
     config: SurfaceConfig | None = None,
     local_min_width_m: float | None = None,
+    context: Sequence[LaserScan] = (),
 ) -> Surface | None:
     """The best solid surface between bearings ``lo_rad`` and ``hi_rad`` (module docstring), or ``None``.
+
+    ``context``: other scans of the same frame (same beam geometry, a few tens of milliseconds apart): their
+    beams join the linking, so a body seen through smoke gathers the echoes of every scan while smoke
+    echoes, independent from scan to scan, do not pile up. Support then counts over all scans' beams.
 
     ``local_min_width_m``: for a region that may hold more than one person, the surface need not span the
     window: its support is counted over its own span and its chord must be at least this wide (the
@@ -110,18 +121,32 @@ def solid_surface(
     n_win = int(win.size)
     if n_win < cfg.min_beams:
         return None
-    valid = scan.valid[win]
-    idx = win[valid]
-    if idx.size < cfg.min_beams:
+    scans = [scan] + [
+        c
+        for c in context
+        if c is not scan
+        and c.n_beams == scan.n_beams
+        and c.angle_min == scan.angle_min
+        and c.angle_increment == scan.angle_increment
+    ]
+    pos_l, r_l, sid_l = [], [], []
+    for k, sc in enumerate(scans):
+        valid = sc.valid[win]
+        pos_l.append(np.flatnonzero(valid))  # position in the window (monotone in bearing)
+        r_l.append(sc.ranges[win[valid]])
+        sid_l.append(np.full(pos_l[-1].size, k))
+    pos, r, sid = np.concatenate(pos_l), np.concatenate(r_l), np.concatenate(sid_l)
+    order = np.argsort(pos, kind="stable")
+    pos, r, sid = pos[order], r[order], sid[order]
+    n = pos.size
+    if n < cfg.min_beams:
         return None
-    r = scan.ranges[idx]
-    pos = np.flatnonzero(valid)  # position in the window (monotone in bearing)
     gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
     rows, cols = [], []
-    for k in range(1, gap + 1):
-        if k >= idx.size:
+    for k in range(1, (gap + 1) * len(scans) + 1):
+        if k >= n:
             break
-        i = np.arange(idx.size - k)
+        i = np.arange(n - k)
         j = i + k
         ok = (pos[j] - pos[i] <= gap) & (
             np.abs(r[j] - r[i]) <= np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
@@ -131,40 +156,46 @@ def solid_surface(
     if not rows:
         return None
     ri, ci = np.concatenate(rows), np.concatenate(cols)
-    graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(idx.size, idx.size))
+    graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(n, n))
     n_comp, comp = connected_components(graph, directed=False)
     sizes = np.bincount(comp, minlength=n_comp)
-    best: Surface | None = None
+    n_all = n_win * len(scans)
     for c in np.argsort(-sizes, kind="stable"):
         k = int(sizes[c])
-        if k < cfg.min_beams or (local_min_width_m is None and k < cfg.min_support * n_win):
+        if k < cfg.min_beams or (local_min_width_m is None and k < cfg.min_support * n_all):
             break
         sel = np.flatnonzero(comp == c)
-        span = (pos[sel[-1]] - pos[sel[0]] + 1) / n_win
-        if local_min_width_m is None and span < cfg.min_span:
+        upos = np.unique(pos[sel])
+        if upos.size < cfg.min_beams:
+            continue
+        extent = int(upos[-1] - upos[0] + 1)
+        if local_min_width_m is None and extent / n_win < cfg.min_span:
             continue
         if local_min_width_m is not None:
-            if k < cfg.min_support * (pos[sel[-1]] - pos[sel[0]] + 1):
+            if k < cfg.min_support * extent * len(scans):
                 continue
-            r_mid = float(np.median(r[sel]))
-            if r_mid * abs(scan.angle_increment) * (pos[sel[-1]] - pos[sel[0]]) < local_min_width_m:
+            if float(np.median(r[sel])) * abs(scan.angle_increment) * (extent - 1) < local_min_width_m:
                 continue
-        a = scan.angle_min + scan.angle_increment * idx[sel].astype(np.float64)
+        a = scan.angle_min + scan.angle_increment * win[pos[sel]].astype(np.float64)
         rr = r[sel]
-        rms = _profile_rms(a, rr)
+        o = np.argsort(a, kind="stable")
+        a, rr = a[o], rr[o]
+        # smoke echoes just in front of the body link to it: judge the profile on its inliers, which must
+        # be most of the set
+        keep = inliers(a, rr)
+        if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
+            continue
+        rms = _profile_rms(a[keep], rr[keep])
         if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)):
             continue
-        order = np.argsort(a)
-        a, rr = a[order], rr[order]
-        keep = inliers(a, rr)
         rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
-        order = np.arange(a.size)
-        a0, a1 = float(a[order[0]]), float(a[order[-1]])
-        r0, r1 = float(rr[order[0]]), float(rr[order[-1]])
+        a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
         width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
-        best = Surface(rng, bearing, idx[sel], k / n_win, rms, width)
-        break
-    return best
+        main_idx = np.unique(win[pos[sel][sid[sel] == 0]]).astype(np.intp)
+        return Surface(
+            rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx
+        )
+    return None
 
 
 def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | None = None) -> list[IntArray]:
