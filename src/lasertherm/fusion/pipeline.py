@@ -35,7 +35,7 @@ from lasertherm.fusion.surface import (
     extend_run,
     inliers,
     smoke_fraction,
-    solid_surface,
+    solid_surfaces,
     window_indices,
 )
 from lasertherm.fusion.thermal_persons import (
@@ -229,6 +229,7 @@ class FusionPipeline:
         clusters = cluster_scan(scan, cfg)
         found = self.thermal_detector.detect(temps)
         persons = [ps for blob in found.blobs for ps in self._persons_of_blob(scan, beams, found, blob)]
+        persons = _drop_duplicates(persons)
         # strongly supported surfaces are ranges at once; weak ones only if the track's last candidate agrees
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
@@ -433,21 +434,29 @@ class FusionPipeline:
         a surface covering only a part of the window (:func:`.surface.solid_surface`)."""
         cfg = self.config
         sc = cfg.surface
-        surf = solid_surface(
+        cands = solid_surfaces(
             scan, lo, hi, sc, local_min_width_m=2 * cfg.min_width_m if local else None, context=self._context
         )
-        if surf is None:
+        if not cands:
             return None, "no surface"
         # the surface's echoes must land on the person's pixels (a person lying below the scan plane has
         # the wall behind it in its extent, and the wall's beams land on the wall); echoes out of view are
-        # allowed only in the blind zone
-        uv, in_img = self._project(surf.angle_rad, surf.points_range_m)
-        if np.count_nonzero(in_img) >= sc.min_beams:
-            on = found.contains(blob, uv[in_img])
-            if float(np.mean(on)) < 0.5:
-                return None, "surface not on the person"
-        elif surf.range_m >= self.blind_zone_at(surf.bearing_rad):
-            return None, "surface out of view"
+        # allowed only in the blind zone. The largest surface that does is the person's.
+        why = "surface not on the person"
+        surf = None
+        for cand in cands:
+            uv, in_img = self._project(cand.angle_rad, cand.points_range_m)
+            if np.count_nonzero(in_img) >= sc.min_beams:
+                if float(np.mean(found.contains(blob, uv[in_img]))) >= 0.5:
+                    surf = cand
+                    break
+            elif cand.range_m < self.blind_zone_at(cand.bearing_rad):
+                surf = cand
+                break
+            else:
+                why = "surface out of view"
+        if surf is None:
+            return None, why
         # the whole body: grow the main scan's part outward over linked beams (the window was shrunk at its
         # edges); in clear air that is the whole body, as one scan sees it
         n_win = window_indices(scan, lo, hi).size
@@ -559,3 +568,20 @@ class FusionPipeline:
                 taken.append((best[1].beam_first, best[1].beam_last))
                 out.append(best[1])
         return out
+
+
+def _drop_duplicates(
+    persons: list[tuple[PersonDetection, Surface | None]],
+) -> list[tuple[PersonDetection, Surface | None]]:
+    """Drop a person without a surface whose extent lies mostly (≥ 50 %) inside that of a person with one:
+    two image regions of one body (parts cut apart by a hot object's excluded rim)."""
+    ranged = [p.bearing_extent_rad for p, s in persons if s is not None and p.bearing_extent_rad is not None]
+    out = []
+    for p, s in persons:
+        ext = p.bearing_extent_rad
+        if s is None and ext is not None:
+            width = max(ext[1] - ext[0], 1e-9)
+            if any(min(ext[1], e[1]) - max(ext[0], e[0]) >= 0.5 * width for e in ranged):
+                continue
+        out.append((p, s))
+    return out

@@ -106,7 +106,22 @@ def solid_surface(
     local_min_width_m: float | None = None,
     context: Sequence[LaserScan] = (),
 ) -> Surface | None:
-    """The best solid surface between bearings ``lo_rad`` and ``hi_rad`` (module docstring), or ``None``.
+    """The best solid surface between bearings ``lo_rad`` and ``hi_rad`` (module docstring), or ``None``;
+    arguments as :func:`solid_surfaces`."""
+    found = solid_surfaces(scan, lo_rad, hi_rad, config, local_min_width_m, context, limit=1)
+    return found[0] if found else None
+
+
+def solid_surfaces(
+    scan: LaserScan,
+    lo_rad: float,
+    hi_rad: float,
+    config: SurfaceConfig | None = None,
+    local_min_width_m: float | None = None,
+    context: Sequence[LaserScan] = (),
+    limit: int = 4,
+) -> list[Surface]:
+    """The solid surfaces between bearings ``lo_rad`` and ``hi_rad``, most echoes first (module docstring).
 
     ``context``: other scans of the same frame (same beam geometry, a few tens of milliseconds apart): their
     beams join the linking, so a body seen through smoke gathers the echoes of every scan while smoke
@@ -120,7 +135,7 @@ def solid_surface(
     win = window_indices(scan, lo_rad + m, hi_rad - m)
     n_win = int(win.size)
     if n_win < cfg.min_beams:
-        return None
+        return []
     scans = [scan] + [
         c
         for c in context
@@ -140,7 +155,7 @@ def solid_surface(
     pos, r, sid = pos[order], r[order], sid[order]
     n = pos.size
     if n < cfg.min_beams:
-        return None
+        return []
     gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
     rows, cols = [], []
     for k in range(1, (gap + 1) * len(scans) + 1):
@@ -154,12 +169,13 @@ def solid_surface(
         rows.append(i[ok])
         cols.append(j[ok])
     if not rows:
-        return None
+        return []
     ri, ci = np.concatenate(rows), np.concatenate(cols)
     graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(n, n))
     n_comp, comp = connected_components(graph, directed=False)
     sizes = np.bincount(comp, minlength=n_comp)
     n_all = n_win * len(scans)
+    out: list[Surface] = []
     for c in np.argsort(-sizes, kind="stable"):
         k = int(sizes[c])
         if k < cfg.min_beams or (local_min_width_m is None and k < cfg.min_support * n_all):
@@ -192,10 +208,14 @@ def solid_surface(
         a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
         width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
         main_idx = np.unique(win[pos[sel][sid[sel] == 0]]).astype(np.intp)
-        return Surface(
-            rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx
+        out.append(
+            Surface(
+                rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx
+            )
         )
-    return None
+        if len(out) >= limit:
+            break
+    return out
 
 
 def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | None = None) -> list[IntArray]:
