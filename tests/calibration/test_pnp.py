@@ -90,7 +90,7 @@ def test_undistorted_pixels() -> None:
     assert np.rad2deg(res.T_camera_laser.rotation_angle_to(T)) < 0.3
     assert res.T_camera_laser.translation_distance_to(T) < 0.01
     # treating them as raw pixels is wrong by far more than the noise
-    wrong = solve_pnp(p, uv_und, cam, config=PnPConfig(ransac_px=50.0))
+    wrong = solve_pnp(p, uv_und, cam, config=PnPConfig(outlier_px=50.0))
     assert wrong.rmse_px > 3 * res.rmse_px
 
 
@@ -130,7 +130,7 @@ def test_too_few_or_bad_pairs() -> None:
         solve_pnp(p, bad, cam)
     rng = np.random.default_rng(0)
     with pytest.raises(CalibrationError):
-        solve_pnp(p, rng.uniform(0, 380, uv.shape), cam, config=PnPConfig(ransac_px=0.5))
+        solve_pnp(p, rng.uniform(0, 380, uv.shape), cam, config=PnPConfig(outlier_px=0.5))
 
 
 def test_strided_inputs_fisheye() -> None:

@@ -64,14 +64,20 @@ def result_mapping(result: PnPResult, command_line: str, pairs: str, undistorted
     from lasertherm.io.extrinsics_yaml import extrinsics_to_dict
 
     e = result.errors_px[result.inliers]
+    loo = result.loo_errors_px if result.loo_errors_px is not None else np.full(result.n_pairs, np.nan)
     residuals = {
         "unit": "px",
         "rmse_px": float(result.rmse_px),
         "median_px": float(np.median(e)),
         "max_px": float(np.max(e)),
+        "sigma_px": _finite_or_none(result.sigma_px),
+        "outlier_threshold_px": _finite_or_none(result.threshold_px),
+        "leave_one_out_rmse_px": _finite_or_none(result.loo_rmse_px),
         "n_pairs": result.n_pairs,
         "n_inliers": result.n_inliers,
+        "start": result.start,
         "per_pair_px": [float(v) for v in result.errors_px],
+        "per_pair_leave_one_out_px": [_finite_or_none(v) for v in loo],
         "inlier": [bool(b) for b in result.inliers],
     }
     return extrinsics_to_dict(
@@ -84,21 +90,28 @@ def result_mapping(result: PnPResult, command_line: str, pairs: str, undistorted
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    from lasertherm.io.extrinsics_yaml import save_extrinsics, static_transform_publisher_line
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
 
-    camera = load_camera_yaml(args.camera)
-    p_laser, uv = read_pairs(args.pairs)
-    result = solve_pnp(
-        p_laser, uv, camera, undistorted=args.undistorted, config=PnPConfig(ransac_px=args.ransac_px)
-    )
-    cmd = "lasertherm " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    save_extrinsics(args.output, result_mapping(result, cmd, args.pairs, args.undistorted))
-    rvec, tvec = result.T_camera_laser.as_rvec_tvec()
+
+def print_summary(result: PnPResult, p_laser: Array, uv: Array, quiet: bool = False) -> None:
+    """The per-pair table (error, leave-one-out error, inlier) and the fit's numbers, on stdout."""
+    loo = result.loo_errors_px if result.loo_errors_px is not None else np.full(result.n_pairs, np.nan)
+    if not quiet:
+        print("   row        x        y        z          u          v   error_px     loo_px")
+        for i in range(result.n_pairs):
+            flag = "" if result.inliers[i] else "  outlier"
+            print(
+                f"  {i + 1:4d} {p_laser[i, 0]:8.3f} {p_laser[i, 1]:8.3f} {p_laser[i, 2]:8.3f} "
+                f"{uv[i, 0]:10.2f} {uv[i, 1]:10.2f} {result.errors_px[i]:10.3f} {loo[i]:10.3f}{flag}"
+            )
     print(
-        f"solve-pnp: {result.n_inliers}/{result.n_pairs} pairs inliers, reprojection RMSE "
-        f"{result.rmse_px:.3f} px (max {np.max(result.errors_px[result.inliers]):.3f} px)"
+        f"solve-pnp: {result.n_inliers}/{result.n_pairs} pairs inliers (start: {result.start}), reprojection "
+        f"RMSE {result.rmse_px:.3f} px (max {np.max(result.errors_px[result.inliers]):.3f} px), "
+        f"residual scale sigma {result.sigma_px:.3f} px per axis, leave-one-out RMSE "
+        f"{result.loo_rmse_px:.3f} px"
     )
+    rvec, tvec = result.T_camera_laser.as_rvec_tvec()
     print(f"  rvec {np.array2string(rvec, precision=5)}  tvec {np.array2string(tvec, precision=4)} m")
     print(
         f"  sigma: rotation {result.sigma_rotation_deg:.3f} deg, translation "
@@ -106,7 +119,23 @@ def run(args: argparse.Namespace) -> int:
     )
     outliers = np.flatnonzero(~result.inliers)
     if outliers.size:
-        print(f"  outlier rows (data row numbers from 1): {', '.join(str(i + 1) for i in outliers)}")
+        print(
+            f"  outlier rows (data row numbers from 1; error above {result.threshold_px:.3g} px): "
+            f"{', '.join(str(i + 1) for i in outliers)}"
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    from lasertherm.io.extrinsics_yaml import save_extrinsics, static_transform_publisher_line
+
+    camera = load_camera_yaml(args.camera)
+    p_laser, uv = read_pairs(args.pairs)
+    result = solve_pnp(
+        p_laser, uv, camera, undistorted=args.undistorted, config=PnPConfig(outlier_px=args.outlier_px)
+    )
+    cmd = "lasertherm " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    save_extrinsics(args.output, result_mapping(result, cmd, args.pairs, args.undistorted))
+    print_summary(result, p_laser, uv, quiet=args.quiet)
     print(f"wrote {args.output}")
     print(static_transform_publisher_line(result.T_camera_laser))
     return 0
@@ -115,16 +144,37 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     p: argparse.ArgumentParser = sub.add_parser(
         "solve-pnp",
-        help="extrinsic calibration from laser point / pixel pairs (solvePnP with RANSAC)",
+        help="extrinsic calibration from laser point / pixel pairs (robust PnP)",
         description=(
             "T_camera_laser from PAIRS.csv (columns x,y,u,v with z = 0, or x,y,z,u,v; laser metres, "
-            "pixels raw unless --undistorted) by solvePnP with RANSAC and Levenberg-Marquardt refinement."
+            "pixels raw unless --undistorted): all-points start (IPPE for the scan plane), robust "
+            "Levenberg-Marquardt with the residuals' own scale, least squares over the pairs that agree; "
+            "prints every pair's error and leave-one-out error."
         ),
     )
     p.add_argument("pairs", metavar="PAIRS.csv")
     p.add_argument("--camera", required=True, metavar="camera.yaml", help="camera intrinsics (ROS YAML)")
     p.add_argument("-o", "--output", required=True, metavar="extrinsics.yaml")
     p.add_argument("--undistorted", action="store_true", help="pixels are undistorted (pinhole with K)")
-    p.add_argument("--ransac-px", type=float, default=3.0, metavar="PX", help="RANSAC threshold (3 px)")
+    p.add_argument(
+        "--outlier-px",
+        "--ransac-px",
+        dest="outlier_px",
+        type=_positive_float,
+        default=None,
+        metavar="PX",
+        help="fixed outlier threshold in pixels (default: from the residuals' scale)",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-pair table")
     p.set_defaults(func=run)
     return p
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from err
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number of pixels, got {text!r}")
+    return v
