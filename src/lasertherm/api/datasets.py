@@ -57,6 +57,7 @@ def simulate_dataset(
     degenerate: bool = False,
     no_noir: bool = False,
     smoke: str | None = None,
+    multi_echo: bool = False,
     turn: float | None = None,
     thermal_latency: float | None = None,
     duration: float | None = None,
@@ -76,7 +77,8 @@ def simulate_dataset(
         target: target YAML or :class:`Target` (default the V of two triangles at 150°); hinge_gap: slit
             along the default target's hinge, m. degenerate: every pose at one orientation.
         no_noir: no NoIR frames. smoke: fusion in smoke (``light``, ``medium``, ``dense`` or a visibility
-            in metres; :mod:`lasertherm.sim.smoke`).
+            in metres; :mod:`lasertherm.sim.smoke`). multi_echo: smoke sessions also write
+            ``/scan_multi`` (``sensor_msgs/MultiEchoLaserScan``: the smoke echo and the surface echo).
         turn, thermal_latency, duration, instant_scans: one fusion session on a rig turning to and fro at
             ``turn`` deg/s peak (default 40) with thermal frames stamped ``thermal_latency`` s late (default
             0), ``duration`` s long (default 10), without per-beam times if ``instant_scans``
@@ -128,7 +130,7 @@ def simulate_dataset(
     elif smoke is not None:
         if kind != "fusion":
             raise InputError("--smoke applies to 'simulate fusion'")
-        jobs += _smoke_jobs(rig, smoke, scenario, seed, progress)
+        jobs += _smoke_jobs(rig, smoke, scenario, seed, progress, multi_echo)
     elif kind in ("fusion", "all"):
         scenarios = ["persons", "radiator_only", "multi"] if scenario == "all" else [scenario]
         for sc in scenarios:
@@ -170,7 +172,9 @@ def simulate_dataset(
     return results
 
 
-def _smoke_jobs(rig: Any, smoke: str, scenario: str, seed: int, progress: bool) -> list[tuple[str, Any]]:
+def _smoke_jobs(
+    rig: Any, smoke: str, scenario: str, seed: int, progress: bool, multi_echo: bool = False
+) -> list[tuple[str, Any]]:
     """Fusion sessions in smoke (``--smoke``): the scenario names map to lasertherm.sim.smoke's."""
     from lasertherm.sim.smoke import parse_smoke, simulate_smoke
 
@@ -180,7 +184,9 @@ def _smoke_jobs(rig: Any, smoke: str, scenario: str, seed: int, progress: bool) 
     return [
         (
             f"smoke_{spec.name}_{sc}",
-            lambda sc=sc: simulate_smoke(rig, spec, scenario=sc, seed=seed, progress=progress),
+            lambda sc=sc: simulate_smoke(
+                rig, spec, scenario=sc, seed=seed, progress=progress, write_multi_echo=multi_echo
+            ),
         )
         for sc in wanted
     ]

@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
         degenerate=args.degenerate,
         no_noir=args.no_noir,
         smoke=args.smoke,
+        multi_echo=args.multi_echo,
         turn=args.turn,
         thermal_latency=args.thermal_latency,
         duration=args.duration,
@@ -81,6 +82,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--smoke",
         metavar="DENSITY",
         help="fusion in smoke: light, medium, dense or a visibility in metres (docs/simulator.md)",
+    )
+    p.add_argument(
+        "--multi-echo",
+        action="store_true",
+        help="with --smoke: also write /scan_multi (sensor_msgs/MultiEchoLaserScan)",
     )
     p.add_argument(
         "--range-sigma", type=float, default=0.008, help="laser range noise, metres (default 0.008)"

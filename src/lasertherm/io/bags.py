@@ -12,6 +12,7 @@ under its name only when it was closed without error).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import os
 import shutil
@@ -28,12 +29,12 @@ from tqdm import tqdm
 from lasertherm.errors import BagError, EncodingError, InputError
 from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
 from lasertherm.io import ros1_salvage, ros2_salvage
-from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
+from lasertherm.sensors import Image, LaserScan, MultiEchoScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 BagFormat = Literal["bag", "db3", "mcap"]
 BAG_FORMATS: tuple[str, ...] = ("bag", "db3", "mcap")
 
-SCAN_TYPES = ("sensor_msgs/msg/LaserScan",)
+SCAN_TYPES = ("sensor_msgs/msg/LaserScan", "sensor_msgs/msg/MultiEchoLaserScan")
 IMAGE_TYPES = ("sensor_msgs/msg/Image",)
 CAMERA_INFO_TYPES = ("sensor_msgs/msg/CameraInfo",)
 
@@ -393,8 +394,42 @@ def open_bag(path: str | os.PathLike[str]) -> BagReader:
     return BagReader(path)
 
 
+def multi_echo_from_msg(msg: Any) -> MultiEchoScan:
+    """A :class:`MultiEchoScan` from a ``sensor_msgs/MultiEchoLaserScan`` (``ranges``: one ``LaserEcho``
+    with ``echoes`` per beam; missing echoes are NaN)."""
+    echoes = [np.asarray(e.echoes, dtype=np.float64) for e in msg.ranges]
+    inten = [np.asarray(e.echoes, dtype=np.float64) for e in msg.intensities]
+    n_e = max([e.size for e in echoes] + [1])
+    r = np.full((len(echoes), n_e), np.nan)
+    for i, e in enumerate(echoes):
+        r[i, : e.size] = e
+    it = np.zeros((len(echoes), n_e if len(inten) == len(echoes) else 0))
+    if it.shape[1]:
+        for i, e in enumerate(inten):
+            it[i, : min(e.size, n_e)] = e[:n_e]
+    return MultiEchoScan(
+        stamp_ns=header_stamp_ns(msg.header),
+        angle_min=float(msg.angle_min),
+        angle_increment=float(msg.angle_increment),
+        ranges=r,
+        intensities=it,
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        frame_id=str(msg.header.frame_id),
+    )
+
+
 def scan_from_msg(msg: Any) -> LaserScan:
-    """A :class:`LaserScan` from a ``sensor_msgs/LaserScan`` (rosbags, ROS 2 or rospy message)."""
+    """A :class:`LaserScan` from a ``sensor_msgs/LaserScan`` (rosbags, ROS 2 or rospy message), or from a
+    ``sensor_msgs/MultiEchoLaserScan``: per beam the echo on a solid surface, the last one
+    (:meth:`MultiEchoScan.solid_echo`; smoke, dust and glass give the earlier echoes)."""
+    if len(msg.ranges) and hasattr(msg.ranges[0], "echoes"):
+        solid = multi_echo_from_msg(msg).solid_echo()
+        return dataclasses.replace(
+            solid,
+            time_increment=_finite_or_zero(getattr(msg, "time_increment", 0.0)),
+            scan_time=_finite_or_zero(getattr(msg, "scan_time", 0.0)),
+        )
     return LaserScan(
         stamp_ns=header_stamp_ns(msg.header),
         angle_min=float(msg.angle_min),
@@ -558,6 +593,34 @@ class BagWriter:
             intensities=np.asarray(scan.intensities, dtype=np.float32),
         )
         self._write(topic, "sensor_msgs/msg/LaserScan", scan.stamp_ns, msg)
+
+    def write_multi_echo(self, topic: str, scan: MultiEchoScan) -> None:
+        """A ``sensor_msgs/MultiEchoLaserScan`` (NaN echoes of a beam are left out)."""
+        n = scan.n_beams
+        echo_t = "sensor_msgs/msg/LaserEcho"
+        r32 = np.asarray(scan.ranges, dtype=np.float32)
+        i32 = np.asarray(scan.intensities, dtype=np.float32) if scan.intensities.shape[1] else None
+        ranges, intens = [], []
+        for i in range(n):
+            ok = np.isfinite(r32[i])
+            ranges.append(self._msg(echo_t, echoes=r32[i][ok]))
+            intens.append(
+                self._msg(echo_t, echoes=(i32[i][ok] if i32 is not None else np.zeros(0, np.float32)))
+            )
+        msg = self._msg(
+            "sensor_msgs/msg/MultiEchoLaserScan",
+            header=self._header(scan.stamp_ns, scan.frame_id, topic),
+            angle_min=float(scan.angle_min),
+            angle_max=float(scan.angle_min + (n - 1) * scan.angle_increment),
+            angle_increment=float(scan.angle_increment),
+            time_increment=0.0,
+            scan_time=0.0,
+            range_min=float(scan.range_min),
+            range_max=float(scan.range_max) if np.isfinite(scan.range_max) else 1e9,
+            ranges=ranges,
+            intensities=intens,
+        )
+        self._write(topic, "sensor_msgs/msg/MultiEchoLaserScan", scan.stamp_ns, msg)
 
     def _write_pixels(
         self, topic: str, stamp_ns: int, frame_id: str, arr: npt.NDArray[Any], enc: str

@@ -17,6 +17,9 @@ from lasertherm.io.files import dump_yaml, write_text_atomic
 from lasertherm.io.target_yaml import save_target
 from lasertherm.sim.sessions import TOPICS, Session
 
+#: topic of the multi-echo scans of a smoke session written with ``write_multi_echo``
+MULTI_ECHO_TOPIC = "/scan_multi"
+
 BAG_SUFFIX = {"bag": ".bag", "db3": "", "mcap": ""}
 
 TRUTH_CSV_COLUMNS = [
@@ -47,6 +50,8 @@ def _messages(session: Session) -> list[tuple[int, int, Any]]:
     items += [(s.stamp_ns, 0, ("scan", s)) for s in session.scans]
     items += [(f.stamp_ns, 1, ("thermal", f)) for f in session.thermal]
     items += [(f.stamp_ns, 2, ("noir", f)) for f in session.noir]
+    if getattr(session, "write_multi_echo", False):  # a smoke session (lasertherm.sim.smoke)
+        items += [(m.stamp_ns, 3, ("multi_echo", m)) for m in getattr(session, "multi_echo", [])]
     items.sort(key=lambda x: (x[0], x[1]))
     return items
 
@@ -104,6 +109,8 @@ def write_session(
         for _stamp, _order, (kind, item) in iterator:
             if kind == "scan":
                 w.write_scan(TOPICS["scan"], item)
+            elif kind == "multi_echo":
+                w.write_multi_echo(MULTI_ECHO_TOPIC, item)
             elif kind == "thermal":
                 w.write_thermal(TOPICS["thermal"], item, "mono16")
                 w.write_camera_info(TOPICS["thermal_info"], rig.thermal, item.stamp_ns, item.frame_id)

@@ -319,6 +319,7 @@ class SmokeSession(Session):
 
     multi_echo: list[MultiEchoScan] = field(default_factory=list)
     smoke: SmokeSpec | None = None
+    write_multi_echo: bool = False
 
 
 def simulate_smoke(
@@ -332,13 +333,15 @@ def simulate_smoke(
     lying: Sequence[LyingPerson] = (),
     radiator: bool = True,
     progress: bool = False,
+    write_multi_echo: bool = False,
 ) -> SmokeSession:
     """A fusion recording in smoke (module docstring).
 
     ``smoke``: a :class:`SmokeSpec`, a density name or a visibility in metres. ``scenario``: ``walk`` (one
     person 1–6 m away), ``lying`` (one walking, one lying on the floor), ``multi`` (three persons), ``empty``
     (the room and the radiator only); body sizes, temperatures and paths vary with the seed. ``paths`` and
-    ``lying`` replace the scenario's persons. Truth rows per scan: those of :func:`simulate_fusion`
+    ``lying`` replace the scenario's persons. ``write_multi_echo``: the session's files get the multi-echo
+    scans too (``/scan_multi``). Truth rows per scan: those of :func:`simulate_fusion`
     (``n_persons``, ``nearest_range_m``, ``nearest_bearing_deg``, ``n_persons_total``) plus
     ``visibility_m``, ``bearings_deg`` (every person in the thermal view: standing ones at the nearest point,
     lying ones at the body's centre), ``standing_ranges_m`` / ``standing_bearings_deg`` (the standing persons
@@ -379,7 +382,7 @@ def simulate_smoke(
         if p_cam[0, 2] > 0.05 and 0 <= uv[0] < cam.width and 0 <= uv[1] < cam.height:
             lying_bearings.append(float(lp.bearing_deg))
 
-    session = SmokeSession("fusion", rig, seed=seed, smoke=spec)
+    session = SmokeSession("fusion", rig, seed=seed, smoke=spec, write_multi_echo=write_multi_echo)
     for t, stamp in _progress(_stamps(rig, duration, rig.laser.rate_hz, 0.0), "scans", progress):
         dyn = dynamic_at(t)
         geom = sensors.laser.geometry(dyn)
