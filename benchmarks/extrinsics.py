@@ -8,8 +8,12 @@ the simulator's truth. Printed tables (markdown):
 2. error vs range noise (12 poses);
 3. Cramér–Rao bound (information of the joint problem at the truth) vs the RMS error over seeds, and σ
    honesty: the fraction of per-parameter errors within 2σ of the reported σ.
+4. ``--family``: per target geometry of the family (diamond with and without slit, right triangles turned
+   against each other joined and with a gap per plate, asymmetric plates, inside angles 130–160°, vertex
+   orders shuffled): error, Cramér–Rao bound, reported σ and σ coverage over seeds (target method; NoIR
+   method too with ``--noir``).
 
-Usage: ``.venv/bin/python benchmarks/extrinsics.py [--seeds 8] [--quick]``
+Usage: ``.venv/bin/python benchmarks/extrinsics.py [--seeds 8] [--quick] [--family [--noir]]``
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from lasertherm.calibration.extrinsics import calibrate_target, cramer_rao_bound
+from lasertherm.calibration.target import Target, default_target, turned_right_triangles
 from lasertherm.errors import CalibrationError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sim import default_rig, simulate_extrinsics
@@ -42,14 +47,24 @@ class Run:
     failed: str = ""
 
 
-def one(n_poses: int, sigma_mm: float, seed: int, crb: bool = True, **kw: object) -> Run:
+def one(
+    n_poses: int,
+    sigma_mm: float,
+    seed: int,
+    crb: bool = True,
+    target: Target | None = None,
+    calib_target: Target | None = None,
+    **kw: object,
+) -> Run:
     rig = default_rig()
     ses = simulate_extrinsics(
-        rig, n_poses=n_poses, seed=seed, range_sigma=sigma_mm / 1000.0, with_noir=False, **kw
+        rig, target, n_poses=n_poses, seed=seed, range_sigma=sigma_mm / 1000.0, with_noir=False, **kw
     )  # type: ignore[arg-type]
     t0 = time.perf_counter()
+    tgt = calib_target or ses.target
+    assert tgt is not None
     try:
-        res = calibrate_target(ses.scans, ses.thermal, rig.thermal, ses.target)
+        res = calibrate_target(ses.scans, ses.thermal, rig.thermal, tgt)
     except CalibrationError as err:
         nan6 = np.full(6, np.nan)
         return Run(
@@ -67,7 +82,7 @@ def one(n_poses: int, sigma_mm: float, seed: int, crb: bool = True, **kw: object
         for pd in res.pose_data:
             k = int(np.argmin([abs((p["start_ns"] + p["end_ns"]) / 2 - pd.stamp_ns) for p in truth_poses]))
             T_ct.append(RigidTransform.from_matrix(truth_poses[k]["T_camera_target"]))
-        C = cramer_rao_bound(res, rig.thermal, ses.target, T, T_ct)
+        C = cramer_rao_bound(res, rig.thermal, tgt, T, T_ct)
         s = np.sqrt(np.diag(C))
         crb6 = np.concatenate([np.rad2deg(s[:3]), s[3:] * 1000.0])
     return Run(
@@ -111,7 +126,13 @@ def main() -> None:
     ap.add_argument("--crb-seeds", type=int, default=10, help="seeds for the CRB / sigma table")
     ap.add_argument("--quick", action="store_true", help="2 seeds per setting, 4 for the CRB table")
     ap.add_argument("--robustness-only", action="store_true", help="only the slit / degenerate table")
+    ap.add_argument("--family", action="store_true", help="only the per-geometry table (target family)")
+    ap.add_argument("--noir", action="store_true", help="with --family: the NoIR method too")
+    ap.add_argument("--poses", type=int, default=10, help="with --family: poses per recording")
     args = ap.parse_args()
+    if args.family:
+        family(args.seeds, args.poses, args.noir)
+        return
     if args.robustness_only:
         robustness(max(2, args.seeds // 2))
         return
@@ -185,6 +206,113 @@ def robustness(seeds: int) -> None:
             else f"NOT refused: rot {r.rot_deg:.3f}°, trans {r.trans_mm:.2f} mm"
         )
         print(f"| degenerate (one tilt) | {400 + s} | {out} |")
+
+
+def family_targets() -> dict[str, Target]:
+    """The geometries of the family (docs/extrinsics.md)."""
+    return {
+        "diamond 150°": default_target(),
+        "diamond 150°, slit 2 cm": default_target(gap=0.02),
+        "diamond 130°": default_target(130.0),
+        "turned right triangles 150°, joined": turned_right_triangles(),
+        "turned, 1.5 cm gap per plate": turned_right_triangles(gap=0.015),
+        "turned, asymmetric 0.5/0.38 m, 140°, 3 cm gap": turned_right_triangles(
+            140.0, gap=0.03, widths=(0.5, 0.38)
+        ),
+        "turned 160°, joined": turned_right_triangles(160.0),
+    }
+
+
+def _shuffled(t: Target, seed: int) -> Target:
+    rng = np.random.default_rng(seed)
+    plates = [p[rng.permutation(p.shape[0])] for p in t.plates]
+    return Target([plates[i] for i in rng.permutation(len(plates))], t.name)
+
+
+def family(seeds: int, n_poses: int, noir: bool) -> None:
+    """Per geometry: error over seeds, Cramér–Rao bound, reported σ, coverage (|error| ≤ 2σ per axis); the
+    calibration reads the target with its vertices and plates shuffled (another listing of the same file)."""
+    print(f"## Target family ({n_poses} poses, σ = 8 mm, {seeds} seeds; target file shuffled per seed)\n")
+    print(
+        "| geometry | ok | rot RMS (°) | rot max (°) | trans RMS (mm) | trans max (mm) | CRB rot (°) | "
+        "CRB trans (mm) | reported σ rot (°) | reported σ trans (mm) | |error| ≤ 2σ | time (s) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    all_err, all_sig = [], []
+    noir_rows = []
+    for gi, (name, tgt) in enumerate(family_targets().items()):
+        runs = [
+            one(n_poses, 8.0, 500 + 10 * gi + s, target=tgt, calib_target=_shuffled(tgt, s))
+            for s in range(seeds)
+        ]
+        ok = [r for r in runs if not r.failed]
+        if not ok:
+            print(f"| {name} | 0/{seeds} | " + " – |" * 10)
+            for r in runs:
+                print(f"- failed: {name}, seed {r.seed}: {r.failed}")
+            continue
+        rot = np.array([r.rot_deg for r in ok])
+        tr = np.array([r.trans_mm for r in ok])
+        err = np.stack([r.err6 for r in ok])
+        sig = np.stack([r.sig6 for r in ok])
+        crb = np.stack([r.crb6 for r in ok])
+        all_err.append(err)
+        all_sig.append(sig)
+        cov = float(np.mean(np.abs(err) <= 2 * sig))
+        print(
+            f"| {name} | {len(ok)}/{seeds} | {np.sqrt(np.mean(rot**2)):.3f} | {rot.max():.3f} | "
+            f"{np.sqrt(np.mean(tr**2)):.2f} | {tr.max():.2f} | "
+            f"{np.sqrt(np.mean(np.sum(crb[:, :3] ** 2, axis=1))):.3f} | "
+            f"{np.sqrt(np.mean(np.sum(crb[:, 3:] ** 2, axis=1))):.2f} | "
+            f"{np.sqrt(np.mean(np.sum(sig[:, :3] ** 2, axis=1))):.3f} | "
+            f"{np.sqrt(np.mean(np.sum(sig[:, 3:] ** 2, axis=1))):.2f} | {cov:.0%} | "
+            f"{max(r.seconds for r in ok):.0f} |"
+        )
+        for r in runs:
+            if r.failed:
+                print(f"- failed: {name}, seed {r.seed}: {r.failed}")
+        if noir:
+            noir_rows.append((name, [_noir_run(tgt, n_poses, 500 + 10 * gi + s) for s in range(seeds)]))
+    if all_err:
+        e, sg = np.concatenate(all_err), np.concatenate(all_sig)
+        print(
+            f"\nAll geometries: {np.mean(np.abs(e) <= 2 * sg):.0%} of {e.size} per-axis errors within the "
+            "reported 2σ (CRB columns: norm of the three per-axis bounds)."
+        )
+    if noir_rows:
+        print("\n## NoIR method on the same geometries\n")
+        print("| geometry | ok | rot RMS (°) | rot max (°) | trans RMS (mm) | trans max (mm) |")
+        print("|---|---|---|---|---|---|")
+        for name, res in noir_rows:
+            good = [x for x in res if isinstance(x, tuple)]
+            if not good:
+                print(f"| {name} | 0/{len(res)} | – | – | – | – |")
+            else:
+                ro = np.array([g[0] for g in good])
+                tt = np.array([g[1] for g in good])
+                print(
+                    f"| {name} | {len(good)}/{len(res)} | {np.sqrt(np.mean(ro**2)):.3f} | {ro.max():.3f} | "
+                    f"{np.sqrt(np.mean(tt**2)):.2f} | {tt.max():.2f} |"
+                )
+            for x in res:
+                if isinstance(x, str):
+                    print(f"- NoIR failed: {name}: {x}")
+
+
+def _noir_run(tgt: Target, n_poses: int, seed: int) -> tuple[float, float] | str:
+    from lasertherm.calibration.noir import calibrate_noir
+
+    rig = default_rig()
+    ses = simulate_extrinsics(rig, tgt, n_poses=n_poses, seed=seed, with_noir=True)
+    try:
+        res = calibrate_noir(ses.scans, ses.thermal, ses.noir, rig.thermal, rig.noir, tgt)
+    except CalibrationError as err:
+        return str(err)
+    T = rig.T_camera_laser
+    return (
+        float(np.rad2deg(res.T_camera_laser.rotation_angle_to(T))),
+        float(res.T_camera_laser.translation_distance_to(T) * 1000.0),
+    )
 
 
 if __name__ == "__main__":

@@ -135,7 +135,7 @@ def test_target_that_is_not_a_v_is_refused_before_reading(
     rc = main([*args, "--target", str(target), "-o", str(out)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and not out.exists()
-    assert len(err.splitlines()) == 1 and "3 triangle(s)" in err and "two triangles" in err
+    assert len(err.splitlines()) == 1 and "3 plate(s)" in err and "two" in err
 
 
 def test_guess_file_is_used_and_checked_first(

@@ -101,7 +101,7 @@ def test_degenerate_poses_share_one_orientation_and_hinge_gap_shows_cold_line() 
     g = simulate_extrinsics(
         default_rig(), n_poses=1, seed=2, hinge_gap=0.02, with_noir=False, still_s=0.3, move_s=0.2
     )
-    assert g.target is not None and np.isclose(g.target.triangles[0, 0, 0], 0.02 * np.cos(np.deg2rad(75)))
+    assert g.target is not None and np.isclose(g.target.plate_gap(0), 0.02)
     # beams through the slit reach the wall behind the apex
     T = RigidTransform.from_matrix(g.truth["poses"][0]["T_laser_target"])
     h0, h1 = T.apply(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.8]]))

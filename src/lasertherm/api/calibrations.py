@@ -382,6 +382,7 @@ class ExtrinsicsCalibration:
                 f"image edges {r.get('image_edge_rms_px', float('nan')):.3f} px"
             )
         lines += [f"rejected {pose}: {reason}" for pose, reason in result.poses_rejected]
+        lines += [f"note: {note}" for note in result.notes]  # σ inflated by the model check
         for ros in (1, 2):
             line = static_transform_publisher_line(T, self.camera_frame, self.laser_frame, ros)
             lines.append(f"ROS {ros}: {line}")
@@ -456,7 +457,9 @@ def calibrate_extrinsics(
     for name, option in ((camera_frame, "--camera-frame"), (laser_frame, "--laser-frame")):
         if name is not None:
             validate_frame_id(name, option)
-    outline_model(target)  # refuse a target that is not a V of two triangles before reading the bag
+    outline_model(target)  # refuse a target that is not a V of two plates before reading the bag
+    for note in target.warnings:  # measured vertices off their plate's plane
+        warnings.warn(note, LaserthermWarning, stacklevel=2)
     scans, frames, noir = read_extrinsics_inputs(
         recording,
         scan_topic=scan_topic,

@@ -34,7 +34,7 @@ edge points of the target's four outline sides in the (averaged) thermal image.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -58,9 +58,8 @@ from lasertherm.calibration.thermal_target import (
     PoseCandidate,
     ThermalObservation,
     ThermalTargetConfig,
-    detect_target,
     outline_model,
-    pose_candidates,
+    plate_pose_candidates,
 )
 from lasertherm.errors import CalibrationError
 from lasertherm.geometry.camera import CameraModel
@@ -95,6 +94,10 @@ class ExtrinsicsConfig:
     ambiguity_ratio: float = 1.5
     end_trim_beams: int = 1
     assign_ratio: float = 3.0
+    misfit_refuse: float = 5.0
+    plate_margin: float = 0.004
+    max_inflation: float = 8.0
+    note_inflation: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,7 @@ class PoseData:
     label: str
     stamp_ns: int
     v: VObservation
-    thermal: ThermalObservation
+    thermal: ThermalObservation | None
     candidates: tuple[PoseCandidate, ...]
 
 
@@ -125,6 +128,8 @@ class _Pose:
     sig_ends: list[float]
     edge_xy: list[Array]
     sig_edge: list[float]
+    edges_target: Array  # (M, 2, 3) the seen plate edges, target frame
+    cand: PoseCandidate | None = None
 
 
 @dataclass(frozen=True)
@@ -153,6 +158,8 @@ class ExtrinsicsResult:
     method: str = "target"
     pose_data: tuple[PoseData, ...] = ()
     pose_residuals: tuple[dict[str, Array], ...] = ()
+    notes: tuple[str, ...] = ()
+    inflation: float = 1.0
 
     @property
     def sigma_rotation_deg(self) -> Array:
@@ -227,9 +234,10 @@ class _Problem:
         self.f = camera.fx
         self.n_t = target.normals()
         self.d_t = target.plane_offsets()
-        edges = target.edges()
-        self.outer = [np.stack([edges[k, e] for e in outline.outer_edges[k]]) for k in range(2)]
-        self.sides = outline.side_edges
+        # outer edges per plate, padded to the same count by repeating the first (a repeat changes nothing)
+        outer = [target.outer_edges(k) for k in range(2)]
+        m = max(o.shape[0] for o in outer)
+        self.outer = [np.concatenate([o, np.repeat(o[:1], m - o.shape[0], axis=0)]) for o in outer]
         # per pose, concatenated image edge points (homogeneous) with their side index and weight
         self._img: list[tuple[Array, npt.NDArray[np.int64], Array]] = []
         self._pts: list[tuple[Array, npt.NDArray[np.int64], Array]] = []
@@ -247,8 +255,10 @@ class _Problem:
         self._ends = [
             (np.stack(P.ends), np.stack(P.dirs), np.asarray(P.sig_ends, dtype=np.float64)) for P in poses
         ]
-        self._sides_a = np.ascontiguousarray(self.sides[:, 0])
-        self._sides_b = np.ascontiguousarray(self.sides[:, 1])
+        self._sides = [
+            (np.ascontiguousarray(P.edges_target[:, 0]), np.ascontiguousarray(P.edges_target[:, 1]))
+            for P in poses
+        ]
 
     def n_params(self) -> int:
         return 6 + 6 * len(self.poses)
@@ -291,8 +301,9 @@ class _Problem:
         j = np.argmin(outside + 1e-9 * np.abs(s_), axis=1)
         ends = s_[np.arange(2), j] / sig_e
         # image edge points to the projected outline sides
-        Ac = self._sides_a @ R_ct.T + t_ct
-        Bc = self._sides_b @ R_ct.T + t_ct
+        sa, sb = self._sides[k]
+        Ac = sa @ R_ct.T + t_ct
+        Bc = sb @ R_ct.T + t_ct
         lines = np.stack(
             [
                 Ac[:, 1] * Bc[:, 2] - Ac[:, 2] * Bc[:, 1],
@@ -397,14 +408,11 @@ def extract_pose(
     name = label or f"pose {pose.index}"
     v = detect_v(pose.scan, target, camera, config.T_camera_laser_guess, config.laser)
     if v is None:
-        return "no V target in the scan"
-    th = detect_target(pose.image_c, camera, target, config.thermal, stamp_ns=pose.scan.stamp_ns)
-    if th is None:
-        return "no heated target outline in the thermal image"
-    cands = pose_candidates(th, camera, outline, target)
-    if not cands:
-        return "no plausible target pose from the image (PnP)"
-    return PoseData(name, pose.scan.stamp_ns, v, th, tuple(cands))
+        return "scan side: no V target in the scan (no two straight wings at the target's opening angle)"
+    cands = plate_pose_candidates(pose.image_c, camera, target, outline, config.thermal)
+    if isinstance(cands, str):
+        return f"image side: {cands}"
+    return PoseData(name, pose.scan.stamp_ns, v, None, tuple(cands))
 
 
 def _wing_points(v: VObservation, w: int, trim: int) -> Array:
@@ -419,15 +427,14 @@ def _candidates_of_pose(
 ) -> list[tuple[RigidTransform, PoseCandidate, tuple[int, int]]]:
     """Candidate ``T_camera_laser`` from one pose (closed form; see the module doc)."""
     hinge = hinge_segment(target)
-    edges = target.edges()
     A_l = pd.v.apex_laser
     E_l = [pd.v.wings[0].end_laser, pd.v.wings[1].end_laser]
     out = []
     for assign in ((0, 1), (1, 0)):
         sols = []
-        for e0 in outline.outer_edges[assign[0]]:
-            for e1 in outline.outer_edges[assign[1]]:
-                sols.extend(place_on_edges(A_l, E_l, hinge, [edges[assign[0], e0], edges[assign[1], e1]]))
+        for e0 in target.outer_edges(assign[0]):
+            for e1 in target.outer_edges(assign[1]):
+                sols.extend(place_on_edges(A_l, E_l, hinge, [e0, e1]))
         for A_t, E0_t, E1_t in sols:
             src = np.stack([A_l, E_l[0], E_l[1]])
             dst = np.stack([A_t, E0_t, E1_t])
@@ -544,25 +551,54 @@ def choose_hypotheses(
                 if best is None or rms < best[1]:
                     best = (P, rms)
         if best is not None:
+            keep_plate_points(best[0], T_camera_laser, best[0].T_camera_target_init, target, config)
             out.append(best)
     return out
 
 
-def _side_order(labels: tuple[int, ...]) -> list[int]:
-    """Image side index for each outline side: image side ``i`` joins image corners ``i`` and ``i + 1``,
-    i.e. outline corners ``labels[i]`` and ``labels[i + 1]``."""
-    k = len(labels)
-    order = [0] * k
-    for i in range(k):
-        a, b = labels[i], labels[(i + 1) % k]
-        side = a if (a + 1) % k == b else b  # outline side j joins outline corners j and j + 1
-        order[side] = i
-    return order
+def plate_point_mask(
+    pts_laser: Array,
+    T_camera_laser: RigidTransform,
+    T_camera_target: RigidTransform,
+    target: Target,
+    plate: int,
+    margin: float,
+) -> npt.NDArray[np.bool_]:
+    """(N,) laser points that fall on ``plate`` (inside its polygon shrunk by ``margin`` metres, in the
+    plate's plane) at the given transforms: beams through a slit, onto a backing behind the plates or past an
+    edge are not plate points."""
+    T_target_laser = T_camera_target.inverse() @ T_camera_laser
+    p = T_target_laser.apply(pts_laser)
+    poly = target.plates[plate]
+    n = target.normals()[plate]
+    c = poly.mean(axis=0)
+    e = np.roll(poly, -1, axis=0) - poly
+    out_n = np.cross(e, n)  # outward in-plane normals (the polygon runs counter-clockwise about n)
+    out_n /= np.linalg.norm(out_n, axis=1, keepdims=True)
+    dist = (p - c) @ out_n.T - np.einsum("ij,ij->i", poly - c, out_n)[None]
+    return np.asarray(np.all(dist <= -margin, axis=1), dtype=np.bool_)
+
+
+def keep_plate_points(
+    P: _Pose,
+    T_camera_laser: RigidTransform,
+    T_camera_target: RigidTransform,
+    target: Target,
+    cfg: ExtrinsicsConfig,
+) -> None:
+    """Drop each wing's points that do not fall on its plate (:func:`plate_point_mask`, ``plate_margin``);
+    a wing keeps all its points if fewer than ``min_points_per_wing`` would remain."""
+    for w in range(2):
+        m = plate_point_mask(P.pts[w], T_camera_laser, T_camera_target, target, P.assign[w], cfg.plate_margin)
+        if int(m.sum()) >= cfg.laser.min_points_per_wing:
+            P.pts[w] = P.pts[w][m]
 
 
 def _make_pose(pd: PoseData, cand: PoseCandidate, assign: tuple[int, int], config: ExtrinsicsConfig) -> _Pose:
     pts = [_wing_points(pd.v, w, config.end_trim_beams) for w in range(2)]
-    order = _side_order(cand.labels)
+    if cand.edges is None:
+        raise CalibrationError("internal: a pose hypothesis without image edges")
+    ed = cand.edges
     return _Pose(
         data=pd,
         assign=assign,
@@ -572,8 +608,10 @@ def _make_pose(pd: PoseData, cand: PoseCandidate, assign: tuple[int, int], confi
         ends=[pd.v.wings[w].end_laser for w in range(2)],
         dirs=[np.array([*pd.v.wings[w].direction, 0.0]) for w in range(2)],
         sig_ends=[max(pd.v.wings[w].end_sigma, config.min_end_sigma) for w in range(2)],
-        edge_xy=[pd.thermal.edge_xy[i] for i in order],
-        sig_edge=[float(pd.thermal.edge_sigma_px[i]) for i in order],
+        edge_xy=list(ed.edge_xy),
+        sig_edge=[float(x) for x in ed.sigma_px],
+        edges_target=ed.edges_target,
+        cand=cand,
     )
 
 
@@ -581,10 +619,20 @@ def _make_pose(pd: PoseData, cand: PoseCandidate, assign: tuple[int, int], confi
 class _Solution:
     T_camera_laser: RigidTransform
     T_camera_target: list[RigidTransform]
-    cov: Array
+    cov: Array  # (6, 6) inverse information (not scaled)
     chi2: float
     dof: int
     per_pose: list[dict[str, Array]]
+    cov_poses: Array | None = None  # (6, 6) cluster-robust (per-pose sandwich) covariance
+
+
+def _type_rms(per_pose: Sequence[dict[str, Array]]) -> dict[str, float]:
+    """RMS of the normalised residuals of each kind (1 when the residuals have the noise they should)."""
+    out = {}
+    for kind in ("plane", "end", "edge"):
+        r = np.concatenate([p[kind] for p in per_pose])
+        out[kind] = float(np.sqrt(np.mean(r * r))) if r.size else 0.0
+    return out
 
 
 def _solve(
@@ -622,13 +670,56 @@ def _solve(
         cov = np.linalg.inv(H)
     except np.linalg.LinAlgError:
         cov = np.linalg.pinv(H)
-    cov = cov * max(1.0, chi2 / dof)
+    # cluster-robust covariance with the poses as clusters: Hinv (sum_k g_k g_k^T) Hinv, g_k = J_k^T r_k.
+    # It holds what varies from pose to pose but the noise model does not know (edge-point bias, intrinsics
+    # errors, residual misfit); N / (N - 1) is the small-sample correction.
+    G = np.zeros_like(H)
+    start = 0
+    for P in problem.poses:
+        m = sum(p.shape[0] for p in P.pts) + 2 + sum(e.shape[0] for e in P.edge_xy)
+        g = J[start : start + m].T @ r[start : start + m]
+        G += np.outer(g, g)
+        start += m
+    n_pose = len(problem.poses)
+    cov_poses = (cov @ G @ cov)[:6, :6] * n_pose / max(n_pose - 1, 1)
     per_pose = [
         problem.pose_residuals(k, T_camera_laser, T_camera_target[k]) for k in range(len(problem.poses))
     ]
     return _Solution(
-        T_camera_laser, T_camera_target, np.asarray(cov[:6, :6], dtype=np.float64), chi2, dof, per_pose
+        T_camera_laser,
+        T_camera_target,
+        np.asarray(cov[:6, :6], dtype=np.float64),
+        chi2,
+        dof,
+        per_pose,
+        np.asarray(cov_poses, dtype=np.float64),
     )
+
+
+def honest_covariance(sol: _Solution) -> tuple[Array, float]:
+    """The reported covariance of ``T_camera_laser`` (6, 6) and its inflation over the noise model.
+
+    ``C_model = (JᵀJ)⁻¹ · max(1, χ²/dof)`` holds the noise the residuals are normalised by; the per-pose
+    sandwich ``C_poses`` (see :func:`_solve`) holds errors that are common to the points of one pose but vary
+    from pose to pose. Reported: ``C_model + (C_poses - C_model)₊`` (the positive part, eigenvalue by
+    eigenvalue): at least either of the two in every direction, times ``(t_0.975(N-1) / z_0.975)²`` because
+    the scatter is estimated from only N poses (Student's t: σ × 1.21 for 8 poses, × 1.12 for 12). Returns
+    ``(C, factor)`` with ``factor`` the largest ratio over the six axes of the σ (before the t factor) to the
+    noise model's σ: how much the data disagree beyond their noise."""
+    from scipy.stats import t as student_t
+
+    c_noise = sol.cov
+    c_model = c_noise * max(1.0, sol.chi2 / sol.dof)
+    if sol.cov_poses is None:
+        return c_model, 1.0
+    D = sol.cov_poses - c_model
+    D = (D + D.T) / 2.0
+    w, V = np.linalg.eigh(D)
+    C = c_model + (V * np.maximum(w, 0.0)) @ V.T
+    ratio = np.sqrt(np.diag(C) / np.maximum(np.diag(c_noise), 1e-30))
+    n = max(len(sol.per_pose), 2)
+    t_factor = (float(student_t.ppf(0.975, n - 1)) / 1.959964) ** 2
+    return np.asarray(C * t_factor, dtype=np.float64), float(np.max(ratio))
 
 
 _MOTION_ADVICE = {
@@ -685,6 +776,7 @@ def _solve_from(
         else:
             work.append(P)
     sol: _Solution | None = None
+    refiltered = False
     for _ in range(4):
         if len(work) < cfg.min_poses:
             raise CalibrationError(
@@ -693,6 +785,19 @@ def _solve_from(
             )
         problem = _Problem(work, target, outline, camera)
         sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
+        if not refiltered:
+            # the plate points again, at the joint solution (the initial estimate can be a centimetre off)
+            refiltered = True
+            before = [sum(q.shape[0] for q in P.pts) for P in work]
+            for k, P in enumerate(work):
+                P.pts = [_wing_points(P.data.v, w, cfg.end_trim_beams) for w in range(2)]
+                keep_plate_points(P, sol.T_camera_laser, sol.T_camera_target[k], target, cfg)
+            if before != [sum(q.shape[0] for q in P.pts) for P in work]:
+                for k in range(len(work)):
+                    work[k].T_camera_target_init = sol.T_camera_target[k]
+                T_camera_laser_init = sol.T_camera_laser
+                problem = _Problem(work, target, outline, camera)
+                sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
         pose_rms = np.array([np.sqrt(np.mean(np.concatenate(list(r.values())) ** 2)) for r in sol.per_pose])
         limit = max(cfg.outlier_min_rms, cfg.outlier_factor * float(np.median(pose_rms)))
         bad = np.flatnonzero(pose_rms > limit)
@@ -718,8 +823,10 @@ def solve_extrinsics(
     config: ExtrinsicsConfig | None = None,
     rejected: Sequence[tuple[str, str]] = (),
     check_degeneracy: bool = True,
+    check_model: bool = True,
 ) -> ExtrinsicsResult:
-    """Initial estimate, joint robust solve, outlier poses, covariance, degeneracy check."""
+    """Initial estimate, joint robust solve, outlier poses, model check (misfit far beyond the noise:
+    refused naming the suspect input), honest covariance (:func:`honest_covariance`), degeneracy check."""
     cfg = config or ExtrinsicsConfig()
     outline = outline_model(target)
     if len(poses) < cfg.min_poses:
@@ -756,25 +863,132 @@ def solve_extrinsics(
                 "above or below the target's middle is ambiguous when all poses are at one tilt); tilt the "
                 "target about its horizontal axis (lean it towards and away from the sensors) at some poses"
             )
+    kinds = _type_rms(sol.per_pose)
+    cov, factor = honest_covariance(sol)
+    if check_model and (max(kinds.values()) > cfg.misfit_refuse or factor > cfg.max_inflation):
+        raise CalibrationError(_misfit_message(work, sol, kinds, factor, camera, target, outline, cfg))
     if check_degeneracy:
-        reason = degeneracy_check(sol.cov, cfg)
+        reason = degeneracy_check(sol.cov * max(1.0, sol.chi2 / sol.dof), cfg)
         if reason is not None:
             raise CalibrationError(reason)
-    sig = np.sqrt(np.maximum(np.diag(sol.cov), 0.0))
+    notes: list[str] = []
+    if factor > cfg.note_inflation:
+        notes.append(
+            f"σ inflated up to {factor:.1f}x over the noise model (residual misfit in noise units: laser "
+            f"plane {kinds['plane']:.1f}, scan ends {kinds['end']:.1f}, image edges {kinds['edge']:.1f}; "
+            "pose-to-pose scatter): the data agree less well than their noise says; a camera file or target "
+            "file slightly off does this"
+        )
+    sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
     sigma = np.concatenate([np.rad2deg(sig[:3]), sig[3:] * 1000.0])
-    scale = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    info_eig = np.linalg.eigvalsh(np.linalg.pinv(scale @ sol.cov @ scale))
+    info_eig = np.linalg.eigvalsh(np.linalg.pinv(sol.cov))
     return ExtrinsicsResult(
         T_camera_laser=sol.T_camera_laser,
-        covariance=sol.cov,
+        covariance=cov,
         sigma=sigma,
         T_camera_target=tuple(sol.T_camera_target),
         poses_used=tuple(p.data.label for p in work),
         poses_rejected=tuple(rej),
         residuals=_residual_stats(work, sol),
         information_eigen=np.asarray(info_eig, dtype=np.float64),
-        pose_data=tuple(p.data for p in work),
+        pose_data=tuple(
+            replace(p.data, candidates=(p.cand,) if p.cand is not None else p.data.candidates) for p in work
+        ),
         pose_residuals=tuple(sol.per_pose),
+        notes=tuple(notes),
+        inflation=factor,
+    )
+
+
+def _rescaled_chi2(
+    work: list[_Pose],
+    sol: _Solution,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+    what: str,
+    s: float,
+) -> float:
+    """The misfit score (:func:`_misfit_score`) of the joint solve with the target scaled by ``s``
+    (``what="target"``) or the image's normalised coordinates scaled by ``s`` (``what="focal"``: the camera
+    file's focal length ``s`` times too large), started from ``sol``."""
+    if what == "target":
+        tgt = target.scaled(s)
+        poses = [replace(P, edges_target=P.edges_target * s) for P in work]
+    else:
+        tgt = target
+        poses = [replace(P, edge_xy=[e * s for e in P.edge_xy]) for P in work]
+    prob = _Problem(poses, tgt, outline, camera)
+    init = list(sol.T_camera_target)
+    if what == "target":
+        # keep the target's centroid where it was (the image fixes it): scaled about its centroid
+        c = target.vertices().mean(axis=0)
+        init = [RigidTransform(T.R, T.t + T.R @ (c * (1.0 - s))) for T in init]
+    try:
+        got = _solve(prob, sol.T_camera_laser, init, cfg)
+    except (np.linalg.LinAlgError, ValueError):
+        return float("inf")
+    return _misfit_score(got, cfg)
+
+
+def _misfit_score(sol: _Solution, cfg: ExtrinsicsConfig) -> float:
+    """Above 1: the model check refuses (a residual kind beyond ``misfit_refuse`` times its noise, or poses
+    scattering more than ``max_inflation`` times theirs)."""
+    kinds = _type_rms(sol.per_pose)
+    _, factor = honest_covariance(sol)
+    return max(max(kinds.values()) / cfg.misfit_refuse, factor / cfg.max_inflation)
+
+
+def _misfit_message(
+    work: list[_Pose],
+    sol: _Solution,
+    kinds: dict[str, float],
+    factor: float,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+) -> str:
+    """One line: how far beyond the noise the data disagree, and which input is suspect (a target scale or a
+    focal length that removes most of the misfit is named with its size)."""
+    from scipy.optimize import minimize_scalar
+
+    stats = _residual_stats(work, sol)
+    head = (
+        "the laser and the image disagree far beyond their noise (RMS residuals in noise units: laser plane "
+        f"{kinds['plane']:.1f} ({stats['laser_plane_rms_mm']:.1f} mm), scan ends {kinds['end']:.1f} "
+        f"({stats['laser_end_rms_mm']:.0f} mm), image edges {kinds['edge']:.1f} "
+        f"({stats['image_edge_rms_px']:.2f} px), at most {cfg.misfit_refuse:g} accepted; the poses scatter "
+        f"{factor:.1f}x their noise, at most {cfg.max_inflation:g}x accepted)"
+    )
+    base = _misfit_score(sol, cfg)
+    best: tuple[float, str, float] | None = None
+    for what in ("target", "focal"):
+        opt = minimize_scalar(
+            lambda s, w=what: _rescaled_chi2(work, sol, camera, target, outline, cfg, w, float(s)),
+            bounds=(0.93, 1.07),
+            method="bounded",
+            options={"xatol": 0.002, "maxiter": 12},
+        )
+        if best is None or float(opt.fun) < best[0]:
+            best = (float(opt.fun), what, float(opt.x))
+    inside = best is not None and 0.935 < best[2] < 1.065  # an optimum at a bound explains nothing
+    if best is not None and inside and best[0] < min(0.5 * base, 1.0) and abs(best[2] - 1.0) > 0.003:
+        pct = 100.0 * (best[2] - 1.0)
+        if best[1] == "target":
+            return (
+                f"{head}: the target file's size looks wrong: the data fit a target {best[2]:.3f} times the "
+                f"file's ({pct:+.1f} %); measure the target again and fix the target file (metres)"
+            )
+        return (
+            f"{head}: the camera file looks wrong: the data fit a focal length {1 / best[2]:.3f} times the "
+            f"file's ({-pct:+.1f} % on fx, fy); use the camera file (intrinsics) of this camera "
+            "(calibrate-intrinsics)"
+        )
+    return (
+        f"{head}: the camera file (intrinsics: focal length, principal point, distortion) or the target file "
+        "(size, units) does not match the recording; check both"
     )
 
 
@@ -806,6 +1020,7 @@ def _residual_stats(work: list[_Pose], sol: _Solution) -> dict[str, float]:
         "n_laser_points": int(plane_m.size),
         "n_end_points": int(end_m.size),
         "n_image_edge_points": int(edge_px.size),
+        **{f"{k}_rms_noise": v for k, v in _type_rms(sol.per_pose).items()},
     }
 
 
@@ -823,11 +1038,10 @@ def cramer_rao_bound(
     outline = outline_model(target)
     work = []
     for pd, T_camera_target in zip(result.pose_data, T_camera_target_true, strict=True):
-        uv, _ = camera.project(T_camera_target.apply(outline.corners_target))
-        labels = tuple(int(np.argmin(np.linalg.norm(uv - c, axis=1))) for c in pd.thermal.corners_uv)
-        if sorted(labels) != list(range(outline.n_corners)):
-            raise CalibrationError("the true target pose does not match the image corners of a pose")
-        cand = PoseCandidate(T_camera_target, labels, 0.0)
+        # the image edges the solution used (pose_data holds the chosen hypothesis first)
+        if not pd.candidates or pd.candidates[0].edges is None:
+            raise CalibrationError("the result holds no image edges for a pose (not a target-method result)")
+        cand = PoseCandidate(T_camera_target, pd.candidates[0].labels, 0.0, pd.candidates[0].edges)
         assign = _assignment_at(pd, T_camera_target, T_camera_laser_true, target)
         work.append(_make_pose(pd, cand, assign, cfg))
     problem = _Problem(work, target, outline, camera)

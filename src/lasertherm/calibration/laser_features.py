@@ -392,23 +392,16 @@ class _VGeometry:
 
 
 def _v_geometry(target: Target) -> _VGeometry:
-    tri = target.triangles
-    opening = target.opening_angle() if target.n_triangles == 2 else np.deg2rad(150.0)
-    # longest possible wing: from a point of the triangle to its farthest vertex
-    span = max(
-        float(np.max(np.linalg.norm(tri[k][:, None] - tri[k][None], axis=2))) for k in range(tri.shape[0])
-    )
-    # reach: the largest distance of a vertex from the hinge axis (the outer vertices)
+    opening = target.opening_angle() if target.is_v() else np.deg2rad(150.0)
+    # longest possible wing: the largest plate diameter
+    span = max(float(np.max(np.linalg.norm(p[:, None] - p[None], axis=2))) for p in target.plates)
     reach = span / 2.0
     slit = 0.0
-    if target.n_triangles == 2:
-        h0, h1 = hinge_segment(target)
-        axis = (h1 - h0) / np.linalg.norm(h1 - h0)
-        dist = np.linalg.norm(np.cross(target.triangles - h0, axis), axis=2)  # (2, 3)
-        reach = float(np.max(dist))
-        # the slit: each plate's inner (hinge-side) edge lies min-distance from the hinge axis; the scan's
-        # two inner ends are at most the sum apart
-        slit = float(np.sum(np.min(dist, axis=1)))
+    if target.is_v():
+        reach = max(float(np.max(target.hinge_distances(k))) for k in range(2))
+        # the slit: each plate's hinge-side edge lies up to plate_gap(k) from the hinge axis; the scan's two
+        # inner ends are at most the sum apart
+        slit = sum(target.plate_gap(k) for k in range(2))
     return _VGeometry(float(opening), span, reach, slit if slit > 1e-3 else 0.0)
 
 
@@ -580,29 +573,14 @@ def detect_v(
 
 
 def hinge_segment(target: Target) -> Array:
-    """(2, 3) the hinge axis of a two-triangle target (where the planes meet), from its lowest to its highest
-    point over the target's vertices, target frame."""
-    n = target.normals()
-    d = target.plane_offsets()
-    axis = np.cross(n[0], n[1])
-    axis = axis / np.linalg.norm(axis)
-    A = np.stack([n[0], n[1], axis])
-    p0 = np.linalg.solve(A, np.array([d[0], d[1], axis @ target.triangles[0].mean(axis=0)]))
-    s = (target.vertices() - p0) @ axis
-    return np.stack([p0 + s.min() * axis, p0 + s.max() * axis])
+    """(2, 3) the hinge axis of a two-plate target (where the planes meet), from its lowest to its highest
+    point over the target's vertices, target frame (:meth:`Target.hinge_segment`)."""
+    return target.hinge_segment()
 
 
 def outer_edges(target: Target) -> list[list[Array]]:
-    """Per triangle, its two outer edges (the edges not along the hinge) as (2, 3) end points."""
-    h0, h1 = hinge_segment(target)
-    axis = (h1 - h0) / np.linalg.norm(h1 - h0)
-    out = []
-    for k in range(2):
-        tri = target.triangles[k]
-        dist = [float(np.linalg.norm(np.cross(v - h0, axis))) for v in tri]
-        o = int(np.argmax(dist))
-        out.append([np.stack([tri[j], tri[o]]) for j in range(3) if j != o])
-    return out
+    """Per plate, its outer edges (the edges other than the hinge-side one) as (2, 3) end points."""
+    return [list(target.outer_edges(k)) for k in range(2)]
 
 
 _EPS3 = 1e-9 * np.eye(3)
@@ -678,7 +656,7 @@ def place_on_edges(
 def fits_target(v: VObservation, target: Target, rel_tol: float = 0.03, abs_tol: float = 0.01) -> bool:
     """True if the V's apex and end points can lie on the target's hinge and outer edges (either wing on
     either triangle) with the laser's mutual distances: rejects V-like clutter of the wrong size."""
-    if target.n_triangles != 2:
+    if not target.is_v():
         return True
     hinge = hinge_segment(target)
     oe = outer_edges(target)

@@ -107,10 +107,11 @@ def target_primitive(
     # plates alternate slightly in NoIR albedo (wood grain, angle to the light): distinguishable in the NoIR
     plates = [
         materials.add(Material(f"target plate {k % 2}", float(temp), 0.6, 0.55 if k % 2 == 0 else 0.42))
-        for k in range(target.n_triangles)
+        for k in range(target.n_plates)
     ]
+    # any convex plate as triangles (fan), each with its plate's material
     verts = T_world_target.apply(target.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
-    return Triangles(verts, np.array(plates, dtype=np.int64))
+    return Triangles(verts, np.array(plates, dtype=np.int64)[target.triangle_plate])
 
 
 @dataclass(frozen=True)

@@ -227,10 +227,11 @@ class _Sensors:
 
 
 def plane_cut(tri_laser: Array) -> Array | None:
-    """The segment (2, 3) where a triangle (3, 3), laser frame, crosses the scan plane ``z = 0``; ``None`` if
-    it does not."""
+    """The segment (2, 3) where a convex plate (n, 3) (a triangle or any convex polygon), laser frame,
+    crosses the scan plane ``z = 0``; ``None`` if it does not."""
     pts = []
-    for a, b in ((0, 1), (1, 2), (2, 0)):
+    n = tri_laser.shape[0]
+    for a, b in ((i, (i + 1) % n) for i in range(n)):
         za, zb = tri_laser[a, 2], tri_laser[b, 2]
         if (za < 0) != (zb < 0):
             s = za / (za - zb)
@@ -261,11 +262,11 @@ def check_target_pose(
     margin_px: float = 6.0,
 ) -> list[str]:
     """Reasons why a target pose does not show what an extrinsics recording needs (empty list: fine):
-    every vertex inside the thermal (and NoIR) image, the scan plane crossing every triangle over at least
+    every vertex inside the thermal (and NoIR) image, the scan plane crossing every plate over at least
     30 % of its extent and away from its vertices, the target inside the room and seen by camera and laser."""
     reasons = []
-    tri_l = T_laser_target.apply(target.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
-    v_l = tri_l.reshape(-1, 3)
+    tri_l = [T_laser_target.apply(p) for p in target.plates]
+    v_l = np.concatenate(tri_l)
     if not _in_image(rig.thermal, rig.T_camera_laser.apply(v_l), margin_px):
         reasons.append("a vertex is outside the thermal image")
     if with_noir and not _in_image(rig.noir, rig.T_noir_laser.apply(v_l), margin_px):
@@ -274,15 +275,16 @@ def check_target_pose(
     for k, tri in enumerate(tri_l):
         cut = plane_cut(tri)
         if cut is None:
-            reasons.append(f"the scan plane misses triangle {k}")
+            reasons.append(f"the scan plane misses plate {k}")
             continue
-        extent = max(np.linalg.norm(tri[i] - tri[j]) for i in range(3) for j in range(3))
-        e0, e1 = tri[1] - tri[0], tri[2] - tri[0]
-        h = np.linalg.norm(np.cross(e0, e1)) / extent  # triangle height over its longest side
+        m = tri.shape[0]
+        extent = max(np.linalg.norm(tri[i] - tri[j]) for i in range(m) for j in range(m))
+        area2 = sum(np.linalg.norm(np.cross(tri[i] - tri[0], tri[i + 1] - tri[0])) for i in range(1, m - 1))
+        h = area2 / extent  # the plate's height over its longest extent
         if np.linalg.norm(cut[1] - cut[0]) < 0.3 * h:
-            reasons.append(f"the scan crosses triangle {k} too near a vertex")
+            reasons.append(f"the scan crosses plate {k} too near a vertex")
         if np.min(np.linalg.norm(cut[:, None, :] - tri[None], axis=2)) < 0.03:
-            reasons.append(f"the scan crosses triangle {k} within 3 cm of a vertex")
+            reasons.append(f"the scan crosses plate {k} within 3 cm of a vertex")
         cuts.append(cut)
     if cuts and not _in_image(rig.thermal, rig.T_camera_laser.apply(np.concatenate(cuts)), margin_px):
         reasons.append("the scan line on the target is outside the thermal image")
@@ -397,8 +399,8 @@ class PoseTimeline:
 
 
 def _scan_cuts(target: Target, T_laser_target: RigidTransform) -> list[list[list[float]] | None]:
-    """Per triangle, the noiseless segment (2 points, laser frame, metres) where the scan plane crosses it."""
-    tri_l = T_laser_target.apply(target.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
+    """Per plate, the noiseless segment (2 points, laser frame, metres) where the scan plane crosses it."""
+    tri_l = [T_laser_target.apply(p) for p in target.plates]
     out: list[list[list[float]] | None] = []
     for tri in tri_l:
         cut = plane_cut(tri)
@@ -436,7 +438,7 @@ def simulate_extrinsics(
         degenerate: all poses at one orientation (see :func:`sample_target_poses`).
         poses: explicit ``T_laser_target`` still poses instead of sampled ones.
     Truth: ``poses`` (per still pose: ``T_laser_target``, ``T_camera_target``, ``T_noir_target``,
-    ``scan_cuts_laser`` (per triangle the two end points where the scan plane crosses it, laser frame),
+    ``scan_cuts_laser`` (per plate the two end points where the scan plane crosses it, laser frame),
     ``start_ns``, ``end_ns``) besides the rig truth.
     """
     if target is None:
