@@ -441,7 +441,8 @@ def main() -> None:
         rows2.append((xs_all, cvl, lta, ref))
     print("\n### Variants on lasertherm's detections (held-out RMS on its points; truth where simulated)\n")
     print(
-        "| set | views | calibrateCamera | lasertherm | ratio | lasertherm + refinement (2 rounds) | ratio "
+        "| set | views (lasertherm found) | calibrateCamera | lasertherm | ratio "
+        "| lasertherm + refinement (2 rounds) | ratio "
         "| truth: calibrateCamera | truth: lasertherm | truth: + refinement |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -452,7 +453,8 @@ def main() -> None:
             f"{cvl.truth:.3f} | {lts.truth:.3f} | –" if xs.truth_uv else "– | – | –"
         )  # fmt: skip
         print(
-            f"| {xs.name} | {cvl.own:.3f} | {lts.own:.3f} | {lts.own / cvl.own:.3f} | {r_own} | {t} |",
+            f"| {xs.name} | {xs.note} | {cvl.own:.3f} | {lts.own:.3f} | {lts.own / cvl.own:.3f} | {r_own} "
+            f"| {t} |",
             flush=True,
         )
     print()
