@@ -41,6 +41,8 @@ STAGE_SECTION = {
     "extrinsics_target": "extrinsics-target",
     "extrinsics_noir": "extrinsics-noir",
     "fuse": "fusion",
+    "time_offset": "latency",
+    "fuse_turning": "latency",
     "agreement": "agreement",
 }
 
@@ -231,6 +233,33 @@ def test_fusion_section_numbers_and_overlays(demo: DemoResult, page: str) -> Non
     for fid in ids:
         assert any(same_picture(embedded(page, fid), f) for f in overlay_files)
     assert embedded(page, "fusion-timeline").startswith(b"\x89PNG")
+
+
+def test_latency_section_numbers_are_the_written_ones(demo: DemoResult, page: str) -> None:
+    """The turning rig: the delay on the page is offset.yaml's, within 5 ms of the truth file's; with it,
+    the persons in view are found (recomputed here from detections.jsonl and truth.yaml) and none is false;
+    with the delay ignored fewer are found or false ones appear; the score curve and before/after overlays
+    are embedded."""
+    from lasertherm.demo.latency import score_persons
+
+    st, fz = demo.stage("time_offset"), demo.stage("fuse_turning")
+    assert st.status == fz.status == "ok", (st.message, fz.message)
+    written = yaml.safe_load(st.outputs["offset"].read_text())
+    truth = yaml.safe_load(demo.stage("sim_turning").outputs["truth_yaml"].read_text())
+    est_ms = 1e3 * written["thermal_latency_s"]
+    assert abs(est_ms - 1e3 * truth["thermal_latency_s"]) <= 5.0
+    sec = text_of(section(page, "latency"))
+    assert f"{est_ms:.2f} ms" in sec
+    with_rows = [json.loads(x) for x in fz.outputs["with_delay_detections"].read_text().splitlines() if x]
+    ign_rows = [json.loads(x) for x in fz.outputs["ignored_detections"].read_text().splitlines() if x]
+    w = score_persons(with_rows, truth["frames"], "exposure_ns")
+    i = score_persons(ign_rows, truth["scans"], "stamp_ns")
+    assert w["n_in_view"] >= 10 and w["found_pct"] >= 95.0 and w["false"] == 0
+    assert i["found_pct"] < w["found_pct"] or i["false"] > 0
+    assert f"{w['found_pct']:.1f} %" in sec and f"{i['found_pct']:.1f} %" in sec
+    for fid in ("latency-score", "latency-before", "latency-after"):
+        assert embedded(page, fid).startswith(b"\x89PNG")
+    assert "Thermal delay" in tiles(page)["latency"]
 
 
 def test_agreement_numbers_are_the_written_ones(demo: DemoResult, page: str) -> None:

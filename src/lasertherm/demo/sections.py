@@ -3,7 +3,7 @@ to add one)."""
 
 from __future__ import annotations
 
-from lasertherm.demo import agreement, data, extrinsics, fusion, intrinsics
+from lasertherm.demo import agreement, data, extrinsics, fusion, intrinsics, latency
 from lasertherm.demo.core import DemoSection
 
 __all__ = ["SECTIONS"]
@@ -15,5 +15,6 @@ SECTIONS: list[DemoSection] = [
     extrinsics.SECTION,
     extrinsics.ERROR_SECTION,
     fusion.SECTION,
+    latency.SECTION,
     agreement.SECTION,
 ]

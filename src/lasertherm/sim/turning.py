@@ -16,7 +16,8 @@ Truth: per scan (``Session.truth_rows``, the usual fusion columns at mid-sweep p
 yaw at the stamp, ``persons`` and ``all_persons``) and per thermal frame (``truth["frames"]``: ``stamp_ns``,
 ``exposure_ns``, ``n_persons`` in the thermal view at the exposure instant, ``persons`` (their
 ``[range_m, bearing_deg]``), ``all_persons`` (every person, in view or not), ``nearest_range_m``,
-``nearest_bearing_deg``, ``yaw_deg``). Bearings are in the laser frame at that
+``nearest_bearing_deg``, ``yaw_deg``); ``truth["scans"]`` repeats the per-scan ``persons`` /
+``all_persons`` for the truth file. Bearings are in the laser frame at that
 instant; ranges are noiseless (laser origin to the nearest body point in the scan plane).
 """
 
@@ -337,5 +338,9 @@ def simulate_turning(
         for p in paths
     ]
     truth["frames"] = frames_truth
+    truth["scans"] = [
+        {"stamp_ns": r["stamp_ns"], "persons": r["persons"], "all_persons": r["all_persons"]}
+        for r in session.truth_rows
+    ]
     session.truth = truth
     return session
