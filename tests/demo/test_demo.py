@@ -250,8 +250,9 @@ def test_latency_section_numbers_are_the_written_ones(demo: DemoResult, page: st
     assert abs(est_ms - 1e3 * truth["thermal_latency_s"]) <= 5.0
     sec = text_of(section(page, "latency"))
     assert f"{est_ms:.2f} ms" in sec
-    with_rows = [json.loads(x) for x in fz.outputs["with_delay_detections"].read_text().splitlines() if x]
-    ign_rows = [json.loads(x) for x in fz.outputs["ignored_detections"].read_text().splitlines() if x]
+    with_rows = [json.loads(x) for x in fz.outputs["detections"].read_text().splitlines() if x]
+    ign_path = Path(fz.result["ignored"]["detections"])
+    ign_rows = [json.loads(x) for x in ign_path.read_text().splitlines() if x]
     w = score_persons(with_rows, truth["frames"], "exposure_ns")
     i = score_persons(ign_rows, truth["scans"], "stamp_ns")
     assert w["n_in_view"] >= 10 and w["found_pct"] >= 95.0 and w["false"] == 0
@@ -287,7 +288,9 @@ def test_headline_printed_by_the_command(demo: DemoResult) -> None:
     from lasertherm.demo import headline
 
     lines = headline(demo)
-    assert len(lines) == 5  # intrinsics, two extrinsic methods, fusion, agreement
+    assert len(lines) == 6  # intrinsics, two extrinsic methods, fusion, thermal delay, agreement
+    delay = 1e3 * yaml.safe_load(demo.stage("time_offset").outputs["offset"].read_text())["thermal_latency_s"]
+    assert any(ln.startswith(f"thermal delay: {delay:.1f} ms estimated") for ln in lines)
     bias = json.loads(demo.stage("agreement").outputs["json"].read_text())["bias"]
     assert any(f"bias {fmt_cm(100 * bias)}" in ln for ln in lines)
     rot = demo.numbers["target_rotation_err_deg"]

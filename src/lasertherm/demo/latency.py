@@ -51,10 +51,6 @@ def sim_turning(ctx: Context, rec: StageRecord) -> None:
 
     session = simulate_turning(rig, turn_deg_s=TURN_DEG_S, thermal_latency_s=LATENCY_S, seed=ctx.seed, **kw)
     _write(ctx, rec, "turning", session)
-    rec.command = [
-        "lasertherm", "simulate", "fusion", str(ctx.out / "data" / "turning"), "--turn", f"{TURN_DEG_S:g}",
-        "--thermal-latency", f"{LATENCY_S:g}", "--duration", f"{kw['duration_s']:g}", "--seed", str(ctx.seed),
-    ]  # fmt: skip
 
 
 def stage_time_offset(ctx: Context, rec: StageRecord) -> None:
@@ -169,7 +165,8 @@ def stage_fuse_turning(ctx: Context, rec: StageRecord) -> None:
                            "stamp_ns" if latency is None else "exposure_ns")  # fmt: skip
         results[mode] = {"score": sc, "overlays": [str(p) for p in pngs(ov)], "detections": str(det)}
         summaries.append(f"[{mode}] " + summary.format())
-        rec.outputs[f"{mode}_detections"] = det
+        if latency is not None:  # the command of this stage; the run without the delay is in rec.result
+            rec.outputs["detections"] = det
         for k in ("found_pct", "false", "bias_cm", "n_in_view"):
             ctx.numbers[f"turning_{mode}_{k}"] = float(sc[k])
     rec.command = [
