@@ -9,12 +9,16 @@ file behind when a run fails.
 from __future__ import annotations
 
 import json
+import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "fusion"))
 from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
@@ -121,13 +125,32 @@ def test_fuse_to_files_writes_nothing_when_no_frame_pairs(tmp_path: Path) -> Non
     assert sorted(f.name for f in ov.glob("*.png")) == [f"overlay_{i:06d}.png" for i in range(6)]
 
 
-def test_calibrate_extrinsics_returns_a_result_that_saves(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def v_session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any, Any]:
+    """A small V-target session (4 still poses, no NoIR) written as a ROS 1 bag: (rig, session, files)."""
     from lasertherm.io.sessions import write_session
     from lasertherm.sim import default_rig, simulate_extrinsics
 
     rig = default_rig()
     session = simulate_extrinsics(rig, n_poses=4, seed=7, with_noir=False, still_s=0.8, move_s=0.4)
-    files = write_session(session, tmp_path / "data")
+    return rig, session, write_session(session, tmp_path_factory.mktemp("v") / "data")
+
+
+@pytest.fixture(scope="module")
+def grid_session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any]:
+    """A small circle-grid session (6 views, thermal camera) written as a ROS 1 bag: (rig, files)."""
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig, simulate_intrinsics
+
+    rig = default_rig()
+    session = simulate_intrinsics(rig, n_views=6, seed=1, camera="thermal")
+    return rig, write_session(session, tmp_path_factory.mktemp("grid"), name="intr")
+
+
+def test_calibrate_extrinsics_returns_a_result_that_saves(
+    v_session: tuple[Any, Any, Any], tmp_path: Path
+) -> None:
+    rig, session, files = v_session
     assert files.target_yaml is not None
     cam, target = lt.load_camera(files.thermal_yaml), lt.load_target(files.target_yaml)
     ext = lt.calibrate_extrinsics(lt.open_recording(files.bag), cam, target, method="target")
@@ -151,20 +174,82 @@ def test_simulate_dataset_takes_plain_parameters_and_checks_them(tmp_path: Path)
         lt.simulate_dataset("everything", tmp_path)
 
 
-def test_calibrate_intrinsics_on_a_recordings_image_stream(tmp_path: Path) -> None:
-    """The sketch's way: the raw images of a bag topic (16-bit counts; the detector stretches each frame)."""
-    from lasertherm.io.sessions import write_session
-    from lasertherm.sim import default_rig, simulate_intrinsics
+def _rerun_recorded(command_line: str, working_directory: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    argv = shlex.split(command_line)
+    assert argv[0] == "lasertherm"
+    monkeypatch.chdir(working_directory)
+    assert main(argv[1:]) == 0
 
-    rig = default_rig()
-    files = write_session(
-        simulate_intrinsics(rig, n_views=8, seed=1, camera="thermal"), tmp_path, name="intr"
-    )
-    calib = lt.open_recording(files.bag)
-    intr = lt.calibrate_intrinsics(
-        calib.images("/thermal/image_raw"), lt.PatternSpec("circles", 6, 9, 0.0375)
-    )
-    assert intr.views_used >= 5 and intr.rms_px < 0.5
-    assert intr.camera.fx == pytest.approx(rig.thermal.fx, rel=0.01)
-    assert pytest.approx(intr.camera.K) == lt.load_camera(intr.save(tmp_path / "cam.yaml")).K
-    assert intr.to_dict()["rms_px"] == pytest.approx(intr.rms_px)
+
+def test_the_recorded_extrinsics_command_reproduces_the_run(
+    v_session: tuple[Any, Any, Any], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The YAML records the command as given (every flag, relative paths and the folder they are relative
+    to) and the resolved options; running the recorded command gives the same calibration."""
+    _rig, _session, files = v_session
+    monkeypatch.chdir(files.bag.parent)
+    argv = ["calibrate-extrinsics", files.bag.name, "--camera", "thermal.yaml", "--target", "target.yaml"]
+    argv += ["-o", str(tmp_path / "ext.yaml"), "--camera-frame", "cam_optical", "--laser-frame", "base_laser"]
+    argv += ["--noir-mapping", "affine", "--thermal-encoding", "optris"]
+    assert main(argv) == 0
+    first = yaml.safe_load((tmp_path / "ext.yaml").read_text())
+    assert first["command_line"] == shlex.join(["lasertherm", *argv])
+    run = first["run"]
+    assert run["working_directory"] == str(files.bag.parent)
+    opts = run["options"]
+    assert opts["camera_frame"] == "cam_optical" and opts["noir_mapping"] == "affine"
+    assert opts["scan_topic"] == "/scan" and opts["method"] == "target"  # defaults resolved and recorded
+    (tmp_path / "ext.yaml").rename(tmp_path / "first.yaml")
+    _rerun_recorded(first["command_line"], run["working_directory"], monkeypatch)
+    again = yaml.safe_load((tmp_path / "ext.yaml").read_text())
+    for key in ("T_camera_laser", "sigma", "residuals", "poses_used", "laser_in_camera", "run"):
+        assert again[key] == first[key], key
+
+
+def _shell(argv: list[str], cwd: Path | str) -> None:
+    """Run ``lasertherm <argv>`` in a fresh process, as from a shell."""
+    cmd = [sys.executable, "-m", "lasertherm.cli.main", *argv]
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_the_recorded_intrinsics_command_reproduces_the_run(
+    grid_session: tuple[Any, Any], tmp_path: Path
+) -> None:
+    """Run from a shell (fresh processes: a calibration in a process that already ran one can differ in the
+    last digits, a bug reported for issue 14.3), the camera YAML's recorded command gives the same YAML."""
+    _rig, files = grid_session
+    out = tmp_path / "cam.yaml"
+    argv = ["calibrate-intrinsics", str(files.bag), "--pattern", "circles", "--rows", "6", "--cols", "9"]
+    argv += ["--spacing", "0.0375", "--polarity", "hot", "--refine-centres", "--camera-name", "lwir"]
+    argv += ["--max-views", "6", "-o", str(out), "-q"]
+    _shell(argv, tmp_path)
+    text = out.read_text()
+    header = dict(ln[2:].split(": ", 1) for ln in text.splitlines() if re.match(r"# [a-z_]+: ", ln))
+    assert header["command"] == shlex.join(["lasertherm", *argv])
+    options = json.loads(header["options"])
+    assert options["polarity"] == "hot" and options["refine_centres"] is True
+    assert options["camera_name"] == "lwir"
+    assert options["distortion_model"] == "plumb_bob"  # the default, resolved
+    first = yaml.safe_load(text)
+    out.unlink()
+    _shell(shlex.split(header["command"])[1:], json.loads(header["working_directory"]))
+    assert yaml.safe_load(out.read_text()) == first
+
+
+def test_renamed_names_keep_their_deprecated_aliases() -> None:
+    import warnings
+
+    from lasertherm import errors
+
+    assert errors.LasertermError is errors.LaserthermError is lt.LaserthermError
+    import lasertherm.sim
+
+    with pytest.warns(DeprecationWarning, match="lasertherm.io.sessions"):
+        old = lasertherm.sim.write_session
+    assert old is lt.write_session
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        from lasertherm.sim import default_rig  # the simulator itself warns of nothing
+
+        assert default_rig() is not None

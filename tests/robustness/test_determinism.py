@@ -16,16 +16,16 @@ import yaml
 from robust_sessions import assert_no_nan_in, run_cli
 
 Capsys = pytest.CaptureFixture[str]
-VOLATILE = ("date", "command_line")
+VOLATILE = ("date", "command_line", "run")  # run: the command's record (output path, working folder)
 
 
 def strip_volatile(text: str) -> str:
-    """The YAML text without the top-level ``date:`` / ``command_line:`` entries (and their continuation
-    lines) and without ``# command:`` / ``# date:`` header comments."""
+    """The YAML text without the top-level ``date:`` / ``command_line:`` / ``run:`` entries (and their
+    continuation lines) and without the ``# command:`` / ``# date:`` / run-record header comments."""
     out: list[str] = []
     skipping = False
     for line in text.splitlines(keepends=True):
-        if line.startswith(("# command:", "# date:")):
+        if line.startswith(("# command:", "# date:", "# working_directory:", "# options:")):
             continue  # the same entries as a header comment
         top = bool(line) and not line[0].isspace() and not line.startswith("-")
         if top:

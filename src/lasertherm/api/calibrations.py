@@ -199,9 +199,16 @@ class IntrinsicsCalibration:
         """JSON-able numbers (``intrinsics.json`` of ``--report``)."""
         return self.result.to_dict()
 
-    def save(self, path: str | os.PathLike[str], command_line: str | None = None) -> Path:
-        """Write the ROS camera_calibration YAML (atomically), with a header comment; returns the path."""
-        save_camera_yaml(self.result.camera, path, comment=intrinsics_header(self.result, command_line))
+    def save(
+        self, path: str | os.PathLike[str], command_line: str | None = None, run: dict[str, Any] | None = None
+    ) -> Path:
+        """Write the ROS camera_calibration YAML (atomically), with a header comment (fit quality, and the
+        ``command_line`` / ``run`` record that reproduces it, as comments: ROS tools see the plain format);
+        returns the path."""
+        header = intrinsics_header(self.result, command_line)
+        if run:
+            header += "\n" + "\n".join(f"{k}: {json.dumps(v)}" for k, v in run.items() if k != "command_line")
+        save_camera_yaml(self.result.camera, path, comment=header)
         return Path(path)
 
     def save_report(self, out_dir: str | os.PathLike[str]) -> list[Path]:
@@ -388,8 +395,9 @@ class ExtrinsicsCalibration:
             lines.append(f"ROS {ros}: {line}")
         return "\n".join(lines)
 
-    def to_dict(self, command_line: str | None = None) -> dict[str, Any]:
-        """The extrinsics YAML mapping (:func:`lasertherm.io.extrinsics_yaml.extrinsics_to_dict`)."""
+    def to_dict(self, command_line: str | None = None, run: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The extrinsics YAML mapping (:func:`lasertherm.io.extrinsics_yaml.extrinsics_to_dict`); ``run``
+        (the command's record: working directory, version, resolved options) is stored under ``run``."""
         r = self.result
         return extrinsics_to_dict(
             r.T_camera_laser,
@@ -401,11 +409,14 @@ class ExtrinsicsCalibration:
             command_line=command_line,
             camera_frame=self.camera_frame,
             laser_frame=self.laser_frame,
+            extra=None if run is None else {"run": run},
         )
 
-    def save(self, path: str | os.PathLike[str], command_line: str | None = None) -> Path:
+    def save(
+        self, path: str | os.PathLike[str], command_line: str | None = None, run: dict[str, Any] | None = None
+    ) -> Path:
         """Write the extrinsics YAML (atomically; ``fuse --extrinsics`` reads it); returns the path."""
-        save_extrinsics(path, self.to_dict(command_line))
+        save_extrinsics(path, self.to_dict(command_line, run))
         return Path(path)
 
     def save_report(self, out_dir: str | os.PathLike[str]) -> None:

@@ -6,6 +6,7 @@ target and truth files (:func:`lasertherm.io.sessions.write_session`).
 
 from __future__ import annotations
 
+import inspect
 import os
 import time
 from dataclasses import dataclass
@@ -22,6 +23,11 @@ from lasertherm.sim import Session, default_rig, simulate_extrinsics, simulate_f
 
 __all__ = ["KINDS", "SimulateResult", "simulate_dataset"]
 
+
+#: The simulated rig's defaults (:func:`lasertherm.sim.default_rig`): one source for the noise and rates.
+_RIG: dict[str, Any] = {
+    k: p.default for k, p in inspect.signature(default_rig).parameters.items() if p.default is not p.empty
+}
 
 KINDS = ("intrinsics", "extrinsics", "fusion", "all")
 
@@ -49,9 +55,9 @@ def simulate_dataset(
     views: int = 40,
     camera: str = "both",
     scenario: str = "all",
-    range_sigma: float = 0.008,
-    thermal_rate: float = 10.0,
-    noir_rate: float = 5.0,
+    range_sigma: float = _RIG["range_sigma"],
+    thermal_rate: float = _RIG["thermal_rate_hz"],
+    noir_rate: float = _RIG["noir_rate_hz"],
     target: str | os.PathLike[str] | Target | None = None,
     hinge_gap: float = 0.0,
     degenerate: bool = False,
@@ -85,23 +91,14 @@ def simulate_dataset(
             (:mod:`lasertherm.sim.turning`).
         progress: tqdm bars on stderr.
     """
-    if kind not in KINDS:
-        raise InputError(f"unknown kind {kind!r}; use one of {', '.join(KINDS)}")
-    if seed < 0:
-        raise InputError("--seed must be a non-negative integer")
-    if poses < 1 or views < 1:
-        raise InputError("--poses and --views must be at least 1")
-    if not (range_sigma >= 0 and thermal_rate > 0 and noir_rate > 0):
-        raise InputError("--range-sigma must be >= 0 and the frame rates > 0")
+    _check(kind, seed, poses, views, range_sigma, thermal_rate, noir_rate)
     rig = default_rig(range_sigma=range_sigma, thermal_rate_hz=thermal_rate, noir_rate_hz=noir_rate)
-    out = Path(out_dir)
-    jobs: list[tuple[str, Any]] = []
     target_v = target if isinstance(target, Target) else load_target(target) if target else None
     if hinge_gap and target_v is not None:
         raise InputError("--hinge-gap builds the default target; do not combine it with --target")
+    jobs: list[tuple[str, Any]] = []
     if kind in ("intrinsics", "all"):
-        cams = ["thermal", "noir"] if camera == "both" else [camera]
-        for cam in cams:
+        for cam in ["thermal", "noir"] if camera == "both" else [camera]:
             jobs.append(
                 (
                     f"intrinsics_{cam}",
@@ -111,12 +108,13 @@ def simulate_dataset(
                 )
             )
     if kind in ("extrinsics", "all"):
+        v_target = target_v or (default_target(gap=hinge_gap) if hinge_gap else None)
         jobs.append(
             (
                 "extrinsics",
                 lambda: simulate_extrinsics(
                     rig,
-                    target_v or (default_target(gap=hinge_gap) if hinge_gap else None),
+                    v_target,
                     n_poses=poses,
                     seed=seed,
                     with_noir=not no_noir,
@@ -132,20 +130,42 @@ def simulate_dataset(
             raise InputError("--smoke applies to 'simulate fusion'")
         jobs += _smoke_jobs(rig, smoke, scenario, seed, progress, multi_echo)
     elif kind in ("fusion", "all"):
-        scenarios = ["persons", "radiator_only", "multi"] if scenario == "all" else [scenario]
-        for sc in scenarios:
-            jobs.append(
-                (
-                    f"fusion_{sc}",
-                    lambda sc=sc: simulate_fusion(
-                        rig,
-                        scenario=sc,
-                        seed=seed,
-                        with_noir=not no_noir and kind != "all",
-                        progress=progress,
-                    ),
-                )
-            )
+        jobs += _fusion_jobs(rig, scenario, seed, with_noir=not no_noir and kind != "all", progress=progress)
+    return _write_jobs(jobs, Path(out_dir), fmt, progress)
+
+
+def _check(
+    kind: str, seed: int, poses: int, views: int, range_sigma: float, thermal_rate: float, noir_rate: float
+) -> None:
+    if kind not in KINDS:
+        raise InputError(f"unknown kind {kind!r}; use one of {', '.join(KINDS)}")
+    if seed < 0:
+        raise InputError("--seed must be a non-negative integer")
+    if poses < 1 or views < 1:
+        raise InputError("--poses and --views must be at least 1")
+    if not (range_sigma >= 0 and thermal_rate > 0 and noir_rate > 0):
+        raise InputError("--range-sigma must be >= 0 and the frame rates > 0")
+
+
+def _fusion_jobs(
+    rig: Any, scenario: str, seed: int, *, with_noir: bool, progress: bool
+) -> list[tuple[str, Any]]:
+    """The fusion scenarios asked for (``all``: persons, radiator only, three persons)."""
+    scenarios = ["persons", "radiator_only", "multi"] if scenario == "all" else [scenario]
+    return [
+        (
+            f"fusion_{sc}",
+            lambda sc=sc: simulate_fusion(
+                rig, scenario=sc, seed=seed, with_noir=with_noir, progress=progress
+            ),
+        )
+        for sc in scenarios
+    ]
+
+
+def _write_jobs(jobs: list[tuple[str, Any]], out: Path, fmt: str, progress: bool) -> list[SimulateResult]:
+    """Simulate and write each job (one session in ``out``, several in ``out/<name>/``); an existing bag
+    is refused before anything is simulated."""
     single = len(jobs) == 1
     suffix = ".bag" if fmt == "bag" else ""
     for name, _make in jobs:
@@ -156,8 +176,7 @@ def simulate_dataset(
     for name, make in jobs:
         t0 = time.perf_counter()
         session: Session = make()
-        folder = out if single else out / name
-        files = write_session(session, folder, fmt, name=name, progress=progress)
+        files = write_session(session, out if single else out / name, fmt, name=name, progress=progress)
         results.append(
             SimulateResult(
                 name,

@@ -12,11 +12,11 @@ A thin wrapper over :func:`lasertherm.calibrate_extrinsics` (methods: its
 from __future__ import annotations
 
 import argparse
-import shlex
 from pathlib import Path
 from typing import Any
 
 from lasertherm.api.calibrations import EXTRINSICS_METHODS, ExtrinsicsCalibration, calibrate_extrinsics
+from lasertherm.cli.main import library_defaults, recorded_command, run_record
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics
 from lasertherm.io.target_yaml import load_target
@@ -27,6 +27,9 @@ __all__ = ["METHODS", "add_parser", "run"]
 
 #: The methods ``--method`` offers (the library's registry).
 METHODS = EXTRINSICS_METHODS
+
+#: The options' defaults: the library function's (one source for each default).
+_D = library_defaults(calibrate_extrinsics)
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -40,9 +43,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--camera", required=True, help="thermal camera intrinsics (ROS camera_calibration YAML)")
     p.add_argument("--target", required=True, help="target YAML (triangles: lists of three [x, y, z] in m)")
     p.add_argument("-o", "--output", required=True, help="extrinsics YAML to write")
-    p.add_argument("--scan-topic", default="/scan")
-    p.add_argument("--thermal-topic", default="/thermal/image_raw")
-    p.add_argument("--method", choices=sorted(METHODS), default="target")
+    p.add_argument("--scan-topic", default=_D["scan_topic"])
+    p.add_argument("--thermal-topic", default=_D["thermal_topic"])
+    p.add_argument("--method", choices=sorted(METHODS), default=_D["method"])
     p.add_argument("--report", default=None, help="folder for figures (scan with fitted V, residuals)")
     p.add_argument(
         "--thermal-encoding",
@@ -50,11 +53,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="mono16 scale: optris (default, raw/10-100), lepton-centikelvin, or SCALE,OFFSET",
     )
     p.add_argument("--noir-camera", default=None, help="NoIR camera intrinsics (--method noir)")
-    p.add_argument("--noir-topic", default="/noir/image_raw", help="NoIR image topic (--method noir)")
+    p.add_argument("--noir-topic", default=_D["noir_topic"], help="NoIR image topic (--method noir)")
     p.add_argument(
         "--noir-mapping",
         choices=["homography", "affine"],
-        default="homography",
+        default=_D["noir_mapping"],
         help="NoIR -> thermal mapping (--method noir): plane homography (default) or the paper's affine",
     )
     p.add_argument(
@@ -106,23 +109,9 @@ def run(args: argparse.Namespace) -> int:
     args.camera_frame, args.laser_frame = cal.camera_frame, cal.laser_frame
     if args.report:
         cal.save_report(Path(args.report))
-    cal.save(args.output, command_line=_command_line(args))
+    cal.save(args.output, command_line=recorded_command(args), run=run_record(args))
     _print_summary(cal, args)
     return 0
-
-
-def _command_line(args: argparse.Namespace) -> str:
-    """The command as run (rebuilt from the parsed arguments, so it is right however it was called)."""
-    parts = ["lasertherm", "calibrate-extrinsics", args.bag, "--camera", args.camera, "--target", args.target]
-    parts += ["-o", args.output, "--scan-topic", args.scan_topic, "--thermal-topic", args.thermal_topic]
-    parts += ["--method", args.method, "--thermal-encoding", args.thermal_encoding]
-    if args.report:
-        parts += ["--report", args.report]
-    if args.noir_camera:
-        parts += ["--noir-camera", args.noir_camera, "--noir-topic", args.noir_topic]
-    if getattr(args, "guess", None):
-        parts += ["--guess", args.guess]
-    return " ".join(shlex.quote(str(a)) for a in parts)
 
 
 def _print_summary(cal: ExtrinsicsCalibration, args: argparse.Namespace) -> None:

@@ -8,7 +8,6 @@ an image folder / glob and calls :func:`lasertherm.calibration.intrinsics.calibr
 from __future__ import annotations
 
 import argparse
-import shlex
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -21,9 +20,15 @@ from lasertherm.api.calibrations import (
 from lasertherm.api.calibrations import intrinsics_header as header_comment
 from lasertherm.calibration.intrinsics import IntrinsicsConfig, IntrinsicsResult
 from lasertherm.calibration.patterns import PATTERN_KINDS, DetectorConfig, PatternSpec
+from lasertherm.cli.main import library_defaults, recorded_command, run_record
 from lasertherm.sensors import ThermalEncoding
 
 __all__ = ["add_parser", "calibrate_source", "header_comment", "iter_source_frames", "run", "write_report"]
+
+#: The options' defaults: the library's (one source for each default).
+_D = library_defaults(calibrate_intrinsics)
+_CONFIG = IntrinsicsConfig()
+_DETECTOR = DetectorConfig()
 
 #: ``--report``: figures and ``intrinsics.json`` (the library's ``write_intrinsics_report``).
 write_report = write_intrinsics_report
@@ -57,21 +62,6 @@ def calibrate_source(
     ).result
 
 
-def _command_line(args: argparse.Namespace) -> str:
-    parts = [
-        "lasertherm", "calibrate-intrinsics", args.source, "--pattern", args.pattern,
-        "--rows", str(args.rows), "--cols", str(args.cols), "--spacing", str(args.spacing),
-        "--distortion-model", args.distortion_model,
-    ]  # fmt: skip
-    if args.fix_aspect_ratio:
-        parts.append("--fix-aspect-ratio")
-    if args.thermal_encoding:
-        parts += ["--thermal-encoding", args.thermal_encoding]
-    parts += ["--topic", args.topic, "--max-views", str(args.max_views)]
-    parts += ["--refine-rounds", str(args.refine_rounds), "-o", args.output]
-    return " ".join(shlex.quote(a) for a in parts)
-
-
 def run(args: argparse.Namespace) -> int:
     pattern = PatternSpec(args.pattern, args.rows, args.cols, args.spacing)
     config = IntrinsicsConfig(
@@ -96,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet and sys.stderr.isatty(),
         camera_name=args.camera_name,
     )
-    cal.save(args.output, command_line=_command_line(args))
+    cal.save(args.output, command_line=recorded_command(args), run=run_record(args))
     print(cal.summary())
     print(f"wrote {args.output}")
     if args.report is not None:
@@ -124,7 +114,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         required=True,
         help="metres: circle distance / square size (acircles: row distance, as OpenCV and ROS)",
     )
-    p.add_argument("--topic", default="/thermal/image_raw", help="image topic of a bag (default %(default)s)")
+    p.add_argument("--topic", default=_D["topic"], help="image topic of a bag (default %(default)s)")
     p.add_argument(
         "--thermal-encoding",
         default=None,
@@ -134,17 +124,21 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--distortion-model",
         choices=("plumb_bob", "rational_polynomial", "equidistant", "auto"),
-        default="plumb_bob",
+        default=_CONFIG.distortion_model,
         help="plumb_bob (k3 fitted only if held-out views show it predicts better), rational_polynomial, "
         "equidistant, or auto (plumb_bob or rational_polynomial by held-out error); default %(default)s",
     )
     p.add_argument("--fix-aspect-ratio", action="store_true", help="keep fx = fy (CALIB_FIX_ASPECT_RATIO)")
-    p.add_argument("--max-views", type=int, default=40, help="views used at most (default %(default)s)")
-    p.add_argument("--polarity", choices=("auto", "hot", "cold"), default="auto", help="circle polarity")
+    p.add_argument(
+        "--max-views", type=int, default=_CONFIG.max_views, help="views used at most (default %(default)s)"
+    )
+    p.add_argument(
+        "--polarity", choices=("auto", "hot", "cold"), default=_DETECTOR.polarity, help="circle polarity"
+    )
     p.add_argument(
         "--corner-window",
         type=int,
-        default=None,
+        default=_DETECTOR.corner_window,
         help="chessboard cornerSubPix half window, px (default auto)",
     )
     p.add_argument("--refine-centres", action="store_true", help="weighted-centroid refinement of circles")
@@ -152,12 +146,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--refine-rounds",
         type=int,
         choices=range(6),
-        default=IntrinsicsConfig.refine_rounds,
+        default=_CONFIG.refine_rounds,
         metavar="N",
         help="rounds of control-point refinement on fronto-parallel undistorted views (0-5; default "
         "%(default)s)",
     )
-    p.add_argument("--camera-name", default="camera", help="camera_name in the YAML")
+    p.add_argument("--camera-name", default=_D["camera_name"], help="camera_name in the YAML")
     p.add_argument("--report", metavar="DIR", default=None, help="write figures and intrinsics.json here")
     p.add_argument("-o", "--output", required=True, help="camera YAML to write")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -11,7 +11,8 @@ import argparse
 import sys
 from typing import Any
 
-from lasertherm.api.fusion_run import FuseSummary, fuse_to_files
+from lasertherm.api.fusion_run import FuseSummary, fuse, fuse_to_files
+from lasertherm.cli.main import library_defaults
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics
@@ -20,6 +21,7 @@ from lasertherm.sensors import ThermalEncoding
 __all__ = ["FuseSummary", "add_parser", "run"]
 
 _DEFAULTS = FusionConfig()
+_TOPICS = library_defaults(fuse)
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -77,8 +79,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--extrinsics", required=True, metavar="extrinsics.yaml", help="file with T_camera_laser")
     p.add_argument("-o", "--output", required=True, metavar="detections.jsonl")
-    p.add_argument("--scan-topic", default="/scan")
-    p.add_argument("--thermal-topic", default="/thermal/image_raw")
+    p.add_argument("--scan-topic", default=_TOPICS["scan_topic"])
+    p.add_argument("--thermal-topic", default=_TOPICS["thermal_topic"])
     p.add_argument("--overlay-dir", metavar="DIR", help="write an overlay PNG per fused frame here")
     p.add_argument("--mcap", metavar="fused.mcap", help="write overlays and detections for Foxglove")
     p.add_argument(

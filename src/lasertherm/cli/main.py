@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
+import os
+import shlex
 import sys
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import TextIO
+from typing import Any, TextIO
 
 from lasertherm import __version__
 from lasertherm.errors import LasertermError, LaserthermWarning
@@ -68,6 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if module is not None and module.replace("_", "-") not in _command_names(parser):
         parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = argv  # what the output files record (recorded_command)
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
@@ -81,6 +85,45 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lasertherm {args.command}: interrupted", file=sys.stderr)
         return 130
     return int(rc or 0)
+
+
+def library_defaults(func: Callable[..., Any]) -> dict[str, Any]:
+    """The keyword defaults of a library function: what its command's options default to (one source)."""
+    return {k: p.default for k, p in inspect.signature(func).parameters.items() if p.default is not p.empty}
+
+
+def recorded_command(args: argparse.Namespace) -> str:
+    """The command line as given (``lasertherm`` + its arguments, shell-quoted), for the output files: run
+    from :func:`os.getcwd` (recorded with it by :func:`run_record`), it reproduces the run."""
+    argv = getattr(args, "argv", None)
+    if argv is None:  # a Namespace not made by main(): the options as parsed
+        argv = [str(args.command), *(f"--{k}={v}" for k, v in sorted(resolved_options(args).items()))]
+    return shlex.join(["lasertherm", *map(str, argv)])
+
+
+def resolved_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Every option of the run with its value after defaults (JSON/YAML-able: tuples as lists)."""
+    out: dict[str, Any] = {}
+    for k, v in sorted(vars(args).items()):
+        if k in ("func", "argv", "command") or callable(v):
+            continue
+        out[k] = (
+            list(v)
+            if isinstance(v, tuple)
+            else (v if v is None or isinstance(v, bool | int | float | str) else str(v))
+        )
+    return out
+
+
+def run_record(args: argparse.Namespace) -> dict[str, Any]:
+    """What an output file records about its run: the command line, the working directory it was run in,
+    the lasertherm version and every resolved option (``lasertherm`` reproduces the run from it)."""
+    return {
+        "command_line": recorded_command(args),
+        "working_directory": os.getcwd(),
+        "tool_version": f"lasertherm {__version__}",
+        "options": resolved_options(args),
+    }
 
 
 @contextmanager

@@ -15,9 +15,13 @@ from typing import Any
 import numpy as np
 
 from lasertherm.api.datasets import KINDS, simulate_dataset
+from lasertherm.cli.main import library_defaults
 from lasertherm.sim import default_rig
 
 __all__ = ["add_parser", "run"]
+
+#: The options' defaults: the library function's (one source for each default).
+_D = library_defaults(simulate_dataset)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,15 +71,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("kind", choices=KINDS, help="which session(s); 'all' writes the default dataset")
     p.add_argument("out_dir", metavar="OUT_DIR", help="output folder")
-    p.add_argument("--format", choices=("bag", "db3", "mcap"), default="bag", help="bag kind (default bag)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--poses", type=int, default=12, help="extrinsics: still poses (default 12)")
-    p.add_argument("--views", type=int, default=40, help="intrinsics: board views (default 40)")
-    p.add_argument("--camera", choices=("thermal", "noir", "both"), default="both", help="intrinsics camera")
+    p.add_argument(
+        "--format", choices=("bag", "db3", "mcap"), default=_D["fmt"], help="bag kind (default %(default)s)"
+    )
+    p.add_argument("--seed", type=int, default=_D["seed"], help="random seed (default %(default)s)")
+    p.add_argument(
+        "--poses", type=int, default=_D["poses"], help="extrinsics: still poses (default %(default)s)"
+    )
+    p.add_argument(
+        "--views", type=int, default=_D["views"], help="intrinsics: board views (default %(default)s)"
+    )
+    p.add_argument(
+        "--camera", choices=("thermal", "noir", "both"), default=_D["camera"], help="intrinsics camera"
+    )
     p.add_argument(
         "--scenario",
         choices=("persons", "radiator_only", "multi", "lying", "all"),
-        default="all",
+        default=_D["scenario"],
         help="fusion scenario (default all; lying: with --smoke, a person lying on the floor too)",
     )
     p.add_argument(
@@ -89,13 +101,26 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="with --smoke: also write /scan_multi (sensor_msgs/MultiEchoLaserScan)",
     )
     p.add_argument(
-        "--range-sigma", type=float, default=0.008, help="laser range noise, metres (default 0.008)"
+        "--range-sigma",
+        type=float,
+        default=_D["range_sigma"],
+        help="laser range noise, metres (default %(default)s)",
     )
-    p.add_argument("--thermal-rate", type=float, default=10.0, help="thermal frame rate, Hz (default 10)")
-    p.add_argument("--noir-rate", type=float, default=5.0, help="NoIR frame rate, Hz (default 5)")
+    p.add_argument(
+        "--thermal-rate",
+        type=float,
+        default=_D["thermal_rate"],
+        help="thermal frame rate, Hz (default %(default)s)",
+    )
+    p.add_argument(
+        "--noir-rate", type=float, default=_D["noir_rate"], help="NoIR frame rate, Hz (default %(default)s)"
+    )
     p.add_argument("--target", help="target YAML (default: the V of two triangles at 150 degrees)")
     p.add_argument(
-        "--hinge-gap", type=float, default=0.0, help="slit along the hinge of the default target, m"
+        "--hinge-gap",
+        type=float,
+        default=_D["hinge_gap"],
+        help="slit along the hinge of the default target, m",
     )
     p.add_argument("--degenerate", action="store_true", help="extrinsics: all poses at one orientation")
     p.add_argument("--no-noir", action="store_true", help="no NoIR frames")

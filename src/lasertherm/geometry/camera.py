@@ -23,6 +23,33 @@ DistortionModel = Literal["plumb_bob", "rational_polynomial", "equidistant"]
 N_COEFFS: dict[str, int] = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4}
 
 
+def _image_size(width: Any, height: Any) -> tuple[int, int]:
+    """``(width, height)`` as positive ints; :class:`CameraModelError` otherwise."""
+    if isinstance(width, bool) or isinstance(height, bool):
+        raise CameraModelError("image_width and image_height must be integers")
+    try:
+        w, h = int(width), int(height)
+    except (TypeError, ValueError) as err:
+        raise CameraModelError("image_width and image_height must be integers") from err
+    if w != width or h != height or w <= 0 or h <= 0:
+        raise CameraModelError(f"image size must be positive integers, got {width}x{height}")
+    return w, h
+
+
+def _coefficients(D_in: Any, model: str) -> Array:
+    """The model's distortion coefficients, zero-padded to its count (trailing zeros beyond it dropped)."""
+    n = N_COEFFS[model]
+    D = np.ravel(np.asarray(D_in, dtype=np.float64)) if np.size(D_in) else np.zeros(0)
+    if D.size > n:
+        if np.any(D[n:] != 0):
+            raise CameraModelError(f"{model} takes {n} distortion coefficients, got {D.size}")
+        D = D[:n]
+    D = np.concatenate([D, np.zeros(n - D.size)])
+    if not np.all(np.isfinite(D)):
+        raise CameraModelError("distortion_coefficients contain NaN or Inf")
+    return D
+
+
 @dataclass(frozen=True)
 class CameraModel:
     """A calibrated camera.
@@ -47,14 +74,7 @@ class CameraModel:
     P: Array | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.width, bool) or isinstance(self.height, bool):
-            raise CameraModelError("image_width and image_height must be integers")
-        try:
-            w, h = int(self.width), int(self.height)
-        except (TypeError, ValueError) as err:
-            raise CameraModelError("image_width and image_height must be integers") from err
-        if w != self.width or h != self.height or w <= 0 or h <= 0:
-            raise CameraModelError(f"image size must be positive integers, got {self.width}x{self.height}")
+        w, h = _image_size(self.width, self.height)
         if self.distortion_model not in N_COEFFS:
             raise CameraModelError(
                 f"unknown distortion_model {self.distortion_model!r}; use one of {sorted(N_COEFFS)}"
@@ -67,17 +87,7 @@ class CameraModel:
             raise CameraModelError("camera_matrix must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
         if not (-w <= cx <= 2 * w and -h <= cy <= 2 * h):
             raise CameraModelError(f"principal point ({cx}, {cy}) is far outside the {w}x{h} image")
-        n = N_COEFFS[self.distortion_model]
-        D = np.ravel(np.asarray(self.D, dtype=np.float64)) if np.size(self.D) else np.zeros(0)
-        if D.size > n:
-            if np.any(D[n:] != 0):
-                raise CameraModelError(
-                    f"{self.distortion_model} takes {n} distortion coefficients, got {D.size}"
-                )
-            D = D[:n]
-        D = np.concatenate([D, np.zeros(n - D.size)])
-        if not np.all(np.isfinite(D)):
-            raise CameraModelError("distortion_coefficients contain NaN or Inf")
+        D = _coefficients(self.D, self.distortion_model)
         R_rect = np.eye(3) if self.R_rect is None else _matrix(self.R_rect, (3, 3), "rectification_matrix")
         if self.P is None:
             P = np.zeros((3, 4))
