@@ -75,3 +75,28 @@ def test_time_jump_resets_and_passes_through() -> None:
 def test_latency_must_be_below_a_second() -> None:
     with pytest.raises(InputError, match="below 1 s"):
         ExposureAligner(1.5)
+
+
+def test_slow_scanner_widens_the_tolerance_to_the_scan_period() -> None:
+    """A 20 Hz scanner: exposures 22 ms from the nearest scan are beyond a 15 ms tolerance; the turned scan
+    is paired anyway (0.55 of the 50 ms period), the plain rule leaves them unpaired."""
+    scans = [make_scan(_yaw, round(k * 0.05e9), n=720, sigma=0.0) for k in range(40)]
+    frames = [
+        ThermalFrame(round((0.122 + 0.1 * j + 0.065) * 1e9), np.zeros((4, 4), np.float32)) for j in range(15)
+    ]
+    for pairer, expect in ((ExposurePairer(15_000_000, 0.065), len(frames)), (StreamPairer(15_000_000), 0)):
+        stream = sorted([(s.stamp_ns, 0, s) for s in scans] + [(f.stamp_ns, 1, f) for f in frames],
+                        key=lambda x: (x[0], x[1]))  # fmt: skip
+        events = []
+        for _, kind, item in stream:
+            events += pairer.add_scan(item) if kind == 0 else pairer.add_frame(item)
+        events += pairer.flush()
+        paired = [e for e in events if isinstance(e, Paired) and e.scan is not None]
+        if isinstance(pairer, ExposurePairer):
+            assert len(paired) == expect
+            assert all(abs(e.scan.stamp_ns - (e.frame.stamp_ns - 65_000_000)) == 0 for e in paired)
+        else:
+            # the plain rule at the stamps: frames 187 ms after a scan's multiple are 13 ms from one; at the
+            # exposure instants (what matters) no scan is within 15 ms
+            near = [e for e in paired if abs(e.scan.stamp_ns - (e.frame.stamp_ns - 65_000_000)) <= 15_000_000]
+            assert len(near) == expect

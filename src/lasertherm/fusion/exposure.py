@@ -20,6 +20,8 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
+import numpy as np
+
 from lasertherm.errors import InputError
 from lasertherm.fusion.motion import YawTrack, match_scans, scan_at, sweep_mid_ns
 from lasertherm.fusion.pairing import Event, Paired, StreamPairer, TimeJump
@@ -116,6 +118,11 @@ class ExposurePairer:
     turned to the exposure instant by an :class:`ExposureAligner`. Same interface as the
     :class:`StreamPairer` (``add_scan``, ``add_frame``, ``flush``, ``clock_jumped``, ``pending``, ``reset``),
     so ``fuse`` and the ROS 1 node use it alike (:func:`make_pairer`).
+
+    Because the scan is turned, the tolerance is widened to ``0.55`` of the scan period (measured from the
+    stamps) when that is more than ``tolerance_ns``: with a 10–25 Hz scanner the scan nearest to an exposure
+    is up to 50 ms away, and only the persons' own motion in that time is left uncorrected (1.2 m/s · 25 ms
+    = 3 cm). The rule (nearest scan, ties to the earlier one) is the one of :mod:`lasertherm.fusion.pairing`.
     """
 
     def __init__(
@@ -127,10 +134,19 @@ class ExposurePairer:
         **pairer_kw: Any,
     ) -> None:
         self.aligner = ExposureAligner(thermal_latency_s, track)
+        self.tolerance_ns = int(tolerance_ns)
+        # the inner rule looks up to 60 ms away; _turn keeps the pairs within the (widened) tolerance
         self.pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(
-            tolerance_ns, frame_delay_ns=round(thermal_latency_s * 1e9), **pairer_kw
+            max(self.tolerance_ns, 60_000_000), frame_delay_ns=round(thermal_latency_s * 1e9), **pairer_kw
         )
-        self.tolerance_ns = self.pairer.tolerance_ns
+
+    def effective_tolerance_ns(self) -> int:
+        """``max(tolerance, 0.55 · median scan period)`` over the buffered scans (at most 60 ms)."""
+        stamps = [s.stamp_ns for s in self.aligner._scans]
+        if len(stamps) < 3:
+            return self.tolerance_ns
+        period = float(np.median(np.diff(stamps)))
+        return int(min(max(self.tolerance_ns, 0.55 * period), 60_000_000))
 
     @property
     def pending(self) -> int:
@@ -148,6 +164,11 @@ class ExposurePairer:
                 out.append(ev)
             elif ev.scan is None:
                 out.append(ev)
+            elif (
+                abs(ev.scan.stamp_ns - self.aligner.exposure_ns(ev.frame.stamp_ns))
+                > self.effective_tolerance_ns()
+            ):
+                out.append(Paired(ev.frame, None))
             else:
                 out.append(Paired(ev.frame, self.aligner.at_exposure(ev.scan, ev.frame.stamp_ns)))
         return out
