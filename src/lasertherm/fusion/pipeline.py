@@ -397,6 +397,21 @@ class FusionPipeline:
         uv, front = self.camera.project(self.T_camera_laser.apply(p))
         return uv, np.asarray(front & self.camera.in_image(uv), dtype=bool)
 
+    def _on_person(
+        self, found: ThermalPersons, blob: ThermalBlob, uv: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        """(M,) True where pixels ``uv`` are the person's: on its region, or — in front of a hot object, whose
+        rim was cut out of the region — on an in-band pixel of the rim inside the region's box."""
+        on = found.contains(blob, uv)
+        rim = found.on_rim(uv)
+        if np.any(rim & ~on) and found.temperature_c is not None:
+            t = sample_bilinear(found.temperature_c, uv)
+            lo, hi = self.config.band_c
+            u0, v0, u1, v1 = blob.bbox
+            in_box = (uv[:, 0] >= u0 - 2) & (uv[:, 0] <= u1 + 2) & (uv[:, 1] >= v0 - 2) & (uv[:, 1] <= v1 + 2)
+            on |= rim & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
+        return np.asarray(on, dtype=bool)
+
     def _temperature_on(
         self, beams: ProjectedBeams, found: ThermalPersons, blob: ThermalBlob, surf: Surface
     ) -> tuple[float, int] | None:
@@ -405,7 +420,7 @@ class FusionPipeline:
         uv, in_img = self._project(surf.angle_rad, surf.points_range_m)
         if not np.any(in_img):
             return None
-        on = found.contains(blob, uv[in_img])
+        on = self._on_person(found, blob, uv[in_img])
         t_on = sample_bilinear(found.temperature_c, uv[in_img][on])
         lo, hi = self.config.band_c
         t_band = t_on[(t_on >= lo - self.config.thermal.band_slack_c) & (t_on <= hi)]
@@ -434,9 +449,12 @@ class FusionPipeline:
         a surface covering only a part of the window (:func:`.surface.solid_surface`)."""
         cfg = self.config
         sc = cfg.surface
-        cands = solid_surfaces(
-            scan, lo, hi, sc, local_min_width_m=2 * cfg.min_width_m if local else None, context=self._context
-        )
+        lw = 2 * cfg.min_width_m if local else None
+        # clear air: the paired scan alone sees the body as one strong surface; the frame's other scans are
+        # gathered only when it does not (smoke)
+        cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw)
+        if self._context and not (cands and cands[0].support >= sc.strong_support):
+            cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw, context=self._context)
         if not cands:
             return None, "no surface"
         # the surface's echoes must land on the person's pixels (a person lying below the scan plane has
@@ -447,7 +465,7 @@ class FusionPipeline:
         for cand in cands:
             uv, in_img = self._project(cand.angle_rad, cand.points_range_m)
             if np.count_nonzero(in_img) >= sc.min_beams:
-                if float(np.mean(found.contains(blob, uv[in_img]))) >= 0.5:
+                if float(np.mean(self._on_person(found, blob, uv[in_img]))) >= 0.5:
                     surf = cand
                     break
             elif cand.range_m < self.blind_zone_at(cand.bearing_rad):

@@ -98,6 +98,43 @@ def inliers(a: FloatArray, r: FloatArray, floor_m: float = 0.015) -> npt.NDArray
     return keep if np.count_nonzero(keep) >= 5 else np.ones(r.size, dtype=bool)
 
 
+def _one_clean_run(
+    scan: LaserScan, win: IntArray, pos: IntArray, r: FloatArray, cfg: SurfaceConfig
+) -> Surface | None:
+    """Clear air's shortcut: when one run of neighbouring beams (no gap over ``link_gap_deg``, no step over
+    the link tolerance) holds most of the window's beams, it is the surface (as the graph would find)."""
+    if pos.size < cfg.min_beams:
+        return None
+    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
+    brk = (np.diff(pos) > gap) | (np.abs(np.diff(r)) > tol)
+    starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
+    ends = np.concatenate([starts[1:], [pos.size]])
+    k = int(np.argmax(ends - starts))
+    s, e = int(starts[k]), int(ends[k])
+    n_win = win.size
+    if (
+        e - s < max(cfg.min_beams, cfg.strong_support * n_win, 0.9 * pos.size)  # else the graph decides
+        or (pos[e - 1] - pos[s] + 1) / n_win < cfg.min_span
+    ):
+        return None
+    a = scan.angle_min + scan.angle_increment * win[pos[s:e]].astype(np.float64)
+    rr = r[s:e]
+    if scan.angle_increment < 0:
+        a, rr = a[::-1], rr[::-1]
+    keep = inliers(a, rr)
+    if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
+        return None
+    rms = _profile_rms(a[keep], rr[keep])
+    if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)):
+        return None
+    rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
+    a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
+    width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
+    idx = np.asarray(win[pos[s:e]], dtype=np.intp)
+    return Surface(rng, bearing, np.sort(idx), (e - s) / n_win, rms, width, a[keep], rr[keep], np.sort(idx))
+
+
 def solid_surface(
     scan: LaserScan,
     lo_rad: float,
@@ -150,6 +187,10 @@ def solid_surfaces(
         pos_l.append(np.flatnonzero(valid))  # position in the window (monotone in bearing)
         r_l.append(sc.ranges[win[valid]])
         sid_l.append(np.full(pos_l[-1].size, k))
+    if len(scans) == 1 and local_min_width_m is None:
+        fast = _one_clean_run(scan, win, pos_l[0], r_l[0], cfg)
+        if fast is not None:
+            return [fast]
     pos, r, sid = np.concatenate(pos_l), np.concatenate(r_l), np.concatenate(sid_l)
     order = np.argsort(pos, kind="stable")
     pos, r, sid = pos[order], r[order], sid[order]
@@ -262,25 +303,17 @@ def extend_run(
         return index
     gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
     n = scan.n_beams
-    valid = scan.valid
-    out = [int(i) for i in index]
+    parts = [np.asarray(index, dtype=np.intp)]
     for step in (-1, 1):
         end = int(index[0] if step < 0 else index[-1])
-        moved = 0
-        while moved < max_extra:
-            nxt = None
-            for k in range(1, gap + 1):
-                j = end + step * k
-                if not 0 <= j < n:
-                    break
-                if valid[j]:
-                    r0, r1 = float(scan.ranges[end]), float(scan.ranges[j])
-                    if abs(r1 - r0) <= max(cfg.link_tol_m, cfg.link_tol_rel * min(r0, r1)):
-                        nxt = j
-                    break
-            if nxt is None:
-                break
-            moved += abs(nxt - end)
-            end = nxt
-            out.append(end)
-    return np.asarray(np.unique(out), dtype=np.intp)
+        cand = end + step * np.arange(0, max_extra + 1)
+        cand = cand[(cand >= 0) & (cand < n)]
+        cand = cand[scan.valid[cand]]
+        if cand.size < 2 or cand[0] != end:
+            continue
+        r = scan.ranges[cand]
+        tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
+        brk = (np.abs(np.diff(cand)) > gap) | (np.abs(np.diff(r)) > tol)
+        stop = int(np.argmax(brk)) if np.any(brk) else brk.size
+        parts.append(cand[1 : stop + 1])
+    return np.asarray(np.unique(np.concatenate(parts)), dtype=np.intp)

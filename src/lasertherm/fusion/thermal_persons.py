@@ -36,6 +36,7 @@ A person lying on the floor (below the scan plane) is found the same way; it sim
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -74,12 +75,22 @@ class ThermalBlob:
 
 @dataclass(frozen=True)
 class ThermalPersons:
-    """The persons of one frame, the label image (0: no person; ``label`` of a :class:`ThermalBlob`) and
-    the frame's temperatures (°C, NaN filled)."""
+    """The persons of one frame, the label image (0: no person; ``label`` of a :class:`ThermalBlob`), the
+    frame's temperatures (°C, NaN filled) and the mask of hot objects with their excluded rim."""
 
     blobs: list[ThermalBlob]
     labels: npt.NDArray[np.int32]
     temperature_c: npt.NDArray[np.float32] | None = None
+    rim: npt.NDArray[np.bool_] | None = None
+
+    def on_rim(self, uv: FloatArray) -> npt.NDArray[np.bool_]:
+        """(M,) True where pixel positions ``uv`` (M, 2) lie on a hot object or its excluded rim."""
+        if self.rim is None:
+            return np.zeros(uv.shape[0], dtype=bool)
+        h, w = self.rim.shape
+        u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
+        v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
+        return np.asarray(self.rim[v, u], dtype=bool)
 
     def contains(self, blob: ThermalBlob, uv: FloatArray, margin_px: int = 2) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on ``blob`` (within ``margin_px``)."""
@@ -145,6 +156,26 @@ class ThermalPersonDetector:
         p = c[:2] + s[:, None] * dxy
         return np.asarray(np.arctan2(p[:, 1], p[:, 0]), dtype=np.float64)
 
+    def _background(self, t: npt.NDArray[np.float32], scale: int = 1) -> npt.NDArray[np.float32]:
+        """The opened image (module docstring, step 2), computed at a quarter of the resolution (the
+        background varies slowly; a 4x4 block minimum keeps warm structures from leaking into it)."""
+        cfg = self.config
+        h, w = t.shape
+        f = 4 if min(h, w) >= 64 else 1
+        hs, ws = h // f, w // f
+        small = (
+            cv2.erode(t, np.ones((f, f), np.uint8))[f // 2 : hs * f : f, f // 2 : ws * f : f] if f > 1 else t
+        )
+        n = max(1, round(cfg.background_px / (f * scale))) | 1
+        k = np.ones((n, n), np.uint8)
+        opened = cv2.dilate(
+            cv2.erode(small, k, borderType=cv2.BORDER_REPLICATE), k, borderType=cv2.BORDER_REPLICATE
+        )
+        bg = cv2.resize(opened, (w, h), interpolation=cv2.INTER_LINEAR) if f > 1 else opened
+        # a body wider than the square survives the opening: compare with the image's cool part too
+        cool = np.float32(np.percentile(small, cfg.background_percentile))
+        return np.asarray(np.minimum(bg, cool), dtype=np.float32)
+
     def detect(self, temperature_c: npt.NDArray[np.float32]) -> ThermalPersons:
         """The persons of one frame ((H, W) °C; NaN pixels are treated as background)."""
         cfg = self.config
@@ -154,36 +185,59 @@ class ThermalPersonDetector:
         if not np.all(finite):
             fill = float(np.median(t[finite])) if np.any(finite) else 0.0
             t = np.where(finite, t, np.float32(fill)).astype(np.float32)
+        # work at half resolution on large images (a person 10 m away is still 6 px wide); the labels and
+        # the boxes are returned at full resolution
+        t_full = t
+        h_full, w_full = t.shape
+        f = 2 if min(h_full, w_full) >= 200 else 1
+        if f > 1:
+            t = np.asarray(
+                cv2.resize(t, (w_full // f, h_full // f), interpolation=cv2.INTER_AREA), np.float32
+            )
+        az_map = self.azimuth[f // 2 :: f, f // 2 :: f][: t.shape[0], : t.shape[1]]
+        el_map = self.elevation[f // 2 :: f, f // 2 :: f][: t.shape[0], : t.shape[1]]
+        min_area, min_size, min_seed = (
+            cfg.min_area_px / f**2,
+            max(2, cfg.min_size_px // f),
+            cfg.min_seed_px / f**2,
+        )
         hot = (t > hi).astype(np.uint8)
-        r = int(np.ceil(self.rim_px))
-        rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
-        k = np.ones((cfg.background_px, cfg.background_px), np.uint8)
-        background = cv2.dilate(cv2.erode(t, k, borderType=cv2.BORDER_REPLICATE), k)
-        # a body wider than the square survives the opening: compare with the image's cool part too
-        background = np.minimum(background, np.float32(np.percentile(t, cfg.background_percentile)))
-        in_band = (t >= lo - cfg.band_slack_c) & (t <= hi) & ~rim
+        r = int(np.ceil(self.rim_px / f))
+        if not np.any(hot):
+            rim = np.zeros(t.shape, dtype=bool)
+        else:
+            rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
+        background = self._background(t, f)
+        in_band = cv2.inRange(t, lo - cfg.band_slack_c, hi) > 0
+        if rim.any():
+            in_band &= ~rim
         seeds = in_band & (t - background >= cfg.min_contrast_c)
         labels_img = np.zeros(t.shape, dtype=np.int32)
         if not np.any(seeds):
-            return ThermalPersons([], labels_img, t)
-        n, lab = cv2.connectedComponents(in_band.astype(np.uint8), connectivity=8)
+            return ThermalPersons(
+                [], np.zeros(t_full.shape, dtype=np.int32), t_full, self._up(rim, t_full.shape)
+            )
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(in_band.astype(np.uint8), connectivity=8)
         seed_count = np.bincount(lab[seeds], minlength=n)
-        area = np.bincount(lab.ravel(), minlength=n)
+        area = stats[:, cv2.CC_STAT_AREA]
         blobs: list[ThermalBlob] = []
         cands: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], float, float, int, float, float]] = []
         max_ext = np.radians(cfg.max_extent_deg)
-        ring_k = np.ones((7, 7), np.uint8)
-        for L in np.flatnonzero((seed_count >= cfg.min_seed_px) & (area >= cfg.min_area_px)):
+        ring_k = np.ones((7, 7) if f == 1 else (5, 5), np.uint8)
+        for L in np.flatnonzero((seed_count >= min_seed) & (area >= min_area)):
             if L == 0:
                 continue
-            ys, xs = np.nonzero(lab == L)
-            v0, v1, u0, u1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
-            if u1 - u0 + 1 < cfg.min_size_px or v1 - v0 + 1 < cfg.min_size_px:
+            bx, by = int(stats[L, cv2.CC_STAT_LEFT]), int(stats[L, cv2.CC_STAT_TOP])
+            bw, bh = int(stats[L, cv2.CC_STAT_WIDTH]), int(stats[L, cv2.CC_STAT_HEIGHT])
+            ys, xs = np.nonzero(lab[by : by + bh, bx : bx + bw] == L)
+            ys, xs = ys + by, xs + bx
+            v0, v1, u0, u1 = by, by + bh - 1, bx, bx + bw - 1
+            if u1 - u0 + 1 < min_size or v1 - v0 + 1 < min_size:
                 continue
             vals = t[ys, xs]
-            t_body = float(np.percentile(vals, 80))
+            t_body = float(np.percentile(vals[:: max(1, vals.size // 4000)], 80))
             # ring of background pixels around the region (not in band, not hot)
-            pad = 6
+            pad = 6 // f
             sv0, sv1 = max(v0 - pad, 0), min(v1 + pad + 1, t.shape[0])
             su0, su1 = max(u0 - pad, 0), min(u1 + pad + 1, t.shape[1])
             sub = (lab[sv0:sv1, su0:su1] == L).astype(np.uint8)
@@ -200,10 +254,10 @@ class ThermalPersonDetector:
             if t_body - t_ring < cfg.min_contrast_c:
                 continue
             half = vals >= 0.5 * (t_body + t_ring)
-            if np.count_nonzero(half) < cfg.min_size_px:
+            if np.count_nonzero(half) < min_size:
                 continue
             hy, hx = ys[half], xs[half]
-            az = self.azimuth[hy, hx]
+            az = az_map[hy, hx]
             a_lo, a_hi = float(np.min(az)), float(np.max(az))
             if a_hi - a_lo > max_ext:
                 continue
@@ -212,14 +266,14 @@ class ThermalPersonDetector:
         for members in groups:
             hy = np.concatenate([cands[i][0] for i in members])
             hx = np.concatenate([cands[i][1] for i in members])
-            az = self.azimuth[hy, hx]
+            az = az_map[hy, hx]
             a_lo, a_hi = float(np.min(az)), float(np.max(az))
             if a_hi - a_lo > max_ext:
                 continue
             t_med = float(np.median(t[hy, hx]))
             if t_med > hi - cfg.max_median_below_top_c:
                 continue
-            el = self.elevation[hy, hx]
+            el = el_map[hy, hx]
             main = max(members, key=lambda i: cands[i][4])
             labels_img[hy, hx] = len(blobs) + 1
             blobs.append(
@@ -230,11 +284,25 @@ class ThermalPersonDetector:
                     temperature_c=t_med,
                     background_c=cands[main][3],
                     area_px=sum(cands[i][4] for i in members),
-                    bbox=(int(hx.min()), int(hy.min()), int(hx.max()), int(hy.max())),
+                    bbox=(
+                        f * int(hx.min()),
+                        f * int(hy.min()),
+                        min(f * int(hx.max()) + f - 1, w_full - 1),
+                        min(f * int(hy.max()) + f - 1, h_full - 1),
+                    ),
                     elevation_rad=(float(np.min(el)), float(np.max(el))),
                 )
             )
-        return ThermalPersons(blobs, labels_img, t)
+        return ThermalPersons(blobs, self._up(labels_img, t_full.shape), t_full, self._up(rim, t_full.shape))
+
+    @staticmethod
+    def _up(a: npt.NDArray[Any], shape: tuple[int, ...]) -> npt.NDArray[Any]:
+        """``a`` repeated up to ``shape`` (nearest neighbour, edge rows/columns repeated for odd sizes)."""
+        if a.shape == shape:
+            return a
+        f = shape[0] // a.shape[0]
+        up = np.repeat(np.repeat(a, f, axis=0), f, axis=1)
+        return np.pad(up, ((0, shape[0] - up.shape[0]), (0, shape[1] - up.shape[1])), mode="edge")
 
 
 def _merge_parts(
