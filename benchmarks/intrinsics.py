@@ -23,7 +23,7 @@ import yaml
 
 from lasertherm.calibration.intrinsics import IntrinsicsConfig, View, calibrate_from_frames, calibrate_views
 from lasertherm.calibration.patterns import DetectorConfig, PatternSpec
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.io.images import iter_images
 from lasertherm.sim import BoardSpec, default_rig, simulate_intrinsics
 
@@ -100,7 +100,7 @@ def simulated(seeds: int, n_views: int, frames_per_view: int) -> None:
                 r = calibrate_from_frames(
                     ((str(i), f) for i, f in enumerate(data)), pattern, on_frame=found.__setitem__
                 )
-            except LasertermError as err:
+            except LaserthermError as err:
                 print(f"| {camera} | {kind} | {seed} | {sum(found.values())}/{len(found)} frames | – | – | – "
                       f"| failed: {str(err)[:60]}… | | | | | |")  # fmt: skip
                 continue

@@ -30,7 +30,7 @@ import numpy as np
 from lasertherm.calibration.extrinsics import calibrate_target
 from lasertherm.calibration.noir import NoirConfig, NoirResult, calibrate_noir_detailed
 from lasertherm.calibration.target import Target
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sim import default_rig, simulate_extrinsics
 from lasertherm.sim.sessions import Session
@@ -87,7 +87,7 @@ def run_seed(seed: int, n_poses: int) -> dict[str, dict[str, Any]]:
             "sig_trans": float(np.sqrt(np.sum(r.sigma[3:] ** 2))),
             "time": time.perf_counter() - t0,
         }
-    except LasertermError as err:
+    except LaserthermError as err:
         out["target"] = {"fail": str(err)}
     for name, mapping in (("noir-affine", "affine"), ("noir-homography", "homography")):
         t0 = time.perf_counter()
@@ -96,7 +96,7 @@ def run_seed(seed: int, n_poses: int) -> dict[str, dict[str, Any]]:
             rn = calibrate_noir_detailed(
                 session.scans, session.thermal, session.noir, rig.thermal, rig.noir, session.target, cfg
             )
-        except LasertermError as err:
+        except LaserthermError as err:
             out[name] = {"fail": str(err)}
             continue
         ne, te = mapping_errors(session, rn)

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from lasertherm.calibration.pnp import project_pixels, solve_pnp
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sim.pnp_pairs import PairSet, pair_set
 
@@ -121,7 +121,7 @@ def main() -> None:
                 d_rot = np.rad2deg(res.T_camera_laser.rotation_angle_to(s.T_camera_laser))
                 d_t = res.T_camera_laser.translation_distance_to(s.T_camera_laser)
                 covered += d_rot <= 3 * res.sigma_rotation_deg and d_t <= 3 * res.sigma_translation_m
-            except LasertermError:
+            except LaserthermError:
                 T, out = None, np.zeros(len(s.uv), dtype=bool)
                 refused += 1
             t_total += time.process_time() - t0

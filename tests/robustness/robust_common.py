@@ -104,5 +104,5 @@ def all_finite(*values: Any) -> bool:
 
 
 def assert_one_line(err: BaseException) -> None:
-    """The CLI prints a LasertermError as one line: its message must not span lines."""
+    """The CLI prints a LaserthermError as one line: its message must not span lines."""
     assert "\n" not in str(err), f"multi-line error message: {err!r}"

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from robust_common import PROPERTY, all_finite
 from robust_sessions import assert_clean_failure, run_cli
 
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.evaluation.agreement import bland_altman
 
 VALUES = st.one_of(
@@ -30,7 +30,7 @@ def test_bland_altman_is_finite_or_input_error(pairs: list[tuple[float, float]])
     mea = [p[1] for p in pairs]
     try:
         a = bland_altman(ref, mea)
-    except LasertermError:
+    except LaserthermError:
         return
     d = a.to_dict()
     scalars = [d[k] for k in ("bias", "sd", "loa_low", "loa_high", "rmse", "max_abs")]

@@ -1,5 +1,5 @@
 """Property tests: bags of the three kinds with bytes overwritten anywhere (not only cut off). Opening and
-streaming either works or raises BagError/LasertermError — never another exception — and whatever is
+streaming either works or raises BagError/LaserthermError — never another exception — and whatever is
 returned passes the sensor types' validation. Synthetic bags written with BagWriter."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from robust_sessions import storage_file
 
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.io.bags import BagWriter, open_bag
 from lasertherm.sensors import LaserScan, ThermalFrame
@@ -97,5 +97,5 @@ def test_overwritten_bytes_never_escape_as_other_exceptions(
         "pattern": bytes((i * 37 + 11) % 256 for i in range(n)),
     }[fill]
     f.write_bytes(bytes(data))
-    with contextlib.suppress(LasertermError):
+    with contextlib.suppress(LaserthermError):
         _read_all(dst)

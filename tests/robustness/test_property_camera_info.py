@@ -14,7 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from robust_common import PROPERTY, all_finite, assert_one_line
 
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.geometry.camera import camera_from_camera_info
 
 
@@ -56,7 +56,7 @@ FIELD_VALUES: dict[str, list[Any]] = {
 def test_camera_info_gives_a_camera_or_camera_model_error(fields: dict[str, Any]) -> None:
     try:
         cam = camera_from_camera_info(_info(**fields))
-    except LasertermError as err:
+    except LaserthermError as err:
         assert_one_line(err)
         return
     assert cam.width > 0 and cam.height > 0
@@ -65,7 +65,7 @@ def test_camera_info_gives_a_camera_or_camera_model_error(fields: dict[str, Any]
 
 def test_uncalibrated_camera_info_is_refused() -> None:
     """Drivers publish K = 0 when the camera was never calibrated."""
-    with pytest.raises(LasertermError, match="focal"):
+    with pytest.raises(LaserthermError, match="focal"):
         camera_from_camera_info(_info(k=[0.0] * 9, p=[0.0] * 12, d=[]))
 
 
@@ -81,7 +81,7 @@ def test_every_single_field_value() -> None:
         for value in [*values, None, "x", [[1.0]]]:
             try:
                 camera_from_camera_info(_info(**{key: value}))
-            except LasertermError:
+            except LaserthermError:
                 pass
             except Exception as err:  # collect every undocumented exception
                 failures.append(f"{key}={str(value)[:30]}: {type(err).__name__}: {err}")

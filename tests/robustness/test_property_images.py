@@ -1,6 +1,6 @@
 """Property tests: images that are constant, saturated, NaN, tiny, of odd shapes and dtypes, or of the
 wrong size, fed to the grid detection (calibration.patterns), the intrinsic calibration and the thermal
-target detection (calibration.thermal_target). Each either works or raises the documented LasertermError,
+target detection (calibration.thermal_target). Each either works or raises the documented LaserthermError,
 and nothing it returns holds NaN. Simulated images (built here); one real chessboard photo from shared/."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from robust_common import PROPERTY, all_finite, camera
 
 from lasertherm.calibration.patterns import PatternSpec, detect_grid, normalize_frame
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from realdata import real_data
 
 PATTERNS = [
@@ -81,7 +81,7 @@ def images(draw: st.DrawFn) -> np.ndarray:
 def test_normalize_frame_is_8_bit_or_documented_error(img: np.ndarray) -> None:
     try:
         out = normalize_frame(img)
-    except LasertermError:
+    except LaserthermError:
         return
     assert out.dtype == np.uint8
     assert out.shape == img.shape[:2]
@@ -92,7 +92,7 @@ def test_normalize_frame_is_8_bit_or_documented_error(img: np.ndarray) -> None:
 def test_detect_grid_finds_finite_grid_or_nothing(img: np.ndarray, pattern: PatternSpec) -> None:
     try:
         det = detect_grid(img, pattern)
-    except LasertermError:
+    except LaserthermError:
         return
     if det is None:
         return
@@ -117,7 +117,7 @@ def test_detect_grid_on_arrays_that_are_not_images(shape: tuple[int, ...]) -> No
     img = np.zeros(shape, np.uint8)
     try:
         det = detect_grid(img, PATTERNS[0])
-    except LasertermError:
+    except LaserthermError:
         return
     assert det is None
 
@@ -151,13 +151,13 @@ def test_calibrate_from_bad_frames_raises_documented_errors() -> None:
     from lasertherm.calibration.intrinsics import calibrate_from_frames
 
     pattern = PATTERNS[0]
-    with pytest.raises(LasertermError, match="no frames"):
+    with pytest.raises(LaserthermError, match="no frames"):
         calibrate_from_frames([], pattern)
     blank = [(f"f{i}", np.full((120, 160), 7, np.uint8)) for i in range(3)]
-    with pytest.raises(LasertermError, match="not found"):
+    with pytest.raises(LaserthermError, match="not found"):
         calibrate_from_frames(blank, pattern)
     mixed = [("a", np.zeros((120, 160), np.uint8)), ("b", np.zeros((121, 160), np.uint8))]
-    with pytest.raises(LasertermError, match="121"):
+    with pytest.raises(LaserthermError, match="121"):
         calibrate_from_frames(mixed, pattern)
 
 
@@ -165,7 +165,7 @@ def test_calibrate_from_bad_frames_raises_documented_errors() -> None:
 def test_calibrate_from_frames_that_are_not_images(frame: np.ndarray) -> None:
     from lasertherm.calibration.intrinsics import calibrate_from_frames
 
-    with pytest.raises(LasertermError):
+    with pytest.raises(LaserthermError):
         calibrate_from_frames([("x", frame)], PATTERNS[0])
 
 
@@ -218,7 +218,7 @@ def test_thermal_target_detection_finite_or_none(img: np.ndarray) -> None:
 
     try:
         obs = detect_target(img, camera(), default_target())
-    except LasertermError:
+    except LaserthermError:
         return
     if obs is None:
         return
@@ -234,5 +234,5 @@ def test_thermal_target_detection_finite_or_none(img: np.ndarray) -> None:
 def test_thermal_target_wrong_size_is_a_documented_error(h: int, w: int) -> None:
     from lasertherm.calibration.thermal_target import detect_target
 
-    with pytest.raises(LasertermError):
+    with pytest.raises(LaserthermError):
         detect_target(np.full((h, w), 30.0, np.float32), camera())

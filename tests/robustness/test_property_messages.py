@@ -1,6 +1,6 @@
 """Property tests: sensor messages as a driver may send them (ROS 1 live node conversion and the bag
 reader's image decoding): wrong lengths, strides, encodings, big-endian data, NaN angles. Each converts or
-raises the documented LasertermError. Simulated messages (built here; no ROS needed)."""
+raises the documented LaserthermError. Simulated messages (built here; no ROS needed)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from robust_common import PROPERTY, all_finite
 
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.io.bags import image_array
 from lasertherm.ros.node import scan_from_ros1, thermal_from_ros1
 
@@ -62,13 +62,13 @@ def image_msgs(draw: st.DrawFn) -> SimpleNamespace:
 def test_image_messages_decode_or_raise_encoding_error(msg: SimpleNamespace) -> None:
     try:
         arr, enc = image_array(SimpleNamespace(**{**vars(msg), "data": np.frombuffer(msg.data, np.uint8)}))
-    except LasertermError:
+    except LaserthermError:
         return
     assert arr.shape[:2] == (msg.height, msg.width)
     assert enc == msg.encoding
     try:
         frame = thermal_from_ros1(msg)
-    except LasertermError:
+    except LaserthermError:
         return
     assert frame.temperature_c.shape == (msg.height, msg.width)
     assert frame.stamp_ns == 1_700_000_000_000_000_005
@@ -101,7 +101,7 @@ def test_ros1_scans_convert_or_raise(f: dict[str, Any]) -> None:
     )
     try:
         scan = scan_from_ros1(msg)
-    except LasertermError:
+    except LaserthermError:
         return
     assert scan.n_beams == n
     assert all_finite(scan.ranges[scan.valid], scan.angles)

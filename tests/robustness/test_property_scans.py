@@ -1,6 +1,6 @@
 """Property tests: laser scans with NaN, ±Inf, zeros, negative and huge ranges, any length and resolution,
 fed to LaserScan, the V detection (calibration.laser_features) and the fusion pipeline. Each call either
-works or raises the documented LasertermError, and no output holds NaN/Inf. Simulated data (built here)."""
+works or raises the documented LaserthermError, and no output holds NaN/Inf. Simulated data (built here)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from robust_common import PROPERTY, T0, T_camera_laser, all_finite, camera, v_scan
 
 from lasertherm.calibration.target import default_target
-from lasertherm.errors import InputError, LasertermError
+from lasertherm.errors import InputError, LaserthermError
 from lasertherm.sensors import LaserScan, ThermalFrame
 
 SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, -1e30, 1e30, 1e308, 5e-324, 1e-300]
@@ -116,7 +116,7 @@ def test_detect_v_finds_finite_v_or_nothing(case: tuple[dict[str, object], bool]
     guess = lf.NOMINAL_T_CAMERA_LASER if in_fov else None
     try:
         obs = lf.detect_v(scan, default_target(), camera(), guess)
-    except LasertermError:
+    except LaserthermError:
         return
     if obs is not None:
         _check_observation(obs, scan)
@@ -132,7 +132,7 @@ def test_average_scans_of_bad_scans(case: tuple[dict[str, object], bool], k: int
         return
     try:
         avg = lf.average_scans([scan] * k)
-    except LasertermError:
+    except LaserthermError:
         return
     assert avg.n_beams == scan.n_beams
     ok = avg.valid
@@ -147,7 +147,7 @@ def test_average_scans_of_bad_scans(case: tuple[dict[str, object], bool], k: int
 def test_average_scans_of_nothing_is_a_documented_error() -> None:
     from lasertherm.calibration import laser_features as lf
 
-    with pytest.raises(LasertermError):
+    with pytest.raises(LaserthermError):
         lf.average_scans([])
 
 
@@ -210,7 +210,7 @@ def test_fusion_never_outputs_nan(cases: list[tuple[dict[str, object], bool]], t
             continue
         try:
             res = pipe.process(scan, ThermalFrame(T0 + i, temps))
-        except LasertermError:
+        except LaserthermError:
             continue
         text = json.dumps(res.to_json_dict(), allow_nan=False)  # NaN/Inf would raise ValueError here
         assert json.loads(text)["persons"] is not None
@@ -225,7 +225,7 @@ def test_fusion_frame_of_another_size_is_a_documented_error(w: int, h: int) -> N
     from lasertherm.fusion import FusionPipeline
 
     pipe = FusionPipeline(camera(), T_camera_laser())
-    with pytest.raises(LasertermError, match="382x288"):
+    with pytest.raises(LaserthermError, match="382x288"):
         pipe.process(v_scan(), ThermalFrame(T0, np.full((h, w), 30.0, np.float32)))
 
 
@@ -237,6 +237,6 @@ def test_fusion_one_beam_full_circle() -> None:
     scan = LaserScan(T0, 0.0, 2 * math.pi, np.array([3.0]))
     try:
         res = pipe.process(scan, ThermalFrame(T0, np.full((288, 382), 30.0, np.float32)))
-    except LasertermError:
+    except LaserthermError:
         return
     json.dumps(res.to_json_dict(), allow_nan=False)

@@ -1,6 +1,6 @@
 """Property tests: camera, target and extrinsics YAML files with missing keys, wrong types, integers where
 floats are expected, broken YAML and unsafe tags. Loading either works (and integers mean the same as the
-floats) or raises the documented LasertermError (InputError / CameraModelError) — never another exception.
+floats) or raises the documented LaserthermError (InputError / CameraModelError) — never another exception.
 Simulated files (written here)."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from robust_common import PROPERTY, all_finite, assert_one_line, camera
 
 from lasertherm.calibration.target import default_target, target_from_dict
-from lasertherm.errors import LasertermError
+from lasertherm.errors import LaserthermError
 from lasertherm.io.camera_yaml import camera_from_dict, camera_to_dict, load_camera_yaml
 from lasertherm.io.target_yaml import load_target
 
@@ -113,7 +113,7 @@ def test_camera_yaml_mutations(tmp_path_factory: pytest.TempPathFactory, muts: l
     p = _write(tmp_path_factory.mktemp("cam"), d)
     try:
         cam = load_camera_yaml(p)
-    except LasertermError as err:
+    except LaserthermError as err:
         assert_one_line(err)
         return
     assert all_finite(cam.K, cam.D, cam.R_rect, cam.P)
@@ -153,18 +153,18 @@ def test_broken_and_unsafe_yaml_text(tmp_path: Path, text: str) -> None:
     p = tmp_path / "x.yaml"
     p.write_text(text, encoding="utf-8")
     for load in (load_camera_yaml, load_target):
-        with pytest.raises(LasertermError):
+        with pytest.raises(LaserthermError):
             load(p)
 
 
 def test_non_utf8_and_missing_files(tmp_path: Path) -> None:
     p = tmp_path / "latin1.yaml"
     p.write_bytes("camera_name: K\xe4mera\n".encode("latin-1"))
-    with pytest.raises(LasertermError):
+    with pytest.raises(LaserthermError):
         load_camera_yaml(p)
-    with pytest.raises(LasertermError, match="does not exist"):
+    with pytest.raises(LaserthermError, match="does not exist"):
         load_camera_yaml(tmp_path / "none.yaml")
-    with pytest.raises(LasertermError, match="does not exist"):
+    with pytest.raises(LaserthermError, match="does not exist"):
         load_camera_yaml(tmp_path)  # a folder
 
 
@@ -192,7 +192,7 @@ def test_target_yaml_mutations(tmp_path_factory: pytest.TempPathFactory, muts: l
     p = _write(tmp_path_factory.mktemp("tgt"), d)
     try:
         t = load_target(p)
-    except LasertermError as err:
+    except LaserthermError as err:
         assert_one_line(err)
         return
     assert all_finite(t.triangles, t.normals(), t.temperature_c)
@@ -239,7 +239,7 @@ def test_extrinsics_yaml_mutations(tmp_path: Path) -> None:
     for i, d in enumerate(bad):
         sub = tmp_path / f"b{i}"
         sub.mkdir()
-        with pytest.raises(LasertermError):
+        with pytest.raises(LaserthermError):
             mod.load_extrinsics(_write(sub, d))
 
 
@@ -251,7 +251,7 @@ def test_extrinsics_every_single_mutation() -> None:
         for op, value in [("delete", None), *(("set", v) for v in BAD_VALUES)]:
             try:
                 mod.extrinsics_from_dict(_mutate(base, path, op, value), "m.yaml")
-            except LasertermError as err:
+            except LaserthermError as err:
                 assert_one_line(err)
             except Exception as err:  # collect every undocumented exception
                 failures.append(f"{path} {op} {str(value)[:20]}: {type(err).__name__}: {err}")
@@ -269,7 +269,7 @@ def test_every_single_mutation(what: str, base: dict[str, Any]) -> None:
             d = _mutate(base, path, op, value)
             try:
                 load(d, "m.yaml")
-            except LasertermError as err:
+            except LaserthermError as err:
                 assert_one_line(err)
             except Exception as err:  # collect every undocumented exception
                 failures.append(f"{path} {op} {str(value)[:20]}: {type(err).__name__}: {err}")

@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from typing import Any, TextIO
 
 from lasertherm import __version__
-from lasertherm.errors import LasertermError, LaserthermWarning
+from lasertherm.errors import LaserthermError, LaserthermWarning
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMAND_MODULES: list[str] = [
@@ -78,7 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with _one_line_warnings():
             rc = args.func(args)
-    except LasertermError as err:
+    except LaserthermError as err:
         print(f"lasertherm {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

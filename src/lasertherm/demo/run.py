@@ -32,7 +32,7 @@ from lasertherm.demo.core import (
 )
 from lasertherm.demo.page import SECTION_IDS, metadata_section, pipeline_section
 from lasertherm.demo.sections import SECTIONS
-from lasertherm.errors import InputError, LasertermError
+from lasertherm.errors import InputError, LaserthermError
 from lasertherm.report.html import Report
 
 __all__ = ["MARKER", "STAGES", "build_report", "check_inputs", "environment", "headline", "run_demo"]
@@ -53,7 +53,7 @@ def _run_stage(ctx: Context, rec: StageRecord, fn: Callable[[Context, StageRecor
         rec.status, rec.message = "skipped", str(exc)
     except StageFailedError as exc:
         rec.status, rec.message = "failed", str(exc)
-    except LasertermError as exc:
+    except LaserthermError as exc:
         rec.status, rec.message = "failed", str(exc)
     except Exception as exc:  # a bug: keep the traceback for the report
         rec.status, rec.message = "failed", f"{type(exc).__name__}: {exc}"

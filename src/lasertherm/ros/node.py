@@ -48,7 +48,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm import __version__
-from lasertherm.errors import InputError, LasertermError
+from lasertherm.errors import InputError, LaserthermError
 from lasertherm.fusion import FusionPipeline
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.pairing import Paired, TimeJump
@@ -90,7 +90,7 @@ _ROS_MODULES: dict[str, str] = {
 }
 
 
-class RosUnavailableError(LasertermError):
+class RosUnavailableError(LaserthermError):
     """ROS 1 Python packages are missing."""
 
 
@@ -507,7 +507,7 @@ class FusionNode:
     def on_scan(self, msg: Any) -> None:
         try:
             scan = scan_from_ros1(msg)
-        except LasertermError as err:
+        except LaserthermError as err:
             self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a scan: {err}")
             return
         with self._lock:
@@ -525,7 +525,7 @@ class FusionNode:
                     f"thermal image is {frame.width}x{frame.height} but the camera model is "
                     f"{self.camera.width}x{self.camera.height}; check ~camera_file / ~camera_info_topic"
                 )
-        except LasertermError as err:
+        except LaserthermError as err:
             self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a thermal frame: {err}")
             return
         with self._lock:
@@ -547,7 +547,7 @@ class FusionNode:
         rospy = self.ros.rospy
         try:
             est = wu.estimate()
-        except LasertermError as err:
+        except LaserthermError as err:
             rospy.logwarn(f"lasertherm: {err}; trying the next {self.params.auto_latency_s:g} s")
             wu.restart()
             return
@@ -646,7 +646,7 @@ def run_node(
 ) -> int:
     """Initialise rospy (``ros_args``: remappings ``a:=b`` and private params ``_name:=value``), spin.
 
-    Returns 0 on a clean shutdown. Raises :class:`LasertermError` for a missing ROS, bad parameters or files.
+    Returns 0 on a clean shutdown. Raises :class:`LaserthermError` for a missing ROS, bad parameters or files.
     """
     ros = import_ros1()
     rospy = ros.rospy
