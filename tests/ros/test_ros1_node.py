@@ -175,6 +175,12 @@ def test_person_markers_touch_the_nearest_point() -> None:
     np.testing.assert_allclose([m.x, m.y], 2.18 * np.array([np.cos(np.pi / 6), np.sin(np.pi / 6)]))
     assert (m.diameter, m.label, m.in_blind_zone) == (pytest.approx(0.36), "#4 33.5 C 2.00 m", False)
     assert (n.x, n.diameter, n.in_blind_zone) == (pytest.approx(1.05), pytest.approx(0.1), True)
+    # standing on the floor: the laser 1.0 m above it by default, or as given
+    assert (m.z - m.height / 2, m.height) == (pytest.approx(-1.0), pytest.approx(1.7))
+    (low,) = person_markers(SimpleNamespace(persons=[person]), laser_height_m=0.3)
+    assert low.z - low.height / 2 == pytest.approx(-0.3) and low.label_z > low.z + low.height / 2
+    with pytest.raises(InputError, match="laser height"):
+        person_markers(SimpleNamespace(persons=[person]), laser_height_m=float("nan"))
 
 
 def test_launch_package_files(tmp_path: Path) -> None:
@@ -557,6 +563,9 @@ def test_rosbag_play_into_the_node_equals_fuse_and_tf2_resolves_the_bag_frames(
         np.testing.assert_allclose(
             [body["x"], body["y"]], (person["range_m"] + rad) * np.array([np.cos(b), np.sin(b)]), atol=2e-3
         )
+        # It stands on the floor, ~laser_height_m (default 1.0 m) below the scan plane, 1.7 m tall.
+        assert body["z"] - body["height"] / 2 == pytest.approx(-1.0) and body["height"] == pytest.approx(1.7)
+        assert label["z"] > body["z"] + body["height"] / 2
         assert abs(float(label["text"].split()[-2]) - person["range_m"]) <= 0.005
     # The overlay picture (bgr8, the thermal image upscaled plus header and legend, not blank).
     ov = got["overlay"]

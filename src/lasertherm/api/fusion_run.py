@@ -286,7 +286,7 @@ class FusionRun:
                 self.summary.frames_unpaired += 1
                 continue
             res = self.pipeline.process(ev.scan, ev.frame)
-            res.frame = ev.frame
+            res.frame, res.scan = ev.frame, ev.scan
             self.summary.frames_fused += 1
             self._count(res)
             yield res
@@ -454,22 +454,68 @@ class OverlaySink:
 
 
 class McapSink:
-    """Overlays and detections in an MCAP file for Foxglove (:mod:`lasertherm.io.mcap_out`)."""
+    """The Foxglove channels of :mod:`lasertherm.io.fusion_messages` (scan, thermal image, CameraInfo,
+    overlay, detections, person markers, ``/tf_static``) into an MCAP file (:mod:`lasertherm.io.mcap_out`)
+    and/or a live view (:class:`lasertherm.ros.live.LiveView`, anything with ``send(records)``): the same
+    records to both.
 
-    def __init__(self, path: str | os.PathLike[str], T_camera_laser: RigidTransform) -> None:
-        from lasertherm.io.mcap_out import FusionMcapWriter
+    Args:
+        path: the ``.mcap`` file (None: live only).
+        T_camera_laser: extrinsics (``/tf_static``).
+        camera: the thermal camera (CameraInfo; None: no CameraInfo channel).
+        live: the live view, or None.
+        laser_height_m: the scan plane above the floor, for the person markers.
+        frame_names: fixed (camera, laser) TF names; None: the images' / scans' ``header.frame_id``.
+        default_frame_names: names where the messages carry none (the extrinsics file's).
+    """
 
-        self.path = Path(path)
-        self._w = FusionMcapWriter(str(path), T_camera_laser)
+    def __init__(
+        self,
+        path: str | os.PathLike[str] | None,
+        T_camera_laser: RigidTransform,
+        *,
+        camera: CameraModel | None = None,
+        live: Any = None,
+        laser_height_m: float | None = None,
+        frame_names: tuple[str | None, str | None] = (None, None),
+        default_frame_names: tuple[str | None, str | None] = (None, None),
+    ) -> None:
+        from lasertherm.io.fusion_messages import DEFAULT_LASER_HEIGHT_M, FusionMessages
+
+        self.messages = FusionMessages(
+            camera,
+            T_camera_laser,
+            camera_frame=frame_names[0],
+            laser_frame=frame_names[1],
+            default_camera_frame=default_frame_names[0] or "thermal_optical_frame",
+            default_laser_frame=default_frame_names[1] or "laser",
+            laser_height_m=DEFAULT_LASER_HEIGHT_M if laser_height_m is None else laser_height_m,
+        )
+        self.path = None if path is None else Path(path)
+        self.live = live
+        self._w = None
+        if path is not None:
+            from lasertherm.io.mcap_out import FusionMcapWriter
+
+            self._w = FusionMcapWriter(str(path), T_camera_laser, messages=self.messages)
 
     def write(self, result: FusionResult, image: npt.NDArray[np.uint8] | None = None) -> None:
-        self._w.write(result, _render(result) if image is None else image)
+        records = self.messages.frame(
+            result, _render(result) if image is None else image, result.scan, result.frame
+        )
+        if self._w is not None:
+            for rec in records:
+                self._w.write_record(rec)
+        if self.live is not None:
+            self.live.send(records)
 
     def close(self) -> None:
-        self._w.close()
+        if self._w is not None:
+            self._w.close()
 
     def abort(self) -> None:
-        self._w.abort()
+        if self._w is not None:
+            self._w.abort()
 
 
 def fuse_to_files(
@@ -488,11 +534,17 @@ def fuse_to_files(
     progress: bool = False,
     sinks: Sequence[FusionSink] = (),
     thermal_latency: float | str | None = None,
+    live: Any = None,
+    laser_height_m: float | None = None,
+    frame_names: tuple[str | None, str | None] = (None, None),
+    default_frame_names: tuple[str | None, str | None] = (None, None),
 ) -> FuseSummary:
     """``lasertherm fuse``: :func:`fuse` into a JSONL file and, if asked, overlay PNGs and an MCAP file.
 
     Every file is complete or absent: when the run fails (no pairing, a damaged stream, Ctrl-C) what was
     written is removed. ``sinks``: further sinks fed with every result (closed or aborted with the others).
+    ``live``: a :class:`lasertherm.ros.live.LiveView` served the same channels as the MCAP file;
+    ``laser_height_m``, ``frame_names``, ``default_frame_names``: see :class:`McapSink`.
     Returns the run's :class:`FuseSummary` (``outputs``: the files written).
     """
     run = fuse(
@@ -507,7 +559,19 @@ def fuse_to_files(
         progress=progress,
         thermal_latency=thermal_latency,
     )
-    mcap = McapSink(mcap_path, T_camera_laser) if mcap_path else None
+    mcap = (
+        McapSink(
+            mcap_path,
+            T_camera_laser,
+            camera=run.pipeline.camera,
+            live=live,
+            laser_height_m=laser_height_m,
+            frame_names=frame_names,
+            default_frame_names=default_frame_names,
+        )
+        if mcap_path or live is not None
+        else None
+    )
     overlays = OverlaySink(overlay_dir) if overlay_dir else None
     drawn: list[McapSink | OverlaySink] = [s for s in (overlays, mcap) if s is not None]
     opened: list[FusionSink] = [*drawn, *sinks]

@@ -13,9 +13,11 @@ from typing import Any
 
 from lasertherm.api.fusion_run import FuseSummary, fuse, fuse_to_files
 from lasertherm.cli.main import library_defaults
+from lasertherm.errors import InputError
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.io.camera_yaml import load_camera_yaml
-from lasertherm.io.extrinsics_yaml import load_extrinsics
+from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
+from lasertherm.io.tf_export import validate_frame_id
 from lasertherm.sensors import ThermalEncoding
 
 __all__ = ["FuseSummary", "add_parser", "run"]
@@ -32,9 +34,38 @@ def _band(text: str) -> tuple[float, float]:
     return lo, hi
 
 
+def _start_live(args: argparse.Namespace) -> Any:
+    """The Foxglove WebSocket live view of ``--live [HOST:]PORT`` (:mod:`lasertherm.ros.live`)."""
+    from lasertherm.io.fusion_messages import CHANNELS, schema_text
+    from lasertherm.ros.live import LiveView
+
+    host, _, port_text = str(args.live).rpartition(":")
+    try:
+        port = int(port_text)
+    except ValueError as err:
+        raise InputError(f"--live wants [HOST:]PORT, got {args.live!r}") from err
+    if not 0 <= port <= 65535:
+        raise InputError(f"--live port must be 0..65535, got {port}")
+    if not (args.live_wait >= 0 and args.live_wait < float("inf")):
+        raise InputError(f"--live-wait must be a finite number of seconds >= 0, got {args.live_wait}")
+    live = LiveView(
+        CHANNELS, schema_text, host=host or "127.0.0.1", port=port, rate=args.live_rate, wait_s=args.live_wait
+    )
+    print(
+        f"live view: {live.url} (Foxglove: Open connection, Foxglove WebSocket); "
+        f"waiting up to {args.live_wait:g} s for a client",
+        file=sys.stderr,
+        flush=True,
+    )
+    return live
+
+
 def run(args: argparse.Namespace) -> int:
     camera = load_camera_yaml(args.camera) if args.camera else None
-    T = load_extrinsics(args.extrinsics)
+    T, file_camera, file_laser = load_extrinsics_frames(args.extrinsics)
+    for name, option in ((args.camera_frame, "--camera-frame"), (args.laser_frame, "--laser-frame")):
+        if name is not None:
+            validate_frame_id(name, option)
     config = FusionConfig(band_c=args.band, tolerance_ms=args.tolerance_ms, hottest_window_c=args.window)
     enc = ThermalEncoding.parse(args.thermal_encoding) if args.thermal_encoding else None
     latency = None
@@ -42,20 +73,29 @@ def run(args: argparse.Namespace) -> int:
         from lasertherm.io.latency_yaml import parse_thermal_latency
 
         latency = parse_thermal_latency(args.thermal_latency)
-    summary = fuse_to_files(
-        args.bag,
-        camera,
-        T,
-        args.output,
-        config=config,
-        scan_topic=args.scan_topic,
-        thermal_topic=args.thermal_topic,
-        thermal_encoding=enc,
-        overlay_dir=args.overlay_dir,
-        mcap_path=args.mcap,
-        progress=sys.stderr.isatty(),
-        thermal_latency=latency,
-    )
+    live = _start_live(args) if args.live is not None else None
+    try:
+        summary = fuse_to_files(
+            args.bag,
+            camera,
+            T,
+            args.output,
+            config=config,
+            scan_topic=args.scan_topic,
+            thermal_topic=args.thermal_topic,
+            thermal_encoding=enc,
+            overlay_dir=args.overlay_dir,
+            mcap_path=args.mcap,
+            progress=sys.stderr.isatty(),
+            live=live,
+            laser_height_m=args.laser_height,
+            frame_names=(args.camera_frame, args.laser_frame),
+            default_frame_names=(file_camera, file_laser),
+            thermal_latency=latency,
+        )
+    finally:
+        if live is not None:
+            live.close()
     print(summary.format())
     print(
         f"detections: {args.output}"
@@ -82,7 +122,36 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--scan-topic", default=_TOPICS["scan_topic"])
     p.add_argument("--thermal-topic", default=_TOPICS["thermal_topic"])
     p.add_argument("--overlay-dir", metavar="DIR", help="write an overlay PNG per fused frame here")
-    p.add_argument("--mcap", metavar="fused.mcap", help="write overlays and detections for Foxglove")
+    p.add_argument(
+        "--mcap",
+        metavar="fused.mcap",
+        help="write one MCAP file for Foxglove: scan, thermal image, CameraInfo, overlay, detections, "
+        "person markers, /tf_static",
+    )
+    p.add_argument(
+        "--live",
+        metavar="[HOST:]PORT",
+        help="serve the same channels live over the Foxglove WebSocket protocol while fusing "
+        "(e.g. 8765; needs foxglove-sdk)",
+    )
+    p.add_argument(
+        "--live-rate", type=float, default=1.0, help="live pace: 1 = real time (default), 0 = no pause"
+    )
+    p.add_argument(
+        "--live-wait",
+        type=float,
+        default=60.0,
+        help="seconds to wait for a Foxglove client before fusing (60)",
+    )
+    p.add_argument(
+        "--laser-height",
+        type=float,
+        default=None,
+        metavar="M",
+        help="scan plane above the floor in m, for the person markers (default 1.0)",
+    )
+    p.add_argument("--camera-frame", help="TF name of the camera (default: the images' frame_id)")
+    p.add_argument("--laser-frame", help="TF name of the laser (default: the scans' frame_id)")
     p.add_argument(
         "--tolerance-ms",
         type=float,

@@ -28,6 +28,7 @@
   <arg name="band_low_c" default="28.0" doc="human surface-temperature band, °C (fuse band)"/>
   <arg name="band_high_c" default="38.0"/>
   <arg name="hottest_window_c" default="3.0" doc="the paper's window below t_max, °C (fuse window)"/>
+  <arg name="laser_height_m" default="1.0" doc="scan plane above the floor, m: person markers stand on the floor"/>
   <arg name="publish_overlay" default="true"/>
   <arg name="publish_tf" default="true"/>
   <arg name="tf_laser_is_parent" default="false" doc="true: publish laser_frame -> camera_frame (the laser already has a parent)"/>
@@ -56,5 +57,6 @@
     <param name="hottest_window_c" value="$(arg hottest_window_c)"/>
     <param name="thermal_latency" value="$(arg thermal_latency)"/>
     <param name="auto_latency_s" value="$(arg auto_latency_s)"/>
+    <param name="laser_height_m" value="$(arg laser_height_m)"/>
   </node>
 </launch>

@@ -67,6 +67,7 @@ class FusionResult:
         smoke_fraction: share of the in-view beams that look like smoke (:func:`.surface.smoke_fraction`).
         smoke_detected: ``smoke_fraction`` at or above ``FusionConfig.smoke_threshold``.
         thermal_persons: the persons found in the thermal image (before ranges).
+        scan: the scan fused (set by :func:`lasertherm.fuse`, for sinks that show it).
     """
 
     stamp_ns: int
@@ -80,6 +81,7 @@ class FusionResult:
     smoke_fraction: float = 0.0
     smoke_detected: bool = False
     thermal_persons: ThermalPersons | None = None
+    scan: LaserScan | None = field(default=None, repr=False)
 
     def to_json_dict(self) -> dict[str, Any]:
         """The JSONL record of ``lasertherm fuse`` (docs/fusion.md: persons with ``range_m`` or null)."""

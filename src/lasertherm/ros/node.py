@@ -15,8 +15,8 @@ publishes exactly the lines ``fuse`` writes for the bag):
     ~detections  std_msgs/String: ``result.to_json_dict()`` as compact JSON — the same text as a line of
                  ``lasertherm fuse`` output
     ~persons     visualization_msgs/MarkerArray in ``~laser_frame``: a DELETEALL marker, then per person a
-                 cylinder (diameter = width) touching the nearest body point and a text label, as
-                 ``fuse --mcap`` draws them
+                 cylinder (diameter = width) touching the nearest body point and standing on the floor
+                 (``~laser_height_m`` below the laser), and a text label, as ``fuse --mcap`` draws them
     ~overlay     sensor_msgs/Image bgr8 from :func:`lasertherm.report.overlay.render_overlay`
     /tf_static   tf2_msgs/TFMessage (latched, what tf2_ros.StaticTransformBroadcaster sends): the pose of
                  ``~laser_frame`` in ``~camera_frame``, i.e. ``T_camera_laser`` of the extrinsics file (or
@@ -58,6 +58,7 @@ from lasertherm.io.bags import header_stamp_ns, image_array, scan_from_msg
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
 from lasertherm.io.files import write_text_atomic
+from lasertherm.io.fusion_messages import DEFAULT_LASER_HEIGHT_M, person_markers
 from lasertherm.io.tf_export import (
     DEFAULT_CAMERA_FRAME,
     DEFAULT_LASER_FRAME,
@@ -172,6 +173,8 @@ class NodeParams:
             seconds, ``auto`` (estimated on the first ``auto_latency_s`` seconds, nothing published before)
             or a file written by ``time-offset -o``.
         auto_latency_s: seconds of the warm-up for ``thermal_latency: auto``.
+        laser_height_m: the scan plane's height above the floor, metres: the person markers stand on the
+            floor (``fuse --laser-height``).
     """
 
     scan_topic: str = "/scan"
@@ -195,6 +198,7 @@ class NodeParams:
     hottest_window_c: float = _FUSION_DEFAULTS.hottest_window_c
     thermal_latency: str = ""
     auto_latency_s: float = 10.0
+    laser_height_m: float = DEFAULT_LASER_HEIGHT_M
 
     def fusion_config(self) -> Any:
         """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
@@ -223,6 +227,8 @@ class NodeParams:
         params = cls(**values)
         if not (params.slop > 0 and math.isfinite(params.slop)):
             raise InputError(f"~slop must be a positive number of seconds, got {params.slop}")
+        if not (math.isfinite(params.laser_height_m) and 0.0 <= params.laser_height_m <= 10.0):
+            raise InputError(f"~laser_height_m must be 0..10 m, got {params.laser_height_m}")
         if not (params.pair_timeout > 0 and math.isfinite(params.pair_timeout)):
             raise InputError(f"~pair_timeout must be a positive number of seconds, got {params.pair_timeout}")
         if not 1 <= params.overlay_scale <= 8:
@@ -322,47 +328,7 @@ def detections_line(result: Any) -> str:
     return json.dumps(result.to_json_dict(), separators=(",", ":"))
 
 
-@dataclass(frozen=True)
-class PersonMarker:
-    """What a person's markers show (the same geometry and label as ``fuse --mcap``).
-
-    Attributes:
-        x, y: centre of the body cylinder in the laser frame, metres: ``(range + d/2) (cos b, sin b)``, i.e.
-            the cylinder touches the nearest body point at bearing ``b``.
-        diameter: the cluster's width (at least 0.1 m), metres.
-        label: ``"#<track> <temperature> C <range> m"``.
-        in_blind_zone: the person is closer than the camera's blind-zone range.
-        has_range: False for a person seen only in the thermal image (``range_m`` null): then ``x, y`` is
-            where its label goes, 1.5 m along its bearing, and no body marker is drawn.
-    """
-
-    x: float
-    y: float
-    diameter: float
-    label: str
-    in_blind_zone: bool
-    has_range: bool = True
-
-
-def person_markers(result: Any) -> list[PersonMarker]:
-    """The persons of a :class:`FusionResult` as marker descriptions."""
-    out: list[PersonMarker] = []
-    for p in result.persons:
-        c, s = math.cos(p.bearing_rad), math.sin(p.bearing_rad)
-        if p.range_m is None:  # no range (smoke, below the scan plane): a label along the bearing only
-            label = f"#{p.track_id} {p.temperature_c:.1f} C no range"
-            out.append(PersonMarker(1.5 * c, 1.5 * s, 0.0, label, False, has_range=False))
-            continue
-        rad = max(float(p.width_m or 0.1) / 2.0, 0.05)
-        reach = float(p.range_m) + rad
-        label = f"#{p.track_id} {p.temperature_c:.1f} C {p.range_m:.2f} m"
-        out.append(PersonMarker(reach * c, reach * s, 2 * rad, label, bool(p.in_blind_zone)))
-    return out
-
-
 # ---- the node --------------------------------------------------------------------------------------
-
-PERSON_HEIGHT_M = 1.7
 
 
 class FusionNode:
@@ -456,7 +422,7 @@ class FusionNode:
         clear.ns = "persons"
         clear.action = 3  # DELETEALL
         arr.markers.append(clear)
-        for i, pm in enumerate(person_markers(result)):
+        for i, pm in enumerate(person_markers(result, self.params.laser_height_m)):
             body = vm.Marker()
             body.header.frame_id = self.params.laser_frame
             body.header.stamp = header_stamp
@@ -465,10 +431,10 @@ class FusionNode:
             body.type = vm.Marker.CYLINDER
             body.action = vm.Marker.ADD
             body.pose.position.x, body.pose.position.y = pm.x, pm.y
-            body.pose.position.z = 0.0
+            body.pose.position.z = pm.z  # standing on the floor
             body.pose.orientation.w = 1.0
             body.scale.x = body.scale.y = pm.diameter
-            body.scale.z = PERSON_HEIGHT_M
+            body.scale.z = pm.height
             body.color.r, body.color.g, body.color.b = (
                 (1.0, 0.1, 0.1) if pm.in_blind_zone else (1.0, 0.55, 0.1)
             )
@@ -482,7 +448,7 @@ class FusionNode:
             label.type = vm.Marker.TEXT_VIEW_FACING
             label.action = vm.Marker.ADD
             label.pose.position.x, label.pose.position.y = pm.x, pm.y
-            label.pose.position.z = 1.0
+            label.pose.position.z = pm.label_z
             label.pose.orientation.w = 1.0
             label.scale.z = 0.25
             label.color.r = label.color.g = label.color.b = label.color.a = 1.0

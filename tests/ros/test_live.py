@@ -1,0 +1,135 @@
+"""The live Foxglove view (``fuse --live``) with a real WebSocket client (the ``websockets`` package speaking
+the Foxglove WebSocket protocol: serverInfo, advertise, subscribe, binary MessageData), compared with the
+MCAP file the same run writes. Simulated data (lasertherm.sim: 1 s, one person walking)."""
+
+from __future__ import annotations
+
+import json
+import struct
+import threading
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+websockets_sync = pytest.importorskip("websockets.sync.client", reason="websockets is a test dependency")
+pytest.importorskip("foxglove", reason="foxglove-sdk is a test dependency (pip install -e '.[test]')")
+
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+from lasertherm.api.fusion_run import fuse_to_files  # noqa: E402
+from lasertherm.io.camera_yaml import load_camera_yaml  # noqa: E402
+from lasertherm.io.fusion_messages import CHANNELS, schema_text  # noqa: E402
+from lasertherm.ros.live import LiveView  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def sim_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Any]:
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig
+    from lasertherm.sim.sessions import PersonPath, simulate_fusion
+
+    out = tmp_path_factory.mktemp("live")
+    rig = default_rig()
+    session = simulate_fusion(rig, paths=[PersonPath(((2.0, 5.0), (2.6, -4.0)))], duration_s=1.0, seed=5)
+    files = write_session(session, out, "bag", name="walk")
+    return files.bag, files.thermal_yaml, rig.T_camera_laser
+
+
+def _types_from_schema(name: str, text: str) -> dict[str, Any]:
+    """Message types of a ros2msg schema as advertised (definition, then ``MSG: pkg/msg/Type`` parts)."""
+    parts = text.split("=" * 80 + "\n")
+    types = dict(get_types_from_msg(parts[0], name))
+    for part in parts[1:]:
+        head, _, body = part.partition("\n")
+        types.update(get_types_from_msg(body, head.removeprefix("MSG: ").strip()))
+    return types
+
+
+def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], tmp_path: Path) -> None:
+    bag, thermal_yaml, T = sim_bag
+    live = LiveView(CHANNELS, schema_text, port=0, rate=0, wait_s=20)
+    done: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            done["summary"] = fuse_to_files(
+                str(bag), load_camera_yaml(thermal_yaml), T, str(tmp_path / "d.jsonl"),
+                mcap_path=str(tmp_path / "f.mcap"), live=live,
+            )  # fmt: skip
+        except BaseException as err:  # reported by the test below
+            done["error"] = err
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    got: dict[str, list[tuple[int, bytes]]] = {}
+    try:
+        with websockets_sync.connect(live.url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+            assert ws.subprotocol == "foxglove.sdk.v1"
+            channels: dict[int, dict[str, Any]] = {}
+            server_info = None
+            while len(channels) < len(CHANNELS):
+                msg = json.loads(ws.recv(timeout=10))
+                if msg["op"] == "serverInfo":
+                    server_info = msg
+                elif msg["op"] == "advertise":
+                    channels.update({c["id"]: c for c in msg["channels"]})
+            assert server_info is not None and server_info["name"] == "lasertherm"
+            assert {c["topic"] for c in channels.values()} == set(CHANNELS)
+            assert {(c["encoding"], c["schemaEncoding"]) for c in channels.values()} == {("cdr", "ros2msg")}
+            subs = dict(enumerate(channels.values()))
+            subscribe = [{"id": k, "channelId": c["id"]} for k, c in subs.items()]
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
+            grace = False
+            while True:  # until the run is over and nothing more comes
+                try:
+                    data = ws.recv(timeout=0.5)
+                except TimeoutError:
+                    if worker.is_alive() or not grace:
+                        grace = not worker.is_alive()  # one more quiet 0.5 s after the run ended
+                        continue
+                    break
+                if isinstance(data, str):
+                    continue
+                assert data[0] == 0x01  # MessageData: subscription id u32, log time u64, payload
+                sub_id, log_time = struct.unpack_from("<IQ", data, 1)
+                got.setdefault(subs[sub_id]["topic"], []).append((log_time, bytes(data[13:])))
+    finally:
+        worker.join(timeout=60)
+        live.close()
+    assert "error" not in done, done.get("error")
+    n = done["summary"].frames_fused
+    assert n == 10
+    # The MCAP file of the same run, read with the mcap package (CRCs checked).
+    from mcap.reader import make_reader
+
+    want: dict[str, list[tuple[int, bytes]]] = {}
+    with (tmp_path / "f.mcap").open("rb") as fh:
+        for _schema, channel, message in make_reader(fh, validate_crcs=True).iter_messages():
+            want.setdefault(channel.topic, []).append((message.log_time, bytes(message.data)))
+    assert set(want) == set(CHANNELS)
+    assert got == want  # every channel, every message, the same bytes and log times
+    assert len(got["/fusion/detections"]) == n and len(got["/tf_static"]) == 1
+    # Decoded with the schemas the server advertised (as Foxglove decodes them): the JSONL lines.
+    store = get_typestore(Stores.EMPTY)
+    det_channel = next(c for c in channels.values() if c["topic"] == "/fusion/detections")
+    store.register(_types_from_schema(det_channel["schemaName"], det_channel["schema"]))
+    texts = [
+        store.deserialize_cdr(raw, det_channel["schemaName"]).data for _, raw in got["/fusion/detections"]
+    ]
+    assert texts == (tmp_path / "d.jsonl").read_text().splitlines()
+    markers_channel = next(c for c in channels.values() if c["topic"] == "/fusion/markers")
+    store.register(_types_from_schema(markers_channel["schemaName"], markers_channel["schema"]))
+    arr = store.deserialize_cdr(got["/fusion/markers"][0][1], markers_channel["schemaName"])
+    assert [m.action for m in arr.markers] == [3, 0, 0] and arr.markers[1].header.frame_id == "laser"
+
+
+def test_live_option_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from lasertherm.cli.main import main
+
+    for bad in ("x", "70000", "host:"):
+        assert (
+            main(["fuse", "b.bag", "--extrinsics", str(tmp_path / "e.yaml"), "-o", "o", "--live", bad]) == 2
+        )
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 3
