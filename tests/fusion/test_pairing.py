@@ -74,10 +74,11 @@ def _stream(
     frame_gaps=st.lists(st.integers(1, 120), min_size=1, max_size=15),
     frame_offset=st.integers(-60, 60),
     tolerance=st.integers(0, 25),
+    context=st.sampled_from([0, 10, 25]),
     seed=st.integers(0, 2**31),
 )
 def test_streaming_equals_the_whole_recording_rule_for_any_interleaving(
-    scan_gaps: list[int], frame_gaps: list[int], frame_offset: int, tolerance: int, seed: int
+    scan_gaps: list[int], frame_gaps: list[int], frame_offset: int, tolerance: int, context: int, seed: int
 ) -> None:
     scans, t = [], 0
     for k, g in enumerate(scan_gaps):
@@ -94,11 +95,18 @@ def test_streaming_equals_the_whole_recording_rule_for_any_interleaving(
     rng.shuffle(events)
     order = {"scan": iter(scans), "frame": iter(frames)}
     events = [(kind, next(order[kind])) for kind, _ in events]
-    got = _stream(StreamPairer(tolerance * MS, keep_ns=10**12), events)
+    got = _stream(StreamPairer(tolerance * MS, keep_ns=10**12, context_ns=context * MS), events)
     assert all(isinstance(e, Paired) for e in got)
     paired = [e for e in got if isinstance(e, Paired)]
     assert [e.frame.name for e in paired] == [f.name for f in frames]  # frame order, every frame once
     assert {e.frame.name: e.scan.name for e in paired if e.scan is not None} == expected
+    # The frame's other scans: every scan within the context of the paired one, whatever the arrival order.
+    for e in paired:
+        if e.scan is not None:
+            want = [
+                s.name for s in scans if s is not e.scan and abs(s.stamp_ns - e.scan.stamp_ns) <= context * MS
+            ]
+            assert [c.name for c in e.context] == want
 
 
 def test_a_frame_is_decided_by_the_first_scan_beyond_its_window() -> None:
@@ -148,7 +156,23 @@ def test_bounded_memory() -> None:
     decided = [e for k in range(10) for e in p.add_frame(Item(k * 100 * MS))]  # no scans at all
     assert len(decided) == 7 and p.pending == 3
     assert all(isinstance(e, Paired) and e.scan is None for e in decided)
-    q: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    q: StreamPairer[Item, Item] = StreamPairer(15 * MS, max_scans=300)
     for k in range(1000):
         q.add_scan(Item(k * 20 * MS))
-    assert len(q._scans) <= 51  # 1 s of 50 Hz scans
+    assert len(q._scans) == 300  # no frame yet: at most max_scans
+    q.add_frame(Item(1000 * 20 * MS))
+    for k in range(1000, 1200):
+        q.add_scan(Item(k * 20 * MS))
+        q.add_frame(Item(k * 20 * MS + 7 * MS))
+    assert len(q._scans) <= 52  # frames in step: 1 s of 50 Hz scans
+
+
+def test_frames_lagging_the_scans_still_find_them() -> None:
+    """A burst (rosbag play -r 20): the thermal stream arrives seconds (of stamps) after the scans."""
+    scans = [Item(k * 20 * MS, f"s{k}") for k in range(500)]  # 10 s
+    frames = [Item(k * 100 * MS + 7 * MS, f"f{k}") for k in range(90)]
+    p: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    events = [e for s in scans for e in p.add_scan(s)]  # every scan first, then the frames
+    events += [e for f in frames for e in p.add_frame(f)] + p.flush()
+    got = {e.frame.name: e.scan.name for e in events if isinstance(e, Paired) and e.scan is not None}
+    assert got == {f.name: s.name for s, f in pair_nearest(scans, frames, 15 * MS)} and len(got) == 90

@@ -513,6 +513,45 @@ def test_rosbag_check_trusts_the_simulators_bags(ros1: None, recording: Recordin
 
 
 @pytest.mark.ros1
+def test_ros_tools_read_our_camera_yaml_and_urdf(ros1: None, recording: Recording, tmp_path: Path) -> None:
+    """Debian's camera_calibration_parsers reads the simulator's camera YAML as we do; check_urdf accepts the
+    URDF joint export-tf prints (with the bag's frame names from the extrinsics file)."""
+    from lasertherm.cli.main import main
+    from lasertherm.io.camera_yaml import load_camera_yaml
+
+    code = (
+        "import json, sys, camera_calibration_parsers as c\n"
+        "name, info = c.readCalibration(sys.argv[1])\n"
+        "print(json.dumps({'name': name, 'w': info.width, 'h': info.height, 'K': list(info.K),"
+        " 'D': list(info.D), 'R': list(info.R), 'P': list(info.P), 'model': info.distortion_model}))\n"
+    )
+    res = subprocess.run(["/usr/bin/python3", "-c", code, str(recording.thermal_yaml)], capture_output=True,
+                         text=True, timeout=60, check=True)  # fmt: skip
+    info = json.loads(res.stdout)
+    cam = load_camera_yaml(recording.thermal_yaml)
+    assert (info["w"], info["h"], info["model"]) == (cam.width, cam.height, cam.distortion_model)
+    np.testing.assert_allclose(np.reshape(info["K"], (3, 3)), cam.K, rtol=1e-12)
+    np.testing.assert_allclose(info["D"], np.ravel(cam.D), rtol=1e-12)
+    np.testing.assert_allclose(np.reshape(info["P"], (3, 4)), cam.P, rtol=1e-12)
+    np.testing.assert_allclose(np.reshape(info["R"], (3, 3)), cam.R_rect, rtol=1e-12)
+
+    urdf = tmp_path / "export.urdf"
+    assert (
+        main(["export-tf", str(recording.extrinsics), "--format", "urdf", "-o", str(tmp_path / "j.txt")]) == 0
+    )
+    joint = (tmp_path / "j.txt").read_text()
+    urdf.write_text(
+        '<?xml version="1.0"?>\n<robot name="rig">\n  <link name="thermal_optical_frame"/>\n'
+        f'  <link name="laser"/>\n{joint}</robot>\n'
+    )
+    res = subprocess.run(["check_urdf", str(urdf)], capture_output=True, text=True, timeout=60, check=False)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert (
+        "root Link: thermal_optical_frame has 1 child(ren)" in res.stdout and "child(1):  laser" in res.stdout
+    )
+
+
+@pytest.mark.ros1
 def test_rosbag_play_into_the_node_equals_fuse_and_tf2_resolves_the_bag_frames(
     roscore: RosCore, recording: Recording
 ) -> None:
@@ -623,8 +662,9 @@ def _recorder(config_path: str) -> int:
             node + "/detections", ros.std_msgs.String, lambda m: got["detections"].append(m.data)
         ),
         rospy.Subscriber(node + "/persons", ros.visualization_msgs.MarkerArray, on_persons),
-        rospy.Subscriber(node + "/overlay", sm.Image, on_overlay),
     ]
+    if cfg.get("overlay", True):  # watching ~overlay makes the node render it for every pair
+        subs.append(rospy.Subscriber(node + "/overlay", sm.Image, on_overlay))
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and not all(s.get_num_connections() for s in subs):
         time.sleep(0.05)

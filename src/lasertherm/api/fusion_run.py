@@ -246,7 +246,8 @@ class FusionRun:
         cfg, summary, rec = self.config, self.summary, self.recording
         tol_ns = round(cfg.tolerance_ms * 1e6)
         # the one pairing rule; with a thermal latency at the exposure instant, the scan turned to it
-        pairer = make_pairer(tol_ns, self.thermal_latency_s)
+        # the frame's other scans come with each pair (the same in the ROS 1 node, whatever the arrival order)
+        pairer = make_pairer(tol_ns, self.thermal_latency_s, context_ns=round(cfg.surface.context_ms * 1e6))
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
         stamps = _StampCheck()
@@ -285,7 +286,7 @@ class FusionRun:
             if ev.scan is None:
                 self.summary.frames_unpaired += 1
                 continue
-            res = self.pipeline.process(ev.scan, ev.frame)
+            res = self.pipeline.process(ev.scan, ev.frame, context=list(ev.context))
             res.frame, res.scan = ev.frame, ev.scan
             self.summary.frames_fused += 1
             self._count(res)

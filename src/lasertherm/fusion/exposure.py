@@ -170,7 +170,7 @@ class ExposurePairer:
             ):
                 out.append(Paired(ev.frame, None))
             else:
-                out.append(Paired(ev.frame, self.aligner.at_exposure(ev.scan, ev.frame.stamp_ns)))
+                out.append(Paired(ev.frame, self.aligner.at_exposure(ev.scan, ev.frame.stamp_ns), ev.context))
         return out
 
     def add_scan(self, scan: LaserScan) -> list[Event[LaserScan, ThermalFrame]]:

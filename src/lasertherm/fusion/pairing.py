@@ -101,10 +101,13 @@ def pair_nearest(
 
 @dataclass(frozen=True)
 class Paired(Generic[S, F]):
-    """A decided frame: ``scan`` is the scan it is fused with, or None (no scan within tolerance)."""
+    """A decided frame: ``scan`` is the scan it is fused with, or None (no scan within tolerance);
+    ``context``: the other scans within ``context_ns`` of ``scan`` (in arrival order), the frame's other
+    scans for a fusion that gathers their echoes (:class:`StreamPairer` ``context_ns``)."""
 
     frame: F
     scan: S | None
+    context: tuple[S, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -136,13 +139,18 @@ class StreamPairer(Generic[S, F]):
 
     Args:
         tolerance_ns: the largest accepted stamp difference, ns (>= 0).
-        keep_ns: scans older than the newest scan by more than this are dropped (bounded memory); default
-            ``max(2 * tolerance_ns, 1 s)``. A frame arriving later than that after its scans is unpaired.
+        keep_ns: scans older than the newest scan by more than this are dropped (bounded memory), once no
+            frame can need them any more (the frames seen so far are past them) or more than ``max_scans``
+            are kept; default ``max(2 * tolerance_ns, 1 s)``. So a thermal stream that lags the scans (a
+            burst of ``rosbag play -r 20``) still finds its scans.
         frame_delay_ns: the frames show the world ``frame_delay_ns`` before their stamp (default 0).
         jump_back_ns: a stamp earlier than its stream's newest by more than this is a jump back in time;
             default ``max(tolerance_ns, 1 ms)``.
         max_pending: frames waiting for a later scan; beyond this the oldest is decided at once (a dead scan
             topic must not grow memory).
+        context_ns: each pair also carries the other scans within this of its scan (:attr:`Paired.context`);
+            a frame is then decided once a scan later than ``t + tolerance_ns + context_ns`` was seen, so
+            the context is complete whatever the arrival order (default 0: no context, no wait).
     """
 
     def __init__(
@@ -153,6 +161,8 @@ class StreamPairer(Generic[S, F]):
         frame_delay_ns: int = 0,
         jump_back_ns: int | None = None,
         max_pending: int = 1000,
+        context_ns: int = 0,
+        max_scans: int = 2000,
     ) -> None:
         if tolerance_ns < 0:
             raise InputError("pairing tolerance must be >= 0")
@@ -162,6 +172,10 @@ class StreamPairer(Generic[S, F]):
         jump = jump_back_ns if jump_back_ns is not None else max(self.tolerance_ns, 1_000_000)
         self.jump_back_ns = int(jump)
         self.max_pending = max(int(max_pending), 1)
+        if context_ns < 0:
+            raise InputError("pairing context must be >= 0")
+        self.context_ns = int(context_ns)
+        self.max_scans = max(int(max_scans), 1)
         self._scans: deque[S] = deque()
         self._pending: deque[F] = deque()
         self._newest_scan: int | None = None
@@ -196,8 +210,7 @@ class StreamPairer(Generic[S, F]):
         self._scans.append(scan)
         if self._newest_scan is None or t > self._newest_scan:
             self._newest_scan = t
-        while self._scans and self._newest_scan - self._scans[0].stamp_ns > self.keep_ns:
-            self._scans.popleft()
+        self._prune()
         events += self._decide(final=False)
         return events
 
@@ -240,11 +253,32 @@ class StreamPairer(Generic[S, F]):
         events.append(TimeJump(stream, from_ns, to_ns))
         return events
 
+    def _prune(self) -> None:
+        """Drop scans older than ``keep_ns`` before the newest that no frame to come can need (each frame
+        needs the scans from ``target - tolerance - context`` on; frames come in order)."""
+        if self._newest_scan is None:
+            return
+        need_from: int | None = None
+        if self._newest_frame is not None:
+            heads = [self._newest_frame] + ([self._pending[0].stamp_ns] if self._pending else [])
+            need_from = min(heads) - self.frame_delay_ns - self.tolerance_ns - self.context_ns
+        while self._scans and self._newest_scan - self._scans[0].stamp_ns > self.keep_ns:
+            if (
+                need_from is not None
+                and self._scans[0].stamp_ns >= need_from
+                and len(self._scans) <= self.max_scans
+            ):
+                break  # a frame that lags the scans may still need it
+            if need_from is None and len(self._scans) <= self.max_scans:
+                break  # no frame yet: keep (up to max_scans) for the first frames
+            self._scans.popleft()
+
     def _decide(self, final: bool) -> list[Event[S, F]]:
         out: list[Event[S, F]] = []
         while self._pending:
             target = self._pending[0].stamp_ns - self.frame_delay_ns
-            if not final and (self._newest_scan is None or self._newest_scan <= target + self.tolerance_ns):
+            wait_to = target + self.tolerance_ns + self.context_ns
+            if not final and (self._newest_scan is None or self._newest_scan <= wait_to):
                 break
             out.append(self._pair(self._pending.popleft()))
         return out
@@ -252,4 +286,13 @@ class StreamPairer(Generic[S, F]):
     def _pair(self, frame: F) -> Paired[S, F]:
         stamps = [s.stamp_ns for s in self._scans]
         j = nearest_scan_index(stamps, frame.stamp_ns - self.frame_delay_ns, self.tolerance_ns)
-        return Paired(frame, None if j is None else self._scans[j])
+        if j is None:
+            return Paired(frame, None)
+        chosen = self._scans[j]
+        context: tuple[S, ...] = ()
+        if self.context_ns > 0:
+            c = chosen.stamp_ns
+            context = tuple(
+                sc for k, sc in enumerate(self._scans) if k != j and abs(sc.stamp_ns - c) <= self.context_ns
+            )
+        return Paired(frame, chosen, context)

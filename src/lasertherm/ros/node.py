@@ -36,6 +36,7 @@ import importlib
 import json
 import math
 import os
+import queue
 import sys
 import threading
 import time
@@ -152,8 +153,7 @@ class NodeParams:
         extrinsics_file: extrinsics YAML with ``T_camera_laser`` (required).
         slop: seconds; the largest stamp difference of a scan/frame pair (``fuse --tolerance-ms``; the
             default is the same).
-        queue_size: messages per input topic buffered before the node drops the oldest (rospy subscriber
-            queues), and frames kept waiting for their scan.
+        queue_size: frames kept waiting for their scan (beyond that the oldest is paired at once).
         pair_timeout: seconds (wall clock) without a scan after which waiting frames are paired with the
             scans at hand (the end of a bag; a stalled laser).
         camera_frame, laser_frame: TF frame names; markers are stamped in ``laser_frame``. Empty (default):
@@ -355,6 +355,8 @@ class FusionNode:
         self.T_camera_laser = T_camera_laser
         self.thermal = ThermalEncoding.parse(params.thermal_encoding)
         self._lock = threading.Lock()
+        self._work: queue.SimpleQueue[Paired[LaserScan, ThermalFrame] | TimeJump] = queue.SimpleQueue()
+        self._worker: threading.Thread | None = None
         self.n_processed = 0
         self.n_unpaired = 0
         self.n_time_jumps = 0
@@ -376,22 +378,28 @@ class FusionNode:
             LatencyWarmup(camera, T_camera_laser, params.auto_latency_s) if latency == "auto" else None
         )
         self._tol_ns = round(cfg.tolerance_ms * 1e6)
+        self._context_ns = round(cfg.surface.context_ms * 1e6)  # the frame's other scans, as `fuse`
         self.pairer = make_pairer(
-            self._tol_ns, None if latency == "auto" else latency, max_pending=params.queue_size
+            self._tol_ns,
+            None if latency == "auto" else latency,
+            max_pending=params.queue_size,
+            context_ns=self._context_ns,
         )
         self._last_scan_wall = time.monotonic()
         self._last_clock_ns: int | None = None
-        self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=100)
-        self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=100)
+        self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=1000)
+        self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=1000)
         self.pub_overlay = (
             rospy.Publisher("~overlay", ros.sensor_msgs.Image, queue_size=2)
             if params.publish_overlay
             else None
         )
-        q = params.queue_size
+        # Unbounded rospy queues (queue_size=None, as message_filters.Subscriber): with a queue_size, rospy
+        # drops whole reads of its 64 KiB buffer under load (a 200 Hz thermal stream lost 109 of 138 frames
+        # at 20x real time); a large buff_size lets one read take many messages.
         self._subs = [
-            rospy.Subscriber(params.scan_topic, ros.sensor_msgs.LaserScan, self.on_scan, queue_size=q),
-            rospy.Subscriber(params.thermal_topic, ros.sensor_msgs.Image, self.on_image, queue_size=q),
+            rospy.Subscriber(params.scan_topic, ros.sensor_msgs.LaserScan, self.on_scan, buff_size=1 << 24),
+            rospy.Subscriber(params.thermal_topic, ros.sensor_msgs.Image, self.on_image, buff_size=1 << 24),
         ]
 
     # ---- messages out -------------------------------------------------------------------------------
@@ -521,7 +529,12 @@ class FusionNode:
             f"lasertherm: thermal latency {est.thermal_latency_s * 1e3:.1f} ms ± {est.sigma_s * 1e3:.1f} ms "
             f"(estimated on {est.n_frames} frames); fusing at the exposure instants from now on"
         )
-        self.pairer = make_pairer(self._tol_ns, est.thermal_latency_s, max_pending=self.params.queue_size)
+        self.pairer = make_pairer(
+            self._tol_ns,
+            est.thermal_latency_s,
+            max_pending=self.params.queue_size,
+            context_ns=self._context_ns,
+        )
         for s in wu.scans[-50:]:  # the scans around the next frames' exposures
             self.pairer.add_scan(s)
         self.warmup = None
@@ -555,8 +568,39 @@ class FusionNode:
         th.start()
         return th
 
+    def start_worker(self) -> threading.Thread:
+        """Fuse in a thread of its own: the subscriber callbacks then only convert and pair, so a burst
+        (``rosbag play -r 20``) is read off the sockets at once instead of backing up into the publisher's
+        queue, which drops; the worker fuses the decided pairs in frame order as fast as it can."""
+        rospy = self.ros.rospy
+
+        def loop() -> None:
+            while not rospy.is_shutdown():
+                try:
+                    ev = self._work.get(timeout=0.1)
+                except queue.Empty:
+                    continue
+                self._process([ev])
+
+        self._worker = threading.Thread(target=loop, name="lasertherm-fuse", daemon=True)
+        self._worker.start()
+        return self._worker
+
+    @property
+    def backlog(self) -> int:
+        """Decided pairs waiting for the worker."""
+        return self._work.qsize()
+
     def _handle(self, events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> None:
-        """Fuse and publish decided pairs in order (caller holds the lock)."""
+        """Hand decided pairs on in order (caller holds the lock): to the worker if it runs, else fuse."""
+        if self._worker is not None:
+            for ev in events:
+                self._work.put(ev)
+            return
+        self._process(events)
+
+    def _process(self, events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> None:
+        """Fuse and publish decided pairs in order (one thread at a time: the worker, or the lock holder)."""
         for ev in events:
             if isinstance(ev, TimeJump):
                 self.pipeline.reset()
@@ -566,11 +610,12 @@ class FusionNode:
             if ev.scan is None:
                 self.n_unpaired += 1
                 continue
-            self.on_pair(ev.scan, ev.frame)
+            self.on_pair(ev.scan, ev.frame, ev.context)
 
-    def on_pair(self, scan: LaserScan, frame: ThermalFrame) -> None:
-        """Fuse one pair and publish ``~detections``, ``~persons`` and (if watched) ``~overlay``."""
-        result = self.pipeline.process(scan, frame)
+    def on_pair(self, scan: LaserScan, frame: ThermalFrame, context: Any = ()) -> None:
+        """Fuse one pair (``context``: the frame's other scans, from the pairer) and publish ``~detections``,
+        ``~persons`` and (if watched) ``~overlay``."""
+        result = self.pipeline.process(scan, frame, context=list(context))
         self.n_processed += 1
         self.pub_detections.publish(self.ros.std_msgs.String(data=detections_line(result)))
         self.pub_persons.publish(self.marker_array(result, self._time(scan.stamp_ns)))
@@ -622,6 +667,7 @@ def run_node(
     params = params.with_frames(file_camera, file_laser)
     camera = wait_for_camera(ros, params)
     node = FusionNode(ros, params, camera, T_camera_laser)
+    node.start_worker()
     node.start_watch()
     rospy.loginfo(
         f"lasertherm: fusing {params.scan_topic} + {params.thermal_topic} "
