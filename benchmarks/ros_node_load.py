@@ -49,6 +49,7 @@ def main() -> int:
     ap.add_argument(
         "--overlay", action="store_true", help="also watch ~overlay (the node renders it per pair)"
     )
+    ap.add_argument("--play-queue", type=int, default=100, help="rosbag play --queue (its default 100)")
     args = ap.parse_args()
     rates = [float(r) for r in args.rates.split(",")]
     tmp = Path(tempfile.mkdtemp(prefix="ros_node_load."))
@@ -125,7 +126,7 @@ def main() -> int:
             t0 = time.monotonic()
             subprocess.run(
                 ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
-                 "-r", f"{rate:g}", str(files.bag)],
+                 "-r", f"{rate:g}", "--queue", str(args.play_queue), str(files.bag)],
                 env=env, check=True, capture_output=True, start_new_session=True,
             )  # fmt: skip
             play_s = time.monotonic() - t0
