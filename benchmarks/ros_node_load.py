@@ -20,6 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "ros"))
@@ -40,106 +41,85 @@ from lasertherm.sim import default_rig  # noqa: E402
 from lasertherm.sim.sessions import simulate_fusion  # noqa: E402
 
 
+def _recording(tmp: Path, duration: float | None) -> tuple[Any, Any, Path, list[str]]:
+    """The simulated bag, its extrinsics file (frame names from the bag) and `fuse`'s lines for it."""
+    rig = default_rig()
+    session = simulate_fusion(rig, scenario="persons", seed=0, duration_s=duration)
+    files = write_session(session, tmp, "bag", name="persons")
+    ext = tmp / "extrinsics.yaml"
+    names = {"camera_frame": session.thermal[0].frame_id, "laser_frame": session.scans[0].frame_id}
+    save_extrinsics(ext, extrinsics_to_dict(rig.T_camera_laser, **names))
+    jsonl = tmp / "fuse.jsonl"
+    argv = ["fuse", str(files.bag), "--extrinsics", str(ext), "--camera", str(files.thermal_yaml)]
+    assert cli([*argv, "-o", str(jsonl)]) == 0
+    return session, files, ext, jsonl.read_text().splitlines()
+
+
+def _one_rate(
+    procs: Processes, env: dict[str, str], tmp: Path, files: Any, ext: Path, expected: list[str],
+    rate: float, args: argparse.Namespace,
+) -> tuple[Any, ...]:  # fmt: skip
+    """Start the node (default parameters), a recorder, play the bag at ``rate``; the table row."""
+    argv = ["roslaunch", LAUNCH_PACKAGE, LAUNCH_FILE, f"extrinsics:={ext}", f"camera:={files.thermal_yaml}"]
+    node = procs.start("roslaunch", argv, env, tmp / f"node_{rate:g}.log")
+    cfg = tmp / f"rec_{rate:g}.json"
+    rec_cfg = {
+        "node": NODE_NAME,
+        "expected": len(expected),
+        "timeout": 60.0,
+        "tf": [],
+        "overlay": args.overlay,
+    }
+    cfg.write_text(json.dumps(rec_cfg))
+    rec = subprocess.Popen(
+        [sys.executable, str(ROOT / "tests" / "ros" / "test_ros1_node.py"), "--recorder", str(cfg)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    assert rec.stdout is not None and rec.stdout.readline().strip() == "ready"
+    t0 = time.monotonic()
+    subprocess.run(
+        ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
+         "-r", f"{rate:g}", "--queue", str(args.play_queue), str(files.bag)],
+        env=env, check=True, capture_output=True, start_new_session=True,
+    )  # fmt: skip
+    play_s = time.monotonic() - t0
+    out, _err = rec.communicate(timeout=180)
+    got = json.loads(out.strip().splitlines()[-1])["detections"]
+    (tmp / f"node_{rate:g}.jsonl").write_text("".join(line + "\n" for line in got))
+    procs.remember_children(node)
+    os.killpg(node.pid, 2)
+    node.wait(timeout=20)
+    same = sum(line in set(expected) for line in got)
+    return (rate, len(expected), len(got), same, got == expected, play_s)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rates", default="1,5,20", help="rosbag play rates (default 1,5,20)")
     ap.add_argument(
         "--duration", type=float, default=None, help="seconds simulated (default: the scenario's)"
     )
-    ap.add_argument(
-        "--overlay", action="store_true", help="also watch ~overlay (the node renders it per pair)"
-    )
+    ap.add_argument("--overlay", action="store_true", help="also watch ~overlay (the node renders it)")
     ap.add_argument("--play-queue", type=int, default=100, help="rosbag play --queue (its default 100)")
     args = ap.parse_args()
-    rates = [float(r) for r in args.rates.split(",")]
     tmp = Path(tempfile.mkdtemp(prefix="ros_node_load."))
-    rig = default_rig()
-    session = simulate_fusion(rig, scenario="persons", seed=0, duration_s=args.duration)
-    files = write_session(session, tmp, "bag", name="persons")
-    ext = tmp / "extrinsics.yaml"
-    save_extrinsics(
-        ext,
-        extrinsics_to_dict(
-            rig.T_camera_laser,
-            camera_frame=session.thermal[0].frame_id,
-            laser_frame=session.scans[0].frame_id,
-        ),
-    )
-    jsonl = tmp / "fuse.jsonl"
-    argv = [
-        "fuse",
-        str(files.bag),
-        "--extrinsics",
-        str(ext),
-        "--camera",
-        str(files.thermal_yaml),
-        "-o",
-        str(jsonl),
-    ]
-    assert cli(argv) == 0
-    expected = jsonl.read_text().splitlines()
+    session, files, ext, expected = _recording(tmp, args.duration)
     port = _free_port()
-    env = dict(os.environ)
-    for key in ("ROS_HOSTNAME", "ROS_NAMESPACE", "PYTHONPATH"):
-        env.pop(key, None)
-    env.update(ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1", ROS_HOME=str(tmp / "home"),
-               ROS_LOG_DIR=str(tmp / "log"), PYTHONUNBUFFERED="1")  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if k not in ("ROS_HOSTNAME", "ROS_NAMESPACE", "PYTHONPATH")}
+    env.update(ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1", PYTHONUNBUFFERED="1")
+    env.update(ROS_HOME=str(tmp / "home"), ROS_LOG_DIR=str(tmp / "log"), ROS_PACKAGE_PATH=str(tmp / "pkgs"))
     make_launch_package(tmp / "pkgs")
-    env["ROS_PACKAGE_PATH"] = str(tmp / "pkgs")
     procs = Processes()
     rows = []
     try:
         core = procs.start("roscore", ["roscore", "-p", str(port)], env, tmp / "roscore.log")
         _wait_master(env["ROS_MASTER_URI"], core, time.monotonic() + 30)
         procs.remember_children(core)
-        for rate in rates:
-            log = tmp / f"node_{rate:g}.log"
-            node = procs.start(
-                "roslaunch",
-                [
-                    "roslaunch",
-                    LAUNCH_PACKAGE,
-                    LAUNCH_FILE,
-                    f"extrinsics:={ext}",
-                    f"camera:={files.thermal_yaml}",
-                ],
-                env,
-                log,
-            )
-            cfg = tmp / f"rec_{rate:g}.json"
-            cfg.write_text(
-                json.dumps(
-                    {
-                        "node": NODE_NAME,
-                        "expected": len(expected),
-                        "timeout": 60.0,
-                        "tf": [],
-                        "overlay": args.overlay,
-                    }
-                )
-            )
-            rec = subprocess.Popen(
-                [sys.executable, str(ROOT / "tests" / "ros" / "test_ros1_node.py"), "--recorder", str(cfg)],
-                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-            )  # fmt: skip
-            assert rec.stdout is not None and rec.stdout.readline().strip() == "ready"
-            t0 = time.monotonic()
-            subprocess.run(
-                ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
-                 "-r", f"{rate:g}", "--queue", str(args.play_queue), str(files.bag)],
-                env=env, check=True, capture_output=True, start_new_session=True,
-            )  # fmt: skip
-            play_s = time.monotonic() - t0
-            out, _err = rec.communicate(timeout=180)
-            got = json.loads(out.strip().splitlines()[-1])["detections"]
-            (tmp / f"node_{rate:g}.jsonl").write_text("".join(line + "\n" for line in got))
-            same = sum(line in set(expected) for line in got)
-            rows.append((rate, len(session.thermal), len(expected), len(got), same, got == expected, play_s))
-            procs.remember_children(node)
-            os.killpg(node.pid, 2)
-            node.wait(timeout=20)
+        for rate in (float(r) for r in args.rates.split(",")):
+            rows.append(_one_rate(procs, env, tmp, files, ext, expected, rate, args))
     finally:
         procs.stop_all()
+    print(f"files in {tmp}; rosbag play --queue {args.play_queue}; overlay watched: {args.overlay}")
     print(
         f"bag: {len(session.scans)} scans (3600 beams, 50 Hz), {len(session.thermal)} thermal frames (10 Hz)"
     )
@@ -154,7 +134,7 @@ def main() -> int:
         "play s",
     )
     print(" ".join(f"{h:>{w}}" for h, w in zip(head, (5, 8, 9, 11, 11, 14, 14, 7), strict=True)))
-    for rate, _nf, n_exp, n_got, same, in_order, play_s in rows:
+    for rate, n_exp, n_got, same, in_order, play_s in rows:
         print(
             f"{rate:5g} {50 * rate:8g} {10 * rate:9g} {n_exp:11d} {n_got:11d} {same:14d} "
             f"{'yes' if in_order else 'no':>14} {play_s:7.1f}"

@@ -46,6 +46,46 @@ def _types_from_schema(name: str, text: str) -> dict[str, Any]:
     return types
 
 
+def _handshake(ws: Any) -> dict[int, dict[str, Any]]:
+    """serverInfo and advertise (the Foxglove WebSocket protocol); returns the channels by id."""
+    channels: dict[int, dict[str, Any]] = {}
+    server_info = None
+    while len(channels) < len(CHANNELS):
+        msg = json.loads(ws.recv(timeout=10))
+        if msg["op"] == "serverInfo":
+            server_info = msg
+        elif msg["op"] == "advertise":
+            channels.update({c["id"]: c for c in msg["channels"]})
+    assert server_info is not None and server_info["name"] == "lasertherm"
+    assert {c["topic"] for c in channels.values()} == set(CHANNELS)
+    assert {(c["encoding"], c["schemaEncoding"]) for c in channels.values()} == {("cdr", "ros2msg")}
+    return channels
+
+
+def _client(url: str, worker: threading.Thread) -> tuple[dict[int, dict[str, Any]], dict[str, list[Any]]]:
+    """Connect, subscribe to every channel, collect ``(log time, payload)`` per topic until the run is over
+    and 0.5 s pass quietly."""
+    got: dict[str, list[tuple[int, bytes]]] = {}
+    with websockets_sync.connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+        assert ws.subprotocol == "foxglove.sdk.v1"
+        channels = _handshake(ws)
+        subs = dict(enumerate(channels.values()))
+        subscribe = [{"id": k, "channelId": c["id"]} for k, c in subs.items()]
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
+        quiet = 0
+        while quiet < 2 or worker.is_alive():
+            try:
+                data = ws.recv(timeout=0.5)
+            except TimeoutError:
+                quiet = quiet + 1 if not worker.is_alive() else 0
+                continue
+            if isinstance(data, bytes):
+                assert data[0] == 0x01  # MessageData: subscription id u32, log time u64, payload
+                sub_id, log_time = struct.unpack_from("<IQ", data, 1)
+                got.setdefault(subs[sub_id]["topic"], []).append((log_time, bytes(data[13:])))
+    return channels, got
+
+
 def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], tmp_path: Path) -> None:
     bag, thermal_yaml, T = sim_bag
     live = LiveView(CHANNELS, schema_text, port=0, rate=0, wait_s=20)
@@ -62,38 +102,8 @@ def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], t
 
     worker = threading.Thread(target=run, daemon=True)
     worker.start()
-    got: dict[str, list[tuple[int, bytes]]] = {}
     try:
-        with websockets_sync.connect(live.url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
-            assert ws.subprotocol == "foxglove.sdk.v1"
-            channels: dict[int, dict[str, Any]] = {}
-            server_info = None
-            while len(channels) < len(CHANNELS):
-                msg = json.loads(ws.recv(timeout=10))
-                if msg["op"] == "serverInfo":
-                    server_info = msg
-                elif msg["op"] == "advertise":
-                    channels.update({c["id"]: c for c in msg["channels"]})
-            assert server_info is not None and server_info["name"] == "lasertherm"
-            assert {c["topic"] for c in channels.values()} == set(CHANNELS)
-            assert {(c["encoding"], c["schemaEncoding"]) for c in channels.values()} == {("cdr", "ros2msg")}
-            subs = dict(enumerate(channels.values()))
-            subscribe = [{"id": k, "channelId": c["id"]} for k, c in subs.items()]
-            ws.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
-            grace = False
-            while True:  # until the run is over and nothing more comes
-                try:
-                    data = ws.recv(timeout=0.5)
-                except TimeoutError:
-                    if worker.is_alive() or not grace:
-                        grace = not worker.is_alive()  # one more quiet 0.5 s after the run ended
-                        continue
-                    break
-                if isinstance(data, str):
-                    continue
-                assert data[0] == 0x01  # MessageData: subscription id u32, log time u64, payload
-                sub_id, log_time = struct.unpack_from("<IQ", data, 1)
-                got.setdefault(subs[sub_id]["topic"], []).append((log_time, bytes(data[13:])))
+        channels, got = _client(live.url, worker)
     finally:
         worker.join(timeout=60)
         live.close()
