@@ -28,6 +28,10 @@ See docs/conventions.md for frames, units and names.
 
 from __future__ import annotations
 
+# isort: off
+from lasertherm import _startup  # noqa: F401  (first: a Ctrl-C while the command starts is one line)
+
+# isort: on
 import importlib
 from typing import TYPE_CHECKING, Any
 

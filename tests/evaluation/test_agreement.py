@@ -88,7 +88,7 @@ def test_cli_missing_column_is_one_line_error(tmp_path: Path, capsys: pytest.Cap
     [
         (["--bands", "1,x"], b"truth,fused\n1,1\n2,2\n3,3\n", "--bands takes comma-separated numbers"),
         (["--bands", "3,1"], b"truth,fused\n1,1\n2,2\n3,3\n", "increasing"),
-        ([], b"truth,fused\n1,1\n2,\xff\n3,3\n", "not UTF-8"),
+        ([], b"truth,fused\n1,1\n2,\xff\n3,3\n", "holds 'ÿ', not a number"),  # read as Latin-1
         ([], b"truth,fused\n1,1\n2,abc\n3,3\n", "not a number"),
     ],
 )

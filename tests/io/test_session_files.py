@@ -85,7 +85,15 @@ def test_cli_simulate_extrinsics(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(["simulate", "extrinsics", str(tmp_path), "--poses", "2", "--no-noir", "--quiet"]) == 2
 
 
+def _status(argv: list[str]) -> int:
+    """main()'s exit status; an option argparse refuses (a bad number) exits with SystemExit(2)."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
 def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
-    assert main(["simulate", "extrinsics", str(tmp_path / "a"), "--seed", "-1", "--quiet"]) == 2
-    assert main(["simulate", "fusion", str(tmp_path / "b"), "--thermal-rate", "0", "--quiet"]) == 2
+    assert _status(["simulate", "extrinsics", str(tmp_path / "a"), "--seed", "-1", "--quiet"]) == 2
+    assert _status(["simulate", "fusion", str(tmp_path / "b"), "--thermal-rate", "0", "--quiet"]) == 2
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -541,9 +541,13 @@ def test_fuse_keeps_the_frames_before_undecodable_ones(sim: Any, tmp_path: Path,
 @pytest.mark.parametrize(
     ("argv", "command", "expect"),
     [
-        (["simulate", "extrinsics", "{out}", "--poses", "0", "--quiet"], "simulate", "at least 1"),
+        (["simulate", "extrinsics", "{out}", "--poses", "0", "--quiet"], "simulate", "--poses: must be >= 1"),
         (["simulate", "fusion", "{out}", "--range-sigma", "-1", "--quiet"], "simulate", "range-sigma"),
-        (["simulate", "fusion", "{out}", "--thermal-rate", "0", "--quiet"], "simulate", "rates"),
+        (
+            ["simulate", "fusion", "{out}", "--thermal-rate", "0", "--quiet"],
+            "simulate",
+            "--thermal-rate: must be > 0",
+        ),
         (["export-tf", "{bad}"], "export-tf", "not a rigid transform"),
         (["export-tf", "{none}"], "export-tf", "does not exist"),
     ],

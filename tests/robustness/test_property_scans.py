@@ -214,10 +214,12 @@ def test_fusion_never_outputs_nan(cases: list[tuple[dict[str, object], bool]], t
             continue
         text = json.dumps(res.to_json_dict(), allow_nan=False)  # NaN/Inf would raise ValueError here
         assert json.loads(text)["persons"] is not None
-        for p in res.persons:
-            assert all_finite(p.range_m, p.bearing_rad, p.temperature_c, p.width_m)
+        for p in res.persons:  # a person seen only in the image has no range (None, range_source "none")
+            assert all_finite(p.bearing_rad, p.temperature_c)
+            assert p.range_m is None or all_finite(p.range_m, p.width_m)
         if res.hottest is not None:
-            assert all_finite(res.hottest.range_m, res.hottest.bearing_rad, res.hottest.temperature_c)
+            h = res.hottest
+            assert all_finite(h.bearing_rad, h.temperature_c) and (h.range_m is None or all_finite(h.range_m))
 
 
 @pytest.mark.parametrize(("w", "h"), [(381, 288), (288, 382), (1, 1), (640, 480)])

@@ -164,7 +164,7 @@ def test_non_utf8_and_missing_files(tmp_path: Path) -> None:
         load_camera_yaml(p)
     with pytest.raises(LaserthermError, match="does not exist"):
         load_camera_yaml(tmp_path / "none.yaml")
-    with pytest.raises(LaserthermError, match="does not exist"):
+    with pytest.raises(LaserthermError, match="is a folder; give a file"):
         load_camera_yaml(tmp_path)  # a folder
 
 

@@ -17,11 +17,12 @@ import numpy as np
 
 from lasertherm.calibration.target import Target, default_target
 from lasertherm.errors import InputError
+from lasertherm.io.files import claim_folder
 from lasertherm.io.sessions import SessionFiles, write_session
 from lasertherm.io.target_yaml import load_target
 from lasertherm.sim import Session, default_rig, simulate_extrinsics, simulate_fusion, simulate_intrinsics
 
-__all__ = ["KINDS", "SimulateResult", "simulate_dataset"]
+__all__ = ["KINDS", "MAX_RATE_HZ", "SIMULATE_MARKER", "SimulateResult", "simulate_dataset"]
 
 
 #: The simulated rig's defaults (:func:`lasertherm.sim.default_rig`): one source for the noise and rates.
@@ -30,6 +31,12 @@ _RIG: dict[str, Any] = {
 }
 
 KINDS = ("intrinsics", "extrinsics", "fusion", "all")
+
+#: Marker of a folder simulate wrote (a later simulate may add sessions to it; its files are never replaced;
+#: a non-empty folder without it is the user's and is refused).
+SIMULATE_MARKER = ".lasertherm-simulate"
+#: Highest frame rates (Hz): a session holds its frames in memory (docs/bad-input.md: 60 Hz, 868 MB).
+MAX_RATE_HZ = 60.0
 
 
 @dataclass
@@ -131,7 +138,7 @@ def simulate_dataset(
         jobs += _smoke_jobs(rig, smoke, scenario, seed, progress, multi_echo)
     elif kind in ("fusion", "all"):
         jobs += _fusion_jobs(rig, scenario, seed, with_noir=not no_noir and kind != "all", progress=progress)
-    return _write_jobs(jobs, Path(out_dir), fmt, progress)
+    return _write_jobs(jobs, claim_folder(out_dir, SIMULATE_MARKER, "simulate"), fmt, progress)
 
 
 def _check(
@@ -145,6 +152,8 @@ def _check(
         raise InputError("--poses and --views must be at least 1")
     if not (range_sigma >= 0 and thermal_rate > 0 and noir_rate > 0):
         raise InputError("--range-sigma must be >= 0 and the frame rates > 0")
+    if not (range_sigma <= 1.0 and thermal_rate <= MAX_RATE_HZ and noir_rate <= MAX_RATE_HZ):
+        raise InputError(f"--range-sigma must be <= 1 m and the frame rates <= {MAX_RATE_HZ:g} Hz")
 
 
 def _fusion_jobs(

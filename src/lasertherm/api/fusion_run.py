@@ -38,7 +38,7 @@ from lasertherm.fusion.pipeline import FusionPipeline, FusionResult
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import IMAGE_TYPES, SCAN_TYPES
-from lasertherm.io.files import atomic_write, write_bytes_atomic
+from lasertherm.io.files import OutputSet, write_staged
 from lasertherm.io.recording import Recording, open_recording
 from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame
 
@@ -229,6 +229,7 @@ class FusionRun:
         self.scan_topic = scan_topic
         self.thermal_topic = thermal_topic
         self.pipeline = FusionPipeline(camera, T_camera_laser, config)
+        self._camera = camera
         self.summary = FuseSummary(blind_zone_m=self.pipeline.blind_zone_m)
         self._tracks: set[int] = set()
         self._first_stamp: int | None = None
@@ -251,7 +252,9 @@ class FusionRun:
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
         stamps = _StampCheck()
-        for frame in rec.thermal(self.thermal_topic, thermal_encoding, progress=progress):
+        for frame in rec.thermal(
+            self.thermal_topic, thermal_encoding, progress=progress, camera=self._camera
+        ):
             summary.frames_read += 1
             if summary.frames_read == 1:
                 _warn_implausible_temperatures(frame.temperature_c)
@@ -400,23 +403,24 @@ class FusionSink(Protocol):
 
 class JsonlSink:
     """One JSON line per result (:meth:`FusionResult.to_json_dict`, the ``lasertherm fuse`` schema); the file
-    appears, complete, on :meth:`close` (atomic write), never on :meth:`abort`."""
+    appears, complete, on :meth:`close` (atomic write), never on :meth:`abort`. ``fh``: a file staged by the
+    caller's :class:`lasertherm.io.files.OutputSet` instead (the caller commits it with its other outputs)."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], fh: Any = None) -> None:
         self.path = Path(path)
-        self._cm = atomic_write(self.path, "w")
-        self._fh = self._cm.__enter__()
+        self._own = OutputSet() if fh is None else None
+        self._fh = self._own.file(self.path, "w") if self._own is not None else fh
 
     def write(self, result: FusionResult) -> None:
         self._fh.write(json.dumps(result.to_json_dict(), separators=(",", ":")) + "\n")
 
     def close(self) -> None:
-        self._cm.__exit__(None, None, None)
+        if self._own is not None:
+            self._own.commit()
 
     def abort(self) -> None:
-        err = InputError("aborted")
-        with contextlib.suppress(InputError):
-            self._cm.__exit__(type(err), err, None)
+        if self._own is not None:
+            self._own.abort()
 
 
 def _render(result: FusionResult) -> npt.NDArray[np.uint8]:
@@ -431,8 +435,11 @@ class OverlaySink:
     """An overlay PNG per result, ``overlay_<i:06d>.png`` for the ``i``-th result (the ``i``-th JSONL line),
     each written atomically; :meth:`abort` removes the ones written."""
 
-    def __init__(self, directory: str | os.PathLike[str]) -> None:
+    def __init__(self, directory: str | os.PathLike[str], folder: Path | None = None) -> None:
         self.directory = Path(directory)
+        self._own = OutputSet() if folder is None else None
+        self._folder = self._own.folder(self.directory) if self._own is not None else folder
+        assert self._folder is not None
         self.written: list[Path] = []
         self._n = 0
 
@@ -440,18 +447,18 @@ class OverlaySink:
         img = _render(result) if image is None else image
         ok, buf = cv2.imencode(".png", img)
         if ok:
-            name = self.directory / f"overlay_{self._n:06d}.png"
-            write_bytes_atomic(name, buf.tobytes())
-            self.written.append(name)
+            name = f"overlay_{self._n:06d}.png"
+            write_staged(self._folder / name, buf.tobytes())
+            self.written.append(self.directory / name)
         self._n += 1
 
     def close(self) -> None:
-        pass
+        if self._own is not None:
+            self._own.commit()
 
     def abort(self) -> None:
-        for f in self.written:
-            with contextlib.suppress(OSError):
-                f.unlink()
+        if self._own is not None:
+            self._own.abort()
 
 
 class McapSink:
@@ -560,24 +567,31 @@ def fuse_to_files(
         progress=progress,
         thermal_latency=thermal_latency,
     )
-    mcap = (
-        McapSink(
-            mcap_path,
-            T_camera_laser,
-            camera=run.pipeline.camera,
-            live=live,
-            laser_height_m=laser_height_m,
-            frame_names=frame_names,
-            default_frame_names=default_frame_names,
+    outputs = OutputSet()  # every file of the run, staged, committed together after the last frame
+    out_file = outputs.file(output, "w")  # an output that is not writable is refused before any work
+    try:  # a sink that cannot be made: nothing staged stays behind
+        overlay_folder = outputs.folder(overlay_dir) if overlay_dir else None
+        mcap = (
+            McapSink(
+                outputs.path(mcap_path) if mcap_path else None,
+                T_camera_laser,
+                camera=run.pipeline.camera,
+                live=live,
+                laser_height_m=laser_height_m,
+                frame_names=frame_names,
+                default_frame_names=default_frame_names,
+            )
+            if mcap_path or live is not None
+            else None
         )
-        if mcap_path or live is not None
-        else None
-    )
-    overlays = OverlaySink(overlay_dir) if overlay_dir else None
+    except BaseException:
+        outputs.abort()
+        raise
+    overlays = OverlaySink(overlay_dir, folder=overlay_folder) if overlay_dir else None
     drawn: list[McapSink | OverlaySink] = [s for s in (overlays, mcap) if s is not None]
     opened: list[FusionSink] = [*drawn, *sinks]
     try:
-        jsonl = JsonlSink(output)
+        jsonl = JsonlSink(output, fh=out_file)
         opened.insert(0, jsonl)
         for res in run:
             jsonl.write(res)
@@ -589,9 +603,12 @@ def fuse_to_files(
                 s.write(res)
         for s in opened:
             s.close()
+        outputs.commit()
     except BaseException:
         for s in opened:
-            s.abort()
+            with contextlib.suppress(Exception):
+                s.abort()
+        outputs.abort()
         raise
     summary = run.summary
     summary.outputs = (

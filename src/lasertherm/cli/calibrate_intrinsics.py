@@ -21,6 +21,7 @@ from lasertherm.api.calibrations import intrinsics_header as header_comment
 from lasertherm.calibration.intrinsics import IntrinsicsConfig, IntrinsicsResult
 from lasertherm.calibration.patterns import PATTERN_KINDS, DetectorConfig, PatternSpec
 from lasertherm.cli.main import library_defaults, recorded_command, run_record
+from lasertherm.cli.options import number
 from lasertherm.sensors import ThermalEncoding
 
 __all__ = ["add_parser", "calibrate_source", "header_comment", "iter_source_frames", "run", "write_report"]
@@ -106,11 +107,21 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "source", metavar="SOURCE", help="bag (ROS 1 .bag, ROS 2 folder/.db3/.mcap) or image folder/glob"
     )
     p.add_argument("--pattern", choices=PATTERN_KINDS, required=True, help="grid kind")
-    p.add_argument("--rows", type=int, required=True, help="points per column (OpenCV pattern height)")
-    p.add_argument("--cols", type=int, required=True, help="points per row (OpenCV pattern width)")
+    p.add_argument(
+        "--rows",
+        type=number(int, low=2, high=200),
+        required=True,
+        help="points per column (OpenCV pattern height)",
+    )
+    p.add_argument(
+        "--cols",
+        type=number(int, low=2, high=200),
+        required=True,
+        help="points per row (OpenCV pattern width)",
+    )
     p.add_argument(
         "--spacing",
-        type=float,
+        type=number(low=0.0, low_open=True, high=10.0, unit="m"),
         required=True,
         help="metres: circle distance / square size (acircles: row distance, as OpenCV and ROS)",
     )
@@ -130,14 +141,17 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--fix-aspect-ratio", action="store_true", help="keep fx = fy (CALIB_FIX_ASPECT_RATIO)")
     p.add_argument(
-        "--max-views", type=int, default=_CONFIG.max_views, help="views used at most (default %(default)s)"
+        "--max-views",
+        type=number(int, low=1, high=10_000),
+        default=_CONFIG.max_views,
+        help="views used at most (default %(default)s)",
     )
     p.add_argument(
         "--polarity", choices=("auto", "hot", "cold"), default=_DETECTOR.polarity, help="circle polarity"
     )
     p.add_argument(
         "--corner-window",
-        type=int,
+        type=number(int, low=1, high=100),
         default=_DETECTOR.corner_window,
         help="chessboard cornerSubPix half window, px (default auto)",
     )

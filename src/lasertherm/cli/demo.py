@@ -10,6 +10,7 @@ import argparse
 import sys
 from typing import Any
 
+from lasertherm.cli.options import number
 from lasertherm.demo import check_inputs, headline, run_demo
 
 
@@ -44,7 +45,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         default="lasertherm-demo",
         help="output folder (default %(default)s)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulated sessions (default %(default)s)")
+    p.add_argument(
+        "--seed",
+        type=number(int, low=0, high=2**32 - 1),
+        default=0,
+        help="seed of the simulated sessions (default %(default)s)",
+    )
     p.add_argument(
         "--quick", action="store_true", help="small sessions (a first look in well under a minute)"
     )

@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from lasertherm.cli.options import number
 from lasertherm.io.files import write_text_atomic
 from lasertherm.io.tf_export import (
     DEFAULT_CAMERA_FRAME,
@@ -49,7 +50,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         action="store_true",
         help="publish the camera as the child of the laser (the inverse transform T_laser_camera)",
     )
-    p.add_argument("--decimals", type=int, default=9, help="decimals of the printed numbers (default 9)")
+    p.add_argument(
+        "--decimals",
+        type=number(int, low=0, high=17),
+        default=9,
+        help="decimals of the printed numbers (default 9)",
+    )
     p.add_argument("-o", "--output", default=None, help="also write the text to this file (atomically)")
     p.set_defaults(func=run)
     return p

@@ -13,6 +13,7 @@ from typing import Any
 
 from lasertherm.api.fusion_run import FuseSummary, fuse, fuse_to_files
 from lasertherm.cli.main import library_defaults
+from lasertherm.cli.options import number, number_list
 from lasertherm.errors import InputError
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.io.camera_yaml import load_camera_yaml
@@ -27,11 +28,10 @@ _TOPICS = library_defaults(fuse)
 
 
 def _band(text: str) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in text.split(","))
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"--band wants LOW,HIGH in °C, got {text!r}") from err
-    return lo, hi
+    values = number_list(text, "--band")
+    if len(values) != 2:
+        raise argparse.ArgumentTypeError(f"--band wants LOW,HIGH in °C, got {text!r}")
+    return values[0], values[1]
 
 
 def _start_live(args: argparse.Namespace) -> Any:
@@ -154,7 +154,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--laser-frame", help="TF name of the laser (default: the scans' frame_id)")
     p.add_argument(
         "--tolerance-ms",
-        type=float,
+        type=number(low=0.0, high=10_000.0, unit="ms"),
         default=_DEFAULTS.tolerance_ms,
         help="max scan-frame stamp difference (%(default)g)",
     )
@@ -173,7 +173,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--window",
-        type=float,
+        type=number(low=0.0, high=100.0, unit="°C"),
         default=_DEFAULTS.hottest_window_c,
         help="the paper's window below t_max in °C (%(default)g)",
     )

@@ -11,6 +11,7 @@ errors (:class:`LaserthermError`) are printed as one line on stderr with exit st
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import inspect
 import os
@@ -22,7 +23,10 @@ from contextlib import contextmanager
 from typing import Any, TextIO
 
 from lasertherm import __version__
+from lasertherm.cli import interrupts, options
 from lasertherm.errors import LaserthermError, LaserthermWarning
+
+interrupts.install_if_command()  # before anything heavy is imported
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMAND_MODULES: list[str] = [
@@ -51,6 +55,7 @@ def build_parser(only: Sequence[str] | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES if only is None else [m for m in COMMAND_MODULES if m in only]:
         importlib.import_module(f"lasertherm.cli.{name}").add_parser(sub)
+    options.harden(parser)  # every number finite; --force where a command writes files
     return parser
 
 
@@ -64,27 +69,62 @@ def _requested_module(argv: Sequence[str]) -> str | None:
     return None
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    module = _requested_module(argv)
-    parser = build_parser(None if module is None else [module])
-    if module is not None and module.replace("_", "-") not in _command_names(parser):
-        parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = argv  # what the output files record (recorded_command)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 1
+def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911 (one exit status per kind of error)
+    previous = interrupts.install()
+    for stream in (sys.stdout, sys.stderr):  # a non-UTF-8 path printed is escaped, not a traceback
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
+    command = "lasertherm"
     try:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        module = _requested_module(argv)
+        command = f"lasertherm {module.replace('_', '-')}" if module else command
+        parser = build_parser(None if module is None else [module])
+        if module is not None and module.replace("_", "-") not in _command_names(parser):
+            parser = build_parser()
+        args = parser.parse_args(argv)
+        args.argv = argv  # what the output files record (recorded_command)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 1
+        command = f"lasertherm {args.command}"
+        interrupts.arm()
+        options.guard_paths(args)
         with _one_line_warnings():
             rc = args.func(args)
     except LaserthermError as err:
-        print(f"lasertherm {args.command}: error: {err}", file=sys.stderr)
+        _error(command, str(err))
         return 2
-    except KeyboardInterrupt:
-        print(f"lasertherm {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except BrokenPipeError:
+        with contextlib.suppress(OSError, ValueError):  # the reader (``| head``) went away: stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except OSError as err:  # every operating-system error is one line with the path and the reason
+        from lasertherm.io.files import describe_os_error
+
+        _error(command, describe_os_error(err))
+        return 2
+    except UnicodeError as err:
+        _error(
+            command, f"text that is not valid UTF-8 ({type(err).__name__}: {err}); check the file's encoding"
+        )
+        return 2
+    except MemoryError:
+        _error(command, "out of memory; the input is larger than this machine can hold")
+        return 2
+    except KeyboardInterrupt as err:  # SIGINT, and SIGTERM/SIGHUP (lasertherm.cli.interrupts)
+        signum = getattr(err, "signum", 2)
+        _error(command, "interrupted" if signum == 2 else f"terminated ({interrupts.signal_name(signum)})")
+        return 128 + signum
+    finally:
+        interrupts.restore(previous)
     return int(rc or 0)
+
+
+def _error(command: str, message: str) -> None:
+    with contextlib.suppress(OSError, ValueError):
+        line = f"{command}: interrupted" if message == "interrupted" else f"{command}: error: {message}"
+        print(line, file=sys.stderr)
 
 
 def library_defaults(func: Callable[..., Any]) -> dict[str, Any]:

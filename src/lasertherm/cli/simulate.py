@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from lasertherm.api.datasets import KINDS, simulate_dataset
+from lasertherm.api.datasets import KINDS, MAX_RATE_HZ, simulate_dataset
 from lasertherm.cli.main import library_defaults
+from lasertherm.cli.options import number
 from lasertherm.sim import default_rig
 
 __all__ = ["add_parser", "run"]
@@ -74,12 +75,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--format", choices=("bag", "db3", "mcap"), default=_D["fmt"], help="bag kind (default %(default)s)"
     )
-    p.add_argument("--seed", type=int, default=_D["seed"], help="random seed (default %(default)s)")
     p.add_argument(
-        "--poses", type=int, default=_D["poses"], help="extrinsics: still poses (default %(default)s)"
+        "--seed",
+        type=number(int, low=0, high=2**32 - 1),
+        default=_D["seed"],
+        help="random seed (default %(default)s)",
     )
     p.add_argument(
-        "--views", type=int, default=_D["views"], help="intrinsics: board views (default %(default)s)"
+        "--poses",
+        type=number(int, low=1, high=200),
+        default=_D["poses"],
+        help="extrinsics: still poses (default %(default)s)",
+    )
+    p.add_argument(
+        "--views",
+        type=number(int, low=1, high=500),
+        default=_D["views"],
+        help="intrinsics: board views (default %(default)s)",
     )
     p.add_argument(
         "--camera", choices=("thermal", "noir", "both"), default=_D["camera"], help="intrinsics camera"
@@ -102,35 +114,48 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--range-sigma",
-        type=float,
+        type=number(low=0.0, high=1.0, unit="m"),
         default=_D["range_sigma"],
         help="laser range noise, metres (default %(default)s)",
     )
     p.add_argument(
         "--thermal-rate",
-        type=float,
+        type=number(low=0.0, low_open=True, high=MAX_RATE_HZ, unit="Hz"),
         default=_D["thermal_rate"],
         help="thermal frame rate, Hz (default %(default)s)",
     )
     p.add_argument(
-        "--noir-rate", type=float, default=_D["noir_rate"], help="NoIR frame rate, Hz (default %(default)s)"
+        "--noir-rate",
+        type=number(low=0.0, low_open=True, high=MAX_RATE_HZ, unit="Hz"),
+        default=_D["noir_rate"],
+        help="NoIR frame rate, Hz (default %(default)s)",
     )
     p.add_argument("--target", help="target YAML (default: the V of two triangles at 150 degrees)")
     p.add_argument(
         "--hinge-gap",
-        type=float,
+        type=number(low=0.0, high=0.2, unit="m"),
         default=_D["hinge_gap"],
         help="slit along the hinge of the default target, m",
     )
     p.add_argument("--degenerate", action="store_true", help="extrinsics: all poses at one orientation")
     p.add_argument("--no-noir", action="store_true", help="no NoIR frames")
     p.add_argument(
-        "--turn", type=float, metavar="DEG_PER_S", help="fusion on a rig turning to and fro at this peak rate"
+        "--turn",
+        type=number(low=-360.0, high=360.0),
+        metavar="DEG_PER_S",
+        help="fusion on a rig turning to and fro at this peak rate",
     )
     p.add_argument(
-        "--thermal-latency", type=float, metavar="S", help="thermal frames stamped this late (turning rig)"
+        "--thermal-latency",
+        type=number(low=-1.0, high=1.0, unit="s"),
+        metavar="S",
+        help="thermal frames stamped this late (turning rig)",
     )
-    p.add_argument("--duration", type=float, help="turning rig: seconds recorded (default 10)")
+    p.add_argument(
+        "--duration",
+        type=number(low=0.0, low_open=True, high=120.0, unit="s"),
+        help="turning rig: seconds recorded (default 10)",
+    )
     p.add_argument(
         "--instant-scans", action="store_true", help="turning rig: time_increment 0 (no per-beam times)"
     )

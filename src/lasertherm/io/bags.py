@@ -16,6 +16,7 @@ import dataclasses
 import functools
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -50,6 +51,77 @@ _DTYPES: dict[str, tuple[Any, int]] = {
 }
 
 
+#: Largest image a bag may hold (pixels): refused before any pixel array is built (docs/bad-input.md).
+MAX_IMAGE_PIXELS = 40_000_000
+
+
+def check_bag_path(path: str | os.PathLike[str]) -> None:
+    """Refuse, before any reader touches it, a bag path that is not a regular file or folder (a FIFO would
+    block, ``/dev/zero`` never ends), and a ROS 2 folder whose ``metadata.yaml`` is a YAML bomb or names
+    storage files outside the folder (``../../other.db3``). Raises :class:`BagError`."""
+    from lasertherm.io.files import safe_load_limited
+
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError as err:
+        raise BagError(f"bag {str(p)!r} does not exist; check the path") from err
+    except OSError as err:
+        from lasertherm.io.files import describe_os_error
+
+        raise BagError(describe_os_error(err, "cannot read bag")) from err
+    if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        raise BagError(
+            f"bag {str(p)!r} is not a regular file or folder (a FIFO, device or socket); "
+            "give a bag file on disk"
+        )
+    folder = p if stat.S_ISDIR(st.st_mode) else p.parent
+    if not stat.S_ISDIR(st.st_mode) and p.suffix not in (".db3", ".mcap") and p.name != "metadata.yaml":
+        return  # a ROS 1 .bag: a single file
+    for f in folder.iterdir() if folder.is_dir() else ():
+        if f.suffix in (".db3", ".mcap", ".yaml") and not (f.is_file() or f.is_dir()):
+            raise BagError(
+                f"{str(f)!r} in the bag folder is not a regular file (a FIFO or device); remove it"
+            )
+    meta = folder / "metadata.yaml"
+    if not meta.is_file():
+        return
+    try:
+        raw = meta.read_bytes() if meta.stat().st_size <= 16 * 1024 * 1024 else None
+        if raw is None:
+            raise BagError(f"{str(meta)!r} is larger than 16 MB; it is not a rosbag2 metadata file")
+        info = safe_load_limited(raw.decode("utf-8"))
+    except (InputError, UnicodeDecodeError) as err:
+        if isinstance(err, BagError):
+            raise
+        raise BagError(f"{str(meta)!r} is refused: {err}") from err
+    except Exception:
+        return  # not valid YAML: the readers report it (or salvage the storage files)
+    files = _metadata_files(info)
+    root = os.path.realpath(folder)
+    for name in files:
+        target = os.path.realpath(os.path.join(root, name))
+        if os.path.isabs(name) or os.path.commonpath([root, target]) != root:
+            raise BagError(
+                f"{str(meta)!r} names storage file {name!r}, which is outside the bag folder; a bag reads "
+                "only its own folder: fix relative_file_paths or copy the file into the folder"
+            )
+
+
+def _metadata_files(info: Any) -> list[str]:
+    """``relative_file_paths`` and ``files[].path`` of a parsed metadata.yaml (strings only)."""
+    if not isinstance(info, dict):
+        return []
+    bag = info.get("rosbag2_bagfile_information")
+    if not isinstance(bag, dict):
+        return []
+    names = [str(n) for n in bag.get("relative_file_paths") or [] if isinstance(n, str | bytes | int)]
+    for f in bag.get("files") or []:
+        if isinstance(f, dict) and isinstance(f.get("path"), str):
+            names.append(f["path"])
+    return names
+
+
 def header_stamp_ns(header: Any) -> int:
     """Integer ns of a header stamp: rosbags / ROS 2 (``sec``, ``nanosec``) or rospy (``secs``, ``nsecs``)."""
     st = header.stamp
@@ -72,6 +144,11 @@ def image_array(msg: Any) -> tuple[npt.NDArray[Any], str]:
         )
     dtype, channels = _DTYPES[key]
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if h * w > MAX_IMAGE_PIXELS:
+        raise EncodingError(
+            f"image message declares {w}x{h} pixels, more than the {MAX_IMAGE_PIXELS // 1_000_000} MP any "
+            "thermal or NoIR camera makes; the bag is damaged or not a camera recording"
+        )
     itemsize = np.dtype(dtype).itemsize
     data = np.asarray(msg.data, dtype=np.uint8)
     if h <= 0 or w <= 0 or step < w * channels * itemsize or data.size < h * step:
@@ -97,8 +174,7 @@ class BagReader:
         from rosbags.highlevel import AnyReader
 
         p = Path(path)
-        if not p.exists():
-            raise BagError(f"bag {str(p)!r} does not exist; check the path")
+        check_bag_path(p)
         if p.is_file() and (p.suffix in (".db3", ".mcap") or p.name == "metadata.yaml"):
             p = p.parent  # a ROS 2 bag is its folder (metadata.yaml + storage files)
         self.path = p
@@ -300,12 +376,16 @@ class BagReader:
         topic: str = "/thermal/image_raw",
         thermal: ThermalEncoding | None = None,
         progress: bool = False,
+        camera: CameraModel | None = None,
     ) -> Iterator[ThermalFrame]:
         """Thermal frames of ``topic`` in °C (``mono16``/``16UC1`` via ``thermal``, default Optris;
-        ``32FC1`` as is). Any other encoding raises :class:`EncodingError` — on the first frame; a later
+        ``32FC1`` as is). With ``camera``, a frame of another size raises :class:`CameraModelError` before
+        its pixels are decoded. Any other encoding raises :class:`EncodingError` — on the first frame; a later
         frame that cannot be decoded (a damaged message) is skipped and noted in :attr:`skipped`."""
         n_ok = 0
         for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress), start=1):
+            if camera is not None:  # before any pixel array is built (a 10000x10000 frame: no 1.9 GB)
+                camera.with_size_check(int(msg.width), int(msg.height), "the thermal frames")
             try:
                 arr, enc = image_array(msg)
                 temps = decode_thermal(arr, enc, thermal)
@@ -488,7 +568,11 @@ class BagWriter:
         if self.path.exists():
             raise InputError(f"output {str(self.path)!r} exists already; remove it or choose another name")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmpdir = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        from lasertherm.io.files import clean_leftovers
+
+        clean_leftovers(self.path)  # what a killed writer of this bag left (its pid is in the name)
+        prefix = f".{self.path.name}.lasertherm-{os.getpid()}-"
+        self._tmpdir = Path(tempfile.mkdtemp(prefix=prefix, dir=self.path.parent))
         self._tmp = self._tmpdir / self.path.name
         self._ros1 = fmt == "bag"
         self.typestore = get_typestore(Stores.ROS1_NOETIC if self._ros1 else Stores.ROS2_HUMBLE)

@@ -85,12 +85,14 @@ class Recording:
         topic: str = "/thermal/image_raw",
         encoding: ThermalEncoding | None = None,
         progress: bool = False,
+        camera: CameraModel | None = None,
     ) -> Iterator[ThermalFrame]:
         """The thermal frames of ``topic`` in °C (``mono16`` / ``16UC1`` scaled by ``encoding``, default
-        Optris; ``32FC1`` as is); see :meth:`lasertherm.io.bags.BagReader.thermal`."""
+        Optris; ``32FC1`` as is); see :meth:`lasertherm.io.bags.BagReader.thermal` (with ``camera``, a frame
+        of another size is refused before its pixels are decoded)."""
         with open_bag(self.path) as bag:
             bag.require(topic, IMAGE_TYPES)
-            yield from bag.thermal(topic, encoding, progress=progress)
+            yield from bag.thermal(topic, encoding, progress=progress, camera=camera)
             self._note(bag)
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:

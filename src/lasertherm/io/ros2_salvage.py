@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import bz2
 import mmap
+import os
 import re
 import struct
 import zlib
@@ -522,11 +523,12 @@ def storage_files(path: str | Path) -> list[Path]:
     meta = p / "metadata.yaml"
     if meta.is_file():
         try:
-            import yaml
+            from lasertherm.io.files import safe_load_limited
 
-            info = yaml.safe_load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+            info = safe_load_limited(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
             files = [p / str(f) for f in info["relative_file_paths"]]
-            if files and all(f.is_file() for f in files):
+            inside = all(Path(os.path.realpath(f)).is_relative_to(os.path.realpath(p)) for f in files)
+            if files and inside and all(f.is_file() for f in files):
                 return files
         except Exception:
             pass

@@ -14,6 +14,24 @@ import numpy.typing as npt
 from lasertherm.evaluation.agreement import Agreement
 
 
+def plot_format(path: str | os.PathLike[str]) -> str:
+    """The matplotlib format of ``path``'s suffix (``png`` if it has none); :class:`InputError` for a suffix
+    matplotlib cannot write."""
+    from lasertherm.errors import InputError
+
+    suffix = os.path.splitext(os.fspath(path))[1].lower().lstrip(".")
+    if not suffix:
+        return "png"
+    supported = plt.figure().canvas.get_supported_filetypes()
+    plt.close("all")
+    if suffix not in supported:
+        raise InputError(
+            f"cannot write a plot as {str(path)!r}: .{suffix} is not a picture format; use one of "
+            + ", ".join(f".{k}" for k in sorted(supported))
+        )
+    return suffix
+
+
 def plot_agreement(
     reference: npt.ArrayLike,
     measured: npt.ArrayLike,
@@ -23,9 +41,11 @@ def plot_agreement(
     unit: str = "cm",
     title: str | None = None,
 ) -> None:
-    """Write the Bland–Altman plot (PNG) to ``path``; differences scaled by ``scale`` into ``unit``."""
+    """Write the Bland–Altman plot to ``path`` in the format its suffix names (``.png``, ``.pdf``, ``.svg``,
+    ...; :func:`plot_format`); differences scaled by ``scale`` into ``unit``."""
     from lasertherm.io.files import atomic_write
 
+    fmt = plot_format(path)
     ref = np.asarray(reference, dtype=np.float64)
     mea = np.asarray(measured, dtype=np.float64)
     ok = np.isfinite(ref) & np.isfinite(mea)
@@ -62,5 +82,5 @@ def plot_agreement(
     ax.grid(alpha=0.25)
     fig.tight_layout(rect=(0.0, 0.0, 0.87, 1.0))
     with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png")
+        fig.savefig(fh, format=fmt)
     plt.close(fig)
