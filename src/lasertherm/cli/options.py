@@ -109,7 +109,7 @@ def _one_line_error(p: argparse.ArgumentParser) -> Callable[[str], NoReturn]:
 
 def _values(args: argparse.Namespace, skip: tuple[str, ...]) -> Iterator[str]:
     for dest, value in vars(args).items():
-        if dest in skip or dest == "func":
+        if dest in skip or dest in ("func", "argv"):  # argv: the raw command line (main records it)
             continue
         for v in value if isinstance(value, list | tuple) else [value]:
             if isinstance(v, str) and v:
