@@ -438,8 +438,10 @@ class OverlaySink:
     def __init__(self, directory: str | os.PathLike[str], folder: Path | None = None) -> None:
         self.directory = Path(directory)
         self._own = OutputSet() if folder is None else None
-        self._folder = self._own.folder(self.directory) if self._own is not None else folder
-        assert self._folder is not None
+        staged = self._own.folder(self.directory) if self._own is not None else folder
+        if staged is None:
+            raise InputError("OverlaySink: no staged folder")  # unreachable: one of the two is given
+        self._folder: Path = staged
         self.written: list[Path] = []
         self._n = 0
 
