@@ -22,7 +22,7 @@
   <arg name="thermal_encoding" default="optris" doc="mono16 scale: optris (raw/10-100), lepton-centikelvin or SCALE,OFFSET"/>
   <arg name="slop" default="0.015" doc="seconds: largest stamp difference of a scan/frame pair (fuse tolerance)"/>
   <arg name="queue_size" default="200" doc="messages per input buffered; frames waiting for their scan"/>
-  <arg name="pair_timeout" default="0.5" doc="seconds without a scan after which waiting frames are paired"/>
+  <arg name="pair_timeout" default="2.0" doc="seconds without a scan after which waiting frames are paired"/>
   <arg name="camera_frame" default="" doc="empty: the name stored in the extrinsics file, else thermal_optical_frame"/>
   <arg name="laser_frame" default="" doc="empty: the name stored in the extrinsics file, else laser"/>
   <arg name="band_low_c" default="28.0" doc="human surface-temperature band, °C (fuse band)"/>

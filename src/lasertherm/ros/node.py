@@ -184,7 +184,7 @@ class NodeParams:
     extrinsics_file: str = ""
     slop: float = FusionConfig.tolerance_ms / 1e3
     queue_size: int = 200
-    pair_timeout: float = 0.5
+    pair_timeout: float = 2.0
     camera_frame: str = ""
     laser_frame: str = ""
     publish_overlay: bool = True
