@@ -401,7 +401,22 @@ class FusionSink(Protocol):
     def abort(self) -> None: ...
 
 
-class JsonlSink:
+class _OwnedOutputs:
+    """Commit / abort for a sink that staged its own outputs (``_own``), or nothing when the caller's
+    :class:`OutputSet` owns them (``_own is None``: the caller commits the run's outputs together)."""
+
+    _own: OutputSet | None
+
+    def close(self) -> None:
+        if self._own is not None:
+            self._own.commit()
+
+    def abort(self) -> None:
+        if self._own is not None:
+            self._own.abort()
+
+
+class JsonlSink(_OwnedOutputs):
     """One JSON line per result (:meth:`FusionResult.to_json_dict`, the ``lasertherm fuse`` schema); the file
     appears, complete, on :meth:`close` (atomic write), never on :meth:`abort`. ``fh``: a file staged by the
     caller's :class:`lasertherm.io.files.OutputSet` instead (the caller commits it with its other outputs)."""
@@ -414,14 +429,6 @@ class JsonlSink:
     def write(self, result: FusionResult) -> None:
         self._fh.write(json.dumps(result.to_json_dict(), separators=(",", ":")) + "\n")
 
-    def close(self) -> None:
-        if self._own is not None:
-            self._own.commit()
-
-    def abort(self) -> None:
-        if self._own is not None:
-            self._own.abort()
-
 
 def _render(result: FusionResult) -> npt.NDArray[np.uint8]:
     from lasertherm.report.overlay import render_overlay
@@ -431,7 +438,7 @@ def _render(result: FusionResult) -> npt.NDArray[np.uint8]:
     return render_overlay(result.frame, result)
 
 
-class OverlaySink:
+class OverlaySink(_OwnedOutputs):
     """An overlay PNG per result, ``overlay_<i:06d>.png`` for the ``i``-th result (the ``i``-th JSONL line),
     each written atomically; :meth:`abort` removes the ones written."""
 
@@ -453,14 +460,6 @@ class OverlaySink:
             write_staged(self._folder / name, buf.tobytes())
             self.written.append(self.directory / name)
         self._n += 1
-
-    def close(self) -> None:
-        if self._own is not None:
-            self._own.commit()
-
-    def abort(self) -> None:
-        if self._own is not None:
-            self._own.abort()
 
 
 class McapSink:
