@@ -5,6 +5,8 @@ Imports nothing from report, ros or cli. The submodules are not imported by this
 """
 
 __all__ = [
+    "bag_messages",
+    "bag_writer",
     "bags",
     "camera_yaml",
     "carmen",

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from lasertherm.errors import InputError
-from lasertherm.io.bags import BagWriter
+from lasertherm.io.bag_writer import BagWriter
 from lasertherm.io.camera_yaml import save_camera_yaml
 from lasertherm.io.files import dump_yaml, write_text_atomic
 from lasertherm.io.target_yaml import save_target
