@@ -5,6 +5,7 @@ Imports nothing from report, ros or cli. The submodules are not imported by this
 """
 
 __all__ = [
+    "atomic_output",
     "bag_messages",
     "bag_writer",
     "bags",
@@ -14,10 +15,12 @@ __all__ = [
     "files",
     "images",
     "mcap_out",
+    "output_targets",
     "recording",
     "ros1_salvage",
     "ros2_salvage",
     "sessions",
     "target_yaml",
     "tf_export",
+    "yaml_input",
 ]
