@@ -4,7 +4,8 @@
         [--scenarios walk,lying,multi,empty] [--duration 8] [--variants]
 
 Simulated recordings (lasertherm.sim.smoke) with the true calibration, fused frame by frame as
-``lasertherm fuse`` does (each thermal frame paired with the nearest scan within 15 ms). Per fused frame:
+``lasertherm fuse`` does (each thermal frame paired with the nearest scan within 15 ms). Per fused frame
+(the definitions are :mod:`lasertherm.evaluation.smoke`'s, shared with the demo):
 
 - *seen*: of the persons in the thermal view (standing ones with their nearest point in view, lying ones on
   the floor), the share with a reported person within 3° of bearing;
@@ -23,78 +24,27 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
-import numpy as np
-
+from lasertherm.evaluation.smoke import SmokeTally, score_smoke_frame
 from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
 from lasertherm.sim import default_rig
 from lasertherm.sim.smoke import SMOKE_DENSITIES, SmokeSpec, simulate_smoke
 
 
-@dataclass
-class Tally:
-    persons: int = 0
-    seen: int = 0
-    range_frames: int = 0
-    right: int = 0
-    frames: int = 0
-    wrong: int = 0
-    false: int = 0
-    empty_frames: int = 0
-
-    def add(self, other: Tally) -> None:
-        for k in self.__dataclass_fields__:
-            setattr(self, k, getattr(self, k) + getattr(other, k))
-
-
-def _ang(a: float, b: float) -> float:
-    return abs((a - b + 180.0) % 360.0 - 180.0)
-
-
-def evaluate(session: Any) -> Tally:
+def evaluate(session: Any) -> SmokeTally:
     rig = session.rig
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
-    tally = Tally()
+    tally = SmokeTally()
     index = {s.stamp_ns: i for i, s in enumerate(session.scans)}
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
         i = index[scan.stamp_ns]
         res = pipe.process(scan, frame, session.scans[max(i - 2, 0) : i + 3])
-        row = truth[scan.stamp_ns]
-        tally.frames += 1
-        bearings = list(row["bearings_deg"])
-        rep = [(p.bearing_deg, p.range_m) for p in res.persons]
-        for b in bearings:
-            tally.persons += 1
-            tally.seen += any(_ang(b, rb) <= 3.0 for rb, _ in rep)
-        if not bearings:
-            tally.empty_frames += 1
-        tally.false += any(all(_ang(b, rb) > 5.0 for b in bearings) for rb, _ in rep)
-        near_r, near_b = row["nearest_range_m"], row["nearest_bearing_deg"]
-        if np.isfinite(near_r):
-            tally.range_frames += 1
-            close = [(abs(rb - near_b), r) for rb, r in rep if _ang(rb, near_b) <= 3.0]
-            if close:
-                r = min(close)[1]
-                tally.right += r is not None and abs(r - near_r) <= 0.3
-        # every reported range against the standing person at its bearing
-        wrong = False
-        standing = [
-            (b, r)
-            for b, r in zip(
-                row.get("standing_bearings_deg", []), row.get("standing_ranges_m", []), strict=True
-            )
-        ]
-        for rb, r in rep:
-            if r is None:
-                continue
-            cands = [tr for b, tr in standing if _ang(b, rb) <= 5.0]
-            if not cands or min(abs(r - tr) for tr in cands) > 0.3:
-                wrong = True
-        tally.wrong += wrong
+        # the definitions (seen within 3 deg, right within 0.3 m, ...) are lasertherm.evaluation.smoke's
+        tally.add(score_smoke_frame([(p.bearing_deg, p.range_m) for p in res.persons], truth[scan.stamp_ns]))
     return tally
 
 
@@ -129,7 +79,7 @@ def main() -> None:
             if args.hot_smoke is not None:
                 spec = replace(spec, smoke_temp_c=args.hot_smoke)
             spec = replace(spec, **changes)
-            total = Tally()
+            total = SmokeTally()
             t0 = time.perf_counter()
             for sc in args.scenarios.split(","):
                 for seed in range(args.seeds):

@@ -1,0 +1,172 @@
+"""Persons in smoke scored against the simulator's truth: seen, right range, wrong range, false persons.
+
+One definition for ``benchmarks/smoke.py``, the demo's smoke section and a user's own evaluation. Per fused
+frame, with the truth row of its scan (:func:`lasertherm.sim.smoke.simulate_smoke`'s ``truth_rows``, or the
+session's ``truth.jsonl``) and the reported persons as ``(bearing_deg, range_m or None)``:
+
+- *seen*: of the persons in the thermal view (``bearings_deg``: standing ones at their nearest point, lying
+  ones at the body's centre), those with a reported person within 3° of bearing;
+- *right range*: of the frames whose nearest standing person is in view (``nearest_range_m`` finite), those
+  where the reported person nearest in bearing within 3° of it has a range within 0.3 m of the truth;
+  *no range*: those where that person is reported without a range (``range_m`` null);
+- *wrong range*: frames with any reported range more than 0.3 m from every standing person within 5° of its
+  bearing (``standing_bearings_deg`` / ``standing_ranges_m``), or a range where no standing person is (a
+  person lying on the floor is below the scan plane: a range for it is wrong);
+- *false persons*: frames with a reported person more than 5° from every true person; in frames without a
+  person in view (*empty* frames) that is any reported person at all.
+
+Bearings are compared on the circle (degrees, REP-103). Pure Python and numpy: no IO.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+__all__ = [
+    "FALSE_DEG",
+    "RANGE_TOL_M",
+    "SEEN_DEG",
+    "SmokeTally",
+    "angle_diff_deg",
+    "score_smoke",
+    "score_smoke_frame",
+]
+
+#: A reported person within this bearing (degrees) of a true one has seen it.
+SEEN_DEG = 3.0
+#: A range within this distance (metres) of the truth is right; farther from every candidate it is wrong.
+RANGE_TOL_M = 0.3
+#: A reported person farther than this (degrees) from every true person is false; candidates for a range.
+FALSE_DEG = 5.0
+
+#: A reported person: (bearing in degrees, range in metres or None).
+Reported = tuple[float, float | None]
+
+
+def angle_diff_deg(a: float, b: float) -> float:
+    """``|a - b|`` on the circle, degrees in [0, 180]."""
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def _num(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+@dataclass
+class SmokeTally:
+    """Counts over fused frames (module docstring for the definitions).
+
+    Attributes:
+        frames: fused frames. persons: persons in view summed over frames; seen: of them, seen.
+        range_frames: frames whose nearest standing person is in view; right: of them, with the right range;
+            no_range: of them, that person reported without a range.
+        wrong: frames with a wrong range. false: frames with a false person.
+        empty_frames: frames without a person in view; false_empty: of them, with a person reported.
+    """
+
+    frames: int = 0
+    persons: int = 0
+    seen: int = 0
+    range_frames: int = 0
+    right: int = 0
+    no_range: int = 0
+    wrong: int = 0
+    false: int = 0
+    empty_frames: int = 0
+    false_empty: int = 0
+
+    def add(self, other: SmokeTally) -> None:
+        """Add ``other``'s counts to these."""
+        for f in fields(self):
+            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
+
+    @staticmethod
+    def _pct(a: int, b: int) -> float:
+        return 100.0 * a / b if b else math.nan
+
+    @property
+    def seen_pct(self) -> float:
+        """Persons seen, % of the persons in view (NaN without any)."""
+        return self._pct(self.seen, self.persons)
+
+    @property
+    def right_pct(self) -> float:
+        """Frames with the right range, % of the frames with a standing person in view."""
+        return self._pct(self.right, self.range_frames)
+
+    @property
+    def no_range_pct(self) -> float:
+        """Frames with the nearest person seen without a range, % of those with a standing person in view."""
+        return self._pct(self.no_range, self.range_frames)
+
+    @property
+    def wrong_pct(self) -> float:
+        """Frames with a wrong range, % of all frames."""
+        return self._pct(self.wrong, self.frames)
+
+    @property
+    def false_pct(self) -> float:
+        """Frames with a false person, % of all frames."""
+        return self._pct(self.false, self.frames)
+
+    def to_dict(self) -> dict[str, float]:
+        """The counts and the percentages (NaN where the denominator is 0)."""
+        d: dict[str, float] = {f.name: float(getattr(self, f.name)) for f in fields(self)}
+        for name in ("seen_pct", "right_pct", "no_range_pct", "wrong_pct", "false_pct"):
+            d[name] = float(getattr(self, name))
+        return d
+
+
+def score_smoke_frame(reported: Sequence[Reported], truth: Mapping[str, Any]) -> SmokeTally:
+    """The tally of one fused frame.
+
+    Args:
+        reported: the frame's persons as ``(bearing_deg, range_m or None)``.
+        truth: the truth row of the frame's scan: ``bearings_deg``, ``nearest_range_m``,
+            ``nearest_bearing_deg`` (NaN or None without a standing person), ``standing_bearings_deg``,
+            ``standing_ranges_m`` (the last two may be absent: then no range can be right).
+    """
+    t = SmokeTally(frames=1)
+    bearings = [float(b) for b in truth.get("bearings_deg") or []]
+    for b in bearings:
+        t.persons += 1
+        t.seen += any(angle_diff_deg(b, rb) <= SEEN_DEG for rb, _ in reported)
+    if not bearings:
+        t.empty_frames += 1
+        t.false_empty += bool(reported)
+    t.false += any(all(angle_diff_deg(b, rb) > FALSE_DEG for b in bearings) for rb, _ in reported)
+    near_r, near_b = _num(truth.get("nearest_range_m")), _num(truth.get("nearest_bearing_deg"))
+    if math.isfinite(near_r):
+        t.range_frames += 1
+        close = [(angle_diff_deg(rb, near_b), i) for i, (rb, _) in enumerate(reported)]
+        close = [c for c in close if c[0] <= SEEN_DEG]
+        if close:
+            r = reported[min(close)[1]][1]
+            t.right += r is not None and abs(r - near_r) <= RANGE_TOL_M
+            t.no_range += r is None
+    standing = list(
+        zip(
+            [float(b) for b in truth.get("standing_bearings_deg") or []],
+            [float(r) for r in truth.get("standing_ranges_m") or []],
+            strict=True,
+        )
+    )
+    for rb, r in reported:
+        if r is None:
+            continue
+        cands = [tr for b, tr in standing if angle_diff_deg(b, rb) <= FALSE_DEG]
+        if not cands or min(abs(r - tr) for tr in cands) > RANGE_TOL_M:
+            t.wrong = 1
+            break
+    return t
+
+
+def score_smoke(frames: Iterable[tuple[Sequence[Reported], Mapping[str, Any]]]) -> SmokeTally:
+    """The tally over ``(reported, truth_row)`` pairs (:func:`score_smoke_frame` summed)."""
+    total = SmokeTally()
+    for reported, truth in frames:
+        total.add(score_smoke_frame(reported, truth))
+    return total
