@@ -14,11 +14,12 @@ import pytest
 import yaml
 
 from lasertherm.cli.main import main
+from lasertherm.errors import InputError
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import open_bag
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics
-from lasertherm.io.sessions import write_session
+from lasertherm.io.sessions import read_truth_jsonl, write_session
 from lasertherm.io.target_yaml import load_target
 from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion
 
@@ -70,6 +71,27 @@ def test_fusion_truth_csv(tmp_path: Path) -> None:
     assert int(rows[0]["stamp_ns"]) == s.scans[0].stamp_ns
     assert math.isclose(float(rows[0]["nearest_range_m"]), s.truth_rows[0]["nearest_range_m"])
     assert rows[0]["n_persons"] == "1"
+    assert files.truth_jsonl is None  # clear-air rows are all scalar: truth.csv holds them
+
+
+def test_smoke_truth_jsonl_round_trip(tmp_path: Path) -> None:
+    from lasertherm.sim.smoke import simulate_smoke
+
+    s = simulate_smoke(default_rig(), "dense", scenario="lying", seed=3, duration_s=0.1)
+    files = write_session(s, tmp_path, "bag")
+    assert files.truth_jsonl is not None and files.truth_jsonl.name == "truth.jsonl"
+    rows = read_truth_jsonl(files.truth_jsonl)
+    assert len(rows) == len(s.truth_rows) == len(s.scans)
+    for got, want in zip(rows, s.truth_rows, strict=True):
+        assert got.keys() == want.keys()
+        assert got["bearings_deg"] == want["bearings_deg"] and got["n_below_plane"] == 1
+        assert got["standing_ranges_m"] == want["standing_ranges_m"]
+        for k, v in want.items():
+            if isinstance(v, float) and math.isnan(v):
+                assert got[k] is None  # strict JSON: NaN is null
+    (tmp_path / "bad.jsonl").write_text('{"stamp": 1}\n[1, 2]\n')
+    with pytest.raises(InputError, match=r"bad\.jsonl:2"):
+        read_truth_jsonl(tmp_path / "bad.jsonl")
 
 
 def test_cli_simulate_extrinsics(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -58,7 +58,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r.name:24s} {r.n_scans:6d} {r.n_thermal:8d} {r.n_noir:6d} {r.seconds:6.1f}  {r.note}")
     print(f"true T_camera_laser: rvec {np.round(rvec, 5).tolist()}  tvec {np.round(tvec, 4).tolist()} m")
     for r in results:
-        extra = [p.name for p in (r.files.target_yaml, r.files.truth_csv) if p is not None]
+        extra = [
+            p.name for p in (r.files.target_yaml, r.files.truth_csv, r.files.truth_jsonl) if p is not None
+        ]
         names = ", ".join(["thermal.yaml", "noir.yaml", "truth.yaml", *extra])
         print(f"  {r.files.bag}  (+ {names})")
     return 0

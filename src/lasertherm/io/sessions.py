@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 from dataclasses import dataclass
@@ -42,6 +43,7 @@ class SessionFiles:
     target_yaml: Path | None
     truth_yaml: Path
     truth_csv: Path | None
+    truth_jsonl: Path | None = None
 
 
 def _messages(session: Session) -> list[tuple[int, int, Any]]:
@@ -80,6 +82,44 @@ def truth_csv_text(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
+def _json_value(v: Any) -> Any:
+    if isinstance(v, float):
+        return None if not math.isfinite(v) else v
+    if isinstance(v, list | tuple):
+        return [_json_value(x) for x in v]
+    return v
+
+
+def truth_jsonl_text(rows: list[dict[str, Any]]) -> str:
+    """JSON Lines of fusion truth rows, every key of each row (lists too); NaN is written as ``null``."""
+    return "".join(
+        json.dumps({k: _json_value(v) for k, v in r.items()}, separators=(",", ":"), allow_nan=False) + "\n"
+        for r in rows
+    )
+
+
+def read_truth_jsonl(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The truth rows of a ``truth.jsonl`` (what :func:`write_session` wrote; ``null`` stays ``None``)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise InputError(f"cannot read the truth file {p}: {err.strerror or err}") from err
+    rows = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        if line.strip():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError as err:
+                raise InputError(
+                    f"{p}:{n}: not a JSON line ({err.msg}); write it again with simulate"
+                ) from err
+            if not isinstance(row, dict):
+                raise InputError(f"{p}:{n}: a truth row must be a JSON object")
+            rows.append(row)
+    return rows
+
+
 def write_session(
     session: Session,
     out_dir: str | os.PathLike[str],
@@ -89,7 +129,9 @@ def write_session(
 ) -> SessionFiles:
     """Write ``session`` into ``out_dir``: ``<name>.bag`` (or a ROS 2 folder ``<name>`` for db3/mcap) with
     the topics of :data:`TOPICS`, ``thermal.yaml`` and ``noir.yaml`` (true intrinsics, ROS camera YAML),
-    ``target.yaml`` (extrinsics), ``truth.yaml`` and, for fusion, ``truth.csv``. ``name`` (the bag's stem)
+    ``target.yaml`` (extrinsics), ``truth.yaml`` and, for fusion, ``truth.csv`` (the scalar columns) and,
+    when the rows carry lists (smoke: ``bearings_deg``, ``standing_ranges_m``, ...), ``truth.jsonl`` (every
+    key of every row). ``name`` (the bag's stem)
     defaults to the session kind. Every file is written atomically; an existing bag is an error (one
     session per directory: the YAML/CSV names are fixed)."""
     if fmt not in BAG_SUFFIX:
@@ -136,4 +178,8 @@ def write_session(
     if session.kind == "fusion":
         truth_csv = out / "truth.csv"
         write_text_atomic(truth_csv, truth_csv_text(session.truth_rows))
-    return SessionFiles(bag, thermal_yaml, noir_yaml, target_yaml, truth_yaml, truth_csv)
+    truth_jsonl = None
+    if session.kind == "fusion" and any(isinstance(v, list) for r in session.truth_rows for v in r.values()):
+        truth_jsonl = out / "truth.jsonl"
+        write_text_atomic(truth_jsonl, truth_jsonl_text(session.truth_rows))
+    return SessionFiles(bag, thermal_yaml, noir_yaml, target_yaml, truth_yaml, truth_csv, truth_jsonl)
