@@ -1,8 +1,9 @@
 """Benchmark of the target method of ``calibrate-extrinsics`` on simulated recordings (lasertherm.sim).
 
 Each run simulates an extrinsics recording (still poses, motion between them, σ range noise, NETD, blur,
-mixed pixels), calibrates it with :func:`lasertherm.calibration.extrinsics.calibrate_target` and compares with
-the simulator's truth. Printed tables (markdown):
+mixed pixels), calibrates it with
+:func:`lasertherm.calibration.extrinsics.calibrate_extrinsics_from_target` and compares with the simulator's
+truth. Printed tables (markdown):
 
 1. error vs number of poses (σ = 8 mm);
 2. error vs range noise (12 poses);
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lasertherm.calibration.extrinsics import calibrate_target, cramer_rao_bound
+from lasertherm.calibration.extrinsics import calibrate_extrinsics_from_target, cramer_rao_bound
 from lasertherm.calibration.target import Target, default_target, turned_right_triangles
 from lasertherm.errors import CalibrationError
 from lasertherm.geometry.transforms import RigidTransform
@@ -64,7 +65,7 @@ def one(
     tgt = calib_target or ses.target
     assert tgt is not None
     try:
-        res = calibrate_target(ses.scans, ses.thermal, rig.thermal, tgt)
+        res = calibrate_extrinsics_from_target(ses.scans, ses.thermal, rig.thermal, tgt)
     except CalibrationError as err:
         nan6 = np.full(6, np.nan)
         return Run(

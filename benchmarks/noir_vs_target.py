@@ -5,7 +5,7 @@ the heated V target held still at N poses (1.5 s each, carried 0.7 s between the
 pixels, blurred thermal frames with NETD 0.08 K, NoIR frames at 5 Hz with the laser as a broad stripe
 (σ 2.5 px) and the plates faintly lit. Per seed the same recording goes through
 
-- ``target``: :func:`lasertherm.calibration.extrinsics.calibrate_target` (issue 6),
+- ``target``: :func:`lasertherm.calibration.extrinsics.calibrate_extrinsics_from_target` (issue 6),
 - ``noir-affine``: :func:`lasertherm.calibration.noir.calibrate_noir_detailed` with the paper's per-half
   ``getAffineTransform`` mapping,
 - ``noir-homography``: the same with the plane-induced homography (undistorted coordinates).
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from lasertherm.calibration.extrinsics import calibrate_target
+from lasertherm.calibration.extrinsics import calibrate_extrinsics_from_target
 from lasertherm.calibration.noir import NoirConfig, NoirResult, calibrate_noir_detailed
 from lasertherm.calibration.target import Target
 from lasertherm.errors import LaserthermError
@@ -79,7 +79,7 @@ def run_seed(seed: int, n_poses: int) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
     try:
-        r = calibrate_target(session.scans, session.thermal, rig.thermal, session.target)
+        r = calibrate_extrinsics_from_target(session.scans, session.thermal, rig.thermal, session.target)
         out["target"] = {
             "rot": np.rad2deg(r.T_camera_laser.rotation_angle_to(truth)),
             "trans": 1000 * r.T_camera_laser.translation_distance_to(truth),

@@ -124,7 +124,7 @@ def test_hinge_slit_both_methods(seed: int) -> None:
     """The simulator's V target with a 2 cm slit along the hinge (beams through the gap at the apex, a cold
     line in the thermal and NoIR images): every still pose is used by both methods, within the issues'
     accuracy bounds (target method 0.15° / 5 mm, NoIR method 0.5° / 20 mm)."""
-    from lasertherm.calibration.extrinsics import calibrate_target
+    from lasertherm.calibration.extrinsics import calibrate_extrinsics_from_target
     from lasertherm.calibration.noir import calibrate_noir
     from lasertherm.sim import default_rig, simulate_extrinsics
 
@@ -132,7 +132,7 @@ def test_hinge_slit_both_methods(seed: int) -> None:
         default_rig(), n_poses=5, seed=seed, still_s=0.7, move_s=0.3, with_noir=True, hinge_gap=0.02
     )
     rig = s.rig
-    res = calibrate_target(s.scans, s.thermal, rig.thermal, s.target)
+    res = calibrate_extrinsics_from_target(s.scans, s.thermal, rig.thermal, s.target)
     assert len(res.poses_used) == 5, res.poses_rejected
     assert np.rad2deg(res.T_camera_laser.rotation_angle_to(rig.T_camera_laser)) <= 0.15
     assert res.T_camera_laser.translation_distance_to(rig.T_camera_laser) <= 0.005
@@ -281,3 +281,14 @@ def test_wrong_camera_or_target_file_is_refused_naming_it(case: str, match: str)
     with pytest.raises(CalibrationError, match=match) as info:
         solve_extrinsics(data, cam, target, CFG, check_degeneracy=False)
     assert "\n" not in str(info.value) and "beyond their noise" in str(info.value)
+
+
+def test_calibrate_target_is_a_deprecated_alias() -> None:
+    """The old name ``calibrate_target`` still imports, warns, and is the renamed function (no data)."""
+    from lasertherm.calibration import extrinsics
+
+    with pytest.warns(DeprecationWarning, match="calibrate_extrinsics_from_target"):
+        from lasertherm.calibration.extrinsics import calibrate_target
+    assert calibrate_target is extrinsics.calibrate_extrinsics_from_target
+    with pytest.raises(AttributeError, match="no attribute"):
+        _ = extrinsics.calibrate_nothing  # type: ignore[attr-defined]

@@ -8,12 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import decode_thermal
 from lasertherm.sim import Session, default_rig, simulate_fusion, simulate_intrinsics
 from lasertherm.sim.frames import quantize_mono16
 from lasertherm.sim.render import project_cv
-from lasertherm.sim.sessions import FUSION_SCENARIOS, PersonPath
+from lasertherm.sim.sessions import BOARD_POSE_KEYS, FUSION_SCENARIOS, PersonPath, truth_T_optical_board
 
 
 @pytest.mark.parametrize("camera", ["thermal", "noir"])
@@ -28,7 +27,8 @@ def test_intrinsics_board_views(camera: str) -> None:
     assert sum(not v["fully_visible"] for v in views) == 2  # 20 % partly out of view
     obj = s.board.object_points()
     for v, f in zip(views, frames, strict=True):
-        T = RigidTransform.from_matrix(v["T_camera_board"])
+        assert set(v) & {"T_camera_board", "T_noir_board"} == {BOARD_POSE_KEYS[camera]}
+        T = truth_T_optical_board(v, camera)
         assert np.isclose(np.linalg.det(T.R), 1.0)
         uv = project_cv(cam, T.apply(obj))
         inside = (uv[:, 0] > 2) & (uv[:, 0] < cam.width - 3) & (uv[:, 1] > 2) & (uv[:, 1] < cam.height - 3)
@@ -112,3 +112,24 @@ def test_multi_persons_session(tmp_path) -> None:
     s: Session = simulate_fusion(default_rig(), scenario="multi", seed=0, duration_s=0.3)
     assert all(r["n_persons"] == 3 and r["n_persons_total"] == 3 for r in s.truth_rows)
     assert all(0.9 < r["nearest_range_m"] < 1.3 for r in s.truth_rows)
+
+
+def test_board_pose_truth_key_old_name_read_with_warning() -> None:
+    """Simulated (tiny) NoIR intrinsics truth: the pose is written as T_noir_board; a view written before the
+    rename (NoIR pose under T_camera_board) is still read, with a DeprecationWarning; thermal truth is read
+    under T_camera_board without a warning."""
+    import warnings
+
+    rig = default_rig()
+    s = simulate_intrinsics(rig, n_views=1, seed=3, camera="noir", frames_per_view=1)
+    view = s.truth["views"][0]
+    T_noir_board = truth_T_optical_board(view, "noir")
+    old = {("T_camera_board" if k == "T_noir_board" else k): v for k, v in view.items()}
+    with pytest.warns(DeprecationWarning, match="T_noir_board"):
+        T_old = truth_T_optical_board(old, "noir")
+    assert np.array_equal(T_old.matrix, T_noir_board.matrix)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.array_equal(truth_T_optical_board(old, "thermal").matrix, T_noir_board.matrix)
+    with pytest.raises(KeyError):
+        truth_T_optical_board(view, "thermal")

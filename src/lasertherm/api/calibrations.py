@@ -9,8 +9,8 @@ algorithm (:mod:`lasertherm.calibration`) and return a result object with ``to_d
     ext.T_camera_laser, ext.sigma; ext.save("extrinsics.yaml")
 
 Extrinsic methods are dispatched through :data:`EXTRINSICS_METHODS` (name -> runner): ``target``
-(:func:`lasertherm.calibration.extrinsics.calibrate_target`) and ``noir`` (the paper's NoIR-assisted way,
-:func:`lasertherm.calibration.noir.calibrate_noir`).
+(:func:`lasertherm.calibration.extrinsics.calibrate_extrinsics_from_target`) and ``noir`` (the paper's
+NoIR-assisted way, :func:`lasertherm.calibration.noir.calibrate_noir`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,11 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm import __version__
-from lasertherm.calibration.extrinsics import ExtrinsicsConfig, ExtrinsicsResult, calibrate_target
+from lasertherm.calibration.extrinsics import (
+    ExtrinsicsConfig,
+    ExtrinsicsResult,
+    calibrate_extrinsics_from_target,
+)
 from lasertherm.calibration.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_from_frames
 from lasertherm.calibration.laser_features import NOMINAL_T_CAMERA_LASER
 from lasertherm.calibration.noir import NoirConfig, calibrate_noir
@@ -281,7 +285,7 @@ class ExtrinsicsInputs:
 
 
 def _run_target(inp: ExtrinsicsInputs) -> ExtrinsicsResult:
-    return calibrate_target(
+    return calibrate_extrinsics_from_target(
         inp.scans, inp.thermal, inp.camera, inp.target, ExtrinsicsConfig(T_camera_laser_guess=inp.guess)
     )
 

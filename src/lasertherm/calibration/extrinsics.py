@@ -33,6 +33,7 @@ edge points of the target's four outline sides in the (averaged) thermal image.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -1077,7 +1078,7 @@ def match_truth_poses(
     return out
 
 
-def calibrate_target(
+def calibrate_extrinsics_from_target(
     scans: Sequence[LaserScan],
     frames: Sequence[ThermalFrame],
     camera: CameraModel,
@@ -1085,7 +1086,9 @@ def calibrate_target(
     config: ExtrinsicsConfig | None = None,
     progress: Callable[[str], Any] | None = None,
 ) -> ExtrinsicsResult:
-    """The whole target method on a recording: still poses, features, joint solve.
+    """``T_camera_laser`` by the target method on a recording: still poses, features, joint solve.
+
+    (Was ``calibrate_target``, which is kept as a deprecated alias.)
 
     Raises :class:`CalibrationError` (one-line reason) when the recording holds too few usable poses, no
     target, or a degenerate set of poses.
@@ -1121,3 +1124,21 @@ def calibrate_target(
             "target file, that the target is heated and inside the camera's view and the scan"
         )
     return solve_extrinsics(data, camera, target, cfg, rejected)
+
+
+#: Deprecated names of this module: old name -> new name.
+_DEPRECATED = {"calibrate_target": "calibrate_extrinsics_from_target"}
+
+
+def __getattr__(name: str) -> Any:
+    """``calibrate_target``: deprecated alias of :func:`calibrate_extrinsics_from_target` (it computes
+    ``T_camera_laser`` by the target method, not a target); warns when the name is looked up."""
+    if name in _DEPRECATED:
+        new = _DEPRECATED[name]
+        warnings.warn(
+            f"lasertherm.calibration.extrinsics.{name} is deprecated: use {new} (same arguments)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return globals()[new]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -7,6 +7,7 @@ Every session is deterministic for its ``seed``: the scene (poses, paths) comes 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -615,6 +616,26 @@ def sample_board_poses(
     return out
 
 
+#: Truth key of a view's board pose per camera (docs/conventions.md: the thermal camera's frame: ``camera``).
+BOARD_POSE_KEYS = {"thermal": "T_camera_board", "noir": "T_noir_board"}
+
+
+def truth_T_optical_board(view: dict[str, Any], camera: str) -> RigidTransform:
+    """The board pose ``T_<camera>_board`` of one intrinsics truth view (``truth["views"][i]``) of a session
+    simulated with ``camera`` (``"thermal"`` or ``"noir"``). Truth written before the rename holds the NoIR
+    camera's pose under ``T_camera_board``: read with a DeprecationWarning."""
+    key = BOARD_POSE_KEYS[camera]
+    if key not in view and camera == "noir" and "T_camera_board" in view:
+        warnings.warn(
+            "this NoIR intrinsics truth holds the board pose under the old key T_camera_board; "
+            "it is T_noir_board now (simulate the session again)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        key = "T_camera_board"
+    return RigidTransform.from_matrix(np.asarray(view[key], dtype=float))
+
+
 def simulate_intrinsics(
     rig: SimRig,
     *,
@@ -636,8 +657,9 @@ def simulate_intrinsics(
 
     ``camera="thermal"``: mono16 thermal frames, hot circles (42 °C) on a cooler board (27 °C) in a 20 °C
     room (``hot_circles=False``: cold circles on a warm board). ``camera="noir"``: mono8 frames in a lit room,
-    dark circles on a bright board. Truth: ``views[i]`` ``{T_camera_board, fully_visible, n_visible,
-    start_ns, end_ns}`` and ``board`` (pattern size, spacing, object points order).
+    dark circles on a bright board. Truth: ``views[i]`` ``{T_camera_board (camera="thermal") or T_noir_board
+    (camera="noir"), fully_visible, n_visible, start_ns, end_ns}`` and ``board`` (pattern size, spacing,
+    object points order); :func:`truth_T_optical_board` reads the pose of either.
     """
     if camera not in ("thermal", "noir"):
         raise InputError(f"camera must be 'thermal' or 'noir', not {camera!r}")
@@ -700,7 +722,7 @@ def simulate_intrinsics(
         truth["views"].append(
             {
                 "index": k,
-                "T_camera_board": _matrix_list(T_optical_board),
+                BOARD_POSE_KEYS[camera]: _matrix_list(T_optical_board),
                 "fully_visible": bool(full),
                 "n_visible": int(n_in),
                 "start_ns": rig.stamp0_ns + round(t0 * 1e9),
