@@ -29,9 +29,9 @@ from PIL import Image as PILImage
 
 from lasertherm.calibration.patterns import PatternSpec, detect_grid
 from lasertherm.errors import InputError
+from lasertherm.io.image_headers import _jpeg_data_end
 from lasertherm.io.images import (
     DEFAULT_MAX_PIXELS,
-    _jpeg_data_end,
     iter_images,
     read_header,
     read_image,

@@ -13,6 +13,7 @@ __all__ = [
     "carmen",
     "extrinsics_yaml",
     "files",
+    "image_headers",
     "images",
     "mcap_out",
     "output_targets",
