@@ -35,7 +35,8 @@ A person lying on the floor (below the scan plane) is found the same way; it sim
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import cv2
@@ -43,6 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import ThermalPersonConfig
+from lasertherm.fusion.stats import median, percentile
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 
@@ -76,39 +78,98 @@ class ThermalBlob:
 @dataclass(frozen=True)
 class ThermalPersons:
     """The persons of one frame, the label image (0: no person; ``label`` of a :class:`ThermalBlob`), the
-    frame's temperatures (°C, NaN filled) and the mask of hot objects with their excluded rim."""
+    frame's temperatures (°C, NaN filled) and the mask of hot objects with their excluded rim.
+
+    The detector works at ``1 / scale`` of the frame's resolution: ``label_grid`` and ``rim_grid`` are at
+    that resolution, and :attr:`labels` and :attr:`rim` are them repeated up to the frame's size (computed
+    on first use; the lookups below read the grids directly)."""
 
     blobs: list[ThermalBlob]
-    labels: npt.NDArray[np.int32]
+    label_grid: npt.NDArray[np.int32]
     temperature_c: npt.NDArray[np.float32] | None = None
-    rim: npt.NDArray[np.bool_] | None = None
+    rim_grid: npt.NDArray[np.bool_] | None = None
+    scale: int = 1
+    shape: tuple[int, int] | None = None
+    _boxes: dict[tuple[int, int], tuple[int, int, npt.NDArray[np.uint8]]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    @property
+    def image_shape(self) -> tuple[int, int]:
+        """(H, W) of the frame."""
+        if self.shape is not None:
+            return self.shape
+        return int(self.label_grid.shape[0]), int(self.label_grid.shape[1])
+
+    @cached_property
+    def labels(self) -> npt.NDArray[np.int32]:
+        """(H, W) label image at the frame's resolution."""
+        return _up(self.label_grid, self.image_shape)
+
+    @cached_property
+    def rim(self) -> npt.NDArray[np.bool_] | None:
+        """(H, W) mask of hot objects and their excluded rim, or None."""
+        return None if self.rim_grid is None else _up(self.rim_grid, self.image_shape)
+
+    def _grid_index(self, uv: FloatArray) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+        """Grid (row, column) of the frame pixels nearest to ``uv`` (M, 2), clamped to the image."""
+        h, w = self.image_shape
+        u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
+        v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
+        f = self.scale
+        if f == 1:
+            return v, u
+        gh, gw = self.label_grid.shape
+        return np.minimum(v // f, gh - 1), np.minimum(u // f, gw - 1)
+
+    def label_box(self, v0: int, v1: int, u0: int, u1: int) -> npt.NDArray[np.int32]:
+        """``labels[v0 : v1 + 1, u0 : u1 + 1]`` (bounds clipped to the image as slicing clips them)."""
+        h, w = self.image_shape
+        v0, u0 = max(v0, 0), max(u0, 0)
+        v1, u1 = min(v1, h - 1), min(u1, w - 1)
+        f = self.scale
+        if f == 1:
+            return self.label_grid[v0 : v1 + 1, u0 : u1 + 1]
+        gh, gw = self.label_grid.shape
+        rows = np.minimum(np.arange(v0, v1 + 1) // f, gh - 1)
+        cols = np.minimum(np.arange(u0, u1 + 1) // f, gw - 1)
+        return self.label_grid[np.ix_(rows, cols)]
 
     def on_rim(self, uv: FloatArray) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on a hot object or its excluded rim."""
-        if self.rim is None:
+        if self.rim_grid is None:
             return np.zeros(uv.shape[0], dtype=bool)
-        h, w = self.rim.shape
-        u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
-        v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
-        return np.asarray(self.rim[v, u], dtype=bool)
+        v, u = self._grid_index(uv)
+        return np.asarray(self.rim_grid[v, u], dtype=bool)
 
     def contains(self, blob: ThermalBlob, uv: FloatArray, margin_px: int = 2) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on ``blob`` (within ``margin_px``)."""
-        h, w = self.labels.shape
+        h, w = self.image_shape
         u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
         v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
-        u0, v0, u1, v1 = blob.bbox
         m = margin_px
-        sub = (self.labels[max(v0 - m, 0) : v1 + m + 1, max(u0 - m, 0) : u1 + m + 1] == blob.label).astype(
-            np.uint8
-        )
-        if m > 0:
-            sub = cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8))
-        du, dv = u - max(u0 - m, 0), v - max(v0 - m, 0)
+        key = (blob.label, m)
+        if key not in self._boxes:  # the blob's box, dilated by the margin (once per blob and margin)
+            u0, v0, u1, v1 = blob.bbox
+            sub = (self.label_box(v0 - m, v1 + m, u0 - m, u1 + m) == blob.label).astype(np.uint8)
+            if m > 0:
+                sub = cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8))
+            self._boxes[key] = (max(v0 - m, 0), max(u0 - m, 0), sub)
+        bv, bu, sub = self._boxes[key]
+        du, dv = u - bu, v - bv
         inside = (du >= 0) & (dv >= 0) & (du < sub.shape[1]) & (dv < sub.shape[0])
         out = np.zeros(uv.shape[0], dtype=bool)
         out[inside] = sub[dv[inside], du[inside]] > 0
         return out
+
+
+def _up(a: npt.NDArray[Any], shape: tuple[int, ...]) -> npt.NDArray[Any]:
+    """``a`` repeated up to ``shape`` (nearest neighbour, edge rows/columns repeated for odd sizes)."""
+    if a.shape == shape:
+        return a
+    f = shape[0] // a.shape[0]
+    up = np.repeat(np.repeat(a, f, axis=0), f, axis=1)
+    return np.pad(up, ((0, shape[0] - up.shape[0]), (0, shape[1] - up.shape[1])), mode="edge")
 
 
 class ThermalPersonDetector:
@@ -142,6 +203,18 @@ class ThermalPersonDetector:
         self.azimuth = self.azimuth_at(self.config.assumed_range_m).reshape(h, w)
         d = self._rays_laser
         self.elevation = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])).reshape(h, w)
+        self._map_cache: dict[tuple[int, int, int], tuple[FloatArray, FloatArray]] = {}
+
+    def _maps(self, f: int, shape: tuple[int, int]) -> tuple[FloatArray, FloatArray]:
+        """Azimuth and elevation of the pixel centres of the detection grid (every ``f``-th pixel from
+        ``f // 2``), contiguous (cached per grid)."""
+        key = (f, shape[0], shape[1])
+        if key not in self._map_cache:
+            self._map_cache[key] = tuple(  # type: ignore[assignment]
+                np.ascontiguousarray(m[f // 2 :: f, f // 2 :: f][: shape[0], : shape[1]])
+                for m in (self.azimuth, self.elevation)
+            )
+        return self._map_cache[key]
 
     def azimuth_at(self, range_m: float, flat_index: npt.NDArray[np.intp] | None = None) -> FloatArray:
         """Laser-frame azimuth (rad) of the point on each pixel ray whose horizontal distance from the laser
@@ -173,7 +246,7 @@ class ThermalPersonDetector:
         )
         bg = cv2.resize(opened, (w, h), interpolation=cv2.INTER_LINEAR) if f > 1 else opened
         # a body wider than the square survives the opening: compare with the image's cool part too
-        cool = np.float32(np.percentile(small, cfg.background_percentile))
+        cool = np.float32(percentile(np.asarray(small, np.float32).ravel(), cfg.background_percentile))
         return np.asarray(np.minimum(bg, cool), dtype=np.float32)
 
     def detect(self, temperature_c: npt.NDArray[np.float32]) -> ThermalPersons:
@@ -181,8 +254,8 @@ class ThermalPersonDetector:
         cfg = self.config
         lo, hi = self.band_c
         t = np.asarray(temperature_c, dtype=np.float32)
-        finite = np.isfinite(t)
-        if not np.all(finite):
+        if not np.isfinite(np.sum(t)):  # a finite sum: every pixel is finite (an overflow only costs time)
+            finite = np.isfinite(t)
             fill = float(np.median(t[finite])) if np.any(finite) else 0.0
             t = np.where(finite, t, np.float32(fill)).astype(np.float32)
         # work at half resolution on large images (a person 10 m away is still 6 px wide); the labels and
@@ -194,8 +267,7 @@ class ThermalPersonDetector:
             t = np.asarray(
                 cv2.resize(t, (w_full // f, h_full // f), interpolation=cv2.INTER_AREA), np.float32
             )
-        az_map = self.azimuth[f // 2 :: f, f // 2 :: f][: t.shape[0], : t.shape[1]]
-        el_map = self.elevation[f // 2 :: f, f // 2 :: f][: t.shape[0], : t.shape[1]]
+        az_map, el_map = self._maps(f, t.shape)
         min_area, min_size, min_seed = (
             cfg.min_area_px / f**2,
             max(2, cfg.min_size_px // f),
@@ -214,9 +286,7 @@ class ThermalPersonDetector:
         seeds = in_band & (t - background >= cfg.min_contrast_c)
         labels_img = np.zeros(t.shape, dtype=np.int32)
         if not np.any(seeds):
-            return ThermalPersons(
-                [], np.zeros(t_full.shape, dtype=np.int32), t_full, self._up(rim, t_full.shape)
-            )
+            return ThermalPersons([], labels_img, t_full, rim, f, (h_full, w_full))
         n, lab, stats, _ = cv2.connectedComponentsWithStats(in_band.astype(np.uint8), connectivity=8)
         seed_count = np.bincount(lab[seeds], minlength=n)
         area = stats[:, cv2.CC_STAT_AREA]
@@ -235,7 +305,7 @@ class ThermalPersonDetector:
             if u1 - u0 + 1 < min_size or v1 - v0 + 1 < min_size:
                 continue
             vals = t[ys, xs]
-            t_body = float(np.percentile(vals[:: max(1, vals.size // 4000)], 80))
+            t_body = percentile(vals[:: max(1, vals.size // 4000)], 80)
             # ring of background pixels around the region (not in band, not hot)
             pad = 6 // f
             sv0, sv1 = max(v0 - pad, 0), min(v1 + pad + 1, t.shape[0])
@@ -248,9 +318,9 @@ class ThermalPersonDetector:
                 & ~rim[sv0:sv1, su0:su1]
             )
             if np.count_nonzero(ring) >= 4:
-                t_ring = float(np.median(t[sv0:sv1, su0:su1][ring]))
+                t_ring = median(t[sv0:sv1, su0:su1][ring])
             else:  # the region fills its surroundings: compare with the opened background
-                t_ring = float(np.median(background[ys, xs]))
+                t_ring = median(background[ys, xs])
             if t_body - t_ring < cfg.min_contrast_c:
                 continue
             half = vals >= 0.5 * (t_body + t_ring)
@@ -270,7 +340,7 @@ class ThermalPersonDetector:
             a_lo, a_hi = float(np.min(az)), float(np.max(az))
             if a_hi - a_lo > max_ext:
                 continue
-            t_med = float(np.median(t[hy, hx]))
+            t_med = median(t[hy, hx])
             if t_med > hi - cfg.max_median_below_top_c:
                 continue
             el = el_map[hy, hx]
@@ -279,7 +349,7 @@ class ThermalPersonDetector:
             blobs.append(
                 ThermalBlob(
                     label=len(blobs) + 1,
-                    bearing_rad=float(np.median(az)),
+                    bearing_rad=median(az),
                     extent_rad=(a_lo, a_hi),
                     temperature_c=t_med,
                     background_c=cands[main][3],
@@ -293,16 +363,7 @@ class ThermalPersonDetector:
                     elevation_rad=(float(np.min(el)), float(np.max(el))),
                 )
             )
-        return ThermalPersons(blobs, self._up(labels_img, t_full.shape), t_full, self._up(rim, t_full.shape))
-
-    @staticmethod
-    def _up(a: npt.NDArray[Any], shape: tuple[int, ...]) -> npt.NDArray[Any]:
-        """``a`` repeated up to ``shape`` (nearest neighbour, edge rows/columns repeated for odd sizes)."""
-        if a.shape == shape:
-            return a
-        f = shape[0] // a.shape[0]
-        up = np.repeat(np.repeat(a, f, axis=0), f, axis=1)
-        return np.pad(up, ((0, shape[0] - up.shape[0]), (0, shape[1] - up.shape[1])), mode="edge")
+        return ThermalPersons(blobs, labels_img, t_full, rim, f, (h_full, w_full))
 
 
 def _merge_parts(
