@@ -145,7 +145,7 @@ def test_visibility_is_tested_from_the_cameras_own_centre() -> None:
     visible to the NoIR camera, and the NoIR stripe has no light there."""
     from lasertherm.sim.frames import laser_spots_laser
     from lasertherm.sim.scene import Materials, build_room
-    from lasertherm.sim.sessions import _Sensors
+    from lasertherm.sim.session_common import _Sensors
 
     rig = default_rig()
     mats = Materials()

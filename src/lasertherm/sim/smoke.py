@@ -41,16 +41,8 @@ from lasertherm.sim.raycast import Box, Primitive, Sphere
 from lasertherm.sim.render import BeamCast, project_cv
 from lasertherm.sim.rig import SimRig
 from lasertherm.sim.scene import Material, Materials, PersonSpec, build_room, person_primitives
-from lasertherm.sim.sessions import (
-    PersonPath,
-    Session,
-    _person_prims,
-    _progress,
-    _Sensors,
-    _stamps,
-    person_truth,
-    rig_truth,
-)
+from lasertherm.sim.session_common import Session, _progress, _Sensors, _stamps, rig_truth
+from lasertherm.sim.session_fusion import PersonPath, _person_prims, person_truth
 
 Array = npt.NDArray[np.float64]
 

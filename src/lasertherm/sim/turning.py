@@ -38,14 +38,8 @@ from lasertherm.sim.raycast import Box, EllipticCylinder, Primitive, cast
 from lasertherm.sim.render import CameraRenderer, LaserRenderer, PixelRays, project_cv
 from lasertherm.sim.rig import SimRig, make_transform, rot
 from lasertherm.sim.scene import Material, Materials, Scene, build_room, person_primitives
-from lasertherm.sim.sessions import (
-    PersonPath,
-    Session,
-    _person_prims,
-    _progress,
-    person_truth,
-    rig_truth,
-)
+from lasertherm.sim.session_common import Session, _progress, rig_truth
+from lasertherm.sim.session_fusion import PersonPath, _person_prims, person_truth
 
 Array = npt.NDArray[np.float64]
 
