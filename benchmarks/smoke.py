@@ -16,8 +16,10 @@ Simulated recordings (lasertherm.sim.smoke) with the true calibration, fused fra
 - *false persons*: frames with a reported person more than 5° from every true person (scenario ``empty``: any
   person at all).
 
-``--variants`` also runs the model's variations the detector must not depend on: hot smoke, weaker echoes,
-more clumps, a noisier scanner, stronger LWIR extinction.
+``--generator family`` (default ``both``) also measures on recordings of benchmarks/smoke_family.py, a
+differently made smoke model (per-beam exponential echoes, pile-up sheets, other attenuation, scanners of
+0.25-1 deg at 10-40 Hz, multi-echo); ``--variants`` runs every variation of both models the detector must
+not depend on (hot smoke, weaker echoes, more clumps/pile-ups, coarser scanners, stronger LWIR extinction).
 """
 
 from __future__ import annotations
@@ -25,7 +27,11 @@ from __future__ import annotations
 import argparse
 import time
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
+
+import numpy as np
+from smoke_family import VARIANTS, family_session
 
 from lasertherm.evaluation.smoke import SmokeTally, score_smoke_frame
 from lasertherm.fusion.pairing import pair_nearest
@@ -39,10 +45,12 @@ def evaluate(session: Any) -> SmokeTally:
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
     tally = SmokeTally()
-    index = {s.stamp_ns: i for i, s in enumerate(session.scans)}
+    half = round(pipe.config.surface.context_ms * 1e6)
+    stamps = np.array([s.stamp_ns for s in session.scans])
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
-        i = index[scan.stamp_ns]
-        res = pipe.process(scan, frame, session.scans[max(i - 2, 0) : i + 3])
+        # the frame's other scans, as lasertherm fuse passes them (within surface.context_ms)
+        lo, hi = np.searchsorted(stamps, [scan.stamp_ns - half, scan.stamp_ns + half + 1])
+        res = pipe.process(scan, frame, session.scans[lo:hi])
         # the definitions (seen within 3 deg, right within 0.3 m, ...) are lasertherm.evaluation.smoke's
         tally.add(score_smoke_frame([(p.bearing_deg, p.range_m) for p in res.persons], truth[scan.stamp_ns]))
     return tally
@@ -52,16 +60,42 @@ def _pct(a: int, b: int) -> str:
     return f"{100.0 * a / b:.1f} %" if b else "–"
 
 
+def _row(name: str, dens: str, total: SmokeTally, dt: float) -> str:
+    return (
+        f"| {name} | {dens} | {total.frames} | {_pct(total.seen, total.persons)} | "
+        f"{_pct(total.right, total.range_frames)} | {_pct(total.wrong, total.frames)} | "
+        f"{_pct(total.false, total.frames)} | {dt:.0f} |"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--densities", default="light,medium,dense")
     ap.add_argument("--scenarios", default="walk,lying,multi,empty")
     ap.add_argument("--duration", type=float, default=None, help="seconds per session (default: the path's)")
     ap.add_argument("--hot-smoke", type=float, default=None, help="smoke radiance temperature, °C")
-    ap.add_argument("--variants", action="store_true", help="also run variations of the smoke model")
+    ap.add_argument("--variants", action="store_true", help="also run variations of both smoke models")
+    ap.add_argument(
+        "--generator",
+        default="both",
+        choices=("ours", "family", "both"),
+        help="lasertherm.sim.smoke, benchmarks/smoke_family.py, or both",
+    )
+    ap.add_argument("--only", default=None, help="family variants whose name contains this text")
+    ap.add_argument("--cache", default=None, help="directory caching the family's clear-air recordings")
     args = ap.parse_args()
     rig = default_rig()
+    cache = Path(args.cache) if args.cache else None
+    print("| generator / variant | density | frames | seen | right range | wrong range | false persons | s |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    if args.generator in ("ours", "both"):
+        _run_ours(args, rig)
+    if args.generator in ("family", "both"):
+        _run_family(args, cache)
+
+
+def _run_ours(args: argparse.Namespace, rig: Any) -> None:
     variants: list[tuple[str, dict[str, Any]]] = [("default", {})]
     if args.variants:
         variants += [
@@ -71,8 +105,6 @@ def main() -> None:
             ("echoes nearer (mean 0.6 V)", {"echo_length": 0.6}),
             ("LWIR extinction 5 % of laser", {"lwir_ratio": 0.05}),
         ]
-    print("| variant | density | frames | seen | right range | wrong range | false persons | s |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
     for vname, changes in variants:
         for dens in args.densities.split(","):
             spec = SmokeSpec(SMOKE_DENSITIES.get(dens, 0.0) or float(dens))
@@ -85,13 +117,21 @@ def main() -> None:
                 for seed in range(args.seeds):
                     s = simulate_smoke(rig, spec, scenario=sc, seed=seed, duration_s=args.duration)
                     total.add(evaluate(s))
-            dt = time.perf_counter() - t0
-            print(
-                f"| {vname} | {dens} | {total.frames} | {_pct(total.seen, total.persons)} | "
-                f"{_pct(total.right, total.range_frames)} | {_pct(total.wrong, total.frames)} | "
-                f"{_pct(total.false, total.frames)} | {dt:.0f} |",
-                flush=True,
-            )
+            print(_row(f"sim.smoke {vname}", dens, total, time.perf_counter() - t0), flush=True)
+
+
+def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
+    fam = VARIANTS if args.variants or args.only else VARIANTS[:1]
+    fam = [v for v in fam if args.only is None or args.only in v[0]]
+    for vname, smoke, scanner in fam:
+        for dens in args.densities.split(","):
+            total = SmokeTally()
+            t0 = time.perf_counter()
+            for sc in args.scenarios.split(","):
+                for seed in range(args.seeds):
+                    fs = family_session(dens, smoke, scanner, sc, seed, args.duration, cache)
+                    total.add(evaluate(fs))
+            print(_row(f"family {vname}", dens, total, time.perf_counter() - t0), flush=True)
 
 
 if __name__ == "__main__":

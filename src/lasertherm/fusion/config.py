@@ -50,8 +50,12 @@ class SurfaceConfig:
 
     Attributes:
         edge_margin: fraction of the window's width left out at each edge (mixed pixels, halo).
-        link_gap_deg: largest bearing step between two linked beams.
-        link_tol_m, link_tol_rel: largest range difference of two linked beams.
+        link_gap_deg, link_gap_frac: largest bearing step between two linked beams: the larger of
+            ``link_gap_deg`` and ``link_gap_frac`` of the window's width, the latter at most
+            ``link_gap_max_beams`` (a coarse scanner, a body seen through smoke with holes of several beams;
+            over longer gaps smoke echoes chain the body to the smoke).
+        link_tol_m, link_tol_rel: largest range difference of two linked beams; ``link_speed_mps`` times
+            their time difference is added for echoes of different scans (the body moves between them).
         min_beams, min_support, min_span: smallest surface (beams; share of the window's beams; share of
             the window's width between its first and last beam).
         max_rms_m, max_rms_rel: largest RMS of the surface's ranges about a parabola in bearing.
@@ -59,12 +63,20 @@ class SurfaceConfig:
         context_ms: scans this close to the paired one are the frame's other scans (their echoes join).
         moderate_support, moderate_beams: a surface with at least this share and this many beams needs no
             confirmation either (a far body through medium smoke); weaker ones must agree with the last.
+        behind_m, max_behind: a body is opaque: a weakly supported surface with more than ``max_behind``
+            of the echoes inside its own span lying more than ``max(behind_m, 10 % r)`` behind it is smoke
+            (beams pass it) — a pile-up in front of the body, not the body.
+        min_body_width_m: a weakly supported surface must make the person's image extent at least this
+            wide at its range (a smoke echo near the rig on a far person's pixels makes it too narrow).
         confirm_m: largest range change (plus ``track_max_speed · dt``) between frames for a confirmation.
         front_depth_m: depth of the nearest-point fit window.
     """
 
     edge_margin: float = 0.1
     link_gap_deg: float = 1.0
+    link_gap_frac: float = 0.2
+    link_gap_max_beams: int = 8
+    link_speed_mps: float = 1.0
     link_tol_m: float = 0.05
     link_tol_rel: float = 0.01
     min_beams: int = 4
@@ -75,8 +87,11 @@ class SurfaceConfig:
     strong_support: float = 0.5
     moderate_support: float = 0.25
     moderate_beams: int = 8
-    context_ms: float = 25.0
+    context_ms: float = 50.0
     confirm_m: float = 0.25
+    behind_m: float = 0.3
+    max_behind: float = 0.2
+    min_body_width_m: float = 0.2
     front_depth_m: float = 0.04
 
 

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import (
     ClusterVerdict,
@@ -464,7 +464,7 @@ class FusionPipeline:
         # allowed only in the blind zone. The largest surface that does is the person's.
         why = "surface not on the person"
         surf = None
-        for cand in cands:
+        for cand in _wide_enough(cands, hi - lo, sc) if not local else cands:
             uv, in_img = self._project(cand.angle_rad, cand.points_range_m)
             if np.count_nonzero(in_img) >= sc.min_beams:
                 if float(np.mean(self._on_person(found, blob, uv[in_img]))) >= 0.5:
@@ -588,6 +588,14 @@ class FusionPipeline:
                 taken.append((best[1].beam_first, best[1].beam_last))
                 out.append(best[1])
         return out
+
+
+def _wide_enough(cands: list[Surface], extent_rad: float, sc: SurfaceConfig) -> list[Surface]:
+    """Surfaces at a range where the person's image extent is at least ``sc.min_body_width_m`` wide (or
+    strongly supported): a smoke echo near the rig on a far person's pixels makes the person too narrow."""
+    return [
+        c for c in cands if c.support >= sc.strong_support or extent_rad * c.range_m >= sc.min_body_width_m
+    ]
 
 
 def _drop_duplicates(

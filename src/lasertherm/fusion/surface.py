@@ -105,7 +105,7 @@ def _one_clean_run(
     the link tolerance) holds most of the window's beams, it is the surface (as the graph would find)."""
     if pos.size < cfg.min_beams:
         return None
-    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    gap = link_gap_beams(scan, win.size, cfg)
     tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
     brk = (np.diff(pos) > gap) | (np.abs(np.diff(r)) > tol)
     starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
@@ -197,16 +197,18 @@ def solid_surfaces(
     n = pos.size
     if n < cfg.min_beams:
         return []
-    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    gap = link_gap_beams(scan, n_win, cfg)
+    dt_s = np.array([(sc.stamp_ns - scan.stamp_ns) * 1e-9 for sc in scans])[sid]
     rows, cols = [], []
     for k in range(1, (gap + 1) * len(scans) + 1):
         if k >= n:
             break
         i = np.arange(n - k)
         j = i + k
-        ok = (pos[j] - pos[i] <= gap) & (
-            np.abs(r[j] - r[i]) <= np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
-        )
+        tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
+        if len(scans) > 1:
+            tol = tol + cfg.link_speed_mps * np.abs(dt_s[j] - dt_s[i])
+        ok = (pos[j] - pos[i] <= gap) & (np.abs(r[j] - r[i]) <= tol)
         rows.append(i[ok])
         cols.append(j[ok])
     if not rows:
@@ -222,41 +224,104 @@ def solid_surfaces(
         if k < cfg.min_beams or (local_min_width_m is None and k < cfg.min_support * n_all):
             break
         sel = np.flatnonzero(comp == c)
-        upos = np.unique(pos[sel])
-        if upos.size < cfg.min_beams:
-            continue
-        extent = int(upos[-1] - upos[0] + 1)
-        if local_min_width_m is None and extent / n_win < cfg.min_span:
-            continue
-        if local_min_width_m is not None:
-            if k < cfg.min_support * extent * len(scans):
-                continue
-            if float(np.median(r[sel])) * abs(scan.angle_increment) * (extent - 1) < local_min_width_m:
-                continue
-        a = scan.angle_min + scan.angle_increment * win[pos[sel]].astype(np.float64)
-        rr = r[sel]
-        o = np.argsort(a, kind="stable")
-        a, rr = a[o], rr[o]
-        # smoke echoes just in front of the body link to it: judge the profile on its inliers, which must
-        # be most of the set
-        keep = inliers(a, rr)
-        if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
-            continue
-        rms = _profile_rms(a[keep], rr[keep])
-        if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)):
-            continue
-        rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
-        a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
-        width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
-        main_idx = np.unique(win[pos[sel][sid[sel] == 0]]).astype(np.intp)
-        out.append(
-            Surface(
-                rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx
+        surf = _judge(scan, win, pos, r, sid, sel, n_win, len(scans), cfg, local_min_width_m)
+        if surf is None and sel.size >= 2 * cfg.min_beams:
+            # smoke echoes at similar ranges chain to the body: its thin shell of ranges, if that is solid
+            surf = _judge(
+                scan, win, pos, r, sid, _shell(r, sel, cfg), n_win, len(scans), cfg, local_min_width_m
             )
-        )
-        if len(out) >= limit:
-            break
+        if surf is not None:
+            out.append(surf)
+            if len(out) >= limit:
+                break
     return out
+
+
+def _shell(r: FloatArray, sel: IntArray, cfg: SurfaceConfig) -> IntArray:
+    """The members of ``sel`` within ``max(2 link_tol_m, 3 % r)`` of the densest range (the most echoes
+    inside one link tolerance): a body's front inside a chain of smoke echoes."""
+    rs = np.sort(r[sel])
+    w = max(cfg.link_tol_m, cfg.link_tol_rel * float(rs[rs.size // 2]))
+    counts = np.searchsorted(rs, rs + w, side="right") - np.arange(rs.size)
+    j = int(np.argmax(counts))
+    mode = float(rs[j]) + 0.5 * w
+    half = max(2 * cfg.link_tol_m, 0.03 * mode)
+    return np.asarray(sel[np.abs(r[sel] - mode) <= half], dtype=np.intp)
+
+
+def _judge(
+    scan: LaserScan,
+    win: IntArray,
+    pos: IntArray,
+    r: FloatArray,
+    sid: IntArray,
+    sel: IntArray,
+    n_win: int,
+    n_scans: int,
+    cfg: SurfaceConfig,
+    local_min_width_m: float | None,
+) -> Surface | None:
+    """The surface of the echoes ``sel`` (positions into ``pos``/``r``/``sid``) if it is solid, else None."""
+    k = int(sel.size)
+    n_all = n_win * n_scans
+    upos = np.unique(pos[sel])
+    if k < cfg.min_beams or upos.size < cfg.min_beams:
+        return None
+    extent = int(upos[-1] - upos[0] + 1)
+    if local_min_width_m is None:
+        big = k >= cfg.min_support * n_all and extent / n_win >= cfg.min_span
+    else:
+        big = k >= cfg.min_support * extent * n_scans and (
+            float(np.median(r[sel])) * abs(scan.angle_increment) * (extent - 1) >= local_min_width_m
+        )
+    if not big:
+        return None
+    a = scan.angle_min + scan.angle_increment * win[pos[sel]].astype(np.float64)
+    rr = r[sel]
+    o = np.argsort(a, kind="stable")
+    a, rr = a[o], rr[o]
+    # smoke echoes just in front of the body link to it: judge the profile on its inliers, which must be
+    # most of the set
+    keep = inliers(a, rr)
+    if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
+        return None
+    rms = _profile_rms(a[keep], rr[keep])
+    if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)) or (
+        k < cfg.strong_support * n_all and _behind_share(pos, r, upos, rr[keep], cfg) > cfg.max_behind
+    ):
+        return None  # wandering in range, or beams pass it: smoke, not the body
+    rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
+    a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
+    width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
+    main_idx = np.unique(win[pos[sel][sid[sel] == 0]]).astype(np.intp)
+    return Surface(
+        rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx
+    )
+
+
+def link_gap_beams(scan: LaserScan, n_win: int, config: SurfaceConfig) -> int:
+    """Largest index step between two linked beams of a window of ``n_win`` beams: the larger of
+    ``link_gap_deg`` and ``link_gap_frac`` of the window (at most ``link_gap_max_beams`` beams: over more,
+    smoke echoes chain the body to the smoke), config docstring."""
+    by_angle = int(np.ceil(np.radians(config.link_gap_deg) / abs(scan.angle_increment) - 1e-9))
+    by_window = min(int(np.ceil(config.link_gap_frac * n_win)), config.link_gap_max_beams)
+    return max(1, by_angle, by_window)
+
+
+def _behind_share(
+    pos: IntArray, r: FloatArray, upos: IntArray, r_surf: FloatArray, cfg: SurfaceConfig
+) -> float:
+    """Share of the echoes (all scans) between the surface's inner first and last beam (its central 80 %)
+    that lie more than ``max(behind_m, 10 % r)`` behind the surface: 0 for a body, which is opaque; a
+    pile-up of smoke echoes lets beams pass."""
+    lo_p, hi_p = float(upos[0]), float(upos[-1])
+    m = 0.1 * (hi_p - lo_p)
+    inside = (pos >= lo_p + m) & (pos <= hi_p - m)
+    if not np.any(inside):
+        return 0.0
+    far = float(np.max(r_surf))
+    behind = r[inside] > far + max(cfg.behind_m, 0.1 * far)
+    return float(np.count_nonzero(behind)) / float(np.count_nonzero(inside))
 
 
 def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | None = None) -> list[IntArray]:
