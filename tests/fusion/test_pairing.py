@@ -141,6 +141,60 @@ def test_jump_back_in_time_flushes_resets_and_pairs_the_second_pass_like_the_fir
     assert q.add_scan(Item(90 * MS)) == [] and q.time_jumps == 0
 
 
+@settings(max_examples=80, deadline=None)
+@given(
+    scan_lag_ms=st.integers(0, 150),
+    frame_lag_ms=st.integers(0, 150),
+    context_ms=st.sampled_from([0, 25]),
+)
+def test_a_loop_restart_seen_first_on_either_stream_pairs_both_passes_alike(
+    scan_lag_ms: int, frame_lag_ms: int, context_ms: int
+) -> None:
+    """`rosbag play -l`: each topic comes over its own connection, so the first messages of the new pass on
+    one stream can arrive before the last ones of the old pass on the other. Both passes still pair as one
+    pass alone, and the jump is reported once (before: the late old scan decided the new pass's first frame
+    with no scan, and a second jump was reported)."""
+    scans = [Item(i * 20 * MS, f"s{i}") for i in range(76)]
+    frames = [Item(13 * MS + i * 100 * MS, f"f{i}") for i in range(15)]
+    pass_ns = 1_500 * MS  # the loop starts again right after the last scan (1.48 s)
+
+    def arrivals(n_passes: int) -> list[tuple[str, Item]]:
+        timed = [
+            (k * pass_ns + it.stamp_ns + lag * MS, kind, it)
+            for k in range(n_passes)
+            for kind, items, lag in (("scan", scans, scan_lag_ms), ("frame", frames, frame_lag_ms))
+            for it in items
+        ]
+        return [(kind, it) for _, kind, it in sorted(timed, key=lambda e: e[0])]
+
+    def pairer() -> StreamPairer[Item, Item]:
+        return StreamPairer(15 * MS, context_ns=context_ms * MS)
+
+    once = _stream(pairer(), arrivals(1))
+    twice = _stream(pairer(), arrivals(2))
+    jumps = [e for e in twice if isinstance(e, TimeJump)]
+    assert len(jumps) == 1
+    k = twice.index(jumps[0])
+    assert twice[:k] == once and twice[k + 1 :] == once
+
+
+def test_a_jump_on_one_stream_while_the_other_is_silent_completes() -> None:
+    p: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    for i in range(50):
+        p.add_scan(Item(i * 20 * MS))
+    p.add_frame(Item(990 * MS, "last"))  # waits for a scan after 1.005 s
+    events = [e for i in range(60) for e in p.add_scan(Item(i * 20 * MS))]  # the scans restart; no frames
+    assert [type(e) for e in events] == [Paired, TimeJump]  # once the new pass spans keep_ns (1 s)
+    assert p.pending == 0
+    q: StreamPairer[Item, Item] = StreamPairer(15 * MS)
+    q.add_scan(Item(500 * MS))
+    q.add_frame(Item(505 * MS, "f"))
+    q.add_frame(Item(5 * MS, "new"))  # held back: the scans have not jumped yet
+    assert q.pending == 2
+    flushed = q.flush()  # the end of the streams finishes the jump
+    assert [type(e) for e in flushed] == [Paired, TimeJump, Paired] and q.pending == 0
+
+
 def test_clock_jump_clears_only_an_old_timeline() -> None:
     p: StreamPairer[Item, Item] = StreamPairer(15 * MS)
     p.add_scan(Item(5_000 * MS))

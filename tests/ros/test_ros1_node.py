@@ -144,6 +144,52 @@ def test_scan_and_thermal_conversion_from_ros1_messages() -> None:
         thermal_from_ros1(_image_msg(np.zeros((2, 3), np.uint8), "mono8"))
 
 
+@pytest.mark.parametrize("variant", ["ragged", "no_intensities", "one_echo", "empty_beams"])
+def test_multi_echo_bytes_read_as_fuse_reads_the_message(variant: str) -> None:
+    """The node reads ``sensor_msgs/MultiEchoLaserScan`` from the wire bytes (genpy is too slow for 3600
+    beams at 50 Hz): the same LaserScan as ``fuse`` gets from the deserialised message. The bytes are made
+    by rosbags' ROS 1 serialiser (not by lasertherm)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from lasertherm.io.bags import scan_from_msg
+    from lasertherm.ros.node import multi_echo_scan_from_ros1_bytes
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    rng = np.random.default_rng(7)
+    n = 3600
+    counts = {"ragged": rng.integers(0, 4, n), "no_intensities": rng.integers(1, 3, n),
+              "one_echo": np.ones(n, int), "empty_beams": np.zeros(n, int)}[variant]  # fmt: skip
+    echo = ts.types["sensor_msgs/msg/LaserEcho"]
+    ranges = [echo(echoes=np.sort(rng.uniform(0.05, 12, c)).astype(np.float32)) for c in counts]
+    if variant == "no_intensities":
+        intens = []
+    else:
+        intens = [echo(echoes=rng.uniform(0, 1000, c).astype(np.float32)) for c in counts]
+    header = ts.types["std_msgs/msg/Header"](
+        seq=4, stamp=ts.types["builtin_interfaces/msg/Time"](sec=1_700_000_001, nanosec=20_000_000),
+        frame_id="base_scan",
+    )  # fmt: skip
+    msg = ts.types["sensor_msgs/msg/MultiEchoLaserScan"](
+        header=header, angle_min=-np.pi, angle_max=np.pi, angle_increment=2 * np.pi / n,
+        time_increment=float("nan") if variant == "one_echo" else 1e-5, scan_time=0.02, range_min=0.1,
+        range_max=30.0, ranges=ranges, intensities=intens,
+    )  # fmt: skip
+    raw = bytes(ts.serialize_ros1(msg, "sensor_msgs/msg/MultiEchoLaserScan"))
+    got = multi_echo_scan_from_ros1_bytes(raw)
+    want = scan_from_msg(ts.deserialize_ros1(raw, "sensor_msgs/msg/MultiEchoLaserScan"))
+    assert (got.stamp_ns, got.frame_id, got.time_increment) == (
+        want.stamp_ns,
+        "base_scan",
+        want.time_increment,
+    )
+    for name in ("angle_min", "angle_increment", "range_min", "range_max", "scan_time"):
+        assert getattr(got, name) == getattr(want, name), name
+    np.testing.assert_array_equal(got.ranges, want.ranges)
+    np.testing.assert_array_equal(got.intensities, want.intensities)
+    with pytest.raises(InputError, match="cannot be read"):
+        multi_echo_scan_from_ros1_bytes(raw[: len(raw) // 2])
+
+
 def test_ros1_node_cli_says_how_to_install_when_rospy_is_missing(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -408,7 +454,9 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     return Recording(files.bag, files.thermal_yaml, ext, lines, truth, rig.T_camera_laser)
 
 
-def _start_node(core: RosCore, rec: Recording, log: Path, *extra: str) -> subprocess.Popen[bytes]:
+def _start_node(
+    core: RosCore, rec: Recording | SmokeRecording, log: Path, *extra: str
+) -> subprocess.Popen[bytes]:
     """The node through the example launch file and the generated lasertherm_ros package, as a user starts
     it (roslaunch finds the running master); default parameters except ``extra``."""
     argv = [
@@ -421,10 +469,11 @@ def _start_node(core: RosCore, rec: Recording, log: Path, *extra: str) -> subpro
     return core.procs.start("roslaunch", [*argv, *extra], core.env, log)
 
 
-def _rosbag_play(core: RosCore, bag: Path, *extra: str) -> None:
+def _rosbag_play(
+    core: RosCore, bag: Path, *extra: str, topics: tuple[str, ...] = ("/scan", "/thermal/image_raw")
+) -> None:
     res = subprocess.run(
-        ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
-         *extra, str(bag)],
+        ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", *topics, *extra, str(bag)],
         env=core.env, capture_output=True, text=True, timeout=60, check=False, start_new_session=True,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
@@ -617,6 +666,117 @@ def test_rosbag_play_into_the_node_equals_fuse_and_tf2_resolves_the_bag_frames(
     np.testing.assert_allclose(tf["q"], recording.T_camera_laser.as_quaternion(), atol=1e-9)
 
 
+@dataclass(frozen=True)
+class SmokeRecording:
+    bag: Path
+    thermal_yaml: Path
+    extrinsics: Path
+    fuse_lines: list[str]
+    mcap: Path
+    T_camera_laser: Any
+
+
+#: A user's names, not the simulator's: a FLIR Boson's optical frame and a TurtleBot-style laser frame.
+USER_CAMERA_FRAME, USER_LASER_FRAME = "flir_boson_optical_frame", "base_scan"
+
+
+@pytest.fixture(scope="module")
+def smoke_recording(tmp_path_factory: pytest.TempPathFactory) -> SmokeRecording:
+    """1.5 s of the simulator in medium smoke (lasertherm.sim.smoke, as `simulate fusion --smoke medium
+    --multi-echo` writes it): a person walking 3.0 -> 2.5 m and one lying on the floor below the scan plane
+    (reported with ``range_m: null``); first-return scans on /scan and MultiEchoLaserScan on /scan_multi.
+    The frames carry a user's names (:data:`USER_CAMERA_FRAME`, :data:`USER_LASER_FRAME`). `fuse` on the
+    multi-echo topic at default parameters writes the JSONL and the MCAP file."""
+    import dataclasses
+
+    from lasertherm.cli.main import main
+    from lasertherm.io.extrinsics_yaml import extrinsics_to_dict, save_extrinsics
+    from lasertherm.io.sessions import write_session
+    from lasertherm.sim import default_rig
+    from lasertherm.sim.sessions import PersonPath
+    from lasertherm.sim.smoke import LyingPerson, simulate_smoke
+
+    out = tmp_path_factory.mktemp("smoke")
+    rig = default_rig()
+    walk = PersonPath(((3.0, 8.0), (2.5, 2.0)))
+    s = simulate_smoke(rig, "medium", paths=[walk], lying=[LyingPerson(2.5, -12.0)], duration_s=1.5, seed=3,
+                       write_multi_echo=True)  # fmt: skip
+    s.scans = [dataclasses.replace(x, frame_id=USER_LASER_FRAME) for x in s.scans]
+    s.multi_echo = [dataclasses.replace(x, frame_id=USER_LASER_FRAME) for x in s.multi_echo]
+    s.thermal = [dataclasses.replace(x, frame_id=USER_CAMERA_FRAME) for x in s.thermal]
+    files = write_session(s, out, "bag", name="smoke")
+    ext = out / "extrinsics.yaml"
+    save_extrinsics(
+        ext,
+        extrinsics_to_dict(rig.T_camera_laser, camera_frame=USER_CAMERA_FRAME, laser_frame=USER_LASER_FRAME),
+    )
+    jsonl, mcap = out / "detections.jsonl", out / "fused.mcap"
+    args = ["fuse", str(files.bag), "--extrinsics", str(ext), "--camera", str(files.thermal_yaml)]
+    assert main([*args, "--scan-topic", "/scan_multi", "-o", str(jsonl), "--mcap", str(mcap)]) == 0
+    lines = jsonl.read_text().splitlines()
+    assert len(lines) == len(s.thermal) == 15
+    return SmokeRecording(files.bag, files.thermal_yaml, ext, lines, mcap, rig.T_camera_laser)
+
+
+@pytest.mark.ros1
+def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_frame_names(
+    roscore: RosCore, smoke_recording: SmokeRecording
+) -> None:
+    """With ``/use_sim_time`` true, `rosbag play --clock` of a smoke bag twice (``/clock`` and the stamps go
+    back between the passes) into the node reading ``sensor_msgs/MultiEchoLaserScan``: both passes publish
+    `fuse`'s lines byte for byte (smoke indicator, a ``range_m: null`` person), the log has one "jump back
+    in time", and tf2 resolves the bag's own frame names (not the simulator's)."""
+    rec = smoke_recording
+    ids = _bag_frame_ids(rec.bag)
+    assert ids == {
+        "/scan": USER_LASER_FRAME,
+        "/scan_multi": USER_LASER_FRAME,
+        "/thermal/image_raw": USER_CAMERA_FRAME,
+        "/thermal/camera_info": USER_CAMERA_FRAME,
+    }
+    dets = [json.loads(line) for line in rec.fuse_lines]
+    assert all(d["smoke"]["detected"] for d in dets)  # the per-frame smoke indicator
+    assert all(any(p["range_m"] is None and p["range_source"] == "none" for p in d["persons"]) for d in dets)
+    assert all(any(p["range_source"] == "laser" for p in d["persons"]) for d in dets)
+    n = len(rec.fuse_lines)
+    master = xmlrpc.client.ServerProxy(roscore.env["ROS_MASTER_URI"])
+    master.setParam("/lasertherm_test", "/use_sim_time", True)  # before the nodes start (rospy reads it once)
+    log = roscore.root / "node_clock.log"
+    try:
+        launch = _start_node(roscore, rec, log, "scan_topic:=/scan_multi")
+        try:
+            recorder = _start_recorder(
+                roscore,
+                {"node": NODE_NAME, "expected": 2 * n, "timeout": 40.0, "overlay": False,
+                 "tf": [USER_CAMERA_FRAME, USER_LASER_FRAME]},
+                "clock",
+            )  # fmt: skip
+            topics = ("/scan_multi", "/thermal/image_raw")
+            _rosbag_play(roscore, rec.bag, "--clock", "-r", "2", topics=topics)
+            _rosbag_play(roscore, rec.bag, "--clock", "-r", "2", topics=topics)
+            got = _finish_recorder(recorder)
+            node_alive = launch.poll() is None
+        finally:
+            _stop(roscore, launch)
+    finally:
+        master.deleteParam("/lasertherm_test", "/use_sim_time")
+    node_log = log.read_text(errors="replace")
+    assert node_alive, node_log[-3000:]
+    assert "skipped" not in node_log and "carries" not in node_log, node_log[-3000:]
+    assert got["detections"][:n] == rec.fuse_lines, node_log[-3000:]
+    assert got["detections"][n:] == rec.fuse_lines, node_log[-3000:]
+    assert node_log.count("Detected jump back in time") == 1, node_log[-3000:]
+    # The person without a range: its label alone (the cylinder deleted), in the bag's laser frame.
+    for markers, det in zip(got["persons"], dets * 2, strict=True):
+        assert {m["frame"] for m in markers} == {USER_LASER_FRAME}
+        actions = [m["action"] for m in markers[1:]]
+        assert actions == [a for p in det["persons"] for a in ((0 if p["range_m"] is not None else 2), 0)]
+    tf = got["tf"]
+    assert "error" not in tf, tf
+    np.testing.assert_allclose(tf["t"], rec.T_camera_laser.t, atol=1e-9)
+    np.testing.assert_allclose(tf["q"], rec.T_camera_laser.as_quaternion(), atol=1e-9)
+
+
 # ---- the recorder (runs in its own process: ``python test_ros1_node.py --recorder config.json``) -------
 
 
@@ -676,8 +836,11 @@ def _recorder(config_path: str) -> int:
     time.sleep(0.3)  # anything beyond the expected count shows up as a failure
     if cfg.get("tf"):
         parent, child = cfg["tf"]
+        deadline = time.monotonic() + 5.0  # wall clock: with use_sim_time the played /clock has stopped
+        while time.monotonic() < deadline and not buffer.can_transform(parent, child, rospy.Time(0)):
+            time.sleep(0.05)
         try:
-            t = buffer.lookup_transform(parent, child, rospy.Time(0), rospy.Duration(5.0))
+            t = buffer.lookup_transform(parent, child, rospy.Time(0))
             tr, q = t.transform.translation, t.transform.rotation
             got["tf"] = {"t": [tr.x, tr.y, tr.z], "q": [q.x, q.y, q.z, q.w]}
         except tf2_ros.TransformException as err:

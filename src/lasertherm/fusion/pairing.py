@@ -16,7 +16,11 @@ fed by ``rosbag play`` pairs exactly as ``fuse`` does on the bag.
 
 Time that goes backwards (``rosbag play -l``, a restarted simulation): a stamp more than ``jump_back_ns``
 earlier than the newest one seen on its stream decides the pending frames with what is buffered (as the end
-of a stream would), emits a :class:`TimeJump` and starts afresh; the caller resets its tracks there.
+of a stream would), emits a :class:`TimeJump` and starts afresh; the caller resets its tracks there. The two
+streams come over separate connections, so the last messages of the old pass on one stream can arrive after
+the first of the new pass on the other: the new pass's messages are held back until the other stream has
+jumped too (or its new timeline spans ``keep_ns``, or :meth:`StreamPairer.flush`), and the other stream's
+late messages still join the old pass. Each jump is reported once and both passes pair alike.
 
 Pure: no IO, no ROS. Items need only an integer ``stamp_ns`` attribute (``lasertherm.sensors`` types).
 """
@@ -181,12 +185,15 @@ class StreamPairer(Generic[S, F]):
         self._newest_scan: int | None = None
         self._newest_frame: int | None = None
         self.time_jumps = 0
+        # a jump seen on one stream only (stream, from_ns, to_ns), and that stream's new-pass items held back
+        self._half: tuple[Literal["scan", "frame"], int, int] | None = None
+        self._next: list[tuple[Literal["scan", "frame"], S | F]] = []
 
     # ---- state ----------------------------------------------------------------------------------------
     @property
     def pending(self) -> int:
-        """Frames waiting for a later scan."""
-        return len(self._pending)
+        """Frames waiting for a later scan (with those of a new pass held back after a jump)."""
+        return len(self._pending) + sum(kind == "frame" for kind, _ in self._next)
 
     @property
     def newest_ns(self) -> int | None:
@@ -199,14 +206,17 @@ class StreamPairer(Generic[S, F]):
         self._scans.clear()
         self._pending.clear()
         self._newest_scan = self._newest_frame = None
+        self._half, self._next = None, []
 
     # ---- feeding --------------------------------------------------------------------------------------
     def add_scan(self, scan: S) -> list[Event[S, F]]:
         """Buffer a scan; returns the frames it decides (and a :class:`TimeJump` if time went back)."""
         t = int(scan.stamp_ns)
         events: list[Event[S, F]] = []
-        if self._newest_scan is not None and t < self._newest_scan - self.jump_back_ns:
-            events += self._jump("scan", self._newest_scan, t)
+        jumped = self._newest_scan is not None and t < self._newest_scan - self.jump_back_ns
+        held = self._hold("scan", scan, jumped)
+        if held is not None:
+            return held
         self._scans.append(scan)
         if self._newest_scan is None or t > self._newest_scan:
             self._newest_scan = t
@@ -218,8 +228,10 @@ class StreamPairer(Generic[S, F]):
         """Queue a frame; returns the frames decided now (this one if a later scan is already buffered)."""
         t = int(frame.stamp_ns)
         events: list[Event[S, F]] = []
-        if self._newest_frame is not None and t < self._newest_frame - self.jump_back_ns:
-            events += self._jump("frame", self._newest_frame, t)
+        jumped = self._newest_frame is not None and t < self._newest_frame - self.jump_back_ns
+        held = self._hold("frame", frame, jumped)
+        if held is not None:
+            return held
         if self._newest_frame is None or t > self._newest_frame:
             self._newest_frame = t
         self._pending.append(frame)
@@ -231,6 +243,8 @@ class StreamPairer(Generic[S, F]):
     def flush(self, older_than_ns: int | None = None) -> list[Event[S, F]]:
         """Decide pending frames with the scans buffered: all of them, or those whose stamp is below
         ``older_than_ns``. Returns their :class:`Paired` events in frame order."""
+        if self._half is not None:  # the end: the other stream's late messages will not come now
+            return self._complete() + self.flush(older_than_ns)
         out: list[Event[S, F]] = []
         while self._pending and (older_than_ns is None or self._pending[0].stamp_ns < older_than_ns):
             out.append(self._pair(self._pending.popleft()))
@@ -240,13 +254,49 @@ class StreamPairer(Generic[S, F]):
         """The clock (``/clock`` with ``use_sim_time``) went back: if the buffers hold stamps of the old
         timeline (newer than ``to_ns + keep_ns``), decide the pending frames, clear, and emit a
         :class:`TimeJump`; else (already cleared by the stamps) nothing."""
+        if self._half is not None:  # the stamps jumped already: finish that jump (reported once)
+            return self._complete()
         newest = self.newest_ns
         if newest is None or newest <= to_ns + self.keep_ns:
             return []
         return self._jump("clock", from_ns, to_ns)
 
     # ---- internals ------------------------------------------------------------------------------------
+    def _hold(self, stream: Literal["scan", "frame"], item: S | F, jumped: bool) -> list[Event[S, F]] | None:
+        """Time going back on ``stream`` (``jumped``): hold this pass's items until the other stream jumps
+        too (module docstring). Returns the events when ``item`` was dealt with here, None to go on."""
+        if self._half is None:
+            if not jumped:
+                return None
+            other_newest = self._newest_frame if stream == "scan" else self._newest_scan
+            newest = self._newest_scan if stream == "scan" else self._newest_frame
+            assert newest is not None
+            if other_newest is None:  # nothing of the other stream to wait for
+                return self._jump(stream, newest, int(item.stamp_ns)) + self._feed(stream, item)
+            self._half, self._next = (stream, newest, int(item.stamp_ns)), [(stream, item)]
+            return []
+        first = self._half[0]
+        if stream == first:
+            self._next.append((stream, item))
+            span = int(item.stamp_ns) - self._half[2]
+            return self._complete() if span > self.keep_ns else []  # the other stream stays silent
+        return (self._complete() + self._feed(stream, item)) if jumped else None
+
+    def _feed(self, stream: Literal["scan", "frame"], item: S | F) -> list[Event[S, F]]:
+        return self.add_scan(item) if stream == "scan" else self.add_frame(item)  # type: ignore[arg-type]
+
+    def _complete(self) -> list[Event[S, F]]:
+        """Both streams are in the new pass: decide the old one's frames, report the jump, replay."""
+        assert self._half is not None
+        stream, from_ns, to_ns = self._half
+        held = self._next
+        events = self._jump(stream, from_ns, to_ns)
+        for kind, item in held:
+            events += self._feed(kind, item)
+        return events
+
     def _jump(self, stream: Literal["scan", "frame", "clock"], from_ns: int, to_ns: int) -> list[Event[S, F]]:
+        self._half = None
         events: list[Event[S, F]] = list(self.flush())
         self.reset()
         self.time_jumps += 1

@@ -9,6 +9,7 @@ Data flow (each frame fused with the scan nearest in header stamp within ``~slop
 publishes exactly the lines ``fuse`` writes for the bag):
 
     sensor_msgs/LaserScan  -> lasertherm.sensors.LaserScan (header stamp, REP-117 ranges as they come)
+    sensor_msgs/MultiEchoLaserScan (same topic) -> LaserScan of each beam's echo on a solid surface
     sensor_msgs/Image      -> lasertherm.sensors.ThermalFrame (mono16/16UC1: ``°C = raw*scale + offset``,
                               default Optris ``raw/10 - 100``; 32FC1: °C as is)
     FusionPipeline.process(scan, frame) -> FusionResult
@@ -37,11 +38,12 @@ import json
 import math
 import os
 import queue
+import struct
 import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from types import ModuleType, SimpleNamespace
 from typing import Any
 
@@ -67,7 +69,7 @@ from lasertherm.io.tf_export import (
     validate_frame_id,
 )
 from lasertherm.report.overlay import render_overlay
-from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
+from lasertherm.sensors import LaserScan, MultiEchoScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 #: The fusion's defaults (the node's ``~band_*`` / ``~hottest_window_c`` defaults are these).
 _FUSION_DEFAULTS = FusionConfig()
@@ -84,6 +86,7 @@ ROS1_PYTHON_DIRS: tuple[str, ...] = ("/usr/lib/python3/dist-packages", "/opt/ros
 #: The ROS 1 modules the node uses, as attribute names of :class:`Ros1Modules`.
 _ROS_MODULES: dict[str, str] = {
     "rospy": "rospy",
+    "genpy": "genpy",
     "sensor_msgs": "sensor_msgs.msg",
     "std_msgs": "std_msgs.msg",
     "geometry_msgs": "geometry_msgs.msg",
@@ -101,6 +104,7 @@ class Ros1Modules:
     """The imported ROS 1 modules (rospy and the message packages' ``.msg`` modules)."""
 
     rospy: ModuleType
+    genpy: ModuleType
     sensor_msgs: ModuleType
     std_msgs: ModuleType
     geometry_msgs: ModuleType
@@ -146,7 +150,8 @@ class NodeParams:
     """The node's private parameters (``~name``), with their defaults.
 
     Attributes:
-        scan_topic: ``sensor_msgs/LaserScan`` input.
+        scan_topic: ``sensor_msgs/LaserScan`` or ``sensor_msgs/MultiEchoLaserScan`` input (the type is the
+            publisher's; of a multi-echo scan each beam's echo on a solid surface, as ``fuse`` reads it).
         thermal_topic: ``sensor_msgs/Image`` input (mono16/16UC1 raw counts or 32FC1 °C).
         camera_info_topic: thermal ``sensor_msgs/CameraInfo`` (used when ``camera_file`` is empty).
         camera_file: ROS camera_calibration YAML of the thermal camera (takes precedence over the topic).
@@ -301,6 +306,81 @@ def scan_from_ros1(msg: Any) -> LaserScan:
     return scan_from_msg(msg)
 
 
+def multi_echo_scan_from_ros1_bytes(buf: bytes | bytearray | memoryview) -> LaserScan:
+    """A :class:`LaserScan` from a serialised ROS 1 ``sensor_msgs/MultiEchoLaserScan``: per beam the echo on
+    a solid surface (:meth:`lasertherm.sensors.MultiEchoScan.solid_echo`), exactly as ``fuse`` reads the
+    message (:func:`lasertherm.io.bags.scan_from_msg`).
+
+    Read straight from the bytes (header, seven float32, then per beam ``uint32 n`` and ``n`` float32 for the
+    ranges and again for the intensities): genpy builds one ``LaserEcho`` object per beam, about 20 ms for
+    3600 beams, more than a 50 Hz scanner leaves; this takes about 1 ms. Raises :class:`InputError` on a cut
+    or malformed message.
+    """
+    b = bytes(buf)
+    try:
+        _seq, secs, nsecs, n_frame = struct.unpack_from("<4I", b, 0)
+        off = 16 + n_frame
+        frame_id = b[16:off].decode("utf-8")
+        angle_min, _amax, angle_inc, time_inc, scan_time, range_min, range_max = struct.unpack_from(
+            "<7f", b, off
+        )
+        off += 28
+        ranges, off = _echo_matrix(b, off, np.nan)
+        intensities, off = _echo_matrix(b, off, 0.0)
+    except (struct.error, UnicodeDecodeError, ValueError) as err:
+        raise InputError(f"a sensor_msgs/MultiEchoLaserScan that cannot be read ({err})") from err
+    n_e = max(ranges.shape[1], 1)
+    r = np.full((ranges.shape[0], n_e), np.nan)
+    r[:, : ranges.shape[1]] = ranges
+    it = np.zeros((r.shape[0], n_e if intensities.shape[0] == r.shape[0] else 0))
+    if it.shape[1]:
+        k = min(intensities.shape[1], n_e)
+        it[:, :k] = intensities[:, :k]
+    solid = MultiEchoScan(
+        stamp_ns=secs * 1_000_000_000 + nsecs,
+        angle_min=float(angle_min),
+        angle_increment=float(angle_inc),
+        ranges=r,
+        intensities=it,
+        range_min=float(range_min),
+        range_max=float(range_max),
+        frame_id=frame_id,
+    ).solid_echo()
+    return replace(
+        solid,
+        time_increment=float(time_inc) if math.isfinite(time_inc) else 0.0,
+        scan_time=float(scan_time) if math.isfinite(scan_time) else 0.0,
+    )
+
+
+def _echo_matrix(b: bytes, off: int, fill: float) -> tuple[npt.NDArray[np.float64], int]:
+    """A ``LaserEcho[]`` at byte ``off``: ``(beams, most echoes)`` float64 (``fill`` where a beam has fewer;
+    the missing intensities 0 as :func:`lasertherm.io.bags.multi_echo_from_msg` leaves them) and the offset
+    after it."""
+    (n,) = struct.unpack_from("<I", b, off)
+    off += 4
+    if n > len(b):
+        raise ValueError(f"{n} beams in a message of {len(b)} bytes")
+    counts = np.empty(n, dtype=np.int64)
+    unpack = struct.Struct("<I").unpack_from
+    base, word = off, off
+    for i in range(n):  # the counts chain the offsets: one pass, no objects
+        (c,) = unpack(b, word)
+        counts[i] = c
+        word += 4 + 4 * c
+    if word > len(b):
+        raise ValueError("the echoes run past the end of the message")
+    words = np.frombuffer(b, dtype="<f4", count=(word - base) // 4, offset=base)
+    width = int(counts.max()) if n else 0
+    out = np.full((n, width), fill)
+    if n and width:
+        ends = np.cumsum(counts + 1)  # word index after each beam's echoes (its count word included)
+        beam = np.repeat(np.arange(n), counts)
+        k = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)  # echo index
+        out[beam, k] = words[ends[beam] - counts[beam] + k]
+    return out, word
+
+
 def image_pixels_ros1(msg: Any) -> tuple[npt.NDArray[Any], str]:
     """The pixel array and encoding of a ROS 1 ``sensor_msgs/Image`` (``data`` is ``bytes`` in rospy)."""
     data = msg.data
@@ -387,6 +467,8 @@ class FusionNode:
         )
         self._last_scan_wall = time.monotonic()
         self._last_clock_ns: int | None = None
+        self._clock_back: tuple[int, int, float, int] | None = None  # from, to, wall time, jumps then
+        self._sim_time = bool(rospy.get_param("/use_sim_time", False))  # rospy reads it once, at init
         self.pub_detections = rospy.Publisher("~detections", ros.std_msgs.String, queue_size=1000)
         self.pub_persons = rospy.Publisher("~persons", ros.visualization_msgs.MarkerArray, queue_size=1000)
         self.pub_overlay = (
@@ -397,8 +479,14 @@ class FusionNode:
         # Unbounded rospy queues (queue_size=None, as message_filters.Subscriber): with a queue_size, rospy
         # drops whole reads of its 64 KiB buffer under load (a 200 Hz thermal stream lost 109 of 138 frames
         # at 20x real time); a large buff_size lets one read take many messages.
+        sm = ros.sensor_msgs
+        self._scan_types = {
+            "sensor_msgs/LaserScan": sm.LaserScan,
+            "sensor_msgs/MultiEchoLaserScan": sm.MultiEchoLaserScan,
+        }
         self._subs = [
-            rospy.Subscriber(params.scan_topic, ros.sensor_msgs.LaserScan, self.on_scan, buff_size=1 << 24),
+            # any type: LaserScan or MultiEchoLaserScan, told apart by the publisher's connection header
+            rospy.Subscriber(params.scan_topic, rospy.AnyMsg, self.on_scan_raw, buff_size=1 << 24),
             rospy.Subscriber(params.thermal_topic, ros.sensor_msgs.Image, self.on_image, buff_size=1 << 24),
         ]
 
@@ -478,12 +566,43 @@ class FusionNode:
         return msg
 
     # ---- callbacks ----------------------------------------------------------------------------------
+    def on_scan_raw(self, raw: Any) -> None:
+        """``~scan_topic`` (subscribed as ``rospy.AnyMsg``): a ``sensor_msgs/LaserScan`` or a
+        ``sensor_msgs/MultiEchoLaserScan`` (per beam the echo on a solid surface, as ``fuse``), by the type
+        in the publisher's connection header; deserialised here (ranges as numpy arrays)."""
+        header = getattr(raw, "_connection_header", None) or {}
+        msgtype = header.get("type", "")
+        cls = self._scan_types.get(msgtype)
+        if cls is None or header.get("md5sum", cls._md5sum) != cls._md5sum:
+            self.ros.rospy.logwarn_throttle(
+                5.0,
+                f"lasertherm: {self.params.scan_topic} carries {msgtype or 'an unknown type'}"
+                + ("" if cls is None else " of another definition (md5sum)")
+                + "; expected sensor_msgs/LaserScan or sensor_msgs/MultiEchoLaserScan",
+            )
+            return
+        try:
+            if msgtype == "sensor_msgs/MultiEchoLaserScan":
+                scan = multi_echo_scan_from_ros1_bytes(raw._buff)
+            else:
+                msg = cls()
+                msg.deserialize_numpy(raw._buff, np)
+                scan = scan_from_ros1(msg)
+        except (LaserthermError, self.ros.genpy.DeserializationError, struct.error) as err:
+            self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a scan that cannot be read: {err}")
+            return
+        self._add_scan(scan)
+
     def on_scan(self, msg: Any) -> None:
+        """A deserialised ``sensor_msgs/LaserScan`` or ``MultiEchoLaserScan``."""
         try:
             scan = scan_from_ros1(msg)
         except LaserthermError as err:
             self.ros.rospy.logwarn_throttle(5.0, f"lasertherm: skipped a scan: {err}")
             return
+        self._add_scan(scan)
+
+    def _add_scan(self, scan: LaserScan) -> None:
         with self._lock:
             self._last_scan_wall = time.monotonic()
             if self.warmup is not None:
@@ -542,18 +661,28 @@ class FusionNode:
     def tick(self) -> None:
         """Called periodically (:meth:`start_watch`): pair frames that waited ``~pair_timeout`` s without a
         scan, and watch ``/clock`` (with ``use_sim_time``) for a jump back."""
-        rospy = self.ros.rospy
         with self._lock:
             events: list[Paired[LaserScan, ThermalFrame] | TimeJump] = []
             if self.pairer.pending and time.monotonic() - self._last_scan_wall > self.params.pair_timeout:
                 events += self.pairer.flush()
-            if rospy.get_param("/use_sim_time", False):
-                now = rospy.get_rostime()
-                now_ns = int(now.secs) * 1_000_000_000 + int(now.nsecs)
-                if self._last_clock_ns is not None and now_ns < self._last_clock_ns:
-                    events += self.pairer.clock_jumped(self._last_clock_ns, now_ns)
-                self._last_clock_ns = now_ns
+            if self._sim_time:
+                events += self._watch_clock()
             self._handle(events)
+
+    def _watch_clock(self) -> list[Paired[LaserScan, ThermalFrame] | TimeJump]:
+        """``/clock`` (``use_sim_time``) went back: the stamps normally jump with it, and the pairer reports
+        that once; only when they have not done so ``~pair_timeout`` s later (no data since, or data that
+        does not follow the clock) are the old timeline's buffers cleared here (caller holds the lock)."""
+        now = self.ros.rospy.get_rostime()
+        now_ns = int(now.secs) * 1_000_000_000 + int(now.nsecs)
+        if self._last_clock_ns is not None and now_ns < self._last_clock_ns:
+            self._clock_back = (self._last_clock_ns, now_ns, time.monotonic(), self.pairer.time_jumps)
+        self._last_clock_ns = now_ns
+        if self._clock_back is None or time.monotonic() - self._clock_back[2] < self.params.pair_timeout:
+            return []
+        from_ns, to_ns, _, jumps = self._clock_back
+        self._clock_back = None
+        return self.pairer.clock_jumped(from_ns, to_ns) if self.pairer.time_jumps == jumps else []
 
     def start_watch(self, period_s: float = 0.05) -> threading.Thread:
         """Run :meth:`tick` every ``period_s`` (wall clock, so it runs while ``/clock`` stands still)."""
