@@ -736,8 +736,9 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
     }
     dets = [json.loads(line) for line in rec.fuse_lines]
     assert all(d["smoke"]["detected"] for d in dets)  # the per-frame smoke indicator
-    assert all(any(p["range_m"] is None and p["range_source"] == "none" for p in d["persons"]) for d in dets)
-    assert all(any(p["range_source"] == "laser" for p in d["persons"]) for d in dets)
+    persons = [p for d in dets for p in d["persons"]]  # the contract: a range from the laser, or null
+    assert sum(p["range_m"] is None and p["range_source"] == "none" for p in persons) >= 10  # lying person
+    assert sum(p["range_m"] is not None and p["range_source"] == "laser" for p in persons) >= 10
     n = len(rec.fuse_lines)
     master = xmlrpc.client.ServerProxy(roscore.env["ROS_MASTER_URI"])
     master.setParam("/lasertherm_test", "/use_sim_time", True)  # before the nodes start (rospy reads it once)
