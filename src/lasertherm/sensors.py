@@ -7,6 +7,7 @@ stamps, temperatures in °C as float32). They hold plain numpy arrays and know n
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -87,12 +88,15 @@ class LaserScan:
         """(N,) beam angles ``angle_min + i * angle_increment``, radians."""
         return self.angle_min + self.angle_increment * np.arange(self.ranges.size, dtype=np.float64)
 
-    @property
+    @cached_property
     def valid(self) -> BoolArray:
-        """(N,) REP-117 validity: finite and within ``[range_min, range_max]``."""
+        """(N,) REP-117 validity: finite and within ``[range_min, range_max]`` (computed once; read-only,
+        like :attr:`ranges`)."""
         r = self.ranges
         with np.errstate(invalid="ignore"):
-            return np.asarray(np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max), dtype=np.bool_)
+            ok = np.asarray(np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max), dtype=np.bool_)
+        ok.setflags(write=False)
+        return ok
 
     def points(self) -> FloatArray:
         """(N, 3) ``p_laser = r (cos a, sin a, 0)``; NaN rows where the beam is invalid."""

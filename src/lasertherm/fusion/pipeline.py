@@ -25,11 +25,11 @@ from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import (
     ClusterVerdict,
     PersonDetection,
-    ScanClusters,
     cluster_scan,
     nearest_point,
 )
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, sample_bilinear
+from lasertherm.fusion.stats import median
 from lasertherm.fusion.surface import (
     Surface,
     extend_run,
@@ -228,7 +228,6 @@ class FusionPipeline:
         beams = self.projector.project(scan, temps)
         cfg = self.config
         hottest = hottest_target(beams, cfg.hottest_window_c, scan, cfg.surface)
-        clusters = cluster_scan(scan, cfg)
         found = self.thermal_detector.detect(temps)
         persons = [ps for blob in found.blobs for ps in self._persons_of_blob(scan, beams, found, blob)]
         persons = _drop_duplicates(persons)
@@ -263,7 +262,7 @@ class FusionPipeline:
             if tr is not None and surf is not None:
                 tr.candidate_m, tr.candidate_ns = surf.range_m, scan.stamp_ns
         if cfg.coast_blind_zone:
-            dets += self._coast_into_blind_zone(scan, clusters, dets)
+            dets += self._coast_into_blind_zone(scan, dets)
         dets.sort(key=PersonDetection.sort_key)
         frac = smoke_fraction(scan, beams.index, cfg.surface)
         return FusionResult(
@@ -365,8 +364,8 @@ class FusionPipeline:
         temps = (
             found.temperature_c[v0 : v1 + 1, u0 : u1 + 1][sel] if found.temperature_c is not None else None
         )
-        t = float(np.median(temps)) if temps is not None else blob.temperature_c
-        return float(np.median(a)), (float(np.min(a)), float(np.max(a))), t
+        t = median(temps) if temps is not None else blob.temperature_c
+        return median(a), (float(np.min(a)), float(np.max(a))), t
 
     @staticmethod
     def _surface_extent(scan: LaserScan, surf: Surface) -> tuple[float, float]:
@@ -404,8 +403,9 @@ class FusionPipeline:
     ) -> npt.NDArray[np.bool_]:
         """(M,) True where pixels ``uv`` are the person's: on its region, or — in front of a hot object, whose
         rim was cut out of the region — on an in-band pixel of the rim inside the region's box."""
-        on = found.contains(blob, uv)
-        rim = found.on_rim(uv)
+        v, u = found.pixel_index(uv)
+        on = found.contains_at(blob, v, u)
+        rim = found.on_rim_at(v, u)
         if np.any(rim & ~on) and found.temperature_c is not None:
             t = sample_bilinear(found.temperature_c, uv)
             lo, hi = self.config.band_c
@@ -426,16 +426,7 @@ class FusionPipeline:
         t_on = sample_bilinear(found.temperature_c, uv[in_img][on])
         lo, hi = self.config.band_c
         t_band = t_on[(t_on >= lo - self.config.thermal.band_slack_c) & (t_on <= hi)]
-        return (float(np.median(t_band)), int(t_band.size)) if t_band.size else None
-
-    @staticmethod
-    def _in_view(
-        beams: ProjectedBeams, index: npt.NDArray[np.intp]
-    ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
-        if beams.size == 0:
-            return np.zeros(index.size, dtype=np.intp), np.zeros(index.size, dtype=bool)
-        pos = np.minimum(np.searchsorted(beams.index, index), beams.size - 1)
-        return pos, np.asarray(beams.index[pos] == index, dtype=bool)
+        return (median(t_band), int(t_band.size)) if t_band.size else None
 
     def _surface_in(
         self,
@@ -467,7 +458,7 @@ class FusionPipeline:
         for cand in _wide_enough(cands, hi - lo, sc) if not local else cands:
             uv, in_img = self._project(cand.angle_rad, cand.points_range_m)
             if np.count_nonzero(in_img) >= sc.min_beams:
-                if float(np.mean(self._on_person(found, blob, uv[in_img]))) >= 0.5:
+                if 2 * np.count_nonzero(self._on_person(found, blob, uv[in_img])) >= np.count_nonzero(in_img):
                     surf = cand
                     break
             elif cand.range_m < self.blind_zone_at(cand.bearing_rad):
@@ -479,7 +470,8 @@ class FusionPipeline:
             return None, why
         # the whole body: grow the main scan's part outward over linked beams (the window was shrunk at its
         # edges); in clear air that is the whole body, as one scan sees it
-        n_win = window_indices(scan, lo, hi).size
+        win_all = window_indices(scan, lo, hi)
+        n_win = win_all.size
         if surf.main_index.size >= sc.min_beams and surf.main_index.size >= 0.8 * surf.index.size:
             grown = extend_run(scan, surf.main_index, max(3, n_win // 2), sc)
             a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
@@ -505,11 +497,11 @@ class FusionPipeline:
         strong = surf.support >= sc.strong_support and not local
         # a warm patch flush with a wall: the surface runs on through both edges of the warm region
         overshoot = n_win // 3
-        w_lo, w_hi = window_indices(scan, lo, hi)[[0, -1]] if n_win else (0, 0)
+        w_lo, w_hi = (int(win_all[0]), int(win_all[-1])) if n_win else (0, 0)
         if grown.size and grown.min() < w_lo - overshoot and grown.max() > w_hi + overshoot:
             inside = (grown >= w_lo) & (grown <= w_hi)
             outside_r = scan.ranges[grown[~inside]]
-            if float(np.median(outside_r)) - rng < cfg.min_bump_m:
+            if median(outside_r) - rng < cfg.min_bump_m:
                 return None, "not a person" if strong else "no surface"
         if local:
             return surf, "person"
@@ -533,11 +525,14 @@ class FusionPipeline:
         p.in_blind_zone = bool(surf.range_m < self.blind_zone_at(surf.bearing_rad))
 
     def _coast_into_blind_zone(
-        self, scan: LaserScan, clusters: ScanClusters, persons: list[PersonDetection]
+        self, scan: LaserScan, persons: list[PersonDetection]
     ) -> list[PersonDetection]:
         """Laser-only detections continuing tracks not matched in this frame (module docstring)."""
         cfg = self.config
         out: list[PersonDetection] = []
+        if all(tr.last_stamp_ns == scan.stamp_ns for tr in self.tracker.tracks):
+            return out  # every track was matched (the scan's clusters are not needed)
+        clusters = cluster_scan(scan, cfg)
         n_cl = int(clusters.starts.size)
         if n_cl == 0 or clusters.vidx.size == 0:
             return out

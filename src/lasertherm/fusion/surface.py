@@ -34,6 +34,7 @@ from scipy.sparse.csgraph import connected_components
 
 from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.persons import nearest_point
+from lasertherm.fusion.stats import median
 from lasertherm.sensors import LaserScan
 
 FloatArray = npt.NDArray[np.float64]
@@ -93,8 +94,9 @@ def inliers(a: FloatArray, r: FloatArray, floor_m: float = 0.015) -> npt.NDArray
         return np.ones(r.size, dtype=bool)
     x = a - a.mean()
     res = r - np.polyval(np.polyfit(x, r, 2), x)
-    sigma = 1.4826 * float(np.median(np.abs(res - np.median(res))))
-    keep = np.abs(res - np.median(res)) <= max(3.0 * sigma, floor_m)
+    dev = np.abs(res - median(res))  # fusion.stats.median: np.median's value without its overhead
+    sigma = 1.4826 * median(dev)
+    keep = dev <= max(3.0 * sigma, floor_m)
     return keep if np.count_nonzero(keep) >= 5 else np.ones(r.size, dtype=bool)
 
 

@@ -111,16 +111,12 @@ class ThermalPersons:
         """(H, W) mask of hot objects and their excluded rim, or None."""
         return None if self.rim_grid is None else _up(self.rim_grid, self.image_shape)
 
-    def _grid_index(self, uv: FloatArray) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
-        """Grid (row, column) of the frame pixels nearest to ``uv`` (M, 2), clamped to the image."""
+    def pixel_index(self, uv: FloatArray) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+        """Frame pixel (row, column) nearest to each position ``uv`` (M, 2), clamped to the image."""
         h, w = self.image_shape
         u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
         v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
-        f = self.scale
-        if f == 1:
-            return v, u
-        gh, gw = self.label_grid.shape
-        return np.minimum(v // f, gh - 1), np.minimum(u // f, gw - 1)
+        return v, u
 
     def label_box(self, v0: int, v1: int, u0: int, u1: int) -> npt.NDArray[np.int32]:
         """``labels[v0 : v1 + 1, u0 : u1 + 1]`` (bounds clipped to the image as slicing clips them)."""
@@ -137,16 +133,26 @@ class ThermalPersons:
 
     def on_rim(self, uv: FloatArray) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on a hot object or its excluded rim."""
+        return self.on_rim_at(*self.pixel_index(uv))
+
+    def on_rim_at(self, v: npt.NDArray[np.intp], u: npt.NDArray[np.intp]) -> npt.NDArray[np.bool_]:
+        """:meth:`on_rim` of the frame pixels ``(v, u)`` (:meth:`pixel_index`)."""
         if self.rim_grid is None:
-            return np.zeros(uv.shape[0], dtype=bool)
-        v, u = self._grid_index(uv)
+            return np.zeros(v.shape[0], dtype=bool)
+        f = self.scale
+        if f > 1:
+            gh, gw = self.rim_grid.shape
+            v, u = np.minimum(v // f, gh - 1), np.minimum(u // f, gw - 1)
         return np.asarray(self.rim_grid[v, u], dtype=bool)
 
     def contains(self, blob: ThermalBlob, uv: FloatArray, margin_px: int = 2) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on ``blob`` (within ``margin_px``)."""
-        h, w = self.image_shape
-        u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
-        v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
+        return self.contains_at(blob, *self.pixel_index(uv), margin_px=margin_px)
+
+    def contains_at(
+        self, blob: ThermalBlob, v: npt.NDArray[np.intp], u: npt.NDArray[np.intp], margin_px: int = 2
+    ) -> npt.NDArray[np.bool_]:
+        """:meth:`contains` of the frame pixels ``(v, u)`` (:meth:`pixel_index`)."""
         m = margin_px
         key = (blob.label, m)
         if key not in self._boxes:  # the blob's box, dilated by the margin (once per blob and margin)
@@ -158,7 +164,7 @@ class ThermalPersons:
         bv, bu, sub = self._boxes[key]
         du, dv = u - bu, v - bv
         inside = (du >= 0) & (dv >= 0) & (du < sub.shape[1]) & (dv < sub.shape[0])
-        out = np.zeros(uv.shape[0], dtype=bool)
+        out = np.zeros(v.shape[0], dtype=bool)
         out[inside] = sub[dv[inside], du[inside]] > 0
         return out
 
