@@ -10,12 +10,12 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 websockets_sync = pytest.importorskip("websockets.sync.client", reason="websockets is a test dependency")
 pytest.importorskip("foxglove", reason="foxglove-sdk is a test dependency (pip install -e '.[test]')")
-
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+pytest.importorskip("mcap_ros2", reason="mcap-ros2-support is a test dependency (pip install -e '.[test]')")
 
 from lasertherm.api.fusion_run import fuse_to_files  # noqa: E402
 from lasertherm.io.camera_yaml import load_camera_yaml  # noqa: E402
@@ -34,16 +34,6 @@ def sim_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Any]:
     session = simulate_fusion(rig, paths=[PersonPath(((2.0, 5.0), (2.6, -4.0)))], duration_s=1.0, seed=5)
     files = write_session(session, out, "bag", name="walk")
     return files.bag, files.thermal_yaml, rig.T_camera_laser
-
-
-def _types_from_schema(name: str, text: str) -> dict[str, Any]:
-    """Message types of a ros2msg schema as advertised (definition, then ``MSG: pkg/msg/Type`` parts)."""
-    parts = text.split("=" * 80 + "\n")
-    types = dict(get_types_from_msg(parts[0], name))
-    for part in parts[1:]:
-        head, _, body = part.partition("\n")
-        types.update(get_types_from_msg(body, head.removeprefix("MSG: ").strip()))
-    return types
 
 
 def _handshake(ws: Any) -> dict[int, dict[str, Any]]:
@@ -120,18 +110,33 @@ def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], t
     assert set(want) == set(CHANNELS)
     assert got == want  # every channel, every message, the same bytes and log times
     assert len(got["/fusion/detections"]) == n and len(got["/tf_static"]) == 1
-    # Decoded with the schemas the server advertised (as Foxglove decodes them): the JSONL lines.
-    store = get_typestore(Stores.EMPTY)
-    det_channel = next(c for c in channels.values() if c["topic"] == "/fusion/detections")
-    store.register(_types_from_schema(det_channel["schemaName"], det_channel["schema"]))
-    texts = [
-        store.deserialize_cdr(raw, det_channel["schemaName"]).data for _, raw in got["/fusion/detections"]
-    ]
-    assert texts == (tmp_path / "d.jsonl").read_text().splitlines()
-    markers_channel = next(c for c in channels.values() if c["topic"] == "/fusion/markers")
-    store.register(_types_from_schema(markers_channel["schemaName"], markers_channel["schema"]))
-    arr = store.deserialize_cdr(got["/fusion/markers"][0][1], markers_channel["schemaName"])
+    # Every channel decoded as Foxglove decodes it: Foxglove's own ROS 2 decoder (mcap-ros2-support) built
+    # from the schema text the server advertised, not lasertherm's types.
+    decoded = {
+        c["topic"]: [_foxglove_decode(c, raw) for _, raw in got[c["topic"]]] for c in channels.values()
+    }
+    assert [m.data for m in decoded["/fusion/detections"]] == (tmp_path / "d.jsonl").read_text().splitlines()
+    arr = decoded["/fusion/markers"][0]
     assert [m.action for m in arr.markers] == [3, 0, 0] and arr.markers[1].header.frame_id == "laser"
+    (tf,) = decoded["/tf_static"][0].transforms
+    assert (tf.header.frame_id, tf.child_frame_id) == ("thermal_optical_frame", "laser")
+    np.testing.assert_allclose([tf.transform.translation.x, tf.transform.translation.y], T.t[:2], atol=1e-12)
+    assert {(s.header.frame_id, len(s.ranges)) for s in decoded["/fusion/scan"]} == {("laser", 3600)}
+    img, info = decoded["/fusion/thermal/image"][0], decoded["/fusion/thermal/camera_info"][0]
+    assert (img.encoding, img.width, img.height) == ("32FC1", info.width, info.height)
+    assert decoded["/fusion/overlay"][0].format == "jpeg"
+
+
+def _foxglove_decode(channel: dict[str, Any], payload: bytes) -> Any:
+    """Decode one MessageData payload with Foxglove's ``mcap_ros2`` decoder for the advertised schema."""
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"],
+                    data=channel["schema"].encode("utf-8"))  # fmt: skip
+    decoder = DecoderFactory().decoder_for(channel["encoding"], schema)
+    assert decoder is not None, channel["schemaName"]
+    return decoder(payload)
 
 
 def test_live_option_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -718,6 +718,58 @@ def smoke_recording(tmp_path_factory: pytest.TempPathFactory) -> SmokeRecording:
     return SmokeRecording(files.bag, files.thermal_yaml, ext, lines, mcap, rig.T_camera_laser)
 
 
+def test_fuse_mcap_of_a_smoke_bag_reads_with_foxglove_s_reader_and_decoders(
+    smoke_recording: SmokeRecording,
+) -> None:
+    """`fuse --mcap` of the smoke bag, read with the mcap package's reader (chunk CRCs checked) and decoded
+    with Foxglove's ROS 2 decoders (mcap-ros2-support, from each channel's embedded ``ros2msg`` schema; no
+    lasertherm code): scan, thermal image, CameraInfo, overlay, detections (the JSONL lines, null ranges
+    included), markers (a label without a body for a person without a range) and /tf_static, in the bag's
+    frame names. Needs no ROS."""
+    import cv2
+
+    pytest.importorskip(
+        "mcap_ros2", reason="mcap-ros2-support is a test dependency (pip install -e '.[test]')"
+    )
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    rec = smoke_recording
+    got: dict[str, list[Any]] = {}
+    with rec.mcap.open("rb") as fh:
+        reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for schema, channel, _message, decoded in reader.iter_decoded_messages():
+            assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr")
+            got.setdefault(channel.topic, []).append(decoded)
+    n = len(rec.fuse_lines)
+    assert {t: len(v) for t, v in got.items()} == {
+        "/tf_static": 1, "/fusion/scan": n, "/fusion/thermal/image": n, "/fusion/thermal/camera_info": n,
+        "/fusion/overlay": n, "/fusion/detections": n, "/fusion/markers": n,
+    }  # fmt: skip
+    assert [m.data for m in got["/fusion/detections"]] == rec.fuse_lines
+    (tf,) = got["/tf_static"][0].transforms
+    assert (tf.header.frame_id, tf.child_frame_id) == (USER_CAMERA_FRAME, USER_LASER_FRAME)
+    tr, q = tf.transform.translation, tf.transform.rotation
+    np.testing.assert_allclose([tr.x, tr.y, tr.z], rec.T_camera_laser.t, atol=1e-12)
+    np.testing.assert_allclose([q.x, q.y, q.z, q.w], rec.T_camera_laser.as_quaternion(), atol=1e-12)
+    scan = got["/fusion/scan"][0]
+    assert scan.header.frame_id == USER_LASER_FRAME and len(scan.ranges) == 3600
+    img, info = got["/fusion/thermal/image"][0], got["/fusion/thermal/camera_info"][0]
+    assert (img.encoding, img.header.frame_id, info.header.frame_id) == ("32FC1", USER_CAMERA_FRAME,
+                                                                        USER_CAMERA_FRAME)  # fmt: skip
+    celsius = np.frombuffer(bytes(img.data), "<f4").reshape(img.height, img.width)
+    assert (info.width, info.height) == (img.width, img.height) and 15 < np.median(celsius) < 30
+    overlay = got["/fusion/overlay"][0]
+    assert overlay.format == "jpeg" and overlay.header.frame_id == USER_CAMERA_FRAME
+    assert cv2.imdecode(np.frombuffer(bytes(overlay.data), np.uint8), cv2.IMREAD_COLOR) is not None
+    for arr, line in zip(got["/fusion/markers"], rec.fuse_lines, strict=True):
+        persons = json.loads(line)["persons"]
+        assert {m.header.frame_id for m in arr.markers} == {USER_LASER_FRAME}
+        assert [m.type for m in arr.markers] == [3] + [
+            t for p in persons for t in ((3, 9) if p["range_m"] is not None else (9,))
+        ]  # DELETEALL, then per person a cylinder (only with a range) and a label
+
+
 @pytest.mark.ros1
 def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_frame_names(
     roscore: RosCore, smoke_recording: SmokeRecording
