@@ -288,7 +288,7 @@ def test_headline_printed_by_the_command(demo: DemoResult) -> None:
     from lasertherm.demo import headline
 
     lines = headline(demo)
-    assert len(lines) == 6  # intrinsics, two extrinsic methods, fusion, thermal delay, agreement
+    assert len(lines) == 7  # intrinsics, two extrinsic methods, fusion, smoke, thermal delay, agreement
     delay = 1e3 * yaml.safe_load(demo.stage("time_offset").outputs["offset"].read_text())["thermal_latency_s"]
     assert any(ln.startswith(f"thermal delay: {delay:.1f} ms estimated") for ln in lines)
     bias = json.loads(demo.stage("agreement").outputs["json"].read_text())["bias"]
@@ -418,3 +418,125 @@ def test_second_run_in_the_same_folder_replaces_the_first(demo: DemoResult, tmp_
     assert list((tmp_path / "fusion").iterdir()) == []
     with pytest.raises(InputError):
         ctx.fresh(tmp_path.parent / "elsewhere")
+
+
+# ---- persons in smoke (lasertherm.demo.smoke) ------------------------------------------------------------
+
+
+def _smoke_files(demo: DemoResult, density: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The detections the fuse stage wrote and the truth rows the simulate stage wrote (read here)."""
+    det = demo.stage(f"fuse_smoke_{density}").outputs["detections"]
+    truth = demo.stage(f"sim_smoke_{density}").outputs["truth_jsonl"]
+    rows = [json.loads(line) for line in det.read_text().splitlines() if line.strip()]
+    return rows, [json.loads(line) for line in truth.read_text().splitlines() if line.strip()]
+
+
+def _truth_for(rows: list[dict[str, Any]], truth: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    by_ns = {t["stamp_ns"]: t for t in truth}
+    return [by_ns[round(r["stamp"] * 1e9)] for r in rows]  # every fused frame is a simulated scan's stamp
+
+
+@pytest.mark.parametrize("density", ["light", "medium", "dense"])
+def test_smoke_table_is_the_jsonl_against_the_truth_file(demo: DemoResult, page: str, density: str) -> None:
+    """Simulated smoke sessions: the table's numbers are the written JSONL scored against truth.jsonl."""
+    from lasertherm.demo.smoke import SmokeDensityResult
+    from lasertherm.evaluation.smoke import score_smoke
+
+    st = demo.stage(f"fuse_smoke_{density}")
+    assert st.status == "ok", st.message
+    res = st.result
+    assert isinstance(res, SmokeDensityResult) and res.density == density
+    rows, truth = _smoke_files(demo, density)
+    matched = _truth_for(rows, truth)
+    tally = score_smoke(
+        ([(p["bearing_deg"], p["range_m"]) for p in r["persons"]], t)
+        for r, t in zip(rows, matched, strict=True)
+    )
+    assert tally == res.tally
+    assert tally.frames == len(rows) == st.result.summary.frames_fused > 0
+    assert tally.persons == sum(len(t["bearings_deg"]) for t in matched) == 2 * len(rows)  # walker + lying
+    assert tally.range_frames == sum(t["nearest_range_m"] is not None for t in matched)
+    # the row of the page's table, formatted from the files' tally
+    table = text_of(section(page, "smoke"))
+    lo = min(t["visibility_m"] for t in matched)
+    hi = max(t["visibility_m"] for t in matched)
+    assert f"{density} {lo:.1f}–{hi:.1f} m {tally.frames} " in table
+    for c in (f"({tally.seen}/{tally.persons})", f"({tally.right}/{tally.range_frames})"):
+        assert c in table
+    row = table.split(f"{density} {lo:.1f}", 1)[1].split(" m ", 1)[1]
+    for c in (f"({tally.no_range})", f"({tally.wrong})", f"({tally.false})"):
+        assert c in row
+    smoke_flagged = sum(r["smoke"]["detected"] for r in rows)
+    assert f"{smoke_flagged} of {len(rows)}" in table
+    assert demo.numbers[f"smoke_{density}_seen_pct"] == pytest.approx(100 * tally.seen / tally.persons)
+
+
+def test_smoke_densities_and_json_contract(demo: DemoResult) -> None:
+    """Three densities, thinner to thicker by the truth's visibility; every person in every JSONL line has a
+    bearing and its extent, and a range exactly when its source is the laser; a smoke indicator per frame."""
+    vis = {}
+    for density in ("light", "medium", "dense"):
+        rows, truth = _smoke_files(demo, density)
+        truth_yaml = yaml.safe_load(demo.stage(f"sim_smoke_{density}").outputs["truth_yaml"].read_text())
+        assert truth_yaml["smoke"]["name"] == density
+        vis[density] = float(np.mean([t["visibility_m"] for t in truth]))
+        for r in rows:
+            assert 0.0 <= r["smoke"]["fraction"] <= 1.0 and isinstance(r["smoke"]["detected"], bool)
+            for p in r["persons"]:
+                lo, hi = p["bearing_extent_deg"]
+                assert lo <= p["bearing_deg"] <= hi
+                assert (p["range_m"] is None) == (p["range_source"] == "none")
+                assert p["range_source"] in ("laser", "none")
+    assert vis["light"] > vis["medium"] > vis["dense"]
+    assert set(demo.data["smoke"]) == {"light", "medium", "dense"}
+
+
+def test_smoke_no_range_for_the_person_the_laser_cannot_see(demo: DemoResult) -> None:
+    """The person lying on the floor is below the scan plane (truth: in view, not among the standing ones):
+    whatever is reported at their bearing has no range, at every density; a reported range is never far
+    from the standing person at its bearing."""
+    n_lying = 0
+    for density in ("light", "medium", "dense"):
+        rows, truth = _smoke_files(demo, density)
+        for r, t in zip(rows, _truth_for(rows, truth), strict=True):
+            lying = [b for b in t["bearings_deg"] if b not in t["standing_bearings_deg"]]
+            assert len(lying) == 1 and t["n_below_plane"] == 1
+            near_lying = [p for p in r["persons"] if abs(p["bearing_deg"] - lying[0]) <= 3.0]
+            n_lying += len(near_lying)
+            assert all(p["range_m"] is None for p in near_lying), (density, r)
+    assert n_lying > 0  # the lying person was reported (without a range)
+
+
+def test_smoke_overlays_are_pngs_shown_on_the_page(demo: DemoResult, page: str) -> None:
+    """A few overlays per density, PNGs of the overlay's size for the camera (2x the image, header, legend),
+    named after their JSONL line, embedded in the smoke section."""
+    cam = yaml.safe_load(demo.stage("sim_smoke_light").outputs["thermal_yaml"].read_text())
+    w, h = int(cam["image_width"]), int(cam["image_height"])
+    for density in ("light", "medium", "dense"):
+        st = demo.stage(f"fuse_smoke_{density}")
+        files = sorted(st.outputs["overlay_dir"].glob("overlay_*.png"))
+        rows, _ = _smoke_files(demo, density)
+        assert 2 <= len(files) < len(rows)
+        for f in files:
+            data = f.read_bytes()
+            assert data.startswith(b"\x89PNG\r\n\x1a\n")
+            img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+            assert img.shape == (2 * h + 32, 2 * w + 80, 3)
+            i = int(f.stem.split("_")[1])
+            assert i < len(rows)
+            assert same_picture(embedded(page, f"overlay-smoke-{density}-{i}"), f)
+    assert embedded(page, "smoke-ranges").startswith(b"\x89PNG")
+    assert "Persons in smoke" in tiles(page)["smoke"]
+
+
+def test_smoke_section_skipped_is_shown_not_faked() -> None:
+    from lasertherm.demo import DemoSettings, StageRecord, build_report, environment
+
+    records = [StageRecord(k, title, status="skipped", message=f"{k} had no input") for k, title in STAGES]
+    rep = build_report(records=records, data={}, numbers={}, seed=1, quick=True,
+                       settings=DemoSettings.for_mode(True), environment=environment())  # fmt: skip
+    page = rep.render()
+    sec = section(page, "smoke")
+    assert "unavailable" in sec.split(">", 1)[0]
+    assert "Skipped: sim_smoke_light had no input" in text_of(sec)
+    assert "n/a" in tiles(page)["smoke"]

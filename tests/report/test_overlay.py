@@ -54,3 +54,23 @@ def test_special_glyphs_and_colour_map() -> None:
     assert (lo, hi) == (20.0, 40.0)
     assert col.shape == (10, 10, 3)
     assert col[0, 0].sum() < col[-1, -1].sum()  # INFERNO: cold dark, hot bright
+
+
+def test_bearing_extent_bracket_under_the_person() -> None:
+    """Each person's bearing extent in the image is drawn as a bracket along the bottom edge, under the
+    columns of its thermal region (data: the synthetic scene of tests/fusion)."""
+    from dataclasses import replace
+
+    frame, res = _fused()
+    (p,) = res.persons
+    assert p.bearing_extent_rad is not None and res.thermal_persons is not None
+    img = render_overlay(frame, res, scale=2)
+    without = replace(res, persons=[replace(p, bearing_extent_rad=None)])
+    bare = render_overlay(frame, without, scale=2)
+    diff = np.any(img != bare, axis=2)
+    assert diff.any()
+    rows, cols = np.nonzero(diff)
+    assert rows.min() > img.shape[0] - 20  # only at the bottom edge
+    (blob,) = res.thermal_persons.blobs
+    u0, _, u1, _ = blob.bbox
+    assert abs(cols.min() - 2 * u0) <= 4 and abs(cols.max() - 2 * (u1 + 1)) <= 4

@@ -66,6 +66,8 @@ class DemoSettings:
     radiator_duration_s: float
     max_views: int
     n_overlays: int = 5
+    smoke_duration_s: float = 1.6
+    smoke_overlays: int = 3
 
     @classmethod
     def for_mode(cls, quick: bool) -> DemoSettings:
@@ -79,6 +81,8 @@ class DemoSettings:
                 radiator_duration_s=2.0,
                 max_views=10,
                 n_overlays=4,
+                smoke_duration_s=1.0,
+                smoke_overlays=2,
             )
         return cls(
             intrinsics_views=40,

@@ -72,6 +72,7 @@ SECTION_IDS = {
     "extrinsics_noir": "extrinsics-noir",
     "calibration_error": "calibration-error",
     "fusion": "fusion",
+    "smoke": "smoke",
     "latency": "latency",
     "agreement": "agreement",
     "metadata": "metadata",

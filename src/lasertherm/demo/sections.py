@@ -3,7 +3,7 @@ to add one)."""
 
 from __future__ import annotations
 
-from lasertherm.demo import agreement, data, extrinsics, fusion, intrinsics, latency
+from lasertherm.demo import agreement, data, extrinsics, fusion, intrinsics, latency, smoke
 from lasertherm.demo.core import DemoSection
 
 __all__ = ["SECTIONS"]
@@ -15,6 +15,7 @@ SECTIONS: list[DemoSection] = [
     extrinsics.SECTION,
     extrinsics.ERROR_SECTION,
     fusion.SECTION,
+    smoke.SECTION,
     latency.SECTION,
     agreement.SECTION,
 ]

@@ -3,14 +3,14 @@
 The per-command figures come from their own modules (``intrinsics_figures``, ``extrinsics_figures``,
 ``overlay``, ``agreement_plot``, written by the commands' ``--report`` / ``--overlay-dir`` / ``--plot``
 options). This module draws what only the demo knows: the calibration error of both extrinsic methods
-against the simulator's truth, the nearest-person range over time (truth against fused), and the time spent
-per stage. Every function returns the PNG file content as ``bytes``.
+against the simulator's truth, the nearest-person range over time (truth against fused; in clear air and at
+each smoke density), and the time spent per stage. Every function returns the PNG file content as ``bytes``.
 """
 
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import matplotlib
@@ -176,3 +176,58 @@ def compact_image(data: bytes, max_bytes: int = 1_000_000, quality: int = 88) ->
         return data
     ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     return bytes(buf.tobytes()) if ok and len(buf) < len(data) else data
+
+
+def smoke_range_chart(series: Mapping[str, Sequence[Mapping[str, object]]]) -> bytes:
+    """The nearest standing person's range over time, one panel per smoke density.
+
+    ``series``: density name -> frames, each a mapping with ``t_s`` (s since the first frame),
+    ``truth_range_m`` (NaN: no person in view), ``range_m`` (the range reported for that person, NaN: none
+    or no range), ``laser_reached`` (bool, or None without a person: whether the scan had an echo from the
+    person) and ``visibility_m``. Truth as a line, reported ranges as dots, frames with the person in view
+    but no range as open circles at the truth, frames without an echo from the person as a grey band; the
+    visibility on the right axis.
+    """
+    names = list(series)
+    fig, axes = plt.subplots(
+        1,
+        max(len(names), 1),
+        figsize=(3.0 * max(len(names), 1) + 1.2, 3.0),
+        dpi=110,
+        sharey=True,
+        squeeze=False,
+    )
+    for ax, name in zip(axes[0], names, strict=False):
+        fr = series[name]
+        t = np.array([float(str(f["t_s"])) for f in fr])
+        tr = np.array([float(str(f["truth_range_m"])) for f in fr])
+        me = np.array([float(str(f["range_m"])) for f in fr])
+        vis = np.array([float(str(f["visibility_m"])) for f in fr])
+        blind = np.array([f.get("laser_reached") is False for f in fr])
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 0.1
+        for tk in t[blind]:
+            ax.axvspan(tk - dt / 2, tk + dt / 2, color="#adb5bd", alpha=0.35, lw=0)
+        ax.plot(t, tr, color=COLOURS["truth"], lw=1.3, label="truth")
+        ax.scatter(t, me, s=12, color=COLOURS["measured"], zorder=3, label="fused range")
+        none = np.isfinite(tr) & ~np.isfinite(me)
+        if np.any(none):
+            ax.scatter(
+                t[none], tr[none], s=22, facecolors="none", edgecolors="#1c7ed6", zorder=4, label="no range"
+            )
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("time [s]")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax2 = ax.twinx()
+        ax2.plot(t, vis, color="#2b8a3e", lw=0.9, ls="--", label="visibility")
+        ax2.set_ylim(bottom=0, top=max(12.0, float(np.nanmax(vis)) * 1.1) if vis.size else 12.0)
+        ax2.tick_params(labelsize=7, colors="#2b8a3e")
+        if name == names[-1]:
+            ax2.set_ylabel("visibility [m]", color="#2b8a3e", fontsize=8)
+        if name == names[0]:
+            h1, l1 = ax.get_legend_handles_labels()
+            h2, l2 = ax2.get_legend_handles_labels()
+            ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper left", frameon=False)
+    axes[0][0].set_ylabel("range [m]")
+    fig.tight_layout()
+    return figure_png(fig)

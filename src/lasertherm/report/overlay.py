@@ -3,7 +3,9 @@
 The thermal frame is drawn with a colour map (``cv2.applyColorMap``, INFERNO, scaled to the frame's 1st to
 99.95th temperature percentile or a fixed range), upscaled for legibility. Every in-view beam is a dot at its
 projected pixel, coloured by range (TURBO, 0 to ``range_max_m``). Each person gets a box around its beams and
-a label ``33.8 °C · 3.02 m  #1``; the paper's hottest target is marked with a cross. Colour bars for
+a label ``33.8 °C · 3.02 m  #1`` (``no range`` and a cyan box on its image region when the laser gave none),
+and its bearing extent in the thermal image is a bracket along the picture's bottom edge; the paper's hottest
+target is marked with a cross; ``SMOKE n %`` in the header is the frame's smoke indicator. Colour bars for
 temperature and range, and a header line with the stamp and the blind zone, complete the picture.
 
 OpenCV's Hershey fonts are ASCII only, so the degree sign and the middle dot are drawn as small circles.
@@ -11,11 +13,15 @@ OpenCV's Hershey fonts are ASCII only, so the degree sign and the middle dot are
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
 import cv2
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.persons import PersonDetection
 from lasertherm.fusion.pipeline import FusionResult
+from lasertherm.fusion.thermal_persons import ThermalBlob
 from lasertherm.sensors import ThermalFrame
 
 U8Image = npt.NDArray[np.uint8]
@@ -134,6 +140,33 @@ def _colorbar(
         put_text(img, label, (x - tw - 4, yy + th // 2), fs, (255, 255, 255))
 
 
+def _blob_of(p: PersonDetection, blobs: Sequence[ThermalBlob]) -> ThermalBlob | None:
+    """The thermal-image region of a person: the blob whose bearing extent is nearest to the person's."""
+    ext = p.bearing_extent_rad
+    if ext is None:
+        return None
+    return min(
+        blobs, key=lambda b: abs(b.extent_rad[0] - ext[0]) + abs(b.extent_rad[1] - ext[1]), default=None
+    )
+
+
+def _extent_bracket(
+    view: U8Image,
+    to_px: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.int32]],
+    bbox: tuple[int, int, int, int],
+    color: tuple[int, int, int],
+    scale: int,
+) -> None:
+    """A bracket ``|____|`` under the columns ``bbox[0]..bbox[2]`` at the bottom of the image."""
+    (x0, _), (x1, _) = to_px(np.array([[bbox[0] - 0.5, 0.0], [bbox[2] + 0.5, 0.0]]))
+    y = view.shape[0] - 2 - scale
+    tick = 5 * scale
+    for col, th in (((0, 0, 0), 3), (color, 1)):
+        cv2.line(view, (int(x0), y), (int(x1), y), col, th, cv2.LINE_AA)
+        cv2.line(view, (int(x0), y), (int(x0), y - tick), col, th, cv2.LINE_AA)
+        cv2.line(view, (int(x1), y), (int(x1), y - tick), col, th, cv2.LINE_AA)
+
+
 def render_overlay(
     frame: ThermalFrame | npt.NDArray[np.float32],
     result: FusionResult,
@@ -188,16 +221,13 @@ def render_overlay(
     blobs = result.thermal_persons.blobs if result.thermal_persons is not None else []
     for p in result.persons:
         pad = 2 * scale
+        blob = _blob_of(p, blobs)
+        if blob is not None:  # the person's bearing extent in the image: a bracket along the bottom edge
+            _extent_bracket(
+                view, to_px, blob.bbox, (255, 230, 0) if p.range_m is None else (80, 255, 80), scale
+            )
         if p.range_m is None:
             # no range (smoke, below the scan plane): the person's region in the image, in cyan
-            blob = min(
-                blobs,
-                key=lambda b: (
-                    abs(b.extent_rad[0] - (p.bearing_extent_rad or (9.0, 9.0))[0])
-                    + abs(b.extent_rad[1] - (p.bearing_extent_rad or (9.0, 9.0))[1])
-                ),
-                default=None,
-            )
             if blob is None:
                 continue
             u0, v0, u1, v1 = blob.bbox
