@@ -70,7 +70,7 @@ GOAL_RIGHT_PCT = {"light": 98.0, "medium": 90.0, "dense": 40.0}
 GOAL_WRONG_PCT = 1.0
 
 #: The walking person's path (range m, bearing °) and the lying person (the same at every density).
-#: The lying body (1.6 m across the view at 4 m: -23° to -1°) stays inside the image and apart from the walker.
+#: The lying body (1.6 m across the view at 4 m: -23° to -1°) stays in the image and apart from the walker.
 WALK = PersonPath(((1.4, 16.0), (3.4, 8.0)), speed=1.4, pause_s=0.2)
 LYING = LyingPerson(4.0, -12.0)
 
