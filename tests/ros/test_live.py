@@ -4,8 +4,6 @@ MCAP file the same run writes. Simulated data (lasertherm.sim: 1 s, one person w
 
 from __future__ import annotations
 
-import json
-import struct
 import threading
 from pathlib import Path
 from typing import Any
@@ -13,14 +11,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-websockets_sync = pytest.importorskip("websockets.sync.client", reason="websockets is a test dependency")
+pytest.importorskip("websockets.sync.client", reason="websockets is a test dependency")
 pytest.importorskip("foxglove", reason="foxglove-sdk is a test dependency (pip install -e '.[test]')")
 pytest.importorskip("mcap_ros2", reason="mcap-ros2-support is a test dependency (pip install -e '.[test]')")
 
-from lasertherm.api.fusion_run import fuse_to_files  # noqa: E402
-from lasertherm.io.camera_yaml import load_camera_yaml  # noqa: E402
-from lasertherm.io.fusion_messages import CHANNELS, schema_text  # noqa: E402
-from lasertherm.ros.live import LiveView  # noqa: E402
+from foxglove_client import collect, decode_all
+
+from lasertherm.api.fusion_run import fuse_to_files
+from lasertherm.io.camera_yaml import load_camera_yaml
+from lasertherm.io.fusion_messages import CHANNELS, schema_text
+from lasertherm.ros.live import LiveView
 
 
 @pytest.fixture(scope="module")
@@ -34,46 +34,6 @@ def sim_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Any]:
     session = simulate_fusion(rig, paths=[PersonPath(((2.0, 5.0), (2.6, -4.0)))], duration_s=1.0, seed=5)
     files = write_session(session, out, "bag", name="walk")
     return files.bag, files.thermal_yaml, rig.T_camera_laser
-
-
-def _handshake(ws: Any) -> dict[int, dict[str, Any]]:
-    """serverInfo and advertise (the Foxglove WebSocket protocol); returns the channels by id."""
-    channels: dict[int, dict[str, Any]] = {}
-    server_info = None
-    while len(channels) < len(CHANNELS):
-        msg = json.loads(ws.recv(timeout=10))
-        if msg["op"] == "serverInfo":
-            server_info = msg
-        elif msg["op"] == "advertise":
-            channels.update({c["id"]: c for c in msg["channels"]})
-    assert server_info is not None and server_info["name"] == "lasertherm"
-    assert {c["topic"] for c in channels.values()} == set(CHANNELS)
-    assert {(c["encoding"], c["schemaEncoding"]) for c in channels.values()} == {("cdr", "ros2msg")}
-    return channels
-
-
-def _client(url: str, worker: threading.Thread) -> tuple[dict[int, dict[str, Any]], dict[str, list[Any]]]:
-    """Connect, subscribe to every channel, collect ``(log time, payload)`` per topic until the run is over
-    and 0.5 s pass quietly."""
-    got: dict[str, list[tuple[int, bytes]]] = {}
-    with websockets_sync.connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
-        assert ws.subprotocol == "foxglove.sdk.v1"
-        channels = _handshake(ws)
-        subs = dict(enumerate(channels.values()))
-        subscribe = [{"id": k, "channelId": c["id"]} for k, c in subs.items()]
-        ws.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
-        quiet = 0
-        while quiet < 2 or worker.is_alive():
-            try:
-                data = ws.recv(timeout=0.5)
-            except TimeoutError:
-                quiet = quiet + 1 if not worker.is_alive() else 0
-                continue
-            if isinstance(data, bytes):
-                assert data[0] == 0x01  # MessageData: subscription id u32, log time u64, payload
-                sub_id, log_time = struct.unpack_from("<IQ", data, 1)
-                got.setdefault(subs[sub_id]["topic"], []).append((log_time, bytes(data[13:])))
-    return channels, got
 
 
 def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], tmp_path: Path) -> None:
@@ -93,7 +53,7 @@ def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], t
     worker = threading.Thread(target=run, daemon=True)
     worker.start()
     try:
-        channels, got = _client(live.url, worker)
+        channels, got = collect(live.url, worker.is_alive)
     finally:
         worker.join(timeout=60)
         live.close()
@@ -112,9 +72,7 @@ def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], t
     assert len(got["/fusion/detections"]) == n and len(got["/tf_static"]) == 1
     # Every channel decoded as Foxglove decodes it: Foxglove's own ROS 2 decoder (mcap-ros2-support) built
     # from the schema text the server advertised, not lasertherm's types.
-    decoded = {
-        c["topic"]: [_foxglove_decode(c, raw) for _, raw in got[c["topic"]]] for c in channels.values()
-    }
+    decoded = decode_all(channels, got)
     assert [m.data for m in decoded["/fusion/detections"]] == (tmp_path / "d.jsonl").read_text().splitlines()
     arr = decoded["/fusion/markers"][0]
     assert [m.action for m in arr.markers] == [3, 0, 0] and arr.markers[1].header.frame_id == "laser"
@@ -125,18 +83,6 @@ def test_live_view_serves_what_the_mcap_holds(sim_bag: tuple[Path, Path, Any], t
     img, info = decoded["/fusion/thermal/image"][0], decoded["/fusion/thermal/camera_info"][0]
     assert (img.encoding, img.width, img.height) == ("32FC1", info.width, info.height)
     assert decoded["/fusion/overlay"][0].format == "jpeg"
-
-
-def _foxglove_decode(channel: dict[str, Any], payload: bytes) -> Any:
-    """Decode one MessageData payload with Foxglove's ``mcap_ros2`` decoder for the advertised schema."""
-    from mcap.records import Schema
-    from mcap_ros2.decoder import DecoderFactory
-
-    schema = Schema(id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"],
-                    data=channel["schema"].encode("utf-8"))  # fmt: skip
-    decoder = DecoderFactory().decoder_for(channel["encoding"], schema)
-    assert decoder is not None, channel["schemaName"]
-    return decoder(payload)
 
 
 def test_live_option_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

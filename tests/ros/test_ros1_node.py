@@ -22,6 +22,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import xmlrpc.client
 from collections.abc import Iterator
@@ -110,6 +111,10 @@ def test_params_defaults_overrides_and_errors() -> None:
         NodeParams.from_getter(lambda k, d: d)
     with pytest.raises(InputError, match="slop"):
         NodeParams.from_getter({"slop": 0.0, "extrinsics_file": "e"}.get)
+    assert NodeParams.from_getter({"live": 8765, "extrinsics_file": "e"}.get).live == "8765"
+    for bad in ("host:", "70000", "x"):
+        with pytest.raises(InputError, match="~live"):
+            NodeParams.from_getter({"live": bad, "extrinsics_file": "e"}.get)
     with pytest.raises(InputError, match="~queue_size must be a int"):
         NodeParams.from_getter({"queue_size": 2.5, "extrinsics_file": "e"}.get)
 
@@ -795,8 +800,10 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
     master = xmlrpc.client.ServerProxy(roscore.env["ROS_MASTER_URI"])
     master.setParam("/lasertherm_test", "/use_sim_time", True)  # before the nodes start (rospy reads it once)
     log = roscore.root / "node_clock.log"
+    live_url = f"ws://127.0.0.1:{_free_port()}"
+    playing = threading.Event()
     try:
-        launch = _start_node(roscore, rec, log, "scan_topic:=/scan_multi")
+        launch = _start_node(roscore, rec, log, "scan_topic:=/scan_multi", f"live:={live_url[5:]}")
         try:
             recorder = _start_recorder(
                 roscore,
@@ -804,12 +811,16 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
                  "tf": [USER_CAMERA_FRAME, USER_LASER_FRAME]},
                 "clock",
             )  # fmt: skip
+            live = _LiveClient(live_url, playing)  # Foxglove connects to the node's ~live as it runs
             topics = ("/scan_multi", "/thermal/image_raw")
             _rosbag_play(roscore, rec.bag, "--clock", "-r", "2", topics=topics)
             _rosbag_play(roscore, rec.bag, "--clock", "-r", "2", topics=topics)
             got = _finish_recorder(recorder)
+            playing.clear()
+            live_channels, live_got = live.result()
             node_alive = launch.poll() is None
         finally:
+            playing.clear()
             _stop(roscore, launch)
     finally:
         master.deleteParam("/lasertherm_test", "/use_sim_time")
@@ -828,6 +839,65 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
     assert "error" not in tf, tf
     np.testing.assert_allclose(tf["t"], rec.T_camera_laser.t, atol=1e-9)
     np.testing.assert_allclose(tf["q"], rec.T_camera_laser.as_quaternion(), atol=1e-9)
+    _check_live_view(live_channels, live_got, rec)
+
+
+def _check_live_view(channels: Any, got: Any, rec: SmokeRecording) -> None:
+    """The node's live view, decoded with Foxglove's decoders: the channels of `fuse --mcap`, both passes."""
+    from foxglove_client import decode_all
+
+    n = len(rec.fuse_lines)
+    live_msgs = decode_all(channels, got)
+    assert [m.data for m in live_msgs["/fusion/detections"]] == rec.fuse_lines * 2
+    for topic in ("/fusion/scan", "/fusion/thermal/image", "/fusion/thermal/camera_info", "/fusion/overlay",
+                  "/fusion/markers"):  # fmt: skip
+        assert len(live_msgs[topic]) == 2 * n, topic
+    (tf_live,) = live_msgs["/tf_static"][0].transforms  # sent to the client once, before its first pair
+    assert len(live_msgs["/tf_static"]) == 1
+    assert (tf_live.header.frame_id, tf_live.child_frame_id) == (USER_CAMERA_FRAME, USER_LASER_FRAME)
+    assert {m.header.frame_id for m in live_msgs["/fusion/scan"]} == {USER_LASER_FRAME}
+
+
+class _LiveClient:
+    """A Foxglove WebSocket client in a thread (tests/ros/foxglove_client.py): connects to the node's live
+    view, subscribes to everything (the constructor returns then), collects while ``playing`` is set."""
+
+    def __init__(self, url: str, playing: threading.Event) -> None:
+        from foxglove_client import collect
+
+        pytest.importorskip("mcap_ros2", reason="mcap-ros2-support is a test dependency")
+        subscribed = threading.Event()
+        self._out: dict[str, Any] = {}
+        playing.set()
+
+        def run() -> None:
+            deadline = time.monotonic() + 20
+            while True:  # the node's server is up once it publishes; retry a refused connection briefly
+                try:
+                    self._out["result"] = collect(url, playing.is_set, subscribed)
+                    return
+                except OSError as err:
+                    if time.monotonic() > deadline:
+                        self._out["error"] = err
+                        subscribed.set()
+                        return
+                    time.sleep(0.2)
+                except BaseException as err:  # reported by result()
+                    self._out["error"] = err
+                    subscribed.set()
+                    return
+
+        self._thread = threading.Thread(target=run, daemon=True)
+        self._thread.start()
+        assert subscribed.wait(30), "the live client did not subscribe"
+        time.sleep(0.3)  # let the server register the subscriptions before the first pair
+        assert "error" not in self._out, self._out["error"]
+
+    def result(self) -> tuple[dict[int, dict[str, Any]], dict[str, list[tuple[int, bytes]]]]:
+        self._thread.join(timeout=30)
+        assert "error" not in self._out, self._out["error"]
+        channels, got = self._out["result"]
+        return channels, got
 
 
 # ---- the recorder (runs in its own process: ``python test_ros1_node.py --recorder config.json``) -------

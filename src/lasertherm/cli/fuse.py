@@ -37,20 +37,12 @@ def _band(text: str) -> tuple[float, float]:
 def _start_live(args: argparse.Namespace) -> Any:
     """The Foxglove WebSocket live view of ``--live [HOST:]PORT`` (:mod:`lasertherm.ros.live`)."""
     from lasertherm.io.fusion_messages import CHANNELS, schema_text
-    from lasertherm.ros.live import LiveView
+    from lasertherm.ros.live import LiveView, parse_address
 
-    host, _, port_text = str(args.live).rpartition(":")
-    try:
-        port = int(port_text)
-    except ValueError as err:
-        raise InputError(f"--live wants [HOST:]PORT, got {args.live!r}") from err
-    if not 0 <= port <= 65535:
-        raise InputError(f"--live port must be 0..65535, got {port}")
+    host, port = parse_address(args.live)
     if not (args.live_wait >= 0 and args.live_wait < float("inf")):
         raise InputError(f"--live-wait must be a finite number of seconds >= 0, got {args.live_wait}")
-    live = LiveView(
-        CHANNELS, schema_text, host=host or "127.0.0.1", port=port, rate=args.live_rate, wait_s=args.live_wait
-    )
+    live = LiveView(CHANNELS, schema_text, host=host, port=port, rate=args.live_rate, wait_s=args.live_wait)
     print(
         f"live view: {live.url} (Foxglove: Open connection, Foxglove WebSocket); "
         f"waiting up to {args.live_wait:g} s for a client",

@@ -34,6 +34,7 @@
   <arg name="tf_laser_is_parent" default="false" doc="true: publish laser_frame -> camera_frame (the laser already has a parent)"/>
   <arg name="thermal_latency" default="" doc="camera delay: empty (stamps as they are), seconds, auto or a time-offset YAML (fuse --thermal-latency)"/>
   <arg name="auto_latency_s" default="10.0" doc="seconds of the warm-up for thermal_latency auto"/>
+  <arg name="live" default="" doc="[HOST:]PORT: also serve the fuse --mcap channels to Foxglove (Foxglove WebSocket); empty: off"/>
 
   <node pkg="lasertherm_ros" type="lasertherm_ros1_node" name="lasertherm" output="screen" required="true">
     <param name="extrinsics_file" value="$(arg extrinsics)"/>
@@ -58,5 +59,6 @@
     <param name="thermal_latency" value="$(arg thermal_latency)"/>
     <param name="auto_latency_s" value="$(arg auto_latency_s)"/>
     <param name="laser_height_m" value="$(arg laser_height_m)"/>
+    <param name="live" type="str" value="$(arg live)"/>
   </node>
 </launch>

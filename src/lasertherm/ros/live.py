@@ -5,7 +5,7 @@ The channels and their messages are exactly those of ``fuse --mcap`` (:mod:`lase
 scan, thermal image, CameraInfo, overlay, detections, person markers, ``/tf_static``): each is advertised with
 its ROS 2 type as a ``ros2msg`` schema and ``cdr`` message encoding, which Foxglove decodes as it decodes a
 ROS 2 MCAP file. Open Foxglove, "Open connection", ``ws://HOST:PORT`` (Foxglove WebSocket), and watch the
-persons and ranges as the bag plays.
+persons and ranges as the bag plays. The ROS 1 node serves the same view (``~live``) as it runs.
 
 Pacing: by default the messages go out at the recording's pace (``rate`` 1: as ``rosbag play``); ``rate`` 0
 sends them as fast as the fusion runs. Before the first message the view waits until a client has
@@ -25,6 +25,18 @@ from lasertherm.io.fusion_messages import Record
 INSTALL_HINT = (
     "the live view needs the foxglove-sdk package: pip install 'lasertherm[live]' (or foxglove-sdk)"
 )
+
+
+def parse_address(text: str, option: str = "--live") -> tuple[str, int]:
+    """``[HOST:]PORT`` -> ``(host, port)`` (host default ``127.0.0.1``; port 0: any free port)."""
+    host, _, port_text = str(text).rpartition(":")
+    try:
+        port = int(port_text)
+    except ValueError as err:
+        raise InputError(f"{option} wants [HOST:]PORT, got {text!r}") from err
+    if not 0 <= port <= 65535:
+        raise InputError(f"{option} port must be 0..65535, got {port}")
+    return host or "127.0.0.1", port
 
 
 class LiveView:
@@ -59,6 +71,7 @@ class LiveView:
         self.rate = float(rate)
         self.wait_s = float(wait_s)
         self._subscribed: dict[str, set[int]] = {t: set() for t in channels}
+        self._new_subscriptions: set[str] = set()
         self._cond = threading.Condition()
         self._context = foxglove.Context()
         self._channels = {
@@ -78,6 +91,7 @@ class LiveView:
             def on_subscribe(self, client: Any, channel: Any) -> None:
                 with view._cond:
                     view._subscribed.setdefault(channel.topic, set()).add(int(client.id))
+                    view._new_subscriptions.add(channel.topic)
                     view._cond.notify_all()
 
             def on_unsubscribe(self, client: Any, channel: Any) -> None:
@@ -100,6 +114,21 @@ class LiveView:
     @property
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
+
+    @property
+    def watched(self) -> bool:
+        """Some client is subscribed to some channel (else building the messages can be skipped)."""
+        with self._cond:
+            return any(self._subscribed.values())
+
+    def take_new_subscription(self, topic: str) -> bool:
+        """True once after a client subscribed to ``topic`` (a late client needs the latched-like
+        ``/tf_static`` again: the server keeps no messages)."""
+        with self._cond:
+            if topic in self._new_subscriptions:
+                self._new_subscriptions.discard(topic)
+                return True
+            return False
 
     def wait_for_client(self, timeout_s: float | None = None) -> bool:
         """Block until some client subscribed to every channel (True) or the timeout passed (False)."""

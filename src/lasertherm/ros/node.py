@@ -180,6 +180,8 @@ class NodeParams:
         auto_latency_s: seconds of the warm-up for ``thermal_latency: auto``.
         laser_height_m: the scan plane's height above the floor, metres: the person markers stand on the
             floor (``fuse --laser-height``).
+        live: ``[HOST:]PORT``: also serve the channels of ``fuse --mcap`` over the Foxglove WebSocket
+            protocol (:class:`lasertherm.ros.live.LiveView`, as ``fuse --live``); empty: off.
     """
 
     scan_topic: str = "/scan"
@@ -204,6 +206,7 @@ class NodeParams:
     thermal_latency: str = ""
     auto_latency_s: float = 10.0
     laser_height_m: float = DEFAULT_LASER_HEIGHT_M
+    live: str = ""
 
     def fusion_config(self) -> Any:
         """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
@@ -248,6 +251,10 @@ class NodeParams:
             raise InputError(
                 f"~auto_latency_s must be a positive number of seconds, got {params.auto_latency_s}"
             )
+        if params.live:
+            from lasertherm.ros.live import parse_address
+
+            parse_address(params.live, "~live")
         if not params.extrinsics_file:
             raise InputError(
                 "no extrinsics: set ~extrinsics_file (or --extrinsics) to a YAML with T_camera_laser"
@@ -465,6 +472,10 @@ class FusionNode:
             max_pending=params.queue_size,
             context_ns=self._context_ns,
         )
+        self.live: Any = None
+        self.live_messages: Any = None
+        if params.live:
+            self.live, self.live_messages = self._start_live(camera, T_camera_laser)
         self._last_scan_wall = time.monotonic()
         self._last_clock_ns: int | None = None
         self._clock_back: tuple[int, int, float, int] | None = None  # from, to, wall time, jumps then
@@ -489,6 +500,31 @@ class FusionNode:
             rospy.Subscriber(params.scan_topic, rospy.AnyMsg, self.on_scan_raw, buff_size=1 << 24),
             rospy.Subscriber(params.thermal_topic, ros.sensor_msgs.Image, self.on_image, buff_size=1 << 24),
         ]
+
+    def _start_live(self, camera: CameraModel, T_camera_laser: RigidTransform) -> tuple[Any, Any]:
+        """``~live``: the Foxglove WebSocket server with the channels of ``fuse --mcap``, in the node's TF
+        names; never waits for a client, sends as the pairs are fused."""
+        from lasertherm.io.fusion_messages import FusionMessages
+        from lasertherm.ros.live import LiveView, parse_address
+
+        messages = FusionMessages(
+            camera,
+            T_camera_laser,
+            camera_frame=self.params.camera_frame,
+            laser_frame=self.params.laser_frame,
+            laser_height_m=self.params.laser_height_m,
+        )
+        host, port = parse_address(self.params.live, "~live")
+        live = LiveView(messages.channels(), messages.schema, host=host, port=port, rate=0.0, wait_s=0.0)
+        self.ros.rospy.loginfo(
+            f"lasertherm: live view on {live.url} (Foxglove: Open connection, Foxglove WebSocket)"
+        )
+        return live, messages
+
+    def close(self) -> None:
+        """Stop the live view (if any)."""
+        if self.live is not None:
+            self.live.close()
 
     # ---- messages out -------------------------------------------------------------------------------
     def tf_message(self) -> Any:
@@ -748,11 +784,31 @@ class FusionNode:
         self.n_processed += 1
         self.pub_detections.publish(self.ros.std_msgs.String(data=detections_line(result)))
         self.pub_persons.publish(self.marker_array(result, self._time(scan.stamp_ns)))
+        watched_live = self.live is not None and self.live.watched
+        overlay = None
         if self.pub_overlay is not None and self.pub_overlay.get_num_connections() > 0:
             header = self.ros.std_msgs.Header()
             header.stamp = self._time(frame.stamp_ns)
             header.frame_id = frame.frame_id
-            self.pub_overlay.publish(self.overlay_message(frame, result, header))
+            overlay = self.overlay_message(frame, result, header)
+            self.pub_overlay.publish(overlay)
+        if watched_live:
+            self._send_live(result, scan, frame, overlay)
+
+    def _send_live(self, result: Any, scan: LaserScan, frame: ThermalFrame, overlay_msg: Any) -> None:
+        """The pair's messages of every ``fuse --mcap`` channel to the live view (``/tf_static`` again for
+        a client that subscribed to it since the last pair)."""
+        from lasertherm.io.fusion_messages import TF_STATIC_TOPIC
+
+        assert self.live is not None and self.live_messages is not None
+        if overlay_msg is not None:  # the picture ~overlay got, not drawn twice
+            bgr = np.frombuffer(overlay_msg.data, np.uint8).reshape(overlay_msg.height, overlay_msg.width, 3)
+        else:
+            bgr = render_overlay(frame, result, scale=self.params.overlay_scale)
+        records = self.live_messages.frame(result, bgr, scan, frame)
+        if self.live.take_new_subscription(TF_STATIC_TOPIC) and records[0].topic != TF_STATIC_TOPIC:
+            records.insert(0, self.live_messages.tf_static(int(result.stamp_ns)))
+        self.live.send(records)
 
     def _time(self, ns: int) -> Any:
         return self.ros.rospy.Time(ns // 1_000_000_000, ns % 1_000_000_000)
@@ -804,7 +860,10 @@ def run_node(
         f"publishing {rospy.resolve_name('~detections')}, {rospy.resolve_name('~persons')}"
         + (f", {rospy.resolve_name('~overlay')}" if params.publish_overlay else "")
     )
-    rospy.spin()
+    try:
+        rospy.spin()
+    finally:
+        node.close()
     rospy.loginfo(
         f"lasertherm: fused {node.n_processed} scan/frame pairs, {node.n_unpaired} frame(s) without a scan "
         f"within the slop, {node.n_time_jumps} jump(s) back in time"
