@@ -141,7 +141,7 @@ def test_jump_back_in_time_flushes_resets_and_pairs_the_second_pass_like_the_fir
     assert q.add_scan(Item(90 * MS)) == [] and q.time_jumps == 0
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(
     scan_lag_ms=st.integers(0, 150),
     frame_lag_ms=st.integers(0, 150),

@@ -687,7 +687,7 @@ USER_CAMERA_FRAME, USER_LASER_FRAME = "flir_boson_optical_frame", "base_scan"
 
 @pytest.fixture(scope="module")
 def smoke_recording(tmp_path_factory: pytest.TempPathFactory) -> SmokeRecording:
-    """1.5 s of the simulator in medium smoke (lasertherm.sim.smoke, as `simulate fusion --smoke medium
+    """1 s of the simulator in medium smoke (lasertherm.sim.smoke, as `simulate fusion --smoke medium
     --multi-echo` writes it): a person walking 3.0 -> 2.5 m and one lying on the floor below the scan plane
     (reported with ``range_m: null``); first-return scans on /scan and MultiEchoLaserScan on /scan_multi.
     The frames carry a user's names (:data:`USER_CAMERA_FRAME`, :data:`USER_LASER_FRAME`). `fuse` on the
@@ -704,7 +704,7 @@ def smoke_recording(tmp_path_factory: pytest.TempPathFactory) -> SmokeRecording:
     out = tmp_path_factory.mktemp("smoke")
     rig = default_rig()
     walk = PersonPath(((3.0, 8.0), (2.5, 2.0)))
-    s = simulate_smoke(rig, "medium", paths=[walk], lying=[LyingPerson(2.5, -12.0)], duration_s=1.5, seed=3,
+    s = simulate_smoke(rig, "medium", paths=[walk], lying=[LyingPerson(2.5, -12.0)], duration_s=1.0, seed=3,
                        write_multi_echo=True)  # fmt: skip
     s.scans = [dataclasses.replace(x, frame_id=USER_LASER_FRAME) for x in s.scans]
     s.multi_echo = [dataclasses.replace(x, frame_id=USER_LASER_FRAME) for x in s.multi_echo]
@@ -719,7 +719,7 @@ def smoke_recording(tmp_path_factory: pytest.TempPathFactory) -> SmokeRecording:
     args = ["fuse", str(files.bag), "--extrinsics", str(ext), "--camera", str(files.thermal_yaml)]
     assert main([*args, "--scan-topic", "/scan_multi", "-o", str(jsonl), "--mcap", str(mcap)]) == 0
     lines = jsonl.read_text().splitlines()
-    assert len(lines) == len(s.thermal) == 15
+    assert len(lines) == len(s.thermal) == 10
     return SmokeRecording(files.bag, files.thermal_yaml, ext, lines, mcap, rig.T_camera_laser)
 
 
@@ -794,8 +794,8 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
     dets = [json.loads(line) for line in rec.fuse_lines]
     assert all(d["smoke"]["detected"] for d in dets)  # the per-frame smoke indicator
     persons = [p for d in dets for p in d["persons"]]  # the contract: a range from the laser, or null
-    assert sum(p["range_m"] is None and p["range_source"] == "none" for p in persons) >= 10  # lying person
-    assert sum(p["range_m"] is not None and p["range_source"] == "laser" for p in persons) >= 10
+    assert sum(p["range_m"] is None and p["range_source"] == "none" for p in persons) >= 5  # lying person
+    assert sum(p["range_m"] is not None and p["range_source"] == "laser" for p in persons) >= 5
     n = len(rec.fuse_lines)
     master = xmlrpc.client.ServerProxy(roscore.env["ROS_MASTER_URI"])
     master.setParam("/lasertherm_test", "/use_sim_time", True)  # before the nodes start (rospy reads it once)

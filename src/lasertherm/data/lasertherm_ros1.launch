@@ -16,12 +16,12 @@
 <launch>
   <arg name="extrinsics" doc="absolute path of the extrinsics YAML with T_camera_laser (calibrate-extrinsics output)"/>
   <arg name="camera" default="" doc="thermal camera YAML; empty: use the first CameraInfo on camera_info_topic"/>
-  <arg name="scan_topic" default="/scan"/>
+  <arg name="scan_topic" default="/scan" doc="sensor_msgs/LaserScan or sensor_msgs/MultiEchoLaserScan"/>
   <arg name="thermal_topic" default="/thermal/image_raw" doc="Optris: /optris/thermal_image (mono16 raw, 32FC1 in °C)"/>
   <arg name="camera_info_topic" default="/thermal/camera_info"/>
   <arg name="thermal_encoding" default="optris" doc="mono16 scale: optris (raw/10-100), lepton-centikelvin or SCALE,OFFSET"/>
   <arg name="slop" default="0.015" doc="seconds: largest stamp difference of a scan/frame pair (fuse tolerance)"/>
-  <arg name="queue_size" default="200" doc="messages per input buffered; frames waiting for their scan"/>
+  <arg name="queue_size" default="200" doc="thermal frames waiting for their scan (the subscriber queues are unbounded)"/>
   <arg name="pair_timeout" default="2.0" doc="seconds without a scan after which waiting frames are paired"/>
   <arg name="camera_frame" default="" doc="empty: the name stored in the extrinsics file, else thermal_optical_frame"/>
   <arg name="laser_frame" default="" doc="empty: the name stored in the extrinsics file, else laser"/>
