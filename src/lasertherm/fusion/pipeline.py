@@ -43,7 +43,7 @@ from lasertherm.fusion.thermal_persons import (
     ThermalPersonDetector,
     ThermalPersons,
 )
-from lasertherm.fusion.tracking import PersonTracker
+from lasertherm.fusion.tracking import PersonTracker, Track
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan, ThermalFrame
@@ -231,16 +231,10 @@ class FusionPipeline:
         found = self.thermal_detector.detect(temps)
         persons = [ps for blob in found.blobs for ps in self._persons_of_blob(scan, beams, found, blob)]
         persons = _drop_duplicates(persons)
-        # strongly supported surfaces are ranges at once; weak ones only if the track's last candidate agrees
+        # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
-            if surf is not None and (
-                surf.support >= cfg.surface.strong_support
-                or (
-                    surf.support >= cfg.surface.moderate_support
-                    and surf.index.size >= cfg.surface.moderate_beams
-                )
-            ):
+            if surf is not None and surf.support >= cfg.surface.strong_support:
                 self._set_range(scan, p, surf)
             elif surf is not None:
                 weak.append((p, surf))
@@ -248,19 +242,17 @@ class FusionPipeline:
         self.tracker.update(scan.stamp_ns, dets)
         for p, surf in weak:
             tr = self.tracker.track_of(p)
-            if tr is None or not np.isfinite(tr.candidate_m):
-                continue
-            dt = (scan.stamp_ns - tr.candidate_ns) * 1e-9
-            if 0 < dt <= cfg.track_max_age_s / 2 and abs(surf.range_m - tr.candidate_m) <= (
-                cfg.surface.confirm_m + cfg.track_max_speed_mps * dt
-            ):
+            if self._consistent_over_frames(tr, surf, scan.stamp_ns):
                 self._set_range(scan, p, surf)
-                tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
-                tr.has_range = True
+                if tr is not None:
+                    tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
+                    tr.has_range = True
         for p, surf in persons:
             tr = self.tracker.track_of(p)
             if tr is not None and surf is not None:
                 tr.candidate_m, tr.candidate_ns = surf.range_m, scan.stamp_ns
+            if tr is not None and p.range_m is not None:
+                tr.range_m, tr.range_ns = p.range_m, scan.stamp_ns
         if cfg.coast_blind_zone:
             dets += self._coast_into_blind_zone(scan, dets)
         dets.sort(key=PersonDetection.sort_key)
@@ -275,6 +267,35 @@ class FusionPipeline:
             smoke_fraction=frac,
             smoke_detected=frac >= cfg.smoke_threshold,
             thermal_persons=found,
+        )
+
+    def _consistent_over_frames(self, tr: Track | None, surf: Surface, stamp_ns: int) -> bool:
+        """May a weakly supported surface (smoke) give its person's range? Never a jump the body cannot make
+        from the track's last range (``confirm_m + track_max_speed · Δt``, a pile-up of smoke echoes in
+        front of the body); then a moderately supported one at once, a weaker one only if the track's
+        candidate of the previous frame (≤ half ``track_max_age_s`` before) agrees the same way."""
+        cfg = self.config
+        sc = cfg.surface
+
+        def agrees(r_m: float, at_ns: int, max_age_s: float) -> bool:
+            dt = (stamp_ns - at_ns) * 1e-9
+            return (
+                0 < dt <= max_age_s and abs(surf.range_m - r_m) <= sc.confirm_m + cfg.track_max_speed_mps * dt
+            )
+
+        if (
+            tr is not None
+            and np.isfinite(tr.range_m)
+            and (stamp_ns - tr.range_ns) * 1e-9 <= cfg.track_max_age_s
+            and not agrees(tr.range_m, tr.range_ns, cfg.track_max_age_s)
+        ):
+            return False
+        if surf.support >= sc.moderate_support and surf.index.size >= sc.moderate_beams:
+            return True
+        return (
+            tr is not None
+            and np.isfinite(tr.candidate_m)
+            and agrees(tr.candidate_m, tr.candidate_ns, cfg.track_max_age_s / 2)
         )
 
     def _persons_of_blob(
@@ -457,7 +478,7 @@ class FusionPipeline:
         surf = None
         for cand in _wide_enough(cands, hi - lo, sc) if not local else cands:
             uv, in_img = self._project(cand.angle_rad, cand.points_range_m)
-            if np.count_nonzero(in_img) >= sc.min_beams:
+            if np.count_nonzero(in_img) >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
                 if 2 * np.count_nonzero(self._on_person(found, blob, uv[in_img])) >= np.count_nonzero(in_img):
                     surf = cand
                     break
@@ -517,6 +538,12 @@ class FusionPipeline:
         p.range_m = surf.range_m
         p.range_source = "laser"
         p.bearing_rad = surf.bearing_rad
+        if surf.support < self.config.surface.strong_support or surf.index.size < 10:
+            # few or sparse echoes (smoke, a coarse scanner): a flat, noisy profile may put the fitted nearest
+            # point at its edge; keep it within a quarter of the surface's span of its middle
+            a_lo, a_hi = float(np.min(a)), float(np.max(a))
+            mid, q = 0.5 * (a_lo + a_hi), 0.25 * (a_hi - a_lo)
+            p.bearing_rad = float(np.clip(surf.bearing_rad, mid - q, mid + q))
         p.width_m = surf.width_m
         p.centroid_laser = np.array([float(np.mean(r * np.cos(a))), float(np.mean(r * np.sin(a)))])
         p.beam_first, p.beam_last = int(surf.index.min()), int(surf.index.max())

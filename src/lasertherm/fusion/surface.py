@@ -10,7 +10,8 @@ is taken only from beams that agree on a surface:
    their ranges differ by at most ``tol = max(link_tol_m, link_tol_rel · r)``. Beams between them may be
    smoke echoes or dropouts: a body seen through smoke is a surface with holes.
 2. **Surfaces** are the connected sets of linked beams. One is *solid* when it has at least
-   ``min_beams`` beams and at least ``min_support`` of the window's beams, spans at least ``min_span`` of
+   ``min_beams`` beams (fewer, down to 3, when the window holds fewer than twice that many: a coarse scanner
+   or a far person) and at least ``min_support`` of the window's beams, spans at least ``min_span`` of
    the window, and its ranges follow a smooth profile (RMS about a fitted parabola at most
    ``max_rms_m + max_rms_rel · r``; a pile-up of smoke echoes wanders in range).
 3. The solid surface with the most beams wins (isolated echoes and echoes far in front of the body's own run
@@ -25,7 +26,7 @@ previous frame's).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -173,6 +174,8 @@ def solid_surfaces(
     m = cfg.edge_margin * (hi_rad - lo_rad)
     win = window_indices(scan, lo_rad + m, hi_rad - m)
     n_win = int(win.size)
+    if n_win < 2 * cfg.min_beams:  # a coarse scanner or a far person: the fewest beams the body can give
+        cfg = replace(cfg, min_beams=max(3, min(cfg.min_beams, int(0.6 * n_win))))
     if n_win < cfg.min_beams:
         return []
     scans = [scan] + [

@@ -11,7 +11,8 @@ IDs; unmatched detections open new tracks with the next ID (1, 2, ...); tracks u
 
 A track also remembers the last laser range *candidate* of its person and when it was seen
 (``candidate_m``, ``candidate_ns``): the pipeline accepts a weakly supported surface only when it agrees with
-the previous frame's (:mod:`lasertherm.fusion.surface`).
+the previous frame's (:mod:`lasertherm.fusion.surface`), and its last reported range and when
+(``range_m``, ``range_ns``): a weakly supported surface may not jump from it faster than a body moves.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ class Track:
     has_range: bool = False
     candidate_m: float = float("nan")
     candidate_ns: int = 0
+    range_m: float = float("nan")
+    range_ns: int = 0
 
 
 def _position(d: PersonDetection, track: Track | None) -> npt.NDArray[np.float64]:
