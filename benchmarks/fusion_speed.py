@@ -5,11 +5,15 @@ frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--b
 
 1. ``FusionPipeline.process`` alone (projection, bilinear sampling, hottest, persons, tracking) for three
    scenes, single-threaded (BLAS/OpenCV threads pinned to 1).
-2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (reading,
-   decoding mono16, pairing, fusing, JSONL writing), without and with overlays: bag seconds per wall second.
+2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (opening the
+   bag, building the pipeline, reading, decoding mono16, pairing, fusing, JSONL writing), without and with
+   overlays: bag seconds per second of the whole call (wall clock and CPU time over the same span; the
+   rosbags import is done before).
 
-Both wall-clock and CPU-time (``time.process_time``) rates are printed: on a machine shared with other
-jobs the wall-clock rate understates what one core does.
+Both wall-clock and CPU-time (``time.process_time``, all threads; the run has one working thread, tqdm's
+monitor thread sleeps) rates are printed: on a machine shared with other jobs the wall-clock rate
+understates what one core does. (Until this version the wall-clock column started after the bag was opened
+and the pipeline built while the CPU column included them, so CPU time looked larger than wall time.)
 """
 
 # ruff: noqa: E402  (thread limits must be set before numpy and OpenCV are imported)
@@ -80,12 +84,17 @@ def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float, float]
         for k in range(n_frames):
             noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
             w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * 40_000_000 + 2_000_000, noisy))
+    lt.open_recording(bag)  # the one-time import of rosbags is not part of a pass
     rows = []
     for label, overlay in (("JSONL only", None), ("JSONL + overlay PNGs", str(tmp / "ov"))):
-        c0 = time.process_time()
-        s = lt.fuse_to_files(bag, cam, T, tmp / "det.jsonl", overlay_dir=overlay)
-        cpu = time.process_time() - c0
-        rows.append((label, s.frames_fused / s.wall_s, seconds / s.wall_s, seconds / cpu))
+        best_wall, best_cpu, fused = np.inf, np.inf, 0
+        for _ in range(2):
+            w0, c0 = time.perf_counter(), time.process_time()
+            s = lt.fuse_to_files(bag, cam, T, tmp / "det.jsonl", overlay_dir=overlay)
+            best_cpu = min(best_cpu, time.process_time() - c0)
+            best_wall = min(best_wall, time.perf_counter() - w0)
+            fused = s.frames_fused
+        rows.append((label, fused / best_wall, seconds / best_wall, seconds / best_cpu))
     return rows
 
 

@@ -57,12 +57,12 @@ def _recording(tmp: Path, duration: float | None) -> tuple[Any, Any, Path, list[
 
 def _one_rate(
     procs: Processes, env: dict[str, str], tmp: Path, files: Any, ext: Path, expected: list[str],
-    rate: float, args: argparse.Namespace,
+    rate: float, args: argparse.Namespace, run: int = 0,
 ) -> tuple[Any, ...]:  # fmt: skip
     """Start the node (default parameters), a recorder, play the bag at ``rate``; the table row."""
     argv = ["roslaunch", LAUNCH_PACKAGE, LAUNCH_FILE, f"extrinsics:={ext}", f"camera:={files.thermal_yaml}"]
-    node = procs.start("roslaunch", argv, env, tmp / f"node_{rate:g}.log")
-    cfg = tmp / f"rec_{rate:g}.json"
+    node = procs.start("roslaunch", argv, env, tmp / f"node_{rate:g}_{run}.log")
+    cfg = tmp / f"rec_{rate:g}_{run}.json"
     rec_cfg = {
         "node": NODE_NAME,
         "expected": len(expected),
@@ -77,15 +77,25 @@ def _one_rate(
     )  # fmt: skip
     assert rec.stdout is not None and rec.stdout.readline().strip() == "ready"
     t0 = time.monotonic()
-    subprocess.run(
-        ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
-         "-r", f"{rate:g}", "--queue", str(args.play_queue), str(files.bag)],
-        env=env, check=True, capture_output=True, start_new_session=True,
-    )  # fmt: skip
-    play_s = time.monotonic() - t0
-    out, _err = rec.communicate(timeout=180)
+    play_argv = ["rosbag", "play", "-q", "--wait-for-subscribers", "--topics", "/scan", "/thermal/image_raw",
+                 "-r", f"{rate:g}", "--queue", str(args.play_queue)]  # fmt: skip
+    if args.keep_alive:  # the player stays after the bag's end, so what it still queues is sent
+        play = subprocess.Popen(
+            [*play_argv, "--keep-alive", str(files.bag)],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+        )  # fmt: skip
+        play_s = float("nan")
+        out, _err = rec.communicate(timeout=180)
+        os.killpg(play.pid, 2)
+        play.wait(timeout=20)
+    else:
+        subprocess.run(
+            [*play_argv, str(files.bag)], env=env, check=True, capture_output=True, start_new_session=True
+        )
+        play_s = time.monotonic() - t0
+        out, _err = rec.communicate(timeout=180)
     got = json.loads(out.strip().splitlines()[-1])["detections"]
-    (tmp / f"node_{rate:g}.jsonl").write_text("".join(line + "\n" for line in got))
+    (tmp / f"node_{rate:g}_{run}.jsonl").write_text("".join(line + "\n" for line in got))
     procs.remember_children(node)
     os.killpg(node.pid, 2)
     node.wait(timeout=20)
@@ -101,6 +111,12 @@ def main() -> int:
     )
     ap.add_argument("--overlay", action="store_true", help="also watch ~overlay (the node renders it)")
     ap.add_argument("--play-queue", type=int, default=100, help="rosbag play --queue (its default 100)")
+    ap.add_argument(
+        "--keep-alive",
+        action="store_true",
+        help="rosbag play --keep-alive: the player stays after the bag's end (stopped when the node is done)",
+    )
+    ap.add_argument("--repeat", type=int, default=1, help="runs per rate")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="ros_node_load."))
     session, files, ext, expected = _recording(tmp, args.duration)
@@ -111,15 +127,20 @@ def main() -> int:
     make_launch_package(tmp / "pkgs")
     procs = Processes()
     rows = []
+    load0 = f"{os.getloadavg()[0]:.1f}"
     try:
         core = procs.start("roscore", ["roscore", "-p", str(port)], env, tmp / "roscore.log")
         _wait_master(env["ROS_MASTER_URI"], core, time.monotonic() + 30)
         procs.remember_children(core)
         for rate in (float(r) for r in args.rates.split(",")):
-            rows.append(_one_rate(procs, env, tmp, files, ext, expected, rate, args))
+            for run in range(args.repeat):
+                rows.append(_one_rate(procs, env, tmp, files, ext, expected, rate, args, run))
     finally:
         procs.stop_all()
-    print(f"files in {tmp}; rosbag play --queue {args.play_queue}; overlay watched: {args.overlay}")
+    print(
+        f"files in {tmp}; rosbag play --queue {args.play_queue}{' --keep-alive' if args.keep_alive else ''}; "
+        f"overlay watched: {args.overlay}; load average before/after: {load0} / {os.getloadavg()[0]:.1f}"
+    )
     print(
         f"bag: {len(session.scans)} scans (3600 beams, 50 Hz), {len(session.thermal)} thermal frames (10 Hz)"
     )
