@@ -57,9 +57,11 @@ def _recording(tmp: Path, duration: float | None) -> tuple[Any, Any, Path, list[
 
 def _one_rate(
     procs: Processes, env: dict[str, str], tmp: Path, files: Any, ext: Path, expected: list[str],
-    rate: float, args: argparse.Namespace, run: int = 0,
+    point: tuple[float, int], args: argparse.Namespace,
 ) -> tuple[Any, ...]:  # fmt: skip
-    """Start the node (default parameters), a recorder, play the bag at ``rate``; the table row."""
+    """Start the node (default parameters), a recorder, play the bag at ``point = (rate, run)``; the
+    table row."""
+    rate, run = point
     argv = ["roslaunch", LAUNCH_PACKAGE, LAUNCH_FILE, f"extrinsics:={ext}", f"camera:={files.thermal_yaml}"]
     node = procs.start("roslaunch", argv, env, tmp / f"node_{rate:g}_{run}.log")
     cfg = tmp / f"rec_{rate:g}_{run}.json"
@@ -134,7 +136,7 @@ def main() -> int:
         procs.remember_children(core)
         for rate in (float(r) for r in args.rates.split(",")):
             for run in range(args.repeat):
-                rows.append(_one_rate(procs, env, tmp, files, ext, expected, rate, args, run))
+                rows.append(_one_rate(procs, env, tmp, files, ext, expected, (rate, run), args))
     finally:
         procs.stop_all()
     print(
