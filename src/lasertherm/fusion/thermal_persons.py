@@ -126,7 +126,12 @@ class ThermalPersons:
         f = self.scale
         if f == 1:
             return self.label_grid[v0 : v1 + 1, u0 : u1 + 1]
+        # frame pixel v is grid row min(v // f, rows - 1)
         gh, gw = self.label_grid.shape
+        if v1 < gh * f and u1 < gw * f:  # inside the grid's cover: its box repeated f times
+            sub = self.label_grid[v0 // f : v1 // f + 1, u0 // f : u1 // f + 1]
+            up = np.repeat(np.repeat(sub, f, axis=0), f, axis=1)
+            return up[v0 % f : v0 % f + v1 - v0 + 1, u0 % f : u0 % f + u1 - u0 + 1]
         rows = np.minimum(np.arange(v0, v1 + 1) // f, gh - 1)
         cols = np.minimum(np.arange(u0, u1 + 1) // f, gw - 1)
         return self.label_grid[np.ix_(rows, cols)]
