@@ -540,3 +540,39 @@ def test_smoke_section_skipped_is_shown_not_faked() -> None:
     assert "unavailable" in sec.split(">", 1)[0]
     assert "Skipped: sim_smoke_light had no input" in text_of(sec)
     assert "n/a" in tiles(page)["smoke"]
+
+
+def test_fusion_consumers_take_null_ranges(
+    demo: DemoResult, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The medium-smoke JSONL (the lying person has range null), with the walking person's range nulled in
+    every other frame as in denser smoke, through the demo's truth join and measurements CSV and the
+    agreement command (--json, --plot): null ranges are left out and counted, never read as numbers."""
+    from lasertherm.cli.main import main
+    from lasertherm.demo.fusion import _write_measurements, join_truth, read_truth_csv
+
+    rows, _ = _smoke_files(demo, "medium")
+    assert any(p["range_m"] is None for r in rows for p in r["persons"])
+    rows = [
+        r
+        if i % 2
+        else {**r, "persons": [{**p, "range_m": None, "range_source": "none"} for p in r["persons"]]}
+        for i, r in enumerate(rows)
+    ]
+    pairs = join_truth(rows, read_truth_csv(demo.stage("sim_smoke_medium").outputs["truth_csv"]))
+    assert len(pairs) == len(rows)
+    no_range = sum(not math.isfinite(p["range_m"]) and math.isfinite(p["truth_range_m"]) for p in pairs)
+    ranged = sum(math.isfinite(p["range_m"]) and math.isfinite(p["truth_range_m"]) for p in pairs)
+    assert no_range >= len(rows) // 2 and ranged >= 3
+    measurements = tmp_path / "measurements.csv"
+    _write_measurements(measurements, pairs)
+    out_json, plot = tmp_path / "agreement.json", tmp_path / "agreement.png"
+    argv = ["agreement", str(measurements), "--reference", "truth_range_m", "--measured", "range_m"]
+    assert main([*argv, "--json", str(out_json), "--plot", str(plot)]) == 0
+    assert (
+        f"{no_range} row(s) with a reference but no measured value (range null) left out"
+        in capsys.readouterr().out
+    )
+    summary = json.loads(out_json.read_text())
+    assert summary["n"] == ranged and summary["rows_without_measurement"] == no_range
+    assert math.isfinite(summary["bias"]) and plot.read_bytes().startswith(b"\x89PNG")

@@ -82,3 +82,26 @@ def test_sum_and_percentages() -> None:
     assert total.right_pct == pytest.approx(100 / 3) and total.wrong_pct == pytest.approx(25.0)
     assert total.to_dict()["seen_pct"] == pytest.approx(100.0)
     assert math.isnan(SmokeTally().seen_pct)
+
+
+def test_body_echo_fraction_on_a_made_scan() -> None:
+    """A 0.1° scan with a body at 3 m, 10° (beams 7-13° hit it): all, some or none of its beams return."""
+    import numpy as np
+
+    from lasertherm.evaluation.smoke import body_echo_fraction
+    from lasertherm.sensors import LaserScan
+
+    angles = np.radians(np.arange(-1800, 1800) * 0.1)
+    ranges = np.full(angles.size, 6.0)
+    on_body = np.abs(np.degrees(angles) - 10.0) <= 3.0  # 0.31 m wide at 3 m
+    ranges[on_body] = 3.05
+    scan = LaserScan(0, float(angles[0]), float(np.radians(0.1)), ranges.copy(), range_max=30.0)
+    assert body_echo_fraction(scan, 3.0, 10.0) == pytest.approx(1.0)  # the window: ±2.86° (0.15 m at 3 m)
+    ranges2 = ranges.copy()
+    ranges2[on_body & (np.arange(angles.size) % 2 == 0)] = 0.7  # every other beam a smoke echo
+    ranges2[on_body & (np.arange(angles.size) % 4 == 1)] = np.inf  # and some no return
+    half = body_echo_fraction(LaserScan(0, scan.angle_min, scan.angle_increment, ranges2), 3.0, 10.0)
+    assert 0.1 < half < 0.5
+    ranges2[on_body] = 0.7
+    assert body_echo_fraction(LaserScan(0, scan.angle_min, scan.angle_increment, ranges2), 3.0, 10.0) == 0.0
+    assert math.isnan(body_echo_fraction(scan, NAN, 10.0))

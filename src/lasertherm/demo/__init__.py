@@ -5,7 +5,8 @@ known), with the library's front door (:mod:`lasertherm.api`, the functions the 
 
 1. simulate the sessions with :mod:`lasertherm.sim` — a heated circle grid (intrinsics), the V target held
    at still poses with NoIR frames (extrinsics), persons at 0.5–10 m and the empty room with the radiator
-   (fusion) — and write them as bags with their camera, target and truth files (``OUT_DIR/data/``);
+   (fusion), the room in light, medium and dense smoke (:mod:`.smoke`) — and write them as bags with their
+   camera, target and truth files (``OUT_DIR/data/``);
 2. calibrate the intrinsics, ``T_camera_laser`` by the target method and by the NoIR method, fuse, and
    compute the Bland–Altman agreement, writing into ``OUT_DIR/<stage>/`` the files the corresponding
    commands write (camera YAML, extrinsics YAML, report figures, ``detections.jsonl``, overlays,
@@ -13,17 +14,19 @@ known), with the library's front door (:mod:`lasertherm.api`, the functions the 
 3. read those files back, compare them with the simulator's truth and render ``OUT_DIR/report.html``.
 
 Every number in the report comes from those output files; the only numbers the demo computes itself are the
-errors against the truth (estimate from the output file, truth from the simulator's truth file). A stage
+errors against the truth (estimate from the output file, truth from the simulator's truth file) and the
+smoke table (``detections.jsonl`` against ``truth.jsonl``, :mod:`lasertherm.evaluation.smoke`). A stage
 whose input is missing (an earlier stage failed) is ``skipped``; one that fails is ``failed`` with its
 message, and the run goes on. Where a later stage runs on the simulator's true camera model or extrinsics
 because a calibration stage failed, the report says so.
 
 Layout: :mod:`.core` (settings, :class:`StageRecord`, :class:`DemoResult`, the run's :class:`Context`,
 :class:`DemoSection`), :mod:`.page` (number formats and the report's frame), one module per section —
-:mod:`.data`, :mod:`.intrinsics`, :mod:`.extrinsics`, :mod:`.fusion`, :mod:`.agreement` — the list of
+:mod:`.data`, :mod:`.intrinsics`, :mod:`.extrinsics`, :mod:`.fusion`, :mod:`.smoke` (persons in light,
+medium and dense smoke: the smoke table and overlays), :mod:`.latency`, :mod:`.agreement` — the list of
 sections :mod:`.sections`, and :mod:`.run` (:func:`run_demo`, :func:`build_report`, :func:`headline`).
 
-Adding a section (e.g. fusion in smoke, the thermal latency):
+Adding a section (as :mod:`.smoke` and :mod:`.latency` were added):
 
 1. write ``lasertherm/demo/<name>.py`` with the stage functions ``def stage(ctx: Context, rec: StageRecord)
    -> None`` — take inputs from ``ctx.files`` / ``ctx.data`` (``ctx.need(kind, what)`` skips the stage if a

@@ -303,8 +303,9 @@ def _fusion_persons(
         embed(
             sec,
             f,
-            f"{f.name}: true range {p['truth_range_m']:.2f} m, reported {p['range_m']:.2f} m, "
-            f"{p['n_detected']} person(s)",
+            f"{f.name}: true range {p['truth_range_m']:.2f} m, reported "
+            + (f"{p['range_m']:.2f} m, " if np.isfinite(p["range_m"]) else "no range, ")
+            + f"{p['n_detected']} person(s)",
             fig_id=f"overlay-{j}",
             size="half",
         )

@@ -13,8 +13,9 @@ Stages, per density ``D`` (``light``, ``medium``, ``dense``: visibility 10, 4 an
   frame, named like it ``overlay_<line>.png``), then reads the JSONL back and scores it against
   ``truth.jsonl`` with :func:`lasertherm.evaluation.smoke.score_smoke` (the definitions of
   ``benchmarks/smoke.py``: person seen within 3°, right range within 0.3 m, wrong range, false persons) and
-  counts the frames where a beam of the fused scan returned from the person's nearest point
-  (:func:`lasertherm.evaluation.smoke.laser_reaches`): without such an echo, a range can only be invented.
+  measures how much of the walking person the laser saw through the smoke: the share of the fused scan's
+  beams on the body that returned from it (:func:`lasertherm.evaluation.smoke.body_echo_fraction`; at 0 a
+  range could only be invented).
 
 The page shows the table per density, the nearest person's range over time at each density and the
 overlays. The sessions are short (the benchmark measures the rates on many seeds); the table is what this
@@ -38,7 +39,13 @@ from lasertherm.demo.data import _rig
 from lasertherm.demo.extrinsics import thermal_camera
 from lasertherm.demo.fusion import _extrinsics_for_fusion
 from lasertherm.demo.page import SECTION_IDS, embed, na_tile, show_output, stage_state, status
-from lasertherm.evaluation.smoke import SEEN_DEG, SmokeTally, angle_diff_deg, laser_reaches, score_smoke_frame
+from lasertherm.evaluation.smoke import (
+    SEEN_DEG,
+    SmokeTally,
+    angle_diff_deg,
+    body_echo_fraction,
+    score_smoke_frame,
+)
 from lasertherm.fusion.pipeline import FusionResult
 from lasertherm.io.files import atomic_write
 from lasertherm.io.sessions import read_truth_jsonl, write_session
@@ -144,8 +151,9 @@ class SmokeFrame:
         t_s: seconds since the session's first fused frame. truth_range_m / truth_bearing_deg: the walking
             person's nearest point (NaN: not in view). range_m: the range reported for that person (the
             person within 3° of its bearing nearest to it; NaN: none, or no range). visibility_m: the
-            truth's visibility. smoke_detected: fuse's smoke indicator. laser_reached: whether the fused
-            scan has an echo from the person (:func:`laser_reaches`; None without a person in view).
+            truth's visibility. smoke_detected: fuse's smoke indicator. body_echoes: the share of the fused
+            scan's beams on the person that returned from the body (:func:`body_echo_fraction`; NaN
+            without a person in view).
     """
 
     t_s: float
@@ -154,7 +162,7 @@ class SmokeFrame:
     range_m: float
     visibility_m: float
     smoke_detected: bool
-    laser_reached: bool | None
+    body_echoes: float
 
 
 @dataclass
@@ -184,23 +192,24 @@ class SmokeDensityResult:
         return (min(v), max(v)) if v else (math.nan, math.nan)
 
     @property
-    def reached(self) -> int:
-        """Frames whose scan has an echo from the walking person."""
-        return sum(f.laser_reached is True for f in self.frames)
+    def body_echoes_median(self) -> float:
+        """Median over the frames with the walking person in view of :attr:`SmokeFrame.body_echoes`."""
+        v = [f.body_echoes for f in self.frames if math.isfinite(f.body_echoes)]
+        return float(np.median(v)) if v else math.nan
 
     @property
-    def reach_frames(self) -> int:
-        """Frames with the walking person in view (where ``laser_reached`` is known)."""
-        return sum(f.laser_reached is not None for f in self.frames)
+    def blind_frames(self) -> int:
+        """Frames whose fused scan has no beam returning from the walking person (body_echoes 0)."""
+        return sum(f.body_echoes == 0.0 for f in self.frames)
 
     @property
     def smoke_frames(self) -> int:
         return sum(f.smoke_detected for f in self.frames)
 
     @property
-    def ranged_unreached(self) -> int:
-        """Frames with a range for the person although the fused scan has no echo from them."""
-        return sum(f.laser_reached is False and math.isfinite(f.range_m) for f in self.frames)
+    def ranged_blind(self) -> int:
+        """Frames with a range for the person although the fused scan has no echo from the body."""
+        return sum(f.body_echoes == 0.0 and math.isfinite(f.range_m) for f in self.frames)
 
 
 def _fuse(bag: Path, camera: Path, extrinsics: Path, detections: Path) -> tuple[Any, list[FusionResult]]:
@@ -243,9 +252,9 @@ def _frames(
     out = []
     for row, t, res in zip(rows, truth_rows, results, strict=True):
         r, b = _nan(t.get("nearest_range_m")), _nan(t.get("nearest_bearing_deg"))
-        reached = None
+        echoes = math.nan
         if math.isfinite(r) and res.scan is not None:
-            reached = laser_reaches(res.scan, r, b)
+            echoes = body_echo_fraction(res.scan, r, b)
         out.append(
             SmokeFrame(
                 t_s=float(row["stamp"]) - t0,
@@ -254,7 +263,7 @@ def _frames(
                 range_m=_reported_range(row, b),
                 visibility_m=_nan(t.get("visibility_m")),
                 smoke_detected=bool((row.get("smoke") or {}).get("detected", False)),
-                laser_reached=reached,
+                body_echoes=echoes,
             )
         )
     return out
@@ -291,9 +300,7 @@ def stage_fuse_smoke(ctx: Context, rec: StageRecord, density: str) -> None:
     ctx.data.setdefault("smoke", {})[density] = res
     for k, v in res.tally.to_dict().items():
         ctx.numbers[f"smoke_{density}_{k}"] = v
-    ctx.numbers[f"smoke_{density}_reached_pct"] = (
-        100.0 * res.reached / res.reach_frames if res.reach_frames else math.nan
-    )
+    ctx.numbers[f"smoke_{density}_body_echoes_pct"] = 100.0 * res.body_echoes_median
     ctx.numbers[f"smoke_{density}_smoke_frames"] = float(res.smoke_frames)
 
 
@@ -341,15 +348,16 @@ HEADERS = [
     "no range",
     "wrong range",
     "false persons",
-    "echo from the person",
+    "body beams echoing",
     "smoke flagged",
 ]
 
 CAPTION = (
     "Per density: persons seen (of the persons in view, summed over frames); right range and no range (of "
     "the frames with the walking person in view); wrong range and false persons (frames, of all frames); "
-    "echo from the person: frames whose fused scan has a beam returning within 0.3 m of the walking person's "
-    "nearest point (whether the laser saw the body at all); smoke flagged: fuse's smoke indicator."
+    "body beams echoing: the median share of the fused scan's beams on the walking person that return within "
+    "0.3 m of its nearest point (how much of the body the laser saw through the smoke; frames with none: a "
+    "range there could only be invented); smoke flagged: fuse's smoke indicator."
 )
 
 
@@ -365,7 +373,7 @@ def _row(res: SmokeDensityResult) -> list[Cell]:
         f"{_pct(t.no_range_pct)} ({t.no_range})",
         f"{_pct(t.wrong_pct)} ({t.wrong})",
         f"{_pct(t.false_pct)} ({t.false})",
-        f"{res.reached} of {res.reach_frames}",
+        _pct(100.0 * res.body_echoes_median) + f" ({res.blind_frames} frames none)",
         f"{res.smoke_frames} of {t.frames}",
     ]
 
@@ -426,10 +434,10 @@ def render(rep: Report, inp: ReportInputs) -> None:
         return
     sec.table(HEADERS, rows, caption=CAPTION)
     for density in ran:
-        n = data[density].ranged_unreached
+        n = data[density].ranged_blind
         if n:
             sec.notice(
-                f"{density}: a range in {n} frame(s) whose scan has no echo from the person (it came from "
+                f"{density}: a range in {n} frame(s) whose scan has no echo from the body (it came from "
                 "the frame's other scans)",
                 "info",
             )
@@ -437,7 +445,7 @@ def render(rep: Report, inp: ReportInputs) -> None:
         smoke_range_chart({d: [asdict(f) for f in data[d].frames] for d in ran}),
         "The walking person's range over time at each density: the truth (line), the range fuse reported "
         "(dots), frames with the person seen but without a range (open circles at the truth), frames whose "
-        "scan had no echo from the person (grey band), the visibility (dashed, right axis).",
+        "scan had no echo from the body (grey band), the visibility (dashed, right axis).",
         fig_id="smoke-ranges",
         size="wide",
     )

@@ -15,9 +15,9 @@ session's ``truth.jsonl``) and the reported persons as ``(bearing_deg, range_m o
 - *false persons*: frames with a reported person more than 5° from every true person; in frames without a
   person in view (*empty* frames) that is any reported person at all.
 
-*Laser reached*: :func:`laser_reaches` tells whether a scan has an echo from the person at all (a beam
-within the body's half-width of the true nearest point's bearing, returning within 0.3 m of its range):
-without one, a range for that person cannot come from that scan.
+*Body echoes*: :func:`body_echo_fraction` is the share of a scan's beams on the person (within the body's
+half-width of the true nearest point's bearing) that return within 0.3 m of its range: how much of the body
+the laser saw through the smoke; at 0 a range for that person cannot come from that scan.
 
 Bearings are compared on the circle (degrees, REP-103). Pure Python and numpy: no IO.
 """
@@ -39,7 +39,7 @@ __all__ = [
     "SEEN_DEG",
     "SmokeTally",
     "angle_diff_deg",
-    "laser_reaches",
+    "body_echo_fraction",
     "score_smoke",
     "score_smoke_frame",
 ]
@@ -181,23 +181,26 @@ def score_smoke(frames: Iterable[tuple[Sequence[Reported], Mapping[str, Any]]]) 
     return total
 
 
-def laser_reaches(
+def body_echo_fraction(
     scan: LaserScan,
     range_m: float,
     bearing_deg: float,
     half_width_m: float = 0.15,
     tol_m: float = RANGE_TOL_M,
-) -> bool:
-    """Whether a beam of ``scan`` returned from the person whose nearest point is at ``range_m`` (m) and
-    ``bearing_deg`` (laser frame): a finite range within ``tol_m`` of ``range_m`` on a beam within
-    ``atan(half_width_m / range_m)`` of the bearing (the body's half-width, 0.15 m: the narrowest torso)."""
+) -> float:
+    """The share of the beams of ``scan`` on the person whose nearest point is at ``range_m`` (m) and
+    ``bearing_deg`` (laser frame) that returned from the body: beams within ``atan(half_width_m / range_m)``
+    of the bearing (the body's half-width, 0.15 m: the narrowest torso) with a valid range within ``tol_m``
+    of ``range_m``. NaN when the truth is not finite or no beam points there. 0: the laser did not see the
+    body in this scan (smoke echoes or no return on every beam), so a range for it cannot come from it."""
     if not (math.isfinite(range_m) and math.isfinite(bearing_deg)) or range_m <= 0:
-        return False
+        return math.nan
     n = scan.ranges.size
     angles = np.degrees(scan.angle_min + scan.angle_increment * np.arange(n))
-    near = np.abs((angles - bearing_deg + 180.0) % 360.0 - 180.0) <= math.degrees(
-        math.atan2(half_width_m, range_m)
-    )
+    half_deg = math.degrees(math.atan2(half_width_m, range_m))
+    near = np.abs((angles - bearing_deg + 180.0) % 360.0 - 180.0) <= half_deg
+    if not np.any(near):
+        return math.nan
     r = scan.ranges[near]
     ok = np.isfinite(r) & (r >= scan.range_min) & (r <= scan.range_max) & (np.abs(r - range_m) <= tol_m)
-    return bool(np.any(ok))
+    return float(np.mean(ok))

@@ -183,10 +183,10 @@ def smoke_range_chart(series: Mapping[str, Sequence[Mapping[str, object]]]) -> b
 
     ``series``: density name -> frames, each a mapping with ``t_s`` (s since the first frame),
     ``truth_range_m`` (NaN: no person in view), ``range_m`` (the range reported for that person, NaN: none
-    or no range), ``laser_reached`` (bool, or None without a person: whether the scan had an echo from the
-    person) and ``visibility_m``. Truth as a line, reported ranges as dots, frames with the person in view
-    but no range as open circles at the truth, frames without an echo from the person as a grey band; the
-    visibility on the right axis.
+    or no range), ``body_echoes`` (the share of the scan's beams on the person returning from the body; NaN
+    without a person) and ``visibility_m``. Truth as a line, reported ranges as dots, frames with the person
+    in view but no range as open circles at the truth, frames without an echo from the body as a grey band;
+    the visibility on the right axis.
     """
     names = list(series)
     fig, axes = plt.subplots(
@@ -203,7 +203,7 @@ def smoke_range_chart(series: Mapping[str, Sequence[Mapping[str, object]]]) -> b
         tr = np.array([float(str(f["truth_range_m"])) for f in fr])
         me = np.array([float(str(f["range_m"])) for f in fr])
         vis = np.array([float(str(f["visibility_m"])) for f in fr])
-        blind = np.array([f.get("laser_reached") is False for f in fr])
+        blind = np.array([float(str(f.get("body_echoes", "nan"))) == 0.0 for f in fr])
         dt = float(np.median(np.diff(t))) if t.size > 1 else 0.1
         for tk in t[blind]:
             ax.axvspan(tk - dt / 2, tk + dt / 2, color="#adb5bd", alpha=0.35, lw=0)
