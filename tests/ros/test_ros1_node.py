@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import re
 import shutil
 import signal
 import socket
@@ -776,13 +778,15 @@ def test_fuse_mcap_of_a_smoke_bag_reads_with_foxglove_s_reader_and_decoders(
 
 
 @pytest.mark.ros1
-def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_frame_names(
+def test_rosbag_play_loop_with_clock_into_the_node_from_a_multi_echo_smoke_bag_with_user_frame_names(
     roscore: RosCore, smoke_recording: SmokeRecording
 ) -> None:
-    """With ``/use_sim_time`` true, `rosbag play --clock` of a smoke bag twice (``/clock`` and the stamps go
-    back between the passes) into the node reading ``sensor_msgs/MultiEchoLaserScan``: both passes publish
-    `fuse`'s lines byte for byte (smoke indicator, a ``range_m: null`` person), the log has one "jump back
-    in time", and tf2 resolves the bag's own frame names (not the simulator's)."""
+    """With ``/use_sim_time`` true, `rosbag play -l --clock` of a smoke bag (``/clock`` and the stamps jump
+    back at each restart, the first messages of a pass on one topic may overtake the last of the previous
+    pass on the other) into the node reading ``sensor_msgs/MultiEchoLaserScan``: every pass publishes
+    `fuse`'s lines byte for byte (smoke indicator, ``range_m: null`` persons), the log has one "jump back in
+    time" per restart, tf2 resolves the bag's own frame names (not the simulator's), and a Foxglove client
+    on the node's ``~live`` gets the same."""
     rec = smoke_recording
     ids = _bag_frame_ids(rec.bag)
     assert ids == {
@@ -812,10 +816,15 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
                 "clock",
             )  # fmt: skip
             live = _LiveClient(live_url, playing)  # Foxglove connects to the node's ~live as it runs
-            topics = ("/scan_multi", "/thermal/image_raw")
-            _rosbag_play(roscore, rec.bag, "--clock", "-r", "2", topics=topics)
-            _rosbag_play(roscore, rec.bag, "--clock", "-r", "2", topics=topics)
-            got = _finish_recorder(recorder)
+            play = roscore.procs.start(
+                "rosbag play -l",
+                ["rosbag", "play", "-q", "-l", "--clock", "--wait-for-subscribers", str(rec.bag),
+                 "--topics", "/scan_multi", "/thermal/image_raw"],
+                roscore.env, roscore.root / "play_loop.log",
+            )  # fmt: skip
+            got = _finish_recorder(recorder)  # two passes and whatever of the third came meanwhile
+            _stop(roscore, play)
+            time.sleep(0.5)  # the node fuses what reached it
             playing.clear()
             live_channels, live_got = live.result()
             node_alive = launch.poll() is None
@@ -827,11 +836,25 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
     node_log = log.read_text(errors="replace")
     assert node_alive, node_log[-3000:]
     assert "skipped" not in node_log and "carries" not in node_log, node_log[-3000:]
-    assert got["detections"][:n] == rec.fuse_lines, node_log[-3000:]
-    assert got["detections"][n:] == rec.fuse_lines, node_log[-3000:]
-    assert node_log.count("Detected jump back in time") == 1, node_log[-3000:]
+    _check_loop_output(got, node_log, rec)
+    _check_live_view(live_channels, live_got, rec)
+
+
+def _check_loop_output(got: dict[str, Any], node_log: str, rec: SmokeRecording) -> None:
+    """What the recorder got from the node during the looped play (passes 1 and 2 whole, 3 begun)."""
+    n, dets = len(rec.fuse_lines), [json.loads(line) for line in rec.fuse_lines]
+    lines = got["detections"]
+    assert lines[:n] == rec.fuse_lines and lines[n : 2 * n] == rec.fuse_lines, node_log[-3000:]
+    assert lines[2 * n :] == rec.fuse_lines[: len(lines) - 2 * n], node_log[-3000:]  # the third pass begun
+    # One warning per restart: the node fused N pairs, i.e. ceil(N / n) passes began (the last one may have
+    # begun without a pair fused yet: its first frame waits for later scans).
+    fused = int(re.findall(r"lasertherm: fused (\d+) scan/frame pairs", node_log)[-1])
+    warnings = node_log.count("Detected jump back in time")
+    assert fused >= 2 * n and math.ceil(fused / n) - 1 <= warnings <= math.ceil(fused / n), node_log[-3000:]
+    assert f"{warnings} jump(s) back in time" in node_log and " 0 frame(s) without a scan" in node_log
     # The person without a range: its label alone (the cylinder deleted), in the bag's laser frame.
-    for markers, det in zip(got["persons"], dets * 2, strict=True):
+    assert len(got["persons"]) >= 2 * n
+    for markers, det in zip(got["persons"][: 2 * n], dets * 2, strict=True):
         assert {m["frame"] for m in markers} == {USER_LASER_FRAME}
         actions = [m["action"] for m in markers[1:]]
         assert actions == [a for p in det["persons"] for a in ((0 if p["range_m"] is not None else 2), 0)]
@@ -839,7 +862,6 @@ def test_clock_played_twice_into_the_node_from_a_multi_echo_smoke_bag_with_user_
     assert "error" not in tf, tf
     np.testing.assert_allclose(tf["t"], rec.T_camera_laser.t, atol=1e-9)
     np.testing.assert_allclose(tf["q"], rec.T_camera_laser.as_quaternion(), atol=1e-9)
-    _check_live_view(live_channels, live_got, rec)
 
 
 def _check_live_view(channels: Any, got: Any, rec: SmokeRecording) -> None:
@@ -848,10 +870,11 @@ def _check_live_view(channels: Any, got: Any, rec: SmokeRecording) -> None:
 
     n = len(rec.fuse_lines)
     live_msgs = decode_all(channels, got)
-    assert [m.data for m in live_msgs["/fusion/detections"]] == rec.fuse_lines * 2
+    texts = [m.data for m in live_msgs["/fusion/detections"]]
+    assert len(texts) >= 2 * n and texts == [rec.fuse_lines[i % n] for i in range(len(texts))]
     for topic in ("/fusion/scan", "/fusion/thermal/image", "/fusion/thermal/camera_info", "/fusion/overlay",
                   "/fusion/markers"):  # fmt: skip
-        assert len(live_msgs[topic]) == 2 * n, topic
+        assert len(live_msgs[topic]) >= 2 * n, topic
     (tf_live,) = live_msgs["/tf_static"][0].transforms  # sent to the client once, before its first pair
     assert len(live_msgs["/tf_static"]) == 1
     assert (tf_live.header.frame_id, tf_live.child_frame_id) == (USER_CAMERA_FRAME, USER_LASER_FRAME)
