@@ -197,6 +197,65 @@ def test_multi_echo_bytes_read_as_fuse_reads_the_message(variant: str) -> None:
         multi_echo_scan_from_ros1_bytes(raw[: len(raw) // 2])
 
 
+def test_a_clock_jump_the_stamps_do_not_follow_clears_after_pair_timeout() -> None:
+    """``/clock`` going back with ``use_sim_time``: when the stamps jump too, the pairer reports it once and
+    the clock adds nothing; when they do not (no data since), the node clears the old timeline itself once
+    ``~pair_timeout`` has passed. ROS is a mock here (the node's logic only; the real clock is in the
+    integration test); the items are bare stamps, the fusion is replaced by a recorder."""
+    from unittest.mock import MagicMock
+
+    from lasertherm.ros.node import FusionNode
+    from lasertherm.sim import default_rig
+
+    def make_node() -> tuple[Any, SimpleNamespace, list[Any]]:
+        ros = MagicMock()
+        ros.rospy.get_param.side_effect = lambda name, default=None: name == "/use_sim_time" or default
+        clock = SimpleNamespace(secs=0, nsecs=0)
+        ros.rospy.get_rostime.side_effect = lambda: clock
+        params = NodeParams.from_getter(lambda k, d: d, {"extrinsics_file": "e", "pair_timeout": 0.3})
+        rig = default_rig()
+        node = FusionNode(ros, params.with_frames(None, None), rig.thermal, rig.T_camera_laser)
+        fused: list[Any] = []
+        node.on_pair = lambda scan, frame, context=(): fused.append((scan.stamp_ns, frame.stamp_ns))  # type: ignore[method-assign]
+        return node, clock, fused
+
+    def at(seconds: float) -> SimpleNamespace:
+        return SimpleNamespace(stamp_ns=round(seconds * 1e9))
+
+    # The stamps do not follow: the old timeline's waiting frame is fused and everything cleared, once.
+    node, clock, fused = make_node()
+    node.pairer.add_scan(at(5.0))
+    node.pairer.add_frame(at(5.01))  # waits for a scan after its window
+    clock.secs, clock.nsecs = 5, 20_000_000
+    node.tick()
+    clock.secs, clock.nsecs = 0, 100_000_000  # /clock goes back
+    node.tick()
+    assert node.n_time_jumps == 0  # not yet: the stamps may still jump by themselves
+    time.sleep(0.35)
+    node.tick()
+    assert node.n_time_jumps == 1 and fused == [(5_000_000_000, 5_010_000_000)] and node.pairer.pending == 0
+    (call,) = node.ros.rospy.logwarn.call_args_list
+    assert "Detected jump back in time of 4.920 s on the clock stamps" in call.args[0]
+    time.sleep(0.35)
+    node.tick()
+    assert node.n_time_jumps == 1
+
+    # The stamps follow the clock: one warning, from the stamps; the clock adds none.
+    node, clock, fused = make_node()
+    node.pairer.add_scan(at(5.0))
+    node.pairer.add_frame(at(5.01))
+    clock.secs = 5
+    node.tick()
+    clock.secs = 0
+    node.tick()
+    node._handle(node.pairer.add_scan(at(0.0)))  # the new pass on both topics
+    node._handle(node.pairer.add_frame(at(0.013)))
+    assert node.n_time_jumps == 1
+    time.sleep(0.35)
+    node.tick()
+    assert node.n_time_jumps == 1 and "on the scan stamps" in node.ros.rospy.logwarn.call_args.args[0]
+
+
 def test_ros1_node_cli_says_how_to_install_when_rospy_is_missing(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
