@@ -36,8 +36,8 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.errors import InputError
+from lasertherm.fusion.blind_zone import optical_axis_bearing
 from lasertherm.fusion.motion import YawTrack, yaw_track_from_scans
-from lasertherm.fusion.pipeline import optical_axis_bearing
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan, ThermalFrame

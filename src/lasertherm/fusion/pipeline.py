@@ -4,10 +4,8 @@
 the person tracker it keeps between calls; it imports no IO and no ROS, so the CLI (``lasertherm fuse``) and
 the ROS 1 node use the same code.
 
-The near-field blind zone (paper §3.3.3 and §4: about 35 cm for 16 cm between the sensors): at a short range
-the scan line lies outside the camera's vertical field of view, because the scan plane is offset from the
-camera's centre. :func:`blind_zone_range` computes that range from the calibration by projecting points of
-the scan plane with the full camera model; a person nearer than it is flagged ``in_blind_zone``.
+A person nearer than the near-field blind zone (:mod:`lasertherm.fusion.blind_zone`, whose functions are
+re-exported here) is flagged ``in_blind_zone``.
 """
 
 from __future__ import annotations
@@ -20,6 +18,12 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.blind_zone import (
+    BlindZone,
+    blind_zone_range,
+    blind_zone_ranges,
+    optical_axis_bearing,
+)
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import (
@@ -49,6 +53,14 @@ from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan, ThermalFrame
 
 FloatArray = npt.NDArray[np.float64]
+
+__all__ = [
+    "FusionPipeline",
+    "FusionResult",
+    "blind_zone_range",
+    "blind_zone_ranges",
+    "optical_axis_bearing",
+]
 
 
 @dataclass
@@ -97,60 +109,6 @@ class FusionResult:
         return self.to_json_dict()
 
 
-def _in_view(
-    camera: CameraModel, T_camera_laser: RigidTransform, p_laser: FloatArray
-) -> npt.NDArray[np.bool_]:
-    uv, front = camera.project(T_camera_laser.apply(p_laser.reshape(-1, 3)))
-    return np.asarray(front & camera.in_image(uv), dtype=np.bool_).reshape(p_laser.shape[:-1])
-
-
-def optical_axis_bearing(T_camera_laser: RigidTransform) -> float:
-    """Bearing (REP-103, radians) of the camera's optical axis projected into the scan plane."""
-    z_laser = T_camera_laser.R.T @ np.array([0.0, 0.0, 1.0])
-    return float(np.arctan2(z_laser[1], z_laser[0]))
-
-
-def blind_zone_ranges(
-    camera: CameraModel, T_camera_laser: RigidTransform, bearings_rad: npt.ArrayLike, r_max: float = 50.0
-) -> FloatArray:
-    """Per bearing, the range below which the scan-plane point ``r (cos b, sin b, 0)`` is out of the image.
-
-    Returns (B,) metres: the smallest ``r`` such that every range in ``[r, r_max]`` projects inside the image
-    (found on a log grid and refined by bisection to < 0.1 mm); ``inf`` where the bearing is not in view at
-    ``r_max``; ``0`` where it is in view down to 1 mm.
-    """
-    b = np.atleast_1d(np.asarray(bearings_rad, dtype=np.float64))
-    d = np.stack([np.cos(b), np.sin(b), np.zeros_like(b)], axis=1)
-    rs = np.geomspace(1e-3, r_max, 600)
-    vis = _in_view(camera, T_camera_laser, rs[None, :, None] * d[:, None, :])
-    out = np.zeros(b.size)
-    out[~vis[:, -1]] = np.inf
-    todo = np.flatnonzero(vis[:, -1] & ~np.all(vis, axis=1))
-    if todo.size:
-        # last grid range out of view, per bearing; the boundary lies between it and the next grid range
-        last_bad = np.array([np.flatnonzero(~vis[k])[-1] for k in todo])
-        lo, hi = rs[last_bad], rs[last_bad + 1]
-        dk = d[todo]
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            ok = _in_view(camera, T_camera_laser, mid[:, None] * dk)
-            hi = np.where(ok, mid, hi)
-            lo = np.where(ok, lo, mid)
-            if float(np.max(hi - lo)) < 1e-5:
-                break
-        out[todo] = hi
-    return out
-
-
-def blind_zone_range(camera: CameraModel, T_camera_laser: RigidTransform) -> float:
-    """The blind-zone range along the optical axis's bearing, metres (paper: ≈ 0.35 m for 16 cm offset).
-
-    Nearer than this, the scan line leaves the thermal camera's field of view (for an upright rig: its
-    vertical field of view), so nothing there gets a temperature.
-    """
-    return float(blind_zone_ranges(camera, T_camera_laser, [optical_axis_bearing(T_camera_laser)])[0])
-
-
 class FusionPipeline:
     """Fuses scans with thermal frames (module docstring). Keeps only the person tracks between calls.
 
@@ -170,14 +128,8 @@ class FusionPipeline:
         self.tracker = PersonTracker(
             self.config.track_gate_m, self.config.track_max_speed_mps, self.config.track_max_age_s
         )
-        self.blind_zone_m = blind_zone_range(camera, T_camera_laser)
-        # blind zone as a function of bearing, for the per-person flag
-        left, right = camera.horizontal_fov()
-        axis = optical_axis_bearing(T_camera_laser)
-        half = max(abs(left), abs(right)) + np.radians(5.0)
-        self._bz_bearings = np.linspace(axis - half, axis + half, 73)
-        self._bz_ranges = blind_zone_ranges(camera, T_camera_laser, self._bz_bearings)
-        self._bz_fin = np.flatnonzero(np.isfinite(self._bz_ranges))
+        self.blind_zone = BlindZone(camera, T_camera_laser)
+        self.blind_zone_m = self.blind_zone.along_axis_m
         self._recent: list[LaserScan] = []
         self._context: list[LaserScan] = []
         self.thermal_detector = ThermalPersonDetector(
@@ -191,12 +143,8 @@ class FusionPipeline:
         self._recent = []
 
     def blind_zone_at(self, bearing_rad: float) -> float:
-        """Blind-zone range at a bearing (interpolated from a table over the horizontal field of view)."""
-        c = float(self._bz_bearings[self._bz_bearings.size // 2])
-        b = (bearing_rad - c + np.pi) % (2 * np.pi) - np.pi + c
-        if b < self._bz_bearings[0] or b > self._bz_bearings[-1] or self._bz_fin.size == 0:
-            return self.blind_zone_m
-        return float(np.interp(b, self._bz_bearings[self._bz_fin], self._bz_ranges[self._bz_fin]))
+        """Blind-zone range at a bearing (:meth:`.blind_zone.BlindZone.at`)."""
+        return self.blind_zone.at(bearing_rad)
 
     def observe_scan(self, scan: LaserScan) -> None:
         """Remember a scan of the stream (every scan, paired or not): :meth:`process` uses the scans within
