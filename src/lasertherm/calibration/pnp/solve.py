@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.calibration.pnp.covariance import pose_covariance
-from lasertherm.calibration.pnp.problem import MIN_PAIRS, PnPConfig, PnPResult, project_pixels
+from lasertherm.calibration.pnp.problem import MIN_PAIRS, PnPConfig, PnPProblem, PnPResult, project_pixels
 from lasertherm.calibration.pnp.refine import find_outliers
 from lasertherm.calibration.pnp.start import start_pose
 from lasertherm.calibration.pnp.validate import validate_pairs
@@ -17,6 +17,7 @@ from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 
 Array = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 
 def _rows(idx: npt.NDArray[np.intp], e: Array, limit: int = 5) -> str:
@@ -54,11 +55,42 @@ def solve_pnp(
             ``max_sigma_m``); an implausible mount.
     """
     cfg = config or PnPConfig()
-    problem = validate_pairs(p_laser, uv, camera, undistorted, cfg)
-    n = problem.n
-    start, T0, _ = start_pose(problem, cfg, T_camera_laser_guess)
-    T, inl, sigma_px, thr = find_outliers(problem, T0, cfg)
+    problem = validate_pairs(p_laser, uv, camera, undistorted, cfg)  # 1. validate
+    start, T0, _ = start_pose(problem, cfg, T_camera_laser_guess)  # 2. start
+    T, inl, sigma_px, thr = find_outliers(problem, T0, cfg)  # 3.-4. refine, outliers
     err = problem.errors(T)
+    rmse = _refuse_bad_fit(problem, camera, cfg, T, inl, err, sigma_px, thr)
+    cov, loo = pose_covariance(problem, T, inl)  # 5. covariance
+    sigma = _refuse_undetermined(cov, cfg)
+    return PnPResult(
+        T_camera_laser=T,
+        errors_px=err,
+        inliers=np.asarray(inl, dtype=np.bool_),
+        rmse_px=rmse,
+        covariance=cov,
+        sigma=sigma,
+        uv_projected=project_pixels(camera, T, problem.P, undistorted),
+        sigma_px=float(sigma_px),
+        threshold_px=float(thr),
+        loo_errors_px=loo,
+        start=start,
+    )
+
+
+def _refuse_bad_fit(
+    problem: PnPProblem,
+    camera: CameraModel,
+    cfg: PnPConfig,
+    T: RigidTransform,
+    inl: BoolArray,
+    err: Array,
+    sigma_px: float,
+    thr: float,
+) -> float:
+    """The inliers' RMSE (px) of the refined pose, or :class:`CalibrationError` when the pairs do not agree
+    with one pose (RMSE or scale implausible for the image; too few inliers), inliers lie behind the camera
+    or the camera is implausibly far from the laser."""
+    n = problem.n
     n_in = int(np.count_nonzero(inl))
     out_idx = np.flatnonzero(~inl)
     rmse = float(np.sqrt(np.mean(err[inl] ** 2))) if n_in else float("inf")
@@ -89,7 +121,12 @@ def solve_pnp(
             f"the pose puts the camera {offset:.3g} m from the laser (limit {cfg.max_offset_m:g} m): check "
             "the units (laser metres, pixels) and the pairs"
         )
-    cov, loo = pose_covariance(problem, T, inl)
+    return rmse
+
+
+def _refuse_undetermined(cov: Array, cfg: PnPConfig) -> Array:
+    """σ (6,) of ``(δω [rad], δt [m])`` from the covariance, or :class:`CalibrationError` when the pose is
+    undetermined (σ above ``max_sigma_deg`` / ``max_sigma_m``, or not finite)."""
     sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     s_rot = float(np.rad2deg(np.max(sigma[:3])))
     s_trans = float(np.max(sigma[3:]))
@@ -102,16 +139,4 @@ def solve_pnp(
             f"degenerate geometry: the pairs leave the pose undetermined (σ rotation {s_rot:.3g}°, "
             f"translation {1000 * s_trans:.3g} mm); spread the laser points in range and across the image"
         )
-    return PnPResult(
-        T_camera_laser=T,
-        errors_px=err,
-        inliers=np.asarray(inl, dtype=np.bool_),
-        rmse_px=rmse,
-        covariance=cov,
-        sigma=sigma,
-        uv_projected=project_pixels(camera, T, problem.P, undistorted),
-        sigma_px=float(sigma_px),
-        threshold_px=float(thr),
-        loo_errors_px=loo,
-        start=start,
-    )
+    return sigma
