@@ -54,6 +54,64 @@ def extract_pose(
     return PoseData(name, pose.scan.stamp_ns, v, None, tuple(cands))
 
 
+def _consistent_hypotheses(
+    poses: Sequence[PoseData],
+    T_camera_laser_init: RigidTransform,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+    rej: list[tuple[str, str]],
+) -> list[_Pose]:
+    """Per pose the best hypothesis at ``T_camera_laser_init`` (:func:`choose_hypotheses`); poses that fit
+    far worse than the others (``max_initial_rms``, ``outlier_factor``) are appended to ``rej``."""
+    work: list[_Pose] = []
+    chosen = choose_hypotheses(poses, T_camera_laser_init, camera, target, outline, cfg)
+    med = float(np.median([r for _, r in chosen])) if chosen else 0.0
+    for P, rms in chosen:
+        if rms > max(cfg.max_initial_rms, cfg.outlier_factor * 2 * med):
+            rej.append((P.data.label, f"laser and image disagree with the other poses (RMS {rms:.0f} σ)"))
+        else:
+            work.append(P)
+    return work
+
+
+def _refilter_plate_points(
+    work: list[_Pose],
+    sol: _Solution,
+    T_camera_laser_init: RigidTransform,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+) -> tuple[_Solution, RigidTransform]:
+    """The plate points again, at the joint solution ``sol`` (the initial estimate can be a centimetre off);
+    if that changes any pose's points, solve again from ``sol``. Returns the solution and its start."""
+    before = [sum(q.shape[0] for q in P.pts) for P in work]
+    for k, P in enumerate(work):
+        P.pts = [_wing_points(P.data.v, w, cfg.end_trim_beams) for w in range(2)]
+        keep_plate_points(P, sol.T_camera_laser, sol.T_camera_target[k], target, cfg)
+    if before != [sum(q.shape[0] for q in P.pts) for P in work]:
+        for k in range(len(work)):
+            work[k].T_camera_target_init = sol.T_camera_target[k]
+        T_camera_laser_init = sol.T_camera_laser
+        problem = _Problem(work, target, outline, camera)
+        sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
+    return sol, T_camera_laser_init
+
+
+def _worst_outlier_pose(sol: _Solution, cfg: ExtrinsicsConfig) -> tuple[int, float] | None:
+    """The pose whose normalised RMS residual is the largest above ``max(outlier_min_rms, outlier_factor ·
+    median)``, with that RMS; None if no pose is above."""
+    pose_rms = np.array([np.sqrt(np.mean(np.concatenate(list(r.values())) ** 2)) for r in sol.per_pose])
+    limit = max(cfg.outlier_min_rms, cfg.outlier_factor * float(np.median(pose_rms)))
+    bad = np.flatnonzero(pose_rms > limit)
+    if bad.size == 0:
+        return None
+    worst = int(bad[np.argmax(pose_rms[bad])])
+    return worst, float(pose_rms[worst])
+
+
 def _solve_from(
     T_camera_laser_init: RigidTransform,
     poses: Sequence[PoseData],
@@ -64,14 +122,7 @@ def _solve_from(
     rej: list[tuple[str, str]],
 ) -> tuple[_Solution, list[_Pose], list[tuple[str, str]]]:
     """Hypotheses per pose, joint solve and outlier-pose rejection from one initial ``T_camera_laser``."""
-    work: list[_Pose] = []
-    chosen = choose_hypotheses(poses, T_camera_laser_init, camera, target, outline, cfg)
-    med = float(np.median([r for _, r in chosen])) if chosen else 0.0
-    for P, rms in chosen:
-        if rms > max(cfg.max_initial_rms, cfg.outlier_factor * 2 * med):
-            rej.append((P.data.label, f"laser and image disagree with the other poses (RMS {rms:.0f} σ)"))
-        else:
-            work.append(P)
+    work = _consistent_hypotheses(poses, T_camera_laser_init, camera, target, outline, cfg, rej)
     sol: _Solution | None = None
     refiltered = False
     for _ in range(4):
@@ -83,25 +134,15 @@ def _solve_from(
         problem = _Problem(work, target, outline, camera)
         sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
         if not refiltered:
-            # the plate points again, at the joint solution (the initial estimate can be a centimetre off)
             refiltered = True
-            before = [sum(q.shape[0] for q in P.pts) for P in work]
-            for k, P in enumerate(work):
-                P.pts = [_wing_points(P.data.v, w, cfg.end_trim_beams) for w in range(2)]
-                keep_plate_points(P, sol.T_camera_laser, sol.T_camera_target[k], target, cfg)
-            if before != [sum(q.shape[0] for q in P.pts) for P in work]:
-                for k in range(len(work)):
-                    work[k].T_camera_target_init = sol.T_camera_target[k]
-                T_camera_laser_init = sol.T_camera_laser
-                problem = _Problem(work, target, outline, camera)
-                sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
-        pose_rms = np.array([np.sqrt(np.mean(np.concatenate(list(r.values())) ** 2)) for r in sol.per_pose])
-        limit = max(cfg.outlier_min_rms, cfg.outlier_factor * float(np.median(pose_rms)))
-        bad = np.flatnonzero(pose_rms > limit)
-        if bad.size == 0:
+            sol, T_camera_laser_init = _refilter_plate_points(
+                work, sol, T_camera_laser_init, camera, target, outline, cfg
+            )
+        outlier = _worst_outlier_pose(sol, cfg)
+        if outlier is None:
             break
-        worst = int(bad[np.argmax(pose_rms[bad])])
-        rej.append((work[worst].data.label, f"outlier (normalised RMS residual {pose_rms[worst]:.1f})"))
+        worst, rms = outlier
+        rej.append((work[worst].data.label, f"outlier (normalised RMS residual {rms:.1f})"))
         T_camera_laser_init = sol.T_camera_laser
         for k in range(len(work)):
             work[k].T_camera_target_init = sol.T_camera_target[k]
@@ -111,6 +152,50 @@ def _solve_from(
         problem = _Problem(work, target, outline, camera)
         sol = _solve(problem, T_camera_laser_init, [p.T_camera_target_init for p in work], cfg)
     return sol, work, rej
+
+
+def _runs_from_seeds(
+    poses: Sequence[PoseData],
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+    rejected: Sequence[tuple[str, str]],
+) -> list[tuple[_Solution, list[_Pose], list[tuple[str, str]]]]:
+    """:func:`_solve_from` every initial estimate (:func:`initial_estimates`), best fit (χ²/dof) first; a
+    start that fails is skipped unless it is the only one."""
+    seeds = initial_estimates(poses, target, outline, cfg)
+    runs = []
+    for T_seed, _ in seeds:
+        try:
+            runs.append(_solve_from(T_seed, poses, camera, target, outline, cfg, list(rejected)))
+        except CalibrationError:
+            if len(seeds) == 1:
+                raise
+    if not runs:
+        raise CalibrationError(
+            "no consistent solution: the poses' laser and image features disagree; check the target file"
+        )
+    runs.sort(key=lambda r: r[0].chi2 / r[0].dof)
+    return runs
+
+
+def _refuse_ambiguous(sol: _Solution, other: _Solution, cfg: ExtrinsicsConfig) -> None:
+    """:class:`CalibrationError` if the rival solution ``other`` is far from ``sol`` (0.5°, 1 cm) and fits
+    almost as well (χ²/dof within ``ambiguity_ratio``): the poses do not decide between them."""
+    far = (
+        sol.T_camera_laser.rotation_angle_to(other.T_camera_laser) > np.deg2rad(0.5)
+        or sol.T_camera_laser.translation_distance_to(other.T_camera_laser) > 0.01
+    )
+    if far and other.chi2 / other.dof < cfg.ambiguity_ratio * sol.chi2 / sol.dof:
+        dz = float(np.linalg.norm(sol.T_camera_laser.t - other.T_camera_laser.t) * 1000.0)
+        raise CalibrationError(
+            "the poses fit two different extrinsics equally well (they differ by "
+            f"{np.rad2deg(sol.T_camera_laser.rotation_angle_to(other.T_camera_laser)):.2f}° and "
+            f"{dz:.0f} mm: the scan height "
+            "above or below the target's middle is ambiguous when all poses are at one tilt); tilt the "
+            "target about its horizontal axis (lean it towards and away from the sensors) at some poses"
+        )
 
 
 def solve_extrinsics(
@@ -131,35 +216,10 @@ def solve_extrinsics(
             f"only {len(poses)} usable still pose(s) with the target seen by laser and camera (need at least "
             f"{cfg.min_poses}); record more poses, holding the target still for a second at each"
         )
-    seeds = initial_estimates(poses, target, outline, cfg)
-    runs = []
-    for T_seed, _ in seeds:
-        try:
-            runs.append(_solve_from(T_seed, poses, camera, target, outline, cfg, list(rejected)))
-        except CalibrationError:
-            if len(seeds) == 1:
-                raise
-    if not runs:
-        raise CalibrationError(
-            "no consistent solution: the poses' laser and image features disagree; check the target file"
-        )
-    runs.sort(key=lambda r: r[0].chi2 / r[0].dof)
+    runs = _runs_from_seeds(poses, camera, target, outline, cfg, rejected)
     sol, work, rej = runs[0]
     if len(runs) > 1:
-        other = runs[1][0]
-        far = (
-            sol.T_camera_laser.rotation_angle_to(other.T_camera_laser) > np.deg2rad(0.5)
-            or sol.T_camera_laser.translation_distance_to(other.T_camera_laser) > 0.01
-        )
-        if far and other.chi2 / other.dof < cfg.ambiguity_ratio * sol.chi2 / sol.dof:
-            dz = float(np.linalg.norm(sol.T_camera_laser.t - other.T_camera_laser.t) * 1000.0)
-            raise CalibrationError(
-                "the poses fit two different extrinsics equally well (they differ by "
-                f"{np.rad2deg(sol.T_camera_laser.rotation_angle_to(other.T_camera_laser)):.2f}° and "
-                f"{dz:.0f} mm: the scan height "
-                "above or below the target's middle is ambiguous when all poses are at one tilt); tilt the "
-                "target about its horizontal axis (lean it towards and away from the sensors) at some poses"
-            )
+        _refuse_ambiguous(sol, runs[1][0], cfg)
     kinds = _type_rms(sol.per_pose)
     cov, factor = honest_covariance(sol)
     if check_model and (max(kinds.values()) > cfg.misfit_refuse or factor > cfg.max_inflation):
