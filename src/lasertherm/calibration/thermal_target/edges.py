@@ -256,18 +256,9 @@ def _fit_line_xy(xy: Array) -> tuple[Array, float, npt.NDArray[np.bool_]]:
     return line, rms, keep
 
 
-def detect_target(
-    image_c: npt.ArrayLike,
-    camera: CameraModel,
-    target: Target | None = None,
-    config: ThermalTargetConfig | None = None,
-    stamp_ns: int = 0,
-) -> ThermalObservation | None:
-    """Find the heated V target's outline in a thermal image (°C, (H, W)); None if not found.
-
-    ``target`` is accepted for symmetry with the laser side (the outline is always a quadrilateral).
-    """
-    cfg = config or ThermalTargetConfig()
+def _valid_image(image_c: npt.ArrayLike, camera: CameraModel) -> Array | None:
+    """The thermal image (H, W) °C as float64 with its NaNs replaced by the median; None if most of it is
+    NaN. :class:`CalibrationError` if its size is not the camera file's."""
     img = np.asarray(image_c, dtype=np.float64)
     if img.ndim != 2 or img.shape != (camera.height, camera.width):
         raise CalibrationError(
@@ -277,42 +268,52 @@ def detect_target(
     finite = np.isfinite(img)
     if finite.sum() < 0.5 * img.size:
         return None
-    img = np.where(finite, img, np.median(img[finite]))
+    return np.where(finite, img, np.median(img[finite]))
+
+
+def _largest_hot_blob(img: Array, cfg: ThermalTargetConfig) -> npt.NDArray[np.uint8] | str:
+    """The target's region (uint8 mask (H, W)): above the level midway between the background (median) and
+    the target (99.5th percentile), closed, the largest component with its plates joined; or the reason why
+    there is none (the target does not stand out by ``min_contrast_k``, is smaller than ``min_area_px``)."""
     bg = float(np.median(img))
     hot = float(np.percentile(img, 99.5))
     if hot - bg < cfg.min_contrast_k:
-        return None
+        return "no heated region in the thermal image"
     level0 = (bg + hot) / 2.0
     mask: npt.NDArray[np.uint8] = (img > level0).astype(np.uint8)
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (cfg.close_px, cfg.close_px))
     mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k), dtype=np.uint8)
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n_lab < 2:
-        return None
+        return "no heated region in the thermal image"
     lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     if stats[lab, cv2.CC_STAT_AREA] < cfg.min_area_px:
-        return None
-    blob = join_plates(labels, stats, lab, cfg.join_min_area, cfg.join_max_gap)
-    quad = _rough_quad(blob)
-    if quad is None:
-        return None
-    # inside / outside temperatures near the outline
+        return "the heated region in the thermal image is too small"
+    return join_plates(labels, stats, lab, cfg.join_min_area, cfg.join_max_gap)
+
+
+def _inside_outside_c(
+    img: Array, blob: npt.NDArray[np.uint8], cfg: ThermalTargetConfig
+) -> tuple[float, float] | str:
+    """Median temperatures (°C) just inside and just outside the region's outline, or the reason why they
+    cannot be used (either band (nearly) empty, or they differ by less than ``min_contrast_k``)."""
     inner = cv2.erode(blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
     ring = cv2.dilate(blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (15, 15))) - cv2.dilate(
         blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
     )
     if inner.sum() < 5 or ring.sum() < 5:
-        return None
+        return "the heated region in the thermal image is too small"
     t_in = float(np.median(img[inner > 0]))
     t_out = float(np.median(img[ring > 0]))
     if t_in - t_out < cfg.min_contrast_k:
-        return None
-    level = (t_in + t_out) / 2.0
-    img32 = img.astype(np.float32)
+        return "the heated region does not stand out from its surroundings"
+    return t_in, t_out
+
+
+def _rough_side_bases(quad: Array, cfg: ThermalTargetConfig) -> list[tuple[Array, Array]] | None:
+    """Per side of the rough quadrilateral (4, 2) px: the profile base points along it (away from the
+    corners) and the outward normal at each; None if a side is too short."""
     centre = quad.mean(axis=0)
-    s = np.arange(-cfg.profile_half_px, cfg.profile_half_px + 1e-9, cfg.profile_step_px)
-    # pass 1 around the rough quadrilateral's sides, pass 2 around the sides fitted in pass 1 (the rough
-    # sides can be pixels off near the corners, where the profile then misses a plateau)
     bases: list[tuple[Array, Array]] = []
     for i in range(4):
         a, b = quad[i], quad[(i + 1) % 4]
@@ -328,7 +329,22 @@ def detect_target(
         ts = np.linspace(ex, 1 - ex, n_samp)
         base = a[None] + ts[:, None] * (b - a)[None]
         bases.append((base, np.broadcast_to(nrm, base.shape)))
-    fit = _fit_sides(img32, bases, s, level, t_in - t_out, camera, cfg)
+    return bases
+
+
+def _fit_two_passes(
+    img32: npt.NDArray[np.float32],
+    bases: list[tuple[Array, Array]],
+    s: Array,
+    level: float,
+    contrast: float,
+    camera: CameraModel,
+    cfg: ThermalTargetConfig,
+) -> tuple[tuple[list[Array], list[Array], Array, Array], Array] | None:
+    """The side fits and corners (4, 2) in ``xy``: pass 1 around the rough quadrilateral's sides, pass 2
+    around the sides fitted in pass 1 (the rough sides can be pixels off near the corners, where the profile
+    then misses a plateau); pass 2 is kept when it succeeds."""
+    fit = _fit_sides(img32, bases, s, level, contrast, camera, cfg)
     if fit is None:
         return None
     corners_xy = _corners(fit[2])
@@ -336,10 +352,46 @@ def detect_target(
         return None
     bases2 = _side_bases(corners_xy, [b[1][0] for b in bases], camera, cfg)
     if bases2 is not None:
-        fit2 = _fit_sides(img32, bases2, s, level, t_in - t_out, camera, cfg)
+        fit2 = _fit_sides(img32, bases2, s, level, contrast, camera, cfg)
         c2 = _corners(fit2[2]) if fit2 is not None else None
         if fit2 is not None and c2 is not None:
             fit, corners_xy = fit2, c2
+    return fit, corners_xy
+
+
+def detect_target(
+    image_c: npt.ArrayLike,
+    camera: CameraModel,
+    target: Target | None = None,
+    config: ThermalTargetConfig | None = None,
+    stamp_ns: int = 0,
+) -> ThermalObservation | None:
+    """Find the heated V target's outline in a thermal image (°C, (H, W)); None if not found.
+
+    ``target`` is accepted for symmetry with the laser side (the outline is always a quadrilateral).
+    """
+    cfg = config or ThermalTargetConfig()
+    img = _valid_image(image_c, camera)
+    if img is None:
+        return None
+    blob = _largest_hot_blob(img, cfg)
+    quad = None if isinstance(blob, str) else _rough_quad(blob)
+    if isinstance(blob, str) or quad is None:
+        return None
+    temps = _inside_outside_c(img, blob, cfg)
+    if isinstance(temps, str):
+        return None
+    t_in, t_out = temps
+    level = (t_in + t_out) / 2.0
+    img32 = img.astype(np.float32)
+    s = np.arange(-cfg.profile_half_px, cfg.profile_half_px + 1e-9, cfg.profile_step_px)
+    bases = _rough_side_bases(quad, cfg)
+    if bases is None:
+        return None
+    fitted = _fit_two_passes(img32, bases, s, level, t_in - t_out, camera, cfg)
+    if fitted is None:
+        return None
+    fit, corners_xy = fitted
     edge_uv, edge_xy, lines, sig = fit
     corners_uv, _ = camera.project(np.concatenate([corners_xy, np.ones((4, 1))], axis=1))
     return ThermalObservation(

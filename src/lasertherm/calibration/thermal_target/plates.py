@@ -18,10 +18,14 @@ import numpy.typing as npt
 
 from lasertherm.calibration.target import Target
 from lasertherm.calibration.thermal_target.config import ThermalTargetConfig
-from lasertherm.calibration.thermal_target.edges import _sample_side, join_plates
+from lasertherm.calibration.thermal_target.edges import (
+    _inside_outside_c,
+    _largest_hot_blob,
+    _sample_side,
+    _valid_image,
+)
 from lasertherm.calibration.thermal_target.outline import OutlineModel
 from lasertherm.calibration.thermal_target.poses import PlateEdges, PoseCandidate, corner_pose_candidates
-from lasertherm.errors import CalibrationError
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 
@@ -46,40 +50,16 @@ def hot_region(
     """The heated target's region (the largest warm component, joined with the other plate across a cold
     slit), or the reason why there is none."""
     cfg = config or ThermalTargetConfig()
-    img = np.asarray(image_c, dtype=np.float64)
-    if img.ndim != 2 or img.shape != (camera.height, camera.width):
-        raise CalibrationError(
-            f"thermal image has shape {img.shape} but the camera file is "
-            f"for {camera.width}x{camera.height}; use the camera file of this camera"
-        )
-    finite = np.isfinite(img)
-    if finite.sum() < 0.5 * img.size:
+    img = _valid_image(image_c, camera)
+    if img is None:
         return "most of the thermal image is invalid (NaN)"
-    img = np.where(finite, img, np.median(img[finite]))
-    bg = float(np.median(img))
-    hot = float(np.percentile(img, 99.5))
-    if hot - bg < cfg.min_contrast_k:
-        return "no heated region in the thermal image"
-    mask: npt.NDArray[np.uint8] = (img > (bg + hot) / 2.0).astype(np.uint8)
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (cfg.close_px, cfg.close_px))
-    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k), dtype=np.uint8)
-    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    if n_lab < 2:
-        return "no heated region in the thermal image"
-    lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    if stats[lab, cv2.CC_STAT_AREA] < cfg.min_area_px:
-        return "the heated region in the thermal image is too small"
-    blob = join_plates(labels, stats, lab, cfg.join_min_area, cfg.join_max_gap)
-    inner = cv2.erode(blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
-    ring = cv2.dilate(blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (15, 15))) - cv2.dilate(
-        blob, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
-    )
-    if inner.sum() < 5 or ring.sum() < 5:
-        return "the heated region in the thermal image is too small"
-    t_in = float(np.median(img[inner > 0]))
-    t_out = float(np.median(img[ring > 0]))
-    if t_in - t_out < cfg.min_contrast_k:
-        return "the heated region does not stand out from its surroundings"
+    blob = _largest_hot_blob(img, cfg)
+    if isinstance(blob, str):
+        return blob
+    temps = _inside_outside_c(img, blob, cfg)
+    if isinstance(temps, str):
+        return temps
+    t_in, t_out = temps
     contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     big = max(cv2.contourArea(c) for c in contours)
     pts = np.concatenate([c for c in contours if cv2.contourArea(c) >= 0.2 * big]).reshape(-1, 2)
@@ -116,6 +96,28 @@ def _inside_convex(xy: Array, poly: Array, margin: float) -> npt.NDArray[np.bool
     return np.asarray(np.all(dist <= -margin, axis=1), dtype=np.bool_)
 
 
+def _profile_mask(
+    base: Array, nrm: Array, k: int, polys: list[Array], camera: CameraModel, cfg: ThermalTargetConfig
+) -> npt.NDArray[np.bool_]:
+    """(n,) which edge profiles of plate ``k`` to sample (base points and outward normals (n, 2) px; plate
+    polygons in undistorted ``xy``): the inside end on the plate, the outside end on no plate, the inside end
+    on no other plate (touching corners), both ends inside the image."""
+    p_out = camera.undistort_pixels(base + cfg.profile_half_px * nrm)
+    p_in = camera.undistort_pixels(base - cfg.profile_half_px * nrm)
+    margin = 0.5 / camera.fx
+    ok = _inside_convex(p_in, polys[k], margin)
+    for j, poly in enumerate(polys):
+        ok &= ~_inside_convex(p_out, poly, -margin)
+        if j != k:
+            # the inside of the profile must not reach the other plate either (touching corners)
+            ok &= ~_inside_convex(p_in, poly, -margin)
+    inside_img = camera.in_image(base + cfg.profile_half_px * nrm, cfg.border_px) & camera.in_image(
+        base - cfg.profile_half_px * nrm, cfg.border_px
+    )
+    ok &= inside_img
+    return ok
+
+
 def sample_plate_edges(
     region: HotRegion,
     camera: CameraModel,
@@ -130,7 +132,6 @@ def sample_plate_edges(
     cfg = config or ThermalTargetConfig()
     img32 = region.image_c.astype(np.float32)
     s = np.arange(-cfg.profile_half_px, cfg.profile_half_px + 1e-9, cfg.profile_step_px)
-    f = camera.fx
     polys = []
     for p in target.plates:
         pc = T_camera_target.apply(p)
@@ -158,19 +159,7 @@ def sample_plate_edges(
             nrm = np.stack([-tang[:, 1], tang[:, 0]], axis=1)
             if float(np.mean(np.einsum("ij,ij->i", base - cen_uv, nrm))) < 0:
                 nrm = -nrm
-            p_out = camera.undistort_pixels(base + cfg.profile_half_px * nrm)
-            p_in = camera.undistort_pixels(base - cfg.profile_half_px * nrm)
-            margin = 0.5 / f
-            ok = _inside_convex(p_in, polys[k], margin)
-            for j, poly in enumerate(polys):
-                ok &= ~_inside_convex(p_out, poly, -margin)
-                if j != k:
-                    # the inside of the profile must not reach the other plate either (touching corners)
-                    ok &= ~_inside_convex(p_in, poly, -margin)
-            inside_img = camera.in_image(base + cfg.profile_half_px * nrm, cfg.border_px) & camera.in_image(
-                base - cfg.profile_half_px * nrm, cfg.border_px
-            )
-            ok &= inside_img
+            ok = _profile_mask(base, nrm, k, polys, camera, cfg)
             if int(ok.sum()) < cfg.min_edge_points:
                 continue
             uv = _sample_side(img32, base[ok], nrm[ok], s, level, contrast, cfg)
@@ -261,6 +250,62 @@ def edge_rms_px(camera: CameraModel, T: RigidTransform, edges: PlateEdges) -> fl
     return float(camera.fx * np.sqrt(np.mean(r * r)))
 
 
+def _is_duplicate(T: RigidTransform, cands: list[PoseCandidate]) -> bool:
+    """``T`` is within 0.3° and 5 mm of one of ``cands``."""
+    return any(
+        c.T_camera_target.rotation_angle_to(T) < np.deg2rad(0.3)
+        and c.T_camera_target.translation_distance_to(T) < 0.005
+        for c in cands
+    )
+
+
+def _fit_rough(
+    region: HotRegion,
+    camera: CameraModel,
+    target: Target,
+    rough: list[PoseCandidate],
+    cfg: ThermalTargetConfig,
+    missing: dict[int, int],
+) -> list[PoseCandidate]:
+    """Stage 1 of :func:`plate_pose_candidates`: :func:`fit_plate_edges` (``iterations=1``) from every rough
+    hypothesis, duplicates dropped, sorted by edge RMS; a plate with fewer than two edges found counts in
+    ``missing`` (plate -> hypotheses that missed it)."""
+    first: list[PoseCandidate] = []
+    for cand in rough:
+        got = fit_plate_edges(region, camera, target, cand.T_camera_target, cfg, iterations=1)
+        if got is None:
+            found = sample_plate_edges(region, camera, target, cand.T_camera_target, cfg)
+            for p in range(target.n_plates):
+                if sum(1 for k, _, _ in found if k == p) < 2:
+                    missing[p] = missing.get(p, 0) + 1
+            continue
+        if not _is_duplicate(got[0], first):
+            first.append(PoseCandidate(got[0], cand.labels, edge_rms_px(camera, got[0], got[1]), got[1]))
+    first.sort(key=lambda c: c.rms_px)
+    return first
+
+
+def _fit_plausible(
+    region: HotRegion,
+    camera: CameraModel,
+    target: Target,
+    first: list[PoseCandidate],
+    keep_ratio: float,
+    cfg: ThermalTargetConfig,
+) -> list[PoseCandidate]:
+    """Stage 2 of :func:`plate_pose_candidates`: :func:`fit_plate_edges` (``iterations=2``) from the stage-1
+    hypotheses whose edge RMS is within ``2 keep_ratio`` times the best (+ 1 px), duplicates dropped."""
+    out: list[PoseCandidate] = []
+    for cand in first:
+        if cand.rms_px > 2 * keep_ratio * first[0].rms_px + 1.0:
+            continue
+        got = fit_plate_edges(region, camera, target, cand.T_camera_target, cfg, iterations=2)
+        if got is None or _is_duplicate(got[0], out):
+            continue
+        out.append(PoseCandidate(got[0], cand.labels, edge_rms_px(camera, got[0], got[1]), got[1]))
+    return out
+
+
 def plate_pose_candidates(
     image_c: npt.ArrayLike,
     camera: CameraModel,
@@ -286,36 +331,10 @@ def plate_pose_candidates(
     )
     if not rough:
         return "no plausible target pose from the image (PnP of the outline corners)"
-    out: list[PoseCandidate] = []
     missing: dict[int, int] = {}
-
-    def dup(T: RigidTransform, cands: list[PoseCandidate]) -> bool:
-        return any(
-            c.T_camera_target.rotation_angle_to(T) < np.deg2rad(0.3)
-            and c.T_camera_target.translation_distance_to(T) < 0.005
-            for c in cands
-        )
-
     # stage 1: two fitting rounds for every rough hypothesis; stage 2: two more for the plausible ones
-    first: list[PoseCandidate] = []
-    for cand in rough[:max_candidates]:
-        got = fit_plate_edges(region, camera, target, cand.T_camera_target, cfg, iterations=1)
-        if got is None:
-            found = sample_plate_edges(region, camera, target, cand.T_camera_target, cfg)
-            for p in range(target.n_plates):
-                if sum(1 for k, _, _ in found if k == p) < 2:
-                    missing[p] = missing.get(p, 0) + 1
-            continue
-        if not dup(got[0], first):
-            first.append(PoseCandidate(got[0], cand.labels, edge_rms_px(camera, got[0], got[1]), got[1]))
-    first.sort(key=lambda c: c.rms_px)
-    for cand in first:
-        if cand.rms_px > 2 * keep_ratio * first[0].rms_px + 1.0:
-            continue
-        got = fit_plate_edges(region, camera, target, cand.T_camera_target, cfg, iterations=2)
-        if got is None or dup(got[0], out):
-            continue
-        out.append(PoseCandidate(got[0], cand.labels, edge_rms_px(camera, got[0], got[1]), got[1]))
+    first = _fit_rough(region, camera, target, rough[:max_candidates], cfg, missing)
+    out = _fit_plausible(region, camera, target, first, keep_ratio, cfg)
     if not out:
         plate = max(missing, key=lambda p: missing[p]) if missing else 0
         return f"the edges of plate {plate} were not found in the thermal image"
