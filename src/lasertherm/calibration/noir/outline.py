@@ -75,6 +75,98 @@ def _rough_outline(
     return quad
 
 
+def _side_edge_points(
+    img32: npt.NDArray[np.float32],
+    near_line: npt.NDArray[np.bool_],
+    a: Array,
+    b: Array,
+    centre: Array,
+    shrink: float,
+    cfg: NoirConfig,
+) -> tuple[list[Array], list[float], list[float]] | None:
+    """Sub-pixel edge points (px) along the outline side ``a`` → ``b`` (px; ``centre`` inside the outline):
+    per profile across the side the single crossing of its local mid level, none near the painted-out line
+    or the image border; with the inside and outside levels of each profile used. None if the side is
+    shorter than 20 px."""
+    h, w = img32.shape
+    length = float(np.linalg.norm(b - a))
+    if length < 20:
+        return None
+    # profile half-length: at most profile_half_px, less on a small (far) target
+    half_px = shrink * min(cfg.profile_half_px, max(4.0, 0.12 * length))
+    s = np.arange(-half_px, half_px + 1e-9, 0.25)
+    t_dir = (b - a) / length
+    nrm = np.array([-t_dir[1], t_dir[0]])
+    if nrm @ ((a + b) / 2 - centre) < 0:
+        nrm = -nrm  # outward
+    ex = max(0.08, (half_px + 2.0) / length)  # profiles off the neighbouring sides
+    ts = np.linspace(ex, 1 - ex, max(int(length * (1 - 2 * ex)), 8))
+    base = a[None] + ts[:, None] * (b - a)[None]
+    pts = base[:, None, :] + s[None, :, None] * nrm[None, None, :]
+    prof = cv2.remap(
+        img32,
+        pts[..., 0].astype(np.float32),
+        pts[..., 1].astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(np.float64)
+    q = max(len(s) // 4, 2)
+    t_in = np.median(prof[:, :q], axis=1)
+    t_out = np.median(prof[:, -q:], axis=1)
+    f = prof - ((t_in + t_out) / 2.0)[:, None]
+    found: list[Array] = []
+    t_in_used: list[float] = []
+    t_out_used: list[float] = []
+    for j in range(len(ts)):
+        if t_in[j] - t_out[j] < cfg.noir_target.min_contrast_k:
+            continue
+        idx = np.flatnonzero((f[j, :-1] > 0) & (f[j, 1:] <= 0))
+        if idx.size != 1:
+            continue  # no clean single edge (the line, a neighbouring object)
+        k = int(idx[0])
+        sc = s[k] + f[j, k] / (f[j, k] - f[j, k + 1]) * (s[k + 1] - s[k])
+        p = base[j] + sc * nrm
+        iu, iv = round(p[0]), round(p[1])
+        if not (2 <= p[0] <= w - 3 and 2 <= p[1] <= h - 3) or near_line[iv, iu]:
+            continue
+        found.append(p)
+        t_in_used.append(float(t_in[j]))
+        t_out_used.append(float(t_out[j]))
+    return found, t_in_used, t_out_used
+
+
+def _fit_side_line(
+    found: list[Array], camera: CameraModel, rng: np.random.Generator, cfg: NoirConfig
+) -> tuple[Array, float, Array, Array] | None:
+    """A straight line through a side's edge points (px) in undistorted normalised coordinates (RANSAC +
+    TLS): ``(line (3,) a x + b y + c = 0 with (a, b) unit, σ px, inlier uv, inlier xy)``; None if fewer than
+    ``min_line_points`` inliers."""
+    uv = np.asarray(found)
+    xy = _to_xy(camera, uv)
+    c, d, inl = fit_line_ransac(xy, 0.5 / camera.fx, rng, 100)
+    if inl.sum() < cfg.min_line_points:
+        return None
+    nl = np.array([-d[1], d[0]])
+    line = np.array([nl[0], nl[1], -(nl @ c)])
+    sig = float(np.sqrt(np.mean(((xy[inl] - c) @ nl) ** 2))) * camera.fx
+    return line, sig, uv[inl], xy[inl]
+
+
+def _corners_uv(lines: Array, camera: CameraModel) -> Array | None:
+    """Corners (4, 2) px: intersections of adjacent side lines (4, 3) in ``xy``; None if two are parallel
+    or a corner does not project."""
+    corners_xy = np.zeros((4, 2))
+    for i in range(4):
+        pc = np.cross(lines[(i - 1) % 4], lines[i])
+        if abs(pc[2]) < 1e-12:
+            return None
+        corners_xy[i] = pc[:2] / pc[2]
+    corners_uv = _to_uv(camera, corners_xy)
+    if not np.all(np.isfinite(corners_uv)):
+        return None
+    return corners_uv
+
+
 def find_outline(
     painted: npt.ArrayLike, camera: CameraModel, mask: npt.ArrayLike, config: NoirConfig | None = None
 ) -> ThermalObservation | None:
@@ -94,7 +186,6 @@ def find_outline(
     quad = _rough_outline(img, ~near_line, cfg.noir_target.min_area_px, np.random.default_rng(cfg.seed))
     if quad is None:
         return None
-    h, w = img.shape
     img32 = cv2.GaussianBlur(img, (0, 0), 0.7).astype(np.float32)
     rng = np.random.default_rng(cfg.seed)
     corners_uv = quad
@@ -108,69 +199,24 @@ def find_outline(
         centre = corners_uv.mean(axis=0)
         edge_uv, edge_xy, t_in_all, t_out_all = [], [], [], []
         for i in range(4):
-            a, b = corners_uv[i], corners_uv[(i + 1) % 4]
-            length = float(np.linalg.norm(b - a))
-            if length < 20:
+            side = _side_edge_points(
+                img32, near_line, corners_uv[i], corners_uv[(i + 1) % 4], centre, shrink, cfg
+            )
+            if side is None:
                 return None
-            # profile half-length: at most profile_half_px, less on a small (far) target
-            half_px = shrink * min(cfg.profile_half_px, max(4.0, 0.12 * length))
-            s = np.arange(-half_px, half_px + 1e-9, 0.25)
-            t_dir = (b - a) / length
-            nrm = np.array([-t_dir[1], t_dir[0]])
-            if nrm @ ((a + b) / 2 - centre) < 0:
-                nrm = -nrm  # outward
-            ex = max(0.08, (half_px + 2.0) / length)  # profiles off the neighbouring sides
-            ts = np.linspace(ex, 1 - ex, max(int(length * (1 - 2 * ex)), 8))
-            base = a[None] + ts[:, None] * (b - a)[None]
-            pts = base[:, None, :] + s[None, :, None] * nrm[None, None, :]
-            prof = cv2.remap(
-                img32,
-                pts[..., 0].astype(np.float32),
-                pts[..., 1].astype(np.float32),
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            ).astype(np.float64)
-            q = max(len(s) // 4, 2)
-            t_in = np.median(prof[:, :q], axis=1)
-            t_out = np.median(prof[:, -q:], axis=1)
-            f = prof - ((t_in + t_out) / 2.0)[:, None]
-            found = []
-            for j in range(len(ts)):
-                if t_in[j] - t_out[j] < cfg.noir_target.min_contrast_k:
-                    continue
-                idx = np.flatnonzero((f[j, :-1] > 0) & (f[j, 1:] <= 0))
-                if idx.size != 1:
-                    continue  # no clean single edge (the line, a neighbouring object)
-                k = int(idx[0])
-                sc = s[k] + f[j, k] / (f[j, k] - f[j, k + 1]) * (s[k + 1] - s[k])
-                p = base[j] + sc * nrm
-                iu, iv = round(p[0]), round(p[1])
-                if not (2 <= p[0] <= w - 3 and 2 <= p[1] <= h - 3) or near_line[iv, iu]:
-                    continue
-                found.append(p)
-                t_in_all.append(float(t_in[j]))
-                t_out_all.append(float(t_out[j]))
-            if len(found) < cfg.min_line_points:
+            found, t_in_side, t_out_side = side
+            t_in_all.extend(t_in_side)
+            t_out_all.extend(t_out_side)
+            fitted = _fit_side_line(found, camera, rng, cfg) if len(found) >= cfg.min_line_points else None
+            if fitted is None:
                 return None
-            uv = np.asarray(found)
-            xy = _to_xy(camera, uv)
-            c, d, inl = fit_line_ransac(xy, 0.5 / camera.fx, rng, 100)
-            if inl.sum() < cfg.min_line_points:
-                return None
-            nl = np.array([-d[1], d[0]])
-            lines[i] = np.array([nl[0], nl[1], -(nl @ c)])
-            sig[i] = float(np.sqrt(np.mean(((xy[inl] - c) @ nl) ** 2))) * camera.fx
-            edge_uv.append(uv[inl])
-            edge_xy.append(xy[inl])
-        corners_xy = np.zeros((4, 2))
-        for i in range(4):
-            pc = np.cross(lines[(i - 1) % 4], lines[i])
-            if abs(pc[2]) < 1e-12:
-                return None
-            corners_xy[i] = pc[:2] / pc[2]
-        corners_uv = _to_uv(camera, corners_xy)
-        if not np.all(np.isfinite(corners_uv)):
+            lines[i], sig[i], uv_inl, xy_inl = fitted
+            edge_uv.append(uv_inl)
+            edge_xy.append(xy_inl)
+        refined = _corners_uv(lines, camera)
+        if refined is None:
             return None
+        corners_uv = refined
     t_in_m, t_out_m = float(np.median(t_in_all)), float(np.median(t_out_all))
     return ThermalObservation(
         stamp_ns=0,
