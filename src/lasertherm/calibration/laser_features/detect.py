@@ -60,6 +60,97 @@ def _v_geometry(target: Target) -> _VGeometry:
     return _VGeometry(float(opening), span, reach, slit if slit > 1e-3 else 0.0)
 
 
+def _wing(
+    w: int,
+    sl: slice,
+    line: tuple[Array, Array, float],
+    seg: _Segment,
+    apex: Array,
+    r: Array,
+    ang: Array,
+    da: float,
+    cfg: LaserFeatureConfig,
+    n_total: int,
+) -> Wing | None:
+    """Wing ``w`` (0: the first in beam order, 1: the second) of a V split: its beams ``seg[sl]``, its line
+    ``(point, direction, rms)`` oriented from the apex outwards, the outer end (the last beam on the line,
+    moved half a beam plus half a footprint outwards, on the line) and its along-line σ; None if the wing is
+    not straight, has too few beams on its line, or something nearer lies beyond its end."""
+    c, d, rms = line
+    m = cfg.min_points_per_wing
+    pos = seg.idx[sl]
+    xy = seg.xy[sl]
+    # orient the direction from the apex outwards
+    outer_xy = xy[0] if w == 0 else xy[-1]
+    if (outer_xy - apex) @ d < 0:
+        d = -d
+    if rms > cfg.max_line_rms:
+        return None
+    nrm = np.array([-d[1], d[0]])
+    res = np.abs((xy - c) @ nrm)
+    on = res <= max(cfg.on_line_sigmas * rms, 0.004)
+    # the outer end: the extreme beam (in beam order) that lies on the line
+    on_pos = np.flatnonzero(on)
+    if on_pos.size < m:
+        return None
+    j = int(on_pos[0]) if w == 0 else int(on_pos[-1])
+    beam = int(pos[j])
+    outward = -1.0 if w == 0 else 1.0
+    theta_edge = float(ang[beam] + outward * 0.5 * (1.0 + cfg.beam_footprint) * da)
+    end = _ray_line(theta_edge, c, d)
+    if end is None:
+        return None
+    # beyond the end: farther, or nothing (depth discontinuity), never nearer
+    nb = beam + int(outward)
+    if 0 <= nb < n_total:
+        look = r[nb : nb + 3] if outward > 0 else r[max(nb - 2, 0) : nb + 1]
+        rng_end = float(np.hypot(*end))
+        with np.errstate(invalid="ignore"):
+            if np.any(np.isfinite(look) & (look < rng_end - cfg.jump_min)):
+                return None
+    # along-line sigma: one beam's footprint on the line, uniform
+    ray = np.array([np.cos(theta_edge), np.sin(theta_edge)])
+    sin_inc = abs(ray[0] * d[1] - ray[1] * d[0])
+    spacing = float(np.hypot(*end)) * abs(da) / max(sin_inc, 0.05)
+    pts = np.concatenate([xy, np.zeros((xy.shape[0], 1))], axis=1)
+    return Wing(
+        points_laser=pts,
+        beam_indices=np.asarray(pos % n_total, dtype=np.int64),
+        line_point=c,
+        direction=d,
+        end_laser=np.array([end[0], end[1], 0.0]),
+        end_sigma=float(np.hypot(spacing / np.sqrt(12.0), rms)),
+        rms=float(rms),
+        end_beam=beam % n_total,
+    )
+
+
+def _v_opening(w0: Wing, w1: Wing, apex: Array, geom: _VGeometry, cfg: LaserFeatureConfig) -> float | None:
+    """The opening angle (rad) of two wings that look like the target's V: opening within the tolerances of
+    the target's, wing lengths against its geometry, concave towards the sensor; None otherwise."""
+    opening = float(np.arccos(np.clip(w0.direction @ w1.direction, -1.0, 1.0)))
+    lo = geom.opening - np.deg2rad(cfg.angle_tol_low_deg)
+    hi = geom.opening + np.deg2rad(cfg.angle_tol_high_deg)
+    if not lo <= opening <= min(hi, np.deg2rad(178.0)):
+        return None
+    lengths = [float(np.linalg.norm(w.end_laser[:2] - apex)) for w in (w0, w1)]
+    if (
+        min(lengths) < cfg.min_wing_fraction * geom.reach
+        or max(lengths) > geom.max_wing + cfg.wing_length_margin
+    ):
+        return None
+    if max(lengths) / min(lengths) > cfg.max_wing_ratio:
+        return None
+    # concave towards the sensor: the apex and the origin lie on opposite sides of the chord
+    e0, e1 = w0.end_laser[:2], w1.end_laser[:2]
+    ch = e1 - e0
+    s_apex = ch[0] * (apex - e0)[1] - ch[1] * (apex - e0)[0]
+    s_orig = ch[0] * (-e0)[1] - ch[1] * (-e0)[0]
+    if s_apex * s_orig >= 0:
+        return None
+    return opening
+
+
 def _fit_v(
     seg: _Segment, r: Array, ang: Array, da: float, geom: _VGeometry, cfg: LaserFeatureConfig, n_total: int
 ) -> tuple[float, tuple[Wing, Wing], Array, float] | None:
@@ -81,73 +172,13 @@ def _fit_v(
         return None
     wings: list[Wing] = []
     for w, (sl, (c, d, rms, _keep)) in enumerate(zip(parts, fits, strict=True)):
-        pos = seg.idx[sl]
-        xy = seg.xy[sl]
-        # orient the direction from the apex outwards
-        outer_xy = xy[0] if w == 0 else xy[-1]
-        if (outer_xy - apex) @ d < 0:
-            d = -d
-        if rms > cfg.max_line_rms:
+        wing = _wing(w, sl, (c, d, rms), seg, apex, r, ang, da, cfg, n_total)
+        if wing is None:
             return None
-        nrm = np.array([-d[1], d[0]])
-        res = np.abs((xy - c) @ nrm)
-        on = res <= max(cfg.on_line_sigmas * rms, 0.004)
-        # the outer end: the extreme beam (in beam order) that lies on the line
-        on_pos = np.flatnonzero(on)
-        if on_pos.size < m:
-            return None
-        j = int(on_pos[0]) if w == 0 else int(on_pos[-1])
-        beam = int(pos[j])
-        outward = -1.0 if w == 0 else 1.0
-        theta_edge = float(ang[beam] + outward * 0.5 * (1.0 + cfg.beam_footprint) * da)
-        end = _ray_line(theta_edge, c, d)
-        if end is None:
-            return None
-        # beyond the end: farther, or nothing (depth discontinuity), never nearer
-        nb = beam + int(outward)
-        if 0 <= nb < n_total:
-            look = r[nb : nb + 3] if outward > 0 else r[max(nb - 2, 0) : nb + 1]
-            rng_end = float(np.hypot(*end))
-            with np.errstate(invalid="ignore"):
-                if np.any(np.isfinite(look) & (look < rng_end - cfg.jump_min)):
-                    return None
-        # along-line sigma: one beam's footprint on the line, uniform
-        ray = np.array([np.cos(theta_edge), np.sin(theta_edge)])
-        sin_inc = abs(ray[0] * d[1] - ray[1] * d[0])
-        spacing = float(np.hypot(*end)) * abs(da) / max(sin_inc, 0.05)
-        pts = np.concatenate([xy, np.zeros((xy.shape[0], 1))], axis=1)
-        wings.append(
-            Wing(
-                points_laser=pts,
-                beam_indices=np.asarray(pos % n_total, dtype=np.int64),
-                line_point=c,
-                direction=d,
-                end_laser=np.array([end[0], end[1], 0.0]),
-                end_sigma=float(np.hypot(spacing / np.sqrt(12.0), rms)),
-                rms=float(rms),
-                end_beam=beam % n_total,
-            )
-        )
+        wings.append(wing)
     w0, w1 = wings
-    opening = float(np.arccos(np.clip(w0.direction @ w1.direction, -1.0, 1.0)))
-    lo = geom.opening - np.deg2rad(cfg.angle_tol_low_deg)
-    hi = geom.opening + np.deg2rad(cfg.angle_tol_high_deg)
-    if not lo <= opening <= min(hi, np.deg2rad(178.0)):
-        return None
-    lengths = [float(np.linalg.norm(w.end_laser[:2] - apex)) for w in wings]
-    if (
-        min(lengths) < cfg.min_wing_fraction * geom.reach
-        or max(lengths) > geom.max_wing + cfg.wing_length_margin
-    ):
-        return None
-    if max(lengths) / min(lengths) > cfg.max_wing_ratio:
-        return None
-    # concave towards the sensor: the apex and the origin lie on opposite sides of the chord
-    e0, e1 = w0.end_laser[:2], w1.end_laser[:2]
-    ch = e1 - e0
-    s_apex = ch[0] * (apex - e0)[1] - ch[1] * (apex - e0)[0]
-    s_orig = ch[0] * (-e0)[1] - ch[1] * (-e0)[0]
-    if s_apex * s_orig >= 0:
+    opening = _v_opening(w0, w1, apex, geom, cfg)
+    if opening is None:
         return None
     tol = np.deg2rad(cfg.angle_tol_low_deg)
     score = abs(opening - geom.opening) / tol + (w0.rms + w1.rms) / (2 * cfg.max_line_rms)
