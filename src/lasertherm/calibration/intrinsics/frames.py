@@ -38,6 +38,85 @@ def _thumbnail(img8: npt.NDArray[np.uint8], max_side: int = 640) -> npt.NDArray[
     return np.asarray(cv2.resize(img8, None, fx=f, fy=f, interpolation=cv2.INTER_AREA), dtype=np.uint8)
 
 
+_Kept = tuple[int, str, GridDetection, tuple[float, float, float, float]]
+
+
+def _frame_size(arr: npt.NDArray[Any], name: str) -> tuple[int, int]:
+    """``(width, height)`` px of a frame (H, W) or (H, W, 3); :class:`InputError` if it is not an image."""
+    if arr.ndim not in (2, 3) or 0 in arr.shape[:2]:
+        raise InputError(f"{name} is not an image (array of shape {arr.shape})")
+    return (int(arr.shape[1]), int(arr.shape[0]))
+
+
+def _keep_view(
+    kept: list[_Kept],
+    thumbs: dict[int, npt.NDArray[np.uint8]],
+    full: dict[int, npt.NDArray[np.uint8]],
+    view: _Kept,
+    cfg: IntrinsicsConfig,
+) -> bool:
+    """Add ``(frame index, name, detection, coverage)`` to ``kept``, or let it replace the view it
+    duplicates (points on average within ``duplicate_fraction`` of the grid spacing) if it is sharper (the
+    replaced view's frames dropped). False if it is a duplicate and not sharper (not kept)."""
+    det = view[2]
+    dup = -1
+    for k, (_, _, other, _) in enumerate(kept):
+        shift = float(np.mean(np.linalg.norm(other.uv - det.uv, axis=1)))
+        if shift < cfg.duplicate_fraction * det.spacing_px:
+            dup = k
+            break
+    if dup >= 0:
+        if det.sharpness <= kept[dup][2].sharpness:
+            return False
+        thumbs.pop(kept[dup][0], None)
+        full.pop(kept[dup][0], None)
+        kept[dup] = view
+    else:
+        kept.append(view)
+    return True
+
+
+def _store_frame(
+    arr: npt.NDArray[Any],
+    idx: int,
+    thumbs: dict[int, npt.NDArray[np.uint8]] | None,
+    full: dict[int, npt.NDArray[np.uint8]],
+    cfg: IntrinsicsConfig,
+    det_cfg: DetectorConfig,
+) -> None:
+    """Keep frame ``idx`` of a kept view as 8 bit: its thumbnail in ``thumbs`` (if given), the whole frame
+    in ``full`` for the control-point refinement (``refine_rounds > 0``)."""
+    img8 = normalize_frame(arr, det_cfg.low_percentile, det_cfg.high_percentile)
+    if thumbs is not None:
+        thumbs[idx] = _thumbnail(img8)
+    if cfg.refine_rounds > 0:
+        full[idx] = img8
+
+
+def _calibrate_kept(
+    kept: list[_Kept],
+    full: dict[int, npt.NDArray[np.uint8]],
+    size: tuple[int, int],
+    pattern: PatternSpec,
+    cfg: IntrinsicsConfig,
+    n_frames: int,
+    n_found: int,
+    camera_name: str,
+) -> IntrinsicsResult:
+    """Steps 2–5 on the kept views (in frame order): :func:`calibrate_views`, or
+    :func:`calibrate_views_refined` with their 8-bit frames when ``refine_rounds > 0``."""
+    views = [View(name, det.uv, det.sharpness) for (_, name, det, _) in kept]
+    if cfg.refine_rounds > 0:
+        res, _ = calibrate_views_refined(
+            views, [full[k[0]] for k in kept], [k[2].polarity for k in kept], size, pattern, cfg,
+            n_frames=n_frames, n_found=n_found, camera_name=camera_name,
+        )  # fmt: skip
+        return res
+    return calibrate_views(
+        views, size, pattern, cfg, n_frames=n_frames, n_found=n_found, camera_name=camera_name
+    )
+
+
 def calibrate_from_frames(
     frames: Iterable[tuple[str, npt.ArrayLike]],
     pattern: PatternSpec,
@@ -65,7 +144,7 @@ def calibrate_from_frames(
     det_cfg = detector or DetectorConfig()
     size: tuple[int, int] | None = None
     first_name = ""
-    kept: list[tuple[int, str, GridDetection, tuple[float, float, float, float]]] = []
+    kept: list[_Kept] = []
     thumbs: dict[int, npt.NDArray[np.uint8]] = {}
     full: dict[int, npt.NDArray[np.uint8]] = {}  # 8-bit frames of the kept views, for the refinement
     n_frames = n_found = 0
@@ -73,9 +152,7 @@ def calibrate_from_frames(
     for idx, (name, pixels) in enumerate(frames):
         arr = np.asarray(pixels)
         n_frames += 1
-        if arr.ndim not in (2, 3) or 0 in arr.shape[:2]:
-            raise InputError(f"{name} is not an image (array of shape {arr.shape})")
-        fsize = (int(arr.shape[1]), int(arr.shape[0]))
+        fsize = _frame_size(arr, name)
         if size is None:
             size, first_name = fsize, name
         elif fsize != size:
@@ -91,26 +168,10 @@ def calibrate_from_frames(
         n_found += 1
         prefer = det.polarity if det.polarity in ("hot", "cold") else None
         cov = coverage_params(det.uv, pattern, size)
-        dup = -1
-        for k, (_, _, other, _) in enumerate(kept):
-            shift = float(np.mean(np.linalg.norm(other.uv - det.uv, axis=1)))
-            if shift < cfg.duplicate_fraction * det.spacing_px:
-                dup = k
-                break
-        if dup >= 0:
-            if det.sharpness <= kept[dup][2].sharpness:
-                continue
-            thumbs.pop(kept[dup][0], None)
-            full.pop(kept[dup][0], None)
-            kept[dup] = (idx, name, det, cov)
-        else:
-            kept.append((idx, name, det, cov))
+        if not _keep_view(kept, thumbs, full, (idx, name, det, cov), cfg):
+            continue
         if keep_frames or cfg.refine_rounds > 0:
-            img8 = normalize_frame(arr, det_cfg.low_percentile, det_cfg.high_percentile)
-            if keep_frames:
-                thumbs[idx] = _thumbnail(img8)
-            if cfg.refine_rounds > 0:
-                full[idx] = img8
+            _store_frame(arr, idx, thumbs if keep_frames else None, full, cfg, det_cfg)
     if size is None:
         raise InputError("no frames to calibrate from; check the source path or topic")
     if n_found == 0:
@@ -120,16 +181,7 @@ def calibrate_from_frames(
             "and that the whole board is in view"
         )
     kept.sort(key=lambda k: k[0])
-    views = [View(name, det.uv, det.sharpness) for (_, name, det, _) in kept]
-    if cfg.refine_rounds > 0:
-        res, _ = calibrate_views_refined(
-            views, [full[k[0]] for k in kept], [k[2].polarity for k in kept], size, pattern, cfg,
-            n_frames=n_frames, n_found=n_found, camera_name=camera_name,
-        )  # fmt: skip
-    else:
-        res = calibrate_views(
-            views, size, pattern, cfg, n_frames=n_frames, n_found=n_found, camera_name=camera_name
-        )
+    res = _calibrate_kept(kept, full, size, pattern, cfg, n_frames, n_found, camera_name)
     # re-index records by frame number; keep thumbnails of used/rejected views only
     records = [replace(r, index=kept[r.index][0]) for r in res.views]
     frames_out = {

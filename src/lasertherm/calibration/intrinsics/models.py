@@ -105,55 +105,44 @@ def heldout_rms(
     return math.sqrt(float(np.mean(np.concatenate(sq))))
 
 
-def calibrate_views(
-    views: Sequence[View],
-    image_size: tuple[int, int],
-    pattern: PatternSpec,
-    config: IntrinsicsConfig | None = None,
-    *,
-    n_frames: int | None = None,
-    n_found: int | None = None,
-    camera_name: str = "camera",
-) -> IntrinsicsResult:
-    """Select, solve, reject outlier points (and wrong views), choose the distortion terms, solve again
-    (steps 2–5 of the module docstring).
-
-    Args:
-        views: detected views (each ``uv`` (N, 2) px in the pattern's point order).
-        image_size: ``(width, height)`` px.
-        pattern: the grid (gives the object points, metres).
-        config: settings.
-        n_frames, n_found: for the report (default ``len(views)``).
-    Raises:
-        CalibrationError: fewer than ``min_views`` good views, or the solver fails.
-    """
-    cfg = config or IntrinsicsConfig()
-    obj = pattern.object_points()
-    n = len(views)
-    for v in views:
-        if v.uv.shape != (pattern.n_points, 2):
-            raise InputError(f"view {v.name} has {v.uv.shape[0]} points, the pattern has {pattern.n_points}")
-    cover = np.array([coverage_params(v.uv, pattern, image_size) for v in views]).reshape(-1, 4)
-    status: list[ViewStatus] = ["used"] * n
-    reason = [""] * n
-    sharp = np.array([v.sharpness for v in views], dtype=np.float64)
+def _mark_blurred(sharp: Array, cfg: IntrinsicsConfig, status: list[ViewStatus], reason: list[str]) -> None:
+    """Step 2: views whose sharpness is below ``blur_ratio`` × the median (of at least 3 known) are marked
+    ``blurred`` in ``status`` / ``reason``."""
     if np.isfinite(sharp).sum() >= 3:
         limit = cfg.blur_ratio * float(np.nanmedian(sharp))
-        for i in range(n):
+        for i in range(sharp.shape[0]):
             if np.isfinite(sharp[i]) and sharp[i] < limit:
                 status[i], reason[i] = "blurred", f"sharpness {sharp[i]:.3f} < {limit:.3f} (blurred)"
-    good = [i for i in range(n) if status[i] == "used"]
+
+
+def _select_for_coverage(
+    cover: Array, cfg: IntrinsicsConfig, status: list[ViewStatus], reason: list[str]
+) -> list[int]:
+    """Step 3: at most ``max_views`` of the views still ``used`` (coverage parameters (n, 4)), by
+    :func:`select_views`; the others marked ``unselected``. Returns the selected indices, sorted."""
+    good = [i for i in range(len(status)) if status[i] == "used"]
     picked = set(np.asarray(good)[select_views(cover[good], cfg.max_views)].tolist()) if good else set()
     for i in good:
         if i not in picked:
             status[i], reason[i] = "unselected", "not needed for coverage (max_views reached)"
-    used = sorted(picked)
-    hint = "record more views of the whole board at different positions, distances and tilts"
-    if len(used) < cfg.min_views:
-        raise CalibrationError(
-            f"only {len(used)} good views of the {pattern.cols}x{pattern.rows} {pattern.kind} pattern "
-            f"(need at least {cfg.min_views}); {hint}"
-        )
+    return sorted(picked)
+
+
+def _reject_outliers(
+    obj: Array,
+    views: Sequence[View],
+    used: list[int],
+    image_size: tuple[int, int],
+    pattern: PatternSpec,
+    cfg: IntrinsicsConfig,
+    status: list[ViewStatus],
+    reason: list[str],
+    hint: str,
+) -> tuple[dict[int, npt.NDArray[np.bool_]], float]:
+    """Step 4: solve, drop the points beyond :func:`point_threshold` and reject a view with more than
+    ``max_outlier_fraction`` of its points out (at most ``max_rejections`` views; removed from ``used``,
+    marked ``rejected``), solve again until no point changes. Returns the inlier mask (n_points,) of every
+    used view and the last threshold (px)."""
     # outliers are found with the full model of the family (cv2.fisheye diverges on a grossly wrong view:
     # plumb_bob for equidistant)
     reject_model: DistortionModel = (
@@ -197,6 +186,20 @@ def calibrate_views(
         else:
             masks = {i: masks[i] & new[i] for i in used}  # once out, a point stays out: this terminates
         sol = solve(reject_model, fast=True)
+    return masks, thr
+
+
+def _choose_model(
+    obj: Array,
+    views: Sequence[View],
+    used: list[int],
+    masks: dict[int, npt.NDArray[np.bool_]],
+    image_size: tuple[int, int],
+    cfg: IntrinsicsConfig,
+) -> tuple[_Candidate, dict[str, float]]:
+    """Step 5: the distortion terms by held-out error (:func:`heldout_rms` per candidate, fewest terms first:
+    a richer model must predict better by ``select_margin``). Returns the choice and the scores (empty when
+    there is nothing to choose or fewer than 4 views)."""
     candidates = _candidates(cfg)
     scores: dict[str, float] = {}
     choice = candidates[-1]
@@ -218,7 +221,54 @@ def calibrate_views(
         for cand in candidates[1:]:
             if scores[cand[2]] < scores[choice[2]] * (1.0 - cfg.select_margin):
                 choice = cand
-    sol = solve(choice[0], choice[1])
+    return choice, scores
+
+
+def calibrate_views(
+    views: Sequence[View],
+    image_size: tuple[int, int],
+    pattern: PatternSpec,
+    config: IntrinsicsConfig | None = None,
+    *,
+    n_frames: int | None = None,
+    n_found: int | None = None,
+    camera_name: str = "camera",
+) -> IntrinsicsResult:
+    """Select, solve, reject outlier points (and wrong views), choose the distortion terms, solve again
+    (steps 2–5 of the module docstring).
+
+    Args:
+        views: detected views (each ``uv`` (N, 2) px in the pattern's point order).
+        image_size: ``(width, height)`` px.
+        pattern: the grid (gives the object points, metres).
+        config: settings.
+        n_frames, n_found: for the report (default ``len(views)``).
+    Raises:
+        CalibrationError: fewer than ``min_views`` good views, or the solver fails.
+    """
+    cfg = config or IntrinsicsConfig()
+    obj = pattern.object_points()
+    n = len(views)
+    for v in views:
+        if v.uv.shape != (pattern.n_points, 2):
+            raise InputError(f"view {v.name} has {v.uv.shape[0]} points, the pattern has {pattern.n_points}")
+    cover = np.array([coverage_params(v.uv, pattern, image_size) for v in views]).reshape(-1, 4)
+    status: list[ViewStatus] = ["used"] * n
+    reason = [""] * n
+    sharp = np.array([v.sharpness for v in views], dtype=np.float64)
+    _mark_blurred(sharp, cfg, status, reason)
+    used = _select_for_coverage(cover, cfg, status, reason)
+    hint = "record more views of the whole board at different positions, distances and tilts"
+    if len(used) < cfg.min_views:
+        raise CalibrationError(
+            f"only {len(used)} good views of the {pattern.cols}x{pattern.rows} {pattern.kind} pattern "
+            f"(need at least {cfg.min_views}); {hint}"
+        )
+    masks, thr = _reject_outliers(obj, views, used, image_size, pattern, cfg, status, reason, hint)
+    choice, scores = _choose_model(obj, views, used, masks, image_size, cfg)
+    sol = _solve(
+        obj, [views[i].uv for i in used], image_size, cfg, choice[0], [masks[i] for i in used], choice[1]
+    )
     final_model = choice[0]
     errors = np.full(n, np.nan)
     errors[used] = sol.per_view
