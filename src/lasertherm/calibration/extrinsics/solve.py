@@ -60,6 +60,7 @@ def _consistent_hypotheses(
     camera: CameraModel,
     target: Target,
     outline: OutlineModel,
+    *,
     cfg: ExtrinsicsConfig,
     rej: list[tuple[str, str]],
 ) -> list[_Pose]:
@@ -83,6 +84,7 @@ def _refilter_plate_points(
     camera: CameraModel,
     target: Target,
     outline: OutlineModel,
+    *,
     cfg: ExtrinsicsConfig,
 ) -> tuple[_Solution, RigidTransform]:
     """The plate points again, at the joint solution ``sol`` (the initial estimate can be a centimetre off);
@@ -122,7 +124,7 @@ def _solve_from(
     rej: list[tuple[str, str]],
 ) -> tuple[_Solution, list[_Pose], list[tuple[str, str]]]:
     """Hypotheses per pose, joint solve and outlier-pose rejection from one initial ``T_camera_laser``."""
-    work = _consistent_hypotheses(poses, T_camera_laser_init, camera, target, outline, cfg, rej)
+    work = _consistent_hypotheses(poses, T_camera_laser_init, camera, target, outline, cfg=cfg, rej=rej)
     sol: _Solution | None = None
     refiltered = False
     for _ in range(4):
@@ -136,7 +138,7 @@ def _solve_from(
         if not refiltered:
             refiltered = True
             sol, T_camera_laser_init = _refilter_plate_points(
-                work, sol, T_camera_laser_init, camera, target, outline, cfg
+                work, sol, T_camera_laser_init, camera, target, outline, cfg=cfg
             )
         outlier = _worst_outlier_pose(sol, cfg)
         if outlier is None:

@@ -99,6 +99,7 @@ def _calibrate_kept(
     size: tuple[int, int],
     pattern: PatternSpec,
     cfg: IntrinsicsConfig,
+    *,
     n_frames: int,
     n_found: int,
     camera_name: str,
@@ -181,7 +182,9 @@ def calibrate_from_frames(
             "and that the whole board is in view"
         )
     kept.sort(key=lambda k: k[0])
-    res = _calibrate_kept(kept, full, size, pattern, cfg, n_frames, n_found, camera_name)
+    res = _calibrate_kept(
+        kept, full, size, pattern, cfg, n_frames=n_frames, n_found=n_found, camera_name=camera_name
+    )
     # re-index records by frame number; keep thumbnails of used/rejected views only
     records = [replace(r, index=kept[r.index][0]) for r in res.views]
     frames_out = {

@@ -105,6 +105,10 @@ def heldout_rms(
     return math.sqrt(float(np.mean(np.concatenate(sq))))
 
 
+#: What to do when too few good views remain.
+_HINT = "record more views of the whole board at different positions, distances and tilts"
+
+
 def _mark_blurred(sharp: Array, cfg: IntrinsicsConfig, status: list[ViewStatus], reason: list[str]) -> None:
     """Step 2: views whose sharpness is below ``blur_ratio`` × the median (of at least 3 known) are marked
     ``blurred`` in ``status`` / ``reason``."""
@@ -135,9 +139,9 @@ def _reject_outliers(
     image_size: tuple[int, int],
     pattern: PatternSpec,
     cfg: IntrinsicsConfig,
+    *,
     status: list[ViewStatus],
     reason: list[str],
-    hint: str,
 ) -> tuple[dict[int, npt.NDArray[np.bool_]], float]:
     """Step 4: solve, drop the points beyond :func:`point_threshold` and reject a view with more than
     ``max_outlier_fraction`` of its points out (at most ``max_rejections`` views; removed from ``used``,
@@ -171,7 +175,7 @@ def _reject_outliers(
                 raise CalibrationError(
                     f"too many inconsistent views: rejecting {views[worst].name} ({k_out} of "
                     f"{pattern.n_points} points off by more than {thr:.2f} px) would leave fewer than "
-                    f"{cfg.min_views}; {hint}"
+                    f"{cfg.min_views}; {_HINT}"
                 )
             used.remove(worst)
             masks.pop(worst)
@@ -258,13 +262,13 @@ def calibrate_views(
     sharp = np.array([v.sharpness for v in views], dtype=np.float64)
     _mark_blurred(sharp, cfg, status, reason)
     used = _select_for_coverage(cover, cfg, status, reason)
-    hint = "record more views of the whole board at different positions, distances and tilts"
+    hint = _HINT
     if len(used) < cfg.min_views:
         raise CalibrationError(
             f"only {len(used)} good views of the {pattern.cols}x{pattern.rows} {pattern.kind} pattern "
             f"(need at least {cfg.min_views}); {hint}"
         )
-    masks, thr = _reject_outliers(obj, views, used, image_size, pattern, cfg, status, reason, hint)
+    masks, thr = _reject_outliers(obj, views, used, image_size, pattern, cfg, status=status, reason=reason)
     choice, scores = _choose_model(obj, views, used, masks, image_size, cfg)
     sol = _solve(
         obj, [views[i].uv for i in used], image_size, cfg, choice[0], [masks[i] for i in used], choice[1]

@@ -9,6 +9,7 @@ concavity towards the sensor, depth discontinuity beyond both ends). Laser frame
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -60,23 +61,31 @@ def _v_geometry(target: Target) -> _VGeometry:
     return _VGeometry(float(opening), span, reach, slit if slit > 1e-3 else 0.0)
 
 
+class _Beams(NamedTuple):
+    """The scan as :func:`_fit_v` sees it: ranges (N,) m, angles (N,) rad, angle increment, beam count."""
+
+    r: Array
+    ang: Array
+    da: float
+    n_total: int
+
+
 def _wing(
     w: int,
     sl: slice,
     line: tuple[Array, Array, float],
     seg: _Segment,
     apex: Array,
-    r: Array,
-    ang: Array,
-    da: float,
+    *,
+    beams: _Beams,
     cfg: LaserFeatureConfig,
-    n_total: int,
 ) -> Wing | None:
     """Wing ``w`` (0: the first in beam order, 1: the second) of a V split: its beams ``seg[sl]``, its line
     ``(point, direction, rms)`` oriented from the apex outwards, the outer end (the last beam on the line,
     moved half a beam plus half a footprint outwards, on the line) and its along-line σ; None if the wing is
     not straight, has too few beams on its line, or something nearer lies beyond its end."""
     c, d, rms = line
+    r, ang, da, n_total = beams
     m = cfg.min_points_per_wing
     pos = seg.idx[sl]
     xy = seg.xy[sl]
@@ -172,7 +181,7 @@ def _fit_v(
         return None
     wings: list[Wing] = []
     for w, (sl, (c, d, rms, _keep)) in enumerate(zip(parts, fits, strict=True)):
-        wing = _wing(w, sl, (c, d, rms), seg, apex, r, ang, da, cfg, n_total)
+        wing = _wing(w, sl, (c, d, rms), seg, apex, beams=_Beams(r, ang, da, n_total), cfg=cfg)
         if wing is None:
             return None
         wings.append(wing)

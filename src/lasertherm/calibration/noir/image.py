@@ -109,6 +109,7 @@ def _half_lines(
     ha: int,
     hd: Array,
     outer: list[int],
+    *,
     rng: np.random.Generator,
     cfg: NoirConfig,
     f: float,
@@ -134,7 +135,7 @@ def _half_lines(
 
 
 def _outer_crossing(
-    c: Array, d: Array, corners_xy: Array, o: int, hinge: tuple[int, int], h: int, cfg: NoirConfig
+    c: Array, d: Array, corners_xy: Array, o: int, hinge: tuple[int, int], *, h: int, cfg: NoirConfig
 ) -> tuple[Array, int, float]:
     """Where half ``h``'s line ``c + s d`` crosses its outer edge (one of the two outline sides from the
     outer corner ``o`` to a hinge end, the crossing nearest the side's middle): ``(xy, h, angle °)``; NaN
@@ -187,14 +188,16 @@ def observe_noir_image(
     outer = [k for k in range(4) if k not in (ha, hb)]
     # split the line points at the hinge, a line per half
     hd = corners_xy[hb] - corners_xy[ha]
-    lines, n_in = _half_lines(pts, corners_xy, ha, hd, outer, rng, cfg, f)
+    lines, n_in = _half_lines(pts, corners_xy, ha, hd, outer, rng=rng, cfg=cfg, f=f)
     # the apex: each half's line meets the hinge diagonal (well conditioned, unlike the two nearly
     # collinear halves meeting each other); the mean of the two
     hits = [_intersect(c, d, corners_xy[ha], hd) for c, d in lines]
     if hits[0] is None or hits[1] is None:
         raise CalibrationError("the scan line runs along the hinge in the NoIR image")
     apex = (hits[0][0] + hits[1][0]) / 2.0
-    crossings = [_outer_crossing(*lines[h], corners_xy, o, (ha, hb), h, cfg) for h, o in enumerate(outer)]
+    crossings = [
+        _outer_crossing(*lines[h], corners_xy, o, (ha, hb), h=h, cfg=cfg) for h, o in enumerate(outer)
+    ]
     hinge_ang = float(np.rad2deg(min(_angle(lines[0][1], hd), _angle(lines[1][1], hd))))
     pts3 = [crossings[0][0], apex, crossings[1][0]]
     halves_idx = [0, -1, 1]

@@ -81,6 +81,7 @@ def _side_edge_points(
     a: Array,
     b: Array,
     centre: Array,
+    *,
     shrink: float,
     cfg: NoirConfig,
 ) -> tuple[list[Array], list[float], list[float]] | None:
@@ -200,7 +201,7 @@ def find_outline(
         edge_uv, edge_xy, t_in_all, t_out_all = [], [], [], []
         for i in range(4):
             side = _side_edge_points(
-                img32, near_line, corners_uv[i], corners_uv[(i + 1) % 4], centre, shrink, cfg
+                img32, near_line, corners_uv[i], corners_uv[(i + 1) % 4], centre, shrink=shrink, cfg=cfg
             )
             if side is None:
                 return None

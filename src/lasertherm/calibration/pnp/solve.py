@@ -59,7 +59,7 @@ def solve_pnp(
     start, T0, _ = start_pose(problem, cfg, T_camera_laser_guess)  # 2. start
     T, inl, sigma_px, thr = find_outliers(problem, T0, cfg)  # 3.-4. refine, outliers
     err = problem.errors(T)
-    rmse = _refuse_bad_fit(problem, camera, cfg, T, inl, err, sigma_px, thr)
+    rmse = _refuse_bad_fit(problem, camera, cfg, T, inl=inl, err=err, sigma_px=sigma_px, thr=thr)
     cov, loo = pose_covariance(problem, T, inl)  # 5. covariance
     sigma = _refuse_undetermined(cov, cfg)
     return PnPResult(
@@ -82,6 +82,7 @@ def _refuse_bad_fit(
     camera: CameraModel,
     cfg: PnPConfig,
     T: RigidTransform,
+    *,
     inl: BoolArray,
     err: Array,
     sigma_px: float,

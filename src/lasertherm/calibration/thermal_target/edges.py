@@ -338,6 +338,7 @@ def _fit_two_passes(
     s: Array,
     level: float,
     contrast: float,
+    *,
     camera: CameraModel,
     cfg: ThermalTargetConfig,
 ) -> tuple[tuple[list[Array], list[Array], Array, Array], Array] | None:
@@ -388,7 +389,7 @@ def detect_target(
     bases = _rough_side_bases(quad, cfg)
     if bases is None:
         return None
-    fitted = _fit_two_passes(img32, bases, s, level, t_in - t_out, camera, cfg)
+    fitted = _fit_two_passes(img32, bases, s, level, t_in - t_out, camera=camera, cfg=cfg)
     if fitted is None:
         return None
     fit, corners_xy = fitted
