@@ -43,7 +43,7 @@ the method on a recording). The public names are importable from this package.
 
 from __future__ import annotations
 
-from lasertherm.calibration.noir.config import NoirConfig
+from lasertherm.calibration.noir.config import Mapping, NoirConfig
 from lasertherm.calibration.noir.image import NoirImageObservation, observe_noir_image
 from lasertherm.calibration.noir.lines import fit_line_ransac
 from lasertherm.calibration.noir.mapping import (
@@ -79,6 +79,7 @@ from lasertherm.calibration.noir.solve import (
 )
 
 __all__ = [
+    "Mapping",
     "NoirConfig",
     "NoirImageObservation",
     "NoirPose",

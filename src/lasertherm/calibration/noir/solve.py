@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -21,7 +21,7 @@ from lasertherm.calibration.laser_features import (
     VObservation,
     detect_v,
 )
-from lasertherm.calibration.noir.config import NoirConfig
+from lasertherm.calibration.noir.config import Mapping, NoirConfig
 from lasertherm.calibration.noir.image import NoirImageObservation, observe_noir_image
 from lasertherm.calibration.noir.lines import _to_uv, _to_xy
 from lasertherm.calibration.noir.mapping import (
@@ -46,7 +46,6 @@ from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import Image, LaserScan, ThermalFrame
 
 Array = npt.NDArray[np.float64]
-Mapping = Literal["affine", "homography"]
 
 
 @dataclass(frozen=True)
