@@ -138,12 +138,13 @@ def v_session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any, Any]:
 
 @pytest.fixture(scope="module")
 def grid_session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any]:
-    """A small circle-grid session (6 views, thermal camera) written as a ROS 1 bag: (rig, files)."""
+    """A small circle-grid session (6 views, one frame each, thermal camera) written as a ROS 1 bag: (rig,
+    files)."""
     from lasertherm.io.sessions import write_session
     from lasertherm.sim import default_rig, simulate_intrinsics
 
     rig = default_rig()
-    session = simulate_intrinsics(rig, n_views=6, seed=1, camera="thermal")
+    session = simulate_intrinsics(rig, n_views=6, frames_per_view=1, seed=1, camera="thermal")
     return rig, write_session(session, tmp_path_factory.mktemp("grid"), name="intr")
 
 
