@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 
+from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.hottest import hottest_target
 from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
@@ -138,3 +139,56 @@ def test_simulated_smoke_person_seen_and_no_wrong_range(density: str) -> None:
         assert res.smoke_detected
     assert frames >= 10 and seen == frames
     assert ranged >= frames // 3  # a person 1.4-1.8 m away gets a range in medium and dense smoke
+
+
+def _coarse(ranges: np.ndarray, stamp_ns: int, inc_deg: float) -> LaserScan:
+    n = ranges.size
+    inc = np.radians(inc_deg)
+    return LaserScan(stamp_ns, -inc * (n // 2), inc, ranges, range_min=0.05, range_max=30.0)
+
+
+def test_a_body_through_dense_smoke_on_a_coarse_scanner_over_the_frames_scans() -> None:
+    """Simulated here: 0.25° scanner, a flat-fronted body 3 m away behind exponential smoke (mean 1.5 m):
+    a few echoes per scan, holes of several beams; the frame's three scans together give its range."""
+    rng = np.random.default_rng(11)
+    n, inc = 121, 0.25
+    a = np.radians(inc) * (np.arange(n) - n // 2)
+    body = np.abs(a) <= 0.2 / 3.0
+    clear = np.where(body, 3.0 + 0.5 * 3.0 * a**2, 8.0)
+    hits = 0
+    for trial in range(10):
+        scans = []
+        for k in range(3):
+            d = rng.exponential(1.5, n)
+            r = np.where(d < clear, np.where(rng.random(n) < 0.8, d, np.inf), clear + rng.normal(0, 0.01, n))
+            scans.append(_coarse(r, 1_000_000_000 * trial + 40_000_000 * k, inc))
+        surf = solid_surface(scans[1], -0.066, 0.066, context=scans)
+        if surf is not None:
+            hits += 1
+            assert surf.range_m == pytest.approx(3.0, abs=0.1)
+    assert hits >= 5
+
+
+def test_a_pile_up_in_front_of_the_body_and_chance_clusters_give_no_range() -> None:
+    """Simulated here: (1) a sheet of smoke echoes at 1.5 m (60 % of the beams, 2 cm thick) in front of a
+    body at 5 m — beams pass it, so it is no body (opacity); (2) dense smoke alone over five scans: chance
+    clusters of echoes at one range hold no more echoes than smoke gives there. The checks as the pipeline
+    applies them in a smoky frame (``check_all``)."""
+    smoky = SurfaceConfig(check_all=True)
+    rng = np.random.default_rng(12)
+    n, inc = 41, 0.25
+    for trial in range(20):
+        scans = []
+        for k in range(3):
+            sheet = rng.random(n) < 0.6
+            r = np.where(sheet, 1.5 + rng.normal(0, 0.02, n), 5.0 + rng.normal(0, 0.01, n))
+            scans.append(_coarse(r, 40_000_000 * k, inc))
+        surf = solid_surface(scans[1], -0.04, 0.04, smoky, context=scans)
+        assert surf is None or surf.range_m == pytest.approx(5.0, abs=0.1), trial
+    for trial in range(20):
+        scans = []
+        for k in range(5):
+            d = rng.exponential(1.5, 109)
+            r = np.where(rng.random(109) < 0.8, d, np.inf)
+            scans.append(_coarse(r, 1_000_000_000 * trial + 25_000_000 * k, inc))
+        assert solid_surface(scans[2], -0.12, 0.12, smoky, context=scans) is None, trial

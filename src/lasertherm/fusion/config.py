@@ -63,6 +63,14 @@ class SurfaceConfig:
         context_ms: scans this close to the paired one are the frame's other scans (their echoes join).
         moderate_support, moderate_beams: a surface with at least this share and this many beams needs no
             confirmation either (a far body through medium smoke); weaker ones must agree with the last.
+        background_m, excess_sigmas, excess_min: a weakly supported surface must hold at least
+            ``λ + excess_sigmas √λ + excess_min`` echoes, ``λ`` the count smoke gives in its range shell
+            (estimated from the echoes within ``±background_m`` of it): a chance cluster of smoke echoes
+            is no surface.
+        check_all: the smoke checks (opacity, echoes above the smoke's, image width) for strongly
+            supported surfaces too; the pipeline sets it in frames whose smoke indicator is on.
+        agreeing_echoes: nor does a surface of at least this many echoes to which two of the frame's scans
+            give at least two each (independent smoke draws agreeing on one surface).
         behind_m, max_behind: a body is opaque: a weakly supported surface with more than ``max_behind``
             of the echoes inside its own span lying more than ``max(behind_m, 10 % r)`` behind it is smoke
             (beams pass it) — a pile-up in front of the body, not the body.
@@ -80,17 +88,22 @@ class SurfaceConfig:
     link_tol_m: float = 0.05
     link_tol_rel: float = 0.01
     min_beams: int = 4
-    min_support: float = 0.12
+    min_support: float = 0.05
     min_span: float = 0.4
     max_rms_m: float = 0.03
     max_rms_rel: float = 0.005
     strong_support: float = 0.5
     moderate_support: float = 0.25
     moderate_beams: int = 8
+    agreeing_echoes: int = 6
+    background_m: float = 0.6
+    excess_sigmas: float = 4.0
+    excess_min: float = 3.0
+    check_all: bool = False
     context_ms: float = 50.0
     confirm_m: float = 0.25
     behind_m: float = 0.3
-    max_behind: float = 0.2
+    max_behind: float = 0.1
     min_body_width_m: float = 0.2
     front_depth_m: float = 0.04
 

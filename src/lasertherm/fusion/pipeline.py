@@ -11,7 +11,7 @@ re-exported here) is flagged ``in_blind_zone``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -132,6 +132,8 @@ class FusionPipeline:
         self.blind_zone_m = self.blind_zone.along_axis_m
         self._recent: list[LaserScan] = []
         self._context: list[LaserScan] = []
+        self._sc = self.config.surface  # this frame's surface rule (smoky frames: every surface checked)
+        self._smoky_surface = replace(self.config.surface, check_all=True)
         self.thermal_detector = ThermalPersonDetector(
             camera, T_camera_laser, self.config.band_c, self.config.rim_px, self.config.thermal
         )
@@ -175,6 +177,10 @@ class FusionPipeline:
             temps, frame_stamp = np.asarray(frame, dtype=np.float32), scan.stamp_ns
         beams = self.projector.project(scan, temps)
         cfg = self.config
+        frac = smoke_fraction(scan, beams.index, cfg.surface)
+        # in a smoky frame every surface must pass the smoke checks, also a strongly supported one (a dense
+        # pile-up of smoke echoes can cover a far person's few beams)
+        self._sc = cfg.surface if frac < cfg.smoke_threshold else self._smoky_surface
         hottest = hottest_target(beams, cfg.hottest_window_c, scan, cfg.surface)
         found = self.thermal_detector.detect(temps)
         persons = [ps for blob in found.blobs for ps in self._persons_of_blob(scan, beams, found, blob)]
@@ -182,7 +188,7 @@ class FusionPipeline:
         # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
-            if surf is not None and surf.support >= cfg.surface.strong_support:
+            if surf is not None and surf.support >= self._sc.strong_support:
                 self._set_range(scan, p, surf)
             elif surf is not None:
                 weak.append((p, surf))
@@ -204,7 +210,6 @@ class FusionPipeline:
         if cfg.coast_blind_zone:
             dets += self._coast_into_blind_zone(scan, dets)
         dets.sort(key=PersonDetection.sort_key)
-        frac = smoke_fraction(scan, beams.index, cfg.surface)
         return FusionResult(
             scan.stamp_ns,
             dets,
@@ -220,7 +225,8 @@ class FusionPipeline:
     def _consistent_over_frames(self, tr: Track | None, surf: Surface, stamp_ns: int) -> bool:
         """May a weakly supported surface (smoke) give its person's range? Never a jump the body cannot make
         from the track's last range (``confirm_m + track_max_speed · Δt``, a pile-up of smoke echoes in
-        front of the body); then a moderately supported one at once, a weaker one only if the track's
+        front of the body); then a moderately supported one at once, or one that two of the frame's scans
+        agree on (each with ≥ 2 of its ≥ ``agreeing_echoes`` echoes), a weaker one only if the track's
         candidate of the previous frame (≤ half ``track_max_age_s`` before) agrees the same way."""
         cfg = self.config
         sc = cfg.surface
@@ -240,6 +246,8 @@ class FusionPipeline:
             return False
         if surf.support >= sc.moderate_support and surf.index.size >= sc.moderate_beams:
             return True
+        if surf.scans_agreeing >= 2 and surf.points_range_m.size >= sc.agreeing_echoes:
+            return True  # consistent over the scans of the frame
         return (
             tr is not None
             and np.isfinite(tr.candidate_m)
@@ -299,7 +307,7 @@ class FusionPipeline:
             wide = part is not None and part[1][1] - part[1][0] >= max(min_part, a1 - a0)
             if (
                 part is not None
-                and (wide or surf.support >= cfg.surface.strong_support)
+                and (wide or surf.support >= self._sc.strong_support)
                 and (part[1][1] - part[1][0] >= min_part)
             ):
                 det = self._blob_detection(blob, part[1])
@@ -410,7 +418,7 @@ class FusionPipeline:
         """The solid surface of a person between bearings ``lo`` and ``hi`` (or None, and why); ``local``:
         a surface covering only a part of the window (:func:`.surface.solid_surface`)."""
         cfg = self.config
-        sc = cfg.surface
+        sc = self._sc
         lw = 2 * cfg.min_width_m if local else None
         # clear air: the paired scan alone sees the body as one strong surface; the frame's other scans are
         # gathered only when it does not (smoke)
@@ -486,12 +494,7 @@ class FusionPipeline:
         p.range_m = surf.range_m
         p.range_source = "laser"
         p.bearing_rad = surf.bearing_rad
-        if surf.support < self.config.surface.strong_support or surf.index.size < 10:
-            # few or sparse echoes (smoke, a coarse scanner): a flat, noisy profile may put the fitted nearest
-            # point at its edge; keep it within a quarter of the surface's span of its middle
-            a_lo, a_hi = float(np.min(a)), float(np.max(a))
-            mid, q = 0.5 * (a_lo + a_hi), 0.25 * (a_hi - a_lo)
-            p.bearing_rad = float(np.clip(surf.bearing_rad, mid - q, mid + q))
+        p.bearing_rad = _steady_bearing(surf, self._sc.strong_support)
         p.width_m = surf.width_m
         p.centroid_laser = np.array([float(np.mean(r * np.cos(a))), float(np.mean(r * np.sin(a)))])
         p.beam_first, p.beam_last = int(surf.index.min()), int(surf.index.max())
@@ -560,11 +563,34 @@ class FusionPipeline:
         return out
 
 
+def _steady_bearing(surf: Surface, strong_support: float) -> float:
+    """The surface's nearest-point bearing, kept within a quarter of its span of its middle where the profile
+    gives it no hold: always for few or sparse echoes (smoke, a coarse scanner), else where the body is flat
+    (its range in the middle within 3 cm of the nearest point's). A flat, noisy front puts the fitted vertex
+    anywhere on it, often at an edge."""
+    a, r = surf.angle_rad, surf.points_range_m
+    if a.size == 0:
+        return surf.bearing_rad
+    a_lo, a_hi = float(np.min(a)), float(np.max(a))
+    mid, q = 0.5 * (a_lo + a_hi), 0.25 * (a_hi - a_lo)
+    if mid - q <= surf.bearing_rad <= mid + q:
+        return surf.bearing_rad
+    if surf.support >= strong_support and surf.index.size >= 10:
+        k = min(3, a.size)
+        near = np.argpartition(np.abs(a - mid), k - 1)[:k]
+        if float(np.mean(r[near])) - surf.range_m >= 0.03:
+            return surf.bearing_rad  # the body's front really is off its middle (turned, cut by the image)
+    return float(np.clip(surf.bearing_rad, mid - q, mid + q))
+
+
 def _wide_enough(cands: list[Surface], extent_rad: float, sc: SurfaceConfig) -> list[Surface]:
     """Surfaces at a range where the person's image extent is at least ``sc.min_body_width_m`` wide (or
     strongly supported): a smoke echo near the rig on a far person's pixels makes the person too narrow."""
     return [
-        c for c in cands if c.support >= sc.strong_support or extent_rad * c.range_m >= sc.min_body_width_m
+        c
+        for c in cands
+        if (c.support >= sc.strong_support and not sc.check_all)
+        or extent_rad * c.range_m >= sc.min_body_width_m
     ]
 
 

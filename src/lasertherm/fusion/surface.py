@@ -52,6 +52,8 @@ class Surface:
             beams (times the scans); rms_m: profile RMS; width_m: chord between its first and last beam.
         angle_rad, points_range_m: its echoes (all scans, sorted by bearing, off-profile ones left out).
         main_index: scan indices of its echoes in the main scan (the one paired with the frame).
+        scans_agreeing: how many of the frame's scans give it at least two echoes (independent smoke draws
+            agreeing on one surface).
     """
 
     range_m: float
@@ -63,6 +65,7 @@ class Surface:
     angle_rad: FloatArray = field(default_factory=lambda: np.zeros(0))
     points_range_m: FloatArray = field(default_factory=lambda: np.zeros(0))
     main_index: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    scans_agreeing: int = 1
 
 
 def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
@@ -204,21 +207,17 @@ def solid_surfaces(
         return []
     gap = link_gap_beams(scan, n_win, cfg)
     dt_s = np.array([(sc.stamp_ns - scan.stamp_ns) * 1e-9 for sc in scans])[sid]
-    rows, cols = [], []
-    for k in range(1, (gap + 1) * len(scans) + 1):
-        if k >= n:
-            break
-        i = np.arange(n - k)
-        j = i + k
-        tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
-        if len(scans) > 1:
-            tol = tol + cfg.link_speed_mps * np.abs(dt_s[j] - dt_s[i])
-        ok = (pos[j] - pos[i] <= gap) & (np.abs(r[j] - r[i]) <= tol)
-        rows.append(i[ok])
-        cols.append(j[ok])
-    if not rows:
+    # links to the next K echoes in bearing order, all at once (n, K)
+    n_off = min((gap + 1) * len(scans), n - 1)
+    if n_off < 1:
         return []
-    ri, ci = np.concatenate(rows), np.concatenate(cols)
+    i = np.arange(n)[:, None]
+    j = np.minimum(i + np.arange(1, n_off + 1)[None, :], n - 1)
+    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
+    if len(scans) > 1:
+        tol = tol + cfg.link_speed_mps * np.abs(dt_s[j] - dt_s[i])
+    ok = (j > i) & (pos[j] - pos[i] <= gap) & (np.abs(r[j] - r[i]) <= tol)
+    ri, ci = np.broadcast_to(i, ok.shape)[ok], j[ok]
     graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(n, n))
     n_comp, comp = connected_components(graph, directed=False)
     sizes = np.bincount(comp, minlength=n_comp)
@@ -291,16 +290,22 @@ def _judge(
     if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
         return None
     rms = _profile_rms(a[keep], rr[keep])
+    weak = k < cfg.strong_support * n_all or cfg.check_all
     if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)) or (
-        k < cfg.strong_support * n_all and _behind_share(pos, r, upos, rr[keep], cfg) > cfg.max_behind
+        weak
+        and (
+            _behind_share(pos, r, upos, rr[keep], cfg) > cfg.max_behind
+            or not _stands_out(pos, r, upos, rr[keep], cfg)
+        )
     ):
-        return None  # wandering in range, or beams pass it: smoke, not the body
+        return None  # wandering in range, beams pass it, or no more echoes than smoke gives there: not a body
     rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
     a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
     width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
     main_idx = np.unique(win[pos[sel][sid[sel] == 0]]).astype(np.intp)
+    agreeing = int(np.count_nonzero(np.bincount(sid[sel], minlength=n_scans) >= 2))
     return Surface(
-        rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx
+        rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx, agreeing
     )
 
 
@@ -311,6 +316,21 @@ def link_gap_beams(scan: LaserScan, n_win: int, config: SurfaceConfig) -> int:
     by_angle = int(np.ceil(np.radians(config.link_gap_deg) / abs(scan.angle_increment) - 1e-9))
     by_window = min(int(np.ceil(config.link_gap_frac * n_win)), config.link_gap_max_beams)
     return max(1, by_angle, by_window)
+
+
+def _stands_out(pos: IntArray, r: FloatArray, upos: IntArray, r_surf: FloatArray, cfg: SurfaceConfig) -> bool:
+    """Does the surface hold clearly more echoes than smoke gives at its range? Smoke echoes (all scans, over
+    the surface's bearing span) within ``±background_m`` of its range but outside its shell estimate the
+    smoke's echo density there; the expected count in the shell is ``λ``. A body: at least
+    ``λ + excess_sigmas √λ + excess_min`` echoes; a chance cluster of smoke echoes is not."""
+    lo, hi = float(np.min(r_surf)) - 0.01, float(np.max(r_surf)) + 0.01
+    mid = 0.5 * (lo + hi)
+    span = (pos >= upos[0]) & (pos <= upos[-1])
+    near = span & (np.abs(r - mid) <= cfg.background_m)
+    shell = near & (r >= lo) & (r <= hi)
+    width = hi - lo
+    lam = float(np.count_nonzero(near & ~shell)) * width / max(2 * cfg.background_m - width, 1e-6)
+    return bool(r_surf.size >= lam + cfg.excess_sigmas * np.sqrt(lam) + cfg.excess_min)
 
 
 def _behind_share(
