@@ -448,23 +448,52 @@ def test_smoke_table_is_the_jsonl_against_the_truth_file(demo: DemoResult, page:
     assert isinstance(res, SmokeDensityResult) and res.density == density
     rows, truth = _smoke_files(demo, density)
     matched = _truth_for(rows, truth)
-    tally = score_smoke(
+    pairs = [
         ([(p["bearing_deg"], p["range_m"]) for p in r["persons"]], t)
         for r, t in zip(rows, matched, strict=True)
-    )
-    assert tally == res.tally
+    ]
+    tally = score_smoke(pairs)
+    assert tally == res.walk_tally
     assert tally.frames == len(rows) == st.result.summary.frames_fused > 0
     assert tally.persons == sum(len(t["bearings_deg"]) for t in matched) == 2 * len(rows)  # walker + lying
     assert tally.range_frames == sum(t["nearest_range_m"] is not None for t in matched)
-    # the row of the page's table, formatted from the files' tally
+    # the empty stretch: the same room and smoke without anyone, its own bag and JSONL
+    empty_det = st.outputs["detections"].parent / "empty" / "detections.jsonl"
+    empty_rows = [json.loads(line) for line in empty_det.read_text().splitlines() if line.strip()]
+    etruth_path = demo.stage(f"sim_smoke_{density}").outputs["empty_truth_jsonl"]
+    etruth = [json.loads(line) for line in etruth_path.read_text().splitlines() if line.strip()]
+    ematched = _truth_for(empty_rows, etruth)
+    assert empty_rows and all(not t["bearings_deg"] and t["n_persons_total"] == 0 for t in ematched)
+    empty = score_smoke(
+        ([(p["bearing_deg"], p["range_m"]) for p in r["persons"]], t)
+        for r, t in zip(empty_rows, ematched, strict=True)
+    )
+    assert empty == res.empty_tally and empty.empty_frames == len(empty_rows)
+    assert empty.false_empty == sum(bool(r["persons"]) for r in empty_rows)
+    both = score_smoke(
+        [
+            *pairs,
+            *(
+                ([(p["bearing_deg"], p["range_m"]) for p in r["persons"]], t)
+                for r, t in zip(empty_rows, ematched, strict=True)
+            ),
+        ]
+    )
+    assert both == res.tally
+    # the row of the page's table, formatted from the files' tallies
     table = text_of(section(page, "smoke"))
     lo = min(t["visibility_m"] for t in matched)
     hi = max(t["visibility_m"] for t in matched)
-    assert f"{density} {lo:.1f}–{hi:.1f} m {tally.frames} " in table
+    assert f"{density} {lo:.1f}–{hi:.1f} m {len(rows)} + {len(empty_rows)} " in table
     for c in (f"({tally.seen}/{tally.persons})", f"({tally.right}/{tally.range_frames})"):
         assert c in table
     row = table.split(f"{density} {lo:.1f}", 1)[1].split(" m ", 1)[1]
-    for c in (f"({tally.no_range})", f"({tally.wrong})", f"({tally.false})"):
+    for c in (
+        f"({tally.no_range})",
+        f"({both.wrong})",
+        f"({both.false})",
+        f"{empty.false_empty} of {len(empty_rows)}",
+    ):
         assert c in row
     smoke_flagged = sum(r["smoke"]["detected"] for r in rows)
     assert f"{smoke_flagged} of {len(rows)}" in table

@@ -67,6 +67,7 @@ class DemoSettings:
     max_views: int
     n_overlays: int = 5
     smoke_duration_s: float = 1.6
+    smoke_empty_s: float = 0.6
     smoke_overlays: int = 3
 
     @classmethod
@@ -82,6 +83,7 @@ class DemoSettings:
                 max_views=10,
                 n_overlays=4,
                 smoke_duration_s=1.0,
+                smoke_empty_s=0.4,
                 smoke_overlays=2,
             )
         return cls(

@@ -5,12 +5,14 @@ Stages, per density ``D`` (``light``, ``medium``, ``dense``: visibility 10, 4 an
 - ``sim_smoke_D`` simulates the room in smoke (:func:`lasertherm.sim.smoke.simulate_smoke`, its own sessions
   so the other sections' numbers do not change): one person walking from 1.4 m to 3.4 m while the smoke
   drifts, a second one lying on the floor (below the scan plane: the laser can never range them), the
-  55 °C radiator in view; the same persons and paths at every density. Written as a bag with its truth
-  (``truth.jsonl``: per scan every person's bearing, the standing ones' ranges, the visibility);
-- ``fuse_smoke_D`` runs :func:`lasertherm.fuse` with the calibrated camera and extrinsics, writes every
-  result with :class:`lasertherm.JsonlSink` (``smoke/D/detections.jsonl``) and the overlay pictures of a few
-  frames (:func:`lasertherm.report.overlay.render_overlay`, what ``fuse --overlay-dir`` draws for every
-  frame, named like it ``overlay_<line>.png``), then reads the JSONL back and scores it against
+  55 °C radiator in view; the same persons and paths at every density; and a short session of the same room
+  and smoke without anyone (the empty stretch). Written as bags with their truth (``truth.jsonl``: per scan
+  every person's bearing, the standing ones' ranges, the visibility);
+- ``fuse_smoke_D`` runs :func:`lasertherm.fuse` with the calibrated camera and extrinsics on both, writes
+  every result with :class:`lasertherm.JsonlSink` (``smoke/D/detections.jsonl``,
+  ``smoke/D/empty/detections.jsonl``) and the overlay pictures of a few walk frames
+  (:func:`lasertherm.report.overlay.render_overlay`, what ``fuse --overlay-dir`` draws for every frame,
+  named like it ``overlay_<line>.png``), then reads the JSONL back and scores it against
   ``truth.jsonl`` with :func:`lasertherm.evaluation.smoke.score_smoke` (the definitions of
   ``benchmarks/smoke.py``: person seen within 3°, right range within 0.3 m, wrong range, false persons) and
   measures how much of the walking person the laser saw through the smoke: the share of the fused scan's
@@ -97,10 +99,22 @@ def sim_smoke(ctx: Context, rec: StageRecord, density: str) -> None:
         p = getattr(files, name)
         if p is not None:
             rec.outputs[name] = Path(p)
+    # the empty stretch: the same room and smoke without anyone (its own short session)
+    empty = simulate_smoke(
+        rig, density, paths=[], lying=[], seed=ctx.seed, duration_s=ctx.settings.smoke_empty_s
+    )
+    empty_files = write_session(
+        empty, ctx.fresh(ctx.out / "data" / f"{kind}_empty"), fmt="bag", name=f"{kind}_empty"
+    )
+    ctx.files[f"{kind}_empty"] = empty_files
+    rec.outputs["empty_bag"] = Path(empty_files.bag)
+    if empty_files.truth_jsonl is not None:
+        rec.outputs["empty_truth_jsonl"] = Path(empty_files.truth_jsonl)
     vis = [float(r["visibility_m"]) for r in session.truth_rows]
     rec.message = (
         f"{len(session.scans)} scans, {len(session.thermal)} thermal frames, visibility "
-        f"{min(vis):.1f}–{max(vis):.1f} m → {Path(files.bag).name}"
+        f"{min(vis):.1f}–{max(vis):.1f} m → {Path(files.bag).name}; the empty room: {len(empty.thermal)} "
+        f"frames → {Path(empty_files.bag).name}"
     )
     ctx.data.setdefault("sessions", {})[kind] = {
         "scans": len(session.scans),
@@ -170,7 +184,9 @@ class SmokeDensityResult:
     """What ``fuse_smoke_<density>`` found (``rec.result``; also ``ctx.data["smoke"][density]``).
 
     Attributes:
-        density: ``light``, ``medium`` or ``dense``. tally: the JSONL's :class:`SmokeTally` against the truth.
+        density: ``light``, ``medium`` or ``dense``. tally: the :class:`SmokeTally` of both sessions' JSONL
+            against their truth (walk_tally, empty_tally: of each; empty_detections / empty_rows: the empty
+            room's JSONL and records).
         summary: the run's :class:`lasertherm.FuseSummary`. detections: the JSONL file; rows: its records.
         overlays: ``(JSONL line, PNG path)`` of the overlay pictures written. frames: one
         :class:`SmokeFrame` per JSONL line. camera, extrinsics: the YAML files fused with.
@@ -185,6 +201,10 @@ class SmokeDensityResult:
     frames: list[SmokeFrame]
     camera: Path
     extrinsics: Path
+    walk_tally: SmokeTally | None = None
+    empty_tally: SmokeTally | None = None
+    empty_detections: Path | None = None
+    empty_rows: list[dict[str, Any]] | None = None
 
     @property
     def visibility_m(self) -> tuple[float, float]:
@@ -283,9 +303,19 @@ def stage_fuse_smoke(ctx: Context, rec: StageRecord, density: str) -> None:
     overlays = _write_overlays(results, overlay_dir, ctx.settings.smoke_overlays)
     rows = read_detections(detections)  # the numbers on the page are the file's
     truth = read_truth_jsonl(files.truth_jsonl)
+    empty_files = ctx.need(f"smoke_{density}_empty", f"{density}-smoke empty-room bag")
+    empty_dir = ctx.fresh(out / "empty")
+    empty_det = empty_dir / "detections.jsonl"
+    _fuse(Path(empty_files.bag), camera, extrinsics, empty_det)
+    empty_rows = read_detections(empty_det)
+    walk_tally = smoke_table(rows, truth)
+    empty_tally = smoke_table(empty_rows, read_truth_jsonl(empty_files.truth_jsonl))
+    tally = SmokeTally()
+    tally.add(walk_tally)
+    tally.add(empty_tally)
     res = SmokeDensityResult(
         density,
-        smoke_table(rows, truth),
+        tally,
         summary,
         detections,
         rows,
@@ -293,6 +323,10 @@ def stage_fuse_smoke(ctx: Context, rec: StageRecord, density: str) -> None:
         _frames(rows, _truth_of(rows, truth), results),
         camera,
         extrinsics,
+        walk_tally,
+        empty_tally,
+        empty_det,
+        empty_rows,
     )
     rec.result, rec.stdout = res, summary.format()
     rec.outputs.update({"detections": detections, "overlay_dir": overlay_dir})
@@ -329,20 +363,20 @@ INTRO = (
     "The room in light, medium and dense smoke (laser visibility 10, 4 and 1.5 m, drifting): a 905 nm "
     "laser gets echoes from the smoke before the body, or nothing, while the thermal camera sees the "
     "persons almost unchanged. One person walks from 1.4 m to 3.4 m, a second lies on the floor below the"
-    " scan plane, the 55 °C radiator is in view. lasertherm.fuse reports every person found in the "
-    "thermal image with a bearing and its extent, and a range only from a solid surface of returns "
-    "(range_m null otherwise, never a guess). Scored against the simulator's truth with the definitions "
-    "of benchmarks/smoke.py (lasertherm.evaluation.smoke): seen = a person reported within 3° of a true "
-    "one; right range = the nearest standing person's range within 0.3 m; wrong = a range more than 0.3 m"
-    " from every standing person within 5° of its bearing (the lying person can have none); false = a "
-    "person more than 5° from every true one. Short sessions: docs/fusion.md gives the benchmark's rates "
-    "over many."
+    " scan plane, the 55 °C radiator is in view; then the same room and smoke without anyone (the empty "
+    "stretch). lasertherm.fuse reports every person found in the thermal image with a bearing and its "
+    "extent, and a range only from a solid surface of returns (range_m null otherwise, never a guess). "
+    "Scored against the simulator's truth with the definitions of benchmarks/smoke.py "
+    "(lasertherm.evaluation.smoke): seen = a person reported within 3° of a true one; right range = the "
+    "nearest standing person's range within 0.3 m; wrong = a range more than 0.3 m from every standing "
+    "person within 5° of its bearing (the lying person can have none); false = a person more than 5° from"
+    " every true one. Short sessions: docs/fusion.md gives the benchmark's rates over many."
 )
 
 HEADERS = [
     "density",
     "visibility (truth)",
-    "frames",
+    "frames (walk + empty room)",
     "persons seen",
     "right range",
     "no range",
@@ -350,6 +384,7 @@ HEADERS = [
     "false persons",
     "body beams echoing",
     "smoke flagged",
+    "false in the empty room",
 ]
 
 CAPTION = (
@@ -357,7 +392,8 @@ CAPTION = (
     "the frames with the walking person in view); wrong range and false persons (frames, of all frames); "
     "body beams echoing: the median share of the fused scan's beams on the walking person that return within "
     "0.3 m of its nearest point (how much of the body the laser saw through the smoke; frames with none: a "
-    "range there could only be invented); smoke flagged: fuse's smoke indicator."
+    "range there could only be invented); smoke flagged: fuse's smoke indicator (walk frames); false in the "
+    "empty room: frames of the same room and smoke without anyone (the radiator in view) with a person."
 )
 
 
@@ -367,14 +403,15 @@ def _row(res: SmokeDensityResult) -> list[Cell]:
     return [
         res.density,
         f"{lo:.1f}–{hi:.1f} m",
-        t.frames,
+        f"{len(res.frames)} + {t.empty_frames}",
         f"{_pct(t.seen_pct)} ({t.seen}/{t.persons})",
         f"{_pct(t.right_pct)} ({t.right}/{t.range_frames})",
         f"{_pct(t.no_range_pct)} ({t.no_range})",
         f"{_pct(t.wrong_pct)} ({t.wrong})",
         f"{_pct(t.false_pct)} ({t.false})",
         _pct(100.0 * res.body_echoes_median) + f" ({res.blind_frames} frames none)",
-        f"{res.smoke_frames} of {t.frames}",
+        f"{res.smoke_frames} of {len(res.frames)}",
+        f"{t.false_empty} of {t.empty_frames}",
     ]
 
 
@@ -495,7 +532,8 @@ def headline(n: dict[str, float]) -> list[str]:
         return []
     parts = [
         f"{d} seen {_pct(n[f'smoke_{d}_seen_pct'])}, right range {_pct(n[f'smoke_{d}_right_pct'])}, "
-        f"wrong {int(n[f'smoke_{d}_wrong'])}, false {int(n[f'smoke_{d}_false'])}"
+        f"wrong {int(n[f'smoke_{d}_wrong'])}, false {int(n[f'smoke_{d}_false'])} (in the empty room "
+        f"{int(n[f'smoke_{d}_false_empty'])} of {int(n[f'smoke_{d}_empty_frames'])})"
         for d in ran
     ]
     return ["smoke: " + "; ".join(parts) + " (frames)"]
