@@ -207,7 +207,8 @@ class FusionPipeline:
                 tr.candidate_m, tr.candidate_ns = surf.range_m, scan.stamp_ns
             if tr is not None and p.range_m is not None:
                 tr.range_m, tr.range_ns = p.range_m, scan.stamp_ns
-        if cfg.coast_blind_zone:
+        if cfg.coast_blind_zone and not self._sc.check_all:
+            # not in a smoky frame: smoke echoes next to the rig look like a body walking into the blind zone
             dets += self._coast_into_blind_zone(scan, dets)
         dets.sort(key=PersonDetection.sort_key)
         return FusionResult(
