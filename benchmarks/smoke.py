@@ -82,7 +82,7 @@ def main() -> None:
         choices=("ours", "family", "both"),
         help="lasertherm.sim.smoke, benchmarks/smoke_family.py, or both",
     )
-    ap.add_argument("--only", default=None, help="family variants whose name contains this text")
+    ap.add_argument("--only", default=None, help="variants (both models) whose name contains this text")
     ap.add_argument("--cache", default=None, help="directory caching the family's clear-air recordings")
     args = ap.parse_args()
     rig = default_rig()
@@ -97,14 +97,16 @@ def main() -> None:
 
 def _run_ours(args: argparse.Namespace, rig: Any) -> None:
     variants: list[tuple[str, dict[str, Any]]] = [("default", {})]
-    if args.variants:
+    if args.variants or args.only:
         variants += [
             ("hot smoke 38 °C", {"smoke_temp_c": 38.0}),
             ("weak echoes (sensitivity ×5 worse)", {"min_intensity": 0.025}),
             ("many clumps (6/s, 1-10°)", {"clumps_per_s": 6.0, "clump_width_deg": (1.0, 10.0)}),
             ("echoes nearer (mean 0.6 V)", {"echo_length": 0.6}),
             ("LWIR extinction 5 % of laser", {"lwir_ratio": 0.05}),
+            ("mild laser attenuation (σ = 1/V)", {"laser_extinction": 1.0}),
         ]
+    variants = [v for v in variants if args.only is None or args.only in v[0]]
     for vname, changes in variants:
         for dens in args.densities.split(","):
             spec = SmokeSpec(SMOKE_DENSITIES.get(dens, 0.0) or float(dens))

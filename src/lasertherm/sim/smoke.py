@@ -4,7 +4,8 @@ The model (docs/simulator.md, "Smoke"), per scan at time ``t``:
 
 - **Visibility drifts**: ``V(t) = V0 · exp(drift · s(t))`` with ``s`` a sum of two slow sinusoids of random
   phase (periods ``drift_period_s`` and 0.37 of it), so the density wanders by about ``±drift`` (log) over a
-  session. The laser's extinction coefficient is Koschmieder's ``σ = 3.912 / V`` (1/m).
+  session. The laser's extinction coefficient is ``σ = laser_extinction / V`` (1/m), Koschmieder's 3.912 by
+  default.
 - **First smoke echo**: along each beam the distance to the first smoke echo strong enough to register
   is exponential with mean ``echo_length · V`` (backscatter events are a Poisson process whose rate grows
   with the density). An echo nearer than the surface is what a first-return scanner reports, with a weak
@@ -64,6 +65,9 @@ class SmokeSpec:
         dropout: probability that a beam returns nothing regardless.
         clumps_per_s, clump_life_s, clump_width_deg, clump_depth_m: denser puffs (module docstring).
         lwir_ratio: LWIR extinction over laser extinction.
+        laser_extinction: the laser's extinction coefficient times the visibility, for the two-way
+            attenuation of the echoes (Koschmieder's 3.912; 1.0: the extinction of one mean free path of the
+            echo model, far milder — at 3.912 a body in dense smoke (1.5 m) echoes only out to ≈ 2.2 m).
         smoke_temp_c: radiance temperature of the smoke (None: the room's, 20 °C).
     """
 
@@ -81,6 +85,7 @@ class SmokeSpec:
     clump_depth_m: float = 0.25
     lwir_ratio: float = 0.02
     smoke_temp_c: float | None = None
+    laser_extinction: float = 3.912
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.visibility_m) and self.visibility_m > 0):
@@ -162,7 +167,7 @@ def smoke_scan(
     ``clear`` is the clear-air scan (noisy ranges, intensities) of ``geom``. Returns float32-exact ranges.
     """
     n = clear.n_beams
-    sigma = 3.912 / visibility_m
+    sigma = spec.laser_extinction / visibility_m
     r_s = np.asarray(clear.ranges, dtype=np.float64)
     inten = np.asarray(clear.intensities, dtype=np.float64)
     if inten.size == 0:
