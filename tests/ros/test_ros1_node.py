@@ -260,13 +260,13 @@ def test_ros1_node_cli_says_how_to_install_when_rospy_is_missing(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from lasertherm.cli.main import main
-    from lasertherm.ros import node
+    from lasertherm.ros import node, ros1_import
 
     def no_ros() -> Any:
         raise ImportError("No module named 'rospy'")
 
-    monkeypatch.setattr(node, "_import_all", no_ros)
-    monkeypatch.setattr(node, "ros1_python_dirs", list)
+    monkeypatch.setattr(ros1_import, "_import_all", no_ros)
+    monkeypatch.setattr(ros1_import, "ros1_python_dirs", list)
     with pytest.raises(RosUnavailableError, match=r"install-ros1\.sh"):
         node.import_ros1()
     assert main(["ros1-node", "--extrinsics", "ext.yaml", "_slop:=0.02"]) == 2

@@ -1,8 +1,8 @@
 """The live ROS 1 node: a thin rospy adapter around :class:`lasertherm.fusion.FusionPipeline`.
 
 Imported only by ``lasertherm ros1-node``; nothing else in lasertherm imports ROS. ROS modules are imported
-inside :func:`import_ros1` (never at module level), so the pure helpers here (message conversion, marker and
-JSON building) work and are tested without ROS.
+inside :func:`~lasertherm.ros.ros1_import.import_ros1` (never at module level), so the pure helpers (message
+conversion, parameters, marker and JSON building) work and are tested without ROS.
 
 Data flow (each frame fused with the scan nearest in header stamp within ``~slop``: the pairing of
 ``lasertherm fuse``, :class:`lasertherm.fusion.pairing.StreamPairer`, so that the node fed by ``rosbag play``
@@ -23,399 +23,88 @@ publishes exactly the lines ``fuse`` writes for the bag):
                  ``~laser_frame`` in ``~camera_frame``, i.e. ``T_camera_laser`` of the extrinsics file (or
                  the inverse with ``~tf_laser_is_parent``).
 
-Python environment: Debian's ``python3-rospy`` & co. install pure-Python packages into
-``/usr/lib/python3/dist-packages`` for the system Python (3.11 on Debian 12). :func:`import_ros1` appends
-that folder (and ``/opt/ros/*/lib/python3/dist-packages``) at the *end* of ``sys.path`` when ``rospy`` is not
-importable, so the project's venv python (3.11.x, same ABI) finds rospy, genpy and the message packages
-there, while numpy, OpenCV and PyYAML still come from the venv (earlier on ``sys.path``).
+The modules of the package, by concern (all names re-exported here, so ``from lasertherm.ros.node import
+...`` keeps working):
+
+- :mod:`lasertherm.ros.ros1_import` — finding and importing rospy & co. (:func:`import_ros1`).
+- :mod:`lasertherm.ros.params` — the private parameters ``~name`` (:class:`NodeParams`) and their checks.
+- :mod:`lasertherm.ros.messages` — ROS 1 messages in (scans, images) and the ``~detections`` JSON line.
+- :mod:`lasertherm.ros.live` — the Foxglove WebSocket live view (``~live``).
+- :mod:`lasertherm.ros.launch_package` — the launcher package roslaunch needs (``--make-package``).
+- this module — :class:`FusionNode` (subscribe, pair, fuse, publish) and :func:`run_node`.
 """
 
 from __future__ import annotations
 
-import glob
-import importlib
-import json
-import math
-import os
 import queue
 import struct
-import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields, replace
-from types import ModuleType, SimpleNamespace
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
-from lasertherm import __version__
 from lasertherm.errors import InputError, LaserthermError
 from lasertherm.fusion import FusionPipeline
-from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.pairing import Paired, TimeJump
 from lasertherm.geometry.camera import CameraModel, camera_from_camera_info
 from lasertherm.geometry.transforms import RigidTransform
-from lasertherm.io.bags import header_stamp_ns, image_array, scan_from_msg
 from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics_frames
-from lasertherm.io.files import write_text_atomic
-from lasertherm.io.fusion_messages import DEFAULT_LASER_HEIGHT_M, person_markers
-from lasertherm.io.tf_export import (
-    DEFAULT_CAMERA_FRAME,
-    DEFAULT_LASER_FRAME,
-    static_transform,
-    validate_frame_id,
-)
+from lasertherm.io.fusion_messages import person_markers
+from lasertherm.io.tf_export import static_transform
 from lasertherm.report.overlay import render_overlay
-from lasertherm.sensors import LaserScan, MultiEchoScan, ThermalEncoding, ThermalFrame, decode_thermal
-
-#: The fusion's defaults (the node's ``~band_*`` / ``~hottest_window_c`` defaults are these).
-_FUSION_DEFAULTS = FusionConfig()
-
-INSTALL_HINT = (
-    "ROS 1 (rospy) is not installed; on Debian/Ubuntu run `sudo scripts/install-ros1.sh` (apt-get install "
-    "ros-core python3-rospy python3-sensor-msgs python3-visualization-msgs "
-    "python3-tf2-msgs) or source a ROS Noetic setup.bash"
+from lasertherm.ros.launch_package import (
+    LAUNCH_EXECUTABLE,
+    LAUNCH_FILE,
+    LAUNCH_PACKAGE,
+    launcher_command,
+    make_launch_package,
 )
+from lasertherm.ros.messages import (
+    detections_line,
+    image_pixels_ros1,
+    multi_echo_scan_from_ros1_bytes,
+    scan_from_ros1,
+    stamp_ns,
+    thermal_from_ros1,
+)
+from lasertherm.ros.params import NodeParams
+from lasertherm.ros.ros1_import import (
+    INSTALL_HINT,
+    ROS1_PYTHON_DIRS,
+    Ros1Modules,
+    RosUnavailableError,
+    import_ros1,
+    ros1_python_dirs,
+)
+from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame
 
-#: Where Debian (``/usr/lib/python3/dist-packages``) and ROS Noetic binaries (``/opt/ros/noetic``) put rospy.
-ROS1_PYTHON_DIRS: tuple[str, ...] = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dist-packages")
-
-#: The ROS 1 modules the node uses, as attribute names of :class:`Ros1Modules`.
-_ROS_MODULES: dict[str, str] = {
-    "rospy": "rospy",
-    "genpy": "genpy",
-    "sensor_msgs": "sensor_msgs.msg",
-    "std_msgs": "std_msgs.msg",
-    "geometry_msgs": "geometry_msgs.msg",
-    "visualization_msgs": "visualization_msgs.msg",
-    "tf2_msgs": "tf2_msgs.msg",
-}
-
-
-class RosUnavailableError(LaserthermError):
-    """ROS 1 Python packages are missing."""
-
-
-@dataclass(frozen=True)
-class Ros1Modules:
-    """The imported ROS 1 modules (rospy and the message packages' ``.msg`` modules)."""
-
-    rospy: ModuleType
-    genpy: ModuleType
-    sensor_msgs: ModuleType
-    std_msgs: ModuleType
-    geometry_msgs: ModuleType
-    visualization_msgs: ModuleType
-    tf2_msgs: ModuleType
-
-
-def ros1_python_dirs() -> list[str]:
-    """Existing folders that may hold ROS 1's Python packages (see :data:`ROS1_PYTHON_DIRS`)."""
-    found: list[str] = []
-    for pattern in ROS1_PYTHON_DIRS:
-        found += sorted(d for d in glob.glob(pattern) if os.path.isdir(d))
-    return found
-
-
-def import_ros1() -> Ros1Modules:
-    """Import rospy & co.; if missing, append :func:`ros1_python_dirs` to the end of ``sys.path`` and retry.
-
-    Raises :class:`RosUnavailableError` (one line telling how to install ROS 1) when they cannot be found.
-    """
-    try:
-        return _import_all()
-    except ImportError:
-        pass
-    for d in ros1_python_dirs():
-        if d not in sys.path:
-            sys.path.append(d)
-    try:
-        return _import_all()
-    except ImportError as err:
-        raise RosUnavailableError(f"{INSTALL_HINT} (import failed: {err})") from err
-
-
-def _import_all() -> Ros1Modules:
-    return Ros1Modules(**{k: importlib.import_module(v) for k, v in _ROS_MODULES.items()})
-
-
-# ---- parameters ------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class NodeParams:
-    """The node's private parameters (``~name``), with their defaults.
-
-    Attributes:
-        scan_topic: ``sensor_msgs/LaserScan`` or ``sensor_msgs/MultiEchoLaserScan`` input (the type is the
-            publisher's; of a multi-echo scan each beam's echo on a solid surface, as ``fuse`` reads it).
-        thermal_topic: ``sensor_msgs/Image`` input (mono16/16UC1 raw counts or 32FC1 °C).
-        camera_info_topic: thermal ``sensor_msgs/CameraInfo`` (used when ``camera_file`` is empty).
-        camera_file: ROS camera_calibration YAML of the thermal camera (takes precedence over the topic).
-        extrinsics_file: extrinsics YAML with ``T_camera_laser`` (required).
-        slop: seconds; the largest stamp difference of a scan/frame pair (``fuse --tolerance-ms``; the
-            default is the same).
-        queue_size: frames kept waiting for their scan (beyond that the oldest is paired at once).
-        pair_timeout: seconds (wall clock) without a scan after which waiting frames are paired with the
-            scans at hand (the end of a bag; a stalled laser).
-        camera_frame, laser_frame: TF frame names; markers are stamped in ``laser_frame``. Empty (default):
-            the names stored in the extrinsics file (``laser_in_camera``: ``calibrate-extrinsics`` takes
-            them from the bag's ``header.frame_id``), else ``thermal_optical_frame`` / ``laser``.
-        publish_overlay: publish ``~overlay`` (rendered only while someone subscribes to it).
-        overlay_scale: integer upscaling of the thermal image in the overlay picture.
-        publish_tf: publish the extrinsics on ``/tf_static``.
-        tf_laser_is_parent: publish the camera as the child of the laser (``T_laser_camera``) instead of the
-            laser as the child of the camera (``T_camera_laser``); a TF frame has one parent, so use this
-            when the laser already hangs in the robot's tree (``base_link -> laser``).
-        thermal_encoding: mono16 scale: ``optris``, ``lepton-centikelvin`` or ``SCALE,OFFSET``.
-        camera_info_timeout: seconds to wait for the first CameraInfo.
-        band_low_c, band_high_c: human surface-temperature band, °C (``fuse --band``).
-        hottest_window_c: the paper's window below ``t_max`` for the hottest target, °C (``fuse --window``).
-        thermal_latency: the camera's delay (``fuse --thermal-latency``): empty (pair by the stamps),
-            seconds, ``auto`` (estimated on the first ``auto_latency_s`` seconds, nothing published before)
-            or a file written by ``time-offset -o``.
-        auto_latency_s: seconds of the warm-up for ``thermal_latency: auto``.
-        laser_height_m: the scan plane's height above the floor, metres: the person markers stand on the
-            floor (``fuse --laser-height``).
-        live: ``[HOST:]PORT``: also serve the channels of ``fuse --mcap`` over the Foxglove WebSocket
-            protocol (:class:`lasertherm.ros.live.LiveView`, as ``fuse --live``); empty: off.
-    """
-
-    scan_topic: str = "/scan"
-    thermal_topic: str = "/thermal/image_raw"
-    camera_info_topic: str = "/thermal/camera_info"
-    camera_file: str = ""
-    extrinsics_file: str = ""
-    slop: float = FusionConfig.tolerance_ms / 1e3
-    queue_size: int = 200
-    pair_timeout: float = 2.0
-    camera_frame: str = ""
-    laser_frame: str = ""
-    publish_overlay: bool = True
-    overlay_scale: int = 2
-    publish_tf: bool = True
-    tf_laser_is_parent: bool = False
-    thermal_encoding: str = "optris"
-    camera_info_timeout: float = 10.0
-    band_low_c: float = _FUSION_DEFAULTS.band_c[0]
-    band_high_c: float = _FUSION_DEFAULTS.band_c[1]
-    hottest_window_c: float = _FUSION_DEFAULTS.hottest_window_c
-    thermal_latency: str = ""
-    auto_latency_s: float = 10.0
-    laser_height_m: float = DEFAULT_LASER_HEIGHT_M
-    live: str = ""
-
-    def fusion_config(self) -> Any:
-        """The :class:`lasertherm.fusion.FusionConfig` of these parameters (defaults as ``fuse``)."""
-        return FusionConfig(
-            band_c=(self.band_low_c, self.band_high_c),
-            hottest_window_c=self.hottest_window_c,
-            tolerance_ms=self.slop * 1e3,
-        )
-
-    @classmethod
-    def from_getter(
-        cls, get: Callable[[str, Any], Any], overrides: Mapping[str, Any] | None = None
-    ) -> NodeParams:
-        """Read every field through ``get(name, default)`` (e.g. ``rospy.get_param("~" + name, default)``).
-
-        ``overrides`` (command-line options) win over the getter where not None. Types are checked.
-        """
-        values: dict[str, Any] = {}
-        for f in fields(cls):
-            default = f.default
-            if overrides and overrides.get(f.name) is not None:
-                value = overrides[f.name]
-            else:
-                value = get(f.name, default)
-            values[f.name] = _coerce(f.name, value, default)
-        params = cls(**values)
-        if not (params.slop > 0 and math.isfinite(params.slop)):
-            raise InputError(f"~slop must be a positive number of seconds, got {params.slop}")
-        if not (math.isfinite(params.laser_height_m) and 0.0 <= params.laser_height_m <= 10.0):
-            raise InputError(f"~laser_height_m must be 0..10 m, got {params.laser_height_m}")
-        if not (params.pair_timeout > 0 and math.isfinite(params.pair_timeout)):
-            raise InputError(f"~pair_timeout must be a positive number of seconds, got {params.pair_timeout}")
-        if not 1 <= params.overlay_scale <= 8:
-            raise InputError(f"~overlay_scale must be an integer from 1 to 8, got {params.overlay_scale}")
-        if params.queue_size < 1:
-            raise InputError(f"~queue_size must be at least 1, got {params.queue_size}")
-        if params.thermal_latency:
-            from lasertherm.io.latency_yaml import parse_thermal_latency
-
-            parse_thermal_latency(params.thermal_latency)  # refuses a bad value before anything runs
-        if not (params.auto_latency_s > 0 and math.isfinite(params.auto_latency_s)):
-            raise InputError(
-                f"~auto_latency_s must be a positive number of seconds, got {params.auto_latency_s}"
-            )
-        if params.live:
-            from lasertherm.ros.live import parse_address
-
-            parse_address(params.live, "~live")
-        if not params.extrinsics_file:
-            raise InputError(
-                "no extrinsics: set ~extrinsics_file (or --extrinsics) to a YAML with T_camera_laser"
-            )
-        for name in ("camera_frame", "laser_frame"):
-            if getattr(params, name):
-                validate_frame_id(getattr(params, name), f"~{name}")
-        if params.camera_frame and params.camera_frame == params.laser_frame:
-            raise InputError(f"~camera_frame and ~laser_frame are both {params.camera_frame!r}")
-        return params
-
-    def with_frames(self, camera_frame: str | None, laser_frame: str | None) -> NodeParams:
-        """Fill empty ``camera_frame`` / ``laser_frame`` from the extrinsics file's names (None: not stored
-        there), else the defaults ``thermal_optical_frame`` / ``laser``."""
-        from dataclasses import replace
-
-        camera = self.camera_frame or camera_frame or DEFAULT_CAMERA_FRAME
-        laser = self.laser_frame or laser_frame or DEFAULT_LASER_FRAME
-        if camera == laser:
-            raise InputError(f"camera and laser frame are both {camera!r}; set ~camera_frame or ~laser_frame")
-        return replace(self, camera_frame=camera, laser_frame=laser)
-
-
-def _coerce(name: str, value: Any, default: Any) -> Any:
-    try:
-        if isinstance(default, bool):
-            if isinstance(value, str):
-                if value.lower() in ("true", "1", "yes"):
-                    return True
-                if value.lower() in ("false", "0", "no"):
-                    return False
-                raise ValueError(value)
-            return bool(value)
-        if isinstance(default, int):
-            if isinstance(value, bool) or float(value) != int(value):
-                raise ValueError(value)
-            return int(value)
-        if isinstance(default, float):
-            return float(value)
-        return str(value)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"parameter ~{name} must be a {type(default).__name__}, got {value!r}") from err
-
-
-# ---- message conversion (pure: duck-typed ROS 1 messages) ------------------------------------------
-
-
-def stamp_ns(header: Any) -> int:
-    """Integer nanoseconds of a ROS 1 header stamp (``secs``, ``nsecs``)."""
-    return header_stamp_ns(header)
-
-
-def scan_from_ros1(msg: Any) -> LaserScan:
-    """A :class:`LaserScan` from a ROS 1 ``sensor_msgs/LaserScan`` (ranges kept as they come, REP-117);
-    the same conversion as for bag messages."""
-    return scan_from_msg(msg)
-
-
-def multi_echo_scan_from_ros1_bytes(buf: bytes | bytearray | memoryview) -> LaserScan:
-    """A :class:`LaserScan` from a serialised ROS 1 ``sensor_msgs/MultiEchoLaserScan``: per beam the echo on
-    a solid surface (:meth:`lasertherm.sensors.MultiEchoScan.solid_echo`), exactly as ``fuse`` reads the
-    message (:func:`lasertherm.io.bags.scan_from_msg`).
-
-    Read straight from the bytes (header, seven float32, then per beam ``uint32 n`` and ``n`` float32 for the
-    ranges and again for the intensities): genpy builds one ``LaserEcho`` object per beam, about 20 ms for
-    3600 beams, more than a 50 Hz scanner leaves; this takes about 1 ms. Raises :class:`InputError` on a cut
-    or malformed message.
-    """
-    b = bytes(buf)
-    try:
-        _seq, secs, nsecs, n_frame = struct.unpack_from("<4I", b, 0)
-        off = 16 + n_frame
-        frame_id = b[16:off].decode("utf-8")
-        angle_min, _amax, angle_inc, time_inc, scan_time, range_min, range_max = struct.unpack_from(
-            "<7f", b, off
-        )
-        off += 28
-        ranges, off = _echo_matrix(b, off, np.nan)
-        intensities, off = _echo_matrix(b, off, 0.0)
-    except (struct.error, UnicodeDecodeError, ValueError) as err:
-        raise InputError(f"a sensor_msgs/MultiEchoLaserScan that cannot be read ({err})") from err
-    n_e = max(ranges.shape[1], 1)
-    r = np.full((ranges.shape[0], n_e), np.nan)
-    r[:, : ranges.shape[1]] = ranges
-    it = np.zeros((r.shape[0], n_e if intensities.shape[0] == r.shape[0] else 0))
-    if it.shape[1]:
-        k = min(intensities.shape[1], n_e)
-        it[:, :k] = intensities[:, :k]
-    solid = MultiEchoScan(
-        stamp_ns=secs * 1_000_000_000 + nsecs,
-        angle_min=float(angle_min),
-        angle_increment=float(angle_inc),
-        ranges=r,
-        intensities=it,
-        range_min=float(range_min),
-        range_max=float(range_max),
-        frame_id=frame_id,
-    ).solid_echo()
-    return replace(
-        solid,
-        time_increment=float(time_inc) if math.isfinite(time_inc) else 0.0,
-        scan_time=float(scan_time) if math.isfinite(scan_time) else 0.0,
-    )
-
-
-def _echo_matrix(b: bytes, off: int, fill: float) -> tuple[npt.NDArray[np.float64], int]:
-    """A ``LaserEcho[]`` at byte ``off``: ``(beams, most echoes)`` float64 (``fill`` where a beam has fewer;
-    the missing intensities 0 as :func:`lasertherm.io.bags.multi_echo_from_msg` leaves them) and the offset
-    after it."""
-    (n,) = struct.unpack_from("<I", b, off)
-    off += 4
-    if n > len(b):
-        raise ValueError(f"{n} beams in a message of {len(b)} bytes")
-    counts = np.empty(n, dtype=np.int64)
-    unpack = struct.Struct("<I").unpack_from
-    base, word = off, off
-    for i in range(n):  # the counts chain the offsets: one pass, no objects
-        (c,) = unpack(b, word)
-        counts[i] = c
-        word += 4 + 4 * c
-    if word > len(b):
-        raise ValueError("the echoes run past the end of the message")
-    words = np.frombuffer(b, dtype="<f4", count=(word - base) // 4, offset=base)
-    width = int(counts.max()) if n else 0
-    out = np.full((n, width), fill)
-    if n and width:
-        ends = np.cumsum(counts + 1)  # word index after each beam's echoes (its count word included)
-        beam = np.repeat(np.arange(n), counts)
-        k = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)  # echo index
-        out[beam, k] = words[ends[beam] - counts[beam] + k]
-    return out, word
-
-
-def image_pixels_ros1(msg: Any) -> tuple[npt.NDArray[Any], str]:
-    """The pixel array and encoding of a ROS 1 ``sensor_msgs/Image`` (``data`` is ``bytes`` in rospy)."""
-    data = msg.data
-    buf = np.frombuffer(data, dtype=np.uint8) if isinstance(data, bytes | bytearray) else np.asarray(data)
-    view = SimpleNamespace(
-        encoding=msg.encoding,
-        height=msg.height,
-        width=msg.width,
-        step=msg.step,
-        is_bigendian=msg.is_bigendian,
-        data=buf,
-    )
-    return image_array(view)
-
-
-def thermal_from_ros1(msg: Any, thermal: ThermalEncoding | None = None) -> ThermalFrame:
-    """A :class:`ThermalFrame` (°C) from a mono16/16UC1/32FC1 ROS 1 ``sensor_msgs/Image``."""
-    pixels, encoding = image_pixels_ros1(msg)
-    temperature = decode_thermal(pixels, encoding, thermal)
-    return ThermalFrame(stamp_ns(msg.header), temperature, str(msg.header.frame_id))
-
-
-def detections_line(result: Any) -> str:
-    """The JSON text of one result: the same object as one line of ``lasertherm fuse`` output."""
-    return json.dumps(result.to_json_dict(), separators=(",", ":"))
-
-
-# ---- the node --------------------------------------------------------------------------------------
+__all__ = [
+    "INSTALL_HINT",
+    "LAUNCH_EXECUTABLE",
+    "LAUNCH_FILE",
+    "LAUNCH_PACKAGE",
+    "ROS1_PYTHON_DIRS",
+    "FusionNode",
+    "NodeParams",
+    "Ros1Modules",
+    "RosUnavailableError",
+    "detections_line",
+    "image_pixels_ros1",
+    "import_ros1",
+    "launcher_command",
+    "make_launch_package",
+    "multi_echo_scan_from_ros1_bytes",
+    "person_markers",
+    "ros1_python_dirs",
+    "run_node",
+    "scan_from_ros1",
+    "stamp_ns",
+    "thermal_from_ros1",
+    "wait_for_camera",
+]
 
 
 class FusionNode:
@@ -869,60 +558,3 @@ def run_node(
         f"within the slop, {node.n_time_jumps} jump(s) back in time"
     )
     return 0
-
-
-# ---- a launcher package for roslaunch --------------------------------------------------------------
-
-LAUNCH_PACKAGE = "lasertherm_ros"
-LAUNCH_EXECUTABLE = "lasertherm_ros1_node"
-LAUNCH_FILE = "lasertherm_ros1.launch"
-
-_PACKAGE_XML = """<?xml version="1.0"?>
-<package format="2">
-  <name>{name}</name>
-  <version>{version}</version>
-  <description>Launcher for lasertherm's ROS 1 node (generated by `lasertherm ros1-node`)</description>
-  <maintainer email="lasertherm@localhost">lasertherm</maintainer>
-  <license>BSD-3-Clause</license>
-  <buildtool_depend>catkin</buildtool_depend>
-  <exec_depend>rospy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>tf2_msgs</exec_depend>
-</package>
-"""
-
-
-def launcher_command() -> list[str]:
-    """The command that runs ``lasertherm`` with this interpreter (console script if present)."""
-    exe = os.path.join(os.path.dirname(sys.executable), "lasertherm")
-    if os.access(exe, os.X_OK):
-        return [exe]
-    return [sys.executable, "-c", "import sys; from lasertherm.cli.main import main; sys.exit(main())"]
-
-
-def make_launch_package(directory: str | os.PathLike[str]) -> str:
-    """Write the ``lasertherm_ros`` launcher package into ``directory``; return the package folder.
-
-    Files: ``package.xml``, ``lasertherm_ros1.launch`` (the example launch file) and the executable
-    ``lasertherm_ros1_node`` (``exec <this python's lasertherm> ros1-node "$@"``), so that roslaunch (which
-    only starts executables inside ROS packages on ``ROS_PACKAGE_PATH``) can start the node.
-    """
-    import importlib.resources
-    import shlex
-
-    pkg = os.path.join(os.fspath(directory), LAUNCH_PACKAGE)
-    launch = (importlib.resources.files("lasertherm") / "data" / LAUNCH_FILE).read_text(encoding="utf-8")
-    script = (
-        "#!/bin/sh\n"
-        "# Generated by `lasertherm ros1-node --make-package`: lets roslaunch start the lasertherm node.\n"
-        f'exec {" ".join(shlex.quote(a) for a in launcher_command())} ros1-node "$@"\n'
-    )
-    write_text_atomic(
-        os.path.join(pkg, "package.xml"), _PACKAGE_XML.format(name=LAUNCH_PACKAGE, version=__version__)
-    )
-    write_text_atomic(os.path.join(pkg, LAUNCH_FILE), launch)
-    exe = os.path.join(pkg, LAUNCH_EXECUTABLE)
-    write_text_atomic(exe, script)
-    os.chmod(exe, 0o755)
-    return pkg
