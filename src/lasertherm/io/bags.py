@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import os
 import stat
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -37,6 +37,13 @@ from lasertherm.io.bag_messages import (
     scan_from_msg,
 )
 from lasertherm.io.bag_writer import BAG_FORMATS, BagFormat, BagWriter, ros1_message_definition
+from lasertherm.io.multi_echo_wire import (
+    MULTI_ECHO_ROS1_MD5,
+    MULTI_ECHO_ROS2_RIHS01,
+    MultiEchoWire,
+    read_multi_echo_cdr,
+    read_multi_echo_ros1,
+)
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 __all__ = [
@@ -237,9 +244,16 @@ class BagReader:
             )
 
     # ---- streaming ---------------------------------------------------------------------------------
-    def raw_messages(self, topic: str, msgtypes: Sequence[str], progress: bool = False) -> Iterator[Any]:
+    def raw_messages(
+        self,
+        topic: str,
+        msgtypes: Sequence[str],
+        progress: bool = False,
+        wire: Callable[[bytes], Any] | None = None,
+    ) -> Iterator[Any]:
         """Deserialised messages of ``topic`` in bag order. Unreadable messages are skipped and counted in
-        :attr:`skipped`; a bag that breaks off ends the stream with a note in :attr:`skipped`."""
+        :attr:`skipped`; a bag that breaks off ends the stream with a note in :attr:`skipped`.
+        ``wire``: reads a message's serialised bytes in place of the deserialiser (:meth:`scans`)."""
         self.require(topic, msgtypes)
         total = self.message_count(topic)
         bar = tqdm(total=total, desc=topic, unit="msg", disable=not progress, leave=False)
@@ -250,7 +264,7 @@ class BagReader:
                     n += 1
                     bar.update(1)
                     try:
-                        yield self._salvage.deserialize(raw, msgtype)
+                        yield wire(raw) if wire else self._salvage.deserialize(raw, msgtype)
                     except Exception as err:
                         self.skipped.append(f"{topic}: message {n} undecodable ({type(err).__name__})")
             finally:
@@ -269,9 +283,9 @@ class BagReader:
                 except StopIteration:
                     if n < total:  # the index lists more messages than the reader delivered
                         if held is not None:
-                            yield from self._decode(topic, n, *held)
+                            yield from self._decode(topic, n, *held, wire)
                             held = None
-                        yield from self._continue_salvaged(topic, n, total, last_ns, None)
+                        yield from self._continue_salvaged(topic, n, total, last_ns, None, wire)
                     break
                 except Exception as err:
                     if held is not None:
@@ -280,29 +294,37 @@ class BagReader:
                         )
                         held = None
                         n -= 1
-                    yield from self._continue_salvaged(topic, n, total, last_ns, err)
+                    yield from self._continue_salvaged(topic, n, total, last_ns, err, wire)
                     break
                 if held is not None:
-                    yield from self._decode(topic, n, *held)
+                    yield from self._decode(topic, n, *held, wire)
                 n += 1
                 last_ns = int(t_ns)
                 held = (conn, raw)
                 bar.update(1)
             if held is not None:
-                yield from self._decode(topic, n, *held)
+                yield from self._decode(topic, n, *held, wire)
         finally:
             bar.close()
 
-    def _decode(self, topic: str, n: int, conn: Any, raw: bytes) -> Iterator[Any]:
+    def _decode(
+        self, topic: str, n: int, conn: Any, raw: bytes, wire: Callable[[bytes], Any] | None
+    ) -> Iterator[Any]:
         try:
-            msg = self._reader.deserialize(raw, conn.msgtype)
+            msg = wire(raw) if wire else self._reader.deserialize(raw, conn.msgtype)
         except Exception as err:
             self.skipped.append(f"{topic}: message {n} undecodable ({type(err).__name__})")
             return
         yield msg
 
     def _continue_salvaged(
-        self, topic: str, n: int, total: int, last_ns: int | None, err: Exception | None
+        self,
+        topic: str,
+        n: int,
+        total: int,
+        last_ns: int | None,
+        err: Exception | None,
+        wire: Callable[[bytes], Any] | None,
     ) -> Iterator[Any]:
         """The indexed reader broke off after ``n`` messages: walk the file record by record for the
         messages received after ``last_ns`` (those the indexed reader did not reach)."""
@@ -311,7 +333,7 @@ class BagReader:
         if salvage is not None:
             for raw, msgtype in salvage.messages(topic, after_ns=last_ns):
                 try:
-                    msg = salvage.deserialize(raw, msgtype)
+                    msg = wire(raw) if wire else salvage.deserialize(raw, msgtype)
                 except Exception as err2:
                     self.skipped.append(f"{topic}: message {n + got + 1} undecodable ({type(err2).__name__})")
                     continue
@@ -326,12 +348,33 @@ class BagReader:
         )
 
     def scans(self, topic: str = "/scan", progress: bool = False) -> Iterator[LaserScan]:
-        """Laser scans of ``topic`` as :class:`LaserScan` (header stamps)."""
-        for msg in self.raw_messages(topic, SCAN_TYPES, progress):
+        """Laser scans of ``topic`` as :class:`LaserScan` (header stamps). A ``MultiEchoLaserScan`` topic of
+        the standard definition is read from the serialised bytes (:mod:`.multi_echo_wire`: the same scans,
+        without a ``LaserEcho`` object per beam)."""
+        for msg in self.raw_messages(topic, SCAN_TYPES, progress, self._multi_echo_wire(topic)):
             try:
-                yield scan_from_msg(msg)
+                yield msg.scan() if isinstance(msg, MultiEchoWire) else scan_from_msg(msg)
             except InputError as err:
                 self.skipped.append(f"{topic}: invalid scan ({err})")
+
+    def _multi_echo_wire(self, topic: str) -> Callable[[bytes], MultiEchoWire] | None:
+        """The wire reader of ``topic`` when all its connections are ``MultiEchoLaserScan`` of the layout
+        :mod:`.multi_echo_wire` reads (ROS 1: that md5sum; ROS 2: CDR, and that type hash where the bag
+        stores one); None otherwise (the deserialiser reads it)."""
+        every = self._salvage.connections.values() if self._salvage is not None else self._reader.connections
+        conns = [c for c in every if c.topic == topic]
+        if not conns or any(c.msgtype != "sensor_msgs/msg/MultiEchoLaserScan" for c in conns):
+            return None
+        if self.is_ros1:
+            md5s = {getattr(c, "digest", None) or getattr(c, "md5sum", "") for c in conns}
+            return read_multi_echo_ros1 if md5s == {MULTI_ECHO_ROS1_MD5} else None
+        for c in conns:
+            digest = str(getattr(c, "digest", "") or "")
+            if getattr(getattr(c, "ext", None), "serialization_format", "cdr") != "cdr" or (
+                digest.startswith("RIHS01_") and digest != MULTI_ECHO_ROS2_RIHS01
+            ):
+                return None
+        return read_multi_echo_cdr
 
     def thermal(
         self,
