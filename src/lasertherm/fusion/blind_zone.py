@@ -3,7 +3,8 @@
 At a short range the scan line lies outside the camera's vertical field of view, because the scan plane is
 offset from the camera's centre. :func:`blind_zone_range` computes that range from the calibration by
 projecting points of the scan plane with the full camera model; :class:`BlindZone` tabulates it over the
-bearings of the horizontal field of view for the pipeline's per-person flag (``in_blind_zone``).
+bearings of the horizontal field of view for the pipeline's per-person flag (``in_blind_zone``), and
+:func:`coast_into_blind_zone` carries a person's track into it with the laser alone.
 """
 
 from __future__ import annotations
@@ -11,12 +12,22 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.persons import PersonDetection, cluster_scan, nearest_point
+from lasertherm.fusion.tracking import PersonTracker
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import LaserScan
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["BlindZone", "blind_zone_range", "blind_zone_ranges", "optical_axis_bearing"]
+__all__ = [
+    "BlindZone",
+    "blind_zone_range",
+    "blind_zone_ranges",
+    "coast_into_blind_zone",
+    "optical_axis_bearing",
+]
 
 
 def _in_view(
@@ -93,3 +104,71 @@ class BlindZone:
         if b < self._bearings[0] or b > self._bearings[-1] or self._fin.size == 0:
             return self.along_axis_m
         return float(np.interp(b, self._bearings[self._fin], self._ranges[self._fin]))
+
+
+def coast_into_blind_zone(  # noqa: C901  (moved from pipeline.py as it was: one loop over tracks and clusters)
+    scan: LaserScan,
+    persons: list[PersonDetection],
+    tracker: PersonTracker,
+    cfg: FusionConfig,
+    blind_zone: BlindZone,
+) -> list[PersonDetection]:
+    """Laser-only detections continuing the tracks not matched in this frame into the blind zone, where
+    nothing has a temperature: per unmatched track the person-sized cluster of ``scan`` nearest to its
+    centroid within the track's gate whose nearest point is inside the blind zone (``FusionConfig
+    .coast_blind_zone``; ``persons``: this frame's detections, whose beams are taken). Continues those
+    tracks in ``tracker``."""
+    out: list[PersonDetection] = []
+    if all(tr.last_stamp_ns == scan.stamp_ns for tr in tracker.tracks):
+        return out  # every track was matched (the scan's clusters are not needed)
+    clusters = cluster_scan(scan, cfg)
+    n_cl = int(clusters.starts.size)
+    if n_cl == 0 or clusters.vidx.size == 0:
+        return out
+    taken = [(p.beam_first, p.beam_last) for p in persons if p.range_m is not None]
+    for tr in tracker.tracks:
+        if tr.last_stamp_ns == scan.stamp_ns:
+            continue
+        cx, cy = float(tr.centroid_laser[0]), float(tr.centroid_laser[1])
+        i = round((np.arctan2(cy, cx) - scan.angle_min) / scan.angle_increment) % scan.n_beams
+        pos = min(int(np.searchsorted(clusters.vidx, i)), clusters.vidx.size - 1)
+        k0 = int(clusters.labels[pos])
+        gate = tracker.gate(tr, scan.stamp_ns)
+        best: tuple[float, PersonDetection] | None = None
+        for k in range(max(0, k0 - 2), min(n_cl, k0 + 3)):
+            a, r = clusters.points(scan, k)
+            first, last = int(clusters.vidx[clusters.starts[k]]), int(clusters.vidx[clusters.ends[k] - 1])
+            if r.size < 3 or any(f <= last and first <= l_ for f, l_ in taken):
+                continue
+            x, y = r * np.cos(a), r * np.sin(a)
+            width = float(np.hypot(x[-1] - x[0], y[-1] - y[0]))
+            if not (cfg.min_width_m <= width <= cfg.max_width_m):
+                continue
+            cen = np.array([float(x.sum()) / x.size, float(y.sum()) / y.size])
+            d = float(np.hypot(cen[0] - cx, cen[1] - cy))
+            if d > gate:
+                continue
+            rng, bearing = nearest_point(a, r, cfg.front_depth_m)
+            if rng >= blind_zone.at(bearing):
+                continue
+            det = PersonDetection(
+                range_m=rng,
+                bearing_rad=bearing,
+                temperature_c=tr.temperature_c,
+                width_m=width,
+                centroid_laser=cen,
+                beam_first=first,
+                beam_last=last,
+                n_beams=int(r.size),
+                n_core=0,
+                raw_min_range_m=float(np.min(r)),
+                in_blind_zone=True,
+                range_source="laser",
+            )
+            if best is None or d < best[0]:
+                best = (d, det)
+        if best is not None:
+            tracker.continue_track(tr, best[1], scan.stamp_ns)
+            taken.append((best[1].beam_first, best[1].beam_last))
+            out.append(best[1])
+    return out

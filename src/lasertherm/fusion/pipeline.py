@@ -22,6 +22,7 @@ from lasertherm.fusion.blind_zone import (
     BlindZone,
     blind_zone_range,
     blind_zone_ranges,
+    coast_into_blind_zone,
     optical_axis_bearing,
 )
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
@@ -29,7 +30,6 @@ from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import (
     ClusterVerdict,
     PersonDetection,
-    cluster_scan,
     nearest_point,
 )
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, sample_bilinear
@@ -209,7 +209,7 @@ class FusionPipeline:
                 tr.range_m, tr.range_ns = p.range_m, scan.stamp_ns
         if cfg.coast_blind_zone and not self._sc.check_all:
             # not in a smoky frame: smoke echoes next to the rig look like a body walking into the blind zone
-            dets += self._coast_into_blind_zone(scan, dets)
+            dets += coast_into_blind_zone(scan, dets, self.tracker, cfg, self.blind_zone)
         dets.sort(key=PersonDetection.sort_key)
         return FusionResult(
             scan.stamp_ns,
@@ -502,66 +502,6 @@ class FusionPipeline:
         p.n_beams = int(surf.index.size)
         p.raw_min_range_m = float(np.min(r))
         p.in_blind_zone = bool(surf.range_m < self.blind_zone_at(surf.bearing_rad))
-
-    def _coast_into_blind_zone(
-        self, scan: LaserScan, persons: list[PersonDetection]
-    ) -> list[PersonDetection]:
-        """Laser-only detections continuing tracks not matched in this frame (module docstring)."""
-        cfg = self.config
-        out: list[PersonDetection] = []
-        if all(tr.last_stamp_ns == scan.stamp_ns for tr in self.tracker.tracks):
-            return out  # every track was matched (the scan's clusters are not needed)
-        clusters = cluster_scan(scan, cfg)
-        n_cl = int(clusters.starts.size)
-        if n_cl == 0 or clusters.vidx.size == 0:
-            return out
-        taken = [(p.beam_first, p.beam_last) for p in persons if p.range_m is not None]
-        for tr in self.tracker.tracks:
-            if tr.last_stamp_ns == scan.stamp_ns:
-                continue
-            cx, cy = float(tr.centroid_laser[0]), float(tr.centroid_laser[1])
-            i = round((np.arctan2(cy, cx) - scan.angle_min) / scan.angle_increment) % scan.n_beams
-            pos = min(int(np.searchsorted(clusters.vidx, i)), clusters.vidx.size - 1)
-            k0 = int(clusters.labels[pos])
-            gate = self.tracker.gate(tr, scan.stamp_ns)
-            best: tuple[float, PersonDetection] | None = None
-            for k in range(max(0, k0 - 2), min(n_cl, k0 + 3)):
-                a, r = clusters.points(scan, k)
-                first, last = int(clusters.vidx[clusters.starts[k]]), int(clusters.vidx[clusters.ends[k] - 1])
-                if r.size < 3 or any(f <= last and first <= l_ for f, l_ in taken):
-                    continue
-                x, y = r * np.cos(a), r * np.sin(a)
-                width = float(np.hypot(x[-1] - x[0], y[-1] - y[0]))
-                if not (cfg.min_width_m <= width <= cfg.max_width_m):
-                    continue
-                cen = np.array([float(x.sum()) / x.size, float(y.sum()) / y.size])
-                d = float(np.hypot(cen[0] - cx, cen[1] - cy))
-                if d > gate:
-                    continue
-                rng, bearing = nearest_point(a, r, cfg.front_depth_m)
-                if rng >= self.blind_zone_at(bearing):
-                    continue
-                det = PersonDetection(
-                    range_m=rng,
-                    bearing_rad=bearing,
-                    temperature_c=tr.temperature_c,
-                    width_m=width,
-                    centroid_laser=cen,
-                    beam_first=first,
-                    beam_last=last,
-                    n_beams=int(r.size),
-                    n_core=0,
-                    raw_min_range_m=float(np.min(r)),
-                    in_blind_zone=True,
-                    range_source="laser",
-                )
-                if best is None or d < best[0]:
-                    best = (d, det)
-            if best is not None:
-                self.tracker.continue_track(tr, best[1], scan.stamp_ns)
-                taken.append((best[1].beam_first, best[1].beam_last))
-                out.append(best[1])
-        return out
 
 
 def _steady_bearing(surf: Surface, strong_support: float) -> float:
