@@ -21,12 +21,18 @@ from lasertherm.io.camera_yaml import load_camera_yaml
 from lasertherm.io.extrinsics_yaml import load_extrinsics
 from lasertherm.io.sessions import read_truth_jsonl, write_session
 from lasertherm.io.target_yaml import load_target
-from lasertherm.sim import default_rig, simulate_extrinsics, simulate_fusion
+from lasertherm.sim import Session, default_rig, simulate_extrinsics, simulate_fusion
+
+
+@pytest.fixture(scope="module")
+def ext_session() -> Session:
+    """A small extrinsics session (2 still poses, with NoIR), simulated once for both bag kinds."""
+    return simulate_extrinsics(default_rig(), n_poses=2, seed=3, still_s=0.3, move_s=0.2)
 
 
 @pytest.mark.parametrize("fmt", ["bag", "mcap"])
-def test_write_session_round_trip(tmp_path: Path, fmt: str) -> None:
-    s = simulate_extrinsics(default_rig(), n_poses=2, seed=3, still_s=0.3, move_s=0.2)
+def test_write_session_round_trip(ext_session: Session, tmp_path: Path, fmt: str) -> None:
+    s = ext_session
     files = write_session(s, tmp_path, fmt)
     assert files.truth_csv is None and files.target_yaml is not None
     with open_bag(files.bag) as bag:
