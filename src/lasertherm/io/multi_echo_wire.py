@@ -176,15 +176,9 @@ def _echo_matrix(b: bytes, off: int, fill: float, e: str) -> tuple[npt.NDArray[n
     off += 4
     if n > len(b):
         raise ValueError(f"{n} beams in a message of {len(b)} bytes")
-    counts = np.empty(n, dtype=np.int64)
-    unpack = struct.Struct(e + "I").unpack_from
-    base, word = off, off
-    for i in range(n):  # the counts chain the offsets: one pass, no objects
-        (c,) = unpack(b, word)
-        counts[i] = c
-        word += 4 + 4 * c
-    if word > len(b):
-        raise ValueError("the echoes run past the end of the message")
+    base = off
+    counts, p = _chain_counts(np.frombuffer(b, dtype=e + "u4", count=(len(b) - base) // 4, offset=base), n)
+    word = base + 4 * p
     words = np.frombuffer(b, dtype=e + "f4", count=(word - base) // 4, offset=base)
     width = int(counts.max()) if n else 0
     out = np.full((n, width), fill)
@@ -194,3 +188,27 @@ def _echo_matrix(b: bytes, off: int, fill: float, e: str) -> tuple[npt.NDArray[n
         k = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)  # echo index
         out[beam, k] = words[ends[beam] - counts[beam] + k]
     return out, word
+
+
+def _chain_counts(u32: npt.NDArray[np.uint32], n: int) -> tuple[npt.NDArray[np.int64], int]:
+    """The echo counts of ``n`` beams whose ``uint32 count, count words`` follow each other from word 0 of
+    ``u32``, and the word index after the last one. Beam ``i``'s count sits at ``next^i(0)`` with
+    ``next(q) = q + 1 + u32[q]``: found for all beams at once by pointer doubling (``log2 n`` gathers; a
+    Python loop over the beams costs ~3 ms for 3600). Raises ValueError when the chain runs past the end."""
+    size = u32.size
+    if n == 0:
+        return np.zeros(0, np.int64), 0
+    step = np.minimum(np.arange(size, dtype=np.int64) + 1 + u32.astype(np.int64), size)
+    jump = np.append(step, size)  # word ``size``: past the end, and stays there
+    beam = np.arange(n)
+    pos = np.zeros(n, dtype=np.int64)
+    k = 0
+    while (1 << k) < n:
+        sel = ((beam >> k) & 1).astype(bool)
+        pos[sel] = jump[pos[sel]]
+        jump = jump[jump]
+        k += 1
+    last = int(pos[-1])
+    if last >= size or last + 1 + int(u32[last]) > size:
+        raise ValueError("the echoes run past the end of the message")
+    return u32[pos].astype(np.int64), last + 1 + int(u32[last])
