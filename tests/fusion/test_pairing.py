@@ -103,10 +103,30 @@ def test_streaming_equals_the_whole_recording_rule_for_any_interleaving(
     # The frame's other scans: every scan within the context of the paired one, whatever the arrival order.
     for e in paired:
         if e.scan is not None:
-            want = [
-                s.name for s in scans if s is not e.scan and abs(s.stamp_ns - e.scan.stamp_ns) <= context * MS
+            within = [
+                (abs(s.stamp_ns - e.scan.stamp_ns), k, s.name)
+                for k, s in enumerate(scans)
+                if s is not e.scan and abs(s.stamp_ns - e.scan.stamp_ns) <= context * MS
             ]
+            kept = sorted(within)[:16]  # at most max_context (16), the nearest in stamp
+            want = [name for _, _, name in sorted(kept, key=lambda t: t[1])]
             assert [c.name for c in e.context] == want
+
+
+def test_context_is_capped_at_the_nearest_scans() -> None:
+    # A driver that stamps every scan alike: without the cap every frame would carry the whole buffer.
+    pairer: StreamPairer[Item, Item] = StreamPairer(5 * MS, context_ns=50 * MS, max_context=4)
+    events = [("scan", Item(0, f"z{i}")) for i in range(40)]
+    events += [("scan", Item(d * MS, f"d{d}")) for d in (-3, 2, 7, 30)]
+    events = [events[-4], *events[:-4], *events[-3:]]  # one early arrival, the rest in order
+    got = [e for e in _stream(pairer, [*events, ("frame", Item(0, "f"))]) if isinstance(e, Paired)]
+    assert len(got) == 1 and got[0].scan is not None
+    assert got[0].scan.name == "z0"  # nearest, ties to the earlier arrival
+    assert [c.name for c in got[0].context] == ["z1", "z2", "z3", "z4"]  # the 4 nearest, arrival order
+    uncapped: StreamPairer[Item, Item] = StreamPairer(5 * MS, context_ns=50 * MS)
+    few = [("scan", Item(d * MS, f"d{d}")) for d in (-40, -20, 0, 20, 40, 60)]
+    got = [e for e in _stream(uncapped, [*few, ("frame", Item(1 * MS, "f"))]) if isinstance(e, Paired)]
+    assert [c.name for c in got[0].context] == ["d-40", "d-20", "d20", "d40"]
 
 
 def test_a_frame_is_decided_by_the_first_scan_beyond_its_window() -> None:

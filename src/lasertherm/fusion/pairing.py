@@ -155,6 +155,9 @@ class StreamPairer(Generic[S, F]):
         context_ns: each pair also carries the other scans within this of its scan (:attr:`Paired.context`);
             a frame is then decided once a scan later than ``t + tolerance_ns + context_ns`` was seen, so
             the context is complete whatever the arrival order (default 0: no context, no wait).
+        max_context: at most this many context scans, the nearest in stamp (ties: the earlier arrival),
+            kept in arrival order; bounds a frame's cost when stamps pile up (a driver that stamps every
+            scan alike, a scanner far above 100 Hz). 16 covers ±50 ms of a 150 Hz scanner.
     """
 
     def __init__(
@@ -167,6 +170,7 @@ class StreamPairer(Generic[S, F]):
         max_pending: int = 1000,
         context_ns: int = 0,
         max_scans: int = 2000,
+        max_context: int = 16,
     ) -> None:
         if tolerance_ns < 0:
             raise InputError("pairing tolerance must be >= 0")
@@ -180,6 +184,7 @@ class StreamPairer(Generic[S, F]):
             raise InputError("pairing context must be >= 0")
         self.context_ns = int(context_ns)
         self.max_scans = max(int(max_scans), 1)
+        self.max_context = max(int(max_context), 0)
         self._scans: deque[S] = deque()
         self._pending: deque[F] = deque()
         self._newest_scan: int | None = None
@@ -342,7 +347,12 @@ class StreamPairer(Generic[S, F]):
         context: tuple[S, ...] = ()
         if self.context_ns > 0:
             c = chosen.stamp_ns
-            context = tuple(
-                sc for k, sc in enumerate(self._scans) if k != j and abs(sc.stamp_ns - c) <= self.context_ns
-            )
+            near = [
+                (abs(sc.stamp_ns - c), k)
+                for k, sc in enumerate(self._scans)
+                if k != j and abs(sc.stamp_ns - c) <= self.context_ns
+            ]
+            if len(near) > self.max_context:
+                near = sorted(near)[: self.max_context]
+            context = tuple(self._scans[k] for k in sorted(k for _, k in near))
         return Paired(frame, chosen, context)
