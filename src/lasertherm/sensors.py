@@ -214,8 +214,11 @@ class ThermalEncoding:
         return enc
 
     def decode(self, raw: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
-        """Raw counts -> °C (float32)."""
-        return (np.asarray(raw, dtype=np.float64) * self.scale + self.offset).astype(np.float32)
+        """Raw counts -> °C (float32): ``raw · scale + offset`` in float64, rounded to float32."""
+        t = np.array(raw, dtype=np.float64)  # a copy: scaled in place (the same values, fewer temporaries)
+        t *= self.scale
+        t += self.offset
+        return t.astype(np.float32)
 
     def encode(self, temperature_c: npt.ArrayLike) -> npt.NDArray[np.uint16]:
         """°C -> raw uint16 counts (rounded, clipped to 0..65535)."""

@@ -80,8 +80,9 @@ def sample_bilinear(image: npt.NDArray[np.float32], uv: FloatArray) -> npt.NDArr
     rectangle ``[0, W-1] x [0, H-1]``. With NaN neighbours the nearest pixel's value is returned instead.
     """
     h, w = image.shape
-    u = np.clip(uv[:, 0], 0.0, w - 1.0)
-    v = np.clip(uv[:, 1], 0.0, h - 1.0)
+    # clamped to the pixel-centre rectangle (np.clip's values; minimum/maximum cost less per call)
+    u = np.minimum(np.maximum(uv[:, 0], 0.0), w - 1.0)
+    v = np.minimum(np.maximum(uv[:, 1], 0.0), h - 1.0)
     u0 = np.minimum(u.astype(np.intp), max(w - 2, 0))
     v0 = np.minimum(v.astype(np.intp), max(h - 2, 0))
     fu = u - u0

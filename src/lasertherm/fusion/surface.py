@@ -133,7 +133,7 @@ def _one_clean_run(
     if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
         return None
     rms = _profile_rms(a[keep], rr[keep])
-    if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)):
+    if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr):
         return None
     rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
     a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
@@ -277,7 +277,7 @@ def _judge(
         big = k >= cfg.min_support * n_all and extent / n_win >= cfg.min_span
     else:
         big = k >= cfg.min_support * extent * n_scans and (
-            float(np.median(r[sel])) * abs(scan.angle_increment) * (extent - 1) >= local_min_width_m
+            median(r[sel]) * abs(scan.angle_increment) * (extent - 1) >= local_min_width_m
         )
     if not big:
         return None
@@ -292,7 +292,7 @@ def _judge(
         return None
     rms = _profile_rms(a[keep], rr[keep])
     weak = k < cfg.strong_support * n_all or cfg.check_all
-    if rms > cfg.max_rms_m + cfg.max_rms_rel * float(np.median(rr)) or (
+    if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr) or (
         weak
         and (
             _behind_share(pos, r, upos, rr[keep], cfg) > cfg.max_behind

@@ -114,8 +114,8 @@ class ThermalPersons:
     def pixel_index(self, uv: FloatArray) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
         """Frame pixel (row, column) nearest to each position ``uv`` (M, 2), clamped to the image."""
         h, w = self.image_shape
-        u = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
-        v = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
+        u = np.minimum(np.maximum(np.rint(uv[:, 0]).astype(np.intp), 0), w - 1)  # np.clip, cheaper per call
+        v = np.minimum(np.maximum(np.rint(uv[:, 1]).astype(np.intp), 0), h - 1)
         return v, u
 
     def label_box(self, v0: int, v1: int, u0: int, u1: int) -> npt.NDArray[np.int32]:

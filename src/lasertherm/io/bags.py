@@ -136,6 +136,18 @@ def _is_bag_path(path: Path) -> bool:
     return path.suffix == ".bag" and path.is_file()
 
 
+def require_topic(topics: dict[str, str], topic: str, msgtypes: Sequence[str], bag_path: Path) -> None:
+    """:meth:`BagReader.require` on a bag's ``topics`` (``{topic: msgtype}``) read before: raise
+    :class:`BagError` (listing the topics present) unless ``topic`` exists with one of ``msgtypes``."""
+    if topic not in topics:
+        present = ", ".join(f"{t} ({m.rsplit('/', 1)[-1]})" for t, m in sorted(topics.items())) or "none"
+        raise BagError(f"topic {topic!r} is not in bag {str(bag_path)!r}; topics present: {present}")
+    if topics[topic] not in msgtypes:
+        raise BagError(
+            f"topic {topic!r} carries {topics[topic]}, expected {' or '.join(msgtypes)}; pick another topic"
+        )
+
+
 class BagReader:
     """A bag opened for reading. Use :func:`open_bag`; see the module docstring."""
 
@@ -233,15 +245,7 @@ class BagReader:
     def require(self, topic: str, msgtypes: Sequence[str]) -> None:
         """Raise :class:`BagError` (listing the topics present) unless ``topic`` exists with one of
         ``msgtypes``."""
-        topics = self.topics()
-        if topic not in topics:
-            present = ", ".join(f"{t} ({m.rsplit('/', 1)[-1]})" for t, m in sorted(topics.items())) or "none"
-            raise BagError(f"topic {topic!r} is not in bag {str(self.path)!r}; topics present: {present}")
-        if topics[topic] not in msgtypes:
-            raise BagError(
-                f"topic {topic!r} carries {topics[topic]}, expected {' or '.join(msgtypes)}; "
-                "pick another topic"
-            )
+        require_topic(self.topics(), topic, msgtypes, self.path)
 
     # ---- streaming ---------------------------------------------------------------------------------
     def raw_messages(

@@ -25,7 +25,14 @@ from pathlib import Path
 
 from lasertherm.errors import InputError
 from lasertherm.geometry.camera import CameraModel
-from lasertherm.io.bags import CAMERA_INFO_TYPES, IMAGE_TYPES, SCAN_TYPES, BagReader, open_bag
+from lasertherm.io.bags import (
+    CAMERA_INFO_TYPES,
+    IMAGE_TYPES,
+    SCAN_TYPES,
+    BagReader,
+    open_bag,
+    require_topic,
+)
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame
 
 __all__ = ["Recording", "open_recording"]
@@ -44,6 +51,7 @@ class Recording:
         self.skipped: list[str] = []
         with open_bag(self.path) as bag:  # fails here, with the reason, if the bag cannot be opened at all
             self._topics = bag.topics()
+            self._bag_path = bag.path  # as the readers name it (a ROS 2 bag: its folder)
             self._counts = {t: bag.message_count(t) for t in self._topics}
             self._note(bag)
 
@@ -70,8 +78,7 @@ class Recording:
     def require(self, topic: str, msgtypes: Sequence[str]) -> None:
         """Raise :class:`lasertherm.errors.BagError` (naming the topics there are) unless ``topic`` exists
         with one of ``msgtypes``."""
-        with open_bag(self.path) as bag:
-            bag.require(topic, msgtypes)
+        require_topic(self._topics, topic, msgtypes, self._bag_path)  # the topics read on opening
 
     def scans(self, topic: str = "/scan", progress: bool = False) -> Iterator[LaserScan]:
         """The laser scans of ``topic`` (header stamps; ranges as the driver gives them, REP-117)."""
