@@ -54,8 +54,10 @@ class SurfaceConfig:
             ``link_gap_deg`` and ``link_gap_frac`` of the window's width, the latter at most
             ``link_gap_max_beams`` (a coarse scanner, a body seen through smoke with holes of several beams;
             over longer gaps smoke echoes chain the body to the smoke).
-        link_tol_m, link_tol_rel: largest range difference of two linked beams; ``link_speed_mps`` times
-            their time difference is added for echoes of different scans (the body moves between them).
+        link_tol_m, link_tol_rel, link_tol_slope: largest range difference of two linked beams,
+            ``max(link_tol_m, link_tol_rel · r, link_tol_slope · Δθ · r)`` (``Δθ`` the beam spacing, radians:
+            a coarse scanner's neighbours on a slanted body differ by up to ``Δθ · r``); ``link_speed_mps``
+            times their time difference is added for echoes of different scans (the body moves between them).
         min_beams, min_support, min_span: smallest surface (beams; share of the window's beams; share of
             the window's width between its first and last beam).
         max_rms_m, max_rms_rel: largest RMS of the surface's ranges about a parabola in bearing.
@@ -87,6 +89,7 @@ class SurfaceConfig:
     link_speed_mps: float = 1.0
     link_tol_m: float = 0.05
     link_tol_rel: float = 0.01
+    link_tol_slope: float = 1.0
     min_beams: int = 4
     min_support: float = 0.05
     min_span: float = 0.4

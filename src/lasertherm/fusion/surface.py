@@ -7,8 +7,9 @@ is taken only from beams that agree on a surface:
 
 1. **Linking.** Inside a bearing window (a person's extent from the thermal image, shrunk by
    ``edge_margin`` of its width each side), two valid beams at most ``link_gap_deg`` apart are linked when
-   their ranges differ by at most ``tol = max(link_tol_m, link_tol_rel · r)``. Beams between them may be
-   smoke echoes or dropouts: a body seen through smoke is a surface with holes.
+   their ranges differ by at most ``tol = max(link_tol_m, link_tol_rel · r, link_tol_slope · Δθ · r)``
+   (``Δθ`` the beam spacing: a coarse scanner's neighbouring beams on a body's slanted side differ more).
+   Beams between them may be smoke echoes or dropouts: a body seen through smoke is a surface with holes.
 2. **Surfaces** are the connected sets of linked beams. One is *solid* when it has at least
    ``min_beams`` beams (fewer, down to 3, when the window holds fewer than twice that many: a coarse scanner
    or a far person) and at least ``min_support`` of the window's beams, spans at least ``min_span`` of
@@ -113,7 +114,7 @@ def _one_clean_run(
     if pos.size < cfg.min_beams:
         return None
     gap = link_gap_beams(scan, win.size, cfg)
-    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
+    tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
     brk = (np.diff(pos) > gap) | (np.abs(np.diff(r)) > tol)
     starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
     ends = np.concatenate([starts[1:], [pos.size]])
@@ -214,7 +215,7 @@ def solid_surfaces(
         return []
     i = np.arange(n)[:, None]
     j = np.minimum(i + np.arange(1, n_off + 1)[None, :], n - 1)
-    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[i], r[j]))
+    tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[i], r[j]))
     if len(scans) > 1:
         tol = tol + cfg.link_speed_mps * np.abs(dt_s[j] - dt_s[i])
     ok = (j > i) & (pos[j] - pos[i] <= gap) & (np.abs(r[j] - r[i]) <= tol)
@@ -310,6 +311,18 @@ def _judge(
     )
 
 
+#: Beam spacing above which a scanner counts as coarse (smoke_fraction's slanted-wall test), radians.
+_COARSE_RAD = float(np.radians(0.3))
+
+
+def link_tol_rel(scan: LaserScan, config: SurfaceConfig) -> float:
+    """The relative link tolerance for this scan: ``max(link_tol_rel, link_tol_slope · |angle_increment|)``.
+    Two neighbouring beams on a body's side sloping away at up to 45° (``link_tol_slope`` 1) differ by up to
+    ``r · Δθ``: more than ``link_tol_rel · r`` for a scanner coarser than 0.57° (1° at 4.4 m: 7.7 cm); for
+    finer scanners the tolerance is ``link_tol_rel``'s unchanged."""
+    return max(config.link_tol_rel, config.link_tol_slope * abs(scan.angle_increment))
+
+
 def link_gap_beams(scan: LaserScan, n_win: int, config: SurfaceConfig) -> int:
     """Largest index step between two linked beams of a window of ``n_win`` beams: the larger of
     ``link_gap_deg`` and ``link_gap_frac`` of the window (at most ``link_gap_max_beams`` beams: over more,
@@ -358,7 +371,7 @@ def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | N
         return []
     r = scan.ranges[index]
     gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
-    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
+    tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
     brk = (np.diff(index) > gap) | (np.abs(np.diff(r)) > tol)
     runs = np.split(index, np.flatnonzero(brk) + 1)
     return [run for run in runs if run.size >= cfg.min_beams]
@@ -375,11 +388,14 @@ def smoke_fraction(scan: LaserScan, index: IntArray, config: SurfaceConfig | Non
     r = np.where(scan.valid, scan.ranges, np.nan)
     ri = r[index]
     linked = np.zeros(index.size, dtype=bool)
-    tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.nan_to_num(ri, nan=0.0))
-    for k in (-2, -1, 1, 2):
-        rj = r[(index + k) % n]
-        with np.errstate(invalid="ignore"):
-            linked |= np.abs(rj - ri) <= tol
+    tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.nan_to_num(ri, nan=0.0))
+    with np.errstate(invalid="ignore"):
+        for k in (-2, -1, 1, 2):
+            linked |= np.abs(r[(index + k) % n] - ri) <= tol
+        if abs(scan.angle_increment) > _COARSE_RAD:
+            # a coarse scanner sees a slanted wall as steps larger than the tolerance: a beam on a straight
+            # line through both neighbours (second difference within the tolerance) is a surface too
+            linked |= np.abs(r[(index - 1) % n] - 2.0 * ri + r[(index + 1) % n]) <= tol
     return float(np.count_nonzero(~linked)) / float(index.size)
 
 
@@ -403,7 +419,7 @@ def extend_run(
         if cand.size < 2 or cand[0] != end:
             continue
         r = scan.ranges[cand]
-        tol = np.maximum(cfg.link_tol_m, cfg.link_tol_rel * np.minimum(r[1:], r[:-1]))
+        tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
         brk = (np.abs(np.diff(cand)) > gap) | (np.abs(np.diff(r)) > tol)
         stop = int(np.argmax(brk)) if np.any(brk) else brk.size
         parts.append(cand[1 : stop + 1])
