@@ -26,6 +26,7 @@ from lasertherm.fusion.blind_zone import (
     optical_axis_bearing,
 )
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
+from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import (
     ClusterVerdict,
@@ -132,6 +133,8 @@ class FusionPipeline:
         self.blind_zone_m = self.blind_zone.along_axis_m
         self._recent: list[LaserScan] = []
         self._context: list[LaserScan] = []
+        self._scan: LaserScan | None = None  # this frame's scan and its beams' pixels (made on first use)
+        self._pixels: ScanPixels | None = None
         self._sc = self.config.surface  # this frame's surface rule (smoky frames: every surface checked)
         self._smoky_surface = replace(self.config.surface, check_all=True)
         self.thermal_detector = ThermalPersonDetector(
@@ -176,6 +179,7 @@ class FusionPipeline:
         else:
             temps, frame_stamp = np.asarray(frame, dtype=np.float32), scan.stamp_ns
         beams = self.projector.project(scan, temps)
+        self._scan, self._pixels = scan, None
         cfg = self.config
         frac = smoke_fraction(scan, beams.index, cfg.surface)
         # in a smoky frame every surface must pass the smoke checks, also a strongly supported one (a dense
@@ -392,16 +396,47 @@ class FusionPipeline:
             on |= rim & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
         return np.asarray(on, dtype=bool)
 
+    def _echoes_on_person(
+        self,
+        found: ThermalPersons,
+        blob: ThermalBlob,
+        angle_rad: npt.NDArray[np.float64],
+        range_m: npt.NDArray[np.float64],
+        temperatures: bool = False,
+    ) -> tuple[int, npt.NDArray[np.bool_], npt.NDArray[np.float32] | None]:
+        """For echoes ``(angle_rad, range_m)`` (K,): how many are in the image, which of those are on the
+        person's pixels (:meth:`_on_person`), and (if asked, with a frame) the bilinear temperatures of those.
+
+        The same values as projecting the echoes here; the frame's scan's own beams are looked up in its
+        pixels projected once per frame (:mod:`.echo_pixels`)."""
+        if self._pixels is None and self._scan is not None:
+            self._pixels = ScanPixels(self._scan, self.projector.candidates(self._scan), self._project)
+        px = self._pixels
+        rows = px.rows_of(angle_rad, range_m) if px is not None else None
+        t_img = found.temperature_c
+        if px is None or rows is None:
+            uv, in_img = self._project(angle_rad, range_m)
+            on = self._on_person(found, blob, uv[in_img])
+            t = sample_bilinear(t_img, uv[in_img][on]) if temperatures and t_img is not None else None
+            return int(np.count_nonzero(in_img)), on, t
+        rows_in = rows[px.in_image[rows]]
+        on = np.asarray(px.per_pixel(blob.label, lambda uv: self._on_person(found, blob, uv))[rows_in], bool)
+        t = None
+        if temperatures and t_img is not None:
+            t_all = px.per_pixel("t", lambda uv: sample_bilinear(t_img, uv))
+            t = np.asarray(t_all[rows_in[on]], dtype=np.float32)
+        return int(rows_in.size), on, t
+
     def _temperature_on(
         self, beams: ProjectedBeams, found: ThermalPersons, blob: ThermalBlob, surf: Surface
     ) -> tuple[float, int] | None:
         if found.temperature_c is None:
             return None
-        uv, in_img = self._project(surf.angle_rad, surf.points_range_m)
-        if not np.any(in_img):
+        n_in, _on, t_on = self._echoes_on_person(
+            found, blob, surf.angle_rad, surf.points_range_m, temperatures=True
+        )
+        if n_in == 0 or t_on is None:
             return None
-        on = self._on_person(found, blob, uv[in_img])
-        t_on = sample_bilinear(found.temperature_c, uv[in_img][on])
         lo, hi = self.config.band_c
         t_band = t_on[(t_on >= lo - self.config.thermal.band_slack_c) & (t_on <= hi)]
         return (median(t_band), int(t_band.size)) if t_band.size else None
@@ -434,9 +469,9 @@ class FusionPipeline:
         why = "surface not on the person"
         surf = None
         for cand in _wide_enough(cands, hi - lo, sc) if not local else cands:
-            uv, in_img = self._project(cand.angle_rad, cand.points_range_m)
-            if np.count_nonzero(in_img) >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
-                if 2 * np.count_nonzero(self._on_person(found, blob, uv[in_img])) >= np.count_nonzero(in_img):
+            n_in, on, _t = self._echoes_on_person(found, blob, cand.angle_rad, cand.points_range_m)
+            if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
+                if 2 * np.count_nonzero(on) >= n_in:
                     surf = cand
                     break
             elif cand.range_m < self.blind_zone_at(cand.bearing_rad):

@@ -159,6 +159,11 @@ class BeamProjector:
         self._angles = np.asarray(scan.angle_min + scan.angle_increment * self._cand, dtype=np.float64)
         self._key = key
 
+    def candidates(self, scan: LaserScan) -> IntArray:
+        """(C,) increasing scan indices of the beams of ``scan``'s geometry that can be in view."""
+        self._prepare(scan)
+        return self._cand
+
     def project(self, scan: LaserScan, temperature_c: npt.NDArray[np.float32] | None) -> ProjectedBeams:
         """The scan's in-view beams with pixels and (if ``temperature_c`` (H, W) is given) temperatures."""
         self._prepare(scan)
