@@ -177,12 +177,13 @@ def nearest_point(angle_rad: FloatArray, range_m: FloatArray, front_depth_m: flo
     s = _moving_mean(range_m, k)
     i0 = int(np.argmin(s))
     limit = s[i0] + front_depth_m
-    lo = i0
-    while lo > 0 and s[lo - 1] <= limit:
-        lo -= 1
-    hi = i0
-    while hi < n - 1 and s[hi + 1] <= limit:
-        hi += 1
+    # the contiguous run around i0 where the smoothed range is within front_depth_m of its minimum: from
+    # the nearest beam outside it (not <= limit, NaN included) on either side
+    outside = ~(s <= limit)
+    left = np.flatnonzero(outside[:i0])
+    right = np.flatnonzero(outside[i0 + 1 :])
+    lo = int(left[-1]) + 1 if left.size else 0
+    hi = i0 + int(right[0]) if right.size else n - 1
     while hi - lo + 1 < 5:  # too narrow to fit a parabola: widen
         if lo > 0:
             lo -= 1

@@ -332,7 +332,7 @@ class FusionPipeline:
         """(bearing, extent, median temperature) of the largest connected set of ``blob``'s pixels with an
         azimuth in ``[lo, hi]``, if it has at least three times the smallest person area."""
         u0, v0, u1, v1 = blob.bbox
-        lab = found.label_box(v0, v1, u0, u1) == blob.label
+        lab = found.region_box(blob.label, v0, v1, u0, u1)
         az = self.thermal_detector.azimuth[v0 : v1 + 1, u0 : u1 + 1]
         mask = (lab & (az >= lo) & (az <= hi)).astype(np.uint8)
         if np.count_nonzero(mask) < 3 * self.config.thermal.min_area_px:

@@ -410,17 +410,23 @@ def extend_run(
         return index
     gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
     n = scan.n_beams
-    parts = [np.asarray(index, dtype=np.intp)]
+    index = np.asarray(index, dtype=np.intp)
+    grown: list[IntArray] = []  # [beams added below index[0] (descending), beams added above index[-1]]
     for step in (-1, 1):
         end = int(index[0] if step < 0 else index[-1])
-        cand = end + step * np.arange(0, max_extra + 1)
-        cand = cand[(cand >= 0) & (cand < n)]
+        # the beams from the end outward, up to max_extra positions, inside the scan
+        stop_at = max(end - max_extra, 0) - 1 if step < 0 else min(end + max_extra, n - 1) + 1
+        cand = np.arange(end, stop_at, step)
         cand = cand[scan.valid[cand]]
         if cand.size < 2 or cand[0] != end:
+            grown.append(cand[:0])
             continue
         r = scan.ranges[cand]
         tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
-        brk = (np.abs(np.diff(cand)) > gap) | (np.abs(np.diff(r)) > tol)
-        stop = int(np.argmax(brk)) if np.any(brk) else brk.size
-        parts.append(cand[1 : stop + 1])
-    return np.asarray(np.unique(np.concatenate(parts)), dtype=np.intp)
+        brk = np.flatnonzero((np.abs(np.diff(cand)) > gap) | (np.abs(np.diff(r)) > tol))
+        stop = int(brk[0]) if brk.size else cand.size - 1  # the first link that breaks
+        grown.append(cand[1 : stop + 1])
+    if index.size > 1 and np.any(np.diff(index) <= 0):
+        return np.asarray(np.unique(np.concatenate([grown[0], index, grown[1]])), dtype=np.intp)
+    # increasing index: the beams below, the index, the beams above are already sorted and distinct
+    return np.concatenate([grown[0][::-1], index, grown[1]])

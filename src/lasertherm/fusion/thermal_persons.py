@@ -136,6 +136,20 @@ class ThermalPersons:
         cols = np.minimum(np.arange(u0, u1 + 1) // f, gw - 1)
         return self.label_grid[np.ix_(rows, cols)]
 
+    def region_box(self, label: int, v0: int, v1: int, u0: int, u1: int) -> npt.NDArray[np.bool_]:
+        """``label_box(v0, v1, u0, u1) == label``, compared on the grid before it is repeated (f² fewer
+        comparisons, the same mask)."""
+        h, w = self.image_shape
+        v0, u0 = max(v0, 0), max(u0, 0)
+        v1, u1 = min(v1, h - 1), min(u1, w - 1)
+        f = self.scale
+        gh, gw = self.label_grid.shape
+        if f == 1 or not (v1 < gh * f and u1 < gw * f):
+            return np.asarray(self.label_box(v0, v1, u0, u1) == label, dtype=bool)
+        sub = self.label_grid[v0 // f : v1 // f + 1, u0 // f : u1 // f + 1] == label
+        up = np.repeat(np.repeat(sub, f, axis=0), f, axis=1)
+        return up[v0 % f : v0 % f + v1 - v0 + 1, u0 % f : u0 % f + u1 - u0 + 1]
+
     def on_rim(self, uv: FloatArray) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on a hot object or its excluded rim."""
         return self.on_rim_at(*self.pixel_index(uv))
@@ -162,9 +176,9 @@ class ThermalPersons:
         key = (blob.label, m)
         if key not in self._boxes:  # the blob's box, dilated by the margin (once per blob and margin)
             u0, v0, u1, v1 = blob.bbox
-            sub = (self.label_box(v0 - m, v1 + m, u0 - m, u1 + m) == blob.label).astype(np.uint8)
+            sub = self.region_box(blob.label, v0 - m, v1 + m, u0 - m, u1 + m).astype(np.uint8)
             if m > 0:
-                sub = cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8))
+                sub = np.asarray(cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8)), np.uint8)
             self._boxes[key] = (max(v0 - m, 0), max(u0 - m, 0), sub)
         bv, bu, sub = self._boxes[key]
         du, dv = u - bu, v - bv
@@ -172,6 +186,23 @@ class ThermalPersons:
         out = np.zeros(v.shape[0], dtype=bool)
         out[inside] = sub[dv[inside], du[inside]] > 0
         return out
+
+
+def _azimuth_on_rays(d: FloatArray, c: FloatArray, range_m: float) -> FloatArray:
+    """Laser-frame azimuth (rad) of the point on each ray ``c + s d`` (``d`` (N, 3); ``c`` the camera centre
+    in the laser frame) whose horizontal distance from the laser origin is ``range_m``."""
+    dxy = d[:, :2]
+    a = np.sum(dxy * dxy, axis=1)
+    b = 2.0 * (dxy @ c[:2])
+    cc = float(c[:2] @ c[:2]) - range_m * range_m
+    s = (-b + np.sqrt(np.maximum(b * b - 4 * a * cc, 0.0))) / np.maximum(2 * a, 1e-12)
+    p = c[:2] + s[:, None] * dxy
+    return np.asarray(np.arctan2(p[:, 1], p[:, 0]), dtype=np.float64)
+
+
+def _elevation(d: FloatArray) -> FloatArray:
+    """(N,) elevation of the rays ``d`` (N, 3) above the scan plane, rad."""
+    return np.asarray(np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])), dtype=np.float64)
 
 
 def _up(a: npt.NDArray[Any], shape: tuple[int, ...]) -> npt.NDArray[Any]:
@@ -207,38 +238,57 @@ class ThermalPersonDetector:
         self.rim_px = rim_px
         self.config = config or ThermalPersonConfig()
         self.T_laser_camera = T_camera_laser.inverse()
-        h, w = camera.height, camera.width
-        vv, uu = np.mgrid[0:h, 0:w]
-        rays_camera = camera.unproject(np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64))
-        self._rays_laser = rays_camera @ self.T_laser_camera.R.T  # (H*W, 3) directions in the laser frame
-        self.azimuth = self.azimuth_at(self.config.assumed_range_m).reshape(h, w)
-        d = self._rays_laser
-        self.elevation = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])).reshape(h, w)
         self._map_cache: dict[tuple[int, int, int], tuple[FloatArray, FloatArray]] = {}
+
+    # The pixel rays are made when first needed: detection reads only its grid's (a quarter of the pixels
+    # at half resolution), the full-resolution maps serve the pipeline's look-ups of a region's parts. A
+    # pixel's ray is the same whichever pixels are unprojected with it (per-pixel arithmetic).
+    def _rays_of(self, vv: npt.NDArray[np.intp], uu: npt.NDArray[np.intp]) -> FloatArray:
+        """(N, 3) directions in the laser frame of the rays of the pixels (row ``vv``, column ``uu``) (N,)."""
+        rays_camera = self.camera.unproject(np.stack([uu, vv], axis=1).astype(np.float64))
+        return np.asarray(rays_camera @ self.T_laser_camera.R.T, dtype=np.float64)
+
+    @cached_property
+    def _rays_laser(self) -> FloatArray:
+        """(H*W, 3) the rays of every pixel, row by row, in the laser frame."""
+        vv, uu = np.mgrid[0 : self.camera.height, 0 : self.camera.width]
+        return self._rays_of(vv.ravel(), uu.ravel())
+
+    @cached_property
+    def azimuth(self) -> FloatArray:
+        """(H, W) laser-frame azimuth of each pixel at ``config.assumed_range_m``, rad."""
+        rng = self.config.assumed_range_m
+        return self.azimuth_at(rng).reshape(self.camera.height, self.camera.width)
+
+    @cached_property
+    def elevation(self) -> FloatArray:
+        """(H, W) elevation of each pixel's ray in the laser frame (0: the scan plane), rad."""
+        return _elevation(self._rays_laser).reshape(self.camera.height, self.camera.width)
 
     def _maps(self, f: int, shape: tuple[int, int]) -> tuple[FloatArray, FloatArray]:
         """Azimuth and elevation of the pixel centres of the detection grid (every ``f``-th pixel from
         ``f // 2``), contiguous (cached per grid)."""
         key = (f, shape[0], shape[1])
         if key not in self._map_cache:
-            self._map_cache[key] = tuple(  # type: ignore[assignment]
-                np.ascontiguousarray(m[f // 2 :: f, f // 2 :: f][: shape[0], : shape[1]])
-                for m in (self.azimuth, self.elevation)
-            )
+            if f == 1:
+                maps = tuple(
+                    np.ascontiguousarray(m[: shape[0], : shape[1]]) for m in (self.azimuth, self.elevation)
+                )
+            else:  # only the grid's pixels: azimuth[f // 2 :: f, f // 2 :: f][: shape[0], : shape[1]], ...
+                h, w = self.camera.height, self.camera.width
+                vv, uu = np.mgrid[f // 2 : h : f, f // 2 : w : f]
+                vv, uu = vv[: shape[0], : shape[1]], uu[: shape[0], : shape[1]]
+                d = self._rays_of(vv.ravel(), uu.ravel())
+                az = _azimuth_on_rays(d, self.T_laser_camera.t, self.config.assumed_range_m)
+                maps = (az.reshape(vv.shape), _elevation(d).reshape(vv.shape))
+            self._map_cache[key] = maps  # type: ignore[assignment]
         return self._map_cache[key]
 
     def azimuth_at(self, range_m: float, flat_index: npt.NDArray[np.intp] | None = None) -> FloatArray:
         """Laser-frame azimuth (rad) of the point on each pixel ray whose horizontal distance from the laser
         origin is ``range_m`` (all pixels, or the flat indices given)."""
         d = self._rays_laser if flat_index is None else self._rays_laser[flat_index]
-        c = self.T_laser_camera.t
-        dxy = d[:, :2]
-        a = np.sum(dxy * dxy, axis=1)
-        b = 2.0 * (dxy @ c[:2])
-        cc = float(c[:2] @ c[:2]) - range_m * range_m
-        s = (-b + np.sqrt(np.maximum(b * b - 4 * a * cc, 0.0))) / np.maximum(2 * a, 1e-12)
-        p = c[:2] + s[:, None] * dxy
-        return np.asarray(np.arctan2(p[:, 1], p[:, 0]), dtype=np.float64)
+        return _azimuth_on_rays(d, self.T_laser_camera.t, range_m)
 
     def _background(self, t: npt.NDArray[np.float32], scale: int = 1) -> npt.NDArray[np.float32]:
         """The opened image (module docstring, step 2), computed at a quarter of the resolution (the
