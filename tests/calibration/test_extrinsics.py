@@ -283,6 +283,38 @@ def test_wrong_camera_or_target_file_is_refused_naming_it(case: str, match: str)
     assert "\n" not in str(info.value) and "beyond their noise" in str(info.value)
 
 
+def test_scale_inside_the_joint_problem_is_the_rescaled_files() -> None:
+    """The misfit diagnosis fits a target scale or an image scale as one more parameter of the joint problem
+    (check._fit_scale): its residuals at scale ``s`` are those of the problem built from the rescaled target
+    file (Target.scaled, plate edges times s) or the image edge points times s (a focal length s times too
+    large), which is what the refusal message's score is computed on."""
+    from lasertherm.calibration.extrinsics.model import _make_pose, _Problem
+
+    target = default_target()
+    cam = small_camera()
+    data = _poses_data(target, standard_poses(6, seed=3)[:2], seed=5)
+    work = [_make_pose(pd, pd.candidates[0], (0, 1), CFG) for pd in data]
+    outline = outline_model(target)
+    T_cl = true_extrinsic()
+    T_ct = [pd.candidates[0].T_camera_target for pd in data]
+    x = np.random.default_rng(1).normal(0.0, 1e-3, 6 + 6 * len(work))
+    base = _Problem(work, target, outline, cam)
+    assert np.array_equal(base.residuals(x, T_cl, T_ct, 1.0, 1.0), base.residuals(x, T_cl, T_ct))
+    for s in (0.96, 1.03):
+        big = _Problem(
+            [replace(P, edges_target=P.edges_target * s) for P in work], target.scaled(s), outline, cam
+        )
+        got = base.residuals(x, T_cl, T_ct, s, 1.0)
+        assert np.allclose(got, big.residuals(x, T_cl, T_ct), rtol=1e-12, atol=1e-9)
+        assert not np.allclose(got, base.residuals(x, T_cl, T_ct), atol=1e-3)  # the scale does something
+        img = _Problem([replace(P, edge_xy=[e * s for e in P.edge_xy]) for P in work], target, outline, cam)
+        got = base.residuals(x, T_cl, T_ct, 1.0, s)
+        assert np.allclose(got, img.residuals(x, T_cl, T_ct), rtol=1e-12, atol=1e-9)
+        assert not np.allclose(got, base.residuals(x, T_cl, T_ct), atol=1e-3)
+        J = base.jacobian(x, T_cl, T_ct, True, s, 1.0)  # entries up to ~1e4; differences' noise ~1e-7
+        assert np.allclose(J, big.jacobian(x, T_cl, T_ct, True), rtol=1e-7, atol=1e-4)
+
+
 def test_calibrate_target_is_a_deprecated_alias() -> None:
     """The old name ``calibrate_target`` still imports, warns, and is the renamed function (no data)."""
     from lasertherm.calibration import extrinsics

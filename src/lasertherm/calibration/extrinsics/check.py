@@ -90,17 +90,18 @@ def degeneracy_check(cov: Array, config: ExtrinsicsConfig) -> str | None:
 
 def _rescaled_chi2(
     work: list[_Pose],
-    sol: _Solution,
     camera: CameraModel,
     target: Target,
     outline: OutlineModel,
     cfg: ExtrinsicsConfig,
     what: str,
     s: float,
+    start: tuple[RigidTransform, list[RigidTransform]],
 ) -> float:
     """The misfit score (:func:`_misfit_score`) of the joint solve with the target scaled by ``s``
     (``what="target"``) or the image's normalised coordinates scaled by ``s`` (``what="focal"``: the camera
-    file's focal length ``s`` times too large), started from ``sol``."""
+    file's focal length ``s`` times too large), started from ``start`` (``T_camera_laser`` and the poses'
+    ``T_camera_target`` at that scale, as :func:`_fit_scale` returns them)."""
     if what == "target":
         tgt = target.scaled(s)
         poses = [replace(P, edges_target=P.edges_target * s) for P in work]
@@ -108,16 +109,72 @@ def _rescaled_chi2(
         tgt = target
         poses = [replace(P, edge_xy=[e * s for e in P.edge_xy]) for P in work]
     prob = _Problem(poses, tgt, outline, camera)
-    init = list(sol.T_camera_target)
-    if what == "target":
-        # keep the target's centroid where it was (the image fixes it): scaled about its centroid
-        c = target.vertices().mean(axis=0)
-        init = [RigidTransform(T.R, T.t + T.R @ (c * (1.0 - s))) for T in init]
     try:
-        got = _solve(prob, sol.T_camera_laser, init, cfg)
+        got = _solve(prob, start[0], start[1], cfg)
     except (np.linalg.LinAlgError, ValueError):
         return float("inf")
     return _misfit_score(got, cfg)
+
+
+#: Scales the misfit diagnosis considers (target size or focal length; a fit at a bound explains nothing).
+_SCALE_BOUNDS = (0.93, 1.07)
+
+
+def _fit_scale(
+    work: list[_Pose],
+    sol: _Solution,
+    camera: CameraModel,
+    target: Target,
+    outline: OutlineModel,
+    cfg: ExtrinsicsConfig,
+    what: str,
+) -> tuple[float, tuple[RigidTransform, list[RigidTransform]]] | None:
+    """The scale ``s`` that fits the data best when it is free in the joint problem: the target scaled by
+    ``s`` (``what="target"``, :meth:`Target.scaled`) or the image's normalised coordinates (``"focal"``):
+    one robust least squares over ``[δ_cl, δ_ct_k..., s - 1]`` from ``sol`` with ``s`` within
+    :data:`_SCALE_BOUNDS`, the same loss as the calibration. Returns ``s`` and the transforms at it (a start
+    for :func:`_rescaled_chi2`), None if the solve fails."""
+    from scipy.optimize import least_squares
+    from scipy.sparse import csr_matrix
+
+    prob = _Problem(work, target, outline, camera)
+    n = prob.n_params()
+    T_cl0, T_ct0 = sol.T_camera_laser, list(sol.T_camera_target)
+
+    def scales(x: Array) -> tuple[float, float]:
+        s = 1.0 + float(x[-1])
+        return (s, 1.0) if what == "target" else (1.0, s)
+
+    def fun(x: Array) -> Array:
+        return prob.residuals(x[:-1], T_cl0, T_ct0, *scales(x))
+
+    def jac(x: Array, *_: object) -> csr_matrix:
+        J = prob.jacobian(x[:-1], T_cl0, T_ct0, False, *scales(x))
+        h = 1e-7
+        xh = x.copy()
+        xh[-1] += h
+        return csr_matrix(np.column_stack([J, (fun(xh) - fun(x)) / h]))
+
+    lo, hi = _SCALE_BOUNDS
+    try:
+        res = least_squares(
+            fun,
+            np.zeros(n + 1),
+            jac=jac,
+            bounds=(np.r_[np.full(n, -np.inf), lo - 1.0], np.r_[np.full(n, np.inf), hi - 1.0]),
+            method="trf",
+            tr_solver="lsmr",
+            loss=cfg.loss,
+            f_scale=cfg.f_scale,
+            x_scale="jac",
+            xtol=1e-10,
+            ftol=1e-10,
+            gtol=1e-10,
+            max_nfev=60,
+        )
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return 1.0 + float(res.x[-1]), prob.transforms(res.x[:-1], T_cl0, T_ct0)
 
 
 def _misfit_score(sol: _Solution, cfg: ExtrinsicsConfig) -> float:
@@ -139,9 +196,13 @@ def _misfit_message(
     cfg: ExtrinsicsConfig,
 ) -> str:
     """One line: how far beyond the noise the data disagree, and which input is suspect (a target scale or a
-    focal length that removes most of the misfit is named with its size)."""
-    from scipy.optimize import minimize_scalar
+    focal length that removes most of the misfit is named with its size).
 
+    Per suspect (target size, focal length) the scale that fits best is solved for with the extrinsic and
+    the poses (:func:`_fit_scale`), then the misfit score (:func:`_misfit_score`) of the calibration at that
+    scale (:func:`_rescaled_chi2`); the suspect whose score is lower is named if its scale is inside
+    :data:`_SCALE_BOUNDS`, at least 0.3 % from 1, and its score below 1 and below half the score at the
+    files' values."""
     stats = _residual_stats(work, sol)
     head = (
         "the laser and the image disagree far beyond their noise (RMS residuals in noise units: laser plane "
@@ -153,14 +214,13 @@ def _misfit_message(
     base = _misfit_score(sol, cfg)
     best: tuple[float, str, float] | None = None
     for what in ("target", "focal"):
-        opt = minimize_scalar(
-            lambda s, w=what: _rescaled_chi2(work, sol, camera, target, outline, cfg, w, float(s)),
-            bounds=(0.93, 1.07),
-            method="bounded",
-            options={"xatol": 0.002, "maxiter": 12},
-        )
-        if best is None or float(opt.fun) < best[0]:
-            best = (float(opt.fun), what, float(opt.x))
+        fit = _fit_scale(work, sol, camera, target, outline, cfg, what)
+        if fit is None:
+            continue
+        s, start = fit
+        score = _rescaled_chi2(work, camera, target, outline, cfg, what, s, start)
+        if best is None or score < best[0]:
+            best = (score, what, s)
     inside = best is not None and 0.935 < best[2] < 1.065  # an optimum at a bound explains nothing
     if best is not None and inside and best[0] < min(0.5 * base, 1.0) and abs(best[2] - 1.0) > 0.003:
         pct = 100.0 * (best[2] - 1.0)

@@ -142,9 +142,23 @@ class _Problem:
             _perturb(T_camera_target_init[k], x[6 + 6 * k : 12 + 6 * k]) for k in range(len(self.poses))
         ]
 
-    def _raw(self, k: int, R_cl: Array, t_cl: Array, R_ct: Array, t_ct: Array) -> dict[str, Array]:
+    def _raw(
+        self,
+        k: int,
+        R_cl: Array,
+        t_cl: Array,
+        R_ct: Array,
+        t_ct: Array,
+        *,
+        scale_target: float = 1.0,
+        scale_image: float = 1.0,
+    ) -> dict[str, Array]:
+        """Residuals of pose ``k`` at the given rotations and translations; ``scale_target`` multiplies every
+        target coordinate (``Target.scaled``), ``scale_image`` the image edge points' normalised coordinates
+        (a focal length ``scale_image`` times too large in the camera file)."""
+        st = scale_target != 1.0
         n_c = self.n_t @ R_ct.T
-        d_c = self.d_t + n_c @ t_ct
+        d_c = (self.d_t * scale_target if st else self.d_t) + n_c @ t_ct
         pts, tri, wp = self._pts[k]
         pc = pts @ R_cl.T + t_cl
         plane = (np.einsum("ij,ij->i", pc, n_c[tri]) - d_c[tri]) * wp
@@ -153,7 +167,7 @@ class _Problem:
         R_tl = R_ct.T @ R_cl
         t_tl = R_ct.T @ (t_cl - t_ct)
         E, U, sig_e = self._ends[k]
-        oe = self._oe[k]
+        oe = self._oe[k] * scale_target if st else self._oe[k]
         e_t = E @ R_tl.T + t_tl
         u_t = U @ R_tl.T
         A = oe[:, :, 0]
@@ -173,6 +187,8 @@ class _Problem:
         ends = s_[np.arange(2), j] / sig_e
         # image edge points to the projected outline sides
         sa, sb = self._sides[k]
+        if st:
+            sa, sb = sa * scale_target, sb * scale_target
         Ac = sa @ R_ct.T + t_ct
         Bc = sb @ R_ct.T + t_ct
         lines = np.stack(
@@ -185,6 +201,8 @@ class _Problem:
         )
         lines = lines / np.hypot(lines[:, 0], lines[:, 1])[:, None]
         xyh, side, wi = self._img[k]
+        if scale_image != 1.0:
+            xyh = np.concatenate([xyh[:, :2] * scale_image, xyh[:, 2:]], axis=1)
         edge = (xyh @ lines.T)[np.arange(xyh.shape[0]), side] * wi
         return {"plane": plane, "end": ends, "edge": edge}
 
@@ -195,8 +213,14 @@ class _Problem:
         return self._raw(k, T_camera_laser.R, T_camera_laser.t, T_camera_target.R, T_camera_target.t)
 
     def residuals(
-        self, x: Array, T_camera_laser_init: RigidTransform, T_camera_target_init: Sequence[RigidTransform]
+        self,
+        x: Array,
+        T_camera_laser_init: RigidTransform,
+        T_camera_target_init: Sequence[RigidTransform],
+        scale_target: float = 1.0,
+        scale_image: float = 1.0,
     ) -> Array:
+        """All poses' normalised residuals at ``x``; the scales as in :meth:`_raw` (1: the files' values)."""
         R_cl = _rodrigues(x[:3]) @ T_camera_laser_init.R
         t_cl = T_camera_laser_init.t + x[3:6]
         out = []
@@ -208,6 +232,8 @@ class _Problem:
                 t_cl,
                 _rodrigues(xk[:3]) @ T_camera_target_init[k].R,
                 T_camera_target_init[k].t + xk[3:],
+                scale_target=scale_target,
+                scale_image=scale_image,
             )
             out.extend([r["plane"], r["end"], r["edge"]])
         return np.concatenate(out)
@@ -231,18 +257,22 @@ class _Problem:
         T_camera_laser_init: RigidTransform,
         T_camera_target_init: Sequence[RigidTransform],
         central: bool = True,
+        scale_target: float = 1.0,
+        scale_image: float = 1.0,
     ) -> Array:
-        """Dense Jacobian by grouped differences (each pose's parameters only touch its rows)."""
+        """Dense Jacobian by grouped differences (each pose's parameters only touch its rows), at the given
+        scales (:meth:`residuals`)."""
         h = 1e-6 if central else 1e-7
-        r0 = self.residuals(x, T_camera_laser_init, T_camera_target_init)
+        scales = (scale_target, scale_image)
+        r0 = self.residuals(x, T_camera_laser_init, T_camera_target_init, *scales)
 
         def diff(dx: Array) -> Array:
             if central:
                 return (
-                    self.residuals(x + dx, T_camera_laser_init, T_camera_target_init)
-                    - self.residuals(x - dx, T_camera_laser_init, T_camera_target_init)
+                    self.residuals(x + dx, T_camera_laser_init, T_camera_target_init, *scales)
+                    - self.residuals(x - dx, T_camera_laser_init, T_camera_target_init, *scales)
                 ) / (2 * h)
-            return (self.residuals(x + dx, T_camera_laser_init, T_camera_target_init) - r0) / h
+            return (self.residuals(x + dx, T_camera_laser_init, T_camera_target_init, *scales) - r0) / h
 
         J = np.zeros((r0.size, self.n_params()))
         rows = []
