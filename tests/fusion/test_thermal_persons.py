@@ -1,12 +1,15 @@
-"""ThermalPersons lookups read the detection grid: the same answers as on the full-resolution label and rim
-images (simulated data: synthetic scenes of fusion_scenes.py, frames of several sizes)."""
+"""The image person detector (simulated data made here): ThermalPersons lookups read the detection grid (the
+same answers as on the full-resolution label and rim images; synthetic scenes of fusion_scenes.py, frames of
+several sizes); persons from the image alone over a family of smokes (transmittance, radiance), separations
+and distances (constructed images of body_images.py): two bodies in one region, hot smoke, radiator, halo."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 import pytest
-from fusion_scenes import Scene, make_thermal, rig_extrinsics
+from body_images import BodyScene, bearing_deg, body_image, lying_boxes, standing_boxes
+from fusion_scenes import Scene, make_thermal, rig_camera, rig_extrinsics
 
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.thermal_persons import ThermalPersonDetector
@@ -56,3 +59,108 @@ def test_grid_lookups_equal_full_resolution(size: tuple[int, int]) -> None:
             np.testing.assert_array_equal(
                 found.label_box(a, b, c, d), labels[max(a, 0) : b + 1, max(c, 0) : d + 1]
             )
+
+
+# ---- persons from the image alone: merged regions, hot smoke, radiator and halo (constructed images:
+# tests/fusion/body_images.py, boxes ray-cast from the camera, blurred, seen through smoke) ----------
+
+
+def _detector() -> ThermalPersonDetector:
+    cfg = FusionConfig()
+    return ThermalPersonDetector(rig_camera(), rig_extrinsics(), cfg.band_c, cfg.rim_px, cfg.thermal)
+
+
+def _found_deg(img: np.ndarray) -> list[tuple[float, float, float]]:
+    """(bearing, low, high) of every person found, degrees."""
+    found = _detector().detect(img)
+    return [
+        (float(np.degrees(b.bearing_rad)), *(float(np.degrees(e)) for e in b.extent_rad)) for b in found.blobs
+    ]
+
+
+def _image(scene: BodyScene, seed: int = 0, **kw: float) -> np.ndarray:
+    return body_image(scene, rig_camera(), rig_extrinsics(), np.random.default_rng(seed), **kw)
+
+
+#: (transmittance, smoke radiance °C): clear air, smoke at room temperature, hot smoke.
+SMOKES = [(1.0, 20.0), (0.75, 20.0), (0.6, 36.0), (0.3, 36.0), (0.4, 38.0)]
+
+
+@pytest.mark.parametrize(("tau", "smoke_c"), SMOKES)
+@pytest.mark.parametrize(
+    ("near_m", "far_m", "gap_deg"),
+    [(2.0, 5.0, 3.0), (2.6, 4.5, 3.0), (1.5, 4.0, 3.0), (2.0, 3.5, 4.0), (2.6, 4.5, 2.5)],
+)
+def test_a_far_body_beside_a_near_one_is_a_second_person(
+    tau: float, smoke_c: float, near_m: float, far_m: float, gap_deg: float
+) -> None:
+    # the far body pokes out beside the near one by gap_deg (its visible part); one region in the image
+    near_half = np.degrees(np.arctan(0.25 / near_m))
+    far_half = np.degrees(np.arctan(0.25 / far_m))
+    far_deg = near_half + gap_deg - far_half
+    scene = BodyScene(
+        bodies=[standing_boxes(near_m, 0.0), standing_boxes(far_m, far_m * np.tan(np.radians(far_deg)))],
+        radiator_y=(-1.8, -0.8),
+    )
+    found = _found_deg(_image(scene, tau=tau, smoke_c=smoke_c))
+    assert len(found) == 2, found
+    # within 2.5° of the far body's middle (the smoke benchmark's 'seen' asks 3°): the split may give it the
+    # near body's arm, which the image cannot tell from a far body's side
+    assert min(abs(b - far_deg) for b, _, _ in found) < 2.5, found
+    assert all(lo < far_deg + far_half and hi > near_half - 1.0 for b, lo, hi in found if b > near_half - 1.0)
+    assert min(abs(b) for b, _, _ in found) < 2.0, found
+
+
+@pytest.mark.parametrize(("tau", "smoke_c"), SMOKES)
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_body_lying_beside_a_standing_one_is_a_second_person(
+    tau: float, smoke_c: float, side: float
+) -> None:
+    lying = lying_boxes(3.0, 0.1, 1.8) if side > 0 else lying_boxes(3.0, -1.8, -0.1)
+    scene = BodyScene(bodies=[standing_boxes(2.5, 0.0), lying], radiator_y=(1.5, 2.5))
+    found = _found_deg(_image(scene, tau=tau, smoke_c=smoke_c))
+    assert len(found) == 2, found
+    lying_mid = side * np.degrees(np.arctan2(0.95, 3.0))
+    assert min(abs(b - lying_mid) for b, _, _ in found) < 3.0, found
+    assert min(abs(b) for b, _, _ in found) < 2.0, found
+
+
+@pytest.mark.parametrize(("tau", "smoke_c"), [*SMOKES, (0.3, 30.0), (0.5, 37.0)])
+@pytest.mark.parametrize(("x", "y"), [(1.0, 0.1), (1.8, -0.3), (3.0, 0.6), (5.5, -0.8), (8.0, 1.5)])
+def test_one_standing_body_is_one_person_in_clear_air_and_smoke(
+    tau: float, smoke_c: float, x: float, y: float
+) -> None:
+    # beside the radiator or not, near (feet out of view) or far: never split into two
+    scene = BodyScene(bodies=[standing_boxes(x, y)], radiator_y=(y - 1.4, y - 0.4), wall_x=9.0)
+    found = _found_deg(_image(scene, tau=tau, smoke_c=smoke_c, seed=int(10 * x)))
+    assert len(found) == 1, found
+    assert abs(found[0][0] - bearing_deg(x, y)) < 2.0, found
+
+
+def test_a_body_under_hot_smoke_radiance_is_found() -> None:
+    # T_apparent = tau T + (1 - tau) T_s: at tau = 0.3 and T_s = 36 °C the 20 °C walls look 31.2 °C (inside
+    # the band), the 33 °C body 35.1 °C; its contrast shrinks to 3.9 °C but keeps its sign and shape
+    scene = BodyScene(bodies=[standing_boxes(3.0, 0.3)], radiator_y=(-1.5, -0.5))
+    img = _image(scene, tau=0.3, smoke_c=36.0)
+    assert float(np.median(img)) > 28.0  # the background is in the human band
+    found = _found_deg(img)
+    assert len(found) == 1 and abs(found[0][0] - bearing_deg(3.0, 0.3)) < 1.0, found
+
+
+@pytest.mark.parametrize(("tau", "smoke_c"), [*SMOKES, (0.3, 30.0), (0.6, 20.0)])
+def test_the_radiator_alone_is_never_a_person(tau: float, smoke_c: float) -> None:
+    for seed, (y0, y1) in enumerate([(-1.5, -0.5), (0.2, 1.2), (1.0, 2.5)]):
+        assert _found_deg(_image(BodyScene(radiator_y=(y0, y1)), seed, tau=tau, smoke_c=smoke_c)) == []
+
+
+@pytest.mark.parametrize("blur_px", [1.0, 2.0, 3.0])
+@pytest.mark.parametrize(("tau", "smoke_c"), [(1.0, 20.0), (0.4, 36.0)])
+def test_the_halo_of_a_blurred_body_is_not_its_extent(blur_px: float, tau: float, smoke_c: float) -> None:
+    # the blur spreads the body onto the wall beside it; the extent is where the body's edge is
+    x, y = 2.5, 0.2
+    scene = BodyScene(bodies=[standing_boxes(x, y)], wall_x=4.0)
+    found = _found_deg(_image(scene, tau=tau, smoke_c=smoke_c, blur_px=blur_px))
+    assert len(found) == 1, found
+    lo, hi = bearing_deg(x, y - 0.25), bearing_deg(x, y + 0.25)
+    _, f_lo, f_hi = found[0]
+    assert abs(f_lo - lo) < 1.0 and abs(f_hi - hi) < 1.0, (found, lo, hi)

@@ -23,6 +23,11 @@ class ThermalPersonConfig:
     Attributes:
         band_slack_c: the band's lower edge may be this much lower for the body's apparent temperature.
         min_contrast_c: a person is at least this much warmer than the background around it.
+        floor_contrast_c: a region's pixels are at least this much warmer than the background (the band's
+            relative lower edge: hot smoke lifts the walls into the band) and than the image opened along
+            its rows (:meth:`.ThermalPersonDetector._above_background`); applied where the image's median
+            is within it of the band's lower edge and its 2nd percentile above ``hot_background_c`` (smoke
+            hotter than the room lifts every surface, a near body only the median).
         background_px: side of the opening's square (warm structures narrower than this are removed).
         background_percentile: percentile of the image that bounds the background from above.
         min_seed_px, min_area_px, min_size_px: smallest seed count, area and width/height of a person.
@@ -34,6 +39,8 @@ class ThermalPersonConfig:
 
     band_slack_c: float = 4.0
     min_contrast_c: float = 2.5
+    floor_contrast_c: float = 1.25
+    hot_background_c: float = 20.5
     background_px: int = 61
     background_percentile: float = 20.0
     min_seed_px: int = 6

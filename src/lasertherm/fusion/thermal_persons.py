@@ -15,6 +15,19 @@ every person is found here first and only then given a range (:mod:`lasertherm.f
    band_c[1]]`` at least ``min_contrast_c`` above that background; the regions are the connected sets
    (8-neighbours) of in-band, non-rim pixels that hold at least ``min_seed_px`` seeds. ``band_slack_c``
    allows for smoke between camera and body pulling the body's apparent temperature towards the smoke's.
+   **Relative to the frame's own background.** Through smoke of transmittance ``τ`` and radiance
+   temperature ``T_s`` every surface appears at ``τ·T + (1 − τ)·T_s``: a body's contrast to the wall behind
+   it shrinks to ``τ·(T_body − T_wall)`` but keeps its sign and its shape, while the walls themselves move
+   towards ``T_s``. Hot smoke (``T_s`` of 30–40 °C) so lifts the whole background into the band, and an
+   absolute band would make the room one region. So where the image's median is within ``floor_contrast_c`` of
+   the band's lower edge and even its coolest part (2nd percentile) is above ``hot_background_c`` (a near body
+   filling the image lifts the median, not the floor's pixels), a pixel is in the band only if it is also
+   ``floor_contrast_c`` above the local background and above the image opened along its rows with a line half
+   the image wide (each row of walls, floor or ceiling lies at one depth, roughly, so it carries one smoke
+   radiance; a body narrower than the line is removed by it). In clear air and in smoke at room temperature
+   the band's edge is the higher one and nothing changes. Hot objects stay ``t > band_c[1]``: a body's
+   apparent temperature lies between ``T_body`` and ``T_s``, below the band's top while the smoke is (hotter
+   smoke is not handled).
 4. **Size and shape.** A region must have ``min_area_px`` pixels, be at least ``min_size_px`` wide and
    high, span at most ``max_extent_deg`` of bearing (a warm wall seen through hot smoke spans the image),
    and stand ``min_contrast_c`` above the median of a ring of background pixels around it. Its median
@@ -22,10 +35,23 @@ every person is found here first and only then given a range (:mod:`lasertherm.f
    at 28–34 °C, a radiator dimmed by dense smoke into the band is nearly uniform near its top.
    Regions that overlap in bearing and are vertically close (a head above a collar; legs below a hot
    object's excluded rim) are parts of one person and are merged.
-5. **Halo.** The optics blur a body onto the background beside it; the extent is taken from the pixels of
+5. **Two bodies in one region** (:func:`lasertherm.fusion.silhouettes.silhouette_cuts`). A far body beside
+   (partly behind) a near one, or a body lying on the floor beside a standing one, touch in the image and form
+   one region. Per column of the region the top and bottom row of its half-level pixels (step 6) are its
+   outline; a cut between two columns gives two parts, each with its vertical extent. A standing body spans
+   the elevations ``atan((H − h) / r)`` down to ``atan(−h / r)`` (``h`` the scan plane's height above the
+   floor): a body ``1 / k`` times as far spans both scaled by ``k``. So a part is another standing body if
+   both its top and its bottom elevation are at most 0.8 of the other part's and within 25 % of one ratio (a
+   body's own arm beside its torso has its top near the shoulders' but its bottom far above the feet); a part
+   wholly below the scan plane, at least twice as wide as high, beside one reaching above it, is a body lying
+   on the floor. The outline's top must step at the cut or inside the smaller part (its own head): an arm
+   continues the shoulders' line. Extents cut by the image's edge are compared only as far as the cut allows.
+   Of the valid cuts the one where the outline steps most is taken; the bigger part is searched once more (a
+   third body on its other side). The parts are then persons of their own.
+6. **Halo.** The optics blur a body onto the background beside it; the extent is taken from the pixels of
    the region above the half level ``(t_body + t_ring) / 2`` (``t_body``: the region's 80th percentile),
    which for a symmetric point-spread function is where the body's edge is, not where its halo fades out.
-6. **Bearing.** Every pixel's ray is turned into the laser frame once per camera; the extent is the range of
+7. **Bearing.** Every pixel's ray is turned into the laser frame once per camera; the extent is the range of
    the half-level pixels' azimuths, the bearing the median azimuth of the half-level pixels (REP-103). The
    camera centre is a few centimetres from the laser's, so the azimuths are those of the point at
    ``assumed_range_m`` along each ray (the pipeline refines a person's bearing when a range is found).
@@ -44,6 +70,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import ThermalPersonConfig
+from lasertherm.fusion.silhouettes import columns_between, silhouette_cuts
 from lasertherm.fusion.stats import median, percentile
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -310,6 +337,20 @@ class ThermalPersonDetector:
         cool = np.float32(percentile(np.asarray(small, np.float32).ravel(), cfg.background_percentile))
         return np.asarray(np.minimum(bg, cool), dtype=np.float32)
 
+    def _above_background(
+        self, t: npt.NDArray[np.float32], background: npt.NDArray[np.float32]
+    ) -> npt.NDArray[np.bool_]:
+        """The band's relative lower edge (module docstring, step 3): pixels warmer by ``floor_contrast_c``
+        than the local background and than the image opened along its rows with a line half the image wide
+        (walls, floor and ceiling seen through smoke whose radiance grows with their distance: each row of
+        the image is at one depth, roughly, and every body narrower than the line is removed from it)."""
+        cfg = self.config
+        k = np.ones((1, max(3, t.shape[1] // 2) | 1), np.uint8)
+        rows = cv2.dilate(
+            cv2.erode(t, k, borderType=cv2.BORDER_REPLICATE), k, borderType=cv2.BORDER_REPLICATE
+        )
+        return np.asarray(t - np.maximum(background, rows) >= cfg.floor_contrast_c, dtype=bool)
+
     def detect(self, temperature_c: npt.NDArray[np.float32]) -> ThermalPersons:
         """The persons of one frame ((H, W) °C; NaN pixels are treated as background)."""
         cfg = self.config
@@ -329,6 +370,7 @@ class ThermalPersonDetector:
                 cv2.resize(t, (w_full // f, h_full // f), interpolation=cv2.INTER_AREA), np.float32
             )
         az_map, el_map = self._maps(f, t.shape)
+        el_row = el_map[:, el_map.shape[1] // 2]  # elevation of each grid row (mild distortion: one column)
         min_area, min_size, min_seed = (
             cfg.min_area_px / f**2,
             max(2, cfg.min_size_px // f),
@@ -342,6 +384,15 @@ class ThermalPersonDetector:
             rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
         background = self._background(t, f)
         in_band = cv2.inRange(t, lo - cfg.band_slack_c, hi) > 0
+        sample = t[::4, ::4].ravel()
+        if (
+            median(sample) + cfg.floor_contrast_c > lo - cfg.band_slack_c
+            and percentile(sample, 2.0) > cfg.hot_background_c
+        ):
+            # hot smoke lifts the walls into the band (in clear air and in smoke at room temperature the
+            # band's lower edge alone is above the background: nothing to do; a near body filling most of
+            # the image lifts the median but leaves the coolest part of the image at room temperature)
+            in_band &= self._above_background(t, background)
         if rim.any():
             in_band &= ~rim
         seeds = in_band & (t - background >= cfg.min_contrast_c)
@@ -388,11 +439,15 @@ class ThermalPersonDetector:
             if np.count_nonzero(half) < min_size:
                 continue
             hy, hx = ys[half], xs[half]
-            az = az_map[hy, hx]
-            a_lo, a_hi = float(np.min(az)), float(np.max(az))
-            if a_hi - a_lo > max_ext:
-                continue
-            cands.append((hy, hx, t_body, t_ring, int(ys.size), a_lo, a_hi))
+            cuts = silhouette_cuts(hy, hx, el_row, t.shape[0], min_size)
+            for part in columns_between(hx, cuts):
+                py, px = hy[part], hx[part]
+                az = az_map[py, px]
+                a_lo, a_hi = float(np.min(az)), float(np.max(az))
+                if a_hi - a_lo > max_ext:
+                    continue
+                area_part = int(ys.size) if not cuts else int(np.count_nonzero(part)) * ys.size // hy.size
+                cands.append((py, px, t_body, t_ring, area_part, a_lo, a_hi))
         groups = _merge_parts(cands, rim)
         for members in groups:
             hy = np.concatenate([cands[i][0] for i in members])
