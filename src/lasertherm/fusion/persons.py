@@ -42,6 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.fit import fit_parabola
 from lasertherm.fusion.projection import ProjectedBeams
 from lasertherm.sensors import LaserScan
 
@@ -137,24 +138,6 @@ def _moving_mean(r: FloatArray, k: int) -> FloatArray:
     return out
 
 
-def _fit_parabola(x: FloatArray, y: FloatArray) -> tuple[float, float, float]:
-    """Least-squares ``y = c0 + c1 x + c2 x²`` via the 3x3 normal equations (x scaled to [-1, 1])."""
-    scale = float(np.max(np.abs(x))) or 1.0
-    xs = x / scale
-    x2 = xs * xs
-    n = float(xs.size)
-    s1, s2, s3, s4 = float(xs.sum()), float(x2.sum()), float(x2 @ xs), float(x2 @ x2)
-    b0, b1, b2 = float(y.sum()), float(y @ xs), float(y @ x2)
-    # Cramer's rule on the symmetric 3x3 system [[n, s1, s2], [s1, s2, s3], [s2, s3, s4]] c = b
-    det = n * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2)
-    if abs(det) < 1e-12 * max(1.0, n * s4 * s2):
-        return b0 / n, 0.0, 0.0
-    c0 = (b0 * (s2 * s4 - s3 * s3) - s1 * (b1 * s4 - s3 * b2) + s2 * (b1 * s3 - s2 * b2)) / det
-    c1 = (n * (b1 * s4 - s3 * b2) - b0 * (s1 * s4 - s3 * s2) + s2 * (s1 * b2 - b1 * s2)) / det
-    c2 = (n * (s2 * b2 - b1 * s3) - s1 * (s1 * b2 - b1 * s2) + b0 * (s1 * s3 - s2 * s2)) / det
-    return c0, c1 / scale, c2 / (scale * scale)
-
-
 def _median(a: npt.NDArray[np.float32]) -> float:
     n = a.size
     part = np.partition(a, n // 2)
@@ -191,7 +174,7 @@ def nearest_point(angle_rad: FloatArray, range_m: FloatArray, front_depth_m: flo
             hi += 1
     x = angle_rad[lo : hi + 1] - angle_rad[i0]
     y = range_m[lo : hi + 1]
-    c0, c1, c2 = _fit_parabola(x, y)
+    c0, c1, c2 = fit_parabola(x, y)
     xlo, xhi = float(min(x[0], x[-1])), float(max(x[0], x[-1]))
     if c2 > 0:
         xv = min(max(-c1 / (2 * c2), xlo), xhi)

@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from lasertherm.fusion.config import SurfaceConfig
-from lasertherm.fusion.fit import polyfit2, polyval2
+from lasertherm.fusion.fit import parabola_residuals
 from lasertherm.fusion.persons import nearest_point
 from lasertherm.fusion.stats import median
 from lasertherm.sensors import LaserScan
@@ -87,9 +87,8 @@ def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
 def _profile_rms(a: FloatArray, r: FloatArray) -> float:
     if r.size < 4:
         return 0.0
-    x = a - a.mean()
-    coef = polyfit2(x, r)
-    return float(np.sqrt(np.mean((r - polyval2(coef, x)) ** 2)))
+    res = parabola_residuals(a - a.mean(), r)
+    return float(np.sqrt(np.mean(res * res)))
 
 
 def inliers(a: FloatArray, r: FloatArray, floor_m: float = 0.015) -> npt.NDArray[np.bool_]:
@@ -98,8 +97,7 @@ def inliers(a: FloatArray, r: FloatArray, floor_m: float = 0.015) -> npt.NDArray
     to its beams but sits off the profile; clear-air noise keeps almost every beam."""
     if r.size < 6:
         return np.ones(r.size, dtype=bool)
-    x = a - a.mean()
-    res = r - polyval2(polyfit2(x, r), x)  # np.polyval(np.polyfit(x, r, 2), x), bit for bit
+    res = parabola_residuals(a - a.mean(), r)  # about the least-squares parabola (fusion.fit, closed form)
     dev = np.abs(res - median(res))  # fusion.stats.median: np.median's value without its overhead
     sigma = 1.4826 * median(dev)
     keep = dev <= max(3.0 * sigma, floor_m)
