@@ -449,19 +449,21 @@ class ThermalPersonDetector:
                 area_part = int(ys.size) if not cuts else int(np.count_nonzero(part)) * ys.size // hy.size
                 cands.append((py, px, t_body, t_ring, area_part, a_lo, a_hi))
         groups = _merge_parts(cands, rim)
+        width = t.shape[1]
         for members in groups:
             hy = np.concatenate([cands[i][0] for i in members])
             hx = np.concatenate([cands[i][1] for i in members])
-            az = az_map[hy, hx]
+            flat = hy * width + hx  # the pixels as flat indices: one take per map, cheaper than [hy, hx]
+            az = az_map.ravel().take(flat)
             a_lo, a_hi = float(np.min(az)), float(np.max(az))
             if a_hi - a_lo > max_ext:
                 continue
-            t_med = median(t[hy, hx])
+            t_med = median(t.ravel().take(flat))
             if t_med > hi - cfg.max_median_below_top_c:
                 continue
-            el = el_map[hy, hx]
+            el = el_map.ravel().take(flat)
             main = max(members, key=lambda i: cands[i][4])
-            labels_img[hy, hx] = len(blobs) + 1
+            labels_img.ravel()[flat] = len(blobs) + 1  # labels_img is contiguous: ravel() is a view
             blobs.append(
                 ThermalBlob(
                     label=len(blobs) + 1,
