@@ -3,10 +3,11 @@
 Each test keeps the replaced formula as a reference: the detector's grid maps made from the grid's pixels
 only (vs. sliced from the full-resolution maps), a region's box compared on the grid (vs. on the repeated
 label image), the nearest point's front window found with numpy (vs. two Python loops), the grown run
-(vs. masks and ``np.unique``)."""
+(vs. masks and ``np.unique``), the labels without OpenCV's statistics."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, rig_extrinsics
@@ -122,3 +123,20 @@ def test_extend_run_equals_the_masked_unique_version() -> None:
             want = _extend_run_before(scan, index, extra, cfg)
             got = extend_run(scan, index, extra, cfg)
             np.testing.assert_array_equal(got, want)
+
+
+def test_labels_without_statistics_equal_opencvs_with_them() -> None:
+    """The detector labels with cv2.connectedComponents and counts areas and boxes itself: the same labels,
+    areas and boxes as cv2.connectedComponentsWithStats (random masks of several densities)."""
+    rng = np.random.default_rng(12)
+    for density in (0.05, 0.3, 0.5, 0.7):
+        mask = cv2.dilate((rng.random((144, 191)) < density / 4).astype(np.uint8), np.ones((3, 3), np.uint8))
+        n, lab = cv2.connectedComponents(mask, connectivity=8)
+        n2, lab2, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        assert n == n2 and np.array_equal(lab, lab2)
+        np.testing.assert_array_equal(np.bincount(lab.ravel(), minlength=n), stats[:, cv2.CC_STAT_AREA])
+        for L in range(1, n, max(1, n // 20)):
+            ys, xs = np.nonzero(lab == L)
+            assert (int(xs.min()), int(ys.min())) == (stats[L, cv2.CC_STAT_LEFT], stats[L, cv2.CC_STAT_TOP])
+            assert int(xs.max()) - int(xs.min()) + 1 == stats[L, cv2.CC_STAT_WIDTH]
+            assert int(ys.max()) - int(ys.min()) + 1 == stats[L, cv2.CC_STAT_HEIGHT]

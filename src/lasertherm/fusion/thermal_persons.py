@@ -399,9 +399,11 @@ class ThermalPersonDetector:
         labels_img = np.zeros(t.shape, dtype=np.int32)
         if not np.any(seeds):
             return ThermalPersons([], labels_img, t_full, rim, f, (h_full, w_full))
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(in_band.astype(np.uint8), connectivity=8)
+        # the labels alone: OpenCV's per-region statistics cost several times the labelling itself; the areas
+        # are counted, a candidate's box comes from its pixels
+        n, lab = cv2.connectedComponents(in_band.astype(np.uint8), connectivity=8)
         seed_count = np.bincount(lab[seeds], minlength=n)
-        area = stats[:, cv2.CC_STAT_AREA]
+        area = np.bincount(lab.ravel(), minlength=n)
         blobs: list[ThermalBlob] = []
         cands: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], float, float, int, float, float]] = []
         max_ext = np.radians(cfg.max_extent_deg)
@@ -409,11 +411,8 @@ class ThermalPersonDetector:
         for L in np.flatnonzero((seed_count >= min_seed) & (area >= min_area)):
             if L == 0:
                 continue
-            bx, by = int(stats[L, cv2.CC_STAT_LEFT]), int(stats[L, cv2.CC_STAT_TOP])
-            bw, bh = int(stats[L, cv2.CC_STAT_WIDTH]), int(stats[L, cv2.CC_STAT_HEIGHT])
-            ys, xs = np.nonzero(lab[by : by + bh, bx : bx + bw] == L)
-            ys, xs = ys + by, xs + bx
-            v0, v1, u0, u1 = by, by + bh - 1, bx, bx + bw - 1
+            ys, xs = np.nonzero(lab == L)  # row by row, as within its box
+            v0, v1, u0, u1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
             if u1 - u0 + 1 < min_size or v1 - v0 + 1 < min_size:
                 continue
             vals = t[ys, xs]
