@@ -25,6 +25,7 @@ from lasertherm.fusion.blind_zone import (
     coast_into_blind_zone,
     optical_axis_bearing,
 )
+from lasertherm.fusion.body_regions import body_extent, merge_twins, on_a_region
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
@@ -384,16 +385,18 @@ class FusionPipeline:
         self, found: ThermalPersons, blob: ThermalBlob, uv: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.bool_]:
         """(M,) True where pixels ``uv`` are the person's: on its region, or — in front of a hot object, whose
-        rim was cut out of the region — on an in-band pixel of the rim inside the region's box."""
+        rim was cut out of the region and may have cut the body into several regions — on an in-band pixel
+        inside the region's box that is on the rim or on another person region (the body's other part)."""
         v, u = found.pixel_index(uv)
         on = found.contains_at(blob, v, u)
         rim = found.on_rim_at(v, u)
-        if np.any(rim & ~on) and found.temperature_c is not None:
+        if np.any(rim) and np.any(~on) and found.temperature_c is not None:
+            other = on_a_region(found, v, u)
             t = sample_bilinear(found.temperature_c, uv)
             lo, hi = self.config.band_c
             u0, v0, u1, v1 = blob.bbox
             in_box = (uv[:, 0] >= u0 - 2) & (uv[:, 0] <= u1 + 2) & (uv[:, 1] >= v0 - 2) & (uv[:, 1] <= v1 + 2)
-            on |= rim & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
+            on |= (rim | other) & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
         return np.asarray(on, dtype=bool)
 
     def _echoes_on_person(
@@ -468,7 +471,7 @@ class FusionPipeline:
         # allowed only in the blind zone. The largest surface that does is the person's.
         why = "surface not on the person"
         surf = None
-        for cand in _wide_enough(cands, hi - lo, sc) if not local else cands:
+        for cand in _wide_enough(cands, self._width_extent(found, blob, lo, hi), sc) if not local else cands:
             n_in, on, _t = self._echoes_on_person(found, blob, cand.angle_rad, cand.points_range_m)
             if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
                 if 2 * np.count_nonzero(on) >= n_in:
@@ -525,6 +528,13 @@ class FusionPipeline:
             return None, "no surface"  # wider than one person: perhaps several (searched locally)
         return surf, "person"
 
+    def _width_extent(self, found: ThermalPersons, blob: ThermalBlob, lo: float, hi: float) -> float:
+        """The width (rad) a surface's range must make body-sized: the window's; for the whole region the
+        body's (:func:`.body_regions.body_extent`, regions at most ``2 rim_px + 2`` pixels apart)."""
+        if (lo, hi) != blob.extent_rad:
+            return hi - lo
+        return body_extent(found, blob, (2 * self.config.rim_px + 2) / self.camera.fx)
+
     def _set_range(self, scan: LaserScan, p: PersonDetection, surf: Surface) -> None:
         a, r = surf.angle_rad, surf.points_range_m
         p.range_m = surf.range_m
@@ -573,10 +583,12 @@ def _wide_enough(cands: list[Surface], extent_rad: float, sc: SurfaceConfig) -> 
 def _drop_duplicates(
     persons: list[tuple[PersonDetection, Surface | None]],
 ) -> list[tuple[PersonDetection, Surface | None]]:
-    """Drop a person without a surface whose extent lies mostly (≥ 50 %) inside that of a person with one:
-    two image regions of one body (parts cut apart by a hot object's excluded rim)."""
+    """Two image regions of one body (parts cut apart by a hot object's excluded rim): drop a person without
+    a surface whose extent lies mostly (≥ 50 %) inside that of a person with one, and a person whose surface
+    shares most (≥ 50 %) of its beams with a larger surface of another person at the same range (within the
+    link tolerance, :func:`.body_regions.merge_twins`)."""
     ranged = [p.bearing_extent_rad for p, s in persons if s is not None and p.bearing_extent_rad is not None]
-    out = []
+    out: list[tuple[PersonDetection, Surface | None]] = []
     for p, s in persons:
         ext = p.bearing_extent_rad
         if s is None and ext is not None:
@@ -584,4 +596,4 @@ def _drop_duplicates(
             if any(min(ext[1], e[1]) - max(ext[0], e[0]) >= 0.5 * width for e in ranged):
                 continue
         out.append((p, s))
-    return out
+    return merge_twins(out)

@@ -1,0 +1,333 @@
+"""The range rule's headroom in smoke: is a right range physically available, do we give it, why not.
+
+    nice .venv/bin/python benchmarks/smoke_oracle.py [--seeds 3] [--generator both] [--densities ...]
+        [--scenarios walk,lying,multi] [--variants] [--only TEXT] [--cache DIR]
+
+For every fused frame whose nearest standing person is in view (the frames *right range* is counted over,
+:mod:`lasertherm.evaluation.smoke`), the **oracle** counts the *body echoes* of the frame's scans (the paired
+scan and the others within ``surface.context_ms``): beams within the body's half-width (0.15 m, the narrowest
+torso) of the true nearest point's bearing whose echo lies within 0.3 m of its true range. That is what any
+range rule could build a range on. A frame has a right range *available* when it holds at least
+``--min-echoes`` (3) body echoes — the fewest a surface of neighbouring beams can be judged on.
+
+The fusion runs as ``benchmarks/smoke.py`` runs it; a subclass of :class:`FusionPipeline` records what the
+range rule decided for each window (``_surface_in``) and for each weakly supported surface
+(``_consistent_over_frames``). Each frame where a range was available and not given (or given wrong) is put in
+one class, the first that applies:
+
+- ``not seen``: no reported person within 3° (the image detector's);
+- ``wrong``: a range off by more than 0.3 m;
+- ``refused: jump``: a surface found, refused since it jumps from the track's last range;
+- ``refused: first frame``: a surface found on a track's first frame, needing confirmation;
+- ``refused: unconfirmed``: a surface found on an older track, without an agreeing candidate;
+- ``no surface: smoke checks``: the surface rule finds one only with its opacity / stand-out checks off;
+- ``no surface: support/span``: only with ``min_support`` and ``min_span`` at 0;
+- ``no surface: rms/inliers``: only with the profile checks relaxed;
+- ``no surface: too few linked``: not even then (the body's echoes do not link: too few, too far apart);
+- ``surface elsewhere``: the window held a surface that was judged not the person's (not on its pixels, too
+  narrow at its range, flush with a wall) or the window is another region's (a merged image region);
+- ``other``.
+
+Prints, per generator/variant and density: frames, available (share), right among available, right among
+unavailable, and the miss classes (counts). All data here is simulated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import math
+import pickle
+import sys
+from collections import Counter
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from smoke_family import VARIANTS, family_session
+
+from lasertherm.evaluation.smoke import RANGE_TOL_M, SEEN_DEG, angle_diff_deg, score_smoke_frame
+from lasertherm.fusion.pairing import pair_nearest
+from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.fusion.surface import Surface, solid_surfaces
+from lasertherm.fusion.tracking import Track
+from lasertherm.sensors import LaserScan
+from lasertherm.sim import default_rig
+from lasertherm.sim.smoke import SMOKE_DENSITIES, SmokeSpec, simulate_smoke
+
+
+@dataclass
+class _Call:
+    lo: float
+    hi: float
+    surf: Surface | None
+    verdict: str
+    local: bool
+
+
+class RecordingPipeline(FusionPipeline):
+    """The fusion pipeline, recording the range rule's decisions of the current frame."""
+
+    calls: list[_Call]
+    refusals: list[tuple[float, str]]
+
+    def begin(self) -> None:
+        self.calls, self.refusals = [], []
+
+    def _surface_in(self, *args: Any, **kwargs: Any) -> Any:
+        surf, verdict = super()._surface_in(*args, **kwargs)
+        lo, hi = args[4], args[5]
+        local = bool(args[6] if len(args) > 6 else kwargs.get("local", False))
+        self.calls.append(_Call(lo, hi, surf, verdict, local))
+        return surf, verdict
+
+    def _consistent_over_frames(self, tr: Track | None, surf: Surface, stamp_ns: int) -> bool:
+        ok = super()._consistent_over_frames(tr, surf, stamp_ns)
+        if not ok:
+            cfg = self.config
+            jump = (
+                tr is not None
+                and np.isfinite(tr.range_m)
+                and (stamp_ns - tr.range_ns) * 1e-9 <= cfg.track_max_age_s
+                and abs(surf.range_m - tr.range_m)
+                > cfg.surface.confirm_m + cfg.track_max_speed_mps * (stamp_ns - tr.range_ns) * 1e-9
+            )
+            why = "jump" if jump else "first frame" if tr is None or tr.hits <= 1 else "unconfirmed"
+            self.refusals.append((surf.bearing_rad, why))
+        return ok
+
+
+def body_echoes(
+    scans: list[LaserScan], range_m: float, bearing_deg: float, half_width_m: float = 0.15
+) -> int:
+    """Echoes of ``scans`` within the body's half-width of the bearing and within 0.3 m of its range."""
+    n = 0
+    half = math.atan2(half_width_m, range_m)
+    b = math.radians(bearing_deg)
+    for sc in scans:
+        d = np.abs(np.angle(np.exp(1j * (sc.angles - b))))
+        near = d <= half
+        r = sc.ranges[near]
+        n += int(np.count_nonzero(sc.valid[near] & (np.abs(r - range_m) <= RANGE_TOL_M)))
+    return n
+
+
+def _diagnose(pipe: RecordingPipeline, scan: LaserScan, ctx: list[LaserScan], b_rad: float) -> str:
+    """Why no surface was found in the windows containing the true bearing (module docstring)."""
+    wins = [c for c in pipe.calls if c.lo <= b_rad <= c.hi]
+    if not wins:
+        return "other"
+    if any(c.surf is not None for c in wins):
+        return "surface elsewhere"
+    if any(c.verdict in ("surface not on the person", "surface out of view", "not a person") for c in wins):
+        return "surface elsewhere"
+    c = min(wins, key=lambda c: c.hi - c.lo)
+    sc = pipe._sc
+    base = replace(sc, check_all=False, strong_support=2.0, max_behind=1.0, excess_min=-1e9)
+    relax = [
+        ("smoke checks", replace(base, min_body_width_m=0.0)),
+        ("support/span", replace(base, min_support=0.0, min_span=0.0)),
+        ("rms/inliers", replace(base, min_support=0.0, min_span=0.0, max_rms_m=1.0)),
+    ]
+    for name, cfg in relax:
+        if solid_surfaces(scan, c.lo, c.hi, cfg, context=ctx):
+            return "no surface: " + name
+    return "no surface: too few linked"
+
+
+@dataclass
+class OracleTally:
+    frames: int = 0
+    available: int = 0
+    right_avail: int = 0
+    right_unavail: int = 0
+    wrong: int = 0
+    false: int = 0
+    classes: Counter[str] = field(default_factory=Counter)
+
+
+def evaluate(session: Any, min_echoes: int) -> OracleTally:
+    rig = session.rig
+    pipe = RecordingPipeline(rig.thermal, rig.T_camera_laser)
+    truth = {r["stamp_ns"]: r for r in session.truth_rows}
+    half = round(pipe.config.surface.context_ms * 1e6)
+    stamps = np.array([s.stamp_ns for s in session.scans])
+    t = OracleTally()
+    for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
+        lo, hi = np.searchsorted(stamps, [scan.stamp_ns - half, scan.stamp_ns + half + 1])
+        ctx = session.scans[lo:hi]
+        pipe.begin()
+        res = pipe.process(scan, frame, ctx)
+        row = truth[scan.stamp_ns]
+        rep = [(p.bearing_deg, p.range_m) for p in res.persons]
+        sc = score_smoke_frame(rep, row)
+        t.wrong += sc.wrong
+        t.false += sc.false
+        if not sc.range_frames:
+            continue
+        t.frames += 1
+        near_r, near_b = float(row["nearest_range_m"]), float(row["nearest_bearing_deg"])
+        n_echo = body_echoes(list(ctx), near_r, near_b)
+        avail = n_echo >= min_echoes
+        t.available += avail
+        if sc.right:
+            t.right_avail += avail
+            t.right_unavail += not avail
+            continue
+        if not avail:
+            continue
+        close = [(angle_diff_deg(rb, near_b), i) for i, (rb, _) in enumerate(rep)]
+        close = [c for c in close if c[0] <= SEEN_DEG]
+        b_rad = math.radians(near_b)
+        if not close:
+            why = "not seen"
+        elif rep[min(close)[1]][1] is not None:
+            why = "wrong"
+        else:
+            ref = [w for b, w in pipe.refusals if abs(b - b_rad) <= math.radians(SEEN_DEG + 2)]
+            why = "refused: " + ref[0] if ref else _diagnose(pipe, scan, list(ctx), b_rad)
+        t.classes[why] += 1
+        if _OPTS["dump"]:
+            calls = [
+                (
+                    round(math.degrees(c.lo), 1),
+                    round(math.degrees(c.hi), 1),
+                    c.verdict,
+                    c.local,
+                    None if c.surf is None else (round(c.surf.range_m, 2), round(c.surf.support, 3)),
+                )
+                for c in pipe.calls
+            ]
+            print(
+                f"MISS {why} t={scan.stamp_ns * 1e-9:.2f} r={near_r:.2f} b={near_b:.1f} echoes={n_echo} "
+                f"rep={[(round(b, 1), None if r is None else round(r, 2)) for b, r in rep]} calls={calls}",
+                file=sys.stderr,
+            )
+    return t
+
+
+def _cached(cache: Path | None, key: Any, make: Any) -> Any:
+    if cache is None:
+        return make()
+    path = cache / f"ours-{hashlib.sha1(repr(key).encode()).hexdigest()[:16]}.pkl"
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    s = make()
+    cache.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(pickle.dumps(s))
+    return s
+
+
+_OPTS = {"dump": False}
+
+CLASSES = (
+    "not seen",
+    "wrong",
+    "refused: jump",
+    "refused: first frame",
+    "refused: unconfirmed",
+    "no surface: smoke checks",
+    "no surface: support/span",
+    "no surface: rms/inliers",
+    "no surface: too few linked",
+    "surface elsewhere",
+    "other",
+)
+SHORT = (
+    "unseen",
+    "wrong",
+    "jump",
+    "first",
+    "unconf",
+    "smokechk",
+    "supp",
+    "rms",
+    "fewlink",
+    "elsewh",
+    "other",
+)
+
+
+def _row(name: str, dens: str, t: OracleTally) -> str:
+    def pct(a: int, b: int) -> str:
+        return f"{100.0 * a / b:.1f} %" if b else "–"
+
+    cls = " | ".join(str(t.classes.get(c, 0)) for c in CLASSES)
+    avail, right = pct(t.available, t.frames), pct(t.right_avail, t.available)
+    return (
+        f"| {name} | {dens} | {t.frames} | {avail} | {right} | "
+        f"{pct(t.right_avail + t.right_unavail, t.frames)} | {t.right_unavail} | {cls} |"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--densities", default="light,medium,dense")
+    ap.add_argument("--scenarios", default="walk,lying,multi")
+    ap.add_argument("--generator", default="both", choices=("ours", "family", "both"))
+    ap.add_argument("--variants", action="store_true")
+    ap.add_argument("--only", default=None)
+    ap.add_argument("--min-echoes", type=int, default=3)
+    ap.add_argument("--cache", default=None, help="directory caching the recordings")
+    ap.add_argument("--dump", action="store_true", help="print every miss to stderr")
+    args = ap.parse_args()
+    _OPTS["dump"] = args.dump
+    cache = Path(args.cache) if args.cache else None
+    print(
+        "| generator / variant | density | frames | available | right of available | right | right, not "
+        "available | " + " | ".join(SHORT) + " |"
+    )
+    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(SHORT))
+    if args.generator in ("ours", "both") and (args.only is None or args.only in "default"):
+        _run_ours(args, cache)
+    if args.generator in ("family", "both"):
+        _run_family(args, cache)
+
+
+def _run_ours(args: argparse.Namespace, cache: Path | None) -> None:
+    rig = default_rig()
+    for dens in args.densities.split(","):
+        spec = SmokeSpec(SMOKE_DENSITIES.get(dens, 0.0) or float(dens))
+        t = OracleTally()
+        for sc in args.scenarios.split(","):
+            for seed in range(args.seeds):
+                s = _cached(
+                    cache,
+                    (asdict(spec), sc, seed),
+                    lambda spec=spec, sc=sc, seed=seed: simulate_smoke(rig, spec, scenario=sc, seed=seed),
+                )
+                if _OPTS["dump"]:
+                    print(f"SESSION ours {dens} {sc} {seed}", file=sys.stderr)
+                _add(t, evaluate(s, args.min_echoes))
+        print(_row("sim.smoke default", dens, t), flush=True)
+
+
+def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
+    fam = VARIANTS if args.variants or args.only else VARIANTS[:1]
+    fam = [v for v in fam if args.only is None or args.only in v[0]]
+    for vname, smoke, scanner in fam:
+        for dens in args.densities.split(","):
+            t = OracleTally()
+            for sc in args.scenarios.split(","):
+                for seed in range(args.seeds):
+                    fs = family_session(dens, smoke, scanner, sc, seed, None, cache)
+                    if _OPTS["dump"]:
+                        print(f"SESSION {vname} {dens} {sc} {seed}", file=sys.stderr)
+                    _add(t, evaluate(fs, args.min_echoes))
+            print(_row(f"family {vname}", dens, t), flush=True)
+
+
+def _add(t: OracleTally, o: OracleTally) -> None:
+    t.frames += o.frames
+    t.available += o.available
+    t.right_avail += o.right_avail
+    t.right_unavail += o.right_unavail
+    t.wrong += o.wrong
+    t.false += o.false
+    t.classes.update(o.classes)
+
+
+if __name__ == "__main__":
+    main()
