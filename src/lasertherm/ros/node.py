@@ -31,6 +31,7 @@ The modules of the package, by concern (all names re-exported here, so ``from la
 - :mod:`lasertherm.ros.messages` — ROS 1 messages in (scans, images) and the ``~detections`` JSON line.
 - :mod:`lasertherm.ros.live` — the Foxglove WebSocket live view (``~live``).
 - :mod:`lasertherm.ros.launch_package` — the launcher package roslaunch needs (``--make-package``).
+- :mod:`lasertherm.ros.receipt` — the callbacks' queue of messages in order of receipt and its reader thread.
 - this module — :class:`FusionNode` (subscribe, pair, fuse, publish) and :func:`run_node`.
 """
 
@@ -71,6 +72,7 @@ from lasertherm.ros.messages import (
     thermal_from_ros1,
 )
 from lasertherm.ros.params import NodeParams
+from lasertherm.ros.receipt import Receipt, ReceiptQueue, start_reader
 from lasertherm.ros.ros1_import import (
     INSTALL_HINT,
     ROS1_PYTHON_DIRS,
@@ -112,9 +114,12 @@ class FusionNode:
 
     Pairing: every scan and frame goes into one :class:`lasertherm.fusion.pairing.StreamPairer` (the rule of
     ``lasertherm fuse``); a frame is fused once a scan later than its tolerance window arrived, or after
-    ``~pair_timeout`` s without any scan. The callbacks of both topics share one lock, so pairs are fused
-    and published in frame order and the person tracks see them in order. Time going backwards (stamps,
-    or ``/clock`` with ``use_sim_time``) clears the pairing buffers and the tracks with one warning.
+    ``~pair_timeout`` s without any scan. Threads (:func:`run_node`): the subscriber callbacks only queue
+    the messages, numbered in order of receipt over both topics (:mod:`lasertherm.ros.receipt`); the reader
+    (:meth:`start_reader`) converts and pairs them in that order; the worker (:meth:`start_worker`) fuses
+    the decided pairs and publishes in frame order, so the person tracks see them in order. Without those
+    threads (tests) the callbacks convert, pair and fuse themselves. Time going backwards (stamps, or
+    ``/clock`` with ``use_sim_time``) clears the pairing buffers and the tracks with one warning.
     """
 
     def __init__(
@@ -133,6 +138,8 @@ class FusionNode:
         self._lock = threading.Lock()
         self._work: queue.SimpleQueue[Paired[LaserScan, ThermalFrame] | TimeJump] = queue.SimpleQueue()
         self._worker: threading.Thread | None = None
+        self._received = ReceiptQueue()  # what the callbacks got, for the reader thread
+        self._reader: threading.Thread | None = None
         self.n_processed = 0
         self.n_unpaired = 0
         self.n_time_jumps = 0
@@ -292,9 +299,24 @@ class FusionNode:
 
     # ---- callbacks ----------------------------------------------------------------------------------
     def on_scan_raw(self, raw: Any) -> None:
-        """``~scan_topic`` (subscribed as ``rospy.AnyMsg``): a ``sensor_msgs/LaserScan`` or a
-        ``sensor_msgs/MultiEchoLaserScan`` (per beam the echo on a solid surface, as ``fuse``), by the type
-        in the publisher's connection header; deserialised here (ranges as numpy arrays)."""
+        """``~scan_topic`` (``rospy.AnyMsg``): queued for the reader (:meth:`convert_scan_raw` there)."""
+        if self._reader is None:
+            self.convert_scan_raw(raw)
+            return
+        self._last_scan_wall = time.monotonic()
+        self._received.put("scan", raw)
+
+    def on_image(self, msg: Any) -> None:
+        """``~thermal_topic``: queued for the reader (:meth:`convert_image` there)."""
+        if self._reader is None:
+            self.convert_image(msg)
+            return
+        self._received.put("image", msg)
+
+    def convert_scan_raw(self, raw: Any) -> None:
+        """A ``sensor_msgs/LaserScan`` or ``sensor_msgs/MultiEchoLaserScan`` (per beam the echo on a solid
+        surface, as ``fuse``) by the type in the publisher's connection header, deserialised (ranges as
+        numpy arrays) and paired."""
         header = getattr(raw, "_connection_header", None) or {}
         msgtype = header.get("type", "")
         cls = self._scan_types.get(msgtype)
@@ -335,7 +357,8 @@ class FusionNode:
                 return
             self._handle(self.pairer.add_scan(scan))
 
-    def on_image(self, msg: Any) -> None:
+    def convert_image(self, msg: Any) -> None:
+        """A ``sensor_msgs/Image`` to a :class:`ThermalFrame` (of the camera's size), paired."""
         try:
             frame = thermal_from_ros1(msg, self.thermal)
             if (frame.width, frame.height) != self.camera.size:
@@ -388,7 +411,8 @@ class FusionNode:
         scan, and watch ``/clock`` (with ``use_sim_time``) for a jump back."""
         with self._lock:
             events: list[Paired[LaserScan, ThermalFrame] | TimeJump] = []
-            if self.pairer.pending and time.monotonic() - self._last_scan_wall > self.params.pair_timeout:
+            idle = time.monotonic() - self._last_scan_wall > self.params.pair_timeout
+            if self.pairer.pending and idle and self._received.empty():  # and no scan left to read
                 events += self.pairer.flush()
             if self._sim_time:
                 events += self._watch_clock()
@@ -422,10 +446,20 @@ class FusionNode:
         th.start()
         return th
 
+    def start_reader(self) -> threading.Thread:
+        """Convert and pair in a thread of its own, in order of receipt: the callbacks then only queue, so a
+        burst (``rosbag play -r 20``) is read off the sockets at once instead of backing up into the
+        player's queues, which it drops when it leaves at the bag's end."""
+
+        def handle(r: Receipt) -> None:
+            (self.convert_scan_raw if r.kind == "scan" else self.convert_image)(r.message)
+
+        self._reader = start_reader(self._received, handle, lambda: not self.ros.rospy.is_shutdown())
+        return self._reader
+
     def start_worker(self) -> threading.Thread:
-        """Fuse in a thread of its own: the subscriber callbacks then only convert and pair, so a burst
-        (``rosbag play -r 20``) is read off the sockets at once instead of backing up into the publisher's
-        queue, which drops; the worker fuses the decided pairs in frame order as fast as it can."""
+        """Fuse in a thread of its own (the reader only converts and pairs): the decided pairs in frame
+        order, as fast as it can."""
         rospy = self.ros.rospy
 
         def loop() -> None:
@@ -442,8 +476,8 @@ class FusionNode:
 
     @property
     def backlog(self) -> int:
-        """Decided pairs waiting for the worker."""
-        return self._work.qsize()
+        """Decided pairs waiting for the worker, and received messages waiting for the reader."""
+        return self._work.qsize() + self._received.qsize()
 
     def _handle(self, events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> None:
         """Hand decided pairs on in order (caller holds the lock): to the worker if it runs, else fuse."""
@@ -542,6 +576,7 @@ def run_node(
     camera = wait_for_camera(ros, params)
     node = FusionNode(ros, params, camera, T_camera_laser)
     node.start_worker()
+    node.start_reader()
     node.start_watch()
     rospy.loginfo(
         f"lasertherm: fusing {params.scan_topic} + {params.thermal_topic} "
