@@ -63,3 +63,41 @@ def test_per_pixel_is_computed_once_and_equals_the_function() -> None:
     assert px.per_pixel("t", fn) is t and len(calls) == 1
     assert t[px.in_image].tobytes() == sample_bilinear(image, px.uv[px.in_image]).tobytes()
     assert np.all(t[~px.in_image] == 0)
+
+
+def test_echoes_on_a_person_equal_projecting_them_for_any_subset() -> None:
+    """ScanPixels.echoes (parts once per frame, the decision per set of echoes) against projecting each set
+    and deciding on it, for random sets of a frame's beams, in front of a radiator (the rim rule's gate
+    depends on the set: it joins pixels only when the set touches the rim)."""
+    from lasertherm.fusion.surface import Surface
+
+    scene = Scene(wall_x=4.0, persons=[(2.0, 0.25, 0.2), (2.5, -0.3, 0.2)], radiator=(-0.1, 0.5, 0.1))
+    rng = np.random.default_rng(8)
+    cam, T = rig_camera(), rig_extrinsics()
+    scan, frame = make_scan(scene, rng), make_thermal(scene, cam, T, rng)
+    pipe = FusionPipeline(cam, T)
+    pipe.process(scan, frame)
+    found = pipe.thermal_detector.detect(frame.temperature_c)
+    assert found.blobs
+    idx = pipe.projector.candidates(scan)
+    idx = idx[scan.valid[idx]]
+    gate_seen = set()
+    for blob in found.blobs:
+        for i in range(60):
+            if i % 2:  # scattered beams
+                k = np.sort(rng.choice(idx, int(rng.integers(3, 150)), replace=False))
+            else:  # a run of neighbours (often missing the rim)
+                s0 = int(rng.integers(0, idx.size - 10))
+                k = idx[s0 : s0 + int(rng.integers(3, 60))]
+            a = scan.angle_min + scan.angle_increment * k.astype(np.float64)
+            surf = Surface(1.0, 0.0, k, 1.0, 0.0, 0.1, a, np.asarray(scan.ranges[k], dtype=np.float64))
+            n, on, t = pipe._echoes_on_person(found, blob, surf, t=True)
+            uv, in_img = pipe._project(surf.angle_rad, surf.points_range_m)
+            parts = pipe._person_pixels(found, blob, uv[in_img])
+            want = pipe._on_person_of(parts)
+            gate_seen.add(bool(np.any(parts[:, 1])) and bool(np.any(parts[:, 2] & ~parts[:, 0])))
+            assert n == int(np.count_nonzero(in_img))
+            np.testing.assert_array_equal(on, want)
+            assert t is not None
+            assert t.tobytes() == sample_bilinear(frame.temperature_c, uv[in_img][want]).tobytes()
+    assert gate_seen == {True, False}  # sets that the rim rule joins pixels to, and sets it does not

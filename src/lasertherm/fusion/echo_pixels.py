@@ -19,6 +19,7 @@ from collections.abc import Callable, Hashable
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.projection import sample_bilinear
 from lasertherm.sensors import LaserScan
 
 FloatArray = npt.NDArray[np.float64]
@@ -46,6 +47,7 @@ class ScanPixels:
         self._angle_min, self._inc = scan.angle_min, scan.angle_increment
         self.angle_rad: FloatArray = scan.angle_min + scan.angle_increment * idx.astype(np.float64)
         self.range_m: FloatArray = scan.ranges[idx]
+        self.project = project  # the projector, for echoes that are not the scan's beams
         self.uv, self.in_image = project(self.angle_rad, self.range_m)
         self._values: dict[Hashable, npt.NDArray[np.generic]] = {}
 
@@ -66,12 +68,45 @@ class ScanPixels:
     def per_pixel(
         self, key: Hashable, fn: Callable[[FloatArray], npt.NDArray[np.generic]]
     ) -> npt.NDArray[np.generic]:
-        """(M,) ``fn(uv[in_image])`` at the in-image rows (zero elsewhere), computed once per ``key``; ``fn``
-        maps pixels (N, 2) to (N,) values and must act pixel by pixel (its value at a pixel may not depend
-        on the other pixels)."""
+        """(M, ...) ``fn(uv[in_image])`` at the in-image rows (zero elsewhere), computed once per ``key``;
+        ``fn`` maps pixels (N, 2) to (N, ...) values and must act pixel by pixel (its value at a pixel may not
+        depend on the other pixels)."""
         if key not in self._values:
             inside = fn(self.uv[self.in_image])
-            out = np.zeros(self.in_image.size, dtype=inside.dtype)
+            out = np.zeros((self.in_image.size, *inside.shape[1:]), dtype=inside.dtype)
             out[self.in_image] = inside
             self._values[key] = out
         return self._values[key]
+
+    def echoes(  # noqa: PLR0917  (the pipeline's one call passes them in order)
+        self,
+        angle_rad: FloatArray,
+        range_m: FloatArray,
+        key: Hashable,
+        pixel_parts: Callable[..., BoolArray],
+        on_person: Callable[[BoolArray], BoolArray],
+        image: npt.NDArray[np.float32] | None,
+        temperatures: bool,
+    ) -> tuple[int, BoolArray, npt.NDArray[np.float32] | None]:
+        """For echoes ``(angle_rad, range_m)`` (K,): how many are in the image, which of those are on the
+        person ``key`` and, if ``temperatures`` (and an ``image``), the bilinear temperatures of those.
+        ``pixel_parts(uv[, temperatures_at_uv])``: what decides it pixel by pixel; ``on_person(parts)``: the
+        decision for one set of pixels from those. Echoes that are the scan's beams (:meth:`rows_of`) take
+        their rows, with the parts and temperatures computed once per frame for all in-image beams; other
+        echoes are projected here."""
+        rows = self.rows_of(angle_rad, range_m)
+        if rows is None:
+            uv, in_img = self.project(angle_rad, range_m)
+            on = on_person(pixel_parts(uv[in_img]))
+            t = sample_bilinear(image, uv[in_img][on]) if temperatures and image is not None else None
+            return int(np.count_nonzero(in_img)), on, t
+        rows_in = rows[self.in_image[rows]]
+
+        def t_all() -> npt.NDArray[np.float32]:  # (M,) the bilinear temperature of every in-image beam
+            assert image is not None  # asked for only with a frame
+            return np.asarray(self.per_pixel("t", lambda uv: sample_bilinear(image, uv)), dtype=np.float32)
+
+        parts = self.per_pixel(key, lambda uv: pixel_parts(uv, lambda: t_all()[self.in_image]))
+        on = on_person(np.asarray(parts[rows_in], dtype=bool))
+        t = np.asarray(t_all()[rows_in[on]], dtype=np.float32) if temperatures and image is not None else None
+        return int(rows_in.size), on, t

@@ -10,8 +10,9 @@ re-exported here) is flagged ``in_blind_zone``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any
 
 import cv2
@@ -381,63 +382,57 @@ class FusionPipeline:
         uv, front = self.camera.project(self.T_camera_laser.apply(p))
         return uv, np.asarray(front & self.camera.in_image(uv), dtype=bool)
 
-    def _on_person(
-        self, found: ThermalPersons, blob: ThermalBlob, uv: npt.NDArray[np.float64]
-    ) -> npt.NDArray[np.bool_]:
-        """(M,) True where pixels ``uv`` are the person's: on its region, or — in front of a hot object, whose
-        rim was cut out of the region and may have cut the body into several regions — on an in-band pixel
-        inside the region's box that is on the rim or on another person region (the body's other part)."""
-        v, u = found.pixel_index(uv)
-        on = found.contains_at(blob, v, u)
-        rim = found.on_rim_at(v, u)
-        if np.any(rim) and np.any(~on) and found.temperature_c is not None:
-            other = on_a_region(found, v, u)
-            t = sample_bilinear(found.temperature_c, uv)
-            lo, hi = self.config.band_c
-            u0, v0, u1, v1 = blob.bbox
-            in_box = (uv[:, 0] >= u0 - 2) & (uv[:, 0] <= u1 + 2) & (uv[:, 1] >= v0 - 2) & (uv[:, 1] <= v1 + 2)
-            on |= (rim | other) & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
-        return np.asarray(on, dtype=bool)
+    @staticmethod
+    def _on_person_of(parts: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+        """(M,) True where a set of pixels, given by their :meth:`_person_pixels`, are the person's: on its
+        region, or — in front of a hot object, whose rim was cut out of the region and may have cut the body
+        into several regions, when the set touches the rim — joined by the rim rule."""
+        on = parts[:, 0]
+        return np.asarray(on | parts[:, 2] if np.any(parts[:, 1]) and not np.all(on) else on, dtype=bool)
 
-    def _echoes_on_person(
+    def _person_pixels(
         self,
         found: ThermalPersons,
         blob: ThermalBlob,
-        angle_rad: npt.NDArray[np.float64],
-        range_m: npt.NDArray[np.float64],
-        temperatures: bool = False,
-    ) -> tuple[int, npt.NDArray[np.bool_], npt.NDArray[np.float32] | None]:
-        """For echoes ``(angle_rad, range_m)`` (K,): how many are in the image, which of those are on the
-        person's pixels (:meth:`_on_person`), and (if asked, with a frame) the bilinear temperatures of those.
+        uv: npt.NDArray[np.float64],
+        temperatures: Callable[[], npt.NDArray[np.float32]] | None = None,
+    ) -> npt.NDArray[np.bool_]:
+        """(M, 3) for :meth:`_on_person_of`, pixel by pixel: on the region; on a hot object's rim; an in-band
+        pixel inside the region's box on the rim or on another person region (the body's other part).
+        ``temperatures``: the bilinear temperatures at ``uv`` if they are known already."""
+        v, u = found.pixel_index(uv)
+        parts = np.zeros((uv.shape[0], 3), dtype=bool)
+        parts[:, 0] = found.contains_at(blob, v, u)
+        parts[:, 1] = rim = found.on_rim_at(v, u)
+        if np.any(rim) and found.temperature_c is not None:
+            other = on_a_region(found, v, u)
+            t = sample_bilinear(found.temperature_c, uv) if temperatures is None else temperatures()
+            lo, hi = self.config.band_c
+            u0, v0, u1, v1 = blob.bbox
+            in_box = (uv[:, 0] >= u0 - 2) & (uv[:, 0] <= u1 + 2) & (uv[:, 1] >= v0 - 2) & (uv[:, 1] <= v1 + 2)
+            parts[:, 2] = (rim | other) & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
+        return parts
 
-        The same values as projecting the echoes here; the frame's scan's own beams are looked up in its
-        pixels projected once per frame (:mod:`.echo_pixels`)."""
-        if self._pixels is None and self._scan is not None:
+    def _echoes_on_person(
+        self, found: ThermalPersons, blob: ThermalBlob, surf: Surface, t: bool = False
+    ) -> tuple[int, npt.NDArray[np.bool_], npt.NDArray[np.float32] | None]:
+        """A surface's echoes and this person (:meth:`_on_person_of`), :meth:`.echo_pixels.ScanPixels.echoes`:
+        how many are in the image, which of those are on the person, (``t``) their temperatures; the frame's
+        scan's own beams are looked up in its pixels projected once per frame."""
+        if self._pixels is None:
+            assert self._scan is not None  # set by process() before any person is looked at
             self._pixels = ScanPixels(self._scan, self.projector.candidates(self._scan), self._project)
-        px = self._pixels
-        rows = px.rows_of(angle_rad, range_m) if px is not None else None
-        t_img = found.temperature_c
-        if px is None or rows is None:
-            uv, in_img = self._project(angle_rad, range_m)
-            on = self._on_person(found, blob, uv[in_img])
-            t = sample_bilinear(t_img, uv[in_img][on]) if temperatures and t_img is not None else None
-            return int(np.count_nonzero(in_img)), on, t
-        rows_in = rows[px.in_image[rows]]
-        on = np.asarray(px.per_pixel(blob.label, lambda uv: self._on_person(found, blob, uv))[rows_in], bool)
-        t = None
-        if temperatures and t_img is not None:
-            t_all = px.per_pixel("t", lambda uv: sample_bilinear(t_img, uv))
-            t = np.asarray(t_all[rows_in[on]], dtype=np.float32)
-        return int(rows_in.size), on, t
+        parts, img = partial(self._person_pixels, found, blob), found.temperature_c
+        return self._pixels.echoes(
+            surf.angle_rad, surf.points_range_m, blob.label, parts, self._on_person_of, img, t
+        )
 
     def _temperature_on(
         self, beams: ProjectedBeams, found: ThermalPersons, blob: ThermalBlob, surf: Surface
     ) -> tuple[float, int] | None:
         if found.temperature_c is None:
             return None
-        n_in, _on, t_on = self._echoes_on_person(
-            found, blob, surf.angle_rad, surf.points_range_m, temperatures=True
-        )
+        n_in, _on, t_on = self._echoes_on_person(found, blob, surf, t=True)
         if n_in == 0 or t_on is None:
             return None
         lo, hi = self.config.band_c
@@ -472,7 +467,7 @@ class FusionPipeline:
         why = "surface not on the person"
         surf = None
         for cand in _wide_enough(cands, self._width_extent(found, blob, lo, hi), sc) if not local else cands:
-            n_in, on, _t = self._echoes_on_person(found, blob, cand.angle_rad, cand.points_range_m)
+            n_in, on, _t = self._echoes_on_person(found, blob, cand)
             if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
                 if 2 * np.count_nonzero(on) >= n_in:
                     surf = cand
