@@ -40,51 +40,72 @@ def silhouette_cuts(
     narrowest part. At most ``depth`` levels."""
     u0, u1 = int(hx.min()), int(hx.max())
     n = u1 - u0 + 1
-    if n < 2 * max(min_px, 3) or depth <= 0:
+    w = max(min_px, 3)
+    if n < 2 * w or depth <= 0:
         return []
     col = hx - u0
-    top = np.full(n, height, dtype=np.intp)
-    bot = np.full(n, -1, dtype=np.intp)
-    np.minimum.at(top, col, hy)
-    np.maximum.at(bot, col, hy)
-    filled = bot >= 0
-    top = np.where(filled, top, height)  # an empty column (a gap) joins neither extent
+    v0 = int(hy.min())
+    mask = np.zeros((int(hy.max()) - v0 + 1, n), dtype=bool)
+    mask[hy - v0, col] = True
+    # the narrowest part at either edge is the most nested one: if neither could be a body, none can
+    e_t, e_b = float(el_row[v0]), float(el_row[v0 + mask.shape[0] - 1])
+    if e_t <= 0.0 or e_b >= 0.0:
+        return []  # no standing body in the region
+    for edge in (mask[:, :w], mask[:, n - w :]):
+        rows = np.flatnonzero(edge.any(axis=1))
+        e_st, e_sb = float(el_row[v0 + rows[0]]), float(el_row[v0 + rows[-1]])
+        if e_st < 0.0 or (e_st <= 0.9 * e_t and e_sb >= 0.9 * e_b):
+            break
+    else:
+        return []
+    filled = mask.any(axis=0)
+    # an empty column (a gap) joins neither extent
+    top = np.where(filled, v0 + np.argmax(mask, axis=0), height)
+    bot = np.where(filled, v0 + mask.shape[0] - 1 - np.argmax(mask[::-1], axis=0), -1)
+    # the outline's top must step at the cut or inside the smaller part (its own head above its shoulders):
+    # a body's own arm beside its torso continues the shoulders' line and has a flat top
+    top_step = np.abs(np.diff(top))
+    if int(top_step.max()) < 3:
+        return []
     # each part's extent: rows of the topmost and bottommost pixel left of and from each cut column
     tl, bl = np.minimum.accumulate(top), np.maximum.accumulate(bot)
     tr, br = np.minimum.accumulate(top[::-1])[::-1], np.maximum.accumulate(bot[::-1])[::-1]
-    w = max(min_px, 3)
-    # where the profile steps most (the parts' outlines meet), among the cuts that give two silhouettes; the
-    # outline's top must step there or inside the smaller part (its own head above its shoulders): a body's
-    # own arm beside its torso continues the shoulders' line and has a flat top
-    top_step = np.abs(np.diff(top))
-    step = top_step + np.abs(np.diff(bot))
     inner_l = np.concatenate([[0], np.maximum.accumulate(top_step)])  # [c]: largest step inside [0, c)
     inner_r = np.concatenate([np.maximum.accumulate(top_step[::-1])[::-1], [0]])  # [c]: inside [c, n)
-    best: tuple[int, int, int] | None = None  # (step, width of the smaller part, cut)
-    for c in range(w, n - w + 1):
-        a = (int(tl[c - 1]), int(bl[c - 1]))
-        b = (int(tr[c]), int(br[c]))
-        small, big, width = (a, b, c) if a[1] - a[0] < b[1] - b[0] else (b, a, n - c)
-        inner = inner_l[c - 1] if width == c else inner_r[c]
-        if max(top_step[c - 1], inner) < max(3, 0.03 * (big[1] - big[0])):
-            continue
-        key = (int(step[c - 1]), width, c)
-        if (best is None or key > best) and _two_silhouettes(small, big, el_row, height, width):
-            best = key
-    if best is None:
+    cs = np.arange(w, n - w + 1)
+    left_small = bl[cs - 1] - tl[cs - 1] < br[cs] - tr[cs]
+    s_top, s_bot = np.where(left_small, tl[cs - 1], tr[cs]), np.where(left_small, bl[cs - 1], br[cs])
+    b_top, b_bot = np.where(left_small, tr[cs], tl[cs - 1]), np.where(left_small, br[cs], bl[cs - 1])
+    width = np.where(left_small, cs, n - cs)
+    inner = np.where(left_small, inner_l[cs - 1], inner_r[cs])
+    valid = np.maximum(top_step[cs - 1], inner) >= np.maximum(3.0, 0.03 * (b_bot - b_top))
+    valid &= _two_silhouettes(s_top, s_bot, b_top, b_bot, width, el_row=el_row, height=height)
+    if not np.any(valid):
         return []
-    c = best[2]
+    # where the outline steps most (the parts' outlines meet), then the widest smaller part
+    step = (top_step + np.abs(np.diff(bot)))[cs - 1]
+    k = np.flatnonzero(valid)
+    best = k[np.lexsort((cs[k], width[k], step[k]))[-1]]
+    c = int(cs[best])
     # the bigger part may hold another body on its other side; the smaller one is taken as one body
-    big_side = col >= c if best[1] == c else col < c
+    big_side = col >= c if bool(left_small[best]) else col < c
     more = silhouette_cuts(hy[big_side], hx[big_side], el_row, height, min_px, depth - 1)
     return sorted([u0 + c, *more])
 
 
 def _two_silhouettes(
-    small: tuple[int, int], big: tuple[int, int], el_row: FloatArray, height: int, width_px: int
-) -> bool:
-    """Are the vertical extents ``(top row, bottom row)`` of two side-by-side parts of a region those of two
-    bodies? ``small`` is the part with the shorter extent, ``width_px`` its width.
+    s_top: npt.NDArray[np.intp],
+    s_bot: npt.NDArray[np.intp],
+    b_top: npt.NDArray[np.intp],
+    b_bot: npt.NDArray[np.intp],
+    width_px: npt.NDArray[np.intp],
+    *,
+    el_row: FloatArray,
+    height: int,
+) -> npt.NDArray[np.bool_]:
+    """Are the vertical extents (top row, bottom row) of two side-by-side parts of a region those of two
+    bodies? ``s_*`` the part with the shorter extent, ``width_px`` its width; ``b_*`` the other. Arrays: one
+    element per candidate cut.
 
     - *Standing, farther away*: a standing body spans the elevations ``atan((H - h) / r)`` down to
       ``atan(-h / r)`` (``h`` the scan plane's height, ``H`` the body's): a body at ``r / k`` spans both
@@ -96,18 +117,19 @@ def _two_silhouettes(
     - *Lying on the floor*: the small part lies wholly below the scan plane while the big one reaches above
       it, and it is at least twice as wide as high (a leg spread beside the torso is narrow and tall).
     """
-    e_st, e_sb = float(el_row[small[0]]), float(el_row[small[1]])
-    e_bt, e_bb = float(el_row[big[0]]), float(el_row[big[1]])
-    if e_bt <= 0.0 or e_bb >= 0.0:
-        return False  # the big part does not straddle the scan plane: not a standing body
-    if e_st < 0.0:
-        return width_px >= 2 * (small[1] - small[0] + 1) and e_st < e_bb + 0.5 * (e_bt - e_bb)
-    if e_sb >= 0.0:
-        return False
-    k_top, k_bot = e_st / e_bt, e_sb / e_bb
-    top_cut, bot_cut = big[0] <= 1, big[1] >= height - 2
-    # an extent cut by the image's edge is seen smaller than it is: the ratio on that side is seen larger
-    if top_cut != bot_cut:
-        seen, other = (k_top, k_bot) if top_cut else (k_bot, k_top)
-        return other <= 0.8 and 0.8 * other <= seen <= min(0.9, 1.4 * other)
-    return not top_cut and max(k_top, k_bot) <= 0.8 and abs(k_top - k_bot) <= 0.25 * max(k_top, k_bot)
+    e_st, e_sb = el_row[s_top], el_row[s_bot]
+    e_bt, e_bb = el_row[b_top], el_row[b_bot]
+    straddle = (e_bt > 0.0) & (e_bb < 0.0)  # the big part: a standing body
+    lying = (e_st < 0.0) & (width_px >= 2 * (s_bot - s_top + 1)) & (e_st < e_bb + 0.5 * (e_bt - e_bb))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_top = np.where(straddle, e_st / e_bt, np.inf)
+        k_bot = np.where(straddle, e_sb / e_bb, np.inf)
+    top_cut, bot_cut = b_top <= 1, b_bot >= height - 2
+    seen, other = np.where(top_cut, k_top, k_bot), np.where(top_cut, k_bot, k_top)
+    one_cut = (
+        (top_cut != bot_cut) & (other <= 0.8) & (0.8 * other <= seen) & (seen <= np.minimum(0.9, 1.4 * other))
+    )
+    k_max = np.maximum(k_top, k_bot)
+    uncut = ~top_cut & ~bot_cut & (k_max <= 0.8) & (np.abs(k_top - k_bot) <= 0.25 * k_max)
+    standing = (e_st >= 0.0) & (e_sb < 0.0) & (one_cut | uncut)
+    return np.asarray(straddle & (lying | standing), dtype=bool)

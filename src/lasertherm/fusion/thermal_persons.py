@@ -384,10 +384,10 @@ class ThermalPersonDetector:
             rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
         background = self._background(t, f)
         in_band = cv2.inRange(t, lo - cfg.band_slack_c, hi) > 0
-        sample = t[::4, ::4].ravel()
-        if (
-            median(sample) + cfg.floor_contrast_c > lo - cfg.band_slack_c
-            and percentile(sample, 2.0) > cfg.hot_background_c
+        sample = t[::4, ::4]
+        if (  # the sample's median within floor_contrast_c of the band's edge, its 2nd percentile above
+            2 * np.count_nonzero(sample > lo - cfg.band_slack_c - cfg.floor_contrast_c) > sample.size
+            and 50 * np.count_nonzero(sample <= cfg.hot_background_c) < sample.size
         ):
             # hot smoke lifts the walls into the band (in clear air and in smoke at room temperature the
             # band's lower edge alone is above the background: nothing to do; a near body filling most of
