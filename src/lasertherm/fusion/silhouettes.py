@@ -62,11 +62,9 @@ def silhouette_cuts(
     # an empty column (a gap) joins neither extent
     top = np.where(filled, v0 + np.argmax(mask, axis=0), height)
     bot = np.where(filled, v0 + mask.shape[0] - 1 - np.argmax(mask[::-1], axis=0), -1)
-    # the outline's top must step at the cut or inside the smaller part (its own head above its shoulders):
-    # a body's own arm beside its torso continues the shoulders' line and has a flat top
+    # a farther standing body's outline top must step at the cut or inside the smaller part (its own head
+    # above its shoulders): a body's own arm beside its torso continues the shoulders' line, flat
     top_step = np.abs(np.diff(top))
-    if int(top_step.max()) < 3:
-        return []
     # each part's extent: rows of the topmost and bottommost pixel left of and from each cut column
     tl, bl = np.minimum.accumulate(top), np.maximum.accumulate(bot)
     tr, br = np.minimum.accumulate(top[::-1])[::-1], np.maximum.accumulate(bot[::-1])[::-1]
@@ -78,8 +76,9 @@ def silhouette_cuts(
     b_top, b_bot = np.where(left_small, tr[cs], tl[cs - 1]), np.where(left_small, br[cs], bl[cs - 1])
     width = np.where(left_small, cs, n - cs)
     inner = np.where(left_small, inner_l[cs - 1], inner_r[cs])
-    valid = np.maximum(top_step[cs - 1], inner) >= np.maximum(3.0, 0.03 * (b_bot - b_top))
-    valid &= _two_silhouettes(s_top, s_bot, b_top, b_bot, width, el_row=el_row, height=height)
+    stepped = np.maximum(top_step[cs - 1], inner) >= np.maximum(3.0, 0.03 * (b_bot - b_top))
+    lying, standing = _two_silhouettes(s_top, s_bot, b_top, b_bot, width, el_row=el_row, height=height)
+    valid = lying | (standing & stepped)  # a lying body's shape alone tells it from an arm
     if not np.any(valid):
         return []
     # where the outline steps most (the parts' outlines meet), then the widest smaller part
@@ -102,10 +101,10 @@ def _two_silhouettes(
     *,
     el_row: FloatArray,
     height: int,
-) -> npt.NDArray[np.bool_]:
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Are the vertical extents (top row, bottom row) of two side-by-side parts of a region those of two
-    bodies? ``s_*`` the part with the shorter extent, ``width_px`` its width; ``b_*`` the other. Arrays: one
-    element per candidate cut.
+    bodies, the smaller one lying or standing? ``s_*`` the part with the shorter extent, ``width_px`` its
+    width; ``b_*`` the other. Arrays: one element per candidate cut; returns (lying, standing).
 
     - *Standing, farther away*: a standing body spans the elevations ``atan((H - h) / r)`` down to
       ``atan(-h / r)`` (``h`` the scan plane's height, ``H`` the body's): a body at ``r / k`` spans both
@@ -132,4 +131,4 @@ def _two_silhouettes(
     k_max = np.maximum(k_top, k_bot)
     uncut = ~top_cut & ~bot_cut & (k_max <= 0.8) & (np.abs(k_top - k_bot) <= 0.25 * k_max)
     standing = (e_st >= 0.0) & (e_sb < 0.0) & (one_cut | uncut)
-    return np.asarray(straddle & (lying | standing), dtype=bool)
+    return np.asarray(straddle & lying, dtype=bool), np.asarray(straddle & standing, dtype=bool)

@@ -44,10 +44,10 @@ every person is found here first and only then given a range (:mod:`lasertherm.f
    both its top and its bottom elevation are at most 0.8 of the other part's and within 25 % of one ratio (a
    body's own arm beside its torso has its top near the shoulders' but its bottom far above the feet); a part
    wholly below the scan plane, at least twice as wide as high, beside one reaching above it, is a body lying
-   on the floor. The outline's top must step at the cut or inside the smaller part (its own head): an arm
-   continues the shoulders' line. Extents cut by the image's edge are compared only as far as the cut allows.
-   Of the valid cuts the one where the outline steps most is taken; the bigger part is searched once more (a
-   third body on its other side). The parts are then persons of their own.
+   on the floor. For a farther standing body the outline's top must step at the cut or inside the smaller part
+   (its own head): an arm continues the shoulders' line. Extents cut by the image's edge are compared only as
+   far as the cut allows. Of the valid cuts the one where the outline steps most is taken; the bigger part is
+   searched once more (a third body on its other side). The parts are then persons of their own.
 6. **Halo.** The optics blur a body onto the background beside it; the extent is taken from the pixels of
    the region above the half level ``(t_body + t_ring) / 2`` (``t_body``: the region's 80th percentile),
    which for a symmetric point-spread function is where the body's edge is, not where its halo fades out.
