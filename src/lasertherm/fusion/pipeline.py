@@ -382,6 +382,10 @@ class FusionPipeline:
         uv, front = self.camera.project(self.T_camera_laser.apply(p))
         return uv, np.asarray(front & self.camera.in_image(uv), dtype=bool)
 
+    def _on_person(self, found: ThermalPersons, blob: ThermalBlob, uv: FloatArray) -> npt.NDArray[np.bool_]:
+        """(M,) True where pixels ``uv`` are the person's (:meth:`_on_person_of` of their parts)."""
+        return self._on_person_of(self._person_pixels(found, blob, uv))
+
     @staticmethod
     def _on_person_of(parts: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
         """(M,) True where a set of pixels, given by their :meth:`_person_pixels`, are the person's: on its
