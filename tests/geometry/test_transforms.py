@@ -77,3 +77,15 @@ def test_error_metrics() -> None:
     b = RigidTransform.from_rvec_tvec([0, 0, np.deg2rad(2.0)], [0.003, 0.004, 0])
     assert a.rotation_angle_to(b) == pytest.approx(np.deg2rad(2.0))
     assert a.translation_distance_to(b) == pytest.approx(0.005)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-12, 3e-9, 1e-7, 1e-3, 0.5, 2.0, np.pi - 1e-3, np.pi - 1e-9, np.pi])
+def test_rotation_angle_is_accurate_at_every_angle(angle: float) -> None:
+    """The angle between two poses about a skew axis, from tiny (where arccos of the cosine alone reads
+    ≈ 2e-8 for anything below it) to a half turn; either way round."""
+    axis = np.array([0.3, -0.5, 0.81])
+    axis /= np.linalg.norm(axis)
+    a = RigidTransform.from_rvec_tvec([0.4, -1.1, 0.7], [1.0, 2.0, 3.0])
+    b = a @ RigidTransform.from_rvec_tvec(angle * axis, [0.0, 0.0, 0.0])
+    assert a.rotation_angle_to(b) == pytest.approx(angle, rel=1e-6, abs=1e-15)
+    assert b.rotation_angle_to(a) == pytest.approx(angle, rel=1e-6, abs=1e-15)

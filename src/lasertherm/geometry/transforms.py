@@ -145,10 +145,13 @@ class RigidTransform:
         return np.asarray(p @ self.R.T + self.t, dtype=np.float64)
 
     def rotation_angle_to(self, other: RigidTransform) -> float:
-        """Angle (radians) of the relative rotation ``R_self^T R_other``."""
+        """Angle (radians, 0..π) of the relative rotation ``dR = R_self^T R_other``:
+        ``atan2(|vee(dR - dRᵀ)| / 2, (trace(dR) - 1) / 2)`` (sine and cosine of the angle), accurate at every
+        angle; ``arccos`` of the cosine alone cannot tell angles below ≈ 2e-8 rad from 0 or from 2e-8."""
         dR = self.R.T @ other.R
         c = (np.trace(dR) - 1.0) / 2.0
-        return float(np.arccos(np.clip(c, -1.0, 1.0)))
+        s = 0.5 * float(np.linalg.norm([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]))
+        return float(np.arctan2(s, c))
 
     def translation_distance_to(self, other: RigidTransform) -> float:
         """Euclidean distance (metres) between the two translations."""
