@@ -139,6 +139,9 @@ class FusionConfig:
         run_gap_beams, min_bump_m: warm runs inside a non-person cluster (persons merged with the background):
             largest gap in a run, and how far (m) the run must stand in front of the beams beside it.
         track_gate_m, track_max_speed_mps, track_max_age_s: tracker gating (:mod:`.tracking`).
+        history_s, history_scans: a tracked person without a range may take one from its echoes in the scans
+            of its frames of the last ``history_s`` seconds (at most ``history_scans`` of them), moved to the
+            present by its image bearing and range rate (:mod:`.frame_history`); 0 switches this off.
         coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
             ``in_blind_zone`` and the temperature last measured).
         thermal: the image person detector (:class:`ThermalPersonConfig`, :mod:`.thermal_persons`).
@@ -166,6 +169,8 @@ class FusionConfig:
     track_gate_m: float = 0.5
     track_max_speed_mps: float = 2.5
     track_max_age_s: float = 1.0
+    history_s: float = 0.3
+    history_scans: int = 6
     coast_blind_zone: bool = True
     thermal: ThermalPersonConfig = field(default_factory=ThermalPersonConfig)
     surface: SurfaceConfig = field(default_factory=SurfaceConfig)

@@ -29,6 +29,7 @@ from lasertherm.fusion.blind_zone import (
 from lasertherm.fusion.body_regions import body_extent, merge_twins, on_a_region
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.echo_pixels import ScanPixels
+from lasertherm.fusion.frame_history import ranges_over_frames, remember_frame
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.persons import (
     ClusterVerdict,
@@ -189,8 +190,9 @@ class FusionPipeline:
         self._sc = cfg.surface if frac < cfg.smoke_threshold else self._smoky_surface
         hottest = hottest_target(beams, cfg.hottest_window_c, scan, cfg.surface)
         found = self.thermal_detector.detect(temps)
-        persons = [ps for blob in found.blobs for ps in self._persons_of_blob(scan, beams, found, blob)]
-        persons = _drop_duplicates(persons)
+        of_blobs = [(blob, self._persons_of_blob(scan, beams, found, blob)) for blob in found.blobs]
+        persons = _drop_duplicates([ps for _, of in of_blobs for ps in of])
+        blob_of = {id(of[0][0]): b for b, of in of_blobs if len(of) == 1}  # a region's only person
         # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
@@ -206,13 +208,15 @@ class FusionPipeline:
                 self._set_range(scan, p, surf)
                 if tr is not None:
                     tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
-                    tr.has_range = True
+                    tr.has_range, tr.ranged_ns = True, scan.stamp_ns
+        ranges_over_frames(self, scan, beams, found, [(p, blob_of.get(id(p))) for p, _ in persons])
         for p, surf in persons:
             tr = self.tracker.track_of(p)
             if tr is not None and surf is not None:
                 tr.candidate_m, tr.candidate_ns = surf.range_m, scan.stamp_ns
             if tr is not None and p.range_m is not None:
                 tr.range_m, tr.range_ns = p.range_m, scan.stamp_ns
+        remember_frame(self, scan, [p for p, _ in persons])
         if cfg.coast_blind_zone and not self._sc.check_all:
             # not in a smoky frame: smoke echoes next to the rig look like a body walking into the blind zone
             dets += coast_into_blind_zone(scan, dets, self.tracker, cfg, self.blind_zone)

@@ -1,0 +1,280 @@
+"""A person's echoes gathered over several frames: ranges for slow and coarse scanners in smoke.
+
+A 1° scanner at 10 Hz paired with 10 Hz frames has one scan in a frame's ±50 ms context and 2–7 beams on a
+person; through smoke only some of them reach the body, too few for a solid surface in one scan. The body is
+still there in the next frames, at a range that changes no faster than a person walks, while smoke echoes are
+drawn anew for every beam and scan. So the pipeline gathers, for a tracked person without a range, the scans
+of its last frames (the tracker's ``FrameHistory``, at most ``history_s`` old and ``history_scans`` of them)
+and moves each to the present (:func:`moved_to`):
+
+- **bearing**: turned by the change of the person's image bearing since then (the camera sees the person in
+  every frame: :meth:`.tracking.Track.bearing_at`), rounded to whole beams;
+- **range**: shifted by the track's range rate times the age (:meth:`.tracking.Track.range_rate`, from the
+  ranges it had in the last second; 0 without), and stamped so that the surface rule's link tolerance still
+  grows with ``link_speed_mps`` times half the age (times the whole age without a rate) for what the
+  compensation misses.
+
+The moved scans join the frame's own as context of the surface rule (:func:`.surface.solid_surfaces`), with
+every check it makes in smoke (opacity, echoes above the smoke's, the image width, echoes on the person's
+pixels). The pipeline takes the range only if at least two scans give the surface two echoes each, the frame's
+own scan gives it one, and it does not jump from the track's last range: a smoke clump persisting in front of
+the body (pile-up sheets live 0.2–1.5 s) is as consistent over frames as the body, but beams pass it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lasertherm.fusion.config import FusionConfig, SurfaceConfig
+from lasertherm.fusion.surface import Surface, window_indices
+from lasertherm.fusion.tracking import FrameHistory, Track
+from lasertherm.sensors import LaserScan
+
+if TYPE_CHECKING:
+    from lasertherm.fusion.persons import PersonDetection
+    from lasertherm.fusion.pipeline import FusionPipeline
+    from lasertherm.fusion.projection import ProjectedBeams
+    from lasertherm.fusion.thermal_persons import ThermalBlob, ThermalPersons
+
+__all__ = [
+    "FrameHistory",
+    "front_now",
+    "moved_to",
+    "past_scans",
+    "range_given",
+    "range_over_frames",
+    "ranges_over_frames",
+    "remember_frame",
+]
+
+
+def moved_to(scan: LaserScan, shift_beams: int, dr_m: float, stamp_ns: int) -> LaserScan:
+    """``scan`` with beam ``i``'s range moved to beam ``i + shift_beams`` (wrapped for a full circle, else
+    no return where nothing moves in), ``dr_m`` added to every finite range, stamped ``stamp_ns``."""
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    n = r.size
+    full = abs(scan.angle_increment) * n >= 2 * np.pi * (1 - 1e-9)
+    if shift_beams:
+        r = np.roll(r, shift_beams)
+        if not full:
+            if shift_beams > 0:
+                r[: min(shift_beams, n)] = np.inf
+            else:
+                r[max(n + shift_beams, 0) :] = np.inf
+    if dr_m:
+        r = np.where(np.isfinite(r), r + dr_m, r)
+    return LaserScan(
+        stamp_ns,
+        scan.angle_min,
+        scan.angle_increment,
+        r,
+        range_min=scan.range_min,
+        range_max=scan.range_max,
+        frame_id=scan.frame_id,
+    )
+
+
+def past_scans(
+    history: FrameHistory,
+    track: Track,
+    stamp_ns: int,
+    bearing_rad: float,
+    exclude: Sequence[LaserScan],
+    config: FusionConfig,
+) -> list[LaserScan]:
+    """The scans of the track's last frames (newest first, at most ``config.history_scans`` within
+    ``config.history_s``) moved to ``stamp_ns`` and to the person's present image bearing ``bearing_rad``
+    (module docstring); scans of frames the track has no bearing for are left out."""
+    rate = track.range_rate(stamp_ns, config.track_max_speed_mps)
+    out: list[LaserScan] = []
+    for s in history.before(stamp_ns, config.history_s, exclude):
+        b_then = track.bearing_at(s.stamp_ns)
+        if b_then is None:
+            continue
+        age_ns = stamp_ns - s.stamp_ns
+        shift = round((bearing_rad - b_then) / s.angle_increment)
+        dr = 0.0 if rate is None else rate * age_ns * 1e-9
+        left_ns = age_ns if rate is None else age_ns // 2  # what the link tolerance still allows for
+        out.append(moved_to(s, shift, dr, stamp_ns - left_ns))
+        if len(out) >= config.history_scans:
+            break
+    return out
+
+
+#: Largest residual of one echo about the moving front, in units of the profile RMS allowed: one smoke echo
+#: in front of the body, linked to it by the tolerance that grows with time, would be its nearest point.
+MAX_RESIDUAL = 2.5
+#: Largest depth (m) of a body's front seen by the scan plane, nearest to farthest echo once moved to now.
+MAX_DEPTH_M = 0.2
+#: Largest share of the echoes reaching a surface found over frames that may pass it (beams behind it).
+MAX_PASSED = 0.25
+
+
+def _passed(
+    surf: Surface, scans: Sequence[LaserScan], extent_rad: tuple[float, float], sc: SurfaceConfig
+) -> int:
+    """Echoes (valid returns) of ``scans`` inside the person's image extent (``edge_margin`` left out at each
+    edge, as the surface rule's window) lying more than ``max(behind_m, 10 % r)`` behind the surface. Of the
+    beams that reach a body none passes it; a clump of smoke in front of it lets some through to the body or
+    to smoke behind it, however much smoke in front hides that from the share of *all* echoes that the
+    surface rule's opacity test counts (in dense smoke most echoes lie in front of both)."""
+    lo, hi = extent_rad
+    m = sc.edge_margin * (hi - lo)
+    idx = window_indices(scans[0], lo + m, hi - m)
+    far = float(np.max(surf.points_range_m))
+    limit = far + max(sc.behind_m, 0.1 * far)
+    same = [s for s in scans if s.n_beams == scans[0].n_beams]
+    with np.errstate(invalid="ignore"):
+        return sum(int(np.count_nonzero(s.valid[idx] & (s.ranges[idx] > limit))) for s in same)
+
+
+def front_now(surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig) -> float | None:
+    """The range now of the surface's nearest point if its echoes in ``scans`` follow one body's front,
+    ``r = c0 + c1 θ + c2 θ² + v t`` (smooth in bearing, moving steadily; ``t`` the scan's stamp less this
+    frame's): least squares, once more without echoes off it by more than ``MAX_RESIDUAL`` times the
+    surface rule's profile RMS (``max_rms_m + max_rms_rel r``); then at least ``agreeing_echoes`` echoes
+    within that RMS, no deeper than ``MAX_DEPTH_M`` once moved to now. The link tolerance between scans
+    grows with their time apart (the body walks): smoke echoes that chain within it scatter about any
+    front, and one in front of the body would be the nearest echo. None if they follow no such front."""
+    a_l, r_l, t_l = [], [], []
+    idx = surf.index
+    now = scans[0].stamp_ns
+    for s in scans:
+        if s.n_beams != scans[0].n_beams:
+            continue
+        r = s.ranges[idx]
+        on = np.isin(r, surf.points_range_m)
+        a_l.append(s.angle_min + s.angle_increment * idx[on].astype(np.float64))
+        r_l.append(r[on])
+        t_l.append(np.full(int(np.count_nonzero(on)), (s.stamp_ns - now) * 1e-9))
+    a, r, t = np.concatenate(a_l), np.concatenate(r_l), np.concatenate(t_l)
+    tol = sc.max_rms_m + sc.max_rms_rel * float(np.median(r)) if r.size else 0.0
+    keep = np.ones(r.size, dtype=bool)
+    for _ in range(2):
+        if np.count_nonzero(keep) < sc.agreeing_echoes:
+            return None
+        a0, t0 = float(np.mean(a[keep])), float(np.mean(t[keep]))
+        x = a - a0
+        design = np.stack([np.ones_like(a), x, x * x, t - t0], axis=1)
+        coef, *_ = np.linalg.lstsq(design[keep], r[keep], rcond=None)
+        res = np.abs(r - design @ coef)
+        if np.all(res[keep] <= MAX_RESIDUAL * tol):
+            break
+        keep &= res <= MAX_RESIDUAL * tol
+    else:
+        return None
+    if float(np.sqrt(np.mean(res[keep] ** 2))) > tol or np.any(res[keep] > MAX_RESIDUAL * tol):
+        return None
+    if float(np.ptp(r[keep] - coef[3] * (t[keep] - t0))) > MAX_DEPTH_M:
+        return None  # deeper than a body's front: smoke echoes the curvature bent the fit to
+    xs = np.linspace(float(np.min(x[keep])), float(np.max(x[keep])), 33)
+    return float(np.min(coef[0] + coef[1] * xs + coef[2] * xs * xs - coef[3] * t0))
+
+
+def range_given(
+    surf: Surface | None,
+    scans: Sequence[LaserScan],
+    extent_rad: tuple[float, float],
+    track: Track,
+    stamp_ns: int,
+    config: FusionConfig,
+) -> float | None:
+    """The range (m) the surface found over the frames' ``scans`` (this frame's first) in the person's image
+    extent ``extent_rad`` gives, or None. This frame's scan gives it an echo; it has ``agreeing_echoes``
+    echoes, to which two scans give two each or three scans one each (independent smoke draws do not agree
+    on one surface so often); no more than ``MAX_PASSED`` times as many echoes pass it (a clump of smoke
+    persisting in front of the body); its echoes follow one steadily moving front (:func:`front_now`, whose
+    nearest point now is the range); and that does not jump from the track's last range (``confirm_m +
+    track_max_speed · Δt``)."""
+    if surf is None:
+        return None
+    sc = config.surface
+    n = surf.points_range_m.size
+    if (
+        surf.main_index.size < 1
+        or n < sc.agreeing_echoes
+        or _passed(surf, scans, extent_rad, sc) > MAX_PASSED * n
+    ):
+        return None
+    if surf.scans_agreeing < 2:
+        same = [s for s in scans if s.n_beams == scans[0].n_beams]
+        if sum(bool(np.isin(s.ranges[surf.index], surf.points_range_m).any()) for s in same) < 3:
+            return None
+    r_now = front_now(surf, scans, sc)
+    dt = (stamp_ns - track.range_ns) * 1e-9
+    if r_now is None or (
+        np.isfinite(track.range_m)
+        and 0 < dt <= config.track_max_age_s
+        and abs(r_now - track.range_m) > sc.confirm_m + config.track_max_speed_mps * dt
+    ):
+        return None
+    return r_now
+
+
+def range_over_frames(
+    pipe: FusionPipeline,
+    scan: LaserScan,
+    beams: ProjectedBeams,
+    found: ThermalPersons,
+    blob: ThermalBlob,
+    p: PersonDetection,
+) -> None:
+    """Give ``p`` (a tracked person of ``pipe``'s frame of ``scan`` without a range, the only one of its image
+    region ``blob``) the range :func:`range_given` gives from its echoes in the scans of its last frames moved
+    to now; its bearing is the image's, clipped to the bearings of this frame's scan's echoes on the surface
+    (the echoes of several frames, moved by the image's bearing, do not fix the nearest point's; the image's
+    bearing is the middle of the whole body, not of the part the scan plane cuts)."""
+    tr, own = pipe.tracker.track_of(p), pipe._context
+    if tr is None or not tr.history or p.bearing_extent_rad is None:
+        return
+    mid = 0.5 * sum(p.bearing_extent_rad)
+    gathered = [
+        scan,
+        *own,
+        *past_scans(pipe.tracker.frames, tr, scan.stamp_ns, mid, [scan, *own], pipe.config),
+    ]
+    if len(gathered) == len(own) + 1:
+        return
+    pipe._context = gathered[1:]
+    try:
+        surf, verdict = pipe._surface_in(scan, beams, found, blob, *blob.extent_rad)
+    finally:
+        pipe._context = own
+    r_now = range_given(surf, gathered, blob.extent_rad, tr, scan.stamp_ns, pipe.config)
+    if verdict == "person" and r_now is not None and surf is not None:
+        image_bearing = p.bearing_rad
+        pipe._set_range(scan, p, surf)
+        p.range_m = r_now
+        a = scan.angle_min + scan.angle_increment * surf.main_index.astype(np.float64)
+        p.bearing_rad = float(np.clip(image_bearing, np.min(a), np.max(a)))
+        tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
+        tr.has_range, tr.ranged_ns = True, scan.stamp_ns
+
+
+def ranges_over_frames(
+    pipe: FusionPipeline,
+    scan: LaserScan,
+    beams: ProjectedBeams,
+    found: ThermalPersons,
+    persons: Sequence[tuple[PersonDetection, ThermalBlob | None]],
+) -> None:
+    """:func:`range_over_frames` for each person of the frame still without a range that is the only one of
+    its image region (the region given; None for a region of several), unless ``history_s`` is 0."""
+    if pipe.config.history_s <= 0:
+        return
+    for p, blob in persons:
+        if p.range_m is None and blob is not None:
+            range_over_frames(pipe, scan, beams, found, blob, p)
+
+
+def remember_frame(pipe: FusionPipeline, scan: LaserScan, persons: Sequence[PersonDetection]) -> None:
+    """After a frame: each tracked person's image bearing (the middle of its extent) and range in its
+    track's history, the frame's scans (``scan`` and its context) in ``pipe``'s frame history."""
+    for p in persons:
+        tr = pipe.tracker.track_of(p)
+        if tr is not None and p.bearing_extent_rad is not None:
+            tr.remember(scan.stamp_ns, 0.5 * sum(p.bearing_extent_rad), p.range_m)
+    pipe.tracker.frames.add([scan, *pipe._context])

@@ -1,0 +1,157 @@
+"""A person's echoes gathered over frames (fusion/frame_history.py, the tracker's history): a 1° scanner at
+10 Hz in smoke. Simulated data: the synthetic rig of fusion_scenes.py, its 0.1° scan taken at every 10th
+beam, with smoke echoes drawn here."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from fusion_scenes import Scene, make_scan, make_thermal, person_truth
+from test_coarse_scanners import coarse
+
+from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.frame_history import FrameHistory, moved_to
+from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.fusion.tracking import Track
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import LaserScan, ThermalFrame
+
+FRAME_NS = 100_000_000  # 10 Hz scans, one per 10 Hz frame
+
+
+def test_track_history_bearing_and_range_rate() -> None:
+    tr = Track(1, np.array([3.0, 0.0]), 0)
+    for k in range(5):
+        tr.remember(FRAME_NS * k, 0.01 * k, 3.0 + 0.08 * k if k != 2 else None)
+    assert tr.bearing_at(FRAME_NS * 3 + 20_000_000) == pytest.approx(0.03)
+    assert tr.bearing_at(FRAME_NS * 9) is None  # nothing within 60 ms
+    assert tr.range_rate(FRAME_NS * 5, 2.5) == pytest.approx(0.8)  # m/s, the frame without a range left out
+    tr.remember(FRAME_NS * 30, 0.0, 5.0)  # 2.6 s later: the old entries are dropped
+    assert len(tr.history) == 1
+    assert tr.range_rate(FRAME_NS * 31, 2.5) is None
+
+
+def test_frame_history_and_moved_scans() -> None:
+    n = 360
+    inc = np.radians(1.0)
+    r = np.full(n, 8.0)
+    r[10:14] = 3.0
+    scans = [LaserScan(FRAME_NS * k, -np.pi, inc, r) for k in range(8)]
+    hist = FrameHistory(keep_s=0.5)
+    for s in scans:
+        hist.add([s])
+    assert [s.stamp_ns for s in hist.before(FRAME_NS * 7, 0.3, exclude=[scans[7]])] == [
+        FRAME_NS * 6,
+        FRAME_NS * 5,
+        FRAME_NS * 4,
+    ]
+    moved = moved_to(scans[0], 2, 0.1, 123)
+    assert moved.stamp_ns == 123
+    assert np.all(moved.ranges[12:16] == pytest.approx(3.1))  # two beams on, 10 cm farther
+    part = LaserScan(0, 0.0, inc, r[:40])
+    assert np.all(np.isinf(moved_to(part, -3, 0.0, 0).ranges[-3:]))  # nothing moves in at the edge
+
+
+def _smoky_frames(
+    scene: Scene, camera: CameraModel, T_camera_laser: RigidTransform, seed: int, frames: int
+) -> list[tuple[LaserScan, ThermalFrame, np.ndarray]]:
+    """1° scans of ``scene`` in smoke: on the person only two beams per scan return the body (a different
+    pair each scan: one scan never holds the three a surface needs), every other beam in view gives a smoke
+    echo in front of its surface or nothing."""
+    rng = np.random.default_rng(seed)
+    clear = coarse(make_scan(scene, rng, sigma=0.015), 10)
+    img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
+    px, py, rad = scene.persons[0]
+    body = np.flatnonzero(np.abs(clear.ranges - person_truth(px, py, rad)) < rad)
+    view = np.abs(clear.angles) < np.radians(35.0)
+    out = []
+    for k in range(frames):
+        r = clear.ranges + rng.normal(0.0, 0.015, clear.n_beams)
+        d = rng.uniform(0.4, 0.9, clear.n_beams) * r
+        r = np.where(
+            view & (rng.random(clear.n_beams) < 0.7), np.where(rng.random(clear.n_beams) < 0.85, d, np.inf), r
+        )
+        keep = body[[k % body.size, (k + 2) % body.size]]
+        others = np.setdiff1d(body, keep)
+        r[others] = np.where(rng.random(others.size) < 0.7, d[others], np.inf)
+        r[keep] = clear.ranges[keep] + rng.normal(0.0, 0.015, keep.size)
+        scan = LaserScan(
+            FRAME_NS * k, clear.angle_min, clear.angle_increment, r, range_min=0.05, range_max=30.0
+        )
+        out.append((scan, ThermalFrame(FRAME_NS * k, img), body))
+    return out
+
+
+@pytest.mark.parametrize(("x", "y", "seed"), [(3.0, 0.3, 1), (4.0, -0.5, 2), (2.0, 0.0, 3)])
+def test_a_one_degree_scanner_in_smoke_gets_a_range_over_five_frames(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float, y: float, seed: int
+) -> None:
+    scene = Scene(wall_x=8.0, persons=[(x, y, 0.2)])
+    truth = person_truth(x, y, 0.2)
+    frames = _smoky_frames(scene, camera, T_camera_laser, seed, 5)
+    ranged = {}
+    for history_s in (0.0, 0.3):
+        pipe = FusionPipeline(camera, T_camera_laser, FusionConfig(history_s=history_s))
+        got = []
+        for scan, frame, _ in frames:
+            res = pipe.process(scan, frame, [scan])
+            assert res.smoke_detected
+            assert len(res.persons) == 1
+            r = res.persons[0].range_m
+            assert r is None or r == pytest.approx(truth, abs=0.1)  # never a smoke echo
+            got.append(r is not None)
+        ranged[history_s] = got
+    assert not any(ranged[0.0])  # one scan never holds a surface
+    assert any(ranged[0.3][2:])  # three scans do
+
+
+def test_a_clump_persisting_in_front_of_the_body_gives_no_range(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """Medium smoke (first echo exponential, mean 4 m) and a pile-up sheet 1.3 m in front of a body 3.3 m
+    away, 8° wide, for ten frames: a beam that gets to the sheet echoes from it with probability 0.6 (±3 cm),
+    else goes on to the body or a smoke echo behind the sheet. The sheet is as consistent over frames as
+    the body; the ranges the frames' echoes give beyond those of the single-frame rule are the body's."""
+    scene = Scene(wall_x=8.0, persons=[(3.5, 0.0, 0.2)])
+    truth = person_truth(3.5, 0.0, 0.2)
+    extra = 0
+    for seed in range(5, 10):
+        rng = np.random.default_rng(seed)
+        clear = coarse(make_scan(scene, rng, sigma=0.015), 10)
+        img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
+        n = clear.n_beams
+        scans = []
+        for k in range(10):
+            d = rng.exponential(4.0, n)
+            on_sheet = (np.abs(clear.angles) < np.radians(4.0)) & (rng.random(n) < 0.6)
+            d = np.where(on_sheet, np.minimum(d, 2.0 + rng.normal(0.0, 0.03, n)), d)
+            r0 = clear.ranges + rng.normal(0.0, 0.015, n)
+            r = np.where(d < r0, d, r0)
+            scans.append(
+                LaserScan(
+                    FRAME_NS * k, clear.angle_min, clear.angle_increment, r, range_min=0.05, range_max=30.0
+                )
+            )
+        got: dict[float, list[float | None]] = {}
+        for history_s in (0.0, 0.3):
+            pipe = FusionPipeline(camera, T_camera_laser, FusionConfig(history_s=history_s))
+            got[history_s] = [
+                pipe.process(s, ThermalFrame(s.stamp_ns, img), [s]).persons[0].range_m for s in scans
+            ]
+        for single, over_frames in zip(got[0.0], got[0.3], strict=True):
+            if single is None and over_frames is not None:
+                extra += 1
+                assert over_frames == pytest.approx(truth, abs=0.15), seed
+    assert extra >= 1  # the frames' echoes do give the body's range now and then
+
+
+def test_history_off_is_the_single_frame_rule(camera: CameraModel, T_camera_laser: RigidTransform) -> None:
+    assert FusionConfig().history_s > 0
+    cfg = replace(FusionConfig(), history_s=0.0)
+    pipe = FusionPipeline(camera, T_camera_laser, cfg)
+    scene = Scene(wall_x=8.0, persons=[(3.0, 0.0, 0.2)])
+    for scan, frame, _ in _smoky_frames(scene, camera, T_camera_laser, 7, 4):
+        assert pipe.process(scan, frame, [scan]).persons[0].range_m is None
