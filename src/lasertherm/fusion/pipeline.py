@@ -31,6 +31,7 @@ from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.frame_history import ranges_over_frames, remember_frame
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
+from lasertherm.fusion.legs import legs_of
 from lasertherm.fusion.persons import (
     ClusterVerdict,
     PersonDetection,
@@ -285,6 +286,9 @@ class FusionPipeline:
         ):
             # a wide region: perhaps more than one person, a surface covering only a part of it
             surf, verdict = self._surface_in(scan, beams, found, blob, *blob.extent_rad, local=True)
+        surf = (
+            legs_of(self, scan, found, blob, surf) or surf
+        )  # a scan plane at leg height: two legs, one body
         if surf is None:
             return [(self._blob_detection(blob, blob.extent_rad), None)]
         first = self._blob_detection(blob, blob.extent_rad)

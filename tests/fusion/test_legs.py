@@ -1,0 +1,96 @@
+"""A scan plane at leg height (fusion/legs.py): two legs are one person with one range, the nearer leg's.
+Simulated data: the synthetic rig of fusion_scenes.py; the scan sees two leg cylinders, the thermal image
+the whole body (one wider cylinder), as at leg height; smoke echoes drawn here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fusion_scenes import Scene, make_scan, make_thermal, person_truth
+from test_coarse_scanners import coarse
+
+from lasertherm.fusion.legs import leg_pair
+from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.geometry.camera import CameraModel
+from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.sensors import LaserScan
+
+LEG_R = 0.075
+
+
+def _legs(x: float, stagger: float, every: int, rng: np.random.Generator, stamp_ns: int = 0) -> LaserScan:
+    """The scan of two legs 0.2 m apart (centres), the left one ``stagger`` m farther, a wall at 8 m."""
+    scene = Scene(wall_x=8.0, persons=[(x, -0.1, LEG_R), (x + stagger, 0.1, LEG_R)])
+    return coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=stamp_ns), every)
+
+
+@pytest.mark.parametrize("every", [1, 5])  # 0.1° and 0.5° scanners
+@pytest.mark.parametrize(("x", "stagger"), [(1.5, 0.0), (3.0, 0.2), (3.0, -0.25), (4.0, 0.0)])
+def test_two_legs_are_one_person_with_the_nearer_legs_range(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float, stagger: float, every: int
+) -> None:
+    rng = np.random.default_rng(31)
+    body = Scene(wall_x=8.0, persons=[(x + 0.5 * stagger, 0.0, 0.23)])  # the image: torso over both legs
+    frame = make_thermal(body, camera, T_camera_laser, rng)
+    pipe = FusionPipeline(camera, T_camera_laser)
+    near_y = -0.1 if stagger >= 0 else 0.1
+    near_x = x if stagger >= 0 else x + stagger
+    truth = person_truth(near_x, near_y, LEG_R)
+    for k in range(3):
+        scan = _legs(x, stagger, every, rng, 40_000_000 * k)
+        res = pipe.process(scan, frame, [scan])
+        assert len(res.persons) == 1, [p.bearing_deg for p in res.persons]  # no second person from a leg
+        p = res.persons[0]
+        assert p.range_m == pytest.approx(truth, abs=0.03)
+        if stagger != 0.0:  # one leg clearly nearer: the bearing is its nearest point's
+            assert p.bearing_deg == pytest.approx(np.degrees(np.arctan2(near_y, near_x)), abs=1.5)
+
+
+def test_leg_pair_needs_two_narrow_surfaces_side_by_side() -> None:
+    rng = np.random.default_rng(32)
+    half = np.radians(8.0)
+    pair = leg_pair(_legs(3.0, 0.1, 1, rng), -half, half)
+    assert pair is not None
+    assert pair.range_m == pytest.approx(person_truth(3.0, -0.1, LEG_R), abs=0.02)
+    torso = coarse(make_scan(Scene(wall_x=8.0, persons=[(3.0, 0.0, 0.2)]), rng), 1)
+    assert leg_pair(torso, -half, half) is None  # one wide surface: no legs
+    apart = Scene(wall_x=8.0, persons=[(3.0, -0.3, LEG_R), (3.0, 0.3, LEG_R)])  # 0.45 m between them
+    assert leg_pair(coarse(make_scan(apart, rng), 1), -np.radians(12.0), np.radians(12.0)) is None
+    staggered = Scene(wall_x=8.0, persons=[(3.0, -0.1, LEG_R), (3.8, 0.1, LEG_R)])  # 0.8 m apart in range
+    assert leg_pair(coarse(make_scan(staggered, rng), 1), -half, half) is None
+
+
+def test_legs_in_light_smoke_one_person_never_a_wrong_range(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """0.5° scanner, 25 Hz: the frame's three scans, a third of the beams smoke echoes in front (random
+    range) or no return. One person in every frame; a range, when there is one, is the nearer leg's."""
+    rng = np.random.default_rng(33)
+    body = Scene(wall_x=8.0, persons=[(2.5, 0.0, 0.23)])
+    frame = make_thermal(body, camera, T_camera_laser, rng)
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(2.5, -0.1, LEG_R)
+    ranged = 0
+    for k in range(8):
+        scans = []
+        for j in range(3):
+            clear = _legs(2.5, 0.15, 5, rng, 100_000_000 * k + 40_000_000 * j)
+            n = clear.n_beams
+            smoke = rng.random(n) < 0.33
+            r = np.where(
+                smoke,
+                np.where(rng.random(n) < 0.8, rng.uniform(0.3, 1.0, n) * clear.ranges, np.inf),
+                clear.ranges,
+            )
+            scans.append(
+                LaserScan(
+                    clear.stamp_ns, clear.angle_min, clear.angle_increment, r, range_min=0.05, range_max=30.0
+                )
+            )
+        res = pipe.process(scans[1], frame, scans)
+        assert res.smoke_detected
+        assert len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=0.05)
+        ranged += got is not None
+    assert ranged >= 4
