@@ -259,15 +259,17 @@ def ranges_over_frames(
     scan: LaserScan,
     beams: ProjectedBeams,
     found: ThermalPersons,
-    persons: Sequence[tuple[PersonDetection, ThermalBlob | None]],
+    persons: Sequence[PersonDetection],
+    of_blobs: Sequence[tuple[ThermalBlob, Sequence[tuple[PersonDetection, object]]]],
 ) -> None:
-    """:func:`range_over_frames` for each person of the frame still without a range that is the only one of
-    its image region (the region given; None for a region of several), unless ``history_s`` is 0."""
+    """:func:`range_over_frames` for each of the frame's ``persons`` still without a range that is the only
+    person of its image region (``of_blobs``: each region with its persons), unless ``history_s`` is 0."""
     if pipe.config.history_s <= 0:
         return
-    for p, blob in persons:
-        if p.range_m is None and blob is not None:
-            range_over_frames(pipe, scan, beams, found, blob, p)
+    blob_of = {id(of[0][0]): blob for blob, of in of_blobs if len(of) == 1}
+    for p in persons:
+        if p.range_m is None and id(p) in blob_of:
+            range_over_frames(pipe, scan, beams, found, blob_of[id(p)], p)
 
 
 def remember_frame(pipe: FusionPipeline, scan: LaserScan, persons: Sequence[PersonDetection]) -> None:

@@ -6,6 +6,11 @@ the ROS 1 node use the same code.
 
 A person nearer than the near-field blind zone (:mod:`lasertherm.fusion.blind_zone`, whose functions are
 re-exported here) is flagged ``in_blind_zone``.
+
+Why this module is long: it is the orchestrator of the person rules (image regions, their surfaces, the
+checks over scans and frames, the split of a region into persons), which share the frame's state (its scan,
+context, pixels and smoke rule); the rules themselves live in their own modules (surface, legs,
+frame_history, blind_zone, body_regions, echo_pixels), and only their calls and that state are here.
 """
 
 from __future__ import annotations
@@ -193,7 +198,6 @@ class FusionPipeline:
         found = self.thermal_detector.detect(temps)
         of_blobs = [(blob, self._persons_of_blob(scan, beams, found, blob)) for blob in found.blobs]
         persons = _drop_duplicates([ps for _, of in of_blobs for ps in of])
-        blob_of = {id(of[0][0]): b for b, of in of_blobs if len(of) == 1}  # a region's only person
         # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
@@ -210,7 +214,7 @@ class FusionPipeline:
                 if tr is not None:
                     tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
                     tr.has_range, tr.ranged_ns = True, scan.stamp_ns
-        ranges_over_frames(self, scan, beams, found, [(p, blob_of.get(id(p))) for p, _ in persons])
+        ranges_over_frames(self, scan, beams, found, [p for p, _ in persons], of_blobs)
         for p, surf in persons:
             tr = self.tracker.track_of(p)
             if tr is not None and surf is not None:
@@ -286,9 +290,7 @@ class FusionPipeline:
         ):
             # a wide region: perhaps more than one person, a surface covering only a part of it
             surf, verdict = self._surface_in(scan, beams, found, blob, *blob.extent_rad, local=True)
-        surf = (
-            legs_of(self, scan, found, blob, surf) or surf
-        )  # a scan plane at leg height: two legs, one body
+        surf = legs_of(self, scan, found, blob, surf) or surf  # leg height: two legs, one body
         if surf is None:
             return [(self._blob_detection(blob, blob.extent_rad), None)]
         first = self._blob_detection(blob, blob.extent_rad)
