@@ -51,3 +51,24 @@ def test_new_track_after_jump_and_after_expiry() -> None:
     d3 = _det(4.0, 0.05)
     tr.update(1_000_000, [d3])  # time went backwards: a new recording, IDs restart
     assert d3.track_id == 1
+
+
+def test_a_person_who_walked_on_without_a_range_keeps_the_id() -> None:
+    """Ranged at 3 m, then 8 frames (10 Hz) without a range (smoke: bearing only), then ranged again 0.9 m
+    farther (walking away at 1.1 m/s): the gate counts the time since the last range, not since the last
+    frame (0.5 + 2.5 · 0.1 = 0.75 m would open a new ID); a jump no walk explains still does."""
+    tr = PersonTracker(gate_m=0.5, max_speed_mps=2.5, max_age_s=1.0)
+    dt = 100_000_000
+    first = _det(3.0, 0.0)
+    tr.update(0, [first])
+    for k in range(1, 9):
+        d = _det(3.0, 0.0)
+        d.centroid_laser, d.range_m = None, None
+        tr.update(k * dt, [d])
+        assert d.track_id == first.track_id
+    again = _det(3.9, 0.0)
+    tr.update(9 * dt, [again])
+    assert again.track_id == first.track_id
+    far = _det(7.5, 0.0)  # 3.6 m in 0.1 s: another person
+    tr.update(10 * dt, [far])
+    assert far.track_id != first.track_id

@@ -51,7 +51,7 @@ class Track:
     candidate_ns: int = 0
     range_m: float = float("nan")
     range_ns: int = 0
-    ranged_ns: int = 0
+    ranged_ns: int | None = None
     history: list[tuple[int, float, float]] = field(default_factory=list)
 
     def remember(self, stamp_ns: int, bearing_rad: float, range_m: float | None) -> None:
@@ -183,7 +183,12 @@ class PersonTracker:
             dt = np.array([(stamp_ns - tr.last_stamp_ns) * 1e-9 for tr in self.tracks])
             gate = np.broadcast_to(self.gate_m + self.max_speed_mps * dt, cost.shape)
             # a ranged detection against a position kept from an older range: the time since that range
-            dt_r = np.array([(stamp_ns - (tr.ranged_ns or tr.last_stamp_ns)) * 1e-9 for tr in self.tracks])
+            dt_r = np.array(
+                [
+                    (stamp_ns - (tr.last_stamp_ns if tr.ranged_ns is None else tr.ranged_ns)) * 1e-9
+                    for tr in self.tracks
+                ]
+            )
             ranged = np.array([d.centroid_laser is not None for d in detections])
             if np.any(ranged) and np.any(dt_r > dt):
                 gate = np.where(
@@ -206,6 +211,6 @@ class PersonTracker:
             d.track_id = self._next_id
             tr = Track(self._next_id, _position(d, None), stamp_ns, temperature_c=d.temperature_c)
             tr.has_range = d.centroid_laser is not None
-            tr.ranged_ns = stamp_ns if tr.has_range else 0
+            tr.ranged_ns = stamp_ns if tr.has_range else None
             self.tracks.append(tr)
             self._next_id += 1
