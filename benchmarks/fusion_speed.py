@@ -5,10 +5,10 @@ frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--b
 
 1. ``FusionPipeline.process`` alone (projection, bilinear sampling, hottest, persons, tracking) for three
    scenes, single-threaded (BLAS/OpenCV threads pinned to 1).
-2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (opening the
-   bag, building the pipeline, reading, decoding mono16, pairing, fusing, JSONL writing), without and with
-   overlays: bag seconds per second of the whole call (wall clock and CPU time over the same span; the
-   rosbags import is done before).
+2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (``--frame-hz``
+   sets other rates): opening the bag, building the pipeline, reading, decoding mono16, pairing, fusing, JSONL
+   writing, without and with overlays: bag seconds per second of the whole call (wall clock and CPU time over
+   the same span; the rosbags import is done before).
 
 Both wall-clock and CPU-time (``time.process_time``, all threads; the run has one working thread, tqdm's
 monitor thread sleeps) rates are printed: on a machine shared with other jobs the wall-clock rate
@@ -70,20 +70,21 @@ def bench_process(n_frames: int) -> list[tuple[str, float, float, float]]:
     return rows
 
 
-def bench_bag(seconds: float, tmp: Path) -> list[tuple[str, float, float, float]]:
+def bench_bag(seconds: float, tmp: Path, frame_hz: float = 25.0) -> list[tuple[str, float, float, float]]:
     cam, T = rig_camera(), rig_extrinsics()
     rng = np.random.default_rng(1)
     scene = SCENES["three persons + radiator"]
     base = make_thermal(scene, cam, T, rng).temperature_c
     bag = tmp / "speed.bag"
     t0 = 1_700_000_000_000_000_000
-    n_scans, n_frames = int(seconds * 50), int(seconds * 25)
+    n_scans, n_frames = int(seconds * 50), int(seconds * frame_hz)
+    frame_period_ns = round(1e9 / frame_hz)
     with BagWriter(bag, "bag") as w:
         for k in range(n_scans):
             w.write_scan("/scan", make_scan(scene, rng, stamp_ns=t0 + k * 20_000_000))
         for k in range(n_frames):
             noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
-            w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * 40_000_000 + 2_000_000, noisy))
+            w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * frame_period_ns + 2_000_000, noisy))
     lt.open_recording(bag)  # the one-time import of rosbags is not part of a pass
     rows = []
     for label, overlay in (("JSONL only", None), ("JSONL + overlay PNGs", str(tmp / "ov"))):
@@ -102,20 +103,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--bag-seconds", type=float, default=10.0)
+    ap.add_argument(
+        "--frame-hz",
+        default="25",
+        help="thermal frame rates of the bag pass, comma-separated (25: the strict case; 10: lasertherm "
+        "simulate's default and a 9 Hz export-class camera's order)",
+    )
     args = ap.parse_args()
     cv2.setNumThreads(1)
     print("FusionPipeline.process, 3600 beams, 382x288 frame, one core")
     print("| scene | frames/s (wall) | frames/s (CPU time) | CPU µs/frame |\n|---|---:|---:|---:|")
     for name, fps, fps_cpu, us in bench_process(args.frames):
         print(f"| {name} | {fps:.0f} | {fps_cpu:.0f} | {us:.0f} |")
-    with tempfile.TemporaryDirectory() as tmp:
-        print(
-            f"\nbag pass ({args.bag_seconds:.0f} s recording: 50 Hz scans, 25 Hz mono16 frames, ROS 1 .bag)"
-        )
-        print("| outputs | fused frames/s (wall) | × real time (wall) | × real time (CPU time) |")
-        print("|---|---:|---:|---:|")
-        for label, fps, rt, rt_cpu in bench_bag(args.bag_seconds, Path(tmp)):
-            print(f"| {label} | {fps:.0f} | {rt:.1f} | {rt_cpu:.1f} |")
+    for frame_hz in (float(f) for f in args.frame_hz.split(",")):
+        with tempfile.TemporaryDirectory() as tmp:
+            print(
+                f"\nbag pass ({args.bag_seconds:.0f} s recording: 50 Hz scans, "
+                f"{frame_hz:g} Hz mono16 frames, ROS 1 .bag)"
+            )
+            print("| outputs | fused frames/s (wall) | × real time (wall) | × real time (CPU time) |")
+            print("|---|---:|---:|---:|")
+            for label, fps, rt, rt_cpu in bench_bag(args.bag_seconds, Path(tmp), frame_hz):
+                print(f"| {label} | {fps:.0f} | {rt:.1f} | {rt_cpu:.1f} |")
 
 
 if __name__ == "__main__":
