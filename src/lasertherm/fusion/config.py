@@ -135,6 +135,8 @@ class FusionConfig:
         warm_fraction: fraction of a person's core beams that must lie in the band.
         min_core_beams: fewest core (non-halo, non-rim) in-view beams a person needs.
         min_width_m, max_width_m: plausible chord width of a person's cluster, metres.
+        one_body_m: widest chord of one body with its arms: an image region narrower than this at its first
+            surface's range holds one person (the image splits bodies it tells apart itself).
         front_depth_m: depth of the window fitted for the nearest point, metres.
         run_gap_beams, min_bump_m: warm runs inside a non-person cluster (persons merged with the background):
             largest gap in a run, and how far (m) the run must stand in front of the beams beside it.
@@ -163,6 +165,7 @@ class FusionConfig:
     min_core_beams: int = 3
     min_width_m: float = 0.08
     max_width_m: float = 1.2
+    one_body_m: float = 0.7
     front_depth_m: float = 0.04
     run_gap_beams: int = 3
     min_bump_m: float = 0.08

@@ -326,6 +326,7 @@ class FusionPipeline:
                 part is not None
                 and (wide or surf.support >= self._sc.strong_support)
                 and (part[1][1] - part[1][0] >= min_part)
+                and (hi - lo) * surf.range_m > cfg.one_body_m  # the region is wider than one body there
             ):
                 det = self._blob_detection(blob, part[1])
                 det.bearing_rad, det.temperature_c = part[0], part[2]
