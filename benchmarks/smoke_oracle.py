@@ -28,8 +28,10 @@ one class, the first that applies:
   narrow at its range, flush with a wall) or the window is another region's (a merged image region);
 - ``other``.
 
-Prints, per generator/variant and density: frames, available (share), right among available, right among
-unavailable, and the miss classes (counts). All data here is simulated.
+Prints, per generator/variant and density: frames, available (share), right among available, right overall,
+right though not available, the miss classes (counts), and *relaxed wrong*: of the ``no surface`` misses,
+those where the relaxed rule's surface is more than 0.3 m off the truth (a relaxation that would have given a
+wrong range there). All data here is simulated.
 """
 
 from __future__ import annotations
@@ -113,15 +115,19 @@ def body_echoes(
     return n
 
 
-def _diagnose(pipe: RecordingPipeline, scan: LaserScan, ctx: list[LaserScan], b_rad: float) -> str:
-    """Why no surface was found in the windows containing the true bearing (module docstring)."""
+def _diagnose(
+    pipe: RecordingPipeline, scan: LaserScan, ctx: list[LaserScan], b_rad: float, true_r: float
+) -> tuple[str, bool]:
+    """Why no surface was found in the windows containing the true bearing (module docstring), and whether
+    the surface the relaxed rule finds is off the true range by more than 0.3 m (a relaxation that would
+    have given a wrong range)."""
     wins = [c for c in pipe.calls if c.lo <= b_rad <= c.hi]
     if not wins:
-        return "other"
+        return "other", False
     if any(c.surf is not None for c in wins):
-        return "surface elsewhere"
+        return "surface elsewhere", False
     if any(c.verdict in ("surface not on the person", "surface out of view", "not a person") for c in wins):
-        return "surface elsewhere"
+        return "surface elsewhere", False
     c = min(wins, key=lambda c: c.hi - c.lo)
     sc = pipe._sc
     base = replace(sc, check_all=False, strong_support=2.0, max_behind=1.0, excess_min=-1e9)
@@ -131,9 +137,10 @@ def _diagnose(pipe: RecordingPipeline, scan: LaserScan, ctx: list[LaserScan], b_
         ("rms/inliers", replace(base, min_support=0.0, min_span=0.0, max_rms_m=1.0)),
     ]
     for name, cfg in relax:
-        if solid_surfaces(scan, c.lo, c.hi, cfg, context=ctx):
-            return "no surface: " + name
-    return "no surface: too few linked"
+        found = solid_surfaces(scan, c.lo, c.hi, cfg, context=ctx)
+        if found:
+            return "no surface: " + name, abs(found[0].range_m - true_r) > RANGE_TOL_M
+    return "no surface: too few linked", False
 
 
 @dataclass
@@ -144,6 +151,7 @@ class OracleTally:
     right_unavail: int = 0
     wrong: int = 0
     false: int = 0
+    relaxed_wrong: int = 0
     classes: Counter[str] = field(default_factory=Counter)
 
 
@@ -186,7 +194,11 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
             why = "wrong"
         else:
             ref = [w for b, w in pipe.refusals if abs(b - b_rad) <= math.radians(SEEN_DEG + 2)]
-            why = "refused: " + ref[0] if ref else _diagnose(pipe, scan, list(ctx), b_rad)
+            if ref:
+                why = "refused: " + ref[0]
+            else:
+                why, off = _diagnose(pipe, scan, list(ctx), b_rad, near_r)
+                t.relaxed_wrong += off
         t.classes[why] += 1
         if _OPTS["dump"]:
             calls = [
@@ -257,7 +269,7 @@ def _row(name: str, dens: str, t: OracleTally) -> str:
     avail, right = pct(t.available, t.frames), pct(t.right_avail, t.available)
     return (
         f"| {name} | {dens} | {t.frames} | {avail} | {right} | "
-        f"{pct(t.right_avail + t.right_unavail, t.frames)} | {t.right_unavail} | {cls} |"
+        f"{pct(t.right_avail + t.right_unavail, t.frames)} | {t.right_unavail} | {cls} | {t.relaxed_wrong} |"
     )
 
 
@@ -277,9 +289,9 @@ def main() -> None:
     cache = Path(args.cache) if args.cache else None
     print(
         "| generator / variant | density | frames | available | right of available | right | right, not "
-        "available | " + " | ".join(SHORT) + " |"
+        "available | " + " | ".join(SHORT) + " | relaxed wrong |"
     )
-    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(SHORT))
+    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * (len(SHORT) + 1))
     if args.generator in ("ours", "both") and (args.only is None or args.only in "default"):
         _run_ours(args, cache)
     if args.generator in ("family", "both"):
@@ -325,6 +337,7 @@ def _add(t: OracleTally, o: OracleTally) -> None:
     t.right_avail += o.right_avail
     t.right_unavail += o.right_unavail
     t.wrong += o.wrong
+    t.relaxed_wrong += o.relaxed_wrong
     t.false += o.false
     t.classes.update(o.classes)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lasertherm.fusion.body_regions import body_extent, merge_twins
+from lasertherm.fusion.body_regions import body_extent, merge_twins, spans_regions
 from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.persons import PersonDetection
 from lasertherm.fusion.pipeline import FusionPipeline
@@ -47,7 +47,7 @@ def test_a_body_cut_by_a_hot_objects_rim_is_one_body(
     """Constructed image regions: a person in front of a radiator whose excluded rim cut it into two regions
     (the left torso; the head and the right leg). The beams on the body land on the other region's pixels
     or on the rim: they are on the person; the body is as wide as both regions together; two persons given
-    the same surface are one."""
+    the same surface are one; the body's width counts for a surface whose echoes span the parts."""
     h, w = camera.height, camera.width
     labels = np.zeros((h, w), np.int32)
     labels[120:200, 100:110] = 1  # left torso and leg
@@ -68,6 +68,13 @@ def test_a_body_cut_by_a_hot_objects_rim_is_one_body(
     assert on.tolist() == [True, True, True, False, False]
     gap = (2 * pipe.config.rim_px + 2) / camera.fx
     assert body_extent(_persons_with(found, [right, left]), right, gap) == pytest.approx(np.radians(2.2))
+    # the width of both regions only for a surface that spans them (echoes on the rim or the other region),
+    # not for smoke echoes near the rig, which inherit this region's own pixels
+    both = _persons_with(found, [right, left])
+    inside = np.ones(2, bool)
+    assert spans_regions(both, right, np.array([[116.0, 110.0], [112.0, 140.0]]), inside)
+    assert spans_regions(both, right, np.array([[116.0, 110.0], [107.0, 140.0]]), inside)
+    assert not spans_regions(both, right, np.array([[116.0, 110.0], [116.0, 175.0]]), inside)
     alone = _blob(3, 20.0, 21.0, (10, 10, 12, 12))
     assert body_extent(_persons_with(found, [right, alone]), right, gap) == pytest.approx(np.radians(1.7))
     surf = Surface(6.38, np.radians(10.3), np.arange(1840, 1850), 0.6, 0.01, 0.2)

@@ -8,14 +8,17 @@ whole body (:func:`body_extent`), and two regions that got the same surface are 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.persons import PersonDetection
 from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.thermal_persons import ThermalBlob, ThermalPersons
 
-__all__ = ["body_extent", "merge_twins", "on_a_region"]
+__all__ = ["body_extent", "merge_twins", "on_a_region", "spans_regions", "wide_candidates", "wide_enough"]
 
 
 def on_a_region(
@@ -25,6 +28,18 @@ def on_a_region(
     f = found.scale
     gh, gw = found.label_grid.shape
     return np.asarray(found.label_grid[np.minimum(v // f, gh - 1), np.minimum(u // f, gw - 1)] > 0)
+
+
+def spans_regions(
+    found: ThermalPersons, blob: ThermalBlob, uv: npt.NDArray[np.float64], in_image: npt.NDArray[np.bool_]
+) -> bool:
+    """Do some of the echoes at pixels ``uv`` (those ``in_image``) land on another person region than
+    ``blob`` or on a hot object's excluded rim? A surface spanning the parts of a body that the rim cut
+    apart does; smoke echoes near the rig on a far person's pixels (they inherit that person's pixels) do
+    not."""
+    v, u = found.pixel_index(uv[in_image])
+    other = on_a_region(found, v, u) & ~found.contains_at(blob, v, u, margin_px=0)
+    return bool(np.any(other | found.on_rim_at(v, u)))
 
 
 def body_extent(found: ThermalPersons, blob: ThermalBlob, max_gap_rad: float) -> float:
@@ -72,3 +87,46 @@ def _twin_of(s: Surface, kept: list[tuple[int, Surface | None]]) -> int | None:
         if 2 * shared >= s.index.size and abs(s.range_m - t.range_m) <= max(0.05, 0.01 * t.range_m):
             return j
     return None
+
+
+def wide_enough(cands: list[Surface], extent_rad: float, sc: SurfaceConfig) -> list[Surface]:
+    """Surfaces at a range where the person's image extent is at least ``sc.min_body_width_m`` wide (or
+    strongly supported): a smoke echo near the rig on a far person's pixels makes the person too narrow."""
+    return [
+        c
+        for c in cands
+        if (c.support >= sc.strong_support and not sc.check_all)
+        or extent_rad * c.range_m >= sc.min_body_width_m
+    ]
+
+
+def wide_candidates(
+    found: ThermalPersons,
+    blob: ThermalBlob,
+    window: tuple[float, float],
+    cands: list[Surface],
+    *,
+    sc: SurfaceConfig,
+    max_gap_rad: float,
+    project: Callable[
+        [npt.NDArray[np.float64], npt.NDArray[np.float64]],
+        tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]],
+    ],
+) -> list[Surface]:
+    """Candidates wide enough (:func:`wide_enough`) for the bearing window ``(lo, hi)``; for the whole region
+    also those wide enough for the body (:func:`body_extent`) whose echoes, projected by ``project``
+    (angles, ranges -> pixels, in image), land on another region too (:func:`spans_regions`).
+    ``max_gap_rad`` 0: every candidate (a search for a surface covering only a part of the region)."""
+    if max_gap_rad <= 0:
+        return cands
+    lo, hi = window
+    ok = {id(c) for c in wide_enough(cands, hi - lo, sc)}
+    body = body_extent(found, blob, max_gap_rad)
+    if window == blob.extent_rad and body > hi - lo:
+        spans = [
+            c
+            for c in wide_enough(cands, body, sc)
+            if spans_regions(found, blob, *project(c.angle_rad, c.points_range_m))
+        ]
+        ok |= {id(c) for c in spans}
+    return [c for c in cands if id(c) in ok]

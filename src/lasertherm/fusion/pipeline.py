@@ -31,8 +31,8 @@ from lasertherm.fusion.blind_zone import (
     coast_into_blind_zone,
     optical_axis_bearing,
 )
-from lasertherm.fusion.body_regions import body_extent, merge_twins, on_a_region
-from lasertherm.fusion.config import FusionConfig, SurfaceConfig
+from lasertherm.fusion.body_regions import merge_twins, on_a_region, wide_candidates
+from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.frame_history import ranges_over_frames, remember_frame
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
@@ -481,7 +481,16 @@ class FusionPipeline:
         # allowed only in the blind zone. The largest surface that does is the person's.
         why = "surface not on the person"
         surf = None
-        for cand in _wide_enough(cands, self._width_extent(found, blob, lo, hi), sc) if not local else cands:
+        # a hot object's excluded rim may cut one body into regions (2 rim_px + 2 pixels, 1/fx rad each apart)
+        for cand in wide_candidates(
+            found,
+            blob,
+            (lo, hi),
+            cands,
+            sc=sc,
+            project=self._project,
+            max_gap_rad=0.0 if local else (2 * cfg.rim_px + 2) / self.camera.fx,
+        ):
             n_in, on, _t = self._echoes_on_person(found, blob, cand)
             if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
                 if 2 * np.count_nonzero(on) >= n_in:
@@ -538,13 +547,6 @@ class FusionPipeline:
             return None, "no surface"  # wider than one person: perhaps several (searched locally)
         return surf, "person"
 
-    def _width_extent(self, found: ThermalPersons, blob: ThermalBlob, lo: float, hi: float) -> float:
-        """The width (rad) a surface's range must make body-sized: the window's; for the whole region the
-        body's (:func:`.body_regions.body_extent`, regions at most ``2 rim_px + 2`` pixels apart)."""
-        if (lo, hi) != blob.extent_rad:
-            return hi - lo
-        return body_extent(found, blob, (2 * self.config.rim_px + 2) / self.camera.fx)
-
     def _set_range(self, scan: LaserScan, p: PersonDetection, surf: Surface) -> None:
         a, r = surf.angle_rad, surf.points_range_m
         p.range_m = surf.range_m
@@ -577,17 +579,6 @@ def _steady_bearing(surf: Surface, strong_support: float) -> float:
         if float(np.mean(r[near])) - surf.range_m >= 0.03:
             return surf.bearing_rad  # the body's front really is off its middle (turned, cut by the image)
     return float(np.clip(surf.bearing_rad, mid - q, mid + q))
-
-
-def _wide_enough(cands: list[Surface], extent_rad: float, sc: SurfaceConfig) -> list[Surface]:
-    """Surfaces at a range where the person's image extent is at least ``sc.min_body_width_m`` wide (or
-    strongly supported): a smoke echo near the rig on a far person's pixels makes the person too narrow."""
-    return [
-        c
-        for c in cands
-        if (c.support >= sc.strong_support and not sc.check_all)
-        or extent_rad * c.range_m >= sc.min_body_width_m
-    ]
 
 
 def _drop_duplicates(
