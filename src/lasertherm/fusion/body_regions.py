@@ -126,7 +126,7 @@ def wide_candidates(
         spans = [
             c
             for c in wide_enough(cands, body, sc)
-            if spans_regions(found, blob, *project(c.angle_rad, c.points_range_m))
+            if id(c) not in ok and spans_regions(found, blob, *project(c.angle_rad, c.points_range_m))
         ]
         ok |= {id(c) for c in spans}
     return [c for c in cands if id(c) in ok]
