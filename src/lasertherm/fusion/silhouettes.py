@@ -113,6 +113,10 @@ def _two_silhouettes(
       the torso has its top near the shoulders' but its bottom far above the feet: not a body). Where the
       big part is cut by the image's edge its ratio on that side is seen too large: it must not be smaller
       than 0.8 of the other side's, nor above 1.4 times it or 0.9 (the small part's own edge is in view).
+      Its head must be in view (the outline's step is inside it or at the cut): the part is at least a
+      head's width, ``0.07`` of its own height (a head ≥ 0.14 m wide, a standing body ≤ 2 m tall) — a strip
+      of the near body's own edge or arm is narrower (family ``walk`` seed 2 at 0.8 s: 6 columns by
+      141 rows beside a body at 1.3 m, taken for a farther body before this test).
     - *Lying on the floor*: the small part lies wholly below the scan plane while the big one reaches above
       it, and it is at least twice as wide as high (a leg spread beside the torso is narrow and tall).
     """
@@ -130,5 +134,6 @@ def _two_silhouettes(
     )
     k_max = np.maximum(k_top, k_bot)
     uncut = ~top_cut & ~bot_cut & (k_max <= 0.8) & (np.abs(k_top - k_bot) <= 0.25 * k_max)
-    standing = (e_st >= 0.0) & (e_sb < 0.0) & (one_cut | uncut)
+    head_wide = width_px >= 0.07 * (s_bot - s_top + 1)
+    standing = (e_st >= 0.0) & (e_sb < 0.0) & (one_cut | uncut) & head_wide
     return np.asarray(straddle & lying, dtype=bool), np.asarray(straddle & standing, dtype=bool)
