@@ -15,9 +15,14 @@ from typing import Any
 import pytest
 from robust_sessions import files_in
 
+#: The children's first line: SIGINT at Python's default, as Ctrl-C in a terminal finds it. A suite started
+#: as a background job of a non-interactive shell (``.ci/run &``) hands its children SIGINT ignored, which
+#: lasertherm keeps ignored by design (``cli.interrupts.install``): the SIGINT cases would then test nothing.
+SIGINT_AS_IN_A_TERMINAL = "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+
 #: ``fuse`` with every fused frame slowed to 0.15 s, so that a signal surely lands mid-run.
 SLOW_FUSE = (
-    "import sys, time\n"
+    SIGINT_AS_IN_A_TERMINAL + "import sys, time\n"
     "import lasertherm.fusion.pipeline as p\n"
     "orig = p.FusionPipeline.process\n"
     "def slow(self, *a, **k):\n"
@@ -105,7 +110,7 @@ def test_sigkill_leftovers_are_cleaned_by_the_next_run(sim: Any, tmp_path: Path)
 #: The ``lasertherm`` command up to lasertherm's first line (``import lasertherm``), then the rest of its
 #: start-up (the imports of main() and the command: numpy, OpenCV, rosbags) and the command itself.
 STARTING = (
-    "import sys\n"
+    SIGINT_AS_IN_A_TERMINAL + "import sys\n"
     "sys.argv[0] = 'lasertherm'\n"
     "import lasertherm\n"
     "sys.stdout.write('lasertherm imported\\n'); sys.stdout.flush()\n"
