@@ -29,6 +29,7 @@ every standing person in view; every person's bearing). All data here is simulat
 from __future__ import annotations
 
 import hashlib
+import os
 import pickle
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -136,7 +137,9 @@ def clear_session(
     s = simulate_smoke(scanner.rig(), clear, scenario=scenario, seed=seed, duration_s=duration_s)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(pickle.dumps(s))
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")  # several runs may share one cache
+        tmp.write_bytes(pickle.dumps(s))
+        tmp.replace(path)
     return s
 
 
