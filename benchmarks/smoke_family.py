@@ -40,7 +40,7 @@ import numpy as np
 from lasertherm.sensors import LaserScan, MultiEchoScan, ThermalFrame
 from lasertherm.sim import default_rig
 from lasertherm.sim.rig import LaserSpec, SimRig
-from lasertherm.sim.smoke import SmokeSpec, simulate_smoke
+from lasertherm.sim.smoke import SmokeSpec, add_centre_bearings, scenario_persons, simulate_smoke
 
 #: Named densities (visibility V0, metres), as the issue's.
 DENSITIES: dict[str, float] = {"light": 10.0, "medium": 4.0, "dense": 1.5}
@@ -132,9 +132,14 @@ def clear_session(
     key = hashlib.sha1(repr((asdict(scanner), scenario, seed, duration_s)).encode()).hexdigest()[:16]
     path = cache / f"clear-{key}.pkl" if cache is not None else None
     if path is not None and path.exists():
-        return pickle.loads(path.read_bytes())
-    clear = SmokeSpec(1e9, drift=0.0, dropout=0.0, clumps_per_s=0.0, lwir_ratio=0.0)
-    s = simulate_smoke(scanner.rig(), clear, scenario=scenario, seed=seed, duration_s=duration_s)
+        s = pickle.loads(path.read_bytes())
+        if all("standing_centre_bearings_deg" in row for row in s.truth_rows):
+            return s
+        # a recording cached before the truth had the body centres: add them (and cache that)
+        add_centre_bearings(s.rig, s.truth_rows, scenario_persons(scenario, seed)[0])
+    else:
+        clear = SmokeSpec(1e9, drift=0.0, dropout=0.0, clumps_per_s=0.0, lwir_ratio=0.0)
+        s = simulate_smoke(scanner.rig(), clear, scenario=scenario, seed=seed, duration_s=duration_s)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")  # several runs may share one cache

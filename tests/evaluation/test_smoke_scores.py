@@ -105,3 +105,22 @@ def test_body_echo_fraction_on_a_made_scan() -> None:
     ranges2[on_body] = 0.7
     assert body_echo_fraction(LaserScan(0, scan.angle_min, scan.angle_increment, ranges2), 3.0, 10.0) == 0.0
     assert math.isnan(body_echo_fraction(scan, NAN, 10.0))
+
+
+def test_leg_height_body_centre_or_nearest_point() -> None:
+    """A body facing the scanner at 1 m with its legs 0.1 m beside its axis (0°): the nearest point is one
+    leg's (5.7°). Reported at the body's centre it is seen and not false, and its range is right; the
+    other leg reported as a second person (-5.7°, 11.4° from the nearer one) is still a false person."""
+    row = _row([(1.0, 5.7)])
+    row["standing_centre_bearings_deg"] = [0.0]
+    t = score_smoke_frame([(0.5, 1.02)], row)
+    assert (t.persons, t.seen, t.right, t.wrong, t.false) == (1, 1, 1, 0, 0)
+    assert score_smoke_frame([(5.5, 1.02)], row).right == 1  # the nearer leg's bearing: right as well
+    split = score_smoke_frame([(5.7, 1.0), (-5.7, 1.0)], row)
+    assert (split.seen, split.right, split.false) == (1, 1, 1)
+    assert score_smoke_frame([(0.5, 1.5)], row).wrong == 1  # a range off by 0.5 m is wrong at either bearing
+    # without the centres (an older truth file) the nearest point is the person's only bearing: the body
+    # reported at its centre, 5.2° from it, is missed, false, and its right range counts as wrong
+    del row["standing_centre_bearings_deg"]
+    t = score_smoke_frame([(0.5, 1.02)], row)
+    assert (t.seen, t.right, t.wrong, t.false) == (0, 0, 1, 1)

@@ -105,3 +105,23 @@ def test_simulate_smoke_session_truth() -> None:
     assert row["n_below_plane"] == 1 and len(row["bearings_deg"]) == row["n_persons"] + 1
     assert 3.0 < row["visibility_m"] < 5.2
     assert s.truth["smoke"]["name"] == "medium"
+
+
+def test_truth_has_body_centres_and_older_rows_get_them() -> None:
+    """At leg height (0.6 m) the nearest point is a leg's, beside the body's centre; ``add_centre_bearings``
+    gives rows made without the centres the same ones."""
+    from lasertherm.sim.smoke import add_centre_bearings, scenario_persons
+
+    rig = default_rig(laser_height=0.6)
+    s = simulate_smoke(rig, "light", scenario="walk", seed=0, duration_s=0.3)
+    rows = [r for r in s.truth_rows if r["standing_ranges_m"]]
+    assert rows
+    for row in rows:
+        (b,), (c,) = row["standing_bearings_deg"], row["standing_centre_bearings_deg"]
+        (r,) = row["standing_ranges_m"]
+        # legs 0.075-0.12 m beside the axis: the nearest point is a leg's, 2-8 deg off the centre at ~1 m
+        assert 2.0 < abs(b - c) < np.degrees(np.arctan2(0.125, r))
+    old = [{k: v for k, v in row.items() if k != "standing_centre_bearings_deg"} for row in s.truth_rows]
+    add_centre_bearings(rig, old, scenario_persons("walk", 0)[0])
+    for a, b in zip(old, s.truth_rows, strict=True):
+        assert a["standing_centre_bearings_deg"] == pytest.approx(b["standing_centre_bearings_deg"], abs=1e-9)

@@ -4,8 +4,9 @@ One definition for ``benchmarks/smoke.py``, the demo's smoke section and a user'
 frame, with the truth row of its scan (:func:`lasertherm.sim.smoke.simulate_smoke`'s ``truth_rows``, or the
 session's ``truth.jsonl``) and the reported persons as ``(bearing_deg, range_m or None)``:
 
-- *seen*: of the persons in the thermal view (``bearings_deg``: standing ones at their nearest point, lying
-  ones at the body's centre), those with a reported person within 3° of bearing;
+- *seen*: of the persons in the thermal view (``bearings_deg``: standing ones at their nearest point and,
+  where the truth gives it, at their body's centre, ``standing_centre_bearings_deg``; lying ones at the
+  body's centre), those with a reported person within 3° of either bearing (:func:`score_smoke_frame`);
 - *right range*: of the frames whose nearest standing person is in view (``nearest_range_m`` finite), those
   where the reported person nearest in bearing within 3° of it has a range within 0.3 m of the truth;
   *no range*: those where that person is reported without a range (``range_m`` null);
@@ -129,44 +130,77 @@ class SmokeTally:
         return d
 
 
+#: A person's bearings (degrees): the nearest point's and, for a standing person, the body centre's.
+Bearings = tuple[float, ...]
+
+
+def _persons(truth: Mapping[str, Any]) -> tuple[list[Bearings], list[tuple[float, Bearings]]]:
+    """Every person in view as the bearings at which it is seen (degrees), and the standing ones as
+    ``(range_m, bearings)``: a standing person at its nearest point's bearing and, where the truth gives
+    it (``standing_centre_bearings_deg``), its body centre's; a lying person at its body's centre."""
+    bearings = [float(b) for b in truth.get("bearings_deg") or []]
+    near = [float(b) for b in truth.get("standing_bearings_deg") or []]
+    ranges = [float(r) for r in truth.get("standing_ranges_m") or []]
+    centres = [float(b) for b in truth.get("standing_centre_bearings_deg") or near]
+    if not (len(centres) == len(ranges) == len(near)):
+        raise ValueError("truth row: standing_* lists of different lengths")
+    standing: list[tuple[float, Bearings]] = [
+        (r, (b, c)) for r, b, c in zip(ranges, near, centres, strict=True)
+    ]
+    # bearings_deg lists the standing persons' nearest points first, then the lying persons
+    n_st = len(near) if bearings[: len(near)] == near else 0
+    persons: list[Bearings] = [bs for _, bs in standing[:n_st]] + [(b,) for b in bearings[n_st:]]
+    return persons, standing
+
+
+def _off_deg(rb: float, bearings: Sequence[float]) -> float:
+    return min(angle_diff_deg(b, rb) for b in bearings)
+
+
 def score_smoke_frame(reported: Sequence[Reported], truth: Mapping[str, Any]) -> SmokeTally:
     """The tally of one fused frame.
+
+    A standing person counts as reported at its bearing if a reported person is near (3° or 5°, module
+    docstring) its nearest point's bearing **or** its body centre's (``standing_centre_bearings_deg``, when
+    the truth has it). Both are the person's: the range's bearing is the nearest point's (docs/fusion.md),
+    the thermal image sees the whole body and gives its centre when there is no range. With the scan plane
+    at leg height the nearest point is one leg's, and which leg is nearer (by millimetres, for a body facing
+    the scanner) is arbitrary; at 1 m the legs are 11° apart, so the nearest point alone would count a body
+    reported at its centre as missed and as a false person.
 
     Args:
         reported: the frame's persons as ``(bearing_deg, range_m or None)``.
         truth: the truth row of the frame's scan: ``bearings_deg``, ``nearest_range_m``,
             ``nearest_bearing_deg`` (NaN or None without a standing person), ``standing_bearings_deg``,
-            ``standing_ranges_m`` (the last two may be absent: then no range can be right).
+            ``standing_ranges_m`` (the last two may be absent: then no range can be right),
+            ``standing_centre_bearings_deg`` (optional, parallel to ``standing_bearings_deg``).
     """
     t = SmokeTally(frames=1)
-    bearings = [float(b) for b in truth.get("bearings_deg") or []]
-    for b in bearings:
+    persons, standing = _persons(truth)
+    for bs in persons:
         t.persons += 1
-        t.seen += any(angle_diff_deg(b, rb) <= SEEN_DEG for rb, _ in reported)
-    if not bearings:
+        t.seen += any(_off_deg(rb, bs) <= SEEN_DEG for rb, _ in reported)
+    if not persons:
         t.empty_frames += 1
         t.false_empty += bool(reported)
-    t.false += any(all(angle_diff_deg(b, rb) > FALSE_DEG for b in bearings) for rb, _ in reported)
+    t.false += any(all(_off_deg(rb, bs) > FALSE_DEG for bs in persons) for rb, _ in reported)
     near_r, near_b = _num(truth.get("nearest_range_m")), _num(truth.get("nearest_bearing_deg"))
     if math.isfinite(near_r):
         t.range_frames += 1
-        close = [(angle_diff_deg(rb, near_b), i) for i, (rb, _) in enumerate(reported)]
+        near_bs: Bearings = (near_b,)
+        for tr, bs in standing:
+            if tr == near_r and bs[0] == near_b:
+                near_bs = bs
+        close = [(_off_deg(rb, near_bs), i) for i, (rb, _) in enumerate(reported)]
         close = [c for c in close if c[0] <= SEEN_DEG]
         if close:
             r = reported[min(close)[1]][1]
             t.right += r is not None and abs(r - near_r) <= RANGE_TOL_M
             t.no_range += r is None
-    standing = list(
-        zip(
-            [float(b) for b in truth.get("standing_bearings_deg") or []],
-            [float(r) for r in truth.get("standing_ranges_m") or []],
-            strict=True,
-        )
-    )
     for rb, r in reported:
         if r is None:
             continue
-        cands = [tr for b, tr in standing if angle_diff_deg(b, rb) <= FALSE_DEG]
+        cands = [tr for tr, bs in standing if _off_deg(rb, bs) <= FALSE_DEG]
         if not cands or min(abs(r - tr) for tr in cands) > RANGE_TOL_M:
             t.wrong = 1
             break

@@ -342,7 +342,9 @@ def simulate_smoke(
     (``n_persons``, ``nearest_range_m``, ``nearest_bearing_deg``, ``n_persons_total``) plus
     ``visibility_m``, ``bearings_deg`` (every person in the thermal view: standing ones at the nearest point,
     lying ones at the body's centre), ``standing_ranges_m`` / ``standing_bearings_deg`` (the standing persons
-    in view, noiseless nearest points) and ``n_below_plane``.
+    in view, noiseless nearest points), ``standing_centre_bearings_deg`` (the same persons' body centres: the
+    bearing of the torso's axis, where the thermal image sees the body; at leg height the nearest point is
+    one leg's, up to ``atan(leg offset / range)`` beside it) and ``n_below_plane``.
     """
     spec = smoke if isinstance(smoke, SmokeSpec) else parse_smoke(str(smoke))
     rng_scene = np.random.default_rng([seed, 1])
@@ -388,7 +390,7 @@ def simulate_smoke(
         scan, multi = smoke_scan(clear, geom, spec, vis, state.clumps_at(t), rng, rig.laser.range_sigma)
         session.scans.append(scan)
         session.multi_echo.append(multi)
-        ranges, bearings = [], []
+        ranges, bearings, centres = [], [], []
         for p in paths_l:
             r, b = person_truth(rig, _person_prims(rig, p, t, mats))
             if not np.isfinite(r):
@@ -404,6 +406,7 @@ def simulate_smoke(
             if in_img and bool(geom.center_range[i] >= r - 0.05):
                 ranges.append(r)
                 bearings.append(float(np.degrees(b)))
+                centres.append(_centre_bearing_deg(p, t))
         k = int(np.argmin(ranges)) if ranges else -1
         session.truth_rows.append(
             {
@@ -418,6 +421,7 @@ def simulate_smoke(
                 "bearings_deg": bearings + lying_bearings,
                 "standing_ranges_m": list(ranges),
                 "standing_bearings_deg": list(bearings),
+                "standing_centre_bearings_deg": centres,
             }
         )
     for t, stamp in _progress(_stamps(rig, duration, rig.thermal_spec.rate_hz, 0.013), "thermal", progress):
@@ -451,6 +455,38 @@ def simulate_smoke(
     return session
 
 
+def _centre_bearing_deg(path: PersonPath, t: float) -> float:
+    """Bearing (degrees, laser frame) of the torso's axis of the person on ``path`` at ``t`` (s)."""
+    c = path.center_at(t)
+    return float(np.degrees(np.arctan2(c[1], c[0])))
+
+
+def scenario_persons(scenario: str, seed: int) -> tuple[list[PersonPath], list[LyingPerson]]:
+    """The standing persons' paths and the lying persons :func:`simulate_smoke` makes for ``scenario`` and
+    ``seed`` (the same random draws)."""
+    return _scenario(scenario, np.random.default_rng([seed, 1]))
+
+
+def add_centre_bearings(rig: SimRig, rows: Sequence[dict[str, Any]], paths: Sequence[PersonPath]) -> None:
+    """Give truth ``rows`` made without ``standing_centre_bearings_deg`` (an older recording of
+    :func:`simulate_smoke` with the standing persons on ``paths``) that field, in place: each standing
+    person in a row is the path whose noiseless nearest point (:func:`person_truth`) has its range, to 1 µm.
+    Rows that have the field are left as they are."""
+    mats = Materials()
+    for row in rows:
+        if "standing_centre_bearings_deg" in row:
+            continue
+        t = (int(row["stamp_ns"]) - rig.stamp0_ns) * 1e-9
+        truth = [(person_truth(rig, _person_prims(rig, p, t, mats))[0], p) for p in paths]
+        centres = []
+        for r in row.get("standing_ranges_m") or []:
+            match = [p for rp, p in truth if abs(rp - float(r)) <= 1e-6]
+            if len(match) != 1:
+                raise ValueError(f"truth row at {row['stamp_ns']}: no unique person at range {r} m")
+            centres.append(_centre_bearing_deg(match[0], t))
+        row["standing_centre_bearings_deg"] = centres
+
+
 def _smoke_truth(spec: SmokeSpec) -> dict[str, Any]:
     d: dict[str, Any] = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
     d["clump_width_deg"] = list(spec.clump_width_deg)
@@ -465,7 +501,9 @@ __all__ = [
     "SmokeSession",
     "SmokeSpec",
     "SmokeState",
+    "add_centre_bearings",
     "parse_smoke",
+    "scenario_persons",
     "simulate_smoke",
     "smoke_scan",
     "smoke_thermal_values",
