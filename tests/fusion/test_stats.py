@@ -1,4 +1,5 @@
-"""fusion.stats: median and percentile equal numpy's bit for bit (random arrays: sizes, ties, NaN, dtypes)."""
+"""fusion.stats: median and percentile equal numpy's bit for bit (random arrays: sizes, ties, NaN, dtypes;
+with finite=True on the arrays without NaN)."""
 
 from __future__ import annotations
 
@@ -32,9 +33,14 @@ def test_equal_to_numpy_bit_for_bit(dtype: type) -> None:
         if trial % 50 == 0:
             a[rng.integers(0, n)] = np.nan
         before = a.copy()
+        finite = not np.isnan(a).any()  # finite=True: the caller's promise of no NaN
         assert _same(median(a), float(np.median(a))), (n, dtype)
+        if finite:
+            assert _same(median(a, finite=True), float(np.median(a))), (n, dtype)
         for q in (0, 5, 20.0, 25, 33.3, 50, 80, 90, 99.9, 100):
             assert _same(percentile(a, q), float(np.percentile(a, q))), (n, dtype, q)
+            if finite:
+                assert _same(percentile(a, q, finite=True), float(np.percentile(a, q))), (n, dtype, q)
         np.testing.assert_array_equal(a, before)  # the input is not reordered
 
 

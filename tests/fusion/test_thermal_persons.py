@@ -37,8 +37,9 @@ def test_grid_lookups_equal_full_resolution(size: tuple[int, int]) -> None:
     for blob in found.blobs:
         u0, v0, u1, v1 = blob.bbox
         # the full-resolution formula (as before the grid): the blob's box of the label image, widened by
-        # the margin and dilated by a square of side 2 m + 1
-        for m in (0, 2):
+        # the margin and dilated by a square of side 2 m + 1 (margins 0, 2, 4 are looked up on the grid,
+        # 1 and 3 on the repeated box)
+        for m in (0, 1, 2, 3, 4):
             b0, c0 = max(v0 - m, 0), max(u0 - m, 0)
             sub = (labels[b0 : v1 + m + 1, c0 : u1 + m + 1] == blob.label).astype(np.uint8)
             if m:

@@ -6,7 +6,10 @@ calls them dozens of times per frame on arrays of tens to a few thousand values.
 virtual index ``(n - 1) q``, the interpolation ``a + (b - a) γ`` or ``b - (b - a)(1 - γ)`` for ``γ ≥ 0.5``,
 in the array's dtype; a median of an even count is the mean of the two middle values in the array's dtype;
 NaN anywhere gives NaN), so results are identical (tests/fusion/test_stats.py compares them with numpy's on
-random arrays). Empty arrays are refused (numpy warns and returns NaN).
+random arrays). Empty arrays are refused (numpy warns and returns NaN). ``finite=True`` is a promise of the
+caller that the array holds no NaN (a NaN-filled image, its pixel azimuths): the partition is then made only
+at the order statistics used, without the last one that finds a NaN (about half the cost on a thousand
+values; the order statistics are the same values).
 """
 
 from __future__ import annotations
@@ -19,12 +22,17 @@ import numpy.typing as npt
 __all__ = ["median", "percentile"]
 
 
-def median(a: npt.NDArray[np.floating]) -> float:
-    """``float(np.median(a))`` of a non-empty 1-D float array."""
+def median(a: npt.NDArray[np.floating], *, finite: bool = False) -> float:
+    """``float(np.median(a))`` of a non-empty 1-D float array (``finite``: module docstring)."""
     n = a.size
     if n == 0:
         raise ValueError("median of an empty array")
     h = n // 2
+    if finite:
+        if n % 2:
+            return float(np.partition(a, h)[h]) if n > 1 else float(a[0])
+        part = np.partition(a, (h - 1, h))
+        return float((part[h - 1] + part[h]) / 2)
     if n % 2:
         part = np.partition(a, (h, n - 1)) if n > 1 else a
         if math.isnan(part[-1]):
@@ -37,9 +45,9 @@ def median(a: npt.NDArray[np.floating]) -> float:
     return float((part[h - 1] + part[h]) / 2)
 
 
-def percentile(a: npt.NDArray[np.floating], q: float) -> float:
+def percentile(a: npt.NDArray[np.floating], q: float, *, finite: bool = False) -> float:
     """``float(np.percentile(a, q))`` (method ``linear``, ``q`` a Python number in [0, 100]) of a non-empty
-    1-D float array."""
+    1-D float array (``finite``: module docstring)."""
     n = a.size
     if n == 0:
         raise ValueError("percentile of an empty array")
@@ -53,8 +61,8 @@ def percentile(a: npt.NDArray[np.floating], q: float) -> float:
         lo = math.floor(v)
         hi = lo + 1
         gamma = v - lo
-    part = np.partition(a, sorted({0, n - 1, lo, hi}))
-    if math.isnan(part[-1]):
+    part = np.partition(a, sorted({lo, hi} if finite else {0, n - 1, lo, hi}))
+    if not finite and math.isnan(part[-1]):
         return math.nan
     prev, nxt = part[lo], part[hi]
     diff = nxt - prev

@@ -63,7 +63,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -191,6 +191,26 @@ class ThermalPersons:
             v, u = np.minimum(v // f, gh - 1), np.minimum(u // f, gw - 1)
         return np.asarray(self.rim_grid[v, u], dtype=bool)
 
+    def _grid_margin(self, margin_px: int) -> int | None:
+        """The grid radius ``R`` whose square dilation of the grid, repeated ``scale`` times, is the frame's
+        square dilation by ``margin_px`` of the repeated grid, or None where there is none.
+
+        Per axis, frame pixel ``x = f k + j`` (``0 <= j < f``) sees grid cells ``floor((x + d) / f)`` for
+        ``|d| <= m``: cells ``k + floor((j - m) / f)`` to ``k + floor((j + m) / f)``; when those offsets are
+        ``-R`` and ``R`` for every ``j`` (``f = 2, m = 2``: ``R = 1``; ``m = 0``: ``R = 0``) the two dilations
+        agree pixel for pixel. Only for a frame exactly ``f`` times the grid (no repeated edge rows) and a
+        detector's grid (``scale > 1``), whose region ``label`` lies inside its blob's ``bbox`` (the box is
+        the pixels' own), so the box, dilated, holds every pixel the dilation reaches."""
+        f = self.scale
+        gh, gw = self.label_grid.shape
+        if f <= 1 or self.image_shape != (gh * f, gw * f):
+            return None
+        lows = {(j - margin_px) // f for j in range(f)}
+        highs = {(j + margin_px) // f for j in range(f)}
+        if len(lows) != 1 or len(highs) != 1 or -min(lows) != max(highs):
+            return None
+        return max(highs)
+
     def contains(self, blob: ThermalBlob, uv: FloatArray, margin_px: int = 2) -> npt.NDArray[np.bool_]:
         """(M,) True where pixel positions ``uv`` (M, 2) lie on ``blob`` (within ``margin_px``)."""
         return self.contains_at(blob, *self.pixel_index(uv), margin_px=margin_px)
@@ -201,13 +221,26 @@ class ThermalPersons:
         """:meth:`contains` of the frame pixels ``(v, u)`` (:meth:`pixel_index`)."""
         m = margin_px
         key = (blob.label, m)
+        f = self.scale
+        on_grid = self._grid_margin(m)
         if key not in self._boxes:  # the blob's box, dilated by the margin (once per blob and margin)
             u0, v0, u1, v1 = blob.bbox
-            sub = self.region_box(blob.label, v0 - m, v1 + m, u0 - m, u1 + m).astype(np.uint8)
-            if m > 0:
-                sub = np.asarray(cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8)), np.uint8)
-            self._boxes[key] = (max(v0 - m, 0), max(u0 - m, 0), sub)
+            if on_grid is not None:
+                gv0, gu0 = max(v0 // f - on_grid, 0), max(u0 // f - on_grid, 0)
+                box = self.label_grid[gv0 : v1 // f + on_grid + 1, gu0 : u1 // f + on_grid + 1]
+                sub = (box == blob.label).astype(np.uint8)
+                k = 2 * on_grid + 1
+                if on_grid > 0:
+                    sub = np.asarray(cv2.dilate(sub, np.ones((k, k), np.uint8)), np.uint8)
+                self._boxes[key] = (gv0, gu0, sub)
+            else:
+                sub = self.region_box(blob.label, v0 - m, v1 + m, u0 - m, u1 + m).astype(np.uint8)
+                if m > 0:
+                    sub = np.asarray(cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8)), np.uint8)
+                self._boxes[key] = (max(v0 - m, 0), max(u0 - m, 0), sub)
         bv, bu, sub = self._boxes[key]
+        if on_grid is not None:
+            v, u = v // f, u // f
         du, dv = u - bu, v - bv
         inside = (du >= 0) & (dv >= 0) & (du < sub.shape[1]) & (dv < sub.shape[0])
         out = np.zeros(v.shape[0], dtype=bool)
@@ -403,20 +436,29 @@ class ThermalPersonDetector:
         # are counted, a candidate's box comes from its pixels
         n, lab = cv2.connectedComponents(in_band.astype(np.uint8), connectivity=8)
         seed_count = np.bincount(lab[seeds], minlength=n)
-        area = np.bincount(lab.ravel(), minlength=n)
+        seeded = np.flatnonzero(seed_count >= min_seed)
+        # a region's area is its pixel count, counted for every label at once only when many are seeded
+        area = np.bincount(lab.ravel(), minlength=n) if seeded.size > 8 else None
         blobs: list[ThermalBlob] = []
-        cands: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], float, float, int, float, float]] = []
+        cands: list[_Part] = []
         max_ext = np.radians(cfg.max_extent_deg)
         ring_k = np.ones((7, 7) if f == 1 else (5, 5), np.uint8)
-        for L in np.flatnonzero((seed_count >= min_seed) & (area >= min_area)):
-            if L == 0:
+        # pixels as flat indices of the (contiguous) grid: one take per map, cheaper than [ys, xs]
+        width = t.shape[1]
+        t_flat, az_flat, el_flat = t.ravel(), az_map.ravel(), el_map.ravel()
+        for L in seeded:
+            if L == 0 or (area is not None and area[L] < min_area):
                 continue
-            ys, xs = np.nonzero(lab == L)  # row by row, as within its box
-            v0, v1, u0, u1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
+            flat = np.flatnonzero(lab == L)  # row by row, as within its box
+            if flat.size < min_area:
+                continue
+            ys = flat // width
+            xs = flat - ys * width
+            v0, v1, u0, u1 = int(ys[0]), int(ys[-1]), int(xs.min()), int(xs.max())
             if u1 - u0 + 1 < min_size or v1 - v0 + 1 < min_size:
                 continue
-            vals = t[ys, xs]
-            t_body = percentile(vals[:: max(1, vals.size // 4000)], 80)
+            vals = t_flat.take(flat)
+            t_body = percentile(vals[:: max(1, vals.size // 4000)], 80, finite=True)
             # ring of background pixels around the region (not in band, not hot)
             pad = 6 // f
             sv0, sv1 = max(v0 - pad, 0), min(v1 + pad + 1, t.shape[0])
@@ -429,64 +471,80 @@ class ThermalPersonDetector:
                 & ~rim[sv0:sv1, su0:su1]
             )
             if np.count_nonzero(ring) >= 4:
-                t_ring = median(t[sv0:sv1, su0:su1][ring])
+                t_ring = median(t[sv0:sv1, su0:su1][ring], finite=True)
             else:  # the region fills its surroundings: compare with the opened background
-                t_ring = median(background[ys, xs])
+                t_ring = median(background.ravel().take(flat), finite=True)
             if t_body - t_ring < cfg.min_contrast_c:
                 continue
             half = vals >= 0.5 * (t_body + t_ring)
             if np.count_nonzero(half) < min_size:
                 continue
-            hy, hx = ys[half], xs[half]
+            hy, hx, hflat = ys[half], xs[half], flat[half]
             cuts = silhouette_cuts(hy, hx, el_row, t.shape[0], min_size)
             for part in columns_between(hx, cuts):
-                py, px = hy[part], hx[part]
-                az = az_map[py, px]
-                a_lo, a_hi = float(np.min(az)), float(np.max(az))
+                py, px, pflat = (hy, hx, hflat) if not cuts else (hy[part], hx[part], hflat[part])
+                az = az_flat.take(pflat)
+                a_lo, a_hi = float(az.min()), float(az.max())
                 if a_hi - a_lo > max_ext:
                     continue
                 area_part = int(ys.size) if not cuts else int(np.count_nonzero(part)) * ys.size // hy.size
-                cands.append((py, px, t_body, t_ring, area_part, a_lo, a_hi))
+                cands.append(_Part(py, px, t_body, t_ring, area_part, a_lo, a_hi, pflat, az))
         groups = _merge_parts(cands, rim)
-        width = t.shape[1]
         for members in groups:
-            hy = np.concatenate([cands[i][0] for i in members])
-            hx = np.concatenate([cands[i][1] for i in members])
-            flat = hy * width + hx  # the pixels as flat indices: one take per map, cheaper than [hy, hx]
-            az = az_map.ravel().take(flat)
-            a_lo, a_hi = float(np.min(az)), float(np.max(az))
+            parts = [cands[i] for i in members]
+            if len(parts) == 1:  # one part: its pixels, azimuths and their extent as computed above
+                p0 = parts[0]
+                hy, hx, flat, az, a_lo, a_hi = p0.ys, p0.xs, p0.flat, p0.az, p0.a_lo, p0.a_hi
+            else:
+                hy = np.concatenate([p.ys for p in parts])
+                hx = np.concatenate([p.xs for p in parts])
+                flat = np.concatenate([p.flat for p in parts])
+                az = np.concatenate([p.az for p in parts])
+                a_lo, a_hi = float(az.min()), float(az.max())
             if a_hi - a_lo > max_ext:
                 continue
-            t_med = median(t.ravel().take(flat))
+            t_med = median(t_flat.take(flat), finite=True)
             if t_med > hi - cfg.max_median_below_top_c:
                 continue
-            el = el_map.ravel().take(flat)
-            main = max(members, key=lambda i: cands[i][4])
+            el = el_flat.take(flat)
+            main = max(members, key=lambda i: cands[i].area)
             labels_img.ravel()[flat] = len(blobs) + 1  # labels_img is contiguous: ravel() is a view
             blobs.append(
                 ThermalBlob(
                     label=len(blobs) + 1,
-                    bearing_rad=median(az),
+                    bearing_rad=median(az, finite=True),
                     extent_rad=(a_lo, a_hi),
                     temperature_c=t_med,
-                    background_c=cands[main][3],
-                    area_px=sum(cands[i][4] for i in members),
+                    background_c=cands[main].t_ring,
+                    area_px=sum(cands[i].area for i in members),
                     bbox=(
                         f * int(hx.min()),
                         f * int(hy.min()),
                         min(f * int(hx.max()) + f - 1, w_full - 1),
                         min(f * int(hy.max()) + f - 1, h_full - 1),
                     ),
-                    elevation_rad=(float(np.min(el)), float(np.max(el))),
+                    elevation_rad=(float(el.min()), float(el.max())),
                 )
             )
         return ThermalPersons(blobs, labels_img, t_full, rim, f, (h_full, w_full))
 
 
-def _merge_parts(
-    cands: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], float, float, int, float, float]],
-    rim: npt.NDArray[np.bool_],
-) -> list[list[int]]:
+class _Part(NamedTuple):
+    """A candidate part of a person (``detect``): its half-level pixels (rows, columns, flat grid indices,
+    azimuths), the region's 80th percentile and ring temperature, its area and azimuth extent."""
+
+    ys: npt.NDArray[np.intp]
+    xs: npt.NDArray[np.intp]
+    t_body: float
+    t_ring: float
+    area: int
+    a_lo: float
+    a_hi: float
+    flat: npt.NDArray[np.intp]
+    az: FloatArray
+
+
+def _merge_parts(cands: list[_Part], rim: npt.NDArray[np.bool_]) -> list[list[int]]:
     """Groups of regions that are parts of one person: bearing extents overlapping by at least half of the
     narrower one, and vertically close (a head separated from the torso by a cool collar or a gap) or
     separated only by the excluded rim of a hot object behind the person (a radiator behind the legs)."""
@@ -499,20 +557,20 @@ def _merge_parts(
             i = parent[i]
         return i
 
-    rows = [(int(c[0].min()), int(c[0].max())) for c in cands]
+    rows = [(int(c.ys[0]), int(c.ys[-1])) for c in cands]  # the pixels row by row: rows increase
     for i in range(n):
         for j in range(i + 1, n):
-            lo = max(cands[i][5], cands[j][5])
-            hi = min(cands[i][6], cands[j][6])
-            narrow = min(cands[i][6] - cands[i][5], cands[j][6] - cands[j][5])
+            lo = max(cands[i].a_lo, cands[j].a_lo)
+            hi = min(cands[i].a_hi, cands[j].a_hi)
+            narrow = min(cands[i].a_hi - cands[i].a_lo, cands[j].a_hi - cands[j].a_lo)
             if hi - lo < 0.5 * narrow:
                 continue
             gap = max(rows[i][0], rows[j][0]) - min(rows[i][1], rows[j][1])
             tall = max(rows[i][1] - rows[i][0], rows[j][1] - rows[j][0])
             close = gap <= 0.3 * tall + 3
             if not close:
-                c0 = max(int(cands[i][1].min()), int(cands[j][1].min()))
-                c1 = min(int(cands[i][1].max()), int(cands[j][1].max()))
+                c0 = max(int(cands[i].xs.min()), int(cands[j].xs.min()))
+                c1 = min(int(cands[i].xs.max()), int(cands[j].xs.max()))
                 r0, r1 = min(rows[i][1], rows[j][1]) + 1, max(rows[i][0], rows[j][0])
                 between = rim[r0:r1, c0 : c1 + 1]
                 close = c1 >= c0 and between.size > 0 and float(np.mean(between)) >= 0.5
