@@ -44,20 +44,20 @@ def silhouette_cuts(
     if n < 2 * w or depth <= 0:
         return []
     col = hx - u0
-    v0 = int(hy.min())
-    mask = np.zeros((int(hy.max()) - v0 + 1, n), dtype=bool)
-    mask[hy - v0, col] = True
+    v0, v_end = int(hy.min()), int(hy.max())
     # the narrowest part at either edge is the most nested one: if neither could be a body, none can
-    e_t, e_b = float(el_row[v0]), float(el_row[v0 + mask.shape[0] - 1])
+    e_t, e_b = float(el_row[v0]), float(el_row[v_end])
     if e_t <= 0.0 or e_b >= 0.0:
         return []  # no standing body in the region
-    for edge in (mask[:, :w], mask[:, n - w :]):
-        rows = np.flatnonzero(edge.any(axis=1))
-        e_st, e_sb = float(el_row[v0 + rows[0]]), float(el_row[v0 + rows[-1]])
+    for edge in (col < w, col >= n - w):  # the top and bottom row of the pixels in the w edge columns
+        rows = hy[edge]
+        e_st, e_sb = float(el_row[int(rows.min())]), float(el_row[int(rows.max())])
         if e_st < 0.0 or (e_st <= 0.9 * e_t and e_sb >= 0.9 * e_b):
             break
     else:
         return []
+    mask = np.zeros((v_end - v0 + 1, n), dtype=bool)
+    mask[hy - v0, col] = True
     filled = mask.any(axis=0)
     # an empty column (a gap) joins neither extent
     top = np.where(filled, v0 + np.argmax(mask, axis=0), height)

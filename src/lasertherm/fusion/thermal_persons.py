@@ -352,7 +352,8 @@ class ThermalPersonDetector:
 
     def _background(self, t: npt.NDArray[np.float32], scale: int = 1) -> npt.NDArray[np.float32]:
         """The opened image (module docstring, step 2), computed at a quarter of the resolution (the
-        background varies slowly; a 4x4 block minimum keeps warm structures from leaking into it)."""
+        background varies slowly; a 4x4 block minimum keeps warm structures from leaking into it). ``t``
+        holds no NaN (:meth:`detect` fills them)."""
         cfg = self.config
         h, w = t.shape
         f = 4 if min(h, w) >= 64 else 1
@@ -367,7 +368,9 @@ class ThermalPersonDetector:
         )
         bg = cv2.resize(opened, (w, h), interpolation=cv2.INTER_LINEAR) if f > 1 else opened
         # a body wider than the square survives the opening: compare with the image's cool part too
-        cool = np.float32(percentile(np.asarray(small, np.float32).ravel(), cfg.background_percentile))
+        cool = np.float32(
+            percentile(np.asarray(small, np.float32).ravel(), cfg.background_percentile, finite=True)
+        )
         return np.asarray(np.minimum(bg, cool), dtype=np.float32)
 
     def _above_background(
