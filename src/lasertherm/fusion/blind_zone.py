@@ -96,14 +96,18 @@ class BlindZone:
         self._bearings = np.linspace(axis - half, axis + half, 73)
         self._ranges = blind_zone_ranges(camera, T_camera_laser, self._bearings)
         self._fin = np.flatnonzero(np.isfinite(self._ranges))
+        # the table's finite part and its ends, once (at() is asked per person and frame)
+        self._fin_bearings, self._fin_ranges = self._bearings[self._fin], self._ranges[self._fin]
+        self._mid = float(self._bearings[self._bearings.size // 2])
+        self._first, self._last = float(self._bearings[0]), float(self._bearings[-1])
 
     def at(self, bearing_rad: float) -> float:
         """Blind-zone range at a bearing (REP-103, radians), metres; outside the table: along the axis."""
-        c = float(self._bearings[self._bearings.size // 2])
+        c = self._mid
         b = (bearing_rad - c + np.pi) % (2 * np.pi) - np.pi + c
-        if b < self._bearings[0] or b > self._bearings[-1] or self._fin.size == 0:
+        if b < self._first or b > self._last or self._fin.size == 0:
             return self.along_axis_m
-        return float(np.interp(b, self._bearings[self._fin], self._ranges[self._fin]))
+        return float(np.interp(b, self._fin_bearings, self._fin_ranges))
 
 
 def coast_into_blind_zone(  # noqa: C901  (moved from pipeline.py as it was: one loop over tracks and clusters)

@@ -62,7 +62,12 @@ class ScanPixels:
         rows = self._row[k]
         if rows.min() < 0:
             return None
-        same = np.array_equal(self.angle_rad[rows], angle_rad) and np.array_equal(self.range_m[rows], range_m)
+        # np.array_equal, without its per-call overhead
+        same = (
+            range_m.shape == angle_rad.shape
+            and bool((self.angle_rad[rows] == angle_rad).all())
+            and bool((self.range_m[rows] == range_m).all())
+        )
         return rows if same else None
 
     def per_pixel(
@@ -90,10 +95,11 @@ class ScanPixels:
     ) -> tuple[int, BoolArray, npt.NDArray[np.float32] | None]:
         """For echoes ``(angle_rad, range_m)`` (K,): how many are in the image, which of those are on the
         person ``key`` and, if ``temperatures`` (and an ``image``), the bilinear temperatures of those.
-        ``pixel_parts(uv[, temperatures_at_uv])``: what decides it pixel by pixel; ``on_person(parts)``: the
-        decision for one set of pixels from those. Echoes that are the scan's beams (:meth:`rows_of`) take
-        their rows, with the parts and temperatures computed once per frame for all in-image beams; other
-        echoes are projected here."""
+        ``pixel_parts(uv[, temperatures_at_uv, shared])``: what decides it pixel by pixel (``shared(name,
+        fn)``: per-pixel values ``fn(uv)`` that are the same for every person, computed once);
+        ``on_person(parts)``: the decision for one set of pixels from those. Echoes that are the scan's beams
+        (:meth:`rows_of`) take their rows, with the parts and temperatures computed once per frame for all
+        in-image beams; other echoes are projected here."""
         rows = self.rows_of(angle_rad, range_m)
         if rows is None:
             uv, in_img = self.project(angle_rad, range_m)
@@ -106,7 +112,11 @@ class ScanPixels:
             assert image is not None  # asked for only with a frame
             return np.asarray(self.per_pixel("t", lambda uv: sample_bilinear(image, uv)), dtype=np.float32)
 
-        parts = self.per_pixel(key, lambda uv: pixel_parts(uv, lambda: t_all()[self.in_image]))
+        def shared(name: str, fn: Callable[[FloatArray], npt.NDArray[np.generic]]) -> npt.NDArray[np.generic]:
+            # values per pixel that are the same for every key (computed once): their in-image rows
+            return self.per_pixel(("shared", name), fn)[self.in_image]
+
+        parts = self.per_pixel(key, lambda uv: pixel_parts(uv, lambda: t_all()[self.in_image], shared))
         on = on_person(np.asarray(parts[rows_in], dtype=bool))
         t = np.asarray(t_all()[rows_in[on]], dtype=np.float32) if temperatures and image is not None else None
         return int(rows_in.size), on, t

@@ -32,7 +32,7 @@ from lasertherm.fusion.blind_zone import (
     optical_axis_bearing,
 )
 from lasertherm.fusion.body_regions import merge_twins, on_a_region, wide_candidates
-from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.frame_history import ranges_over_frames, remember_frame
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
@@ -411,16 +411,20 @@ class FusionPipeline:
         blob: ThermalBlob,
         uv: npt.NDArray[np.float64],
         temperatures: Callable[[], npt.NDArray[np.float32]] | None = None,
+        shared: Callable[[str, Callable[[FloatArray], npt.NDArray[np.intp]]], npt.NDArray[np.intp]]
+        | None = None,
     ) -> npt.NDArray[np.bool_]:
         """(M, 3) for :meth:`_on_person_of`, pixel by pixel: on the region; on a hot object's rim; an in-band
         pixel inside the region's box on the rim or on another person region (the body's other part).
-        ``temperatures``: the bilinear temperatures at ``uv`` if they are known already."""
-        v, u = found.pixel_index(uv)
+        ``temperatures``: the bilinear temperatures at ``uv`` if they are known already; ``shared(name, fn)``:
+        ``fn(uv)`` as computed once for every person (the look-ups that do not depend on the person)."""
+        look = partial(_pixel_lookups, found)
+        lk = look(uv) if shared is None else shared("lookups", look)
+        v, u, rim, other = lk[:, 0], lk[:, 1], lk[:, 2] > 0, lk[:, 3] > 0
         parts = np.zeros((uv.shape[0], 3), dtype=bool)
         parts[:, 0] = found.contains_at(blob, v, u)
-        parts[:, 1] = rim = found.on_rim_at(v, u)
+        parts[:, 1] = rim
         if np.any(rim) and found.temperature_c is not None:
-            other = on_a_region(found, v, u)
             t = sample_bilinear(found.temperature_c, uv) if temperatures is None else temperatures()
             lo, hi = self.config.band_c
             u0, v0, u1, v1 = blob.bbox
@@ -508,22 +512,8 @@ class FusionPipeline:
         win_all = window_indices(scan, lo, hi)
         n_win = win_all.size
         if surf.main_index.size >= sc.min_beams and surf.main_index.size >= 0.8 * surf.index.size:
-            grown = extend_run(scan, surf.main_index, max(3, n_win // 2), sc)
-            a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
-            r = scan.ranges[grown]
-            order = np.argsort(a)
-            a, r = a[order], r[order]
-            keep = inliers(a, r)
-            rng, bearing = nearest_point(a[keep], r[keep], sc.front_depth_m)
-            width = float(
-                np.hypot(
-                    r[-1] * np.cos(a[-1]) - r[0] * np.cos(a[0]), r[-1] * np.sin(a[-1]) - r[0] * np.sin(a[0])
-                )
-            )
-            idx = np.unique(np.concatenate([grown, surf.index]))
-            a_all = np.concatenate([surf.angle_rad, a[keep]])
-            r_all = np.concatenate([surf.points_range_m, r[keep]])
-            surf = Surface(rng, bearing, idx, surf.support, surf.rms_m, width, a_all, r_all, grown)
+            surf = _grown(scan, surf, max(3, n_win // 2), sc)
+            rng, grown = surf.range_m, surf.main_index
         else:
             rng = surf.range_m
             grown = surf.main_index
@@ -559,6 +549,48 @@ class FusionPipeline:
         p.n_beams = int(surf.index.size)
         p.raw_min_range_m = float(np.min(r))
         p.in_blind_zone = bool(surf.range_m < self.blind_zone_at(surf.bearing_rad))
+
+
+def _grown(scan: LaserScan, surf: Surface, max_extra: int, sc: SurfaceConfig) -> Surface:
+    """``surf`` with its main scan's run grown outward over linked beams (:func:`.surface.extend_run`, at most
+    ``max_extra`` each side): its range and bearing from the grown run's inliers, its echoes and beams
+    joined with the grown run's (``main_index``: the grown run)."""
+    grown = extend_run(scan, surf.main_index, max_extra, sc)
+    a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
+    r = scan.ranges[grown]
+    increasing = not np.any(grown[1:] <= grown[:-1])  # extend_run's indices are, unless wrapped
+    if scan.angle_increment < 0 or not increasing:
+        # (increasing distinct indices at a positive increment: increasing angles, the sort's order)
+        order = np.argsort(a)
+        a, r = a[order], r[order]
+    keep = inliers(a, r)
+    rng, bearing = nearest_point(a[keep], r[keep], sc.front_depth_m)
+    width = float(
+        np.hypot(r[-1] * np.cos(a[-1]) - r[0] * np.cos(a[0]), r[-1] * np.sin(a[-1]) - r[0] * np.sin(a[0]))
+    )
+    if increasing and _same_ints(surf.index, surf.main_index):
+        idx = grown  # grown holds the main index and is sorted and distinct: the union is grown
+    else:
+        idx = np.unique(np.concatenate([grown, surf.index]))
+    a_all = np.concatenate([surf.angle_rad, a[keep]])
+    r_all = np.concatenate([surf.points_range_m, r[keep]])
+    return Surface(rng, bearing, idx, surf.support, surf.rms_m, width, a_all, r_all, grown)
+
+
+def _pixel_lookups(found: ThermalPersons, uv: FloatArray) -> npt.NDArray[np.intp]:
+    """(M, 4) per pixel position ``uv`` (M, 2): its frame pixel's row and column
+    (:meth:`.ThermalPersons.pixel_index`), on a hot object's rim (1/0), on any person region (1/0)."""
+    v, u = found.pixel_index(uv)
+    out = np.empty((uv.shape[0], 4), dtype=np.intp)
+    out[:, 0], out[:, 1] = v, u
+    out[:, 2] = found.on_rim_at(v, u)
+    out[:, 3] = on_a_region(found, v, u)
+    return out
+
+
+def _same_ints(a: npt.NDArray[np.intp], b: npt.NDArray[np.intp]) -> bool:
+    """``np.array_equal(a, b)`` for 1-D integer arrays, without its per-call overhead."""
+    return a is b or (a.shape == b.shape and bool((a == b).all()))
 
 
 def _steady_bearing(surf: Surface, strong_support: float) -> float:

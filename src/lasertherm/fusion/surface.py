@@ -84,10 +84,13 @@ def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
     return np.asarray(idx[(idx >= 0) & (idx < n)], dtype=np.intp)
 
 
-def _profile_rms(a: FloatArray, r: FloatArray) -> float:
+def _profile_rms(a: FloatArray, r: FloatArray, res: FloatArray | None = None) -> float:
+    """RMS of ``r`` about its least-squares parabola in ``a``; ``res``: those residuals if known (of these
+    very arrays, :func:`_inliers_res`)."""
     if r.size < 4:
         return 0.0
-    res = parabola_residuals(a - a.mean(), r)
+    if res is None:
+        res = parabola_residuals(a - a.mean(), r)
     return float(np.sqrt(np.mean(res * res)))
 
 
@@ -95,13 +98,24 @@ def inliers(a: FloatArray, r: FloatArray, floor_m: float = 0.015) -> npt.NDArray
     """Beams of a surface that lie on its profile: residual about a parabola in bearing within
     ``max(3 σ, floor_m)`` (σ from the median absolute residual). A smoke echo just in front of the body links
     to its beams but sits off the profile; clear-air noise keeps almost every beam."""
+    return _inliers_res(a, r, floor_m)[0]
+
+
+def _inliers_res(
+    a: FloatArray, r: FloatArray, floor_m: float = 0.015
+) -> tuple[npt.NDArray[np.bool_], FloatArray | None]:
+    """:func:`inliers` and, when every beam is kept, the residuals of all beams about the parabola (None
+    otherwise): then the profile's RMS over the inliers is theirs (:func:`_profile_rms`), not fitted again."""
     if r.size < 6:
-        return np.ones(r.size, dtype=bool)
+        return np.ones(r.size, dtype=bool), None
     res = parabola_residuals(a - a.mean(), r)  # about the least-squares parabola (fusion.fit, closed form)
     dev = np.abs(res - median(res))  # fusion.stats.median: np.median's value without its overhead
     sigma = 1.4826 * median(dev)
     keep = dev <= max(3.0 * sigma, floor_m)
-    return keep if np.count_nonzero(keep) >= 5 else np.ones(r.size, dtype=bool)
+    n_keep = np.count_nonzero(keep)
+    if n_keep == r.size:
+        return keep, res
+    return (keep, None) if n_keep >= 5 else (np.ones(r.size, dtype=bool), res)
 
 
 def _one_clean_run(
@@ -128,10 +142,10 @@ def _one_clean_run(
     rr = r[s:e]
     if scan.angle_increment < 0:
         a, rr = a[::-1], rr[::-1]
-    keep = inliers(a, rr)
+    keep, res = _inliers_res(a, rr)
     if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
         return None
-    rms = _profile_rms(a[keep], rr[keep])
+    rms = _profile_rms(a[keep], rr[keep], res)
     if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr):
         return None
     rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
@@ -189,16 +203,16 @@ def solid_surfaces(
         and c.angle_min == scan.angle_min
         and c.angle_increment == scan.angle_increment
     ]
-    pos_l, r_l, sid_l = [], [], []
-    for k, sc in enumerate(scans):
+    pos_l, r_l = [], []
+    for sc in scans:
         valid = sc.valid[win]
         pos_l.append(np.flatnonzero(valid))  # position in the window (monotone in bearing)
         r_l.append(sc.ranges[win[valid]])
-        sid_l.append(np.full(pos_l[-1].size, k))
     if len(scans) == 1 and local_min_width_m is None:
         fast = _one_clean_run(scan, win, pos_l[0], r_l[0], cfg)
         if fast is not None:
             return [fast]
+    sid_l = [np.full(p.size, k) for k, p in enumerate(pos_l)]
     pos, r, sid = np.concatenate(pos_l), np.concatenate(r_l), np.concatenate(sid_l)
     order = np.argsort(pos, kind="stable")
     pos, r, sid = pos[order], r[order], sid[order]
@@ -286,10 +300,10 @@ def _judge(
     a, rr = a[o], rr[o]
     # smoke echoes just in front of the body link to it: judge the profile on its inliers, which must be
     # most of the set
-    keep = inliers(a, rr)
+    keep, res = _inliers_res(a, rr)
     if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
         return None
-    rms = _profile_rms(a[keep], rr[keep])
+    rms = _profile_rms(a[keep], rr[keep], res)
     weak = k < cfg.strong_support * n_all or cfg.check_all
     if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr) or (
         weak

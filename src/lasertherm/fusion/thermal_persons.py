@@ -218,29 +218,31 @@ class ThermalPersons:
     def contains_at(
         self, blob: ThermalBlob, v: npt.NDArray[np.intp], u: npt.NDArray[np.intp], margin_px: int = 2
     ) -> npt.NDArray[np.bool_]:
-        """:meth:`contains` of the frame pixels ``(v, u)`` (:meth:`pixel_index`)."""
+        """:meth:`contains` of the frame pixels ``(v, u)`` (:meth:`pixel_index`: inside the frame)."""
         m = margin_px
         key = (blob.label, m)
         f = self.scale
         on_grid = self._grid_margin(m)
         if key not in self._boxes:  # the blob's box, dilated by the margin (once per blob and margin)
             u0, v0, u1, v1 = blob.bbox
-            if on_grid is not None:
+            if on_grid is not None:  # the dilated box placed in a mask of the whole grid: one look-up
                 gv0, gu0 = max(v0 // f - on_grid, 0), max(u0 // f - on_grid, 0)
                 box = self.label_grid[gv0 : v1 // f + on_grid + 1, gu0 : u1 // f + on_grid + 1]
                 sub = (box == blob.label).astype(np.uint8)
                 k = 2 * on_grid + 1
                 if on_grid > 0:
                     sub = np.asarray(cv2.dilate(sub, np.ones((k, k), np.uint8)), np.uint8)
-                self._boxes[key] = (gv0, gu0, sub)
+                whole = np.zeros(self.label_grid.shape, dtype=np.uint8)
+                whole[gv0 : gv0 + sub.shape[0], gu0 : gu0 + sub.shape[1]] = sub
+                self._boxes[key] = (0, 0, whole)
             else:
                 sub = self.region_box(blob.label, v0 - m, v1 + m, u0 - m, u1 + m).astype(np.uint8)
                 if m > 0:
                     sub = np.asarray(cv2.dilate(sub, np.ones((2 * m + 1, 2 * m + 1), np.uint8)), np.uint8)
                 self._boxes[key] = (max(v0 - m, 0), max(u0 - m, 0), sub)
         bv, bu, sub = self._boxes[key]
-        if on_grid is not None:
-            v, u = v // f, u // f
+        if on_grid is not None:  # (v, u) are frame pixels, inside the frame: inside the grid
+            return np.asarray(sub[v // f, u // f] > 0, dtype=bool)
         du, dv = u - bu, v - bv
         inside = (du >= 0) & (dv >= 0) & (du < sub.shape[1]) & (dv < sub.shape[0])
         out = np.zeros(v.shape[0], dtype=bool)
@@ -392,19 +394,29 @@ class ThermalPersonDetector:
         cfg = self.config
         lo, hi = self.band_c
         t = np.asarray(temperature_c, dtype=np.float32)
-        if not np.isfinite(np.sum(t)):  # a finite sum: every pixel is finite (an overflow only costs time)
+        # work at half resolution on large images (a person 10 m away is still 6 px wide); the labels and
+        # the boxes are returned at full resolution
+        h_full, w_full = t.shape
+        f = 2 if min(h_full, w_full) >= 200 else 1
+
+        def reduced(img: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+            if f == 1:
+                return img
+            return np.asarray(
+                cv2.resize(img, (w_full // f, h_full // f), interpolation=cv2.INTER_AREA), np.float32
+            )
+
+        small = reduced(t)
+        # a finite sum: every pixel is finite (an overflow only costs time). A NaN or an infinite pixel makes
+        # its f x f block's mean NaN or infinite, so where the blocks tile the frame the sum of the reduced
+        # image (a quarter of the pixels) tells as well; then the frame is NaN-filled and reduced again
+        tiled = h_full % f == 0 and w_full % f == 0
+        if not np.isfinite(np.sum(small if tiled else t)):
             finite = np.isfinite(t)
             fill = float(np.median(t[finite])) if np.any(finite) else 0.0
             t = np.where(finite, t, np.float32(fill)).astype(np.float32)
-        # work at half resolution on large images (a person 10 m away is still 6 px wide); the labels and
-        # the boxes are returned at full resolution
-        t_full = t
-        h_full, w_full = t.shape
-        f = 2 if min(h_full, w_full) >= 200 else 1
-        if f > 1:
-            t = np.asarray(
-                cv2.resize(t, (w_full // f, h_full // f), interpolation=cv2.INTER_AREA), np.float32
-            )
+            small = reduced(t)
+        t_full, t = t, small
         az_map, el_map = self._maps(f, t.shape)
         el_row = el_map[:, el_map.shape[1] // 2]  # elevation of each grid row (mild distortion: one column)
         min_area, min_size, min_seed = (

@@ -24,6 +24,7 @@ a person walking on without a range for a while has moved further than one frame
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -176,7 +177,9 @@ class PersonTracker:
                 b_tr = float(np.arctan2(tr.centroid_laser[1], tr.centroid_laser[0]))
                 for i, d in enumerate(detections):
                     if d.centroid_laser is not None and tr.has_range:
-                        cost[i, j] = float(np.linalg.norm(np.asarray(d.centroid_laser) - tr.centroid_laser))
+                        # np.linalg.norm of a vector: the square root of its dot product with itself
+                        dxy = np.asarray(d.centroid_laser) - tr.centroid_laser
+                        cost[i, j] = math.sqrt(float(dxy.dot(dxy)))
                     else:
                         db = abs(float(np.angle(np.exp(1j * (d.bearing_rad - b_tr)))))
                         cost[i, j] = r_tr * db
