@@ -83,8 +83,10 @@ def _twin_of(s: Surface, kept: list[tuple[int, Surface | None]]) -> int | None:
     for j, t in kept:
         if t is None:
             continue
+        if abs(s.range_m - t.range_m) > max(0.05, 0.01 * t.range_m):
+            continue  # (tested first: the cheap half of the rule)
         shared = np.intersect1d(s.index, t.index, assume_unique=True).size
-        if 2 * shared >= s.index.size and abs(s.range_m - t.range_m) <= max(0.05, 0.01 * t.range_m):
+        if 2 * shared >= s.index.size:
             return j
     return None
 

@@ -45,7 +45,7 @@ def polyval2(c: FloatArray, x: FloatArray) -> FloatArray:
 def _solve_parabola(x: FloatArray, y: FloatArray) -> tuple[float, float, float] | None:
     """``(c0, c1, c2)`` of the least-squares ``y = c0 + c1 x + c2 x²`` via the 3x3 normal equations (``x``
     scaled to [-1, 1]); None where the system is singular."""
-    scale = float(np.max(np.abs(x))) or 1.0
+    scale = float(np.abs(x).max()) or 1.0
     xs = x / scale
     x2 = xs * xs
     n = float(xs.size)

@@ -66,9 +66,9 @@ def hottest_target(
     the range comes only from a solid run of the window's beams (module docstring)."""
     t = beams.temperature_c
     good = np.isfinite(t)
-    if not np.any(good):
+    if not good.any():
         return None
-    t_max = float(np.max(t[good]))
+    t_max = float(t[good].max())
     win = good & (t >= t_max - window_c)
     if scan is not None:
         pos = np.flatnonzero(win)

@@ -158,13 +158,14 @@ def nearest_point(angle_rad: FloatArray, range_m: FloatArray, front_depth_m: flo
         return float(np.median(range_m)) if n < 3 else float(np.min(range_m)), float(angle_rad[k])
     k = max(3, (n // 10) | 1)
     s = _moving_mean(range_m, k)
-    i0 = int(np.argmin(s))
+    i0 = int(s.argmin())
     limit = s[i0] + front_depth_m
     # the contiguous run around i0 where the smoothed range is within front_depth_m of its minimum: from
-    # the nearest beam outside it (not <= limit, NaN included) on either side
+    # the nearest beam outside it (not <= limit, NaN included) on either side (1-D: nonzero()[0] is
+    # np.flatnonzero's)
     outside = ~(s <= limit)
-    left = np.flatnonzero(outside[:i0])
-    right = np.flatnonzero(outside[i0 + 1 :])
+    left = outside[:i0].nonzero()[0]
+    right = outside[i0 + 1 :].nonzero()[0]
     lo = int(left[-1]) + 1 if left.size else 0
     hi = i0 + int(right[0]) if right.size else n - 1
     while hi - lo + 1 < 5:  # too narrow to fit a parabola: widen

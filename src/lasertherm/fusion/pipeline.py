@@ -365,7 +365,7 @@ class FusionPipeline:
     @staticmethod
     def _surface_extent(scan: LaserScan, surf: Surface) -> tuple[float, float]:
         a = scan.angle_min + scan.angle_increment * surf.index.astype(np.float64)
-        return float(np.min(a)), float(np.max(a))
+        return float(a.min()), float(a.max())
 
     def _blob_detection(self, blob: ThermalBlob, extent: tuple[float, float]) -> PersonDetection:
         return PersonDetection(
@@ -403,7 +403,7 @@ class FusionPipeline:
         region, or — in front of a hot object, whose rim was cut out of the region and may have cut the body
         into several regions, when the set touches the rim — joined by the rim rule."""
         on = parts[:, 0]
-        return np.asarray(on | parts[:, 2] if np.any(parts[:, 1]) and not np.all(on) else on, dtype=bool)
+        return np.asarray(on | parts[:, 2] if parts[:, 1].any() and not on.all() else on, dtype=bool)
 
     def _person_pixels(
         self,
@@ -544,10 +544,10 @@ class FusionPipeline:
         p.bearing_rad = surf.bearing_rad
         p.bearing_rad = _steady_bearing(surf, self._sc.strong_support)
         p.width_m = surf.width_m
-        p.centroid_laser = np.array([float(np.mean(r * np.cos(a))), float(np.mean(r * np.sin(a)))])
+        p.centroid_laser = np.array([float((r * np.cos(a)).mean()), float((r * np.sin(a)).mean())])
         p.beam_first, p.beam_last = int(surf.index.min()), int(surf.index.max())
         p.n_beams = int(surf.index.size)
-        p.raw_min_range_m = float(np.min(r))
+        p.raw_min_range_m = float(r.min())
         p.in_blind_zone = bool(surf.range_m < self.blind_zone_at(surf.bearing_rad))
 
 
@@ -601,7 +601,7 @@ def _steady_bearing(surf: Surface, strong_support: float) -> float:
     a, r = surf.angle_rad, surf.points_range_m
     if a.size == 0:
         return surf.bearing_rad
-    a_lo, a_hi = float(np.min(a)), float(np.max(a))
+    a_lo, a_hi = float(a.min()), float(a.max())
     mid, q = 0.5 * (a_lo + a_hi), 0.25 * (a_hi - a_lo)
     if mid - q <= surf.bearing_rad <= mid + q:
         return surf.bearing_rad

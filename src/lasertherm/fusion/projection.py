@@ -99,7 +99,7 @@ def sample_bilinear(image: npt.NDArray[np.float32], uv: FloatArray) -> npt.NDArr
     bottom = t10 + (t11 - t10) * fu
     out = top + (bottom - top) * fv
     bad = np.isnan(out)
-    if np.any(bad):
+    if bad.any():
         un = np.rint(u[bad]).astype(np.intp)
         vn = np.rint(v[bad]).astype(np.intp)
         out[bad] = image[vn, un]

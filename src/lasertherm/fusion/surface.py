@@ -26,6 +26,7 @@ previous frame's).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -127,10 +128,11 @@ def _one_clean_run(
         return None
     gap = link_gap_beams(scan, win.size, cfg)
     tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
-    brk = (np.diff(pos) > gap) | (np.abs(np.diff(r)) > tol)
-    starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
+    # (differences by slicing: np.diff's values; nonzero()[0] of a 1-D mask: np.flatnonzero's)
+    brk = (pos[1:] - pos[:-1] > gap) | (np.abs(r[1:] - r[:-1]) > tol)
+    starts = np.concatenate([[0], brk.nonzero()[0] + 1])
     ends = np.concatenate([starts[1:], [pos.size]])
-    k = int(np.argmax(ends - starts))
+    k = int((ends - starts).argmax())
     s, e = int(starts[k]), int(ends[k])
     n_win = win.size
     if (
@@ -145,14 +147,15 @@ def _one_clean_run(
     keep, res = _inliers_res(a, rr)
     if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
         return None
-    rms = _profile_rms(a[keep], rr[keep], res)
+    a_k, r_k = a[keep], rr[keep]  # the inliers, selected once (read only from here on)
+    rms = _profile_rms(a_k, r_k, res)
     if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr):
         return None
-    rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
+    rng, bearing = nearest_point(a_k, r_k, cfg.front_depth_m)
     a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
     width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
-    idx = np.asarray(win[pos[s:e]], dtype=np.intp)
-    return Surface(rng, bearing, np.sort(idx), (e - s) / n_win, rms, width, a[keep], rr[keep], np.sort(idx))
+    idx = np.sort(np.asarray(win[pos[s:e]], dtype=np.intp))  # its beams and its main scan's: the same
+    return Surface(rng, bearing, idx, (e - s) / n_win, rms, width, a_k, r_k, idx)
 
 
 def solid_surface(
@@ -339,8 +342,9 @@ def link_gap_beams(scan: LaserScan, n_win: int, config: SurfaceConfig) -> int:
     """Largest index step between two linked beams of a window of ``n_win`` beams: the larger of
     ``link_gap_deg`` and ``link_gap_frac`` of the window (at most ``link_gap_max_beams`` beams: over more,
     smoke echoes chain the body to the smoke), config docstring."""
-    by_angle = int(np.ceil(np.radians(config.link_gap_deg) / abs(scan.angle_increment) - 1e-9))
-    by_window = min(int(np.ceil(config.link_gap_frac * n_win)), config.link_gap_max_beams)
+    # (math.radians and math.ceil: np.radians' and np.ceil's values on a Python float, without their overhead)
+    by_angle = math.ceil(math.radians(config.link_gap_deg) / abs(scan.angle_increment) - 1e-9)
+    by_window = min(math.ceil(config.link_gap_frac * n_win), config.link_gap_max_beams)
     return max(1, by_angle, by_window)
 
 
@@ -420,7 +424,8 @@ def extend_run(
     cfg = config or SurfaceConfig()
     if index.size == 0:
         return index
-    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    # (math.radians and math.ceil: np.radians' and np.ceil's values on a Python float, without their overhead)
+    gap = max(1, math.ceil(math.radians(cfg.link_gap_deg) / abs(scan.angle_increment)))
     n = scan.n_beams
     index = np.asarray(index, dtype=np.intp)
     grown: list[IntArray] = []  # [beams added below index[0] (descending), beams added above index[-1]]
@@ -435,10 +440,11 @@ def extend_run(
             continue
         r = scan.ranges[cand]
         tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
-        brk = np.flatnonzero((np.abs(np.diff(cand)) > gap) | (np.abs(np.diff(r)) > tol))
+        # (differences by slicing: np.diff's values; nonzero()[0] of a 1-D mask: np.flatnonzero's)
+        brk = ((np.abs(cand[1:] - cand[:-1]) > gap) | (np.abs(r[1:] - r[:-1]) > tol)).nonzero()[0]
         stop = int(brk[0]) if brk.size else cand.size - 1  # the first link that breaks
         grown.append(cand[1 : stop + 1])
-    if index.size > 1 and np.any(np.diff(index) <= 0):
+    if index.size > 1 and (index[1:] <= index[:-1]).any():
         return np.asarray(np.unique(np.concatenate([grown[0], index, grown[1]])), dtype=np.intp)
     # increasing index: the beams below, the index, the beams above are already sorted and distinct
     return np.concatenate([grown[0][::-1], index, grown[1]])
