@@ -3,7 +3,8 @@
 Each test keeps the replaced formula as a reference: the detector's grid maps made from the grid's pixels
 only (vs. sliced from the full-resolution maps), a region's box compared on the grid (vs. on the repeated
 label image), the nearest point's front window found with numpy (vs. two Python loops), the grown run
-(vs. masks and ``np.unique``), the labels without OpenCV's statistics."""
+(vs. masks and ``np.unique``), the labels without OpenCV's statistics, the clear-air run's nearest point
+computed when read (vs. at once)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from fusion_scenes import Scene, make_scan, make_thermal, rig_extrinsics
 
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.persons import nearest_point
-from lasertherm.fusion.surface import extend_run, link_tol_rel
+from lasertherm.fusion.surface import _RunSurface, extend_run, link_tol_rel, solid_surfaces
 from lasertherm.fusion.thermal_persons import ThermalPersonDetector
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.sensors import LaserScan
@@ -123,6 +124,32 @@ def test_extend_run_equals_the_masked_unique_version() -> None:
             want = _extend_run_before(scan, index, extra, cfg)
             got = extend_run(scan, index, extra, cfg)
             np.testing.assert_array_equal(got, want)
+
+
+def test_clear_air_run_gives_its_nearest_point_when_read() -> None:
+    """The clear-air run's surface computes its range and bearing when first read (the pipeline mostly
+    replaces them by the grown run's): the nearest point of its echoes, as computed before at once, and the
+    same on every read."""
+    rng = np.random.default_rng(12)
+    cfg = SurfaceConfig()
+    scene = Scene(wall_x=6.0, persons=[(2.0, 0.1, 0.2), (3.5, -0.6, 0.25)])
+    n_runs = 0
+    for _ in range(20):
+        scan = make_scan(scene, rng)
+        for x, y, _r in scene.persons:
+            b = float(np.arctan2(y, x))
+            half = 0.12 / np.hypot(x, y)
+            found = solid_surfaces(scan, b - half, b + half, cfg)
+            assert found, "a person in clear air gives a surface"
+            surf = found[0]
+            if not isinstance(surf, _RunSurface):
+                continue
+            n_runs += 1
+            want = nearest_point(surf.angle_rad, surf.points_range_m, cfg.front_depth_m)
+            assert (surf.range_m, surf.bearing_rad) == want
+            assert (surf.range_m, surf.bearing_rad) == want  # read again: the value kept
+            assert surf.main_index is surf.index and surf.scans_agreeing == 1
+    assert n_runs >= 20, "the clear-air shortcut is taken"
 
 
 def test_labels_without_statistics_equal_opencvs_with_them() -> None:

@@ -151,11 +151,56 @@ def _one_clean_run(
     rms = _profile_rms(a_k, r_k, res)
     if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr):
         return None
-    rng, bearing = nearest_point(a_k, r_k, cfg.front_depth_m)
     a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
     width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
     idx = np.sort(np.asarray(win[pos[s:e]], dtype=np.intp))  # its beams and its main scan's: the same
-    return Surface(rng, bearing, idx, (e - s) / n_win, rms, width, a_k, r_k, idx)
+    return _RunSurface(cfg.front_depth_m, idx, (e - s) / n_win, rms, width, a_k, r_k)
+
+
+class _RunSurface(Surface):
+    """The clear-air run's :class:`Surface` (:func:`_one_clean_run`), whose range and bearing, the nearest
+    point of its echoes (:func:`lasertherm.fusion.persons.nearest_point`), are computed when first read: the
+    pipeline grows the run and takes the grown run's nearest point instead, and reads this one only on the
+    way there in a smoky frame or a surface out of view. The same call on the same arrays, only later."""
+
+    def __init__(
+        self,
+        front_depth_m: float,
+        index: IntArray,
+        support: float,
+        rms_m: float,
+        width_m: float,
+        angle_rad: FloatArray,
+        points_range_m: FloatArray,
+    ) -> None:
+        for name, value in (
+            ("index", index),
+            ("support", support),
+            ("rms_m", rms_m),
+            ("width_m", width_m),
+            ("angle_rad", angle_rad),
+            ("points_range_m", points_range_m),
+            ("main_index", index),
+            ("scans_agreeing", 1),
+            ("_front_depth_m", front_depth_m),
+            ("_nearest", None),
+        ):
+            object.__setattr__(self, name, value)
+
+    def _nearest_point(self) -> tuple[float, float]:
+        near: tuple[float, float] | None = self.__dict__["_nearest"]
+        if near is None:
+            near = nearest_point(self.angle_rad, self.points_range_m, self.__dict__["_front_depth_m"])
+            object.__setattr__(self, "_nearest", near)
+        return near
+
+    @property
+    def range_m(self) -> float:
+        return self._nearest_point()[0]
+
+    @property
+    def bearing_rad(self) -> float:
+        return self._nearest_point()[1]
 
 
 def solid_surface(

@@ -426,7 +426,7 @@ class ThermalPersonDetector:
         )
         hot = (t > hi).astype(np.uint8)
         r = int(np.ceil(self.rim_px / f))
-        if not np.any(hot):
+        if not hot.any():
             rim = np.zeros(t.shape, dtype=bool)
         else:
             rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
@@ -445,7 +445,7 @@ class ThermalPersonDetector:
             in_band &= ~rim
         seeds = in_band & (t - background >= cfg.min_contrast_c)
         labels_img = np.zeros(t.shape, dtype=np.int32)
-        if not np.any(seeds):
+        if not seeds.any():
             return ThermalPersons([], labels_img, t_full, rim, f, (h_full, w_full))
         # the labels alone: OpenCV's per-region statistics cost several times the labelling itself; the areas
         # are counted, a candidate's box comes from its pixels
