@@ -15,11 +15,20 @@ values; the order statistics are the same values).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = ["median", "percentile"]
+
+
+def _partition(a: npt.NDArray[np.floating], kth: int | Sequence[int]) -> npt.NDArray[np.floating]:
+    """``np.partition(a, kth)`` of a 1-D array: a copy partitioned in place (what np.partition does), without
+    its Python wrapper."""
+    part = a.copy()
+    part.partition(kth)
+    return part
 
 
 def median(a: npt.NDArray[np.floating], *, finite: bool = False) -> float:
@@ -30,15 +39,15 @@ def median(a: npt.NDArray[np.floating], *, finite: bool = False) -> float:
     h = n // 2
     if finite:
         if n % 2:
-            return float(np.partition(a, h)[h]) if n > 1 else float(a[0])
-        part = np.partition(a, (h - 1, h))
+            return float(_partition(a, h)[h]) if n > 1 else float(a[0])
+        part = _partition(a, (h - 1, h))
         return float((part[h - 1] + part[h]) / 2)
     if n % 2:
-        part = np.partition(a, (h, n - 1)) if n > 1 else a
+        part = _partition(a, (h, n - 1)) if n > 1 else a
         if math.isnan(part[-1]):
             return math.nan
         return float(part[h])
-    part = np.partition(a, (h - 1, h, n - 1))
+    part = _partition(a, (h - 1, h, n - 1))
     if math.isnan(part[-1]):
         return math.nan
     # np.mean of the two: their sum in the array's dtype, halved (exact)
@@ -61,7 +70,7 @@ def percentile(a: npt.NDArray[np.floating], q: float, *, finite: bool = False) -
         lo = math.floor(v)
         hi = lo + 1
         gamma = v - lo
-    part = np.partition(a, sorted({lo, hi} if finite else {0, n - 1, lo, hi}))
+    part = _partition(a, sorted({lo, hi} if finite else {0, n - 1, lo, hi}))
     if not finite and math.isnan(part[-1]):
         return math.nan
     prev, nxt = part[lo], part[hi]
