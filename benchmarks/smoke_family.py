@@ -123,6 +123,8 @@ class FamilySession:
     scans: list[LaserScan] = field(default_factory=list)
     thermal: list[ThermalFrame] = field(default_factory=list)
     truth_rows: list[dict[str, Any]] = field(default_factory=list)
+    #: per scan, (N,) True where the reported echo is the clear-air surface's (not smoke): the oracle's truth
+    surface_echo: list[np.ndarray] = field(default_factory=list)
 
 
 def clear_session(
@@ -176,7 +178,9 @@ def _smoke_beams(
     sheets: tuple[np.ndarray, np.ndarray, np.ndarray],
     rng: np.random.Generator,
     sigma0: float,
-) -> tuple[LaserScan, MultiEchoScan | None]:
+) -> tuple[LaserScan, MultiEchoScan | None, np.ndarray]:
+    """The scan in smoke, the multi-echo scan (``multi_echo`` members) and the (N,) mask of the beams whose
+    reported echo is the clear-air surface's (benchmarks/smoke_oracle.py's body echoes)."""
     n = clear.n_beams
     r = np.asarray(clear.ranges, dtype=np.float64)
     solid = np.isfinite(r) & (r > 0)
@@ -213,7 +217,7 @@ def _smoke_beams(
             range_max=clear.range_max,
             frame_id=clear.frame_id,
         )
-        return multi.solid_echo(), multi
+        return multi.solid_echo(), multi, surf_ok
     out = np.where(in_front, np.where(echo, d_rep, np.inf), np.where(surf_ok, r_surf, np.inf))
     if smoke.quantum_m > 0:
         out = np.where(np.isfinite(out), np.round(out / smoke.quantum_m) * smoke.quantum_m, out)
@@ -229,7 +233,7 @@ def _smoke_beams(
         range_max=clear.range_max,
         frame_id=clear.frame_id,
     )
-    return scan, None
+    return scan, None, ~in_front & surf_ok
 
 
 def family_session(
@@ -261,8 +265,9 @@ def family_session(
         logv = rho * logv + np.sqrt(1 - rho * rho) * smoke.drift * float(rng.normal())
         vis = v0 * float(np.exp(logv))
         vis_of.append((scan.stamp_ns, vis))
-        scan_s, _ = _smoke_beams(scan, smoke, vis, sheets.at(t), rng, base.rig.laser.range_sigma)
+        scan_s, _, surface = _smoke_beams(scan, smoke, vis, sheets.at(t), rng, base.rig.laser.range_sigma)
         out.scans.append(scan_s)
+        out.surface_echo.append(surface)
     for row, (_, vis) in zip(out.truth_rows, vis_of, strict=True):
         row["visibility_m"] = vis
     stamps = np.array([s for s, _ in vis_of])

@@ -7,8 +7,13 @@ For every fused frame whose nearest standing person is in view (the frames *righ
 :mod:`lasertherm.evaluation.smoke`), the **oracle** counts the *body echoes* of the frame's scans (the paired
 scan and the others within ``surface.context_ms``): beams within the body's half-width (0.15 m, the narrowest
 torso) of the true nearest point's bearing whose echo lies within 0.3 m of its true range. That is what any
-range rule could build a range on. A frame has a right range *available* when it holds at least
-``--min-echoes`` (3) body echoes — the fewest a surface of neighbouring beams can be judged on.
+range rule could build a range on. Only echoes *from the body* count: both simulators know which reported
+echo is the surface's and which a smoke echo's (lasertherm.sim.smoke's multi-echo scans, the family's
+``surface_echo`` masks); a smoke echo in the 0.3 m in front of the body is no body echo. A frame has a right
+range *available* when it holds at least ``--min-echoes`` (3) body echoes — the fewest a surface of
+neighbouring beams can be judged on. The column *near* counts the frames with that many echoes of any kind
+within 0.3 m (this script's definition before 2026-12-23: in dense smoke of either model most of them are
+smoke echoes just in front of a body the laser does not reach).
 
 The fusion runs as ``benchmarks/smoke.py`` runs it; a subclass of :class:`FusionPipeline` records what the
 range rule decided for each window (``_surface_in``) and for each weakly supported surface
@@ -28,10 +33,10 @@ one class, the first that applies:
   narrow at its range, flush with a wall) or the window is another region's (a merged image region);
 - ``other``.
 
-Prints, per generator/variant and density: frames, available (share), right among available, right overall,
-right though not available, the miss classes (counts), and *relaxed wrong*: of the ``no surface`` misses,
-those where the relaxed rule's surface is more than 0.3 m off the truth (a relaxation that would have given a
-wrong range there). All data here is simulated.
+Prints, per generator/variant and density: frames, near (share), available (share), right among available,
+right overall, right though not available, the miss classes (counts), and *relaxed wrong*: of the ``no
+surface`` misses, those where the relaxed rule's surface is more than 0.3 m off the truth (a relaxation that
+would have given a wrong range there). All data here is simulated.
 """
 
 from __future__ import annotations
@@ -101,18 +106,39 @@ class RecordingPipeline(FusionPipeline):
 
 
 def body_echoes(
-    scans: list[LaserScan], range_m: float, bearing_deg: float, half_width_m: float = 0.15
+    scans: list[LaserScan],
+    range_m: float,
+    bearing_deg: float,
+    half_width_m: float = 0.15,
+    surface: list[np.ndarray] | None = None,
 ) -> int:
-    """Echoes of ``scans`` within the body's half-width of the bearing and within 0.3 m of its range."""
+    """Echoes of ``scans`` within the body's half-width of the bearing and within 0.3 m of its range; with
+    ``surface`` (per scan, (N,) True where the reported echo is a surface's, not smoke) only those."""
     n = 0
     half = math.atan2(half_width_m, range_m)
     b = math.radians(bearing_deg)
-    for sc in scans:
+    for k, sc in enumerate(scans):
         d = np.abs(np.angle(np.exp(1j * (sc.angles - b))))
         near = d <= half
         r = sc.ranges[near]
-        n += int(np.count_nonzero(sc.valid[near] & (np.abs(r - range_m) <= RANGE_TOL_M)))
+        ok = sc.valid[near] & (np.abs(r - range_m) <= RANGE_TOL_M)
+        if surface is not None:
+            ok &= surface[k][near]
+        n += int(np.count_nonzero(ok))
     return n
+
+
+def surface_masks(session: Any) -> list[np.ndarray] | None:
+    """Per scan of ``session``, (N,) True where the reported echo is a surface's (not smoke): the family's
+    ``surface_echo``; for lasertherm.sim.smoke the beams of its multi-echo scans with a surface echo and no
+    smoke echo (a first-return scan reports the smoke echo when there is one). None if unknown."""
+    masks = getattr(session, "surface_echo", None)
+    if masks:
+        return list(masks)
+    multi = getattr(session, "multi_echo", None)
+    if multi:
+        return [np.isnan(m.ranges[:, 0]) & np.isfinite(m.ranges[:, 1]) for m in multi]
+    return None
 
 
 def _diagnose(
@@ -147,6 +173,7 @@ def _diagnose(
 class OracleTally:
     frames: int = 0
     available: int = 0
+    near: int = 0
     right_avail: int = 0
     right_unavail: int = 0
     wrong: int = 0
@@ -161,6 +188,7 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
     half = round(pipe.config.surface.context_ms * 1e6)
     stamps = np.array([s.stamp_ns for s in session.scans])
+    masks = surface_masks(session)
     t = OracleTally()
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
         lo, hi = np.searchsorted(stamps, [scan.stamp_ns - half, scan.stamp_ns + half + 1])
@@ -176,9 +204,11 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
             continue
         t.frames += 1
         near_r, near_b = float(row["nearest_range_m"]), float(row["nearest_bearing_deg"])
-        n_echo = body_echoes(list(ctx), near_r, near_b)
+        n_near = body_echoes(list(ctx), near_r, near_b)
+        n_echo = n_near if masks is None else body_echoes(list(ctx), near_r, near_b, surface=masks[lo:hi])
         avail = n_echo >= min_echoes
         t.available += avail
+        t.near += n_near >= min_echoes
         if sc.right:
             t.right_avail += avail
             t.right_unavail += not avail
@@ -213,6 +243,7 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
             ]
             print(
                 f"MISS {why} t={scan.stamp_ns * 1e-9:.2f} r={near_r:.2f} b={near_b:.1f} echoes={n_echo} "
+                f"near={n_near} "
                 f"rep={[(round(b, 1), None if r is None else round(r, 2)) for b, r in rep]} calls={calls}",
                 file=sys.stderr,
             )
@@ -268,7 +299,7 @@ def _row(name: str, dens: str, t: OracleTally) -> str:
     cls = " | ".join(str(t.classes.get(c, 0)) for c in CLASSES)
     avail, right = pct(t.available, t.frames), pct(t.right_avail, t.available)
     return (
-        f"| {name} | {dens} | {t.frames} | {avail} | {right} | "
+        f"| {name} | {dens} | {t.frames} | {pct(t.near, t.frames)} | {avail} | {right} | "
         f"{pct(t.right_avail + t.right_unavail, t.frames)} | {t.right_unavail} | {cls} | {t.relaxed_wrong} |"
     )
 
@@ -288,10 +319,10 @@ def main() -> None:
     _OPTS["dump"] = args.dump
     cache = Path(args.cache) if args.cache else None
     print(
-        "| generator / variant | density | frames | available | right of available | right | right, not "
-        "available | " + " | ".join(SHORT) + " | relaxed wrong |"
+        "| generator / variant | density | frames | near | available | right of available | right | right, "
+        "not available | " + " | ".join(SHORT) + " | relaxed wrong |"
     )
-    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * (len(SHORT) + 1))
+    print("|---|---|---:|---:|---:|---:|---:|---:|" + "---:|" * (len(SHORT) + 1))
     if args.generator in ("ours", "both") and (args.only is None or args.only in "default"):
         _run_ours(args, cache)
     if args.generator in ("family", "both"):
@@ -334,6 +365,7 @@ def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
 def _add(t: OracleTally, o: OracleTally) -> None:
     t.frames += o.frames
     t.available += o.available
+    t.near += o.near
     t.right_avail += o.right_avail
     t.right_unavail += o.right_unavail
     t.wrong += o.wrong
