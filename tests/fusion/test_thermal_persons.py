@@ -12,6 +12,7 @@ from body_images import BodyScene, bearing_deg, body_image, lying_boxes, standin
 from fusion_scenes import Scene, make_thermal, rig_camera, rig_extrinsics
 
 from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.hot_objects import hot_objects
 from lasertherm.fusion.thermal_persons import ThermalPersonDetector
 from lasertherm.geometry.camera import CameraModel
 
@@ -165,3 +166,32 @@ def test_the_halo_of_a_blurred_body_is_not_its_extent(blur_px: float, tau: float
     lo, hi = bearing_deg(x, y - 0.25), bearing_deg(x, y + 0.25)
     _, f_lo, f_hi = found[0]
     assert abs(f_lo - lo) < 1.0 and abs(f_hi - hi) < 1.0, (found, lo, hi)
+
+
+@pytest.mark.parametrize("face_c", [37.8, 37.9, 37.95, 37.98])
+def test_a_radiator_dimmed_to_the_band_top_leaves_no_flank(face_c: float) -> None:
+    # dense smoke at room temperature dims the 55 °C radiator until its face sits just below the band's top
+    # (38 °C): only its noise pokes above it, scattered over the face, and the rim around those pixels left
+    # the blurred flank beside the face (20 -> 38 °C over a few pixels, in the band) as a strip of its own —
+    # a false person in sim.smoke dense (three recordings, 0.5 % of the frames)
+    tau = (face_c - 20.0) / (55.0 - 20.0)
+    for seed, (y0, y1) in enumerate([(-1.5, -0.5), (0.2, 1.2), (1.0, 2.5)]):
+        img = _image(BodyScene(radiator_y=(y0, y1)), seed, tau=tau, smoke_c=20.0)
+        assert _found_deg(img) == [], (face_c, y0, y1)
+
+
+def test_a_body_beside_a_radiator_dimmed_to_the_band_top_is_found() -> None:
+    tau = (37.9 - 20.0) / (55.0 - 20.0)
+    scene = BodyScene(bodies=[standing_boxes(3.0, 0.0)], radiator_y=(-1.4, -0.4))
+    found = _found_deg(_image(scene, tau=tau, smoke_c=20.0))
+    assert len(found) == 1 and abs(found[0][0] - bearing_deg(3.0, 0.0)) < 2.0, found
+
+
+def test_hot_objects_take_the_face_connected_to_pixels_above_the_top() -> None:
+    t = np.full((20, 30), 20.0, dtype=np.float32)
+    t[2:10, 2:12] = 37.9  # a dimmed radiator's face, two noise pixels above the band's top
+    t[4, 5] = t[7, 9] = 38.1
+    t[12:18, 20:26] = 37.6  # as warm, but nothing above the top: no hot object
+    hot = hot_objects(t, 38.0, 0.7)
+    assert hot[2:10, 2:12].all() and np.count_nonzero(hot) == 80
+    assert not hot_objects(np.full((5, 5), 37.9, dtype=np.float32), 38.0, 0.7).any()

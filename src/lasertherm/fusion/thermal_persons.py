@@ -5,7 +5,9 @@ smoke almost unchanged while a 905 nm laser gets echoes from the smoke before th
 every person is found here first and only then given a range (:mod:`lasertherm.fusion.surface`).
 
 1. **Hot objects and their rim.** Pixels hotter than the human band (``t > band_c[1]``, a radiator) and every
-   pixel within ``rim_px`` of them are excluded: the blurred edge of a hot object passes through the band.
+   pixel within ``rim_px`` of them are excluded: the blurred edge of a hot object passes through the band. A
+   hot object is those pixels together with every pixel within ``max_median_below_top_c`` below the band's
+   top connected to them (:func:`.hot_objects.hot_objects`: a radiator dimmed by dense smoke).
 2. **Background.** A grey-scale opening (erode, then dilate) with a square of ``background_px`` removes every
    warm structure narrower than that and leaves the background under it (walls, floor, and through smoke
    their apparent temperature, which grows with distance in hot smoke). A body wider than the square (a
@@ -70,6 +72,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import ThermalPersonConfig
+from lasertherm.fusion.hot_objects import hot_objects
 from lasertherm.fusion.silhouettes import columns_between, silhouette_cuts
 from lasertherm.fusion.stats import median, percentile
 from lasertherm.geometry.camera import CameraModel
@@ -424,7 +427,7 @@ class ThermalPersonDetector:
             max(2, cfg.min_size_px // f),
             cfg.min_seed_px / f**2,
         )
-        hot = (t > hi).astype(np.uint8)
+        hot = hot_objects(t, hi, cfg.max_median_below_top_c)
         r = int(np.ceil(self.rim_px / f))
         if not hot.any():
             rim = np.zeros(t.shape, dtype=bool)
