@@ -94,3 +94,41 @@ def test_legs_in_light_smoke_one_person_never_a_wrong_range(
         assert got is None or got == pytest.approx(truth, abs=0.05)
         ranged += got is not None
     assert ranged >= 4
+
+
+def _holey(scan: LaserScan, phase: int, rng: np.random.Generator) -> LaserScan:
+    """``scan`` with every other beam on a near surface (< 7 m) a smoke echo in front (random range)."""
+    r = scan.ranges.copy()
+    i = np.arange(r.size)
+    hole = (r < 7.0) & (i % 2 == phase)
+    r[hole] *= rng.uniform(0.2, 0.8, int(np.count_nonzero(hole)))
+    return LaserScan(scan.stamp_ns, scan.angle_min, scan.angle_increment, r, range_min=0.05, range_max=30.0)
+
+
+@pytest.mark.parametrize("x", [1.5, 2.0, 2.5])
+def test_legs_with_smoke_holes_linked_over_the_gap_and_split(x: float) -> None:
+    """0.5° scanner, the frame's three scans 40 ms apart, the legs (side by side, 0.2 m apart) moving 2 cm to
+    the side from scan to scan; every other beam on them a smoke echo in front (the same beams in every scan):
+    no two neighbouring beams link, so the legs are found only linked over the holes and split at the gap
+    (fails without split_legs). A smoke wall with beams passing it in several places is no pair."""
+    rng = np.random.default_rng(34)
+    half = float(np.arctan2(0.19, x))  # the image extent: the legs' outer edges (0.175 m) and a little
+    scans = []
+    for j in range(3):
+        y = 0.02 * (j - 1)
+        scene = Scene(wall_x=8.0, persons=[(x, y - 0.1, LEG_R), (x, y + 0.1, LEG_R)])
+        scans.append(_holey(coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=40_000_000 * j), 5), 1, rng))
+    main = scans[1]
+    pair = leg_pair(main, -half, half, context=[scans[0], scans[2]])
+    assert pair is not None
+    assert pair.range_m == pytest.approx(person_truth(x, 0.1, LEG_R), abs=0.03)
+    assert abs(np.degrees(pair.bearing_rad)) < 2.0  # side by side: the middle of the two legs
+    # a wall of smoke 2 m away across the window, beams passing it to the wall behind in three places
+    r = main.ranges.copy()
+    a = main.angles
+    on = np.abs(a) <= half
+    r[on] = 2.0 + rng.normal(0.0, 0.01, int(np.count_nonzero(on)))
+    passing = np.flatnonzero(on)[[2, 5, 8]]
+    r[passing] = 8.0
+    sheet = LaserScan(0, main.angle_min, main.angle_increment, r, range_min=0.05, range_max=30.0)
+    assert leg_pair(sheet, -half, half) is None

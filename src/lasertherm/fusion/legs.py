@@ -18,20 +18,35 @@ checks in its own span) and makes the pair one surface:
   noise: neither is the nearer), the middle of the two legs' nearest points;
 - its support is the two legs' together, so the pipeline's smoke rules (confirmation over scans and frames,
   no jump from the track's last range) apply to it as to any surface.
+
+In smoke the legs have holes (smoke echoes in front, no returns), and with only neighbouring beams linked
+each leg falls apart. Then the legs are linked as any surface is (over the holes, and so over the legs' gap
+too), over the whole image extent (at leg height it ends at the legs' outer edges: the usual edge margin
+would cut them), and :func:`split_legs` splits that surface at the gap: in each of the frame's scans the one
+run between the surface's echoes through which a beam sees behind it (two such runs: beams pass the surface,
+smoke, not legs), the other scans' echoes moved so that their gap is the paired scan's (the legs swing by a
+few centimetres between scans). Each side must be a leg of two beams at least, the two a pair as above, and
+the image must make the body at least ``min_body_width_m`` wide at the pair's range.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
-from itertools import combinations
+from itertools import combinations, pairwise
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
+from lasertherm.fusion.body_regions import wide_enough
 from lasertherm.fusion.config import SurfaceConfig
+from lasertherm.fusion.persons import nearest_point
 from lasertherm.fusion.surface import Surface, solid_surfaces
 from lasertherm.sensors import LaserScan
+
+IntArray = npt.NDArray[np.intp]
+FloatArray = npt.NDArray[np.float64]
 
 if TYPE_CHECKING:
     from lasertherm.fusion.pipeline import FusionPipeline
@@ -62,6 +77,11 @@ MAX_PAIR_M = 0.65
 TIE_M = 0.03
 #: Beams in the gap between the legs see this far (m) or more behind them.
 MIN_GAP_DEPTH_M = 0.3
+#: A beam seeing this far (m, or 5 % of the range) behind a surface passes it: the gap between two legs
+#: (:func:`split_legs`); the legs' own echoes lie within a leg's radius of their front.
+SEE_THROUGH_M = 0.15
+#: Largest sideways move (m) of the legs between the frame's scans (a walker's 2 m/s over 50 ms, and more).
+MAX_SWING_M = 0.15
 
 
 def might_be_a_leg(surf: Surface | None, extent_rad: tuple[float, float], scans: Sequence[LaserScan]) -> bool:
@@ -143,6 +163,103 @@ def _pair(a: Surface, b: Surface) -> Surface | None:
     )
 
 
+def _side(
+    a: FloatArray, r: FloatArray, surf: Surface, scan: LaserScan, n_all: int, front_depth_m: float
+) -> Surface:
+    """Echoes ``(a, r)`` of ``surf`` (bearings moved to ``scan``'s time) as a surface of their own (a leg)."""
+    o = np.argsort(a, kind="stable")
+    a, r = a[o], r[o]
+    rng, bearing = nearest_point(a, r, front_depth_m)
+    own = np.unique(np.rint((a - scan.angle_min) / scan.angle_increment)).astype(np.intp)
+    return Surface(
+        rng,
+        bearing,
+        own,
+        surf.support * a.size / max(n_all, 1),
+        surf.rms_m,
+        _chord(float(a[0]), float(r[0]), float(a[-1]), float(r[-1])),
+        a,
+        r,
+        np.intersect1d(surf.main_index, own).astype(np.intp),
+        surf.scans_agreeing,
+    )
+
+
+def _see_through(
+    s: LaserScan, span: IntArray, values: FloatArray, far_m: float
+) -> tuple[npt.NDArray[np.bool_], tuple[int, int] | None]:
+    """Scan ``s`` over the scan indices ``span``: which beams are echoes of the surface (ranges in
+    ``values``), and its one *see-through hole* (first and last position in ``span`` of the run between two
+    of its echoes holding a beam beyond ``far_m``), or None if it has none or more than one."""
+    r = s.ranges[span]
+    own = s.valid[span] & np.isin(r, values)
+    with np.errstate(invalid="ignore"):
+        behind = s.valid[span] & (r > far_m)
+    pos = np.flatnonzero(own)
+    holes = [(int(p) + 1, int(q) - 1) for p, q in pairwise(pos) if q - p > 1]
+    through = [h for h in holes if np.any(behind[h[0] : h[1] + 1])]
+    return own, (through[0] if len(through) == 1 else None)
+
+
+def _echoes_by_side(
+    surf: Surface, scans: Sequence[LaserScan], span: IntArray, far_m: float
+) -> tuple[list[FloatArray], list[FloatArray]] | None:
+    """Per side of the gap (left, right): the bearings and ranges of the surface's echoes in ``scans`` over
+    the scan indices ``span``, each scan's moved so that its gap (:func:`_see_through` beyond ``far_m``) is
+    the first scan's; scans without one gap, or with it farther than ``MAX_SWING_M`` away, are left out.
+    None if the first scan has no one gap."""
+    scan = scans[0]
+    inc = scan.angle_increment
+    max_shift = MAX_SWING_M / (far_m * abs(inc))  # beams
+    a_l: list[list[FloatArray]] = [[], []]
+    r_l: list[list[FloatArray]] = [[], []]
+    g_main = 0.0
+    for k, s in enumerate(scans):
+        if k and (s.n_beams != scan.n_beams or s.angle_increment != inc or s.angle_min != scan.angle_min):
+            continue
+        own, hole = _see_through(s, span, surf.points_range_m, far_m)
+        if hole is None and k == 0:
+            return None
+        g = 0.0 if hole is None else 0.5 * (hole[0] + hole[1])
+        g_main = g if k == 0 else g_main
+        if hole is None or abs(g - g_main) > max_shift:
+            continue
+        pos = np.flatnonzero(own)
+        a = scan.angle_min + inc * (span[pos] + (g_main - g))
+        r = s.ranges[span[pos]]
+        left = pos < hole[0]
+        for side, sel in enumerate((left, ~left)):
+            a_l[side].append(a[sel])
+            r_l[side].append(r[sel])
+    return (
+        [np.asarray(np.concatenate(x), dtype=np.float64) for x in a_l],
+        [np.asarray(np.concatenate(x), dtype=np.float64) for x in r_l],
+    )
+
+
+def split_legs(surf: Surface, scans: Sequence[LaserScan], front_depth_m: float) -> Surface | None:
+    """Two legs linked over the gap between them (the usual link gap, needed over smoke holes in each leg,
+    also bridges the legs' few centimetres): ``surf`` split at the gap. In each of the frame's ``scans`` the
+    gap is the one run between two of the surface's echoes through which a beam sees more than
+    ``SEE_THROUGH_M`` (or 5 %) behind it; a scan with two such runs sees through the body (smoke, not legs):
+    none if it is ``scans[0]``, else that scan is left out, as is one without a gap. The other scans' echoes
+    are moved in bearing so that their gap is the first scan's (the legs swing between scans), then each side
+    is a leg of at least two beams and the two must be a pair of legs (:func:`_pair`); None otherwise."""
+    if surf.index.size < 4:
+        return None
+    span = np.arange(int(np.min(surf.index)), int(np.max(surf.index)) + 1)
+    far = float(np.max(surf.points_range_m))
+    far += max(SEE_THROUGH_M, 0.05 * far)
+    by_side = _echoes_by_side(surf, scans, span, far)
+    if by_side is None:
+        return None
+    n_all = sum(a.size for a in by_side[0])
+    sides = [_side(a, r, surf, scans[0], n_all, front_depth_m) for a, r in zip(*by_side, strict=True)]
+    if min(s.index.size for s in sides) < 2:
+        return None  # one beam is no leg (the moved echoes of one beam would make it look wide)
+    return _pair(*sides)
+
+
 def leg_pair(
     scan: LaserScan,
     lo_rad: float,
@@ -161,7 +278,18 @@ def leg_pair(
         pair = _pair(a, b)
         if pair is not None and (best is None or pair.points_range_m.size > best.points_range_m.size):
             best = pair
-    return best
+    if best is not None:
+        return best
+    # smoke holes in the legs break the neighbours-only links: link as usual (over the holes and the legs'
+    # gap), then split at the gap; beams through the gap pass the surface, which split_legs judges itself
+    scans = [scan, *context]
+    # (the whole image extent: at leg height it is the legs' outer edges, a margin would cut them)
+    loose = replace(cfg, max_behind=1.0, edge_margin=0.0)
+    for surf in solid_surfaces(scan, lo_rad, hi_rad, loose, context=context, limit=2):
+        pair = split_legs(surf, scans, cfg.front_depth_m)
+        if pair is not None:
+            return pair
+    return None
 
 
 def legs_of(
@@ -176,5 +304,7 @@ def legs_of(
     pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context)
     if pair is None or (surf is not None and not covers(pair, surf, 2 * abs(scan.angle_increment))):
         return None
+    if not wide_enough([pair], blob.extent_rad[1] - blob.extent_rad[0], pipe._sc):
+        return None  # the image makes the body too narrow at that range (smoke near the rig)
     n_in, on, _t = pipe._echoes_on_person(found, blob, pair)
     return pair if n_in >= 3 and 2 * int(np.count_nonzero(on)) >= n_in else None
