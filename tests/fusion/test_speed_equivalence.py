@@ -4,7 +4,7 @@ Each test keeps the replaced formula as a reference: the detector's grid maps ma
 only (vs. sliced from the full-resolution maps), a region's box compared on the grid (vs. on the repeated
 label image), the nearest point's front window found with numpy (vs. two Python loops), the grown run
 (vs. masks and ``np.unique``), the labels without OpenCV's statistics, the clear-air run's nearest point
-computed when read (vs. at once)."""
+computed when read (vs. at once), the rim dilated in its box (vs. the whole image)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, rig_extrinsics
 
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
+from lasertherm.fusion.morphology import dilated
 from lasertherm.fusion.persons import nearest_point
 from lasertherm.fusion.surface import _RunSurface, extend_run, link_tol_rel, solid_surfaces
 from lasertherm.fusion.thermal_persons import ThermalPersonDetector
@@ -167,3 +168,18 @@ def test_labels_without_statistics_equal_opencvs_with_them() -> None:
             assert (int(xs.min()), int(ys.min())) == (stats[L, cv2.CC_STAT_LEFT], stats[L, cv2.CC_STAT_TOP])
             assert int(xs.max()) - int(xs.min()) + 1 == stats[L, cv2.CC_STAT_WIDTH]
             assert int(ys.max()) - int(ys.min()) + 1 == stats[L, cv2.CC_STAT_HEIGHT]
+
+
+def test_rim_dilated_in_its_box_equals_the_whole_image_dilation() -> None:
+    """The hot objects' rim is dilated only in the box of the hot pixels widened by the radius: the same mask
+    as cv2.dilate of the whole image (random masks of several sizes and densities, single pixels)."""
+    rng = np.random.default_rng(13)
+    for k in range(600):
+        h, w = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+        mask = (rng.random((h, w)) < rng.choice([0.001, 0.01, 0.1, 0.5])).astype(np.uint8)
+        if k % 7 == 0:
+            mask[:] = 0
+            mask[int(rng.integers(0, h)), int(rng.integers(0, w))] = 1
+        for r in (0, 1, 2, 3, 7):
+            want = cv2.dilate(mask, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else mask > 0
+            np.testing.assert_array_equal(dilated(mask, r), want)

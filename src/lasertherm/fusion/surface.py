@@ -449,7 +449,8 @@ def smoke_fraction(scan: LaserScan, index: IntArray, config: SurfaceConfig | Non
     r = np.where(scan.valid, scan.ranges, np.nan)
     ri = r[index]
     linked = np.zeros(index.size, dtype=bool)
-    tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.nan_to_num(ri, nan=0.0))
+    # (ri: finite valid ranges or NaN, no infinity: np.nan_to_num's values)
+    tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.where(np.isnan(ri), 0.0, ri))
     with np.errstate(invalid="ignore"):
         for k in (-2, -1, 1, 2):
             linked |= np.abs(r[(index + k) % n] - ri) <= tol

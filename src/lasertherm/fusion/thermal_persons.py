@@ -73,6 +73,7 @@ import numpy.typing as npt
 
 from lasertherm.fusion.config import ThermalPersonConfig
 from lasertherm.fusion.hot_objects import hot_objects
+from lasertherm.fusion.morphology import dilated
 from lasertherm.fusion.silhouettes import columns_between, silhouette_cuts
 from lasertherm.fusion.stats import median, percentile
 from lasertherm.geometry.camera import CameraModel
@@ -429,10 +430,7 @@ class ThermalPersonDetector:
         )
         hot = hot_objects(t, hi, cfg.max_median_below_top_c)
         r = int(np.ceil(self.rim_px / f))
-        if not hot.any():
-            rim = np.zeros(t.shape, dtype=bool)
-        else:
-            rim = cv2.dilate(hot, np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0 if r > 0 else hot > 0
+        rim = dilated(hot, r) if hot.any() else np.zeros(t.shape, dtype=bool)
         background = self._background(t, f)
         in_band = cv2.inRange(t, lo - cfg.band_slack_c, hi) > 0
         sample = t[::4, ::4]
