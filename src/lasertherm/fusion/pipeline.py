@@ -34,6 +34,7 @@ from lasertherm.fusion.blind_zone import (
 from lasertherm.fusion.body_regions import merge_twins, on_a_region, wide_candidates
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.echo_pixels import ScanPixels
+from lasertherm.fusion.end_of_travel import end_of_travel
 from lasertherm.fusion.frame_history import ranges_over_frames, remember_frame
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
 from lasertherm.fusion.legs import legs_of
@@ -458,6 +459,21 @@ class FusionPipeline:
         t_band = t_on[(t_on >= lo - self.config.thermal.band_slack_c) & (t_on <= hi)]
         return (median(t_band), int(t_band.size)) if t_band.size else None
 
+    def _candidates(
+        self, scan: LaserScan, lo: float, hi: float, local: bool
+    ) -> tuple[list[Surface], Surface | None]:
+        """The window's solid surfaces, most echoes first — in clear air the paired scan alone sees the body
+        as one strong surface, the frame's other scans are gathered only when it does not (smoke) — or, in a
+        smoky frame without one, the echoes at the end of the beams' travel (:mod:`.end_of_travel`) as the
+        only candidate, which is also returned second (it is not grown over the scan's beams)."""
+        sc = self._sc
+        lw = 2 * self.config.min_width_m if local else None
+        cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw)
+        if self._context and not (cands and cands[0].support >= sc.strong_support):
+            cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw, context=self._context)
+        far = None if cands or local or not sc.check_all else end_of_travel(scan, lo, hi, sc, self._context)
+        return (cands, None) if far is None else ([far], far)
+
     def _surface_in(
         self,
         scan: LaserScan,
@@ -472,12 +488,7 @@ class FusionPipeline:
         a surface covering only a part of the window (:func:`.surface.solid_surface`)."""
         cfg = self.config
         sc = self._sc
-        lw = 2 * cfg.min_width_m if local else None
-        # clear air: the paired scan alone sees the body as one strong surface; the frame's other scans are
-        # gathered only when it does not (smoke)
-        cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw)
-        if self._context and not (cands and cands[0].support >= sc.strong_support):
-            cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw, context=self._context)
+        cands, far = self._candidates(scan, lo, hi, local)
         if not cands:
             return None, "no surface"
         # the surface's echoes must land on the person's pixels (a person lying below the scan plane has
@@ -511,7 +522,11 @@ class FusionPipeline:
         # edges); in clear air that is the whole body, as one scan sees it
         win_all = window_indices(scan, lo, hi)
         n_win = win_all.size
-        if surf.main_index.size >= sc.min_beams and surf.main_index.size >= 0.8 * surf.index.size:
+        if (
+            surf is not far
+            and surf.main_index.size >= sc.min_beams
+            and surf.main_index.size >= 0.8 * surf.index.size
+        ):
             surf = _grown(scan, surf, max(3, n_win // 2), sc)
             rng, grown = surf.range_m, surf.main_index
         else:
