@@ -195,3 +195,46 @@ def test_hot_objects_take_the_face_connected_to_pixels_above_the_top() -> None:
     hot = hot_objects(t, 38.0, 0.7)
     assert hot[2:10, 2:12].all() and np.count_nonzero(hot) == 80
     assert not hot_objects(np.full((5, 5), 37.9, dtype=np.float32), 38.0, 0.7).any()
+
+
+@pytest.mark.parametrize(("tau", "smoke_c"), SMOKES)
+@pytest.mark.parametrize(("x", "y0", "y1"), [(2.0, -0.6, 1.1), (2.5, -0.5, 1.2)])
+def test_a_body_lying_across_the_view_close_by_is_one_person(
+    tau: float, smoke_c: float, x: float, y0: float, y1: float
+) -> None:
+    # the lying body spans more than half the image's width: the hot-smoke row opening (a line half the image
+    # wide) took its rows for a row of the floor and only its narrower parts were left, as persons of their
+    # own (family smoke model 'hot smoke' lying seed 1: the lying body's head, and the walker's side whose leg
+    # it hides cut off as a farther body), or none of it; a walker at 1.5 m beside it, its legs before it
+    scene = BodyScene(bodies=[standing_boxes(1.5, -0.6), lying_boxes(x, y0, y1)], radiator_y=(1.5, 2.5))
+    found = _found_deg(_image(scene, tau=tau, smoke_c=smoke_c))
+    assert len(found) == 2, found
+    assert min(abs(b - bearing_deg(1.5, -0.6)) for b, _, _ in found) < 2.0, found
+    assert min(abs(b - bearing_deg(x, 0.5 * (y0 + y1))) for b, _, _ in found) < 3.0, found
+
+
+@pytest.mark.parametrize(("tau", "smoke_c"), SMOKES)
+@pytest.mark.parametrize(
+    ("near_deg", "far_m", "lying_x", "lying_y"),
+    [(-20.0, 5.0, 2.0, (-0.25, 1.1)), (-21.0, 4.0, 1.9, (-0.3, 1.0))],
+)
+def test_a_far_body_beside_a_near_one_and_a_body_lying_across_the_view_are_three_persons(
+    tau: float, smoke_c: float, near_deg: float, far_m: float, lying_x: float, lying_y: tuple[float, float]
+) -> None:
+    # the lying body's rows wider than half the image are given back in hot smoke (above); the far body
+    # beside the near one (3° of it in view) is still cut off, and nothing joins it to the lying body
+    near_m = 2.0
+    far_deg = near_deg + np.degrees(np.arctan(0.25 / near_m)) + 3.0 - np.degrees(np.arctan(0.25 / far_m))
+    scene = BodyScene(
+        bodies=[
+            standing_boxes(near_m, near_m * np.tan(np.radians(near_deg))),
+            standing_boxes(far_m, far_m * np.tan(np.radians(far_deg))),
+            lying_boxes(lying_x, *lying_y),
+        ],
+        radiator_y=(1.5, 2.5),
+    )
+    found = _found_deg(_image(scene, tau=tau, smoke_c=smoke_c))
+    assert len(found) == 3, found
+    lying_mid = bearing_deg(lying_x, 0.5 * sum(lying_y))
+    for want, tol in ((near_deg, 2.0), (far_deg, 2.5), (lying_mid, 3.0)):
+        assert min(abs(b - want) for b, _, _ in found) < tol, (found, want)

@@ -25,7 +25,7 @@ class ThermalPersonConfig:
         min_contrast_c: a person is at least this much warmer than the background around it.
         floor_contrast_c: a region's pixels are at least this much warmer than the background (the band's
             relative lower edge: hot smoke lifts the walls into the band) and than the image opened along
-            its rows (:meth:`.ThermalPersonDetector._above_background`); applied where the image's median
+            its rows (:func:`.hot_smoke_band.above_background`); applied where the image's median
             is within it of the band's lower edge and its 2nd percentile above ``hot_background_c`` (smoke
             hotter than the room lifts every surface, a near body only the median).
         background_px: side of the opening's square (warm structures narrower than this are removed).

@@ -26,7 +26,10 @@ every person is found here first and only then given a range (:mod:`lasertherm.f
    filling the image lifts the median, not the floor's pixels), a pixel is in the band only if it is also
    ``floor_contrast_c`` above the local background and above the image opened along its rows with a line half
    the image wide (each row of walls, floor or ceiling lies at one depth, roughly, so it carries one smoke
-   radiance; a body narrower than the line is removed by it). In clear air and in smoke at room temperature
+   radiance; a body narrower than the line is removed by it). A warm run of a row wider than the line is
+   kept where both its ends lie inside the image on an edge of at least ``min_contrast_c`` (a body lying on
+   the floor close by, across the view: the floor cooler on both sides; a wall's row runs to the image's
+   edges or fades into the next surface at a corner). In clear air and in smoke at room temperature
    the band's edge is the higher one and nothing changes. Hot objects stay ``t > band_c[1]``: a body's
    apparent temperature lies between ``T_body`` and ``T_s``, below the band's top while the smoke is (hotter
    smoke is not handled).
@@ -73,6 +76,7 @@ import numpy.typing as npt
 
 from lasertherm.fusion.config import ThermalPersonConfig
 from lasertherm.fusion.hot_objects import hot_objects
+from lasertherm.fusion.hot_smoke_band import above_background
 from lasertherm.fusion.morphology import dilated
 from lasertherm.fusion.silhouettes import columns_between, silhouette_cuts
 from lasertherm.fusion.stats import median, percentile
@@ -379,20 +383,6 @@ class ThermalPersonDetector:
         )
         return np.asarray(np.minimum(bg, cool), dtype=np.float32)
 
-    def _above_background(
-        self, t: npt.NDArray[np.float32], background: npt.NDArray[np.float32]
-    ) -> npt.NDArray[np.bool_]:
-        """The band's relative lower edge (module docstring, step 3): pixels warmer by ``floor_contrast_c``
-        than the local background and than the image opened along its rows with a line half the image wide
-        (walls, floor and ceiling seen through smoke whose radiance grows with their distance: each row of
-        the image is at one depth, roughly, and every body narrower than the line is removed from it)."""
-        cfg = self.config
-        k = np.ones((1, max(3, t.shape[1] // 2) | 1), np.uint8)
-        rows = cv2.dilate(
-            cv2.erode(t, k, borderType=cv2.BORDER_REPLICATE), k, borderType=cv2.BORDER_REPLICATE
-        )
-        return np.asarray(t - np.maximum(background, rows) >= cfg.floor_contrast_c, dtype=bool)
-
     def detect(self, temperature_c: npt.NDArray[np.float32]) -> ThermalPersons:
         """The persons of one frame ((H, W) °C; NaN pixels are treated as background)."""
         cfg = self.config
@@ -441,7 +431,7 @@ class ThermalPersonDetector:
             # hot smoke lifts the walls into the band (in clear air and in smoke at room temperature the
             # band's lower edge alone is above the background: nothing to do; a near body filling most of
             # the image lifts the median but leaves the coolest part of the image at room temperature)
-            in_band &= self._above_background(t, background)
+            in_band &= above_background(t, background, in_band, cfg.floor_contrast_c, cfg.min_contrast_c)
         if rim.any():
             in_band &= ~rim
         seeds = in_band & (t - background >= cfg.min_contrast_c)
