@@ -9,7 +9,7 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
 
-from lasertherm.fusion.legs import leg_pair
+from lasertherm.fusion.legs import leg_pair, plane_at_legs
 from lasertherm.fusion.pipeline import FusionPipeline
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -132,3 +132,15 @@ def test_legs_with_smoke_holes_linked_over_the_gap_and_split(x: float) -> None:
     r[passing] = 8.0
     sheet = LaserScan(0, main.angle_min, main.angle_increment, r, range_min=0.05, range_max=30.0)
     assert leg_pair(sheet, -half, half) is None
+
+
+@pytest.mark.parametrize("d", [1.5, 3.0, 6.0])
+def test_plane_at_legs_from_the_regions_elevations(d: float) -> None:
+    """A 1.6 m body on the floor d metres away: the plane at 0.6 m crosses its legs, at 1.0 m its torso."""
+
+    def region(h: float) -> tuple[float, float]:
+        return float(np.arctan2(-h, d)), float(np.arctan2(1.6 - h, d))
+
+    assert plane_at_legs(region(0.6))
+    assert not plane_at_legs(region(1.0))
+    assert not plane_at_legs((0.05, 0.3))  # a region above the plane

@@ -82,6 +82,9 @@ MIN_GAP_DEPTH_M = 0.3
 SEE_THROUGH_M = 0.15
 #: Largest sideways move (m) of the legs between the frame's scans (a walker's 2 m/s over 50 ms, and more).
 MAX_SWING_M = 0.15
+#: The scan plane crosses a standing body's legs where it lies below this share of the body's height from
+#: its feet (the hips are at about half of it).
+LEGS_TOP = 0.5
 
 
 def might_be_a_leg(surf: Surface | None, extent_rad: tuple[float, float], scans: Sequence[LaserScan]) -> bool:
@@ -260,15 +263,28 @@ def split_legs(surf: Surface, scans: Sequence[LaserScan], front_depth_m: float) 
     return _pair(*sides)
 
 
+def plane_at_legs(elevation_rad: tuple[float, float]) -> bool:
+    """Does the scan plane cross the legs of a standing body whose image region spans the elevations
+    ``elevation_rad`` (low, high; laser frame, 0 the scan plane)? At range ``d`` a body of height ``H`` on
+    the floor spans ``atan(-h / d)`` to ``atan((H - h) / d)``, ``h`` the plane's height, so the plane lies at
+    ``h / H = -tan(low) / (tan(high) - tan(low))`` of the body's height: at most ``LEGS_TOP``. A region cut
+    by the image's bottom edge looks taller below the plane (more often yes); one cut at the top, less."""
+    t_lo, t_hi = np.tan(elevation_rad[0]), np.tan(elevation_rad[1])
+    return bool(t_lo < 0.0 < t_hi and -t_lo <= LEGS_TOP * (t_hi - t_lo))
+
+
 def leg_pair(
     scan: LaserScan,
     lo_rad: float,
     hi_rad: float,
     config: SurfaceConfig | None = None,
     context: Sequence[LaserScan] = (),
+    split: bool = True,
 ) -> Surface | None:
     """The legs of one person between bearings ``lo_rad`` and ``hi_rad`` (its image extent) as one surface
-    (module docstring), or None. ``context``: the frame's other scans (:func:`.surface.solid_surfaces`)."""
+    (module docstring), or None. ``context``: the frame's other scans (:func:`.surface.solid_surfaces`).
+    ``split``: also look for legs linked over their gap (:func:`split_legs`; the pipeline asks for it only
+    where the scan plane crosses the body's legs, :func:`plane_at_legs`: it costs a surface search)."""
     cfg = config or SurfaceConfig()
     # only neighbouring beams (of the scans together) link: the gap between the legs separates them
     fine = replace(cfg, link_gap_deg=0.0, link_gap_frac=0.0, link_gap_max_beams=1)
@@ -278,7 +294,7 @@ def leg_pair(
         pair = _pair(a, b)
         if pair is not None and (best is None or pair.points_range_m.size > best.points_range_m.size):
             best = pair
-    if best is not None:
+    if best is not None or not split:
         return best
     # smoke holes in the legs break the neighbours-only links: link as usual (over the holes and the legs'
     # gap), then split at the gap; beams through the gap pass the surface, which split_legs judges itself
@@ -301,7 +317,7 @@ def legs_of(
     person's pixels; else None."""
     if not might_be_a_leg(surf, blob.extent_rad, [scan, *pipe._context]):
         return None
-    pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context)
+    pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context, plane_at_legs(blob.elevation_rad))
     if pair is None or (surf is not None and not covers(pair, surf, 2 * abs(scan.angle_increment))):
         return None
     if not wide_enough([pair], blob.extent_rad[1] - blob.extent_rad[0], pipe._sc):
