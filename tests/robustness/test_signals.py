@@ -15,10 +15,14 @@ from typing import Any
 import pytest
 from robust_sessions import files_in
 
-#: The children's first line: SIGINT at Python's default, as Ctrl-C in a terminal finds it. A suite started
-#: as a background job of a non-interactive shell (``.ci/run &``) hands its children SIGINT ignored, which
-#: lasertherm keeps ignored by design (``cli.interrupts.install``): the SIGINT cases would then test nothing.
-SIGINT_AS_IN_A_TERMINAL = "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+#: The children's first line: SIGINT, SIGHUP and SIGTERM at Python's defaults, as a terminal hands them to
+#: a command. A suite started as a background job of a non-interactive shell (``.ci/run &``) hands its
+#: children SIGINT ignored, one started under ``nohup`` SIGHUP ignored, and lasertherm keeps an ignored signal
+#: ignored by design (``cli.interrupts.install``): those cases would then test nothing (and fail: rc 0).
+SIGINT_AS_IN_A_TERMINAL = (
+    "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "signal.signal(signal.SIGHUP, signal.SIG_DFL); signal.signal(signal.SIGTERM, signal.SIG_DFL)\n"
+)
 
 #: ``fuse`` with every fused frame slowed to 0.15 s, so that a signal surely lands mid-run.
 SLOW_FUSE = (
