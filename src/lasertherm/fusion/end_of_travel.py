@@ -34,7 +34,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from lasertherm.fusion.config import SurfaceConfig
-from lasertherm.fusion.surface import Surface, window_indices
+from lasertherm.fusion.surface import Surface, same_beams_scans, window_indices
 from lasertherm.sensors import LaserScan
 
 __all__ = ["MIN_BEAMS", "MIN_ECHOES", "SHELL_M", "SHELL_REL", "end_of_travel"]
@@ -63,14 +63,7 @@ def end_of_travel(
     win = window_indices(scan, lo_rad + m, hi_rad - m)
     if win.size < MIN_BEAMS:
         return None
-    scans = [scan] + [
-        c
-        for c in context
-        if c is not scan
-        and c.n_beams == scan.n_beams
-        and c.angle_min == scan.angle_min
-        and c.angle_increment == scan.angle_increment
-    ]
+    scans = same_beams_scans(scan, context)
     contiguous = int(win[-1]) - int(win[0]) + 1 == win.size  # no wrap: views, not copies
     sel = slice(int(win[0]), int(win[-1]) + 1) if contiguous else win
     with np.errstate(invalid="ignore"):

@@ -71,6 +71,19 @@ class Surface:
     scans_agreeing: int = 1
 
 
+def same_beams_scans(scan: LaserScan, context: Sequence[LaserScan]) -> list[LaserScan]:
+    """``scan`` first, then the scans of ``context`` (the frame's other scans) with its beam geometry (same
+    beam count, ``angle_min`` and ``angle_increment``): those whose beam ``i`` looks where ``scan``'s does."""
+    return [scan] + [
+        c
+        for c in context
+        if c is not scan
+        and c.n_beams == scan.n_beams
+        and c.angle_min == scan.angle_min
+        and c.angle_increment == scan.angle_increment
+    ]
+
+
 def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
     """Scan indices whose beam angle lies in ``[lo_rad, hi_rad]`` (angles wrapped to the scan's range)."""
     inc = scan.angle_increment
@@ -243,14 +256,7 @@ def solid_surfaces(
         cfg = replace(cfg, min_beams=max(3, min(cfg.min_beams, int(0.6 * n_win))))
     if n_win < cfg.min_beams:
         return []
-    scans = [scan] + [
-        c
-        for c in context
-        if c is not scan
-        and c.n_beams == scan.n_beams
-        and c.angle_min == scan.angle_min
-        and c.angle_increment == scan.angle_increment
-    ]
+    scans = same_beams_scans(scan, context)
     pos_l, r_l = [], []
     for sc in scans:
         valid = sc.valid[win]
