@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -49,8 +51,11 @@ def test_parabola_residuals_singular_falls_back_to_numpy_and_fit_parabola_to_the
     y = np.array([2.0, 2.1, 1.9, 3.0, 3.1, 2.9])
     with pytest.warns(np.exceptions.RankWarning):  # numpy's fit warns that it is rank-deficient
         want = y - np.polyval(np.polyfit(x, y, 2), x)
-    with pytest.warns(np.exceptions.RankWarning):  # so does the fallback, which is numpy's fit
+    with warnings.catch_warnings():  # the fallback is numpy's fit, but silent: an expected input
+        warnings.simplefilter("error")
         got = parabola_residuals(x, y)
+    with pytest.warns(np.exceptions.RankWarning):  # polyfit2 itself warns as numpy does
+        polyfit2(x, y)
     assert got.tobytes() == want.tobytes()
     assert fit_parabola(x, y) == (float(y.sum()) / 6, 0.0, 0.0)
     c0, c1, c2 = fit_parabola(np.array([-1.0, 0.0, 1.0, 2.0]), np.array([2.0, 1.0, 2.0, 5.0]))

@@ -22,8 +22,9 @@ FloatArray = npt.NDArray[np.float64]
 _EPS = float(np.finfo(np.float64).eps)
 
 
-def polyfit2(x: FloatArray, y: FloatArray) -> FloatArray:
-    """Coefficients (highest power first) of the least-squares parabola, as ``np.polyfit(x, y, 2)``."""
+def polyfit2(x: FloatArray, y: FloatArray, *, warn: bool = True) -> FloatArray:
+    """Coefficients (highest power first) of the least-squares parabola, as ``np.polyfit(x, y, 2)``
+    (with ``warn``, its ``RankWarning`` where the system is rank-deficient)."""
     n = x.size
     lhs = np.empty((n, 3))
     lhs[:, 2] = 1.0
@@ -32,7 +33,7 @@ def polyfit2(x: FloatArray, y: FloatArray) -> FloatArray:
     scale = np.sqrt((lhs * lhs).sum(axis=0))
     lhs /= scale
     c, _res, rank, _s = np.linalg.lstsq(lhs, y, n * _EPS)
-    if rank != 3:
+    if rank != 3 and warn:
         warnings.warn("Polyfit may be poorly conditioned", np.exceptions.RankWarning, stacklevel=2)
     return np.asarray(c / scale, dtype=np.float64)
 
@@ -70,9 +71,11 @@ def fit_parabola(x: FloatArray, y: FloatArray) -> tuple[float, float, float]:
 
 def parabola_residuals(x: FloatArray, y: FloatArray) -> FloatArray:
     """(N,) ``y`` minus its least-squares parabola in ``x`` (N,) (closed form, module docstring; where the
-    normal equations are singular: ``y - np.polyval(np.polyfit(x, y, 2), x)``)."""
+    normal equations are singular: ``y - np.polyval(np.polyfit(x, y, 2), x)``, numpy's minimum-norm
+    solution, without numpy's ``RankWarning``: a profile over two distinct bearings, a leg's two beams in
+    the frame's scans at leg height, is an expected input, not a user's problem)."""
     c = _solve_parabola(x, y)
     if c is None:
-        return np.asarray(y - polyval2(polyfit2(x, y), x), dtype=np.float64)
+        return np.asarray(y - polyval2(polyfit2(x, y, warn=False), x), dtype=np.float64)
     c0, c1, c2 = c
     return np.asarray(y - ((c2 * x + c1) * x + c0), dtype=np.float64)
