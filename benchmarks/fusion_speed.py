@@ -8,7 +8,10 @@ frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--b
 2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (``--frame-hz``
    sets other rates): opening the bag, building the pipeline, reading, decoding mono16, pairing, fusing, JSONL
    writing, without and with overlays: bag seconds per second of the whole call (wall clock and CPU time over
-   the same span; the rosbags import is done before).
+   the same span; the rosbags import is done before). JSONL only, without and with the frame worker
+   (``workers=0`` / ``1``, :mod:`lasertherm.api.frame_worker`: a second process prepares the next frame);
+   with it, the wall clock is what counts (the CPU-time column is this process's alone; the last column
+   adds the worker's, start-up included).
 
 Both wall-clock and CPU-time (``time.process_time``, all threads; the run has one working thread, tqdm's
 monitor thread sleeps) rates are printed: on a machine shared with other jobs the wall-clock rate
@@ -25,6 +28,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import argparse
+import resource
 import sys
 import tempfile
 import time
@@ -87,16 +91,27 @@ def bench_bag(seconds: float, tmp: Path, frame_hz: float = 25.0) -> list[tuple[s
             w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * frame_period_ns + 2_000_000, noisy))
     lt.open_recording(bag)  # the one-time import of rosbags is not part of a pass
     rows = []
-    for label, overlay in (("JSONL only", None), ("JSONL + overlay PNGs", str(tmp / "ov"))):
-        best_wall, best_cpu, fused = np.inf, np.inf, 0
+    for label, overlay, workers in (
+        ("JSONL only, no frame worker", None, 0),
+        ("JSONL only, frame worker", None, 1),
+        ("JSONL + overlay PNGs, no frame worker", str(tmp / "ov"), 0),
+    ):
+        best_wall, best_cpu, best_all, fused = np.inf, np.inf, np.inf, 0
         for _ in range(2):
-            w0, c0 = time.perf_counter(), time.process_time()
-            s = lt.fuse_to_files(bag, cam, T, tmp / "det.jsonl", overlay_dir=overlay)
+            w0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu_s()
+            s = lt.fuse_to_files(bag, cam, T, tmp / "det.jsonl", overlay_dir=overlay, workers=workers)
             best_cpu = min(best_cpu, time.process_time() - c0)
+            best_all = min(best_all, time.process_time() - c0 + _children_cpu_s() - k0)
             best_wall = min(best_wall, time.perf_counter() - w0)
             fused = s.frames_fused
-        rows.append((label, fused / best_wall, seconds / best_wall, seconds / best_cpu))
+        rows.append((label, fused / best_wall, seconds / best_wall, seconds / best_cpu, best_all / seconds))
     return rows
+
+
+def _children_cpu_s() -> float:
+    """CPU time of the finished child processes (the frame worker, once joined), seconds."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def main() -> None:
@@ -121,10 +136,13 @@ def main() -> None:
                 f"\nbag pass ({args.bag_seconds:.0f} s recording: 50 Hz scans, "
                 f"{frame_hz:g} Hz mono16 frames, ROS 1 .bag)"
             )
-            print("| outputs | fused frames/s (wall) | × real time (wall) | × real time (CPU time) |")
-            print("|---|---:|---:|---:|")
-            for label, fps, rt, rt_cpu in bench_bag(args.bag_seconds, Path(tmp), frame_hz):
-                print(f"| {label} | {fps:.0f} | {rt:.1f} | {rt_cpu:.1f} |")
+            print(
+                "| outputs | fused frames/s (wall) | × real time (wall) | × real time (CPU time, this "
+                "process) | CPU s per bag second, both processes |"
+            )
+            print("|---|---:|---:|---:|---:|")
+            for label, fps, rt, rt_cpu, cpu_all in bench_bag(args.bag_seconds, Path(tmp), frame_hz):
+                print(f"| {label} | {fps:.0f} | {rt:.1f} | {rt_cpu:.1f} | {cpu_all:.3f} |")
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ is one line, never a traceback. Real processes (subprocess) on the simulated ses
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -38,7 +39,7 @@ SLOW_FUSE = (
 )
 
 
-def _start(sim: Any, tmp_path: Path) -> subprocess.Popen[str]:
+def _start(sim: Any, tmp_path: Path, *extra: str, own_group: bool = False) -> subprocess.Popen[str]:
     argv = [
         "fuse",
         str(sim.fusion_bags["bag"]),
@@ -52,9 +53,14 @@ def _start(sim: Any, tmp_path: Path) -> subprocess.Popen[str]:
         str(tmp_path / "ov"),
         "--mcap",
         str(tmp_path / "f.mcap"),
+        *extra,
     ]
     return subprocess.Popen(
-        [sys.executable, "-c", SLOW_FUSE, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", SLOW_FUSE, *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=own_group,
     )
 
 
@@ -83,6 +89,44 @@ def test_signal_mid_run_is_clean(sim: Any, tmp_path: Path, sig: signal.Signals) 
     word = "interrupted" if sig == signal.SIGINT else f"terminated ({sig.name})"
     assert lines == [f"lasertherm fuse: {'' if sig == signal.SIGINT else 'error: '}{word}"], err
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # nothing staged left
+
+
+def _group(pgid: int) -> list[int]:
+    """The processes of a process group (Linux: /proc/PID/stat, the field after the state)."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the frame worker runs on Linux only")
+@pytest.mark.parametrize("to_group", [True, False], ids=["ctrl-c-to-group", "sigterm-to-fuse"])
+def test_signal_with_a_frame_worker_stops_both(sim: Any, tmp_path: Path, to_group: bool) -> None:
+    """Ctrl-C in a terminal reaches the whole foreground group, ``fuse`` and its frame worker: one line,
+    status 130, nothing staged left, and no process of the group left; SIGTERM to ``fuse`` alone the same
+    (its clean-up stops the worker)."""
+    proc = _start(sim, tmp_path, "--workers", "1", own_group=True)
+    _wait_for_staged_overlays(tmp_path, proc)
+    assert len(_group(proc.pid)) == 2, _group(proc.pid)  # fuse and its worker
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=60)
+    sig = signal.SIGINT if to_group else signal.SIGTERM
+    assert proc.returncode == 128 + sig, err
+    word = "interrupted" if to_group else "error: terminated (SIGTERM)"
+    assert [ln for ln in err.splitlines() if ln.strip()] == [f"lasertherm fuse: {word}"], err
+    assert not [p for p in tmp_path.iterdir() if ".lasertherm-" in p.name]
+    deadline = time.monotonic() + 10
+    while _group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _group(proc.pid) == []
 
 
 def test_sigkill_leftovers_are_cleaned_by_the_next_run(sim: Any, tmp_path: Path) -> None:

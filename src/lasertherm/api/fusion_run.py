@@ -21,12 +21,13 @@ import contextlib
 import os
 import time
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Generator, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from lasertherm.api.frame_worker import FrameWorker, want_worker
 from lasertherm.api.fusion_sinks import FusionSink, JsonlSink, McapSink, OverlaySink, overlay_image
 from lasertherm.errors import InputError, LaserthermWarning
 from lasertherm.fusion.config import FusionConfig
@@ -69,6 +70,8 @@ class FuseSummary:
         outputs: files written.
         thermal_latency_s, thermal_latency_sigma_s: the camera delay fused with (None: pairing by the
             stamps) and its σ when estimated (``auto``).
+        worker_frames: fused frames whose image persons the frame worker found
+            (:mod:`lasertherm.api.frame_worker`; 0 without one).
     """
 
     frames_read: int = 0
@@ -88,6 +91,7 @@ class FuseSummary:
     outputs: list[str] = field(default_factory=list)
     thermal_latency_s: float | None = None
     thermal_latency_sigma_s: float | None = None
+    worker_frames: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -206,7 +210,11 @@ class FusionRun:
 
     Each result carries its thermal frame (``result.frame``) for sinks that draw on it. :attr:`summary`
     counts frames, scans, persons and tracks as the run goes; :attr:`pipeline` is the
-    :class:`FusionPipeline` (its blind zone, its tracker). Iterate once.
+    :class:`FusionPipeline` (its blind zone, its tracker). Iterate once; :meth:`close` ends a run that is
+    not iterated to its end (it also ends when the run is garbage collected).
+
+    With a frame worker (``workers``, :mod:`lasertherm.api.frame_worker`) each frame's image persons are
+    found in a second process as soon as the frame is read; the results are the same.
     """
 
     def __init__(
@@ -220,6 +228,7 @@ class FusionRun:
         thermal_encoding: ThermalEncoding | None,
         progress: bool,
         thermal_latency_s: float | None = None,
+        workers: int | None = None,
     ) -> None:
         self.recording = recording
         self.thermal_latency_s = thermal_latency_s
@@ -233,6 +242,8 @@ class FusionRun:
         self._first_stamp: int | None = None
         self._last_stamp = 0
         self._t0 = time.perf_counter()
+        self._workers = workers
+        self._worker: FrameWorker | None = None
         self._it = self._run(thermal_encoding, progress)
 
     def __iter__(self) -> Iterator[FusionResult]:
@@ -241,7 +252,30 @@ class FusionRun:
     def __next__(self) -> FusionResult:
         return next(self._it)
 
-    def _run(self, thermal_encoding: ThermalEncoding | None, progress: bool) -> Iterator[FusionResult]:
+    def close(self) -> None:
+        """End the run here (its readers closed, its frame worker stopped); idempotent."""
+        self._it.close()
+        self._stop_worker()
+
+    def _stop_worker(self) -> None:
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+
+    def _run(
+        self, thermal_encoding: ThermalEncoding | None, progress: bool
+    ) -> Generator[FusionResult, None, None]:
+        n_frames = self.recording.message_count(self.thermal_topic) or None  # 0: an index that does not tell
+        if want_worker(self._workers, n_frames):
+            self._worker = FrameWorker(
+                self.pipeline.thermal_detector, (self._camera.height, self._camera.width)
+            )
+        try:
+            yield from self._pass(thermal_encoding, progress)
+        finally:
+            self._stop_worker()
+
+    def _pass(self, thermal_encoding: ThermalEncoding | None, progress: bool) -> Iterator[FusionResult]:
         cfg, summary, rec = self.config, self.summary, self.recording
         tol_ns = round(cfg.tolerance_ms * 1e6)
         # the one pairing rule; with a thermal latency at the exposure instant, the scan turned to it
@@ -257,6 +291,8 @@ class FusionRun:
             if summary.frames_read == 1:
                 _warn_implausible_temperatures(frame.temperature_c)
             stamps.see_frame(frame.stamp_ns)
+            if self._worker is not None:
+                self._worker.submit(frame)  # its image persons, found while the frame before is fused
             # Scans up to one beyond the frame's tolerance window: that one decides the frame.
             while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
                 stamps.see_scan(pending.stamp_ns)
@@ -287,7 +323,9 @@ class FusionRun:
             if ev.scan is None:
                 self.summary.frames_unpaired += 1
                 continue
-            res = self.pipeline.process(ev.scan, ev.frame, context=list(ev.context))
+            found = self._worker.take(ev.frame) if self._worker is not None else None
+            self.summary.worker_frames += found is not None
+            res = self.pipeline.process(ev.scan, ev.frame, context=list(ev.context), thermal_persons=found)
             res.frame, res.scan = ev.frame, ev.scan
             self.summary.frames_fused += 1
             self._count(res)
@@ -329,6 +367,7 @@ def fuse(
     progress: bool = False,
     thermal_latency: float | str | None = None,
     auto_latency_s: float = 10.0,
+    workers: int | None = None,
 ) -> FusionRun:
     """Fuse a recording frame by frame (module docstring); iterate the result for the FusionResults.
 
@@ -346,6 +385,10 @@ def fuse(
             each frame is paired with the scan nearest to its exposure instant and that scan is turned to
             the instant (:mod:`lasertherm.fusion.exposure`); results are stamped with the exposure instant.
             None: pairing by the stamps as they are.
+        workers: processes beside this one that prepare the next frame while this one is fused
+            (:mod:`lasertherm.api.frame_worker`; the results are the same): 0 none, 1 one, None (default)
+            one when two cores are usable and the recording has at least
+            :data:`~lasertherm.api.frame_worker.MIN_FRAMES` thermal frames.
     Raises:
         BagError / InputError: a missing topic, no camera, (while iterating) no frame paired with a scan.
         LatencyUnobservableError: ``"auto"`` on a recording that cannot tell the delay.
@@ -381,6 +424,7 @@ def fuse(
         thermal_encoding,
         progress,
         thermal_latency,
+        workers,
     )
     run.summary.thermal_latency_s, run.summary.thermal_latency_sigma_s = thermal_latency, sigma
     return run
@@ -406,13 +450,15 @@ def fuse_to_files(
     laser_height_m: float | None = None,
     frame_names: tuple[str | None, str | None] = (None, None),
     default_frame_names: tuple[str | None, str | None] = (None, None),
+    workers: int | None = None,
 ) -> FuseSummary:
     """``lasertherm fuse``: :func:`fuse` into a JSONL file and, if asked, overlay PNGs and an MCAP file.
 
     Every file is complete or absent: when the run fails (no pairing, a damaged stream, Ctrl-C) what was
     written is removed. ``sinks``: further sinks fed with every result (closed or aborted with the others).
     ``live``: a :class:`lasertherm.ros.live.LiveView` served the same channels as the MCAP file;
-    ``laser_height_m``, ``frame_names``, ``default_frame_names``: see :class:`McapSink`.
+    ``laser_height_m``, ``frame_names``, ``default_frame_names``: see :class:`McapSink`; ``workers``: see
+    :func:`fuse`.
     Returns the run's :class:`FuseSummary` (``outputs``: the files written).
     """
     run = fuse(
@@ -426,6 +472,7 @@ def fuse_to_files(
         thermal_encoding=thermal_encoding,
         progress=progress,
         thermal_latency=thermal_latency,
+        workers=workers,
     )
     outputs = OutputSet()  # every file of the run, staged, committed together after the last frame
     out_file = outputs.file(output, "w")  # an output that is not writable is refused before any work
@@ -445,6 +492,7 @@ def fuse_to_files(
             else None
         )
     except BaseException:
+        run.close()
         outputs.abort()
         raise
     overlays = OverlaySink(overlay_dir, folder=overlay_folder) if overlay_dir else None
@@ -465,6 +513,7 @@ def fuse_to_files(
             s.close()
         outputs.commit()
     except BaseException:
+        run.close()
         for s in opened:
             with contextlib.suppress(Exception):
                 s.abort()

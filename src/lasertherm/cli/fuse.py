@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
             frame_names=(args.camera_frame, args.laser_frame),
             default_frame_names=(file_camera, file_laser),
             thermal_latency=latency,
+            workers=None if args.workers == "auto" else int(args.workers),
         )
     finally:
         if live is not None:
@@ -173,6 +174,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--thermal-encoding",
         metavar="ENC",
         help="mono16 scale: optris (default), lepton-centikelvin or SCALE,OFFSET",
+    )
+    p.add_argument(
+        "--workers",
+        choices=("auto", "0", "1"),
+        default="auto",
+        help="a second process that prepares the next frame (beams, image persons) while one is fused; "
+        "the output is the same. auto (default): when two cores are usable and the bag has at least "
+        "100 thermal frames",
     )
     p.set_defaults(func=run)
     return p

@@ -176,11 +176,15 @@ class FusionPipeline:
         scan: LaserScan,
         frame: ThermalFrame | npt.NDArray[np.float32],
         context: Sequence[LaserScan] | None = None,
+        thermal_persons: ThermalPersons | None = None,
     ) -> FusionResult:
         """Fuse one scan with one thermal frame (``ThermalFrame`` or an (H, W) °C array).
 
         ``context``: the other scans of the frame (default: those given to :meth:`observe_scan` within
-        ``surface.context_ms`` of ``scan``); a person's range may gather the echoes of all of them."""
+        ``surface.context_ms`` of ``scan``); a person's range may gather the echoes of all of them.
+        ``thermal_persons``: ``self.thermal_detector.detect`` of this frame if it was made already (it
+        depends on the frame alone: another process may make it ahead, :mod:`lasertherm.api.frame_worker`);
+        default: made here."""
         half = round(self.config.surface.context_ms * 1e6)
         pool = self._recent if context is None else context
         self._context = [c for c in pool if c is not scan and abs(c.stamp_ns - scan.stamp_ns) <= half]
@@ -196,7 +200,7 @@ class FusionPipeline:
         # pile-up of smoke echoes can cover a far person's few beams)
         self._sc = cfg.surface if frac < cfg.smoke_threshold else self._smoky_surface
         hottest = hottest_target(beams, cfg.hottest_window_c, scan, cfg.surface)
-        found = self.thermal_detector.detect(temps)
+        found = self.thermal_detector.detect(temps) if thermal_persons is None else thermal_persons
         of_blobs = [(blob, self._persons_of_blob(scan, beams, found, blob)) for blob in found.blobs]
         persons = _drop_duplicates([ps for _, of in of_blobs for ps in of])
         # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames

@@ -1,0 +1,282 @@
+"""A second process that finds the persons of the next thermal frame while this one fuses, during a bag pass.
+
+The thermal image's persons (:meth:`ThermalPersonDetector.detect
+<lasertherm.fusion.ThermalPersonDetector.detect>`, ≈ 30 % of a fused frame with persons) depend on the frame
+alone. :func:`lasertherm.fuse` hands each frame to a :class:`FrameWorker` as soon as it is read; the frame
+is fused when the scan after it has been read, by then (one frame later) the worker has its persons, and
+this process has meanwhile fused the frame before it. The results are the same wherever they are computed
+(the same code on the same pixels; tests/api/test_frame_worker.py compares the outputs byte for byte), so
+the worker only changes how long a pass takes on a machine with a second core.
+
+The worker never stands in the way: until it has started, while it is still busy with the frame before,
+and after anything went wrong with it (it died, a pipe broke, ``detect`` raised) the frames' persons are
+found here, as without it; an error of ``detect`` is then raised here, as always.
+
+It is a *forked* copy of this process (Linux only; elsewhere no worker), started in milliseconds with the
+detector as it is, where a fresh interpreter needs ≈ 1 s for its imports (longer than a pass over a 10 s
+bag) and would run the caller's main script again (``multiprocessing``'s spawn). The copy runs only
+``detect``: numpy, OpenCV (its pthreads pool is fork-safe: the copy runs OpenCV's calls on its one thread)
+and our code.
+The frame's pixels go in and the label and rim grids come back through shared memory; only the persons'
+descriptions are pickled (a few kB).
+The copy ignores SIGINT and SIGHUP (Ctrl-C and a closed terminal reach the whole process group: this
+process cleans up and stops the worker, :meth:`FrameWorker.close`), dies on SIGTERM, and ends when this
+process dies (its pipe closes).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import mmap
+import multiprocessing as mp
+import os
+import signal
+import sys
+import warnings
+from collections import OrderedDict
+from dataclasses import replace
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from lasertherm.fusion.thermal_persons import ThermalPersonDetector, ThermalPersons
+from lasertherm.sensors import ThermalFrame
+
+__all__ = ["MIN_FRAMES", "WAIT_S", "FrameWorker", "can_fork", "usable_cores", "want_worker"]
+
+#: Fewer thermal frames than this: no worker by default (it would save little).
+MIN_FRAMES = 100
+
+_SIGNALS = tuple(
+    s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s
+)
+#: The longest :meth:`FrameWorker.take` waits for a frame's persons (a frame was handed over one frame period
+#: before it is fused, and ``detect`` takes ≈ 1 ms at 382×288; later means the worker has no core of its own).
+WAIT_S = 0.002
+_KEEP = 8  # results kept for frames not yet fused (the pairer holds a frame for about one frame period)
+_NO_GRID = np.zeros((0, 0), np.int32)
+
+
+def _nbytes(a: np.ndarray[Any, Any] | None) -> int:
+    return 0 if a is None else int(a.size)
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity where the OS tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def can_fork() -> bool:
+    """Whether this platform gets a worker (Linux, with multiprocessing's fork start method)."""
+    return sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods()
+
+
+def want_worker(workers: int | None, n_frames: int | None) -> bool:
+    """Whether a pass over ``n_frames`` thermal frames (None: not known) uses a worker: ``workers`` 0 no,
+    1 yes where the platform can (:func:`can_fork`), None (auto) there too when at least two cores are
+    usable and there are ≥ :data:`MIN_FRAMES` frames."""
+    if workers not in (None, 0, 1):
+        raise ValueError(f"workers must be 0, 1 or None (auto), not {workers!r}")
+    if workers == 0 or not can_fork():
+        return False
+    return workers == 1 or (usable_cores() >= 2 and (n_frames is None or n_frames >= MIN_FRAMES))
+
+
+def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, out: mmap.mmap) -> None:
+    """The worker's loop, in the forked copy: ``(key, shape)`` in (the frame's °C in ``slot``),
+    ``(key, ThermalPersons | None, label shape, rim shape | None)`` out (the persons without their grids,
+    which are in ``out``: labels as int32, then the rim as bytes; None: ``detect`` raised, the caller runs it
+    itself and sees the error). Ends on ``None``, or when the other end of the pipe is gone."""
+    with contextlib.suppress(OSError):
+        os.nice(5)  # on a machine with no idle core the caller's process goes first
+    # forked with these signals blocked: what the worker does with them first, then let them through
+    for sig in _SIGNALS:
+        signal.signal(sig, signal.SIG_DFL if sig == getattr(signal, "SIGTERM", None) else signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+    try:
+        # no cv2.setNumThreads here: in a fork of a process whose OpenCV pool has threads it waits for
+        # them forever; OpenCV runs the copy's calls on its one thread by itself
+        conn.send("ready")
+        while True:
+            msg = conn.recv()
+            if msg is None:
+                return
+            key, shape = msg
+            temps = np.frombuffer(slot, np.float32, count=shape[0] * shape[1]).reshape(shape)
+            try:
+                found: ThermalPersons | None = detector.detect(temps)
+            except Exception:
+                found = None
+            if found is None or found.label_grid.nbytes + _nbytes(found.rim_grid) > len(out):
+                conn.send((key, None, None, None))
+                continue
+            if found.temperature_c is temps:
+                found = replace(found, temperature_c=None)  # the caller has the frame
+            lab, rim = np.ascontiguousarray(found.label_grid, np.int32), found.rim_grid
+            np.frombuffer(out, np.int32, count=lab.size)[:] = lab.ravel()
+            if rim is not None:
+                np.frombuffer(out, np.bool_, count=rim.size, offset=lab.nbytes)[:] = rim.ravel()
+            conn.send(
+                (
+                    key,
+                    replace(found, label_grid=_NO_GRID, rim_grid=None),
+                    lab.shape,
+                    None if rim is None else rim.shape,
+                )
+            )
+            del temps, found  # no view of the slot outlives the frame
+    except (EOFError, OSError, KeyboardInterrupt):
+        return  # the caller is gone or stopped us
+    finally:
+        with contextlib.suppress(Exception):
+            conn.close()
+
+
+class FrameWorker:
+    """``detector.detect`` in a forked second process (module docstring).
+
+    ``submit(frame)`` hands a frame over if the worker is free; ``take(frame)`` returns its
+    :class:`ThermalPersons` (waiting if they are being found) or ``None`` (not handed over, or the worker
+    failed: detect here). ``close()`` stops the process (also on errors; idempotent). On a platform without
+    fork (:func:`can_fork`) it starts nothing and hands nothing over. Frames of another size than
+    ``shape`` (H, W) are not handed over.
+    """
+
+    def __init__(self, detector: ThermalPersonDetector, shape: tuple[int, int]) -> None:
+        self._conn: Connection | None = None
+        self._proc: Any = None
+        self._ready = False
+        self._shape = (int(shape[0]), int(shape[1]))
+        self._busy: int | None = None  # key of the frame with the worker
+        # results by frame key, with the frame (so that its id is not reused while the key is kept)
+        self._done: OrderedDict[int, tuple[ThermalFrame, ThermalPersons | None]] = OrderedDict()
+        self._held: dict[int, ThermalFrame] = {}
+        self.handed_over = 0
+        if not can_fork():
+            return
+        try:
+            n_px = self._shape[0] * self._shape[1]
+            self._slot = mmap.mmap(-1, 4 * n_px)  # the frame, shared with the fork
+            self._out = mmap.mmap(-1, 5 * n_px)  # its label grid (int32) and rim (bool), at most full size
+            ctx = mp.get_context("fork")
+            parent, child = ctx.Pipe(duplex=True)
+            proc = ctx.Process(
+                target=_serve,
+                args=(child, detector, self._slot, self._out),
+                name="lasertherm-frame-worker",
+                daemon=True,
+            )
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+            try:  # a signal now waits for this process's handler; the copy sets its own, then unblocks
+                with warnings.catch_warnings():
+                    # Python >= 3.12 warns on every fork of a process with threads (OpenCV's pool, a progress
+                    # bar's monitor); the copy runs only detect(), which takes none of their locks
+                    warnings.filterwarnings("ignore", message=".*fork.*", category=DeprecationWarning)
+                    proc.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            child.close()
+            self._conn, self._proc = parent, proc
+        except (OSError, ValueError, RuntimeError):
+            self.close()
+
+    @property
+    def alive(self) -> bool:
+        """Whether frames can still be handed over (started, or starting, and nothing failed)."""
+        return self._conn is not None
+
+    def _fail(self) -> None:
+        self._busy = None
+        self.close()
+
+    def _receive(self, wait_s: float = 0.0) -> None:
+        """Take what the worker sent, waiting up to ``wait_s`` for the frame it has."""
+        conn = self._conn
+        if conn is None:
+            return
+        try:
+            while conn.poll(wait_s if self._busy is not None else 0.0):
+                msg = conn.recv()
+                if msg == "ready":
+                    self._ready = True
+                    continue
+                key, found, lab_shape, rim_shape = msg
+                frame = self._held.pop(key, None)
+                if frame is not None and found is not None:
+                    # the grids out of the shared slot (copies: the slot is the next frame's)
+                    n_lab = int(np.prod(lab_shape))
+                    lab = np.frombuffer(self._out, np.int32, count=n_lab).reshape(lab_shape).copy()
+                    rim = None
+                    if rim_shape is not None:
+                        n_rim = int(np.prod(rim_shape))
+                        rim = np.frombuffer(self._out, np.bool_, count=n_rim, offset=4 * n_lab)
+                        rim = rim.reshape(rim_shape).copy()
+                    found = replace(found, label_grid=lab, rim_grid=rim)
+                if frame is not None:
+                    self._done[key] = (frame, found)
+                    while len(self._done) > _KEEP:
+                        self._done.popitem(last=False)
+                if key == self._busy:
+                    self._busy = None
+        except (EOFError, OSError, ValueError):
+            self._fail()
+
+    def submit(self, frame: ThermalFrame) -> bool:
+        """Hand ``frame`` over if the worker is free; whether it was."""
+        self._receive()
+        temps = frame.temperature_c
+        if self._conn is None or not self._ready or self._busy is not None:
+            return False
+        if temps.shape != self._shape or temps.dtype != np.float32 or not temps.flags.c_contiguous:
+            return False
+        key = id(frame)
+        try:
+            np.frombuffer(self._slot, np.float32, count=temps.size).reshape(self._shape)[...] = temps
+            self._conn.send((key, self._shape))
+        except (OSError, ValueError):
+            self._fail()
+            return False
+        self._busy, self._held[key] = key, frame
+        self.handed_over += 1
+        return True
+
+    def take(self, frame: ThermalFrame, wait_s: float = WAIT_S) -> ThermalPersons | None:
+        """The worker's persons of ``frame`` (given the frame's temperatures back), waiting for them up to
+        ``wait_s``; None if the frame is not the worker's, the worker failed, or it is late (a machine
+        whose other cores are busy: the caller finds them sooner itself; the late result is dropped)."""
+        key = id(frame)
+        if key == self._busy:
+            self._receive(wait_s)
+            self._held.pop(key, None)  # still not back: dropped when it comes
+        got = self._done.pop(key, None)
+        if got is None or got[0] is not frame or got[1] is None:
+            return None
+        found = got[1]
+        if found.temperature_c is None:
+            found = replace(found, temperature_c=frame.temperature_c)
+        return found
+
+    def close(self) -> None:
+        """Stop the worker: a started one is asked to end (and killed if it has not within 1 s), one still
+        starting is killed."""
+        conn, proc, ready = self._conn, self._proc, self._ready
+        self._conn, self._proc, self._ready, self._busy = None, None, False, None
+        self._done.clear()
+        self._held.clear()
+        if conn is not None:
+            if ready:
+                with contextlib.suppress(Exception):
+                    conn.send(None)
+            with contextlib.suppress(Exception):
+                conn.close()
+        if proc is not None:
+            with contextlib.suppress(Exception):
+                if ready:
+                    proc.join(timeout=1.0)
+                if proc.is_alive():
+                    proc.kill()
+                proc.join(timeout=2.0)
