@@ -4,7 +4,8 @@ Simulated data: the synthetic rig of tests/fusion/fusion_scenes.py (3600 beams o
 frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--bag-seconds 10]``.
 
 1. ``FusionPipeline.process`` alone (projection, bilinear sampling, hottest, persons, tracking) for three
-   scenes, single-threaded (BLAS/OpenCV threads pinned to 1).
+   scenes, single-threaded (BLAS/OpenCV threads pinned to 1; OpenCV's default is restored for step 2, as
+   ``lasertherm fuse`` runs: with a frame worker the pass itself runs OpenCV on one thread).
 2. ``lasertherm fuse``'s library function on a ROS 1 bag with 50 Hz scans and 25 Hz frames (``--frame-hz``
    sets other rates): opening the bag, building the pipeline, reading, decoding mono16, pairing, fusing, JSONL
    writing, without and with overlays: bag seconds per second of the whole call (wall clock and CPU time over
@@ -125,11 +126,13 @@ def main() -> None:
         "simulate's default and a 9 Hz export-class camera's order)",
     )
     args = ap.parse_args()
+    cv_default = cv2.getNumThreads()
     cv2.setNumThreads(1)
     print("FusionPipeline.process, 3600 beams, 382x288 frame, one core")
     print("| scene | frames/s (wall) | frames/s (CPU time) | CPU µs/frame |\n|---|---:|---:|---:|")
     for name, fps, fps_cpu, us in bench_process(args.frames):
         print(f"| {name} | {fps:.0f} | {fps_cpu:.0f} | {us:.0f} |")
+    cv2.setNumThreads(cv_default)  # the bag pass as `lasertherm fuse` runs it (OpenCV's own thread count)
     for frame_hz in (float(f) for f in args.frame_hz.split(",")):
         with tempfile.TemporaryDirectory() as tmp:
             print(

@@ -25,6 +25,7 @@ from collections.abc import Generator, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 
 from lasertherm.api.frame_worker import FrameWorker, want_worker
@@ -266,14 +267,22 @@ class FusionRun:
         self, thermal_encoding: ThermalEncoding | None, progress: bool
     ) -> Generator[FusionResult, None, None]:
         n_frames = self.recording.message_count(self.thermal_topic) or None  # 0: an index that does not tell
+        cv_threads = None
         if want_worker(self._workers, n_frames):
             self._worker = FrameWorker(
                 self.pipeline.thermal_detector, (self._camera.height, self._camera.width)
             )
+            if self._worker.alive:
+                # the second core is the worker's: OpenCV's pool here would only compete with it (its
+                # calls on these small images gain nothing from threads); put back after the pass
+                cv_threads = cv2.getNumThreads()
+                cv2.setNumThreads(1)
         try:
             yield from self._pass(thermal_encoding, progress)
         finally:
             self._stop_worker()
+            if cv_threads is not None:
+                cv2.setNumThreads(cv_threads)
 
     def _pass(self, thermal_encoding: ThermalEncoding | None, progress: bool) -> Iterator[FusionResult]:
         cfg, summary, rec = self.config, self.summary, self.recording
