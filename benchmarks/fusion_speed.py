@@ -75,7 +75,12 @@ def bench_process(n_frames: int) -> list[tuple[str, float, float, float]]:
     return rows
 
 
-def bench_bag(seconds: float, tmp: Path, frame_hz: float = 25.0) -> list[tuple[str, float, float, float]]:
+def bench_bag(
+    seconds: float, tmp: Path, frame_hz: float = 25.0, repeats: int = 3
+) -> list[tuple[str, float, float, float, float, float, float]]:
+    """Rows (outputs, fused frames/s wall, × real time wall: median, min, max, × real time CPU of this
+    process (median), CPU s per bag second of both processes (median)) over ``repeats`` passes each, the
+    variants alternating (so that a slow spell of a shared machine hits them alike)."""
     cam, T = rig_camera(), rig_extrinsics()
     rng = np.random.default_rng(1)
     scene = SCENES["three persons + radiator"]
@@ -91,21 +96,37 @@ def bench_bag(seconds: float, tmp: Path, frame_hz: float = 25.0) -> list[tuple[s
             noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
             w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * frame_period_ns + 2_000_000, noisy))
     lt.open_recording(bag)  # the one-time import of rosbags is not part of a pass
-    rows = []
-    for label, overlay, workers in (
+    variants = (
         ("JSONL only, no frame worker", None, 0),
         ("JSONL only, frame worker", None, 1),
         ("JSONL + overlay PNGs, no frame worker", str(tmp / "ov"), 0),
-    ):
-        best_wall, best_cpu, best_all, fused = np.inf, np.inf, np.inf, 0
-        for _ in range(2):
+    )
+    walls: dict[str, list[float]] = {v[0]: [] for v in variants}
+    cpus: dict[str, list[float]] = {v[0]: [] for v in variants}
+    alls: dict[str, list[float]] = {v[0]: [] for v in variants}
+    fused = 0
+    for _ in range(repeats):
+        for label, overlay, workers in variants:
             w0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu_s()
             s = lt.fuse_to_files(bag, cam, T, tmp / "det.jsonl", overlay_dir=overlay, workers=workers)
-            best_cpu = min(best_cpu, time.process_time() - c0)
-            best_all = min(best_all, time.process_time() - c0 + _children_cpu_s() - k0)
-            best_wall = min(best_wall, time.perf_counter() - w0)
+            cpus[label].append(time.process_time() - c0)
+            alls[label].append(time.process_time() - c0 + _children_cpu_s() - k0)
+            walls[label].append(time.perf_counter() - w0)
             fused = s.frames_fused
-        rows.append((label, fused / best_wall, seconds / best_wall, seconds / best_cpu, best_all / seconds))
+    rows = []
+    for label, _o, _w in variants:
+        wall = np.asarray(walls[label])
+        rows.append(
+            (
+                label,
+                fused / float(np.median(wall)),
+                seconds / float(np.median(wall)),
+                seconds / float(wall.max()),
+                seconds / float(wall.min()),
+                seconds / float(np.median(cpus[label])),
+                float(np.median(alls[label])) / seconds,
+            )
+        )
     return rows
 
 
@@ -119,6 +140,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--bag-seconds", type=float, default=10.0)
+    ap.add_argument("--repeats", type=int, default=5, help="passes per bag-pass variant (medians, range)")
     ap.add_argument(
         "--frame-hz",
         default="25",
@@ -140,12 +162,17 @@ def main() -> None:
                 f"{frame_hz:g} Hz mono16 frames, ROS 1 .bag)"
             )
             print(
-                "| outputs | fused frames/s (wall) | × real time (wall) | × real time (CPU time, this "
-                "process) | CPU s per bag second, both processes |"
+                f"| outputs ({args.repeats} passes each, medians) | fused frames/s (wall) "
+                "| × real time (wall) | min … max | × real time (CPU time, this process) "
+                "| CPU s per bag second, both processes |"
             )
-            print("|---|---:|---:|---:|---:|")
-            for label, fps, rt, rt_cpu, cpu_all in bench_bag(args.bag_seconds, Path(tmp), frame_hz):
-                print(f"| {label} | {fps:.0f} | {rt:.1f} | {rt_cpu:.1f} | {cpu_all:.3f} |")
+            print("|---|---:|---:|---:|---:|---:|")
+            for label, fps, rt, lo, hi, rt_cpu, cpu_all in bench_bag(
+                args.bag_seconds, Path(tmp), frame_hz, args.repeats
+            ):
+                print(
+                    f"| {label} | {fps:.0f} | {rt:.1f} | {lo:.1f} … {hi:.1f} | {rt_cpu:.1f} | {cpu_all:.3f} |"
+                )
 
 
 if __name__ == "__main__":
