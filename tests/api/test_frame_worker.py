@@ -162,11 +162,13 @@ def test_late_result_is_dropped_and_the_caller_goes_on() -> None:
     try:
         _wait_ready(worker, first)
         assert worker.take(first, wait_s=0.01) is None  # late: the caller detects itself
+        assert not worker._on_time  # the next default take does not wait
         assert not worker.submit(second)  # still busy with the first
         time.sleep(0.5)
         assert worker.submit(second)  # the late result came and was dropped
         found = worker.take(second, wait_s=30.0)
         assert found is not None and found.temperature_c is second.temperature_c
+        assert worker._on_time  # back in time: default takes wait again
         assert worker.take(first, wait_s=30.0) is None  # never kept
     finally:
         worker.close()

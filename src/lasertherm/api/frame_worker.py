@@ -156,6 +156,7 @@ class FrameWorker:
         self._done: OrderedDict[int, tuple[ThermalFrame, ThermalPersons | None]] = OrderedDict()
         self._held: dict[int, ThermalFrame] = {}
         self.handed_over = 0
+        self._on_time = True  # the last result wanted was back in time
         if not can_fork():
             return
         try:
@@ -244,14 +245,20 @@ class FrameWorker:
         self.handed_over += 1
         return True
 
-    def take(self, frame: ThermalFrame, wait_s: float = WAIT_S) -> ThermalPersons | None:
+    def take(self, frame: ThermalFrame, wait_s: float | None = None) -> ThermalPersons | None:
         """The worker's persons of ``frame`` (given the frame's temperatures back), waiting for them up to
-        ``wait_s``; None if the frame is not the worker's, the worker failed, or it is late (a machine
-        whose other cores are busy: the caller finds them sooner itself; the late result is dropped)."""
+        ``wait_s`` (default :data:`WAIT_S`, and not at all after a late one until one is back in time);
+        None if the frame is not the worker's, the worker failed, or it is late (a machine whose other cores
+        are busy: the caller finds them sooner itself; the late result is dropped)."""
         key = id(frame)
         if key == self._busy:
-            self._receive(wait_s)
+            # after a late result, no waiting until one is back in time (a busy machine: waiting would
+            # only add to the frame's time)
+            self._receive(wait_s if wait_s is not None else WAIT_S if self._on_time else 0.0)
+            self._on_time = key != self._busy
             self._held.pop(key, None)  # still not back: dropped when it comes
+        elif key in self._done:
+            self._on_time = True
         got = self._done.pop(key, None)
         if got is None or got[0] is not frame or got[1] is None:
             return None
