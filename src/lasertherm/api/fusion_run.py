@@ -99,6 +99,8 @@ class FuseSummary:
 
     def format(self) -> str:
         rt = f", {self.bag_s / self.wall_s:.1f}x real time" if self.wall_s > 0 and self.bag_s > 0 else ""
+        if self.worker_frames:
+            rt += f" (image persons of {self.worker_frames} frames found by the frame worker)"
         lines = [
             (
                 f"fused {self.frames_fused} of {self.frames_read} thermal frames, {self.scans_read} scans "
