@@ -8,7 +8,8 @@ temporary directory; a few seconds each): clear air (lasertherm.sim ``persons``,
 ``radiator_only``), smoke of lasertherm.sim.smoke (light/medium/dense; ``walk``, ``multi``, ``lying``,
 ``empty``) and members of benchmarks/smoke_family.py (other smoke model, 0.25-1° scanners, multi-echo, 1 cm
 quanta). Each session is fused frame by frame as benchmarks/smoke.py does (the frame's other scans as
-context), and four of them also through ``lasertherm.fuse_to_files`` from a ROS 1 bag (the whole read path).
+context), and four of them also through ``lasertherm.fuse_to_files`` from a ROS 1 bag (the whole read path),
+without and with the frame worker (the script stops if the two passes write different lines).
 
 One JSON line per fused frame: the JSONL record as ``fuse`` writes it, and at full precision (``repr``) every
 field of every person, of the hottest target and of every image region, the smoke fraction and a checksum of
@@ -121,9 +122,18 @@ def fingerprint(cache: Path) -> list[str]:
     with tempfile.TemporaryDirectory() as tmp:
         for name in BAGS:
             s = pickle.loads((cache / f"{name}.pkl").read_bytes())
-            out = Path(tmp) / f"{name}.jsonl"
-            lt.fuse_to_files(cache / f"bag-{name}" / "s.bag", s.rig.thermal, s.rig.T_camera_laser, out)
-            lines += [f"bag-{name} {line}" for line in out.read_text().splitlines()]
+            texts = []
+            for workers in (0, 1):  # without and with the frame worker (lasertherm.api.frame_worker)
+                out = Path(tmp) / f"{name}-{workers}.jsonl"
+                bag = cache / f"bag-{name}" / "s.bag"
+                summary = lt.fuse_to_files(bag, s.rig.thermal, s.rig.T_camera_laser, out, workers=workers)
+                texts.append(out.read_text())
+                print(
+                    f"bag-{name}: workers={workers}, {summary.worker_frames} frames' persons from the worker"
+                )
+            if texts[0] != texts[1]:
+                raise SystemExit(f"bag-{name}: the pass with the frame worker wrote other lines than without")
+            lines += [f"bag-{name} {line}" for line in texts[0].splitlines()]
     return lines
 
 

@@ -53,18 +53,22 @@ def _walk_bag(path: Path, n_frames: int = 40) -> Path:
     return path
 
 
-def _fuse_lines(bag: Path, tmp: Path, workers: int) -> tuple[bytes, Any]:
+def _fuse_lines(bag: Path, tmp: Path, workers: int, latency: float | None = None) -> tuple[bytes, Any]:
     out = tmp / f"d{workers}.jsonl"
-    summary = lt.fuse_to_files(bag, rig_camera(), rig_extrinsics(), out, workers=workers)
+    summary = lt.fuse_to_files(
+        bag, rig_camera(), rig_extrinsics(), out, workers=workers, thermal_latency=latency
+    )
     return out.read_bytes(), summary
 
 
 @needs_fork
-def test_pass_with_worker_writes_the_same_bytes(tmp_path: Path) -> None:
+@pytest.mark.parametrize("latency", [None, 0.012], ids=["stamps", "exposure"])
+def test_pass_with_worker_writes_the_same_bytes(tmp_path: Path, latency: float | None) -> None:
+    """Pairing by the stamps, and at the exposure instant (the scan turned to it: a new scan object)."""
     bag = _walk_bag(tmp_path / "walk.bag")
-    without, s0 = _fuse_lines(bag, tmp_path, 0)
-    with_worker, s1 = _fuse_lines(bag, tmp_path, 1)
-    assert s0.frames_unpaired >= 1 and s0.frames_fused > 30
+    without, s0 = _fuse_lines(bag, tmp_path, 0, latency)
+    with_worker, s1 = _fuse_lines(bag, tmp_path, 1, latency)
+    assert s0.frames_fused > 30 and (latency is not None or s0.frames_unpaired >= 1)
     assert s0.worker_frames == 0
     assert s1.worker_frames >= 10, s1.worker_frames  # the worker did find persons of frames
     assert with_worker == without
