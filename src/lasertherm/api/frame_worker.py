@@ -10,16 +10,18 @@ the worker only changes how long a pass takes on a machine with a second core.
 
 The worker never stands in the way: until it has started, while it is still busy with the frame before,
 and after anything went wrong with it (it died, a pipe broke, ``detect`` raised) the frames' persons are
-found here, as without it; an error of ``detect`` is then raised here, as always.
+found here, as without it; an error of ``detect`` is then raised here, as always. A result not back within
+:data:`WAIT_S` of being needed is found here too and dropped when it comes, and after such a late one the
+pass does not wait again until a result is back in time (a machine with no idle core: the pass then runs
+as fast as without the worker).
 
 It is a *forked* copy of this process (Linux only; elsewhere no worker), started in milliseconds with the
 detector as it is, where a fresh interpreter needs ≈ 1 s for its imports (longer than a pass over a 10 s
 bag) and would run the caller's main script again (``multiprocessing``'s spawn). The copy runs only
 ``detect``: numpy, OpenCV (its pthreads pool is fork-safe: the copy runs OpenCV's calls on its one thread)
-and our code.
-The frame's pixels go in and the label and rim grids come back through shared memory; only the persons'
-descriptions are pickled (a few kB).
-The copy ignores SIGINT and SIGHUP (Ctrl-C and a closed terminal reach the whole process group: this
+and our code. The frame's pixels go in and the label and rim grids come back through shared memory; only
+the persons' descriptions are pickled (a few kB). The copy runs at nice 5 (on a busy machine this process
+goes first), ignores SIGINT and SIGHUP (Ctrl-C and a closed terminal reach the whole process group: this
 process cleans up and stops the worker, :meth:`FrameWorker.close`), dies on SIGTERM, and ends when this
 process dies (its pipe closes).
 """
