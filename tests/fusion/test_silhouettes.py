@@ -3,10 +3,12 @@ constructed masks (made here)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
-from lasertherm.fusion.silhouettes import silhouette_cuts
+from lasertherm.fusion.silhouettes import _two_silhouettes, silhouette_cuts
 
 HEIGHT = 144  # half-level rows
 EL_ROW = 0.43 - 0.006 * np.arange(HEIGHT)  # elevation of each row, rad (laser frame; row 0 at the top)
@@ -34,3 +36,17 @@ def test_a_strip_narrower_than_a_head_is_not_a_farther_body(strip_px: int) -> No
     # narrower (family smoke model 'walk' seed 2 at 0.8 s: 6 by 141 full-resolution pixels at 1.3 m)
     hy, hx = _region(strip_px)
     assert silhouette_cuts(hy, hx, EL_ROW, HEIGHT, min_px=3) == []
+
+
+def test_parts_that_do_not_straddle_the_scan_plane_raise_no_warning() -> None:
+    """A big part wholly above the scan plane (no straddle: both ratios infinite) is no second body, and the
+    ratio test says so without numpy's ``invalid value encountered in subtract`` (printed to users before;
+    seen in tests/robustness/test_property_scans.py)."""
+    el_row = np.linspace(0.3, -0.3, 100)  # row 0 at +0.3 rad, the scan plane near row 50
+    idx = np.array([10], dtype=np.intp)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lying, standing = _two_silhouettes(
+            idx, idx + 5, idx, idx + 20, np.array([8], dtype=np.intp), el_row=el_row, height=100
+        )
+    assert not lying.any() and not standing.any()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import cv2
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lasertherm.errors import InputError
-from lasertherm.geometry.transforms import RigidTransform
+from lasertherm.geometry.transforms import RigidTransform, is_rotation
 
 angles = st.floats(-3.0, 3.0, allow_nan=False)
 coords = st.floats(-5.0, 5.0, allow_nan=False)
@@ -89,3 +91,12 @@ def test_rotation_angle_is_accurate_at_every_angle(angle: float) -> None:
     b = a @ RigidTransform.from_rvec_tvec(angle * axis, [0.0, 0.0, 0.0])
     assert a.rotation_angle_to(b) == pytest.approx(angle, rel=1e-6, abs=1e-15)
     assert b.rotation_angle_to(a) == pytest.approx(angle, rel=1e-6, abs=1e-15)
+
+
+def test_is_rotation_of_huge_entries_is_false_without_a_warning() -> None:
+    """A mutated extrinsics file with entries near 1e300 (tests/robustness/test_property_yaml.py) is no
+    rotation; ``Rᵀ R`` overflows, and numpy's overflow warning was printed to the user before the error."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert not is_rotation(np.full((3, 3), 1e300))
+        assert is_rotation(np.eye(3))

@@ -133,7 +133,8 @@ def _two_silhouettes(
         (top_cut != bot_cut) & (other <= 0.8) & (0.8 * other <= seen) & (seen <= np.minimum(0.9, 1.4 * other))
     )
     k_max = np.maximum(k_top, k_bot)
-    uncut = ~top_cut & ~bot_cut & (k_max <= 0.8) & (np.abs(k_top - k_bot) <= 0.25 * k_max)
+    with np.errstate(invalid="ignore"):  # inf - inf (no straddle): NaN, compared False
+        uncut = ~top_cut & ~bot_cut & (k_max <= 0.8) & (np.abs(k_top - k_bot) <= 0.25 * k_max)
     head_wide = width_px >= 0.07 * (s_bot - s_top + 1)
     standing = (e_st >= 0.0) & (e_sb < 0.0) & (one_cut | uncut) & head_wide
     return np.asarray(straddle & lying, dtype=bool), np.asarray(straddle & standing, dtype=bool)

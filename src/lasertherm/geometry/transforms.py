@@ -32,12 +32,14 @@ def _as_float_array(value: Any, shape: tuple[int, ...], name: str) -> Array:
 
 
 def is_rotation(R: Array, tol: float = 1e-6) -> bool:
-    """True if ``R`` (3×3) is orthonormal with ``det(R) = +1`` within ``tol``."""
-    return bool(
-        R.shape == (3, 3)
-        and np.allclose(R.T @ R, np.eye(3), atol=tol)
-        and abs(float(np.linalg.det(R)) - 1.0) < tol
-    )
+    """True if ``R`` (3×3) is orthonormal with ``det(R) = +1`` within ``tol`` (False, without numpy's overflow
+    warning, for entries so large that ``Rᵀ R`` overflows)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(
+            R.shape == (3, 3)
+            and np.allclose(R.T @ R, np.eye(3), atol=tol)
+            and abs(float(np.linalg.det(R)) - 1.0) < tol
+        )
 
 
 @dataclass(frozen=True)
