@@ -111,7 +111,11 @@ def make_thermal(
     rng: np.random.Generator,
     blur_px: float = 1.5,
     stamp_ns: int = 0,
+    *,
+    person_z: tuple[float, float] = (-1.0, 0.8),
 ) -> ThermalFrame:
+    """The thermal frame of ``scene``; persons are warm from ``person_z`` (low, high; m, laser frame: 0 is
+    the scan plane) — the default a body whose middle the plane crosses, ``(-0.6, 1.0)`` one at leg height."""
     rays_cam = _pixel_rays(camera)
     T_laser_camera = T_camera_laser.inverse()
     rays = rays_cam @ T_laser_camera.R.T
@@ -119,7 +123,7 @@ def make_thermal(
     dist, obj = _ray_hits_2d(o[:2], rays[:, :2], scene)
     z = o[2] + dist * rays[:, 2]
     temp = np.full(obj.size, scene.t_room)
-    temp[(obj > 0) & (z > -1.0) & (z < 0.8)] = scene.t_person
+    temp[(obj > 0) & (z > person_z[0]) & (z < person_z[1])] = scene.t_person
     temp[(obj == -1) & (z > -0.3) & (z < 0.5)] = scene.t_radiator
     img = temp.reshape(camera.height, camera.width).astype(np.float32)
     if blur_px > 0:

@@ -9,7 +9,7 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
 
-from lasertherm.fusion.legs import leg_pair, plane_at_legs
+from lasertherm.fusion.legs import leg_pair, legs_together, plane_at_legs
 from lasertherm.fusion.pipeline import FusionPipeline
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -144,3 +144,68 @@ def test_plane_at_legs_from_the_regions_elevations(d: float) -> None:
     assert plane_at_legs(region(0.6))
     assert not plane_at_legs(region(1.0))
     assert not plane_at_legs((0.05, 0.3))  # a region above the plane
+
+
+def _smoky(scan: LaserScan, share: float, rng: np.random.Generator) -> LaserScan:
+    """``scan`` with ``share`` of its beams lost to smoke: an echo in front (random range, 70 %) or no
+    return."""
+    r = scan.ranges.copy()
+    lost = np.isfinite(r) & (rng.random(r.size) < share)
+    echo = lost & (rng.random(r.size) < 0.7)
+    r[lost] = np.inf
+    r[echo] = scan.ranges[echo] * rng.uniform(0.2, 0.9, int(np.count_nonzero(echo)))
+    return LaserScan(scan.stamp_ns, scan.angle_min, scan.angle_increment, r, range_min=0.05, range_max=30.0)
+
+
+def _far_legs(x: float, y: float, k: int, j: int, rng: np.random.Generator) -> LaserScan:
+    """Frame ``k``'s scan ``j`` (40 ms apart) of a 0.5° scanner: legs 0.26 m apart (centres; 11 cm between
+    them, more than the link gap at 4-5 m) at ``x``, moving 1 cm to the side per scan, 45 % of their beams
+    lost to smoke."""
+    yy = y + 0.01 * (j - 1)
+    scene = Scene(wall_x=8.0, persons=[(x, yy - 0.13, LEG_R), (x, yy + 0.13, LEG_R)])
+    clear = coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=100_000_000 * k + 40_000_000 * j), 5)
+    return _smoky(clear, 0.45, rng)
+
+
+@pytest.mark.parametrize("x", [4.0, 4.5, 5.0])
+def test_far_legs_in_smoke_judged_together(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float
+) -> None:
+    """At 4-5 m a 0.5° scanner sees each leg with 2-4 beams and the legs' gap as 2-3 beams: the legs do not
+    link to each other, and in smoke neither leg alone is a surface (too few beams for the person's extent);
+    judged together (legs.legs_together) the two legs are the body's surface. The thermal image sees the
+    whole body from 0.6 m below the plane to 1.0 m above it (the plane at leg height). Over 8 frames the
+    person gets the legs' range in most of them (none before legs_together) and never another one."""
+    rng = np.random.default_rng(35)
+    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
+    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(x, 0.13, LEG_R)
+    ranged = 0
+    for k in range(8):
+        scans = [_far_legs(x, 0.0, k, j, rng) for j in range(3)]
+        res = pipe.process(scans[1], frame, scans)
+        assert res.smoke_detected
+        assert len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=0.05)
+        ranged += got is not None
+    assert ranged >= 5
+
+
+def test_a_smoke_clump_beside_a_leg_gives_no_range_of_its_own() -> None:
+    """One leg at 3 m and, 0.12 m beside it, a clump of smoke echoes 0.4 m nearer over three beams in all
+    three scans (a pile-up): side by side and within a stride, but 7 cm wide at its range, no whole leg. The
+    range of two legs is the nearer leg's, so the clump must not be one: no pair at the clump's range."""
+    rng = np.random.default_rng(36)
+    scans = []
+    for j in range(3):
+        scene = Scene(wall_x=8.0, persons=[(3.0, -0.1, LEG_R)])
+        s = coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=40_000_000 * j), 5)
+        r = s.ranges.copy()
+        clump = np.flatnonzero((s.angles > np.arctan2(0.05, 2.6)) & (s.angles < np.arctan2(0.13, 2.6)))
+        r[clump] = 2.6 + rng.normal(0.0, 0.01, clump.size)
+        scans.append(LaserScan(s.stamp_ns, s.angle_min, s.angle_increment, r, range_min=0.05, range_max=30.0))
+    half = np.radians(6.0)
+    pair = legs_together(scans[1], -half, half, context=[scans[0], scans[2]])
+    assert pair is None or pair.range_m > 2.85

@@ -27,6 +27,13 @@ run between the surface's echoes through which a beam sees behind it (two such r
 smoke, not legs), the other scans' echoes moved so that their gap is the paired scan's (the legs swing by a
 few centimetres between scans). Each side must be a leg of two beams at least, the two a pair as above, and
 the image must make the body at least ``min_body_width_m`` wide at the pair's range.
+
+Farther away (4–6 m with a 0.5° scanner) the legs are 2–4 beams each and their gap 2–3 beams, wider than
+the link gap: the legs do not link to each other, and in smoke neither alone has the beams a surface of the
+person's extent needs. :func:`legs_together` then takes each leg's run (of every scan of the frame) and
+judges the two **together** by the surface rule's checks (beams, span, echoes above the smoke's, opacity);
+the nearer leg, which gives the range, must be a whole leg wide (a clump of smoke echoes beside one leg is
+narrower).
 """
 
 from __future__ import annotations
@@ -42,7 +49,14 @@ import numpy.typing as npt
 from lasertherm.fusion.body_regions import wide_enough
 from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.persons import nearest_point
-from lasertherm.fusion.surface import Surface, solid_surfaces
+from lasertherm.fusion.surface import (
+    Surface,
+    _behind_share,
+    _stands_out,
+    same_beams_scans,
+    solid_surfaces,
+    window_indices,
+)
 from lasertherm.sensors import LaserScan
 
 IntArray = npt.NDArray[np.intp]
@@ -60,6 +74,7 @@ __all__ = [
     "MIN_LEG_M",
     "covers",
     "leg_pair",
+    "legs_together",
     "might_be_a_leg",
 ]
 
@@ -67,6 +82,10 @@ __all__ = [
 MIN_LEG_M = 0.04
 #: ... and at most this wide (chord, m): wider is a torso.
 MAX_LEG_M = 0.25
+#: The nearer of two legs is seen whole (the other leg may hide a part of the farther one only): at least
+#: this wide across the line of sight (m, its bearings' span plus a beam's spacing at its range; legs are
+#: 11–18 cm, less a beam lost at each edge).
+MIN_NEAR_LEG_M = 0.08
 #: Largest gap between the legs' inner edges (m).
 MAX_GAP_M = 0.3
 #: Largest range difference of the two legs (m): one a stride ahead of the other.
@@ -124,10 +143,16 @@ def _chord(a0: float, r0: float, a1: float, r1: float) -> float:
     return float(np.sqrt(max(r0 * r0 + r1 * r1 - 2.0 * r0 * r1 * np.cos(a1 - a0), 0.0)))
 
 
-def _pair(a: Surface, b: Surface) -> Surface | None:
-    """The two surfaces as one body's legs (module docstring), or None if they are not a pair of legs."""
+def _pair(a: Surface, b: Surface, footprint_rad: float = 0.0) -> Surface | None:
+    """The two surfaces as one body's legs (module docstring), or None if they are not a pair of legs.
+    ``footprint_rad``: a leg is its chord plus this angle at its range wide (a beam's spacing: a far leg
+    of two beams is twice their spacing wide, not once)."""
     for s in (a, b):
-        if not (MIN_LEG_M <= s.width_m <= MAX_LEG_M) or s.angle_rad.size == 0:
+        if (
+            s.width_m + footprint_rad * s.range_m < MIN_LEG_M
+            or s.width_m > MAX_LEG_M
+            or s.angle_rad.size == 0
+        ):
             return None
     if abs(a.range_m - b.range_m) > MAX_STRIDE_M:
         return None
@@ -260,7 +285,7 @@ def split_legs(surf: Surface, scans: Sequence[LaserScan], front_depth_m: float) 
     sides = [_side(a, r, surf, scans[0], n_all, front_depth_m) for a, r in zip(*by_side, strict=True)]
     if min(s.index.size for s in sides) < 2:
         return None  # one beam is no leg (the moved echoes of one beam would make it look wide)
-    return _pair(*sides)
+    return _pair(sides[0], sides[1])
 
 
 def plane_at_legs(elevation_rad: tuple[float, float]) -> bool:
@@ -305,7 +330,96 @@ def leg_pair(
         pair = split_legs(surf, scans, cfg.front_depth_m)
         if pair is not None:
             return pair
-    return None
+    return legs_together(scan, lo_rad, hi_rad, cfg, context)
+
+
+def _window_echoes(scans: Sequence[LaserScan], win: IntArray) -> tuple[IntArray, FloatArray, IntArray]:
+    """Every valid echo of ``scans`` in the window ``win`` (scan indices): its position in the window, its
+    range, its scan (the index into ``scans``)."""
+    pos_l, r_l, sid_l = [], [], []
+    for k, s in enumerate(scans):
+        valid = s.valid[win]
+        p = np.flatnonzero(valid)
+        pos_l.append(p)
+        r_l.append(s.ranges[win[p]])
+        sid_l.append(np.full(p.size, k, dtype=np.intp))
+    return (
+        np.asarray(np.concatenate(pos_l), dtype=np.intp),
+        np.asarray(np.concatenate(r_l), dtype=np.float64),
+        np.asarray(np.concatenate(sid_l), dtype=np.intp),
+    )
+
+
+def legs_together(
+    scan: LaserScan,
+    lo_rad: float,
+    hi_rad: float,
+    config: SurfaceConfig | None = None,
+    context: Sequence[LaserScan] = (),
+) -> Surface | None:
+    """Two legs farther apart than the link gap (a far body: at 4–6 m the legs' gap is 2–3 beams of 0.5°),
+    each in smoke too small a surface of its own (2–4 beams with holes, fewer than the person's extent asks
+    for), judged **together** as the body's one surface. The legs: runs of linked echoes of every scan of the
+    frame, linked over holes (the usual link gap and tolerance) and linked only to neighbouring beams (the
+    legs' gap may be no wider than a hole), of at least two beams on a smooth profile, paired as legs
+    (:func:`_pair`, a leg's width its chord plus a beam's spacing); the nearer leg, whose range is the pair's,
+    at least ``MIN_NEAR_LEG_M`` wide across the line of sight unless both are at one range (a clump of smoke
+    echoes beside one leg is narrower). Then the pair must be what a surface of the window must be: at least
+    ``min_beams`` echoes over at least ``min_beams`` beams (the window's, as
+    :func:`.surface.solid_surfaces` shrinks it), ``min_span`` of the window, more echoes than the smoke gives
+    at its range over the pair's span (the surface rule's stand-out test), no more than ``max_behind`` of the
+    echoes inside either leg behind it (opaque). The pair with the most echoes wins; its support and
+    ``scans_agreeing`` count both legs' echoes together. None if no pair is such."""
+    cfg = config or SurfaceConfig()
+    win = window_indices(scan, lo_rad, hi_rad)
+    n_win = int(win.size)
+    min_beams = cfg.min_beams if n_win >= 2 * cfg.min_beams else max(3, min(cfg.min_beams, int(0.6 * n_win)))
+    if n_win < min_beams:
+        return None
+    # each leg alone: no smoke checks (they are the pair's), the profile's yes; linked over holes (the
+    # usual gap) and linked only to neighbouring beams (the legs' gap may be as narrow as a hole)
+    runs_cfg = replace(cfg, edge_margin=0.0, min_beams=2, max_behind=1.0, excess_min=-1e9)
+    near_cfg = replace(runs_cfg, link_gap_deg=0.0, link_gap_frac=0.0, link_gap_max_beams=1)
+    runs = [
+        run
+        for c in (runs_cfg, near_cfg)
+        for run in solid_surfaces(scan, lo_rad, hi_rad, c, local_min_width_m=0.0, context=context, limit=6)
+    ]
+    if len(runs) < 2:
+        return None
+    scans = same_beams_scans(scan, context)
+    pos, r, sid = _window_echoes(scans, win)
+    at = {int(i): k for k, i in enumerate(win)}
+    best: Surface | None = None
+    for a, b in combinations(runs, 2):
+        pair = _pair(a, b, abs(scan.angle_increment))
+        if pair is None or pair.points_range_m.size < min_beams or pair.index.size < min_beams:
+            continue
+        near = a if a.range_m <= b.range_m else b
+        if (
+            abs(a.range_m - b.range_m) >= TIE_M
+            and near.range_m * (float(np.ptp(near.angle_rad)) + abs(scan.angle_increment)) < MIN_NEAR_LEG_M
+        ):
+            continue  # the range is the nearer leg's: it must be a whole leg, not a few smoke echoes
+        if best is not None and pair.points_range_m.size <= best.points_range_m.size:
+            continue
+        upos = np.sort(np.array([at[int(i)] for i in pair.index], dtype=np.intp))
+        if (upos[-1] - upos[0] + 1) / n_win < cfg.min_span:
+            continue
+        if not _stands_out(pos, r, upos, pair.points_range_m, cfg):
+            continue
+        if any(
+            _behind_share(pos, r, np.sort([at[int(i)] for i in leg.index]), leg.points_range_m, cfg)
+            > cfg.max_behind
+            for leg in (a, b)
+        ):
+            continue
+        on = np.isin(r, pair.points_range_m) & np.isin(pos, upos)
+        agreeing = int(np.count_nonzero(np.bincount(sid[on], minlength=len(scans)) >= 2))
+        best = replace(
+            pair, support=float(np.count_nonzero(on)) / (n_win * len(scans)), scans_agreeing=agreeing
+        )
+    return best
 
 
 def legs_of(
