@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.surface import Surface, window_indices
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FrameHistory",
+    "beams_now",
     "front_now",
     "moved_to",
     "past_scans",
@@ -111,21 +113,32 @@ MAX_RESIDUAL = 2.5
 MAX_DEPTH_M = 0.2
 #: Largest share of the echoes reaching a surface found over frames that may pass it (beams behind it).
 MAX_PASSED = 0.25
+#: How far (m) behind a surface found over frames an echo passes it (:func:`_passed` ``strict``), for a
+#: surface the paired scan gives no echo: more than a body's echoes scatter about its front once moved to now
+#: (range noise, the moved scans' residual motion; the front's RMS is at most ``max_rms_m + max_rms_rel r``).
+PASSED_M = 0.12
 
 
 def _passed(
-    surf: Surface, scans: Sequence[LaserScan], extent_rad: tuple[float, float], sc: SurfaceConfig
+    surf: Surface,
+    scans: Sequence[LaserScan],
+    extent_rad: tuple[float, float],
+    sc: SurfaceConfig,
+    strict: bool = False,
 ) -> int:
     """Echoes (valid returns) of ``scans`` inside the person's image extent (``edge_margin`` left out at each
-    edge, as the surface rule's window) lying more than ``max(behind_m, 10 % r)`` behind the surface. Of the
-    beams that reach a body none passes it; a clump of smoke in front of it lets some through to the body or
-    to smoke behind it, however much smoke in front hides that from the share of *all* echoes that the
-    surface rule's opacity test counts (in dense smoke most echoes lie in front of both)."""
+    edge, as the surface rule's window) lying more than ``max(behind_m, 10 % r)`` (``strict``: ``PASSED_M``)
+    behind the surface's farthest echo. Of the beams that reach a body none passes it; a clump of smoke in
+    front of it lets some through to the body or to smoke behind it, however much smoke in front hides that
+    from the share of *all* echoes that the surface rule's opacity test counts (in dense smoke most echoes
+    lie in front of both). ``strict`` for a surface only the frame's other scans see now: a thick pile-up a
+    few decimetres in front of the body, whose echoes just behind it then pass it (the wider margin is for
+    a body's own depth: the second leg at leg height, a coarse scanner's slanted sides)."""
     lo, hi = extent_rad
     m = sc.edge_margin * (hi - lo)
     idx = window_indices(scans[0], lo + m, hi - m)
     far = float(np.max(surf.points_range_m))
-    limit = far + max(sc.behind_m, 0.1 * far)
+    limit = far + (PASSED_M if strict else max(sc.behind_m, 0.1 * far))
     same = [s for s in scans if s.n_beams == scans[0].n_beams]
     with np.errstate(invalid="ignore"):
         return sum(int(np.count_nonzero(s.valid[idx] & (s.ranges[idx] > limit))) for s in same)
@@ -174,6 +187,17 @@ def front_now(surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig) -> f
     return float(np.min(coef[0] + coef[1] * xs + coef[2] * xs * xs - coef[3] * t0))
 
 
+def beams_now(surf: Surface, scans_now: Sequence[LaserScan]) -> npt.NDArray[np.intp]:
+    """Scan indices of the surface's beams whose echo in one of ``scans_now`` (this frame's scans: the paired
+    one and its context, same beam geometry as the first) is one of the surface's echoes."""
+    idx = surf.index
+    on = np.zeros(idx.size, dtype=bool)
+    for s in scans_now:
+        if s.n_beams == scans_now[0].n_beams:
+            on |= np.isin(s.ranges[idx], surf.points_range_m)
+    return np.asarray(idx[on], dtype=np.intp)
+
+
 def range_given(
     surf: Surface | None,
     scans: Sequence[LaserScan],
@@ -181,22 +205,26 @@ def range_given(
     track: Track,
     stamp_ns: int,
     config: FusionConfig,
+    *,
+    n_now: int = 1,
 ) -> float | None:
-    """The range (m) the surface found over the frames' ``scans`` (this frame's first) in the person's image
-    extent ``extent_rad`` gives, or None. This frame's scan gives it an echo; it has ``agreeing_echoes``
+    """The range (m) the surface found over the frames' ``scans`` (this frame's ``n_now`` first: the paired
+    scan, then its context) in the person's image extent ``extent_rad`` gives, or None. One of this frame's
+    scans gives it an echo (the body is there now; the paired scan alone is a third of a 20 Hz scanner's
+    frame: through a pile-up its few body echoes are often in the other two); it has ``agreeing_echoes``
     echoes, to which two scans give two each or three scans one each (independent smoke draws do not agree
     on one surface so often); no more than ``MAX_PASSED`` times as many echoes pass it (a clump of smoke
-    persisting in front of the body); its echoes follow one steadily moving front (:func:`front_now`, whose
-    nearest point now is the range); and that does not jump from the track's last range (``confirm_m +
-    track_max_speed · Δt``)."""
+    persisting in front of the body; :func:`_passed`, strict where the paired scan gives it none); its
+    echoes follow one steadily moving front (:func:`front_now`, whose nearest point now is the range); and
+    that does not jump from the track's last range (``confirm_m + track_max_speed · Δt``)."""
     if surf is None:
         return None
     sc = config.surface
     n = surf.points_range_m.size
     if (
-        surf.main_index.size < 1
+        (surf.main_index.size < 1 and beams_now(surf, scans[: max(n_now, 1)]).size < 1)
         or n < sc.agreeing_echoes
-        or _passed(surf, scans, extent_rad, sc) > MAX_PASSED * n
+        or _passed(surf, scans, extent_rad, sc, strict=surf.main_index.size < 1) > MAX_PASSED * n
     ):
         return None
     if surf.scans_agreeing < 2:
@@ -243,12 +271,13 @@ def range_over_frames(
         surf, verdict = pipe._surface_in(scan, beams, found, blob, *blob.extent_rad)
     finally:
         pipe._context = own
-    r_now = range_given(surf, gathered, blob.extent_rad, tr, scan.stamp_ns, pipe.config)
+    r_now = range_given(surf, gathered, blob.extent_rad, tr, scan.stamp_ns, pipe.config, n_now=len(own) + 1)
     if verdict == "person" and r_now is not None and surf is not None:
         image_bearing = p.bearing_rad
         pipe._set_range(scan, p, surf)
         p.range_m = r_now
-        a = scan.angle_min + scan.angle_increment * surf.main_index.astype(np.float64)
+        now = surf.main_index if surf.main_index.size else beams_now(surf, gathered[: len(own) + 1])
+        a = scan.angle_min + scan.angle_increment * now.astype(np.float64)
         p.bearing_rad = float(np.clip(image_bearing, np.min(a), np.max(a)))
         tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
         tr.has_range, tr.ranged_ns = True, scan.stamp_ns

@@ -203,10 +203,12 @@ class FusionPipeline:
         found = self.thermal_detector.detect(temps) if thermal_persons is None else thermal_persons
         of_blobs = [(blob, self._persons_of_blob(scan, beams, found, blob)) for blob in found.blobs]
         persons = _drop_duplicates([ps for _, of in of_blobs for ps in of])
-        # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames
+        # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames;
+        # in a smoky frame a strong one too must not jump from the track's last range (a dense pile-up of
+        # smoke echoes in front of the body, sheet-like over a few beams, can be as well supported as a body)
         weak: list[tuple[PersonDetection, Surface]] = []
         for p, surf in persons:
-            if surf is not None and surf.support >= self._sc.strong_support:
+            if surf is not None and surf.support >= self._sc.strong_support and not self._sc.check_all:
                 self._set_range(scan, p, surf)
             elif surf is not None:
                 weak.append((p, surf))
@@ -214,7 +216,10 @@ class FusionPipeline:
         self.tracker.update(scan.stamp_ns, dets)
         for p, surf in weak:
             tr = self.tracker.track_of(p)
-            if self._consistent_over_frames(tr, surf, scan.stamp_ns):
+            strong = surf.support >= self._sc.strong_support
+            if (strong and not self._jumps(tr, surf, scan.stamp_ns)) or (
+                not strong and self._consistent_over_frames(tr, surf, scan.stamp_ns)
+            ):
                 self._set_range(scan, p, surf)
                 if tr is not None:
                     tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
@@ -251,19 +256,7 @@ class FusionPipeline:
         candidate of the previous frame (≤ half ``track_max_age_s`` before) agrees the same way."""
         cfg = self.config
         sc = cfg.surface
-
-        def agrees(r_m: float, at_ns: int, max_age_s: float) -> bool:
-            dt = (stamp_ns - at_ns) * 1e-9
-            return (
-                0 < dt <= max_age_s and abs(surf.range_m - r_m) <= sc.confirm_m + cfg.track_max_speed_mps * dt
-            )
-
-        if (
-            tr is not None
-            and np.isfinite(tr.range_m)
-            and (stamp_ns - tr.range_ns) * 1e-9 <= cfg.track_max_age_s
-            and not agrees(tr.range_m, tr.range_ns, cfg.track_max_age_s)
-        ):
+        if self._jumps(tr, surf, stamp_ns):
             return False
         if surf.support >= sc.moderate_support and surf.index.size >= sc.moderate_beams:
             return True
@@ -272,7 +265,28 @@ class FusionPipeline:
         return (
             tr is not None
             and np.isfinite(tr.candidate_m)
-            and agrees(tr.candidate_m, tr.candidate_ns, cfg.track_max_age_s / 2)
+            and self._agrees(surf, tr.candidate_m, tr.candidate_ns, stamp_ns, cfg.track_max_age_s / 2)
+        )
+
+    def _agrees(self, surf: Surface, r_m: float, at_ns: int, stamp_ns: int, max_age_s: float) -> bool:
+        """Is the surface's range within ``confirm_m + track_max_speed · Δt`` of ``r_m`` (measured at
+        ``at_ns``, at most ``max_age_s`` before)?"""
+        cfg = self.config
+        dt = (stamp_ns - at_ns) * 1e-9
+        return (
+            0 < dt <= max_age_s
+            and abs(surf.range_m - r_m) <= cfg.surface.confirm_m + cfg.track_max_speed_mps * dt
+        )
+
+    def _jumps(self, tr: Track | None, surf: Surface, stamp_ns: int) -> bool:
+        """Does the surface's range jump from the track's last range (at most ``track_max_age_s`` old) by more
+        than the body can move (:meth:`_agrees`)?"""
+        max_age = self.config.track_max_age_s
+        return (
+            tr is not None
+            and np.isfinite(tr.range_m)
+            and (stamp_ns - tr.range_ns) * 1e-9 <= max_age
+            and not self._agrees(surf, tr.range_m, tr.range_ns, stamp_ns, max_age)
         )
 
     def _persons_of_blob(
