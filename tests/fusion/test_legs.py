@@ -209,3 +209,31 @@ def test_a_smoke_clump_beside_a_leg_gives_no_range_of_its_own() -> None:
     half = np.radians(6.0)
     pair = legs_together(scans[1], -half, half, context=[scans[0], scans[2]])
     assert pair is None or pair.range_m > 2.85
+
+
+@pytest.mark.parametrize("x", [4.0, 5.0])
+def test_far_legs_in_denser_smoke_over_frames(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float
+) -> None:
+    """As above with 65 % of the beams lost to smoke: often one frame's three scans hold too few of the
+    legs' echoes even judged together; the legs over the scans of the track's last frames (frame_history,
+    the person standing) do. 12 frames 0.1 s apart: ranged in at least 10 (7 and 8 of 12 with the legs
+    judged in the frame's own scans only), never another range."""
+    rng = np.random.default_rng(37)
+    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
+    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(x, 0.13, LEG_R)
+    ranged = 0
+    for k in range(12):
+        scans = []
+        for j in range(3):
+            scene = Scene(wall_x=8.0, persons=[(x, -0.13, LEG_R), (x, 0.13, LEG_R)])
+            clear = coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=100_000_000 * k + 40_000_000 * j), 5)
+            scans.append(_smoky(clear, 0.65, rng))
+        res = pipe.process(scans[1], frame, scans)
+        assert len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=0.05)
+        ranged += got is not None
+    assert ranged >= 10

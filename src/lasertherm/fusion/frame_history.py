@@ -19,6 +19,12 @@ every check it makes in smoke (opacity, echoes above the smoke's, the image widt
 pixels). The pipeline takes the range only if at least two scans give the surface two echoes each, the frame's
 own scan gives it one, and it does not jump from the track's last range: a smoke clump persisting in front of
 the body (pile-up sheets live 0.2–1.5 s) is as consistent over frames as the body, but beams pass it.
+
+Where the scan plane crosses the body's legs (:func:`.legs.plane_at_legs`) the legs are looked for in the
+gathered scans too (:func:`.legs.legs_of`: a far body's legs are 2–4 beams each, in dense smoke too few
+echoes in one frame's scans even judged together); a pair found is taken with the same checks, its passing
+beams counted inside each leg's own bearing span (beams through the gap between the legs and beside them
+reach the wall).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
+from lasertherm.fusion.legs import legs_of, plane_at_legs
 from lasertherm.fusion.surface import Surface, window_indices
 from lasertherm.fusion.tracking import FrameHistory, Track
 from lasertherm.sensors import LaserScan
@@ -117,6 +124,29 @@ MAX_PASSED = 0.25
 #: surface the paired scan gives no echo: more than a body's echoes scatter about its front once moved to now
 #: (range noise, the moved scans' residual motion; the front's RMS is at most ``max_rms_m + max_rms_rel r``).
 PASSED_M = 0.12
+
+
+def _leg_spans(surf: Surface, scan: LaserScan) -> list[tuple[float, float]]:
+    """A pair of legs' two bearing spans (radians): its echoes' bearings split at their widest gap."""
+    a = np.unique(surf.angle_rad)
+    if a.size < 2:
+        return [(float(a[0]), float(a[0]))] if a.size else []
+    k = int(np.argmax(a[1:] - a[:-1]))
+    return [(float(a[0]), float(a[k])), (float(a[k + 1]), float(a[-1]))]
+
+
+def _passed_legs(surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig, strict: bool = False) -> int:
+    """:func:`_passed` for a pair of legs: only the beams inside each leg's own bearing span count (the
+    beams through the gap between the legs and beside them reach the wall)."""
+    far = float(np.max(surf.points_range_m))
+    limit = far + (PASSED_M if strict else max(sc.behind_m, 0.1 * far))
+    same = [s for s in scans if s.n_beams == scans[0].n_beams]
+    n = 0
+    for lo, hi in _leg_spans(surf, scans[0]):
+        idx = window_indices(scans[0], lo, hi)
+        with np.errstate(invalid="ignore"):
+            n += sum(int(np.count_nonzero(s.valid[idx] & (s.ranges[idx] > limit))) for s in same)
+    return n
 
 
 def _passed(
@@ -207,6 +237,7 @@ def range_given(
     config: FusionConfig,
     *,
     n_now: int = 1,
+    legs: bool = False,
 ) -> float | None:
     """The range (m) the surface found over the frames' ``scans`` (this frame's ``n_now`` first: the paired
     scan, then its context) in the person's image extent ``extent_rad`` gives, or None. One of this frame's
@@ -216,7 +247,9 @@ def range_given(
     on one surface so often); no more than ``MAX_PASSED`` times as many echoes pass it (a clump of smoke
     persisting in front of the body; :func:`_passed`, strict where the paired scan gives it none); its
     echoes follow one steadily moving front (:func:`front_now`, whose nearest point now is the range); and
-    that does not jump from the track's last range (``confirm_m + track_max_speed · Δt``)."""
+    that does not jump from the track's last range (``confirm_m + track_max_speed · Δt``). ``legs``: the
+    surface is a pair of legs (:mod:`.legs`), whose passing beams are counted inside each leg's bearing span
+    only (:func:`_passed_legs`)."""
     if surf is None:
         return None
     sc = config.surface
@@ -224,7 +257,12 @@ def range_given(
     if (
         (surf.main_index.size < 1 and beams_now(surf, scans[: max(n_now, 1)]).size < 1)
         or n < sc.agreeing_echoes
-        or _passed(surf, scans, extent_rad, sc, strict=surf.main_index.size < 1) > MAX_PASSED * n
+        or (
+            _passed_legs(surf, scans, sc, strict=surf.main_index.size < 1)
+            if legs
+            else _passed(surf, scans, extent_rad, sc, strict=surf.main_index.size < 1)
+        )
+        > MAX_PASSED * n
     ):
         return None
     if surf.scans_agreeing < 2:
@@ -267,11 +305,19 @@ def range_over_frames(
     if len(gathered) == len(own) + 1:
         return
     pipe._context = gathered[1:]
+    legs = False
     try:
         surf, verdict = pipe._surface_in(scan, beams, found, blob, *blob.extent_rad)
+        if plane_at_legs(blob.elevation_rad):
+            # at leg height: the two legs over the frames' scans (a far body's legs are 2-4 beams each)
+            pair = legs_of(pipe, scan, found, blob, surf if verdict == "person" else None)
+            if pair is not None:
+                surf, verdict, legs = pair, "person", True
     finally:
         pipe._context = own
-    r_now = range_given(surf, gathered, blob.extent_rad, tr, scan.stamp_ns, pipe.config, n_now=len(own) + 1)
+    r_now = range_given(
+        surf, gathered, blob.extent_rad, tr, scan.stamp_ns, pipe.config, n_now=len(own) + 1, legs=legs
+    )
     if verdict == "person" and r_now is not None and surf is not None:
         image_bearing = p.bearing_rad
         pipe._set_range(scan, p, surf)
