@@ -4,15 +4,17 @@ scan taken at every 5th beam, with smoke and a pile-up sheet drawn here."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
 
-from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.frame_history import range_given
 from lasertherm.fusion.pipeline import FusionPipeline
-from lasertherm.fusion.surface import Surface
+from lasertherm.fusion.surface import Surface, solid_surfaces
 from lasertherm.fusion.tracking import Track
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -158,3 +160,36 @@ def test_a_dense_pile_up_in_front_of_a_tracked_body_is_no_range_at_once(
     got = _ranges(camera, T_camera_laser, scene, scans)
     assert [r == pytest.approx(truth, abs=0.1) for r in got[:3]] == [True] * 3
     assert got[3] is None and got[4] is None, got
+
+
+def _walking_body_scans(seed: int, v_mps: float) -> list[LaserScan]:
+    """Three 0.5° scans 50 ms apart (a 20 Hz scanner's in one frame) of a body 2 m away walking at
+    ``v_mps`` (radially) seen through smoke: each body beam (±5°) returns the body with probability 0.4,
+    else a smoke echo at 0.3–1.8 m (0.7) or nothing; the wall at 8 m elsewhere."""
+    rng = np.random.default_rng(seed)
+    inc, n = np.radians(0.5), 720
+    a = -np.pi + inc * np.arange(n)
+    body = np.flatnonzero(np.abs(a) <= np.radians(5.0))
+    out = []
+    for t in (-0.05, 0.0, 0.05):
+        r = 8.0 + rng.normal(0.0, 0.01, n)
+        r_body = 2.0 + a[body] ** 2 + v_mps * t + rng.normal(0.0, 0.01, body.size)
+        smoke = np.where(rng.random(body.size) < 0.7, rng.uniform(0.3, 1.8, body.size), np.inf)
+        r[body] = np.where(rng.random(body.size) < 0.4, r_body, smoke)
+        out.append(LaserScan(10**9 + round(t * 1e9), -np.pi, inc, r, range_min=0.05, range_max=30.0))
+    return out
+
+
+@pytest.mark.parametrize("v_mps", [1.2, -1.2])
+def test_a_walking_body_over_the_frames_scans_is_judged_at_the_paired_scans_time(v_mps: float) -> None:
+    """A body walking at 1.2 m/s moves 6 cm between the frame's scans: the weakly supported surface of their
+    echoes is judged (profile RMS, inliers) and ranged with the range rate fitted over them taken out, at
+    the paired scan's time (before: 8 and 6 of 10 recordings gave a surface, up to 9 cm off)."""
+    cfg = replace(SurfaceConfig(), check_all=True)
+    got = []
+    for seed in range(10):
+        s = _walking_body_scans(seed, v_mps)
+        found = solid_surfaces(s[1], np.radians(-6.0), np.radians(6.0), cfg, context=[s[0], s[2]])
+        got.append(found[0].range_m if found else None)
+    assert sum(r is not None for r in got) >= 9, got
+    assert all(r is None or r == pytest.approx(2.0, abs=0.03) for r in got), got

@@ -296,11 +296,12 @@ def solid_surfaces(
         if k < cfg.min_beams or (local_min_width_m is None and k < cfg.min_support * n_all):
             break
         sel = np.flatnonzero(comp == c)
-        surf = _judge(scan, win, pos, r, sid, sel, n_win, len(scans), cfg, local_min_width_m)
+        t_s = dt_s if len(scans) > 1 else None
+        surf = _judge(scan, win, pos, r, sid, sel, n_win, len(scans), cfg, local_min_width_m, t_s)
         if surf is None and sel.size >= 2 * cfg.min_beams:
             # smoke echoes at similar ranges chain to the body: its thin shell of ranges, if that is solid
             surf = _judge(
-                scan, win, pos, r, sid, _shell(r, sel, cfg), n_win, len(scans), cfg, local_min_width_m
+                scan, win, pos, r, sid, _shell(r, sel, cfg), n_win, len(scans), cfg, local_min_width_m, t_s
             )
         if surf is not None:
             out.append(surf)
@@ -332,8 +333,11 @@ def _judge(
     n_scans: int,
     cfg: SurfaceConfig,
     local_min_width_m: float | None,
+    t_s: FloatArray | None = None,
 ) -> Surface | None:
-    """The surface of the echoes ``sel`` (positions into ``pos``/``r``/``sid``) if it is solid, else None."""
+    """The surface of the echoes ``sel`` (positions into ``pos``/``r``/``sid``) if it is solid, else None.
+    ``t_s``: each echo's time (s) from the paired scan's, where the echoes are of several scans: the body
+    moves between them (:func:`_moved_to_now`), its profile is judged at the paired scan's time."""
     k = int(sel.size)
     n_all = n_win * n_scans
     upos = np.unique(pos[sel])
@@ -352,12 +356,22 @@ def _judge(
     rr = r[sel]
     o = np.argsort(a, kind="stable")
     a, rr = a[o], rr[o]
+    # a weakly supported surface's profile at the paired scan's time (the echoes' own ranges are the
+    # surface's: the frame history finds them in its scans), where two scans give it three echoes each (the
+    # range rate is then the scans' offset, not a free parameter for a few smoke echoes to fit; without that
+    # gate the Koschmieder member's dense wrong ranges went 0.3 -> 0.6 %); a strong one is judged as is
+    moving = (
+        t_s is not None
+        and k < cfg.strong_support * n_all
+        and np.count_nonzero(np.bincount(sid[sel], minlength=n_scans) >= 3) >= 2
+    )
+    r_now = _moved_to_now(a, rr, t_s[sel][o], cfg.link_speed_mps) if moving and t_s is not None else rr
     # smoke echoes just in front of the body link to it: judge the profile on its inliers, which must be
     # most of the set
-    keep, res = _inliers_res(a, rr)
+    keep, res = _inliers_res(a, r_now)
     if np.count_nonzero(keep) < max(cfg.min_beams, 0.6 * keep.size):
         return None
-    rms = _profile_rms(a[keep], rr[keep], res)
+    rms = _profile_rms(a[keep], r_now[keep], res)
     weak = k < cfg.strong_support * n_all or cfg.check_all
     if rms > cfg.max_rms_m + cfg.max_rms_rel * median(rr) or (
         weak
@@ -367,7 +381,7 @@ def _judge(
         )
     ):
         return None  # wandering in range, beams pass it, or no more echoes than smoke gives there: not a body
-    rng, bearing = nearest_point(a[keep], rr[keep], cfg.front_depth_m)
+    rng, bearing = nearest_point(a[keep], r_now[keep], cfg.front_depth_m)
     a0, a1, r0, r1 = float(a[0]), float(a[-1]), float(rr[0]), float(rr[-1])
     width = float(np.sqrt(max(r0 * r0 + r1 * r1 - 2 * r0 * r1 * np.cos(a1 - a0), 0.0)))
     main_idx = np.unique(win[pos[sel][sid[sel] == 0]]).astype(np.intp)
@@ -375,6 +389,21 @@ def _judge(
     return Surface(
         rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx, agreeing
     )
+
+
+def _moved_to_now(a: FloatArray, r: FloatArray, t: FloatArray, max_speed_mps: float) -> FloatArray:
+    """Ranges ``r`` (at bearings ``a``, times ``t`` s from the paired scan's) moved to ``t = 0``: less
+    ``v t``, ``v`` the range rate of the least-squares ``r = c0 + c1 a + c2 a² + v t`` clipped to
+    ``±max_speed_mps`` (the link rule's body speed). A person walking at 1 m/s moves 5 cm between the
+    scans of a 20 Hz scanner, as much as the profile RMS allows; unchanged with one scan time or too few
+    echoes for the fit."""
+    if r.size < 5 or t.max() == t.min():
+        return r
+    x = a - a.mean()
+    design = np.stack([np.ones_like(x), x, x * x, t], axis=1)
+    coef, *_ = np.linalg.lstsq(design, r, rcond=None)
+    v = min(max(float(coef[3]), -max_speed_mps), max_speed_mps)
+    return np.asarray(r - v * t, dtype=np.float64)
 
 
 #: Beam spacing above which a scanner counts as coarse (smoke_fraction's slanted-wall test), radians.
