@@ -157,7 +157,6 @@ class FrameWorker:
         # results by frame key, with the frame (so that its id is not reused while the key is kept)
         self._done: OrderedDict[int, tuple[ThermalFrame, ThermalPersons | None]] = OrderedDict()
         self._held: dict[int, ThermalFrame] = {}
-        self.handed_over = 0
         self._on_time = True  # the last result wanted was back in time
         if not can_fork():
             return
@@ -244,7 +243,6 @@ class FrameWorker:
             self._fail()
             return False
         self._busy, self._held[key] = key, frame
-        self.handed_over += 1
         return True
 
     def take(self, frame: ThermalFrame, wait_s: float | None = None) -> ThermalPersons | None:
