@@ -4,7 +4,8 @@
         [--scenarios walk,lying,multi,empty] [--duration 8] [--variants]
 
 Simulated recordings (lasertherm.sim.smoke) with the true calibration, fused frame by frame as
-``lasertherm fuse`` does (each thermal frame paired with the nearest scan within 15 ms). Per fused frame
+``lasertherm fuse`` does (each thermal frame paired with the nearest scan by fuse's rule, make_pairer;
+a frame it cannot pair is reported below the table). Per fused frame
 (the definitions are :mod:`lasertherm.evaluation.smoke`'s, shared with the demo):
 
 - *seen*: of the persons in the thermal view (standing ones with their nearest point in view, lying ones on
@@ -30,14 +31,17 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from smoke_family import VARIANTS, family_session
 
 from lasertherm.evaluation.smoke import SmokeTally, score_smoke_frame
-from lasertherm.fusion.pairing import pair_nearest
+from lasertherm.fusion.exposure import make_pairer
+from lasertherm.fusion.pairing import Paired
 from lasertherm.fusion.pipeline import FusionPipeline
 from lasertherm.sim import default_rig
 from lasertherm.sim.smoke import SMOKE_DENSITIES, SmokeSpec, simulate_smoke
+
+#: frames no scan was paired with (fuse does not fuse them), over the whole run
+UNPAIRED = [0]
 
 
 def evaluate(session: Any) -> SmokeTally:
@@ -45,12 +49,24 @@ def evaluate(session: Any) -> SmokeTally:
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
     tally = SmokeTally()
-    half = round(pipe.config.surface.context_ms * 1e6)
-    stamps = np.array([s.stamp_ns for s in session.scans])
-    for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
-        # the frame's other scans, as lasertherm fuse passes them (within surface.context_ms)
-        lo, hi = np.searchsorted(stamps, [scan.stamp_ns - half, scan.stamp_ns + half + 1])
-        res = pipe.process(scan, frame, session.scans[lo:hi])
+    # the pairing of lasertherm fuse (its tolerance, widened for a slow scanner; the frame's other scans
+    # within surface.context_ms), the streams fed in stamp order
+    pairer = make_pairer(
+        round(pipe.config.tolerance_ms * 1e6), None, context_ns=round(pipe.config.surface.context_ms * 1e6)
+    )
+    stream = sorted(
+        [(s.stamp_ns, 0, i) for i, s in enumerate(session.scans)]
+        + [(f.stamp_ns, 1, i) for i, f in enumerate(session.thermal)]
+    )
+    events = []
+    for _t, kind, i in stream:
+        events += pairer.add_scan(session.scans[i]) if kind == 0 else pairer.add_frame(session.thermal[i])
+    for ev in [*events, *pairer.flush()]:
+        if not isinstance(ev, Paired) or ev.scan is None:
+            UNPAIRED[0] += ev.scan is None  # not fused, as in fuse (reported after the table)
+            continue
+        scan, frame = ev.scan, ev.frame
+        res = pipe.process(scan, frame, list(ev.context))
         # the definitions (seen within 3 deg, right within 0.3 m, ...) are lasertherm.evaluation.smoke's
         tally.add(score_smoke_frame([(p.bearing_deg, p.range_m) for p in res.persons], truth[scan.stamp_ns]))
     return tally
@@ -134,6 +150,8 @@ def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
                     fs = family_session(dens, smoke, scanner, sc, seed, args.duration, cache)
                     total.add(evaluate(fs))
             print(_row(f"family {vname}", dens, total, time.perf_counter() - t0), flush=True)
+    if UNPAIRED[0]:
+        print(f"\n{UNPAIRED[0]} thermal frame(s) had no scan to pair with (not fused, not in the table)")
 
 
 if __name__ == "__main__":

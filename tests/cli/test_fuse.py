@@ -77,12 +77,49 @@ def test_camera_from_camera_info_and_tolerance(tmp_path: Path, capsys: pytest.Ca
     out = tmp_path / "det.jsonl"
     assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out)]) == 0
     assert len(out.read_text().splitlines()) == 4
-    # a tolerance below the 3 ms offset pairs nothing: a one-line error (exit 2) and no file
+    # a tolerance below the 3 ms offset: the frames still pair with their scans (0.55 of the 20 ms period,
+    # the rig does not turn); with --strict-tolerance nothing pairs: a one-line error (exit 2) and no file
+    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out), "--tolerance-ms", "2"]) == 0
+    assert len(out.read_text().splitlines()) == 4
     out.unlink()
-    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out), "--tolerance-ms", "2"]) == 2
+    capsys.readouterr()
+    strict = ["--tolerance-ms", "2", "--strict-tolerance"]
+    assert main(["fuse", str(bag), "--extrinsics", ext, "-o", str(out), *strict]) == 2
     assert not out.exists()
     err = capsys.readouterr().err.strip()
     assert "tolerance" in err and "+0.003 s" in err and len(err.splitlines()) == 1
+
+
+def test_a_10_hz_scanner_out_of_phase_with_the_camera(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A 10 Hz scanner and a 10 Hz camera 50 ms apart (the plain 15 ms rule pairs no frame: fuse failed):
+    every frame is fused with its nearest scan (the earlier on the tie), the person at its range."""
+    cam, T = rig_camera(), rig_extrinsics()
+    rng = np.random.default_rng(6)
+    scene = Scene(wall_x=5.0, persons=[(2.5, 0.3, 0.2)])
+    base = make_thermal(scene, cam, T, rng).temperature_c
+    bag = tmp_path / "slow.bag"
+    with BagWriter(bag, "bag") as w:
+        for k in range(12):
+            w.write_scan("/scan", make_scan(scene, rng, stamp_ns=T0 + k * 100_000_000))
+        for k in range(10):
+            noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
+            w.write_thermal("/thermal/image_raw", ThermalFrame(T0 + k * 100_000_000 + 50_000_000, noisy))
+    cam_yaml, ext = _inputs(tmp_path)
+    out = tmp_path / "det.jsonl"
+    args = ["fuse", str(bag), "--camera", cam_yaml, "--extrinsics", ext, "-o", str(out)]
+    assert main(args) == 0
+    lines = [json.loads(s) for s in out.read_text().splitlines()]
+    assert len(lines) == 10
+    for k, rec in enumerate(lines):
+        assert rec["stamp"] == pytest.approx((T0 + k * 100_000_000) * 1e-9)  # the scan's own stamp
+        assert [p["range_m"] for p in rec["persons"]] == [
+            pytest.approx(person_truth(2.5, 0.3, 0.2), abs=0.02)
+        ]
+    assert "fused 10 of 10 thermal frames" in capsys.readouterr().out
+    assert main([*args, "--strict-tolerance"]) == 2
+    assert "none of 10 thermal frames could be paired" in capsys.readouterr().err
 
 
 def test_errors_are_one_line_and_leave_no_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

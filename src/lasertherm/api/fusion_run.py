@@ -291,7 +291,12 @@ class FusionRun:
         tol_ns = round(cfg.tolerance_ms * 1e6)
         # the one pairing rule; with a thermal latency at the exposure instant, the scan turned to it
         # the frame's other scans come with each pair (the same in the ROS 1 node, whatever the arrival order)
-        pairer = make_pairer(tol_ns, self.thermal_latency_s, context_ns=round(cfg.surface.context_ms * 1e6))
+        pairer = make_pairer(
+            tol_ns,
+            self.thermal_latency_s,
+            widen=cfg.widen_tolerance,
+            context_ns=round(cfg.surface.context_ms * 1e6),
+        )
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
         stamps = _StampCheck()

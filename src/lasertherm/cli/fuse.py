@@ -58,7 +58,12 @@ def run(args: argparse.Namespace) -> int:
     for name, option in ((args.camera_frame, "--camera-frame"), (args.laser_frame, "--laser-frame")):
         if name is not None:
             validate_frame_id(name, option)
-    config = FusionConfig(band_c=args.band, tolerance_ms=args.tolerance_ms, hottest_window_c=args.window)
+    config = FusionConfig(
+        band_c=args.band,
+        tolerance_ms=args.tolerance_ms,
+        widen_tolerance=not args.strict_tolerance,
+        hottest_window_c=args.window,
+    )
     enc = ThermalEncoding.parse(args.thermal_encoding) if args.thermal_encoding else None
     latency = None
     if args.thermal_latency is not None:
@@ -149,7 +154,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--tolerance-ms",
         type=number(low=0.0, high=10_000.0, unit="ms"),
         default=_DEFAULTS.tolerance_ms,
-        help="max scan-frame stamp difference (%(default)g)",
+        help="max scan-frame stamp difference (%(default)g); a scanner slower than 1/(2 x this) pairs up to "
+        "0.55 of its period away, the scan turned to the frame's stamp (see --strict-tolerance)",
+    )
+    p.add_argument(
+        "--strict-tolerance",
+        action="store_true",
+        help="fuse only frames with a scan within --tolerance-ms, whatever the scanner's rate",
     )
     p.add_argument(
         "--thermal-latency",

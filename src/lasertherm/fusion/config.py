@@ -125,7 +125,11 @@ class FusionConfig:
     Attributes:
         band_c: human surface-temperature band (low, high), °C.
         hottest_window_c: the paper's window below ``t_max`` for the hottest target, °C.
-        tolerance_ms: maximum |stamp difference| when pairing a thermal frame with a scan, milliseconds.
+        tolerance_ms: maximum |stamp difference| when pairing a thermal frame with a scan, milliseconds; with
+            ``widen_tolerance``, a scanner slower than ``1 / (2 · tolerance)`` pairs up to 0.55 of its period
+            away, the scan turned to the frame's stamp (:class:`.exposure.NearestScanPairer`).
+        widen_tolerance: let a slow scanner's nearest scan pair beyond ``tolerance_ms`` (False: the plain
+            rule, frames with no scan within ``tolerance_ms`` are not fused).
         jump_abs_m, jump_rel: cluster break where consecutive ranges differ by more than
             ``max(jump_abs_m, jump_rel * r)``.
         max_gap_beams: invalid beams tolerated inside a cluster.
@@ -155,6 +159,7 @@ class FusionConfig:
     band_c: tuple[float, float] = (28.0, 38.0)
     hottest_window_c: float = 3.0
     tolerance_ms: float = 15.0
+    widen_tolerance: bool = True
     jump_abs_m: float = 0.15
     jump_rel: float = 0.03
     max_gap_beams: int = 3

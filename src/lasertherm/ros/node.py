@@ -165,6 +165,7 @@ class FusionNode:
         self.pairer = make_pairer(
             self._tol_ns,
             None if latency == "auto" else latency,
+            widen=cfg.widen_tolerance,
             max_pending=params.queue_size,
             context_ns=self._context_ns,
         )
@@ -399,6 +400,7 @@ class FusionNode:
         self.pairer = make_pairer(
             self._tol_ns,
             est.thermal_latency_s,
+            widen=self.pipeline.config.widen_tolerance,
             max_pending=self.params.queue_size,
             context_ns=self._context_ns,
         )

@@ -331,6 +331,7 @@ def simulate_smoke(
     radiator: bool = True,
     progress: bool = False,
     write_multi_echo: bool = False,
+    thermal_offset_s: float = 0.013,
 ) -> SmokeSession:
     """A fusion recording in smoke (module docstring).
 
@@ -338,7 +339,8 @@ def simulate_smoke(
     person 1–6 m away), ``lying`` (one walking, one lying on the floor), ``multi`` (three persons), ``empty``
     (the room and the radiator only); body sizes, temperatures and paths vary with the seed. ``paths`` and
     ``lying`` replace the scenario's persons. ``write_multi_echo``: the session's files get the multi-echo
-    scans too (``/scan_multi``). Truth rows per scan: those of :func:`simulate_fusion`
+    scans too (``/scan_multi``). ``thermal_offset_s``: the first frame's time after the first scan (the
+    camera's phase against the scanner), seconds. Truth rows per scan: those of :func:`simulate_fusion`
     (``n_persons``, ``nearest_range_m``, ``nearest_bearing_deg``, ``n_persons_total``) plus
     ``visibility_m``, ``bearings_deg`` (every person in the thermal view: standing ones at the nearest point,
     lying ones at the body's centre), ``standing_ranges_m`` / ``standing_bearings_deg`` (the standing persons
@@ -424,7 +426,8 @@ def simulate_smoke(
                 "standing_centre_bearings_deg": centres,
             }
         )
-    for t, stamp in _progress(_stamps(rig, duration, rig.thermal_spec.rate_hz, 0.013), "thermal", progress):
+    frame_times = _stamps(rig, duration, rig.thermal_spec.rate_hz, thermal_offset_s)
+    for t, stamp in _progress(frame_times, "thermal", progress):
         dyn = dynamic_at(t)
         values = sensors.thermal.render(dyn, 4)
         depth = sensors.thermal.depth(dyn)
