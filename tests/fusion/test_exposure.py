@@ -166,29 +166,30 @@ def test_a_fast_scanner_pairs_exactly_as_the_plain_rule() -> None:
         assert [c.stamp_ns for c in a.context] == [c.stamp_ns for c in b.context]
 
 
-def test_a_slow_scanner_on_a_turning_rig_is_turned_to_the_frame() -> None:
-    """A 10 Hz scanner on a rig turning at 50 °/s, frames 40 ms after a scan: the scan is turned to the
-    frame's stamp (it sees the room as an instantaneous scan at that stamp would), keeping its own stamp."""
+def test_a_slow_scanner_on_a_turning_rig_pairs_as_it_is_or_turned_with_a_latency() -> None:
+    """A 10 Hz scanner on a rig turning at 50 °/s, frames 40 ms after a scan: paired with that scan as it is
+    (2° off the frame's room: no ICP turn by default, smoke fools it); ``--thermal-latency 0`` (the
+    ExposurePairer) turns it to the frame's stamp."""
     scans = [make_scan(_yaw, round(k * 0.1e9), n=720, dt=0.1 / 720, sigma=0.0) for k in range(30)]
     img = np.zeros((4, 4), np.float32)
     frames = [ThermalFrame(round((0.54 + 0.2 * j) * 1e9), img) for j in range(8)]
     pairer = make_pairer(15_000_000, None)
     assert isinstance(pairer, NearestScanPairer)
     paired = [e for e in _feed(pairer, scans, frames) if isinstance(e, Paired) and e.scan is not None]
-    assert len(paired) == len(frames) and pairer.turned_pairs == len(frames)
-    for e in paired:
-        assert e.scan.stamp_ns == e.frame.stamp_ns - 40_000_000
+    assert len(paired) == len(frames) == pairer.widened_pairs
+    assert all(any(e.scan is s for s in scans) for e in paired)
+    turned = [
+        e for e in _feed(make_pairer(15_000_000, 0.0), scans, frames) if isinstance(e, Paired) and e.scan
+    ]
+    assert len(turned) == len(frames)
+    for e in turned:
+        assert e.scan.stamp_ns == e.frame.stamp_ns  # stamped with the frame's (exposure) instant
         fresh = make_scan(_yaw, e.frame.stamp_ns, n=720, dt=0.0, sigma=0.0)
         a, r = e.scan.angles, e.scan.ranges
         ok = np.isfinite(r)
         r_fresh = np.interp(a[ok], fresh.angles, fresh.ranges)
         smooth = np.abs(np.gradient(r_fresh)) < 0.02
         assert np.median(np.abs(r[ok][smooth] - r_fresh[smooth])) < 3e-3
-        # as it was, the scan is 2 deg off: far from the frame's room
-        r_old = np.interp(a[ok], fresh.angles, make_scan(_yaw, e.scan.stamp_ns, n=720, sigma=0.0).ranges)
-        assert np.median(np.abs(r_old[smooth] - r_fresh[smooth])) > 5 * np.median(
-            np.abs(r[ok][smooth] - r_fresh[smooth])
-        )
 
 
 def test_widened_tolerance_follows_the_scan_period() -> None:

@@ -155,7 +155,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         type=number(low=0.0, high=10_000.0, unit="ms"),
         default=_DEFAULTS.tolerance_ms,
         help="max scan-frame stamp difference (%(default)g); a scanner slower than 1/(2 x this) pairs up to "
-        "0.55 of its period away, the scan turned to the frame's stamp (see --strict-tolerance)",
+        "0.55 of its period away (see --strict-tolerance)",
     )
     p.add_argument(
         "--strict-tolerance",

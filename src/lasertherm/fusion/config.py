@@ -127,7 +127,7 @@ class FusionConfig:
         hottest_window_c: the paper's window below ``t_max`` for the hottest target, °C.
         tolerance_ms: maximum |stamp difference| when pairing a thermal frame with a scan, milliseconds; with
             ``widen_tolerance``, a scanner slower than ``1 / (2 · tolerance)`` pairs up to 0.55 of its period
-            away, the scan turned to the frame's stamp (:class:`.exposure.NearestScanPairer`).
+            away (:class:`.exposure.NearestScanPairer`).
         widen_tolerance: let a slow scanner's nearest scan pair beyond ``tolerance_ms`` (False: the plain
             rule, frames with no scan within ``tolerance_ms`` are not fused).
         jump_abs_m, jump_rel: cluster break where consecutive ranges differ by more than

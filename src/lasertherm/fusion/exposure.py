@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -193,17 +192,15 @@ class ExposurePairer:
         self.aligner.reset()
 
 
-#: A pair further apart than the tolerance is used as it is when the rig turned by less than this between
-#: the scan's beams and the frame (radians; 0.05°, a third of a 382-px 62° camera's pixel).
-STILL_RAD = float(np.deg2rad(0.05))
 #: The widest pairing of a slow scanner, ns (0.55 of a 9 Hz scanner's period).
 MAX_WIDENED_NS = 60_000_000
 
 
 def widened_tolerance_ns(tolerance_ns: int, scan_stamps_ns: Sequence[int]) -> int:
-    """``max(tolerance, 0.55 · median scan period)``, at most :data:`MAX_WIDENED_NS`, from the stamps of
-    the last scans (at least 3; fewer: ``tolerance_ns``): a frame's nearest scan is at most half a period
-    away, so with a scanner slower than ``1 / (2 · tolerance)`` every frame finds one."""
+    """``max(tolerance, 0.55 · median scan period)``, at most :data:`MAX_WIDENED_NS` (or the tolerance if
+    larger), from the stamps of the last scans (at least 3; fewer: ``tolerance_ns``): a frame's nearest scan
+    is at most half a period away, so with a scanner slower than ``1 / (2 · tolerance)`` every frame finds
+    one."""
     if len(scan_stamps_ns) < 3:
         return int(tolerance_ns)
     period = float(np.median(np.diff(np.asarray(scan_stamps_ns, dtype=np.int64))))
@@ -214,30 +211,28 @@ class NearestScanPairer:
     """The pairing rule for any scanner: :class:`lasertherm.fusion.pairing.StreamPairer` (the scan nearest
     the frame's stamp, ties to the earlier one) whose tolerance grows with a slow scanner's period.
 
-    Within ``tolerance_ns`` (``FusionConfig.tolerance_ms``) a pair is what the plain rule gives, untouched —
-    a scanner of 1 / (2 · tolerance) or faster (≥ 34 Hz at 15 ms) pairs exactly as before. A slower
-    scanner's nearest scan can be half its period away (a 25 Hz one 20 ms, a 10 Hz one 50 ms; with the plain
-    rule a 10 Hz scanner whose phase is 16–50 ms from the camera's pairs no frame at all): the tolerance is
-    :func:`widened_tolerance_ns` of the scans seen, and a pair further apart than ``tolerance_ns`` has its
-    scan turned to the frame's stamp (:class:`ExposureAligner` with no delay: the yaw rate by scan-to-scan
-    ICP) where the rig turned by :data:`STILL_RAD` or more in between; the turned scan keeps its own header
-    stamp (the output's ``stamp`` names the scan used). Only the persons' own motion over that time is
-    left (1.2 m/s · 50 ms = 6 cm). ``widen=False``: the plain rule alone.
+    A scanner of ``1 / (2 · tolerance)`` or faster (≥ 34 Hz at 15 ms) pairs exactly as the plain rule. A
+    slower scanner's nearest scan can be half its period away (a 25 Hz one 20 ms, a 10 Hz one 50 ms; with
+    the plain rule a 10 Hz scanner 16–50 ms out of phase with the camera pairs no frame at all): the
+    tolerance is :func:`widened_tolerance_ns` of the last scans' stamps. The scan is used as it is — what
+    that leaves is the rig's turn and the persons' own motion over that time (1.2 m/s · 50 ms = 6 cm). The
+    scan is deliberately not turned to the frame by scan-to-scan ICP here: in smoke the smoke's echoes make
+    ICP report turns of a still rig (measured: 266 of 400 such pairs of a still 1° 10 Hz scanner turned,
+    right ranges 83.5 → 64.5 % in light smoke). A turning rig passes its delay (``--thermal-latency 0``:
+    :class:`ExposurePairer`) or a yaw track. ``widen=False``: the plain rule alone.
 
     Same interface as the :class:`StreamPairer` (``add_scan``, ``add_frame``, ``flush``, ``clock_jumped``,
-    ``pending``, ``reset``, ``time_jumps``), as :class:`ExposurePairer`.
+    ``pending``, ``reset``, ``time_jumps``), as :class:`ExposurePairer`; :attr:`widened_pairs` counts the
+    pairs further apart than ``tolerance_ns``.
     """
 
     def __init__(self, tolerance_ns: int, *, widen: bool = True, **pairer_kw: Any) -> None:
         self.tolerance_ns = int(tolerance_ns)
         self.widen = bool(widen)
         self.pairer: StreamPairer[LaserScan, ThermalFrame] = StreamPairer(self.tolerance_ns, **pairer_kw)
-        self.aligner = ExposureAligner(0.0)
         self._stamps: deque[int] = deque(maxlen=9)
         #: pairs further apart than the tolerance (fused with the scan nearest the frame)
         self.widened_pairs = 0
-        #: of those, the pairs whose scan was turned to the frame's stamp
-        self.turned_pairs = 0
 
     @property
     def pending(self) -> int:
@@ -247,27 +242,14 @@ class NearestScanPairer:
     def time_jumps(self) -> int:
         return self.pairer.time_jumps
 
-    def _turned(self, scan: LaserScan, frame_stamp_ns: int) -> LaserScan:
-        track = self.aligner.local_track(scan, frame_stamp_ns)
-        t_last = scan.stamp_ns + round(max(scan.n_beams - 1, 0) * scan.time_increment * 1e9)
-        y_frame = float(track.yaw(frame_stamp_ns))
-        if max(abs(float(track.yaw(t)) - y_frame) for t in (scan.stamp_ns, t_last)) < STILL_RAD:
-            return scan  # the rig did not turn in between: the scan as it is
-        self.turned_pairs += 1
-        return replace(scan_at(scan, track, frame_stamp_ns), stamp_ns=scan.stamp_ns)
-
-    def _checked(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
-        out: list[Event[LaserScan, ThermalFrame]] = []
+    def _counted(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
         for ev in events:
             if isinstance(ev, TimeJump):
-                self.aligner.reset()
                 self._stamps.clear()
                 self.pairer.tolerance_ns = self.tolerance_ns
             elif ev.scan is not None and abs(ev.scan.stamp_ns - ev.frame.stamp_ns) > self.tolerance_ns:
                 self.widened_pairs += 1
-                ev = Paired(ev.frame, self._turned(ev.scan, ev.frame.stamp_ns), ev.context)
-            out.append(ev)
-        return out
+        return events
 
     def add_scan(self, scan: LaserScan) -> list[Event[LaserScan, ThermalFrame]]:
         if self.widen:
@@ -275,21 +257,19 @@ class NearestScanPairer:
                 self._stamps.clear()  # time went back (or a repeated stamp): measure the period afresh
             self._stamps.append(int(scan.stamp_ns))
             self.pairer.tolerance_ns = widened_tolerance_ns(self.tolerance_ns, self._stamps)
-            self.aligner.add_scan(scan)
-        return self._checked(self.pairer.add_scan(scan))
+        return self._counted(self.pairer.add_scan(scan))
 
     def add_frame(self, frame: ThermalFrame) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._checked(self.pairer.add_frame(frame))
+        return self._counted(self.pairer.add_frame(frame))
 
     def flush(self, older_than_ns: int | None = None) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._checked(self.pairer.flush(older_than_ns))
+        return self._counted(self.pairer.flush(older_than_ns))
 
     def clock_jumped(self, from_ns: int, to_ns: int) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._checked(self.pairer.clock_jumped(from_ns, to_ns))
+        return self._counted(self.pairer.clock_jumped(from_ns, to_ns))
 
     def reset(self) -> None:
         self.pairer.reset()
-        self.aligner.reset()
         self._stamps.clear()
         self.pairer.tolerance_ns = self.tolerance_ns
 
