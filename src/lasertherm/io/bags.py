@@ -44,6 +44,16 @@ from lasertherm.io.multi_echo_wire import (
     read_multi_echo_cdr,
     read_multi_echo_ros1,
 )
+from lasertherm.io.wire_readers import (
+    IMAGE_ROS1_MD5,
+    IMAGE_ROS2_RIHS01,
+    LASER_SCAN_ROS1_MD5,
+    LASER_SCAN_ROS2_RIHS01,
+    read_image_cdr,
+    read_image_ros1,
+    read_laser_scan_cdr,
+    read_laser_scan_ros1,
+)
 from lasertherm.sensors import Image, LaserScan, ThermalEncoding, ThermalFrame, decode_thermal
 
 __all__ = [
@@ -361,24 +371,48 @@ class BagReader:
             except InputError as err:
                 self.skipped.append(f"{topic}: invalid scan ({err})")
 
-    def _multi_echo_wire(self, topic: str) -> Callable[[bytes], MultiEchoWire] | None:
-        """The wire reader of ``topic`` when all its connections are ``MultiEchoLaserScan`` of the layout
-        :mod:`.multi_echo_wire` reads (ROS 1: that md5sum; ROS 2: CDR, and that type hash where the bag
-        stores one); None otherwise (the deserialiser reads it)."""
+    def _multi_echo_wire(self, topic: str) -> Callable[[bytes], Any] | None:
+        """The wire reader of a scan ``topic``: :mod:`.multi_echo_wire`'s when all its connections are
+        ``MultiEchoLaserScan`` of the layout it reads, :mod:`.wire_readers`' for the standard ``LaserScan``
+        (the same scans without a ``LaserEcho`` object per beam, or without building rosbags' deserialiser
+        on every opening); None otherwise (the deserialiser reads it)."""
+        return self._wire(topic, "sensor_msgs/msg/MultiEchoLaserScan", MULTI_ECHO_ROS1_MD5,
+                          MULTI_ECHO_ROS2_RIHS01, read_multi_echo_ros1, read_multi_echo_cdr) or self._wire(
+            topic, "sensor_msgs/msg/LaserScan", LASER_SCAN_ROS1_MD5, LASER_SCAN_ROS2_RIHS01,
+            read_laser_scan_ros1, read_laser_scan_cdr,
+        )  # fmt: skip
+
+    def _image_wire(self, topic: str) -> Callable[[bytes], Any] | None:
+        """The wire reader of an image ``topic`` of the standard ``sensor_msgs/Image`` (None otherwise)."""
+        return self._wire(
+            topic, "sensor_msgs/msg/Image", IMAGE_ROS1_MD5, IMAGE_ROS2_RIHS01, read_image_ros1, read_image_cdr
+        )
+
+    def _wire(
+        self,
+        topic: str,
+        msgtype: str,
+        ros1_md5: str,
+        ros2_rihs01: str,
+        ros1: Callable[[bytes], Any],
+        cdr: Callable[[bytes], Any],
+    ) -> Callable[[bytes], Any] | None:
+        """``ros1`` / ``cdr`` when every connection of ``topic`` is ``msgtype`` of the definition with that
+        digest (ROS 1: its md5sum; ROS 2: CDR, and that type hash where the bag stores one), else None."""
         every = self._salvage.connections.values() if self._salvage is not None else self._reader.connections
         conns = [c for c in every if c.topic == topic]
-        if not conns or any(c.msgtype != "sensor_msgs/msg/MultiEchoLaserScan" for c in conns):
+        if not conns or any(c.msgtype != msgtype for c in conns):
             return None
         if self.is_ros1:
             md5s = {getattr(c, "digest", None) or getattr(c, "md5sum", "") for c in conns}
-            return read_multi_echo_ros1 if md5s == {MULTI_ECHO_ROS1_MD5} else None
+            return ros1 if md5s == {ros1_md5} else None
         for c in conns:
             digest = str(getattr(c, "digest", "") or "")
             if getattr(getattr(c, "ext", None), "serialization_format", "cdr") != "cdr" or (
-                digest.startswith("RIHS01_") and digest != MULTI_ECHO_ROS2_RIHS01
+                digest.startswith("RIHS01_") and digest != ros2_rihs01
             ):
                 return None
-        return read_multi_echo_cdr
+        return cdr
 
     def thermal(
         self,
@@ -392,7 +426,8 @@ class BagReader:
         its pixels are decoded. Any other encoding raises :class:`EncodingError` — on the first frame; a later
         frame that cannot be decoded (a damaged message) is skipped and noted in :attr:`skipped`."""
         n_ok = 0
-        for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress), start=1):
+        wire = self._image_wire(topic)
+        for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress, wire), start=1):
             if camera is not None:  # before any pixel array is built (a 10000x10000 frame: no 1.9 GB)
                 camera.with_size_check(int(msg.width), int(msg.height), "the thermal frames")
             try:
@@ -409,7 +444,8 @@ class BagReader:
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
         """Images of ``topic`` as :class:`Image` (pixels as stored, no temperature conversion)."""
         n_ok = 0
-        for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress), start=1):
+        wire = self._image_wire(topic)
+        for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress, wire), start=1):
             try:
                 arr, enc = image_array(msg)
             except EncodingError as err:
@@ -422,7 +458,7 @@ class BagReader:
 
     def image_encoding(self, topic: str) -> str | None:
         """Encoding of the first message of an image topic (None if it has no messages)."""
-        for msg in self.raw_messages(topic, IMAGE_TYPES):
+        for msg in self.raw_messages(topic, IMAGE_TYPES, wire=self._image_wire(topic)):
             return str(msg.encoding)
         return None
 
