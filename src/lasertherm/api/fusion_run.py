@@ -351,7 +351,7 @@ class FusionRun:
             found = self._worker.take(ev.frame) if self._worker is not None else None
             self.summary.worker_frames += found is not None
             res = self.pipeline.process(ev.scan, ev.frame, context=list(ev.context), thermal_persons=found)
-            res.frame, res.scan = ev.frame, ev.scan
+            res.frame = ev.frame  # res.scan: the scan as fused (its angles in the image's branch)
             self.summary.frames_fused += 1
             self._count(res)
             yield res

@@ -44,6 +44,7 @@ from lasertherm.fusion.persons import (
     nearest_point,
 )
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, sample_bilinear
+from lasertherm.fusion.scan_angles import canonical_scan
 from lasertherm.fusion.stats import median
 from lasertherm.fusion.surface import (
     Surface,
@@ -90,7 +91,7 @@ class FusionResult:
         smoke_fraction: share of the in-view beams that look like smoke (:func:`.surface.smoke_fraction`).
         smoke_detected: ``smoke_fraction`` at or above ``FusionConfig.smoke_threshold``.
         thermal_persons: the persons found in the thermal image (before ranges).
-        scan: the scan fused (set by :func:`lasertherm.fuse`, for sinks that show it).
+        scan: the scan as fused (its angles in the image's branch, :mod:`.scan_angles`), for sinks.
     """
 
     stamp_ns: int
@@ -143,6 +144,11 @@ class FusionPipeline:
         self.blind_zone_m = self.blind_zone.along_axis_m
         self._recent: list[LaserScan] = []
         self._context: list[LaserScan] = []
+        # the bearings the camera sees (the half-plane around its axis): a scan must cover them unwrapped
+        z_laser = np.asarray(T_camera_laser.R, dtype=np.float64)[2]  # the optical axis in the laser frame
+        axis = float(np.arctan2(z_laser[1], z_laser[0]))
+        self._view_rad = (max(axis - np.pi / 2, -np.pi), min(axis + np.pi / 2, np.pi))
+        self._canonical: dict[int, tuple[LaserScan, LaserScan]] = {}  # id -> (scan as given, canonical)
         self._scan: LaserScan | None = None  # this frame's scan and its beams' pixels (made on first use)
         self._pixels: ScanPixels | None = None
         self._sc = self.config.surface  # this frame's surface rule (smoky frames: every surface checked)
@@ -157,6 +163,19 @@ class FusionPipeline:
         self.tracker.reset()
         self._recent = []
 
+    def _canonical_scan(self, scan: LaserScan) -> LaserScan:
+        """``scan`` with its angles in the image's branch (:func:`.scan_angles.canonical_scan`); the same
+        object for the same scan (the frame's scan and its other scans are told apart by identity)."""
+        got = self._canonical.get(id(scan))
+        if got is not None and got[0] is scan:
+            return got[1]
+        canon = canonical_scan(scan, self._view_rad)
+        if canon is not scan:
+            if len(self._canonical) >= 64:
+                self._canonical.pop(next(iter(self._canonical)))
+            self._canonical[id(scan)] = (scan, canon)
+        return canon
+
     def blind_zone_at(self, bearing_rad: float) -> float:
         """Blind-zone range at a bearing (:meth:`.blind_zone.BlindZone.at`)."""
         return self.blind_zone.at(bearing_rad)
@@ -165,6 +184,7 @@ class FusionPipeline:
         """Remember a scan of the stream (every scan, paired or not): :meth:`process` uses the scans within
         ``surface.context_ms`` of the paired one as the other scans of the frame (smoke, module
         :mod:`.surface`). Keeps the last 0.5 s."""
+        scan = self._canonical_scan(scan)
         self._recent.append(scan)
         while self._recent and scan.stamp_ns - self._recent[0].stamp_ns > 500_000_000:
             self._recent.pop(0)
@@ -186,7 +206,8 @@ class FusionPipeline:
         depends on the frame alone: another process may make it ahead, :mod:`lasertherm.api.frame_worker`);
         default: made here."""
         half = round(self.config.surface.context_ms * 1e6)
-        pool = self._recent if context is None else context
+        scan = self._canonical_scan(scan)
+        pool = self._recent if context is None else [self._canonical_scan(c) for c in context]
         self._context = [c for c in pool if c is not scan and abs(c.stamp_ns - scan.stamp_ns) <= half]
         if isinstance(frame, ThermalFrame):
             temps, frame_stamp = frame.temperature_c, frame.stamp_ns
@@ -246,6 +267,7 @@ class FusionPipeline:
             smoke_fraction=frac,
             smoke_detected=frac >= cfg.smoke_threshold,
             thermal_persons=found,
+            scan=scan,
         )
 
     def _consistent_over_frames(self, tr: Track | None, surf: Surface, stamp_ns: int) -> bool:

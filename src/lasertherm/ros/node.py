@@ -518,7 +518,7 @@ class FusionNode:
             overlay = self.overlay_message(frame, result, header)
             self.pub_overlay.publish(overlay)
         if watched_live:
-            self._send_live(result, scan, frame, overlay)
+            self._send_live(result, result.scan or scan, frame, overlay)
 
     def _send_live(self, result: Any, scan: LaserScan, frame: ThermalFrame, overlay_msg: Any) -> None:
         """The pair's messages of every ``fuse --mcap`` channel to the live view (``/tf_static`` again for
