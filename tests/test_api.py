@@ -115,7 +115,7 @@ def test_fuse_takes_the_camera_from_the_bag_and_the_config_thresholds(tmp_path: 
 def test_fuse_to_files_writes_nothing_when_no_frame_pairs(tmp_path: Path) -> None:
     bag = _bag(tmp_path / "s.bag", frame_offset_ns=9_000_000)  # 9 ms from a scan
     out, ov = tmp_path / "det.jsonl", tmp_path / "ov"
-    cfg = lt.FusionConfig(tolerance_ms=1.0)
+    cfg = lt.FusionConfig(tolerance_ms=1.0, widen_tolerance=False)  # the plain rule: 9 ms is too far
     with pytest.raises(InputError, match="could be paired"):
         lt.fuse_to_files(bag, rig_camera(), rig_extrinsics(), out, config=cfg, overlay_dir=ov)
     assert not out.exists() and not list(ov.glob("*.png"))

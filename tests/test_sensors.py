@@ -19,9 +19,10 @@ def test_scan_geometry_follows_rep103() -> None:
 
 
 def test_rep117_validity() -> None:
-    r = np.array([np.nan, np.inf, -np.inf, 0.05, 0.2, 30.0, 31.0])
+    r = np.array([np.nan, np.inf, -np.inf, 0.05, 0.2, 29.99, 30.0, 31.0])
     scan = LaserScan(5, 0.0, 0.01, r, range_min=0.1, range_max=30.0)
-    assert scan.valid.tolist() == [False, False, False, False, True, True, False]
+    # range_max itself: no return (how many drivers and simulators write it)
+    assert scan.valid.tolist() == [False, False, False, False, True, True, False, False]
     assert np.isnan(scan.points()[0]).all()
 
 

@@ -28,7 +28,8 @@ class LaserScan:
         angle_increment: radians between beams (may be negative).
         ranges: (N,) metres, float64; REP-117: NaN invalid, +Inf no return, -Inf too close.
         intensities: (N,) or (0,) unitless.
-        range_min, range_max: metres; a finite range is valid only within [range_min, range_max].
+        range_min, range_max: metres; a finite range is valid only within [range_min, range_max): a range at
+            ``range_max`` is how many drivers and simulators write *no return* (REP-117's +Inf).
         frame_id: the laser frame's name.
         time_increment: seconds between the measurements of consecutive beams (ROS ``time_increment``;
             0 = an instantaneous scan). Beam ``i`` was measured at ``stamp + i * time_increment``: the header
@@ -90,11 +91,11 @@ class LaserScan:
 
     @cached_property
     def valid(self) -> BoolArray:
-        """(N,) REP-117 validity: finite and within ``[range_min, range_max]`` (computed once; read-only,
-        like :attr:`ranges`)."""
+        """(N,) REP-117 validity: finite and within ``[range_min, range_max)`` (``range_max`` itself: no
+        return, as many drivers write it; computed once; read-only, like :attr:`ranges`)."""
         r = self.ranges
         with np.errstate(invalid="ignore"):
-            ok = np.asarray(np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max), dtype=np.bool_)
+            ok = np.asarray(np.isfinite(r) & (r >= self.range_min) & (r < self.range_max), dtype=np.bool_)
         ok.setflags(write=False)
         return ok
 
@@ -291,7 +292,7 @@ class MultiEchoScan:
         ``min_relative_intensity`` times the beam's strongest echo (0: the last valid echo)."""
         r = self.ranges
         with np.errstate(invalid="ignore"):
-            ok = np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max)
+            ok = np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)  # at range_max: no echo
             if self.intensities.shape[1] and min_relative_intensity > 0:
                 inten = np.where(ok, np.nan_to_num(self.intensities), 0.0)
                 ok &= inten >= min_relative_intensity * inten.max(axis=1, keepdims=True)

@@ -85,3 +85,24 @@ def test_the_fusion_is_the_same_whatever_the_first_beam(form: str) -> None:
     assert a.persons[0].range_m == pytest.approx(person_truth(2.5, 0.05, 0.2), abs=0.02)
     assert b.hottest is not None and a.hottest is not None
     assert b.hottest.temperature_c == pytest.approx(a.hottest.temperature_c)
+
+
+def test_a_range_at_range_max_is_no_return() -> None:
+    """Beams smoke swallowed, written as range_max (30 m) as many drivers and simulators do: no wall at 30 m
+    on the person. Before, the person was not reported at all and the hottest object had a range of 30 m."""
+    cam, T = rig_camera(), rig_extrinsics()
+    scene = Scene(wall_x=5.0, persons=[(2.5, 0.05, 0.2)])
+    rng = np.random.default_rng(4)
+    temps = make_thermal(scene, cam, T, rng).temperature_c
+    scans = []
+    for k in range(6):
+        s = make_scan(scene, rng, stamp_ns=k * 20_000_000)
+        r = np.where(np.abs(s.angles) < np.radians(12), s.range_max, s.ranges)  # every beam near the person
+        scans.append(dataclasses.replace(s, ranges=r))
+    assert not scans[0].valid[np.abs(scans[0].angles) < np.radians(12)].any()
+    pipe = FusionPipeline(cam, T)
+    for s in scans:
+        res = pipe.process(s, temps, context=scans)
+    assert len(res.persons) == 1
+    assert res.persons[0].range_m is None and res.persons[0].range_source == "none"
+    assert res.hottest is None or res.hottest.range_m is None or res.hottest.range_m < 6.0  # not the 30 m

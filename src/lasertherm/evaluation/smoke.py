@@ -236,5 +236,5 @@ def body_echo_fraction(
     if not np.any(near):
         return math.nan
     r = scan.ranges[near]
-    ok = np.isfinite(r) & (r >= scan.range_min) & (r <= scan.range_max) & (np.abs(r - range_m) <= tol_m)
+    ok = np.isfinite(r) & (r >= scan.range_min) & (r < scan.range_max) & (np.abs(r - range_m) <= tol_m)
     return float(np.mean(ok))

@@ -172,7 +172,7 @@ class BeamProjector:
             return ProjectedBeams.empty()
         r = scan.ranges[cand]
         with np.errstate(invalid="ignore"):
-            ok = (r >= scan.range_min) & (r <= scan.range_max)  # False for NaN; +-Inf beyond the limits
+            ok = (r >= scan.range_min) & (r < scan.range_max)  # as LaserScan.valid: False for NaN, +-Inf
         r_ok = np.where(ok, r, np.nan)
         p_camera = r_ok[:, None] * self._dir_camera + self.T_camera_laser.t
         uv, front = self.camera.project(p_camera)
