@@ -15,7 +15,11 @@ cluster minimum (what a naive detector reports) and for the paper's hottest-targ
 "all in view found": frames where at least as many persons were reported as the truth has in view;
 "extra": frames with more persons reported than in view (false positives, e.g. halo or radiator rim).
 
-Run: ``.venv/bin/python benchmarks/fusion_accuracy.py [--seeds 3]``.
+``--camera W,H,HFOV_DEG[,BLUR_PX,NETD_K]`` replaces the rig's thermal camera (default: 382,288,62,1,0.08,
+the Optris PI 400-like one; benchmarks/smoke_family.py's ``Camera``), e.g. ``160,120,90`` (PI 160-like) or
+``382,288,30`` (a narrow lens).
+
+Run: ``.venv/bin/python benchmarks/fusion_accuracy.py [--seeds 3] [--camera 160,120,90]``.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import itertools
 import time
 
 import numpy as np
+from smoke_family import Camera
 
 from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
@@ -35,8 +40,8 @@ BANDS = (0.5, 0.6, 1.0, 2.0, 4.0, 7.0, 10.5)
 ACCEPTANCE = (0.6, 10.5)  # issue 10: |bias| <= 1 cm, LoA within +-3 cm from 0.6 to 10 m
 
 
-def run_session(scenario: str, seed: int) -> list[dict[str, float]]:
-    rig = default_rig()
+def run_session(scenario: str, seed: int, camera: Camera | None = None) -> list[dict[str, float]]:
+    rig = (camera or Camera()).apply(default_rig())
     session = simulate_fusion(rig, scenario=scenario, seed=seed)
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
@@ -44,7 +49,13 @@ def run_session(scenario: str, seed: int) -> list[dict[str, float]]:
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
         res = pipe.process(scan, frame)
         t = truth[scan.stamp_ns]
+        # the reported person nearest in bearing to the truth's nearest person in view (the first reported
+        # one without a truth bearing): on a narrow lens a nearer person partly in view at the image's edge
+        # is reported too, but it is not the truth's
         near = res.persons[0] if res.persons else None
+        tb = float(t["nearest_bearing_deg"])
+        if res.persons and np.isfinite(tb):
+            near = min(res.persons, key=lambda p: abs((p.bearing_deg - tb + 180.0) % 360.0 - 180.0))
         rows.append(
             {
                 "truth": float(t["nearest_range_m"]),
@@ -70,12 +81,18 @@ def ba(d: np.ndarray) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--camera", default=None, help="thermal camera W,H,HFOV_DEG[,BLUR_PX,NETD_K]")
     args = ap.parse_args()
+    camera = Camera()
+    if args.camera:
+        v = [float(x) for x in args.camera.split(",")]
+        camera = Camera(int(v[0]), int(v[1]), *v[2:])
+        print(f"thermal camera: {camera}")
     t0 = time.perf_counter()
     rows: dict[str, list[dict[str, float]]] = {"persons": [], "multi": [], "radiator_only": []}
     for scenario in rows:
         for seed in range(args.seeds if scenario != "radiator_only" else 1):
-            rows[scenario] += run_session(scenario, seed)
+            rows[scenario] += run_session(scenario, seed, camera)
     print(f"simulated and fused in {time.perf_counter() - t0:.0f} s ({args.seeds} seed(s) per scenario)\n")
 
     single = [r for r in rows["persons"] if r["n_truth"] >= 1 and r["n_found"] >= 1]

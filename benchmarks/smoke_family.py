@@ -39,21 +39,49 @@ import numpy as np
 
 from lasertherm.sensors import LaserScan, MultiEchoScan, ThermalFrame
 from lasertherm.sim import default_rig
-from lasertherm.sim.rig import LaserSpec, SimRig
-from lasertherm.sim.smoke import SmokeSpec, add_centre_bearings, scenario_persons, simulate_smoke
+from lasertherm.sim.rig import LaserSpec, SimRig, thermal_camera
+from lasertherm.sim.smoke import (
+    SmokeSpec,
+    add_body_extents,
+    add_centre_bearings,
+    scenario_persons,
+    simulate_smoke,
+)
 
 #: Named densities (visibility V0, metres), as the issue's.
 DENSITIES: dict[str, float] = {"light": 10.0, "medium": 4.0, "dense": 1.5}
 
 
 @dataclass(frozen=True)
+class Camera:
+    """The thermal camera of a family member: pixels, horizontal field of view (degrees, distortion
+    included), optical blur (Gaussian σ, pixels), NETD (K). Default: the rig's Optris PI 400-like camera."""
+
+    width: int = 382
+    height: int = 288
+    hfov_deg: float = 62.0
+    blur_sigma_px: float = 1.0
+    netd_k: float = 0.08
+
+    def apply(self, rig: SimRig) -> SimRig:
+        """``rig`` with this thermal camera (same mounting, distortion and frame rate)."""
+        if self == Camera():
+            return rig
+        camera = thermal_camera(hfov_deg=self.hfov_deg, width=self.width, height=self.height)
+        spec = replace(rig.thermal_spec, blur_sigma_px=self.blur_sigma_px, netd_k=self.netd_k)
+        return replace(rig, thermal=camera, thermal_spec=spec)
+
+
+@dataclass(frozen=True)
 class Scanner:
-    """The scanner of a family member: resolution (degrees), scan rate (Hz), range noise (m), height (m)."""
+    """The rig of a family member: the scanner's resolution (degrees), scan rate (Hz), range noise (m),
+    height (m), and the thermal camera (:class:`Camera`)."""
 
     resolution_deg: float = 0.25
     rate_hz: float = 25.0
     range_sigma_m: float = 0.01
     height_m: float = 1.0
+    camera: Camera = Camera()
 
     def rig(self) -> SimRig:
         n = round(360.0 / self.resolution_deg)
@@ -64,7 +92,15 @@ class Scanner:
             range_sigma=self.range_sigma_m,
             footprint=2 * np.pi / n,
         )
-        return replace(rig, laser=laser)
+        return self.camera.apply(replace(rig, laser=laser))
+
+    def key(self) -> dict[str, Any]:
+        """The scanner's fields for a cache key; the camera only when it is not the default one (the
+        recordings cached before cameras were a member's are the default camera's)."""
+        d = asdict(self)
+        if self.camera == Camera():
+            del d["camera"]
+        return d
 
 
 @dataclass(frozen=True)
@@ -112,6 +148,15 @@ VARIANTS: list[tuple[str, FamilySmoke, Scanner]] = [
     ),
     ("0.25° 25 Hz, hot smoke, strong LWIR loss", FamilySmoke(smoke_temp_c=36.0, lwir=0.06), Scanner()),
     ("0.25° 25 Hz, echoes nearer (mfp 0.6 V), no attenuation", FamilySmoke(mfp=0.6, atten_k=0.0), Scanner()),
+    # other thermal cameras, the base smoke and scanner: the camera is the only change
+    ("0.25° 25 Hz, camera 160×120 90° (PI 160-like)", FamilySmoke(), Scanner(camera=Camera(160, 120, 90.0))),
+    ("0.25° 25 Hz, camera 640×480 60° (PI 640-like)", FamilySmoke(), Scanner(camera=Camera(640, 480, 60.0))),
+    ("0.25° 25 Hz, camera 382×288 30° (narrow lens)", FamilySmoke(), Scanner(camera=Camera(hfov_deg=30.0))),
+    (
+        "0.25° 25 Hz, camera blur 2 px, NETD 0.2 K (soft, noisy)",
+        FamilySmoke(),
+        Scanner(camera=Camera(blur_sigma_px=2.0, netd_k=0.2)),
+    ),
 ]
 
 
@@ -131,10 +176,12 @@ def clear_session(
     scanner: Scanner, scenario: str, seed: int, duration_s: float | None, cache: Path | None
 ) -> Any:
     """The clear-air recording (the raycaster's room and persons, no smoke at all), cached on disk."""
-    key = hashlib.sha1(repr((asdict(scanner), scenario, seed, duration_s)).encode()).hexdigest()[:16]
+    key = hashlib.sha1(repr((scanner.key(), scenario, seed, duration_s)).encode()).hexdigest()[:16]
     path = cache / f"clear-{key}.pkl" if cache is not None else None
     if path is not None and path.exists():
         s = pickle.loads(path.read_bytes())
+        paths, lying = scenario_persons(scenario, seed)
+        add_body_extents(s.rig, s.truth_rows, paths, lying)  # not cached: a recording cached before it
         if all("standing_centre_bearings_deg" in row for row in s.truth_rows):
             return s
         # a recording cached before the truth had the body centres: add them (and cache that)

@@ -124,3 +124,21 @@ def test_leg_height_body_centre_or_nearest_point() -> None:
     del row["standing_centre_bearings_deg"]
     t = score_smoke_frame([(0.5, 1.02)], row)
     assert (t.seen, t.right, t.wrong, t.false) == (0, 0, 1, 1)
+
+
+def test_a_person_partly_in_view_at_the_images_edge_is_not_false() -> None:
+    # a narrow lens (30°): the body's nearest point just outside the image (so not in bearings_deg), part of
+    # its torso inside; the person reported there lies inside its bearing extent
+    row = {**_row([(2.6, 3.0)]), "body_extents_deg": [[12.5, 20.5], [1.0, 5.0]]}
+    t = score_smoke_frame([(3.1, 2.6), (14.2, None)], row)
+    assert (t.seen, t.right, t.false, t.wrong) == (1, 1, 0, 0)
+    # outside every body's extent and > 5° from every person in view: false
+    t = score_smoke_frame([(3.1, 2.6), (-14.2, None)], row)
+    assert t.false == 1
+    # no person in view at all: a person reported inside an extent is not a false one either
+    empty = {**_row([]), "body_extents_deg": [[-19.0, -13.0]]}
+    t = score_smoke_frame([(-14.7, None)], empty)
+    assert (t.empty_frames, t.false_empty, t.false) == (1, 0, 0)
+    assert score_smoke_frame([(-8.0, None)], empty).false_empty == 1
+    # without the field (older truth) nothing changes
+    assert score_smoke_frame([(-14.7, None)], _row([])).false == 1

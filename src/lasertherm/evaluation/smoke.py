@@ -14,7 +14,9 @@ session's ``truth.jsonl``) and the reported persons as ``(bearing_deg, range_m o
   bearing (``standing_bearings_deg`` / ``standing_ranges_m``), or a range where no standing person is (a
   person lying on the floor is below the scan plane: a range for it is wrong);
 - *false persons*: frames with a reported person more than 5° from every true person; in frames without a
-  person in view (*empty* frames) that is any reported person at all.
+  person in view (*empty* frames) that is any reported person at all. A person reported inside the bearing
+  extent of a body in the room (``body_extents_deg``, when the truth has it) is not false: a body whose
+  nearest point is just outside the image shows part of itself at the image's edge (a narrow lens).
 
 *Body echoes*: :func:`body_echo_fraction` is the share of a scan's beams on the person (within the body's
 half-width of the true nearest point's bearing) that return within 0.3 m of its range: how much of the body
@@ -173,17 +175,26 @@ def score_smoke_frame(reported: Sequence[Reported], truth: Mapping[str, Any]) ->
         truth: the truth row of the frame's scan: ``bearings_deg``, ``nearest_range_m``,
             ``nearest_bearing_deg`` (NaN or None without a standing person), ``standing_bearings_deg``,
             ``standing_ranges_m`` (the last two may be absent: then no range can be right),
-            ``standing_centre_bearings_deg`` (optional, parallel to ``standing_bearings_deg``).
+            ``standing_centre_bearings_deg`` (optional, parallel to ``standing_bearings_deg``),
+            ``body_extents_deg`` (optional: ``[low, high]`` bearings of every body in the room, in view or
+            not; a person reported inside one is not a false person).
     """
     t = SmokeTally(frames=1)
     persons, standing = _persons(truth)
     for bs in persons:
         t.persons += 1
         t.seen += any(_off_deg(rb, bs) <= SEEN_DEG for rb, _ in reported)
+    # a person whose nearest point is out of view may show part of its body at the image's edge
+    extents = [(float(lo), float(hi)) for lo, hi in truth.get("body_extents_deg") or []]
+    false = [
+        all(_off_deg(rb, bs) > FALSE_DEG for bs in persons)
+        and not any(angle_diff_deg(rb, 0.5 * (lo + hi)) <= 0.5 * (hi - lo) for lo, hi in extents)
+        for rb, _ in reported
+    ]
     if not persons:
         t.empty_frames += 1
-        t.false_empty += bool(reported)
-    t.false += any(all(_off_deg(rb, bs) > FALSE_DEG for bs in persons) for rb, _ in reported)
+        t.false_empty += any(false)
+    t.false += any(false)
     near_r, near_b = _num(truth.get("nearest_range_m")), _num(truth.get("nearest_bearing_deg"))
     if math.isfinite(near_r):
         t.range_frames += 1

@@ -150,14 +150,19 @@ def _focal_for_fov(width: int, hfov_rad: float, D: Array) -> float:
 
 
 def thermal_camera(
-    D: npt.ArrayLike = (-0.25, 0.1, 0.0008, -0.0006, 0.0), hfov_deg: float = 62.0
+    D: npt.ArrayLike = (-0.25, 0.1, 0.0008, -0.0006, 0.0),
+    hfov_deg: float = 62.0,
+    width: int = 382,
+    height: int = 288,
 ) -> CameraModel:
     """An Optris PI 400-like camera: 382×288, 62° horizontal field of view (distortion included), square
-    pixels (vertical field of view ≈ 49°), principal point slightly off centre."""
+    pixels (vertical field of view ≈ 49°), principal point slightly off centre (``width / 2 - 0.3``,
+    ``height / 2 + 0.2``). Other sizes and lenses (a PI 160's 160×120, a PI 640's 640×480) keep the
+    distortion in normalised coordinates and the principal point's offset."""
     Dv = np.asarray(D, dtype=np.float64)
-    f = _focal_for_fov(382, np.deg2rad(hfov_deg), Dv)
-    K = np.array([[f, 0.0, 190.7], [0.0, f, 144.2], [0.0, 0.0, 1.0]])
-    return CameraModel(382, 288, K, "plumb_bob", Dv, "thermal")
+    f = _focal_for_fov(width, np.deg2rad(hfov_deg), Dv)
+    K = np.array([[f, 0.0, width / 2 - 0.3], [0.0, f, height / 2 + 0.2], [0.0, 0.0, 1.0]])
+    return CameraModel(width, height, K, "plumb_bob", Dv, "thermal")
 
 
 def noir_camera(D: npt.ArrayLike = (-0.12, 0.05, 0.0004, 0.0003, 0.0), hfov_deg: float = 62.2) -> CameraModel:

@@ -346,7 +346,8 @@ def simulate_smoke(
     lying ones at the body's centre), ``standing_ranges_m`` / ``standing_bearings_deg`` (the standing persons
     in view, noiseless nearest points), ``standing_centre_bearings_deg`` (the same persons' body centres: the
     bearing of the torso's axis, where the thermal image sees the body; at leg height the nearest point is
-    one leg's, up to ``atan(leg offset / range)`` beside it) and ``n_below_plane``.
+    one leg's, up to ``atan(leg offset / range)`` beside it), ``n_below_plane`` and ``body_extents_deg``
+    (every person in the room, in view or not: :func:`body_extents_deg`).
     """
     spec = smoke if isinstance(smoke, SmokeSpec) else parse_smoke(str(smoke))
     rng_scene = np.random.default_rng([seed, 1])
@@ -424,6 +425,7 @@ def simulate_smoke(
                 "standing_ranges_m": list(ranges),
                 "standing_bearings_deg": list(bearings),
                 "standing_centre_bearings_deg": centres,
+                "body_extents_deg": body_extents_deg(paths_l, lying_l, t),
             }
         )
     frame_times = _stamps(rig, duration, rig.thermal_spec.rate_hz, thermal_offset_s)
@@ -490,6 +492,44 @@ def add_centre_bearings(rig: SimRig, rows: Sequence[dict[str, Any]], paths: Sequ
         row["standing_centre_bearings_deg"] = centres
 
 
+def body_extents_deg(
+    paths: Sequence[PersonPath], lying: Sequence[LyingPerson], t: float
+) -> list[list[float]]:
+    """The bearing extent ``[low, high]`` (degrees, laser frame) of every person in the room at ``t`` (s),
+    in view or not: a standing person's torso (centre ± ``asin(torso_a / distance)``), a lying person's body
+    box. A person whose nearest point is outside the thermal view (so not in the truth's ``bearings_deg``)
+    may still show part of its body at the image's edge: a person reported there is not a false one
+    (:func:`lasertherm.evaluation.smoke.score_smoke_frame`)."""
+    out: list[list[float]] = []
+    for p in paths:
+        c = p.center_at(t)
+        d = float(np.hypot(c[0], c[1]))
+        b = float(np.degrees(np.arctan2(c[1], c[0])))
+        h = float(np.degrees(np.arcsin(min(1.0, p.spec.torso_a / max(d, 1e-9)))))
+        out.append([b - h, b + h])
+    for lp in lying:
+        b = np.radians(lp.bearing_deg)
+        x, y = lp.range_m * np.cos(b), lp.range_m * np.sin(b)
+        corners = [
+            float(np.degrees(np.arctan2(y + sy * lp.length / 2, x + sx * 0.2)))
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+        ]
+        out.append([min(corners), max(corners)])
+    return out
+
+
+def add_body_extents(
+    rig: SimRig, rows: Sequence[dict[str, Any]], paths: Sequence[PersonPath], lying: Sequence[LyingPerson]
+) -> None:
+    """Give truth ``rows`` made without ``body_extents_deg`` (an older recording of :func:`simulate_smoke`
+    with these persons) that field, in place; rows that have it are left as they are."""
+    for row in rows:
+        if "body_extents_deg" not in row:
+            t = (int(row["stamp_ns"]) - rig.stamp0_ns) * 1e-9
+            row["body_extents_deg"] = body_extents_deg(paths, lying, t)
+
+
 def _smoke_truth(spec: SmokeSpec) -> dict[str, Any]:
     d: dict[str, Any] = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
     d["clump_width_deg"] = list(spec.clump_width_deg)
@@ -504,7 +544,9 @@ __all__ = [
     "SmokeSession",
     "SmokeSpec",
     "SmokeState",
+    "add_body_extents",
     "add_centre_bearings",
+    "body_extents_deg",
     "parse_smoke",
     "scenario_persons",
     "simulate_smoke",
