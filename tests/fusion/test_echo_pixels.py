@@ -71,7 +71,9 @@ def test_echoes_on_a_person_equal_projecting_them_for_any_subset() -> None:
     depends on the set: it joins pixels only when the set touches the rim)."""
     from lasertherm.fusion.surface import Surface
 
-    scene = Scene(wall_x=4.0, persons=[(2.0, 0.25, 0.2), (2.5, -0.3, 0.2)], radiator=(-0.1, 0.5, 0.1))
+    # the radiator between and behind the persons: the rim (as wide as the radiator's flank stays in the
+    # band, hot_objects.flank_radius) touches both, so random sets reach the gate
+    scene = Scene(wall_x=4.0, persons=[(2.0, 0.25, 0.2), (2.5, -0.3, 0.2)], radiator=(-0.2, 0.4, 0.1))
     rng = np.random.default_rng(8)
     cam, T = rig_camera(), rig_extrinsics()
     scan, frame = make_scan(scene, rng), make_thermal(scene, cam, T, rng)

@@ -65,11 +65,17 @@ def silhouette_cuts(
     # a farther standing body's outline top must step at the cut or inside the smaller part (its own head
     # above its shoulders): a body's own arm beside its torso continues the shoulders' line, flat
     top_step = np.abs(np.diff(top))
+    # ... but not in the outline's last w - 1 columns at either end: every outline's top falls there (the
+    # blurred, rounded end of a torso; on a coarse camera by 4 px into the last column, family "camera
+    # 160x120" walk seed 2 at 0.6 s: a near body's edge strip was taken for a farther body's head)
+    inner_step = top_step.copy()
+    inner_step[: w - 1] = 0
+    inner_step[inner_step.size - (w - 1) :] = 0
     # each part's extent: rows of the topmost and bottommost pixel left of and from each cut column
     tl, bl = np.minimum.accumulate(top), np.maximum.accumulate(bot)
     tr, br = np.minimum.accumulate(top[::-1])[::-1], np.maximum.accumulate(bot[::-1])[::-1]
-    inner_l = np.concatenate([[0], np.maximum.accumulate(top_step)])  # [c]: largest step inside [0, c)
-    inner_r = np.concatenate([np.maximum.accumulate(top_step[::-1])[::-1], [0]])  # [c]: inside [c, n)
+    inner_l = np.concatenate([[0], np.maximum.accumulate(inner_step)])  # [c]: largest step inside [0, c)
+    inner_r = np.concatenate([np.maximum.accumulate(inner_step[::-1])[::-1], [0]])  # [c]: inside [c, n)
     cs = np.arange(w, n - w + 1)
     left_small = bl[cs - 1] - tl[cs - 1] < br[cs] - tr[cs]
     s_top, s_bot = np.where(left_small, tl[cs - 1], tr[cs]), np.where(left_small, bl[cs - 1], br[cs])

@@ -75,7 +75,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import ThermalPersonConfig
-from lasertherm.fusion.hot_objects import hot_objects
+from lasertherm.fusion.hot_objects import flank_radius, hot_objects
 from lasertherm.fusion.hot_smoke_band import above_background
 from lasertherm.fusion.morphology import dilated
 from lasertherm.fusion.silhouettes import columns_between, silhouette_cuts
@@ -420,7 +420,11 @@ class ThermalPersonDetector:
         )
         hot = hot_objects(t, hi, cfg.max_median_below_top_c)
         r = int(np.ceil(self.rim_px / f))
-        rim = dilated(hot, r) if hot.any() else np.zeros(t.shape, dtype=bool)
+        if hot.any():  # the rim: as far as the hot objects' blurred flank stays in the band, at most rim_px
+            r = flank_radius(t, hot, lo - cfg.band_slack_c, r)
+            rim = dilated(hot, r)
+        else:
+            rim = np.zeros(t.shape, dtype=bool)
         background = self._background(t, f)
         in_band = cv2.inRange(t, lo - cfg.band_slack_c, hi) > 0
         sample = t[::4, ::4]
