@@ -155,3 +155,16 @@ def test_history_off_is_the_single_frame_rule(camera: CameraModel, T_camera_lase
     scene = Scene(wall_x=8.0, persons=[(3.0, 0.0, 0.2)])
     for scan, frame, _ in _smoky_frames(scene, camera, T_camera_laser, 7, 4):
         assert pipe.process(scan, frame, [scan]).persons[0].range_m is None
+
+
+def test_moved_scan_keeps_no_return_beams_invalid() -> None:
+    """No return written as range_max (or 0, NaN) stays no return when the scan is moved nearer (or
+    farther): before, range_max - 5 cm became an echo at 29.95 m."""
+    from lasertherm.sensors import LaserScan
+
+    r = np.array([2.0, 30.0, 0.0, np.nan, np.inf, 3.0])
+    scan = LaserScan(0, -0.1, 0.04, r, range_min=0.05, range_max=30.0)
+    for dr in (-0.05, 0.08):
+        moved = moved_to(scan, 0, dr, 1)
+        assert moved.valid.tolist() == [True, False, False, False, False, True]
+        assert moved.ranges[[0, 5]].tolist() == pytest.approx([2.0 + dr, 3.0 + dr])

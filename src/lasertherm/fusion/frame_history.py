@@ -62,8 +62,10 @@ __all__ = [
 
 def moved_to(scan: LaserScan, shift_beams: int, dr_m: float, stamp_ns: int) -> LaserScan:
     """``scan`` with beam ``i``'s range moved to beam ``i + shift_beams`` (wrapped for a full circle, else
-    no return where nothing moves in), ``dr_m`` added to every finite range, stamped ``stamp_ns``."""
-    r = np.asarray(scan.ranges, dtype=np.float64)
+    no return where nothing moves in), ``dr_m`` added to every valid range, stamped ``stamp_ns``. An invalid
+    beam stays one: it is no return (+inf) here (a range at ``range_max``, which drivers write for no return,
+    would otherwise become an echo when moved nearer)."""
+    r = np.where(scan.valid, scan.ranges, np.inf)
     n = r.size
     full = abs(scan.angle_increment) * n >= 2 * np.pi * (1 - 1e-9)
     if shift_beams:
