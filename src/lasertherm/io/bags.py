@@ -44,6 +44,7 @@ from lasertherm.io.multi_echo_wire import (
     read_multi_echo_cdr,
     read_multi_echo_ros1,
 )
+from lasertherm.io.ros1_reader import Ros1Reader
 from lasertherm.io.wire_readers import (
     IMAGE_ROS1_MD5,
     IMAGE_ROS2_RIHS01,
@@ -158,6 +159,19 @@ def require_topic(topics: dict[str, str], topic: str, msgtypes: Sequence[str], b
         )
 
 
+def _open_reader(p: Path, any_reader: Any) -> Any:
+    """A ROS 1 ``.bag`` file with its definitions: :class:`.ros1_reader.Ros1Reader` (its message types kept
+    for the process); anything else: rosbags' ``AnyReader``, open."""
+    if p.suffix == ".bag" and p.is_file():
+        r1 = Ros1Reader(p)
+        if r1.usable:
+            return r1
+        r1.close()
+    reader = any_reader([p])
+    reader.open()
+    return reader
+
+
 class BagReader:
     """A bag opened for reading. Use :func:`open_bag`; see the module docstring."""
 
@@ -172,8 +186,7 @@ class BagReader:
         self.skipped: list[str] = []
         self._salvage: _Salvage | ros2_salvage.Ros2Salvage | None = None
         try:
-            self._reader = AnyReader([p])
-            self._reader.open()
+            self._reader = _open_reader(p, AnyReader)
         except Exception as err:  # rosbags raises several unrelated types for broken files
             detail = str(err).splitlines()[0] if str(err) else ""
             salvage = _open_salvage(p, Path(path))
