@@ -76,3 +76,16 @@ def test_thermal_frame_validation() -> None:
     assert (f.width, f.height) == (382, 288)
     with pytest.raises(InputError, match="2-D"):
         ThermalFrame(0, np.zeros(5))
+
+
+def test_solid_echo_is_the_farthest_whatever_the_order() -> None:
+    """A beam's echoes listed by range or by strength (drivers do both), padded with NaN, 0 or range_max:
+    the solid surface is the farthest valid echo."""
+    from lasertherm.sensors import MultiEchoScan
+
+    by_range = np.array([[0.8, 2.5, np.nan], [1.1, 1.9, 3.0], [4.0, np.nan, np.nan], [0.0, 30.0, np.nan]])
+    by_strength = np.array([[2.5, 0.8, 0.0], [3.0, 1.1, 1.9], [np.nan, 4.0, 30.0], [30.0, np.nan, 0.0]])
+    for r in (by_range, by_strength):
+        scan = MultiEchoScan(0, -0.1, 0.05, r, np.zeros((4, 0)), range_min=0.05, range_max=30.0)
+        solid = scan.solid_echo()
+        assert solid.ranges.tolist() == [2.5, 3.0, 4.0, np.inf]

@@ -288,21 +288,21 @@ class MultiEchoScan:
 
     def solid_echo(self, min_relative_intensity: float = 0.0) -> LaserScan:
         """A :class:`LaserScan` with, per beam, the echo most likely on a solid surface: the **last** valid
-        echo (smoke, dust and glass give the early ones) whose intensity is at least
-        ``min_relative_intensity`` times the beam's strongest echo (0: the last valid echo)."""
+        echo, the farthest (smoke, dust and glass give the early ones), whose intensity is at least
+        ``min_relative_intensity`` times the beam's strongest echo (0: the farthest valid echo). The farthest,
+        not the last in the array: drivers list a beam's echoes by range, some by strength."""
         r = self.ranges
         with np.errstate(invalid="ignore"):
             ok = np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)  # at range_max: no echo
             if self.intensities.shape[1] and min_relative_intensity > 0:
                 inten = np.where(ok, np.nan_to_num(self.intensities), 0.0)
                 ok &= inten >= min_relative_intensity * inten.max(axis=1, keepdims=True)
-        cols = np.arange(r.shape[1])
-        last = np.where(ok, cols[None, :], -1).max(axis=1)
         rows = np.arange(r.shape[0])
-        pick = np.maximum(last, 0)
-        ranges = np.where(last >= 0, r[rows, pick], np.inf)
+        has = ok.any(axis=1)
+        pick = np.where(ok, r, -np.inf).argmax(axis=1) if r.shape[1] else np.zeros(r.shape[0], np.intp)
+        ranges = np.where(has, r[rows, pick], np.inf) if r.shape[1] else np.full(r.shape[0], np.inf)
         inten_out = (
-            np.where(last >= 0, self.intensities[rows, pick], 0.0)
+            np.where(has, self.intensities[rows, pick], 0.0)
             if self.intensities.shape[1]
             else np.zeros(0)
         )
