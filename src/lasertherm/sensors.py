@@ -302,9 +302,7 @@ class MultiEchoScan:
         pick = np.where(ok, r, -np.inf).argmax(axis=1) if r.shape[1] else np.zeros(r.shape[0], np.intp)
         ranges = np.where(has, r[rows, pick], np.inf) if r.shape[1] else np.full(r.shape[0], np.inf)
         inten_out = (
-            np.where(has, self.intensities[rows, pick], 0.0)
-            if self.intensities.shape[1]
-            else np.zeros(0)
+            np.where(has, self.intensities[rows, pick], 0.0) if self.intensities.shape[1] else np.zeros(0)
         )
         return LaserScan(
             stamp_ns=self.stamp_ns,
