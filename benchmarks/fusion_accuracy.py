@@ -19,7 +19,11 @@ cluster minimum (what a naive detector reports) and for the paper's hottest-targ
 the Optris PI 400-like one; benchmarks/smoke_family.py's ``Camera``), e.g. ``160,120,90`` (PI 160-like) or
 ``382,288,30`` (a narrow lens).
 
-Run: ``.venv/bin/python benchmarks/fusion_accuracy.py [--seeds 3] [--camera 160,120,90]``.
+``--beams N --laser-rate HZ`` replaces the rig's scanner (default: 3600 beams per turn, 0.1°, at 50 Hz; the
+beam footprint stays one increment), e.g. ``--beams 8400 --laser-rate 30`` (the R2000's 0.043° mode).
+
+Run: ``.venv/bin/python benchmarks/fusion_accuracy.py [--seeds 3] [--camera 160,120,90] [--beams 8400
+--laser-rate 30]``.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import time
+from dataclasses import replace
 
 import numpy as np
 from smoke_family import Camera
@@ -34,14 +39,29 @@ from smoke_family import Camera
 from lasertherm.fusion.pairing import pair_nearest
 from lasertherm.fusion.pipeline import FusionPipeline
 from lasertherm.sim import default_rig
+from lasertherm.sim.rig import SimRig
 from lasertherm.sim.sessions import simulate_fusion
 
 BANDS = (0.5, 0.6, 1.0, 2.0, 4.0, 7.0, 10.5)
 ACCEPTANCE = (0.6, 10.5)  # issue 10: |bias| <= 1 cm, LoA within +-3 cm from 0.6 to 10 m
 
 
-def run_session(scenario: str, seed: int, camera: Camera | None = None) -> list[dict[str, float]]:
-    rig = (camera or Camera()).apply(default_rig())
+def scanner_rig(beams: int | None = None, rate_hz: float | None = None) -> SimRig:
+    """The default rig, its laser with ``beams`` per turn (footprint one increment) at ``rate_hz``."""
+    rig = default_rig()
+    laser = rig.laser
+    if beams is not None:
+        laser = replace(laser, n_beams=beams, footprint=2 * np.pi / beams)
+    if rate_hz is not None:
+        laser = replace(laser, rate_hz=rate_hz)
+    return replace(rig, laser=laser)
+
+
+def run_session(
+    scenario: str, seed: int, camera: Camera | None = None, base: SimRig | None = None
+) -> list[dict[str, float]]:
+    """``base``: the rig before the camera is applied (default: :func:`default_rig`)."""
+    rig = (camera or Camera()).apply(base if base is not None else default_rig())
     session = simulate_fusion(rig, scenario=scenario, seed=seed)
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
@@ -82,7 +102,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--camera", default=None, help="thermal camera W,H,HFOV_DEG[,BLUR_PX,NETD_K]")
+    ap.add_argument("--beams", type=int, default=None, help="laser beams per turn (default rig: 3600)")
+    ap.add_argument("--laser-rate", type=float, default=None, help="scans per second (default rig: 50)")
     args = ap.parse_args()
+    base = scanner_rig(args.beams, args.laser_rate)
     camera = Camera()
     if args.camera:
         v = [float(x) for x in args.camera.split(",")]
@@ -92,8 +115,10 @@ def main() -> None:
     rows: dict[str, list[dict[str, float]]] = {"persons": [], "multi": [], "radiator_only": []}
     for scenario in rows:
         for seed in range(args.seeds if scenario != "radiator_only" else 1):
-            rows[scenario] += run_session(scenario, seed, camera)
-    print(f"simulated and fused in {time.perf_counter() - t0:.0f} s ({args.seeds} seed(s) per scenario)\n")
+            rows[scenario] += run_session(scenario, seed, camera, base)
+    print(f"simulated and fused in {time.perf_counter() - t0:.0f} s ({args.seeds} seed(s) per scenario)")
+    res_deg = 360.0 / base.laser.n_beams
+    print(f"laser: {base.laser.n_beams} beams per turn ({res_deg:.4g}°) at {base.laser.rate_hz:g} Hz\n")
 
     single = [r for r in rows["persons"] if r["n_truth"] >= 1 and r["n_found"] >= 1]
     print("nearest-person range − truth, scenario 'persons' (cm): robust fit | raw cluster minimum")

@@ -19,8 +19,9 @@ a frame it cannot pair is reported below the table). Per fused frame
 
 ``--generator family`` (default ``both``) also measures on recordings of benchmarks/smoke_family.py, a
 differently made smoke model (per-beam exponential echoes, pile-up sheets, other attenuation, scanners of
-0.25-1 deg at 10-40 Hz, multi-echo); ``--variants`` runs every variation of both models the detector must
-not depend on (hot smoke, weaker echoes, more clumps/pile-ups, coarser scanners, stronger LWIR extinction).
+0.25-1 deg at 10-40 Hz and the R2000's fine modes, 0.014-0.071 deg at 10-50 Hz, multi-echo); ``--variants``
+runs every variation of both models the detector must not depend on (hot smoke, weaker echoes, more
+clumps/pile-ups, coarser and finer scanners, stronger LWIR extinction).
 """
 
 from __future__ import annotations

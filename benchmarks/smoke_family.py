@@ -157,6 +157,10 @@ VARIANTS: list[tuple[str, FamilySmoke, Scanner]] = [
         FamilySmoke(),
         Scanner(camera=Camera(blur_sigma_px=2.0, netd_k=0.2)),
     ),
+    # fine scanners: modes of the paper's Pepperl+Fuchs R2000 (samples per turn at a rate)
+    ("0.043° 30 Hz (R2000-like, 8400 beams)", FamilySmoke(), Scanner(360.0 / 8400, 30.0)),
+    ("0.071° 50 Hz (R2000-like, 5040 beams)", FamilySmoke(), Scanner(360.0 / 5040, 50.0)),
+    ("0.014° 10 Hz (R2000-like, 25200 beams)", FamilySmoke(), Scanner(360.0 / 25200, 10.0)),
 ]
 
 
