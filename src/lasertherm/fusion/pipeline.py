@@ -50,6 +50,7 @@ from lasertherm.fusion.surface import (
     Surface,
     extend_run,
     inliers,
+    link_tol_rel,
     smoke_fraction,
     solid_surfaces,
     window_indices,
@@ -606,10 +607,35 @@ class FusionPipeline:
         p.in_blind_zone = bool(surf.range_m < self.blind_zone_at(surf.bearing_rad))
 
 
+#: Share of the main scan's echoes of a surface that must lie on the surface's judged profile (within the
+#: link tolerance) for the main scan's run to be grown and give the range (:func:`_grown`).
+MAIN_ON_SURFACE = 0.8
+
+
 def _grown(scan: LaserScan, surf: Surface, max_extra: int, sc: SurfaceConfig) -> Surface:
     """``surf`` with its main scan's run grown outward over linked beams (:func:`.surface.extend_run`, at most
     ``max_extra`` each side): its range and bearing from the grown run's inliers, its echoes and beams
-    joined with the grown run's (``main_index``: the grown run)."""
+    joined with the grown run's (``main_index``: the grown run).
+
+    Only where the main scan's run is the surface: at least ``MAIN_ON_SURFACE`` of its echoes lie within the
+    link tolerance of the surface's judged profile (its inlier echoes, interpolated in bearing; clear air: all
+    of them). Otherwise ``surf`` as it is: in dense smoke at a fine scanner's beam density (0.071° at 50 Hz:
+    70 echoes per degree in a frame's five scans) the smoke echoes in front of a body link to each other and
+    to it within ``link_gap_deg`` and the link tolerance, the whole window can become one surface, and the
+    main scan's part of it is the body's echoes and the smoke's; its nearest point was a smoke echo's (0.62 m
+    for a body at 1.05 m; benchmarks/smoke_family.py)."""
+    if surf.angle_rad.size and surf.main_index.size:
+        a_s, r_s = surf.angle_rad, surf.points_range_m
+        if np.any(a_s[1:] < a_s[:-1]):
+            o = np.argsort(a_s, kind="stable")
+            a_s, r_s = a_s[o], r_s[o]
+        r_m = scan.ranges[surf.main_index]
+        profile = np.interp(
+            scan.angle_min + scan.angle_increment * surf.main_index.astype(np.float64), a_s, r_s
+        )
+        tol = np.maximum(sc.link_tol_m, link_tol_rel(scan, sc) * profile)
+        if np.count_nonzero(np.abs(r_m - profile) <= tol) < MAIN_ON_SURFACE * surf.main_index.size:
+            return surf
     grown = extend_run(scan, surf.main_index, max_extra, sc)
     a = scan.angle_min + scan.angle_increment * grown.astype(np.float64)
     r = scan.ranges[grown]
