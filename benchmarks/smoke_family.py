@@ -55,13 +55,15 @@ DENSITIES: dict[str, float] = {"light": 10.0, "medium": 4.0, "dense": 1.5}
 @dataclass(frozen=True)
 class Camera:
     """The thermal camera of a family member: pixels, horizontal field of view (degrees, distortion
-    included), optical blur (Gaussian σ, pixels), NETD (K). Default: the rig's Optris PI 400-like camera."""
+    included), optical blur (Gaussian σ, pixels), NETD (K), its phase against the scanner (the first frame's
+    time after the first scan, seconds). Default: the rig's Optris PI 400-like camera, 13 ms after a scan."""
 
     width: int = 382
     height: int = 288
     hfov_deg: float = 62.0
     blur_sigma_px: float = 1.0
     netd_k: float = 0.08
+    thermal_offset_s: float = 0.013
 
     def apply(self, rig: SimRig) -> SimRig:
         """``rig`` with this thermal camera (same mounting, distortion and frame rate)."""
@@ -161,6 +163,13 @@ VARIANTS: list[tuple[str, FamilySmoke, Scanner]] = [
     ("0.043° 30 Hz (R2000-like, 8400 beams)", FamilySmoke(), Scanner(360.0 / 8400, 30.0)),
     ("0.071° 50 Hz (R2000-like, 5040 beams)", FamilySmoke(), Scanner(360.0 / 5040, 50.0)),
     ("0.014° 10 Hz (R2000-like, 25200 beams)", FamilySmoke(), Scanner(360.0 / 25200, 10.0)),
+    # the camera's phase against a slow scanner: fuse pairs each frame with its nearest scan, 20-50 ms away
+    ("0.25° 25 Hz, camera at a scan's stamp", FamilySmoke(), Scanner(camera=Camera(thermal_offset_s=0.0))),
+    (
+        "1° 10 Hz, all smoke echoes, camera 50 ms after a scan",
+        FamilySmoke(p_echo=1.0),
+        Scanner(1.0, 10.0, 0.015, camera=Camera(thermal_offset_s=0.05)),
+    ),
 ]
 
 
@@ -192,7 +201,14 @@ def clear_session(
         add_centre_bearings(s.rig, s.truth_rows, scenario_persons(scenario, seed)[0])
     else:
         clear = SmokeSpec(1e9, drift=0.0, dropout=0.0, clumps_per_s=0.0, lwir_ratio=0.0)
-        s = simulate_smoke(scanner.rig(), clear, scenario=scenario, seed=seed, duration_s=duration_s)
+        s = simulate_smoke(
+            scanner.rig(),
+            clear,
+            scenario=scenario,
+            seed=seed,
+            duration_s=duration_s,
+            thermal_offset_s=scanner.camera.thermal_offset_s,
+        )
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")  # several runs may share one cache
