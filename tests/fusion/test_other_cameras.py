@@ -15,7 +15,10 @@ from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.hot_objects import flank_radius, hot_objects
 from lasertherm.fusion.thermal_persons import ThermalPersonDetector
 from lasertherm.geometry.camera import CameraModel
+from lasertherm.sim import default_rig
 from lasertherm.sim.rig import thermal_camera
+from lasertherm.sim.session_fusion import PersonPath
+from lasertherm.sim.smoke import SmokeSpec, scenario_persons, simulate_smoke
 
 
 def _coarse() -> CameraModel:
@@ -77,3 +80,24 @@ def test_the_rim_follows_the_blur_of_the_hot_objects_edge(blur_px: float) -> Non
     assert not np.any((t >= 24.0) & (t <= 38.0) & (dist > r)), r
     # walls lifted into the band (hot smoke): the whole rim
     assert flank_radius(t + 8.0, hot_objects(t + 8.0, 38.0, 0.7), 24.0, 8) == 8
+
+
+@pytest.mark.parametrize("t_s", [10.6, 10.8])
+def test_a_body_in_front_of_the_radiator_at_leg_height_is_one_person(t_s: float) -> None:
+    # family "leg height" walk seed 1 at 10.6 s, clear air: the scan plane (and the camera) 0.6 m up, the
+    # body 5.3-5.4 m away in front of the radiator, whose rim cuts the torso; torso and legs join over the
+    # rim, the head above them is as far from the torso's short upper part as that part is tall. With the
+    # narrower rim (flank_radius) head and body were two persons at one bearing: the gap is compared with
+    # the taller *group* (torso and legs joined), not the taller single part
+    path = scenario_persons("walk", 1)[0][0]
+    c = path.center_at(t_s)
+    r, b = float(np.hypot(c[0], c[1])), float(np.degrees(np.arctan2(c[1], c[0])))
+    still = PersonPath(((r - path.spec.torso_b, b), (r - path.spec.torso_b, b)), spec=path.spec)
+    rig = default_rig(laser_height=0.6)
+    clear = SmokeSpec(1e9, drift=0.0, dropout=0.0, clumps_per_s=0.0, lwir_ratio=0.0)
+    s = simulate_smoke(rig, clear, paths=[still], seed=1, duration_s=0.05)
+    cfg = FusionConfig()
+    det = ThermalPersonDetector(rig.thermal, rig.T_camera_laser, cfg.band_c, cfg.rim_px, cfg.thermal)
+    found = det.detect(s.thermal[0].temperature_c).blobs
+    assert len(found) == 1, [np.degrees(f.bearing_rad) for f in found]
+    assert abs(np.degrees(found[0].bearing_rad) - b) < 1.0

@@ -556,8 +556,10 @@ class _Part(NamedTuple):
 
 def _merge_parts(cands: list[_Part], rim: npt.NDArray[np.bool_]) -> list[list[int]]:
     """Groups of regions that are parts of one person: bearing extents overlapping by at least half of the
-    narrower one, and vertically close (a head separated from the torso by a cool collar or a gap) or
-    separated only by the excluded rim of a hot object behind the person (a radiator behind the legs)."""
+    narrower one, and vertically close (a head separated from the torso by a cool collar or a gap: the gap
+    at most ``0.3`` of the taller of the two groups joined so far, plus 3 rows) or separated only by the
+    excluded rim of a hot object behind the person (a radiator behind the legs). Pairs are tried until none
+    joins: a torso cut short by the rim is joined with the legs over the rim first, then the head."""
     n = len(cands)
     parent = list(range(n))
 
@@ -568,24 +570,35 @@ def _merge_parts(cands: list[_Part], rim: npt.NDArray[np.bool_]) -> list[list[in
         return i
 
     rows = [(int(c.ys[0]), int(c.ys[-1])) for c in cands]  # the pixels row by row: rows increase
-    for i in range(n):
-        for j in range(i + 1, n):
-            lo = max(cands[i].a_lo, cands[j].a_lo)
-            hi = min(cands[i].a_hi, cands[j].a_hi)
-            narrow = min(cands[i].a_hi - cands[i].a_lo, cands[j].a_hi - cands[j].a_lo)
-            if hi - lo < 0.5 * narrow:
-                continue
-            gap = max(rows[i][0], rows[j][0]) - min(rows[i][1], rows[j][1])
-            tall = max(rows[i][1] - rows[i][0], rows[j][1] - rows[j][0])
-            close = gap <= 0.3 * tall + 3
-            if not close:
-                c0 = max(int(cands[i].xs.min()), int(cands[j].xs.min()))
-                c1 = min(int(cands[i].xs.max()), int(cands[j].xs.max()))
-                r0, r1 = min(rows[i][1], rows[j][1]) + 1, max(rows[i][0], rows[j][0])
-                between = rim[r0:r1, c0 : c1 + 1]
-                close = c1 >= c0 and between.size > 0 and float(np.mean(between)) >= 0.5
-            if close:
-                parent[find(i)] = find(j)
+    span = {i: rows[i] for i in range(n)}  # per group (its root): the rows of all its parts
+    changed = True
+    while changed:  # until no pair joins: a join makes its group taller (a head above torso and legs)
+        changed = False
+        for i in range(n):
+            for j in range(i + 1, n):
+                ri, rj = find(i), find(j)
+                if ri == rj:
+                    continue
+                lo = max(cands[i].a_lo, cands[j].a_lo)
+                hi = min(cands[i].a_hi, cands[j].a_hi)
+                narrow = min(cands[i].a_hi - cands[i].a_lo, cands[j].a_hi - cands[j].a_lo)
+                if hi - lo < 0.5 * narrow:
+                    continue
+                gap = max(rows[i][0], rows[j][0]) - min(rows[i][1], rows[j][1])
+                # the taller of the two groups: a torso cut by a hot object's rim is short, the body its
+                # parts make (torso and legs joined over the rim) is not
+                tall = max(span[ri][1] - span[ri][0], span[rj][1] - span[rj][0])
+                close = gap <= 0.3 * tall + 3
+                if not close:
+                    c0 = max(int(cands[i].xs.min()), int(cands[j].xs.min()))
+                    c1 = min(int(cands[i].xs.max()), int(cands[j].xs.max()))
+                    r0, r1 = min(rows[i][1], rows[j][1]) + 1, max(rows[i][0], rows[j][0])
+                    between = rim[r0:r1, c0 : c1 + 1]
+                    close = c1 >= c0 and between.size > 0 and float(np.mean(between)) >= 0.5
+                if close:
+                    parent[ri] = rj
+                    span[rj] = (min(span[ri][0], span[rj][0]), max(span[ri][1], span[rj][1]))
+                    changed = True
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
