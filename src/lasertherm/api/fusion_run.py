@@ -28,9 +28,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lasertherm.api.frame_worker import FrameWorker, usable_cores, want_worker
+from lasertherm.api.frame_worker import FrameWorker, want_worker
 from lasertherm.api.fusion_sinks import FusionSink, JsonlSink, McapSink, OverlaySink, overlay_image
-from lasertherm.api.read_ahead import read_ahead
 from lasertherm.errors import InputError, LaserthermWarning
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.exposure import make_pairer
@@ -191,10 +190,6 @@ def _warn_implausible_temperatures(temperature_c: Any) -> None:
         )
 
 
-#: read the thermal frames ahead in a thread when two cores are usable (:mod:`.read_ahead`)
-READ_AHEAD = True
-
-
 def _scans_ahead(it: Iterator[LaserScan]) -> Iterator[LaserScan | None]:
     yield from it
     while True:
@@ -252,7 +247,6 @@ class FusionRun:
         self._t0 = time.perf_counter()
         self._workers = workers
         self._worker: FrameWorker | None = None
-        self._read_ahead = READ_AHEAD and usable_cores() >= 2
         self._it = self._run(thermal_encoding, progress)
 
     def __iter__(self) -> Iterator[FusionResult]:
@@ -306,12 +300,9 @@ class FusionRun:
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
         stamps = _StampCheck()
-
-        def frames() -> Iterator[ThermalFrame]:
-            return rec.thermal(self.thermal_topic, thermal_encoding, progress=progress, camera=self._camera)
-
-        # with a second core the next frames are read and decoded in a thread while this one fuses
-        for frame in read_ahead(frames) if self._read_ahead else frames():
+        for frame in rec.thermal(
+            self.thermal_topic, thermal_encoding, progress=progress, camera=self._camera
+        ):
             summary.frames_read += 1
             if summary.frames_read == 1:
                 _warn_implausible_temperatures(frame.temperature_c)
