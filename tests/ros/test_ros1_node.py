@@ -930,7 +930,13 @@ def _check_live_view(channels: Any, got: Any, rec: SmokeRecording) -> None:
     n = len(rec.fuse_lines)
     live_msgs = decode_all(channels, got)
     texts = [m.data for m in live_msgs["/fusion/detections"]]
-    assert len(texts) >= 2 * n and texts == [rec.fuse_lines[i % n] for i in range(len(texts))]
+    want = [rec.fuse_lines[i % n] for i in range(len(texts))]
+    assert len(texts) >= 2 * n and texts[:-1] == want[:-1]
+    if texts[-1] != want[-1]:
+        # the playback was stopped between a frame and the scan after it: the node paired that frame, after
+        # ~pair_timeout without a scan, with the scans it had (the one before, a scan period earlier)
+        got_stamp, want_stamp = json.loads(texts[-1])["stamp"], json.loads(want[-1])["stamp"]
+        assert 0.0 < want_stamp - got_stamp <= 0.021, (texts[-1], want[-1])
     for topic in ("/fusion/scan", "/fusion/thermal/image", "/fusion/thermal/camera_info", "/fusion/overlay",
                   "/fusion/markers"):  # fmt: skip
         assert len(live_msgs[topic]) >= 2 * n, topic

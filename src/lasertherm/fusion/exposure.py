@@ -111,7 +111,34 @@ class ExposureAligner:
         return scan_at(scan, self.local_track(scan, t), t)
 
 
-class ExposurePairer:
+class _AroundPairer:
+    """The :class:`StreamPairer` interface around ``self.pairer``, each call's events passed through
+    :meth:`_events` (the subclass's step on the decided pairs)."""
+
+    pairer: StreamPairer[LaserScan, ThermalFrame]
+
+    def _events(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
+        return events
+
+    @property
+    def pending(self) -> int:
+        return self.pairer.pending
+
+    @property
+    def time_jumps(self) -> int:
+        return self.pairer.time_jumps
+
+    def add_frame(self, frame: ThermalFrame) -> list[Event[LaserScan, ThermalFrame]]:
+        return self._events(self.pairer.add_frame(frame))
+
+    def flush(self, older_than_ns: int | None = None) -> list[Event[LaserScan, ThermalFrame]]:
+        return self._events(self.pairer.flush(older_than_ns))
+
+    def clock_jumped(self, from_ns: int, to_ns: int) -> list[Event[LaserScan, ThermalFrame]]:
+        return self._events(self.pairer.clock_jumped(from_ns, to_ns))
+
+
+class ExposurePairer(_AroundPairer):
     """The pairing rule of :mod:`lasertherm.fusion.pairing` for a late camera, with the scans turned.
 
     A :class:`lasertherm.fusion.pairing.StreamPairer` with ``frame_delay_ns = τ`` (each frame paired with
@@ -149,15 +176,7 @@ class ExposurePairer:
         period = float(np.median(np.diff(stamps)))
         return int(min(max(self.tolerance_ns, 0.55 * period), 60_000_000))
 
-    @property
-    def pending(self) -> int:
-        return self.pairer.pending
-
-    @property
-    def time_jumps(self) -> int:
-        return self.pairer.time_jumps
-
-    def _turn(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
+    def _events(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
         out: list[Event[LaserScan, ThermalFrame]] = []
         for ev in events:
             if isinstance(ev, TimeJump):
@@ -176,16 +195,7 @@ class ExposurePairer:
 
     def add_scan(self, scan: LaserScan) -> list[Event[LaserScan, ThermalFrame]]:
         self.aligner.add_scan(scan)
-        return self._turn(self.pairer.add_scan(scan))
-
-    def add_frame(self, frame: ThermalFrame) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._turn(self.pairer.add_frame(frame))
-
-    def flush(self, older_than_ns: int | None = None) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._turn(self.pairer.flush(older_than_ns))
-
-    def clock_jumped(self, from_ns: int, to_ns: int) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._turn(self.pairer.clock_jumped(from_ns, to_ns))
+        return self._events(self.pairer.add_scan(scan))
 
     def reset(self) -> None:
         self.pairer.reset()
@@ -207,7 +217,7 @@ def widened_tolerance_ns(tolerance_ns: int, scan_stamps_ns: Sequence[int]) -> in
     return int(min(max(float(tolerance_ns), 0.55 * period), max(float(tolerance_ns), MAX_WIDENED_NS)))
 
 
-class NearestScanPairer:
+class NearestScanPairer(_AroundPairer):
     """The pairing rule for any scanner: :class:`lasertherm.fusion.pairing.StreamPairer` (the scan nearest
     the frame's stamp, ties to the earlier one) whose tolerance grows with a slow scanner's period.
 
@@ -234,15 +244,7 @@ class NearestScanPairer:
         #: pairs further apart than the tolerance (fused with the scan nearest the frame)
         self.widened_pairs = 0
 
-    @property
-    def pending(self) -> int:
-        return self.pairer.pending
-
-    @property
-    def time_jumps(self) -> int:
-        return self.pairer.time_jumps
-
-    def _counted(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
+    def _events(self, events: list[Event[LaserScan, ThermalFrame]]) -> list[Event[LaserScan, ThermalFrame]]:
         for ev in events:
             if isinstance(ev, TimeJump):
                 self._stamps.clear()
@@ -257,16 +259,7 @@ class NearestScanPairer:
                 self._stamps.clear()  # time went back (or a repeated stamp): measure the period afresh
             self._stamps.append(int(scan.stamp_ns))
             self.pairer.tolerance_ns = widened_tolerance_ns(self.tolerance_ns, self._stamps)
-        return self._counted(self.pairer.add_scan(scan))
-
-    def add_frame(self, frame: ThermalFrame) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._counted(self.pairer.add_frame(frame))
-
-    def flush(self, older_than_ns: int | None = None) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._counted(self.pairer.flush(older_than_ns))
-
-    def clock_jumped(self, from_ns: int, to_ns: int) -> list[Event[LaserScan, ThermalFrame]]:
-        return self._counted(self.pairer.clock_jumped(from_ns, to_ns))
+        return self._events(self.pairer.add_scan(scan))
 
     def reset(self) -> None:
         self.pairer.reset()

@@ -68,12 +68,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, NamedTuple
+from typing import Any
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.body_parts import BodyPart, merge_parts
 from lasertherm.fusion.config import ThermalPersonConfig
 from lasertherm.fusion.hot_objects import flank_radius, hot_objects
 from lasertherm.fusion.hot_smoke_band import above_background
@@ -450,7 +451,7 @@ class ThermalPersonDetector:
         # a region's area is its pixel count, counted for every label at once only when many are seeded
         area = np.bincount(lab.ravel(), minlength=n) if seeded.size > 8 else None
         blobs: list[ThermalBlob] = []
-        cands: list[_Part] = []
+        cands: list[BodyPart] = []
         max_ext = np.radians(cfg.max_extent_deg)
         ring_k = np.ones((7, 7) if f == 1 else (5, 5), np.uint8)
         # pixels as flat indices of the (contiguous) grid: one take per map, cheaper than [ys, xs]
@@ -498,8 +499,8 @@ class ThermalPersonDetector:
                 if a_hi - a_lo > max_ext:
                     continue
                 area_part = int(ys.size) if not cuts else int(np.count_nonzero(part)) * ys.size // hy.size
-                cands.append(_Part(py, px, t_body, t_ring, area_part, a_lo, a_hi, pflat, az))
-        groups = _merge_parts(cands, rim)
+                cands.append(BodyPart(py, px, t_body, t_ring, area_part, a_lo, a_hi, pflat, az))
+        groups = merge_parts(cands, rim)
         for members in groups:
             parts = [cands[i] for i in members]
             if len(parts) == 1:  # one part: its pixels, azimuths and their extent as computed above
@@ -537,69 +538,3 @@ class ThermalPersonDetector:
                 )
             )
         return ThermalPersons(blobs, labels_img, t_full, rim, f, (h_full, w_full))
-
-
-class _Part(NamedTuple):
-    """A candidate part of a person (``detect``): its half-level pixels (rows, columns, flat grid indices,
-    azimuths), the region's 80th percentile and ring temperature, its area and azimuth extent."""
-
-    ys: npt.NDArray[np.intp]
-    xs: npt.NDArray[np.intp]
-    t_body: float
-    t_ring: float
-    area: int
-    a_lo: float
-    a_hi: float
-    flat: npt.NDArray[np.intp]
-    az: FloatArray
-
-
-def _merge_parts(cands: list[_Part], rim: npt.NDArray[np.bool_]) -> list[list[int]]:
-    """Groups of regions that are parts of one person: bearing extents overlapping by at least half of the
-    narrower one, and vertically close (a head separated from the torso by a cool collar or a gap: the gap
-    at most ``0.3`` of the taller of the two groups joined so far, plus 3 rows) or separated only by the
-    excluded rim of a hot object behind the person (a radiator behind the legs). Pairs are tried until none
-    joins: a torso cut short by the rim is joined with the legs over the rim first, then the head."""
-    n = len(cands)
-    parent = list(range(n))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    rows = [(int(c.ys[0]), int(c.ys[-1])) for c in cands]  # the pixels row by row: rows increase
-    span = {i: rows[i] for i in range(n)}  # per group (its root): the rows of all its parts
-    changed = True
-    while changed:  # until no pair joins: a join makes its group taller (a head above torso and legs)
-        changed = False
-        for i in range(n):
-            for j in range(i + 1, n):
-                ri, rj = find(i), find(j)
-                if ri == rj:
-                    continue
-                lo = max(cands[i].a_lo, cands[j].a_lo)
-                hi = min(cands[i].a_hi, cands[j].a_hi)
-                narrow = min(cands[i].a_hi - cands[i].a_lo, cands[j].a_hi - cands[j].a_lo)
-                if hi - lo < 0.5 * narrow:
-                    continue
-                gap = max(rows[i][0], rows[j][0]) - min(rows[i][1], rows[j][1])
-                # the taller of the two groups: a torso cut by a hot object's rim is short, the body its
-                # parts make (torso and legs joined over the rim) is not
-                tall = max(span[ri][1] - span[ri][0], span[rj][1] - span[rj][0])
-                close = gap <= 0.3 * tall + 3
-                if not close:
-                    c0 = max(int(cands[i].xs.min()), int(cands[j].xs.min()))
-                    c1 = min(int(cands[i].xs.max()), int(cands[j].xs.max()))
-                    r0, r1 = min(rows[i][1], rows[j][1]) + 1, max(rows[i][0], rows[j][0])
-                    between = rim[r0:r1, c0 : c1 + 1]
-                    close = c1 >= c0 and between.size > 0 and float(np.mean(between)) >= 0.5
-                if close:
-                    parent[ri] = rj
-                    span[rj] = (min(span[ri][0], span[rj][0]), max(span[ri][1], span[rj][1]))
-                    changed = True
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
-    return list(groups.values())
