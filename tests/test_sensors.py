@@ -89,3 +89,18 @@ def test_solid_echo_is_the_farthest_whatever_the_order() -> None:
         scan = MultiEchoScan(0, -0.1, 0.05, r, np.zeros((4, 0)), range_min=0.05, range_max=30.0)
         solid = scan.solid_echo()
         assert solid.ranges.tolist() == [2.5, 3.0, 4.0, np.inf]
+
+
+def test_adopted_frame_takes_the_array_over_and_copies_anything_else() -> None:
+    t = np.arange(12, dtype=np.float32).reshape(3, 4).copy()  # (a reshape is a view of the arange)
+    f = ThermalFrame.adopt(5, t, "cam")
+    assert f.temperature_c is t and not t.flags.writeable  # no copy, and now read-only
+    assert (f.stamp_ns, f.frame_id, f.width, f.height) == (5, "cam", 4, 3)
+    assert np.array_equal(f.temperature_c, ThermalFrame(5, np.arange(12).reshape(3, 4)).temperature_c)
+    base = np.zeros((4, 6), dtype=np.float32)
+    for other in (base[:, ::2], base[1:3], np.zeros((3, 4)), base.T):  # a view, float64, Fortran order
+        g = ThermalFrame.adopt(1, other)
+        assert g.temperature_c is not other and g.temperature_c.flags.c_contiguous
+        assert g.temperature_c.dtype == np.float32 and not g.temperature_c.flags.writeable
+    with pytest.raises(InputError, match="2-D"):
+        ThermalFrame.adopt(0, np.zeros(5, dtype=np.float32))

@@ -137,6 +137,32 @@ class ThermalFrame:
         object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
         object.__setattr__(self, "temperature_c", t)
 
+    @classmethod
+    def adopt(
+        cls, stamp_ns: int, temperature_c: npt.NDArray[np.float32], frame_id: str = "thermal_optical_frame"
+    ) -> ThermalFrame:
+        """A frame that takes ``temperature_c`` over without copying it: for an array the caller made for
+        the frame and gives up (a bag reader's freshly decoded pixels; the copy of a 382×288 frame was ≈ 1 %
+        of a ``fuse`` pass). It is made read-only. Anything but a C-contiguous (H, W) float32 array that owns
+        its memory is copied as by the constructor."""
+        t = temperature_c
+        if not (
+            isinstance(t, np.ndarray)
+            and t.dtype == np.float32
+            and t.ndim == 2
+            and t.shape[0] >= 1
+            and t.shape[1] >= 1
+            and t.flags.c_contiguous
+            and t.flags.owndata
+        ):
+            return cls(stamp_ns, temperature_c, frame_id)
+        t.setflags(write=False)
+        frame = object.__new__(cls)
+        object.__setattr__(frame, "stamp_ns", int(stamp_ns))
+        object.__setattr__(frame, "temperature_c", t)
+        object.__setattr__(frame, "frame_id", frame_id)
+        return frame
+
     @property
     def width(self) -> int:
         return int(self.temperature_c.shape[1])

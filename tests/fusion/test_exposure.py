@@ -200,3 +200,16 @@ def test_widened_tolerance_follows_the_scan_period() -> None:
     assert widened_tolerance_ns(15 * ms, [0, 100 * ms, 200 * ms]) == 55 * ms  # 10 Hz
     assert widened_tolerance_ns(15 * ms, [0, 500 * ms, 1000 * ms]) == 60 * ms  # 2 Hz: at most 60 ms
     assert widened_tolerance_ns(80 * ms, [0, 500 * ms, 1000 * ms]) == 80 * ms  # never below the tolerance
+
+
+def test_widened_tolerance_is_numpys_median_of_the_periods() -> None:
+    # the plain-Python median must give np.median's value for any jittered stamps (odd and even counts)
+    rng = np.random.default_rng(7)
+    tol = 15_000_000
+    for n in range(3, 12):
+        for _ in range(40):
+            periods = rng.integers(5_000_000, 120_000_000, size=n - 1)
+            stamps = np.concatenate([[10**18], 10**18 + np.cumsum(periods)]).tolist()
+            period = float(np.median(np.diff(np.asarray(stamps, dtype=np.int64))))
+            want = int(min(max(float(tol), 0.55 * period), max(float(tol), 60_000_000)))
+            assert widened_tolerance_ns(tol, stamps) == want

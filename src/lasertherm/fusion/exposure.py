@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -213,7 +214,12 @@ def widened_tolerance_ns(tolerance_ns: int, scan_stamps_ns: Sequence[int]) -> in
     one."""
     if len(scan_stamps_ns) < 3:
         return int(tolerance_ns)
-    period = float(np.median(np.diff(np.asarray(scan_stamps_ns, dtype=np.int64))))
+    # np.median(np.diff(stamps)) in plain Python (called per scan; numpy's argument handling was ≈ 50 µs of
+    # it): the middle difference, or the two middle ones' mean, as np.median gives it in float64
+    st = [int(s) for s in scan_stamps_ns]
+    d = sorted(b - a for a, b in pairwise(st))
+    h = len(d) // 2
+    period = float(d[h]) if len(d) % 2 else (float(d[h - 1]) + float(d[h])) / 2
     return int(min(max(float(tolerance_ns), 0.55 * period), max(float(tolerance_ns), MAX_WIDENED_NS)))
 
 

@@ -7,6 +7,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.stats import percentile
+
 __all__ = ["flank_radius", "hot_objects"]
 
 
@@ -62,6 +64,6 @@ def flank_radius(
         ring = (dist > d - 1) & (dist <= d)
         vals = sub[ring]
         vals = vals[np.isfinite(vals)]
-        if vals.size and float(np.percentile(vals, q)) < floor_c:
+        if vals.size and percentile(vals, q, finite=True) < floor_c:
             return d
     return r_max

@@ -136,14 +136,12 @@ class BeamProjector:
         r_lo = max(scan.range_min, 0.02)
         r_hi = scan.range_max if np.isfinite(scan.range_max) else 200.0
         r_hi = max(r_hi, r_lo * 1.01)
-        hit = np.zeros(a.size, dtype=bool)
-        for r in np.geomspace(r_lo, r_hi, 48):
-            p = r * d_camera + self.T_camera_laser.t
-            uv, front = self.camera.project(p)
-            hit |= front & self.camera.in_image(uv, margin=-2.0)
-        # far limit: the vanishing direction of each beam
-        uv, front = self.camera.project(d_camera * 1e6 + self.T_camera_laser.t)
-        hit |= front & self.camera.in_image(uv, margin=-2.0)
+        # the 48 ranges and the far limit (the vanishing direction of each beam, 1e6 m) projected in one call
+        # (the same element-wise arithmetic as one call per range)
+        r_s = np.append(np.geomspace(r_lo, r_hi, 48), 1e6)
+        p = r_s[:, None, None] * d_camera[None, :, :] + self.T_camera_laser.t
+        uv, front = self.camera.project(p.reshape(-1, 3))
+        hit = np.any((front & self.camera.in_image(uv, margin=-2.0)).reshape(r_s.size, a.size), axis=0)
         idx = np.flatnonzero(hit)
         if idx.size:
             widened = np.zeros(a.size + 4, dtype=bool)

@@ -452,7 +452,8 @@ class BagReader:
                 self.skipped.append(f"{topic}: frame {k} skipped ({err})")
                 continue
             n_ok += 1
-            yield ThermalFrame(header_stamp_ns(msg.header), temps, str(msg.header.frame_id))
+            # decode's pixels are this frame's alone (32FC1: a view of the message, copied by adopt)
+            yield ThermalFrame.adopt(header_stamp_ns(msg.header), temps, str(msg.header.frame_id))
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
         """Images of ``topic`` as :class:`Image` (pixels as stored, no temperature conversion)."""
