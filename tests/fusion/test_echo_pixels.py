@@ -8,6 +8,7 @@ from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrin
 from lasertherm.fusion import FusionPipeline
 from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.projection import sample_bilinear
+from lasertherm.fusion.thermal_persons import ThermalBlob, ThermalPersons
 
 
 def _setup() -> tuple[FusionPipeline, ScanPixels, np.ndarray, np.ndarray]:
@@ -105,7 +106,9 @@ def test_echoes_on_a_person_equal_projecting_them_for_any_subset() -> None:
     assert gate_seen == {True, False}  # sets that the rim rule joins pixels to, and sets it does not
 
 
-def _person_pixels_everywhere(pipe: FusionPipeline, found, blob, uv: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+def _person_pixels_everywhere(
+    pipe: FusionPipeline, found: ThermalPersons, blob: ThermalBlob, uv: np.ndarray
+) -> np.ndarray:
     """The person-pixel parts computed at every position, without the region's box (the reference)."""
     from lasertherm.fusion.pipeline import _pixel_lookups
 
