@@ -168,8 +168,10 @@ def test_late_result_is_dropped_and_the_caller_goes_on() -> None:
         assert worker.take(first, wait_s=0.01) is None  # late: the caller detects itself
         assert not worker._on_time  # the next default take does not wait
         assert not worker.submit(second)  # still busy with the first
-        time.sleep(0.5)
-        assert worker.submit(second)  # the late result came and was dropped
+        deadline = time.monotonic() + 30.0  # (a loaded machine: the worker runs at nice 5)
+        while not worker.submit(second) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert worker._busy == id(second)  # the late result came and was dropped, the second went in
         found = worker.take(second, wait_s=30.0)
         assert found is not None and found.temperature_c is second.temperature_c
         assert worker._on_time  # back in time: default takes wait again

@@ -11,8 +11,9 @@
     for image in rec.images("/noir/image_raw"): ...       # Image, pixels as stored
     rec.camera_info("/thermal/camera_info")       # CameraModel of the first CameraInfo, or None
 
-Every stream opens its own reader, so two streams can be read side by side (``fuse`` reads frames and scans
-at once) and a stream can be read again. Nothing is held in memory beyond the message being decoded. What
+Every stream has its own reader, so two streams can be read side by side (``fuse`` reads frames and scans
+at once) and a stream can be read again (the first stream takes the reader that read the topics, the others
+open their own). Nothing is held in memory beyond the message being decoded. What
 a damaged bag's readers had to skip is collected in :attr:`Recording.skipped` once a stream has been read
 to its end.
 """
@@ -20,6 +21,7 @@ to its end.
 from __future__ import annotations
 
 import os
+import weakref
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -49,11 +51,26 @@ class Recording:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         self.skipped: list[str] = []
-        with open_bag(self.path) as bag:  # fails here, with the reason, if the bag cannot be opened at all
+        bag = open_bag(self.path)  # fails here, with the reason, if the bag cannot be opened at all
+        try:
             self._topics = bag.topics()
             self._bag_path = bag.path  # as the readers name it (a ROS 2 bag: its folder)
             self._counts = {t: bag.message_count(t) for t in self._topics}
             self._note(bag)
+        except BaseException:
+            bag.close()
+            raise
+        # the reader that read the topics serves the first stream (an opening of a 10 s bag costs ≈ 10 ms:
+        # reading its index); closed with the Recording if no stream takes it
+        self._spare: list[BagReader] = [bag]
+        weakref.finalize(self, _close_all, self._spare)
+
+    def _reader(self) -> BagReader:
+        """The spare reader if no stream has taken it yet, else a newly opened one."""
+        try:
+            return self._spare.pop()
+        except IndexError:
+            return open_bag(self.path)
 
     def __repr__(self) -> str:
         return f"Recording({str(self.path)!r}, {len(self._topics)} topics)"
@@ -82,7 +99,7 @@ class Recording:
 
     def scans(self, topic: str = "/scan", progress: bool = False) -> Iterator[LaserScan]:
         """The laser scans of ``topic`` (header stamps; ranges as the driver gives them, REP-117)."""
-        with open_bag(self.path) as bag:
+        with self._reader() as bag:
             bag.require(topic, SCAN_TYPES)
             yield from bag.scans(topic, progress=progress)
             self._note(bag)
@@ -97,28 +114,33 @@ class Recording:
         """The thermal frames of ``topic`` in °C (``mono16`` / ``16UC1`` scaled by ``encoding``, default
         Optris; ``32FC1`` as is); see :meth:`lasertherm.io.bags.BagReader.thermal` (with ``camera``, a frame
         of another size is refused before its pixels are decoded)."""
-        with open_bag(self.path) as bag:
+        with self._reader() as bag:
             bag.require(topic, IMAGE_TYPES)
             yield from bag.thermal(topic, encoding, progress=progress, camera=camera)
             self._note(bag)
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
         """The images of ``topic`` with their pixels as stored (8/16 bit, no temperature conversion)."""
-        with open_bag(self.path) as bag:
+        with self._reader() as bag:
             bag.require(topic, IMAGE_TYPES)
             yield from bag.images(topic, progress=progress)
             self._note(bag)
 
     def image_encoding(self, topic: str) -> str | None:
         """The encoding of the first message of an image topic (None if it has none)."""
-        with open_bag(self.path) as bag:
+        with self._reader() as bag:
             return bag.image_encoding(topic)
 
     def camera_info(self, topic: str) -> CameraModel | None:
         """The camera model of the first CameraInfo message of ``topic`` (None if it has no messages)."""
-        with open_bag(self.path) as bag:
+        with self._reader() as bag:
             bag.require(topic, CAMERA_INFO_TYPES)
             return bag.camera_info(topic)
+
+
+def _close_all(readers: list[BagReader]) -> None:
+    while readers:
+        readers.pop().close()
 
 
 def open_recording(path: str | os.PathLike[str] | Recording) -> Recording:
