@@ -8,7 +8,6 @@ from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrin
 from lasertherm.fusion import FusionPipeline
 from lasertherm.fusion.echo_pixels import ScanPixels
 from lasertherm.fusion.projection import sample_bilinear
-from lasertherm.fusion.thermal_persons import ThermalBlob, ThermalPersons
 
 
 def _setup() -> tuple[FusionPipeline, ScanPixels, np.ndarray, np.ndarray]:
@@ -104,56 +103,3 @@ def test_echoes_on_a_person_equal_projecting_them_for_any_subset() -> None:
             assert t is not None
             assert t.tobytes() == sample_bilinear(frame.temperature_c, uv[in_img][want]).tobytes()
     assert gate_seen == {True, False}  # sets that the rim rule joins pixels to, and sets it does not
-
-
-def _person_pixels_everywhere(
-    pipe: FusionPipeline, found: ThermalPersons, blob: ThermalBlob, uv: np.ndarray
-) -> np.ndarray:
-    """The person-pixel parts computed at every position, without the region's box (the reference)."""
-    from lasertherm.fusion.pipeline import _pixel_lookups
-
-    lk = _pixel_lookups(found, uv)
-    v, u, rim, other = lk[:, 0], lk[:, 1], lk[:, 2] > 0, lk[:, 3] > 0
-    parts = np.zeros((uv.shape[0], 3), dtype=bool)
-    parts[:, 0] = found.contains_at(blob, v, u)
-    parts[:, 1] = rim
-    if np.any(rim):
-        t = sample_bilinear(found.temperature_c, uv)
-        lo, hi = pipe.config.band_c
-        u0, v0, u1, v1 = blob.bbox
-        in_box = (uv[:, 0] >= u0 - 2) & (uv[:, 0] <= u1 + 2) & (uv[:, 1] >= v0 - 2) & (uv[:, 1] <= v1 + 2)
-        parts[:, 2] = (rim | other) & in_box & (t >= lo - pipe.config.thermal.band_slack_c) & (t <= hi)
-    return parts
-
-
-def test_person_pixels_need_only_the_regions_box() -> None:
-    """_person_pixels computes a region's parts only inside its box widened by 2 pixels: equal to computing
-    them at every pixel of the frame (positions jittered within their pixels), for persons beside and in
-    front of a radiator, on the detector's half-resolution grid (382x288) and at full resolution (160x120)."""
-    from lasertherm.geometry.camera import CameraModel
-
-    T = rig_extrinsics()
-    small = CameraModel.from_fov(160, 120, np.radians(90.0), np.radians(70.0))
-    scenes = [
-        Scene(wall_x=4.0, persons=[(2.0, 0.25, 0.2), (2.5, -0.3, 0.2)], radiator=(-0.2, 0.4, 0.1)),
-        Scene(wall_x=6.0, persons=[(1.2, 0.0, 0.2), (4.0, 0.8, 0.2), (5.0, -1.0, 0.2)]),
-        Scene(wall_x=3.0, persons=[(1.0, -0.2, 0.2)], radiator=(1.5, 0.0, 0.1)),
-    ]
-    rng = np.random.default_rng(11)
-    n_checked, scales = 0, set()
-    for cam in (rig_camera(), small):
-        vv, uu = np.mgrid[0 : cam.height, 0 : cam.width]
-        pipe = FusionPipeline(cam, T)
-        for scene in scenes:
-            frame = make_thermal(scene, cam, T, np.random.default_rng(3))
-            found = pipe.thermal_detector.detect(frame.temperature_c)
-            scales.add(found.scale)
-            uv = np.column_stack([uu.ravel(), vv.ravel()]).astype(np.float64)
-            uv += rng.uniform(-0.49, 0.49, size=uv.shape)
-            for blob in found.blobs:
-                got = pipe._person_pixels(found, blob, uv)
-                want = _person_pixels_everywhere(pipe, found, blob, uv)
-                np.testing.assert_array_equal(got, want)
-                n_checked += int(np.count_nonzero(want[:, 0]))
-    assert scales == {1, 2}
-    assert n_checked > 1000  # the regions were found and their pixels compared

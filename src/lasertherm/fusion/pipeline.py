@@ -464,22 +464,14 @@ class FusionPipeline:
         lk = look(uv) if shared is None else shared("lookups", look)
         v, u, rim, other = lk[:, 0], lk[:, 1], lk[:, 2] > 0, lk[:, 3] > 0
         parts = np.zeros((uv.shape[0], 3), dtype=bool)
+        parts[:, 0] = found.contains_at(blob, v, u)
         parts[:, 1] = rim
-        # both other parts are False outside the region's box widened by the 2-pixel margin: the region's
-        # pixels, dilated by it (contains_at), lie in it, and so do the positions the box test below keeps
-        # (they round into it); computed only there (per_pixel passes every in-image beam of the scan)
-        u0, v0, u1, v1 = blob.bbox
-        sel = np.flatnonzero((u >= u0 - 2) & (u <= u1 + 2) & (v >= v0 - 2) & (v <= v1 + 2))
-        if sel.size == 0:
-            return parts
-        parts[sel, 0] = found.contains_at(blob, v[sel], u[sel])
         if np.any(rim) and found.temperature_c is not None:
-            t = sample_bilinear(found.temperature_c, uv[sel]) if temperatures is None else temperatures()[sel]
+            t = sample_bilinear(found.temperature_c, uv) if temperatures is None else temperatures()
             lo, hi = self.config.band_c
-            us, vs = uv[sel, 0], uv[sel, 1]
-            in_box = (us >= u0 - 2) & (us <= u1 + 2) & (vs >= v0 - 2) & (vs <= v1 + 2)
-            band = (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
-            parts[sel, 2] = (rim[sel] | other[sel]) & in_box & band
+            u0, v0, u1, v1 = blob.bbox
+            in_box = (uv[:, 0] >= u0 - 2) & (uv[:, 0] <= u1 + 2) & (uv[:, 1] >= v0 - 2) & (uv[:, 1] <= v1 + 2)
+            parts[:, 2] = (rim | other) & in_box & (t >= lo - self.config.thermal.band_slack_c) & (t <= hi)
         return parts
 
     def _echoes_on_person(
