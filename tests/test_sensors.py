@@ -104,3 +104,29 @@ def test_adopted_frame_takes_the_array_over_and_copies_anything_else() -> None:
         assert g.temperature_c.dtype == np.float32 and not g.temperature_c.flags.writeable
     with pytest.raises(InputError, match="2-D"):
         ThermalFrame.adopt(0, np.zeros(5, dtype=np.float32))
+
+
+def test_deferred_frame_decodes_when_read_or_takes_what_was_decoded_elsewhere() -> None:
+    from lasertherm.sensors import set_decoded, undecoded
+
+    rng = np.random.default_rng(3)
+    raw = rng.integers(0, 65535, size=(6, 5), dtype=np.uint16)
+    enc = ThermalEncoding.parse("lepton-centikelvin")
+    f = ThermalFrame.deferred(7, raw, enc, "cam")
+    assert "temperature_c" not in f.__dict__ and undecoded(f) is not None  # nothing decoded yet
+    assert (f.stamp_ns, f.frame_id) == (7, "cam")
+    assert f.temperature_c.tobytes() == enc.decode(raw).tobytes()  # read: decoded here
+    assert undecoded(f) is None and not f.temperature_c.flags.writeable
+    assert (f.width, f.height) == (5, 6)
+    g = ThermalFrame.deferred(8, raw, enc)
+    elsewhere = enc.decode(raw)
+    set_decoded(g, elsewhere)
+    assert g.temperature_c is elsewhere and undecoded(g) is None  # taken over, not decoded again
+    set_decoded(g, np.zeros((6, 5), np.float32))  # decoded already: keeps its own
+    assert g.temperature_c is elsewhere
+    h = ThermalFrame.deferred(9, raw, enc)
+    with pytest.raises(ValueError, match="do not fit"):
+        set_decoded(h, np.zeros((5, 6), np.float32))
+    assert undecoded(ThermalFrame(1, np.zeros((2, 2)))) is None  # an ordinary frame
+    with pytest.raises(InputError, match="uint16"):
+        ThermalFrame.deferred(0, raw.astype(np.int32), enc)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -163,6 +164,27 @@ class ThermalFrame:
         object.__setattr__(frame, "frame_id", frame_id)
         return frame
 
+    @classmethod
+    def deferred(
+        cls,
+        stamp_ns: int,
+        raw: npt.NDArray[np.uint16],
+        encoding: ThermalEncoding,
+        frame_id: str = "thermal_optical_frame",
+    ) -> ThermalFrame:
+        """A frame of raw ``mono16`` counts (H, W) whose °C (``encoding.decode(raw)``) are computed when
+        ``temperature_c`` is first read — or handed in by whoever decoded the same counts with the same
+        encoding elsewhere (:func:`set_decoded`: the frame worker of a ``fuse`` pass, which decodes the frame
+        in its own process while this one fuses the frame before). Reads as any frame."""
+        r = np.asarray(raw)
+        if r.ndim != 2 or r.shape[0] < 1 or r.shape[1] < 1 or r.dtype != np.uint16:
+            raise InputError(f"deferred thermal frame must be a 2-D uint16 image, got {r.dtype} {r.shape}")
+        frame = object.__new__(_DeferredThermalFrame)
+        object.__setattr__(frame, "stamp_ns", int(stamp_ns))
+        object.__setattr__(frame, "frame_id", frame_id)
+        object.__setattr__(frame, "_raw", (r, encoding))
+        return frame
+
     @property
     def width(self) -> int:
         return int(self.temperature_c.shape[1])
@@ -170,6 +192,42 @@ class ThermalFrame:
     @property
     def height(self) -> int:
         return int(self.temperature_c.shape[0])
+
+
+class _DeferredThermalFrame(ThermalFrame):
+    """A :class:`ThermalFrame` made by :meth:`ThermalFrame.deferred`: ``temperature_c`` is missing from the
+    instance until first read (``__getattr__`` is asked only then) or set by :func:`set_decoded`."""
+
+    def __getattr__(self, name: str) -> Any:
+        if name != "temperature_c" or "_raw" not in self.__dict__:
+            raise AttributeError(name)
+        raw, encoding = self.__dict__["_raw"]
+        t = encoding.decode(raw)
+        t.setflags(write=False)
+        object.__setattr__(self, "temperature_c", t)
+        del self.__dict__["_raw"]
+        return t
+
+
+def undecoded(frame: ThermalFrame) -> tuple[npt.NDArray[np.uint16], ThermalEncoding] | None:
+    """The raw counts and encoding of a :meth:`ThermalFrame.deferred` frame not decoded yet, else None."""
+    got = frame.__dict__.get("_raw") if isinstance(frame, _DeferredThermalFrame) else None
+    return None if got is None else (got[0], got[1])
+
+
+def set_decoded(frame: ThermalFrame, temperature_c: npt.NDArray[np.float32]) -> None:
+    """Give a :meth:`ThermalFrame.deferred` frame its °C, decoded elsewhere from its very counts with its
+    encoding (a C-contiguous float32 (H, W) array the frame takes over; made read-only). A frame decoded
+    already keeps its own (the same values)."""
+    if undecoded(frame) is None:
+        return
+    raw, _enc = frame.__dict__["_raw"]
+    t = temperature_c
+    if t.dtype != np.float32 or t.shape != raw.shape or not t.flags.c_contiguous:
+        raise ValueError(f"decoded temperatures {t.dtype} {t.shape} do not fit the frame's {raw.shape}")
+    t.setflags(write=False)
+    object.__setattr__(frame, "temperature_c", t)
+    del frame.__dict__["_raw"]
 
 
 @dataclass(frozen=True)

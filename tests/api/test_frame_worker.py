@@ -186,3 +186,31 @@ def test_want_worker() -> None:
     assert not want_worker(None, MIN_FRAMES - 1)
     with pytest.raises(ValueError, match="workers"):
         want_worker(2, 100)
+
+
+@needs_fork
+def test_a_deferred_frame_is_decoded_by_the_worker() -> None:
+    """A mono16 frame handed over as its counts: the worker decodes it (the same values as decoding here)
+    and finds its persons; this process never decodes it."""
+    from lasertherm.sensors import ThermalEncoding, undecoded
+
+    cam, T = rig_camera(), rig_extrinsics()
+    pipe = FusionPipeline(cam, T)
+    scene = Scene(wall_x=5.0, persons=[(2.5, 0.3, 0.2)])
+    enc = ThermalEncoding()
+    temps = make_thermal(scene, cam, T, np.random.default_rng(2)).temperature_c
+    counts = enc.encode(temps)
+    frame = ThermalFrame.deferred(T0, counts, enc)
+    worker = FrameWorker(pipe.thermal_detector, (cam.height, cam.width))
+    try:
+        _wait_ready(worker, frame)
+        assert undecoded(frame) is not None  # handed over as counts
+        found = worker.take(frame, wait_s=30.0)
+        assert found is not None and undecoded(frame) is None  # its °C came back with its persons
+        assert frame.temperature_c.tobytes() == enc.decode(counts).tobytes()
+        assert found.temperature_c is frame.temperature_c
+        here = pipe.thermal_detector.detect(enc.decode(counts))
+        assert [b.bbox for b in found.blobs] == [b.bbox for b in here.blobs] and found.blobs
+        assert found.label_grid.tobytes() == here.label_grid.tobytes()
+    finally:
+        worker.close()

@@ -74,3 +74,16 @@ def _is_open(reader: BagReader) -> bool:
     inner = getattr(reader._reader, "_reader", reader._reader)  # Ros1Reader wraps rosbags' Reader
     bio = getattr(inner, "bio", None)
     return bio is not None and not bio.closed
+
+
+def test_deferred_frames_read_as_the_decoded_ones(tmp_path: Path) -> None:
+    from lasertherm.sensors import undecoded
+
+    rec = open_recording(_bag(tmp_path / "c.bag"))
+    plain = list(rec.thermal("/thermal/image_raw"))
+    deferred = list(rec.thermal("/thermal/image_raw", deferred=True))
+    assert all(undecoded(f) is None for f in plain)
+    assert all(undecoded(f) is not None for f in deferred)  # mono16: counts until read
+    assert [f.stamp_ns for f in deferred] == [f.stamp_ns for f in plain]
+    for a, b in zip(plain, deferred, strict=True):
+        assert a.temperature_c.tobytes() == b.temperature_c.tobytes() and a.frame_id == b.frame_id

@@ -19,11 +19,13 @@ It is a *forked* copy of this process (Linux only; elsewhere no worker), started
 detector as it is, where a fresh interpreter needs ≈ 1 s for its imports (longer than a pass over a 10 s
 bag) and would run the caller's main script again (``multiprocessing``'s spawn). The copy runs only
 ``detect``: numpy, OpenCV (its pthreads pool is fork-safe: the copy runs OpenCV's calls on its one thread)
-and our code. The frame's pixels go in and the label and rim grids come back through shared memory; only
-the persons' descriptions are pickled (a few kB). The copy runs at nice 5 (on a busy machine this process
-goes first), ignores SIGINT and SIGHUP (Ctrl-C and a closed terminal reach the whole process group: this
-process cleans up and stops the worker, :meth:`FrameWorker.close`), dies on SIGTERM, and ends when this
-process dies (its pipe closes).
+and our code. The frame's pixels go in and the label and rim grids come back through shared memory; only the
+persons' descriptions are pickled (a few kB). A ``mono16`` frame read by ``fuse`` goes in as its raw counts
+(:meth:`ThermalFrame.deferred`): the worker decodes it (the same :meth:`ThermalEncoding.decode`, the same
+values; ≈ 5 % of this process's share of a pass) and its °C come back with the grids. The copy runs at nice
+5 (on a busy machine this process goes first), ignores SIGINT and SIGHUP (Ctrl-C and a closed terminal reach
+the whole process group: this process cleans up and stops the worker, :meth:`FrameWorker.close`), dies on
+SIGTERM, and ends when this process dies (its pipe closes).
 """
 
 from __future__ import annotations
@@ -41,9 +43,10 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from lasertherm.fusion.thermal_persons import ThermalPersonDetector, ThermalPersons
-from lasertherm.sensors import ThermalFrame
+from lasertherm.sensors import ThermalEncoding, ThermalFrame, set_decoded, undecoded
 
 __all__ = ["MIN_FRAMES", "WAIT_S", "FrameWorker", "can_fork", "usable_cores", "want_worker"]
 
@@ -89,10 +92,13 @@ def want_worker(workers: int | None, n_frames: int | None) -> bool:
 
 
 def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, out: mmap.mmap) -> None:
-    """The worker's loop, in the forked copy: ``(key, shape)`` in (the frame's °C in ``slot``),
-    ``(key, ThermalPersons | None, label shape, rim shape | None)`` out (the persons without their grids,
-    which are in ``out``: labels as int32, then the rim as bytes; None: ``detect`` raised, the caller runs it
-    itself and sees the error). Ends on ``None``, or when the other end of the pipe is gone."""
+    """The worker's loop, in the forked copy: ``(key, shape, encoding)`` in — the frame's °C (float32) in
+    ``slot``, or with ``encoding`` ``(scale, offset)`` its raw ``mono16`` counts (uint16), decoded here by
+    :meth:`ThermalEncoding.decode` into the first ``4·H·W`` bytes of ``out`` —, ``(key, ThermalPersons |
+    None, label shape, rim shape | None)`` out (the persons without their grids, which are in ``out`` after
+    the decoded frame's place: labels as int32, then the rim as bytes; None: ``detect`` raised, the caller
+    runs it (and decodes) itself and sees the error). Ends on ``None``, or when the other end of the pipe is
+    gone."""
     with contextlib.suppress(OSError):
         os.nice(5)  # on a machine with no idle core the caller's process goes first
     # forked with these signals blocked: what the worker does with them first, then let them through
@@ -107,21 +113,28 @@ def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, o
             msg = conn.recv()
             if msg is None:
                 return
-            key, shape = msg
-            temps = np.frombuffer(slot, np.float32, count=shape[0] * shape[1]).reshape(shape)
+            key, shape, encoding = msg
+            n_px = shape[0] * shape[1]
             try:
+                if encoding is None:
+                    temps = np.frombuffer(slot, np.float32, count=n_px).reshape(shape)
+                else:  # the caller's very decoding, here: the same values
+                    counts = np.frombuffer(slot, np.uint16, count=n_px).reshape(shape)
+                    temps = ThermalEncoding(*encoding).decode(counts)
+                    np.frombuffer(out, np.float32, count=n_px)[:] = temps.ravel()
                 found: ThermalPersons | None = detector.detect(temps)
             except Exception:
                 found = None
-            if found is None or found.label_grid.nbytes + _nbytes(found.rim_grid) > len(out):
+            base = 4 * n_px  # the grids after the decoded frame's place
+            if found is None or base + found.label_grid.nbytes + _nbytes(found.rim_grid) > len(out):
                 conn.send((key, None, None, None))
                 continue
             if found.temperature_c is temps:
-                found = replace(found, temperature_c=None)  # the caller has the frame
+                found = replace(found, temperature_c=None)  # the caller has (or takes) the frame
             lab, rim = np.ascontiguousarray(found.label_grid, np.int32), found.rim_grid
-            np.frombuffer(out, np.int32, count=lab.size)[:] = lab.ravel()
+            np.frombuffer(out, np.int32, count=lab.size, offset=base)[:] = lab.ravel()
             if rim is not None:
-                np.frombuffer(out, np.bool_, count=rim.size, offset=lab.nbytes)[:] = rim.ravel()
+                np.frombuffer(out, np.bool_, count=rim.size, offset=base + lab.nbytes)[:] = rim.ravel()
             conn.send(
                 (
                     key,
@@ -157,13 +170,15 @@ class FrameWorker:
         # results by frame key, with the frame (so that its id is not reused while the key is kept)
         self._done: OrderedDict[int, tuple[ThermalFrame, ThermalPersons | None]] = OrderedDict()
         self._held: dict[int, ThermalFrame] = {}
+        self._raw_keys: set[int] = set()  # frames handed over as raw counts (decoded there)
         self._on_time = True  # the last result wanted was back in time
         if not can_fork():
             return
         try:
             n_px = self._shape[0] * self._shape[1]
             self._slot = mmap.mmap(-1, 4 * n_px)  # the frame, shared with the fork
-            self._out = mmap.mmap(-1, 5 * n_px)  # its label grid (int32) and rim (bool), at most full size
+            # the frame decoded there (float32), then its label grid (int32) and rim (bool), at most full size
+            self._out = mmap.mmap(-1, 9 * n_px)
             ctx = mp.get_context("fork")
             parent, child = ctx.Pipe(duplex=True)
             proc = ctx.Process(
@@ -209,15 +224,8 @@ class FrameWorker:
                 key, found, lab_shape, rim_shape = msg
                 frame = self._held.pop(key, None)
                 if frame is not None and found is not None:
-                    # the grids out of the shared slot (copies: the slot is the next frame's)
-                    n_lab = int(np.prod(lab_shape))
-                    lab = np.frombuffer(self._out, np.int32, count=n_lab).reshape(lab_shape).copy()
-                    rim = None
-                    if rim_shape is not None:
-                        n_rim = int(np.prod(rim_shape))
-                        rim = np.frombuffer(self._out, np.bool_, count=n_rim, offset=4 * n_lab)
-                        rim = rim.reshape(rim_shape).copy()
-                    found = replace(found, label_grid=lab, rim_grid=rim)
+                    found = self._unpack(key, frame, found, lab_shape, rim_shape)
+                self._raw_keys.discard(key)
                 if frame is not None:
                     self._done[key] = (frame, found)
                     while len(self._done) > _KEEP:
@@ -227,22 +235,58 @@ class FrameWorker:
         except (EOFError, OSError, ValueError):
             self._fail()
 
+    def _unpack(
+        self,
+        key: int,
+        frame: ThermalFrame,
+        found: ThermalPersons,
+        lab_shape: tuple[int, ...],
+        rim_shape: tuple[int, ...] | None,
+    ) -> ThermalPersons:
+        """The persons with their grids — and the frame with its °C if it was decoded there — out of the
+        shared slot (copies: the slot is the next frame's)."""
+        n_px = self._shape[0] * self._shape[1]
+        if key in self._raw_keys:
+            set_decoded(frame, np.frombuffer(self._out, np.float32, count=n_px).reshape(self._shape).copy())
+        base = 4 * n_px
+        n_lab = int(np.prod(lab_shape))
+        lab = np.frombuffer(self._out, np.int32, count=n_lab, offset=base).reshape(lab_shape).copy()
+        rim = None
+        if rim_shape is not None:
+            n_rim = int(np.prod(rim_shape))
+            rim = np.frombuffer(self._out, np.bool_, count=n_rim, offset=base + 4 * n_lab)
+            rim = rim.reshape(rim_shape).copy()
+        return replace(found, label_grid=lab, rim_grid=rim)
+
     def submit(self, frame: ThermalFrame) -> bool:
-        """Hand ``frame`` over if the worker is free; whether it was."""
+        """Hand ``frame`` over if the worker is free; whether it was. A frame not decoded yet
+        (:meth:`ThermalFrame.deferred`) goes as its raw counts and is decoded there (given back by
+        :meth:`take`)."""
         self._receive()
-        temps = frame.temperature_c
         if self._conn is None or not self._ready or self._busy is not None:
             return False
-        if temps.shape != self._shape or temps.dtype != np.float32 or not temps.flags.c_contiguous:
-            return False
+        raw = undecoded(frame)
+        if raw is not None:
+            counts, enc = raw
+            if counts.shape != self._shape:
+                return False
+            data: npt.NDArray[Any] = counts
+            dtype: type[np.generic] = np.uint16
+            encoding: tuple[float, float] | None = (enc.scale, enc.offset)
+        else:
+            data, dtype, encoding = frame.temperature_c, np.float32, None
+            if data.shape != self._shape or data.dtype != np.float32 or not data.flags.c_contiguous:
+                return False
         key = id(frame)
         try:
-            np.frombuffer(self._slot, np.float32, count=temps.size).reshape(self._shape)[...] = temps
-            self._conn.send((key, self._shape))
+            np.frombuffer(self._slot, dtype, count=data.size).reshape(self._shape)[...] = data
+            self._conn.send((key, self._shape, encoding))
         except (OSError, ValueError):
             self._fail()
             return False
         self._busy, self._held[key] = key, frame
+        if encoding is not None:
+            self._raw_keys.add(key)
         return True
 
     def take(self, frame: ThermalFrame, wait_s: float | None = None) -> ThermalPersons | None:
@@ -274,6 +318,7 @@ class FrameWorker:
         self._conn, self._proc, self._ready, self._busy = None, None, False, None
         self._done.clear()
         self._held.clear()
+        self._raw_keys.clear()
         if conn is not None:
             if ready:
                 with contextlib.suppress(Exception):

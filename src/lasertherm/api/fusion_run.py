@@ -300,8 +300,10 @@ class FusionRun:
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
         stamps = _StampCheck()
+        # with a worker, mono16 frames are decoded there (deferred: here only if it does not)
+        deferred = self._worker is not None
         for frame in rec.thermal(
-            self.thermal_topic, thermal_encoding, progress=progress, camera=self._camera
+            self.thermal_topic, thermal_encoding, progress=progress, camera=self._camera, deferred=deferred
         ):
             summary.frames_read += 1
             if summary.frames_read == 1:

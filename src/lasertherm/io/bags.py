@@ -433,27 +433,34 @@ class BagReader:
         thermal: ThermalEncoding | None = None,
         progress: bool = False,
         camera: CameraModel | None = None,
+        deferred: bool = False,
     ) -> Iterator[ThermalFrame]:
         """Thermal frames of ``topic`` in °C (``mono16``/``16UC1`` via ``thermal``, default Optris;
         ``32FC1`` as is). With ``camera``, a frame of another size raises :class:`CameraModelError` before
         its pixels are decoded. Any other encoding raises :class:`EncodingError` — on the first frame; a later
-        frame that cannot be decoded (a damaged message) is skipped and noted in :attr:`skipped`."""
+        frame that cannot be decoded (a damaged message) is skipped and noted in :attr:`skipped`.
+        ``deferred``: ``mono16`` / ``16UC1`` frames are :meth:`ThermalFrame.deferred` (decoded when their
+        °C are first read, or by a frame worker); the same values."""
         n_ok = 0
         wire = self._image_wire(topic)
         for k, msg in enumerate(self.raw_messages(topic, IMAGE_TYPES, progress, wire), start=1):
             if camera is not None:  # before any pixel array is built (a 10000x10000 frame: no 1.9 GB)
                 camera.with_size_check(int(msg.width), int(msg.height), "the thermal frames")
+            stamp_ns, frame_id = header_stamp_ns(msg.header), str(msg.header.frame_id)
             try:
                 arr, enc = image_array(msg)
-                temps = decode_thermal(arr, enc, thermal)
+                if deferred and enc.lower() in ("mono16", "16uc1") and arr.dtype.name == "uint16":
+                    frame = ThermalFrame.deferred(stamp_ns, arr, thermal or ThermalEncoding(), frame_id)
+                else:
+                    # decode's pixels are this frame's alone (32FC1: a view of the message, copied by adopt)
+                    frame = ThermalFrame.adopt(stamp_ns, decode_thermal(arr, enc, thermal), frame_id)
             except EncodingError as err:
                 if n_ok == 0:
                     raise  # the stream itself is unusable (wrong topic or encoding)
                 self.skipped.append(f"{topic}: frame {k} skipped ({err})")
                 continue
             n_ok += 1
-            # decode's pixels are this frame's alone (32FC1: a view of the message, copied by adopt)
-            yield ThermalFrame.adopt(header_stamp_ns(msg.header), temps, str(msg.header.frame_id))
+            yield frame
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
         """Images of ``topic`` as :class:`Image` (pixels as stored, no temperature conversion)."""

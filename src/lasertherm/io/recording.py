@@ -110,13 +110,14 @@ class Recording:
         encoding: ThermalEncoding | None = None,
         progress: bool = False,
         camera: CameraModel | None = None,
+        deferred: bool = False,
     ) -> Iterator[ThermalFrame]:
         """The thermal frames of ``topic`` in °C (``mono16`` / ``16UC1`` scaled by ``encoding``, default
         Optris; ``32FC1`` as is); see :meth:`lasertherm.io.bags.BagReader.thermal` (with ``camera``, a frame
-        of another size is refused before its pixels are decoded)."""
+        of another size is refused before its pixels are decoded; ``deferred``: decoded when first read)."""
         with self._reader() as bag:
             bag.require(topic, IMAGE_TYPES)
-            yield from bag.thermal(topic, encoding, progress=progress, camera=camera)
+            yield from bag.thermal(topic, encoding, progress=progress, camera=camera, deferred=deferred)
             self._note(bag)
 
     def images(self, topic: str, progress: bool = False) -> Iterator[Image]:
