@@ -33,6 +33,12 @@ one class, the first that applies:
   narrow at its range, flush with a wall) or the window is another region's (a merged image region);
 - ``other``.
 
+``--over-time``: also, per generator/variant and density, the share of those frames with at least one and at
+least ``--min-echoes`` body echoes in the frame's own scans and in the scans of the last 0.1 / 0.2 / 0.3 /
+0.5 s (up to the frame's newest scan; each scan's echoes judged against that scan's own truth): what a range
+built from a track's body echoes over recent frames could at most rest on (a body walking at 1.5 m/s moves
+0.45 m in 0.3 s).
+
 Prints, per generator/variant and density: frames, near (share), available (share), right among available,
 right overall, right though not available, the miss classes (counts), and *relaxed wrong*: of the ``no
 surface`` misses, those where the relaxed rule's surface is more than 0.3 m off the truth (a relaxation that
@@ -180,6 +186,48 @@ class OracleTally:
     false: int = 0
     relaxed_wrong: int = 0
     classes: Counter[str] = field(default_factory=Counter)
+    #: (window s, fewest echoes) -> frames with that many body echoes in the scans of the last window
+    #: (window 0: the frame's own scans)
+    over_time: Counter[tuple[float, int]] = field(default_factory=Counter)
+
+
+#: Windows (s) of ``--over-time``: body echoes in the scans of the last this many seconds.
+OVER_TIME_S = (0.0, 0.1, 0.2, 0.3, 0.5)
+
+
+def _per_scan_body_echoes(session: Any, masks: list[np.ndarray] | None) -> np.ndarray:
+    """(S,) body echoes of the nearest standing person in each scan of ``session``, by that scan's truth."""
+    truth = {r["stamp_ns"]: r for r in session.truth_rows}
+    out = np.zeros(len(session.scans), dtype=np.int64)
+    for k, scan in enumerate(session.scans):
+        row = truth.get(scan.stamp_ns) or {}
+        r, b = row.get("nearest_range_m"), row.get("nearest_bearing_deg")
+        if r is None or b is None or not (np.isfinite(float(r)) and np.isfinite(float(b))):
+            continue
+        mask = None if masks is None else [masks[k]]
+        out[k] = body_echoes([scan], float(r), float(b), surface=mask)
+    return out
+
+
+def _count_over_time(
+    t: OracleTally,
+    per_scan: np.ndarray | None,
+    stamps: np.ndarray,
+    stamp_ns: int,
+    own: tuple[int, int],
+    min_echoes: int,
+) -> None:
+    """``--over-time``: add a frame (its scan's ``stamp_ns``, its own scans ``own`` = [lo, hi) of the
+    session's) to ``t.over_time``: body echoes (``per_scan``; None: not asked for) in its own scans and in
+    those of each window."""
+    if per_scan is None:
+        return
+    lo, hi = own
+    for w in OVER_TIME_S:
+        w_lo = lo if w == 0 else int(np.searchsorted(stamps, stamp_ns - round(w * 1e9)))
+        n_w = int(per_scan[min(w_lo, lo) : hi].sum())
+        t.over_time[(w, 1)] += n_w >= 1
+        t.over_time[(w, min_echoes)] += n_w >= min_echoes
 
 
 def evaluate(session: Any, min_echoes: int) -> OracleTally:
@@ -189,6 +237,7 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
     half = round(pipe.config.surface.context_ms * 1e6)
     stamps = np.array([s.stamp_ns for s in session.scans])
     masks = surface_masks(session)
+    per_scan = _per_scan_body_echoes(session, masks) if _OPTS["over_time"] else None
     t = OracleTally()
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
         lo, hi = np.searchsorted(stamps, [scan.stamp_ns - half, scan.stamp_ns + half + 1])
@@ -198,8 +247,7 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
         row = truth[scan.stamp_ns]
         rep = [(p.bearing_deg, p.range_m) for p in res.persons]
         sc = score_smoke_frame(rep, row)
-        t.wrong += sc.wrong
-        t.false += sc.false
+        t.wrong, t.false = t.wrong + sc.wrong, t.false + sc.false
         if not sc.range_frames:
             continue
         t.frames += 1
@@ -208,6 +256,7 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
         n_echo = n_near if masks is None else body_echoes(list(ctx), near_r, near_b, surface=masks[lo:hi])
         avail = n_echo >= min_echoes
         t.available += avail
+        _count_over_time(t, per_scan, stamps, scan.stamp_ns, (int(lo), int(hi)), min_echoes)
         t.near += n_near >= min_echoes
         if sc.right:
             t.right_avail += avail
@@ -262,7 +311,7 @@ def _cached(cache: Path | None, key: Any, make: Any) -> Any:
     return s
 
 
-_OPTS = {"dump": False}
+_OPTS = {"dump": False, "over_time": False}
 
 CLASSES = (
     "not seen",
@@ -315,8 +364,12 @@ def main() -> None:
     ap.add_argument("--min-echoes", type=int, default=3)
     ap.add_argument("--cache", default=None, help="directory caching the recordings")
     ap.add_argument("--dump", action="store_true", help="print every miss to stderr")
+    ap.add_argument(
+        "--over-time", action="store_true", help="also body echoes over the last 0.1-0.5 s (module docstring)"
+    )
     args = ap.parse_args()
     _OPTS["dump"] = args.dump
+    _OPTS["over_time"] = args.over_time
     cache = Path(args.cache) if args.cache else None
     print(
         "| generator / variant | density | frames | near | available | right of available | right | right, "
@@ -345,6 +398,8 @@ def _run_ours(args: argparse.Namespace, cache: Path | None) -> None:
                     print(f"SESSION ours {dens} {sc} {seed}", file=sys.stderr)
                 _add(t, evaluate(s, args.min_echoes))
         print(_row("sim.smoke default", dens, t), flush=True)
+        if _OPTS["over_time"]:
+            print(_over_time_row("sim.smoke default", dens, t, args.min_echoes), flush=True)
 
 
 def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
@@ -360,6 +415,8 @@ def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
                         print(f"SESSION {vname} {dens} {sc} {seed}", file=sys.stderr)
                     _add(t, evaluate(fs, args.min_echoes))
             print(_row(f"family {vname}", dens, t), flush=True)
+            if _OPTS["over_time"]:
+                print(_over_time_row(f"family {vname}", dens, t, args.min_echoes), flush=True)
 
 
 def _add(t: OracleTally, o: OracleTally) -> None:
@@ -372,6 +429,17 @@ def _add(t: OracleTally, o: OracleTally) -> None:
     t.relaxed_wrong += o.relaxed_wrong
     t.false += o.false
     t.classes.update(o.classes)
+    t.over_time.update(o.over_time)
+
+
+def _over_time_row(name: str, dens: str, t: OracleTally, min_echoes: int) -> str:
+    """``--over-time``: the shares of frames with ≥ 1 and ≥ ``min_echoes`` body echoes per window."""
+    cells = []
+    for w in OVER_TIME_S:
+        label = "own scans" if w == 0 else f"last {w:.1f} s"
+        a, b = (100.0 * t.over_time[(w, n)] / t.frames if t.frames else 0.0 for n in (1, min_echoes))
+        cells.append(f"{label} {a:.1f} / {b:.1f} %")
+    return f"  over time, {name} {dens} (>= 1 / >= {min_echoes} body echoes): " + "; ".join(cells)
 
 
 if __name__ == "__main__":

@@ -148,6 +148,8 @@ class FusionConfig:
         history_s, history_scans: a tracked person without a range may take one from its echoes in the scans
             of its frames of the last ``history_s`` seconds (at most ``history_scans`` of them), moved to the
             present by its image bearing and range rate (:mod:`.frame_history`); 0 switches this off.
+        hold_s: in a smoky frame, a tracked person without a range keeps its track's last laser range, moved
+            by the track's range rate, for at most this long (:mod:`.held_range`); 0 switches this off.
         coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
             ``in_blind_zone`` and the temperature last measured).
         thermal: the image person detector (:class:`ThermalPersonConfig`, :mod:`.thermal_persons`).
@@ -179,6 +181,7 @@ class FusionConfig:
     track_max_age_s: float = 1.0
     history_s: float = 0.3
     history_scans: int = 6
+    hold_s: float = 0.3
     coast_blind_zone: bool = True
     thermal: ThermalPersonConfig = field(default_factory=ThermalPersonConfig)
     surface: SurfaceConfig = field(default_factory=SurfaceConfig)

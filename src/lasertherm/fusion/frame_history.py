@@ -351,9 +351,12 @@ def ranges_over_frames(
 
 def remember_frame(pipe: FusionPipeline, scan: LaserScan, persons: Sequence[PersonDetection]) -> None:
     """After a frame: each tracked person's image bearing (the middle of its extent) and range in its
-    track's history, the frame's scans (``scan`` and its context) in ``pipe``'s frame history."""
+    track's history (a held range, :mod:`.held_range`, as none), the frame's scans (``scan`` and its
+    context) in ``pipe``'s frame history."""
     for p in persons:
         tr = pipe.tracker.track_of(p)
         if tr is not None and p.bearing_extent_rad is not None:
-            tr.remember(scan.stamp_ns, 0.5 * sum(p.bearing_extent_rad), p.range_m)
+            # a held range (:mod:`.held_range`) is no measurement: the range rate is made of measured ones
+            measured = p.range_m if p.range_age_s == 0 else None
+            tr.remember(scan.stamp_ns, 0.5 * sum(p.bearing_extent_rad), measured)
     pipe.tracker.frames.add([scan, *pipe._context])

@@ -71,6 +71,9 @@ class PersonDetection:
         bearing_extent_rad: (low, high) bearings of the person in the thermal image, radians (None only for
             detections from the laser alone: the laser-only detector and the blind-zone coasting).
         range_source: ``"laser"`` or ``"none"``.
+        range_age_s: age of the body echoes the range rests on, seconds: 0 for a range with an echo of the
+            body in this frame's scans; for a range held over a gap in the echoes (dense smoke,
+            :mod:`.held_range`) the time since the track's last range was measured.
     """
 
     range_m: float | None
@@ -87,6 +90,7 @@ class PersonDetection:
     in_blind_zone: bool = False
     bearing_extent_rad: tuple[float, float] | None = None
     range_source: str = "laser"
+    range_age_s: float = 0.0
 
     @property
     def bearing_deg(self) -> float:

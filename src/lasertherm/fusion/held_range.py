@@ -1,0 +1,120 @@
+"""A tracked person's range held over a short gap in its body echoes (dense smoke).
+
+In dense smoke the laser reaches a body only now and then: the visibility drifts, a pile-up passes in front,
+a person walking away crosses the range beyond which the body's echo falls below the scanner's sensitivity
+(with Koschmieder extinction at V ≈ 1.5 m about 2.2–2.7 m). The thermal camera still sees the person in every
+frame. For a frame whose scans give such a person no range (no surface in the frame's scans, nor over the
+last frames' scans with one of this frame's echoes on it: :mod:`.frame_history`), its track's last laser
+range is **held**: moved to now by the track's range rate.
+
+What a held range rests on: the body echoes of the frame that gave the track's last range (``range_ns``;
+that range came from a solid surface of the person by the rules of a frame's own scans or of its last
+frames' scans with an echo of the body in it — never a held one: the track's last range and its history
+keep only ranges measured in their own frame) and the track's range rate, the least-squares slope of its
+ranges of the last second (:meth:`.tracking.Track.range_rate`). Its age, ``PersonDetection.range_age_s``, is
+the time since that frame. ``range_source`` stays ``"laser"``.
+
+It is taken only
+
+- in a smoky frame (the smoke indicator on; in clear air a body the laser does not see now is not there,
+  or below the scan plane);
+- for the only person of its image region, whose track's last range is at most ``hold_s`` old (0.3 s, as
+  ``history_s``: echoes that old, moved to now the same way, already give ranges with one echo of now);
+- if the track had ranges in at least ``MIN_RANGES`` frames of the last ``RECENT_S`` (two ranges give a rate
+  of whatever their noise makes);
+- if the motion the rate predicts over the age is at most what the frame history's link tolerance allows
+  for a moved scan, ``link_speed_mps · hold_s / 2`` (0.15 m): a walker may stop or turn at any moment, and
+  then the held range is off by that motion (a body at 1.2 m/s is held for one 10 Hz frame, a standing
+  one for ``hold_s``);
+- if none of this frame's echoes inside the person's extent (``edge_margin`` left out at each edge) lies
+  more than ``max(behind_m, 10 % r)`` behind the held range: a body is opaque, and a beam that passes where
+  it should be says it is not there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.surface import window_indices
+from lasertherm.fusion.tracking import Track
+from lasertherm.sensors import LaserScan
+
+if TYPE_CHECKING:
+    from lasertherm.fusion.persons import PersonDetection
+    from lasertherm.fusion.pipeline import FusionPipeline
+    from lasertherm.fusion.thermal_persons import ThermalBlob
+
+__all__ = ["MIN_RANGES", "RECENT_S", "held_range", "hold_ranges"]
+
+#: Fewest frames with a measured range in the track's last ``RECENT_S`` seconds for its range to be held.
+MIN_RANGES = 3
+#: Seconds counted for ``MIN_RANGES`` (what the frame history keeps of a track's scans).
+RECENT_S = 0.5
+
+
+def held_range(
+    track: Track,
+    stamp_ns: int,
+    scans_now: Sequence[LaserScan],
+    extent_rad: tuple[float, float],
+    config: FusionConfig,
+) -> tuple[float, float] | None:
+    """The track's last range (m) moved to ``stamp_ns`` by its range rate, and its age (s), or None (module
+    docstring). ``scans_now``: this frame's scans (the paired one first, then its context); ``extent_rad``:
+    the person's image extent (low, high), radians."""
+    if config.hold_s <= 0 or not np.isfinite(track.range_m) or not scans_now:
+        return None
+    age_ns = stamp_ns - track.range_ns
+    if not 0 < age_ns <= round(config.hold_s * 1e9):
+        return None
+    age = age_ns * 1e-9
+    recent_ns = round(RECENT_S * 1e9)
+    n_ranges = sum(1 for t, _, r in track.history if np.isfinite(r) and 0 <= stamp_ns - t <= recent_ns)
+    rate = track.range_rate(stamp_ns, config.track_max_speed_mps)
+    sc = config.surface
+    if n_ranges < MIN_RANGES or rate is None or abs(rate) * age > 0.5 * sc.link_speed_mps * config.hold_s:
+        return None
+    r = float(track.range_m + rate * age)
+    lo, hi = extent_rad
+    m = sc.edge_margin * (hi - lo)
+    first = scans_now[0]
+    idx = window_indices(first, lo + m, hi - m)
+    limit = r + max(sc.behind_m, 0.1 * r)
+    with np.errstate(invalid="ignore"):
+        for s in scans_now:
+            if s.n_beams == first.n_beams and np.any(s.valid[idx] & (s.ranges[idx] > limit)):
+                return None
+    return r, age
+
+
+def hold_ranges(
+    pipe: FusionPipeline,
+    scan: LaserScan,
+    of_blobs: Sequence[tuple[ThermalBlob, Sequence[tuple[PersonDetection, object]]]],
+) -> None:
+    """Give each person of ``pipe``'s smoky frame of ``scan`` still without a range, the only person of its
+    image region (``of_blobs``: each region with its persons), its track's :func:`held_range`: the range
+    with ``range_age_s`` set, at the image's bearing. Call after the tracks' last ranges are updated from
+    this frame's measured ranges (a held range does not update them)."""
+    if pipe.config.hold_s <= 0 or not pipe._sc.check_all:
+        return
+    now = [scan, *pipe._context]
+    for _blob, of in of_blobs:
+        if len(of) != 1:
+            continue
+        p = of[0][0]
+        tr = pipe.tracker.track_of(p)
+        if p.range_m is not None or tr is None or p.bearing_extent_rad is None:
+            continue
+        got = held_range(tr, scan.stamp_ns, now, p.bearing_extent_rad, pipe.config)
+        if got is None:
+            continue
+        r, age = got
+        b = p.bearing_rad
+        p.range_m, p.range_source, p.range_age_s = r, "laser", age
+        p.centroid_laser = np.array([r * np.cos(b), r * np.sin(b)])
+        p.in_blind_zone = bool(r < pipe.blind_zone_at(b))
