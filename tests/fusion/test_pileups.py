@@ -147,7 +147,8 @@ def test_a_dense_pile_up_in_front_of_a_tracked_body_is_no_range_at_once(
     scan echoes from it at 2.2 m ± 3 cm) in front of it: a strongly supported surface, which in a smoky frame
     must not jump from the track's last range either (before: the sheet's range at once). Once the track's
     range is older than the jump allows (``confirm_m + track_max_speed · Δt``) the sheet is a body walking
-    towards the robot as far as the laser can tell."""
+    towards the robot as far as the laser can tell. (Since fusion/held_range.py the body's own last range may
+    be held behind the sheet for up to ``hold_s``: the standing body is still there.)"""
     scene = Scene(wall_x=8.0, persons=[(3.5, 0.0, 0.2)])
     truth = person_truth(3.5, 0.0, 0.2)
     scans, body = _sheet_scans(scene, 11, 11, sheet_m=2.2, body_p=0.0)
@@ -159,7 +160,7 @@ def test_a_dense_pile_up_in_front_of_a_tracked_body_is_no_range_at_once(
         scans[k] = LaserScan(s.stamp_ns, s.angle_min, s.angle_increment, r, range_min=0.05, range_max=30.0)
     got = _ranges(camera, T_camera_laser, scene, scans)
     assert [r == pytest.approx(truth, abs=0.1) for r in got[:3]] == [True] * 3
-    assert got[3] is None and got[4] is None, got
+    assert all(r is None or r == pytest.approx(truth, abs=0.1) for r in got[3:5]), got  # never the sheet's
 
 
 def _walking_body_scans(seed: int, v_mps: float) -> list[LaserScan]:
