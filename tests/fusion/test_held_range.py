@@ -29,23 +29,24 @@ def _walk(
     frames: int,
     lost_from: int,
     *,
-    speed: float = 1.0,
+    walk: tuple[float, float] = (1.0, Y),
     smoke: bool = True,
     passing: int | None = None,
 ) -> list[tuple[LaserScan, ThermalFrame, float]]:
-    """Frames of a person walking away at ``speed`` (m/s, along +x): in smoke every beam in view gives a
-    smoke echo in front of its surface (50 %) or nothing, the body's beams the body in 60 % of them until
-    frame ``lost_from``, from then on only smoke echoes in front of it or nothing (the laser no longer
-    reaches the body). ``passing``: in that frame three beams in the middle of the body see the wall
+    """Frames of a person walking away along +x, ``walk = (speed m/s, lateral offset m)``: in smoke every beam
+    in view gives a smoke echo in front of its surface (50 %) or nothing, the body's beams the body in 60 % of
+    them until frame ``lost_from``, from then on only smoke echoes in front of it or nothing (the laser no
+    longer reaches the body). ``passing``: in that frame three beams in the middle of the body see the wall
     behind it. Returns (scan, frame, true range) per frame."""
     rng = np.random.default_rng(seed)
+    speed, y = walk
     out = []
     for k in range(frames):
         x = X0 + speed * k * FRAME_NS * 1e-9
-        scene = Scene(wall_x=8.0, persons=[(x, Y, RAD)])
+        scene = Scene(wall_x=8.0, persons=[(x, y, RAD)])
         clear = make_scan(scene, rng, sigma=0.01, stamp_ns=FRAME_NS * k)
         r = clear.ranges.copy()
-        body = np.flatnonzero(np.abs(r - person_truth(x, Y, RAD)) < RAD)
+        body = np.flatnonzero(np.abs(r - person_truth(x, y, RAD)) < RAD)
         if smoke:
             view = np.abs(clear.angles) < np.radians(35.0)
             d = rng.uniform(0.3, 0.8, r.size) * np.where(np.isfinite(r), r, 8.0)
@@ -61,7 +62,7 @@ def _walk(
             FRAME_NS * k, clear.angle_min, clear.angle_increment, r, range_min=0.05, range_max=30.0
         )
         img = make_thermal(scene, camera, T_camera_laser, rng, stamp_ns=FRAME_NS * k)
-        out.append((scan, img, person_truth(x, Y, RAD)))
+        out.append((scan, img, person_truth(x, y, RAD)))
     return out
 
 
@@ -86,7 +87,7 @@ def test_a_walker_whose_echoes_stop_keeps_the_moved_range_while_a_stop_would_not
 ) -> None:
     """A slow walker keeps its range for hold_s (three 10 Hz frames), one at 1-1.2 m/s for one frame: had it
     stopped when the echoes stopped, the range moved by 0.2 m in two frames would be off by that much."""
-    frames = _walk(camera, T_camera_laser, seed, 10, lost_from=5, speed=speed)
+    frames = _walk(camera, T_camera_laser, seed, 10, lost_from=5, walk=(speed, Y))
     got = _ranges(frames, camera, T_camera_laser)
     truth = [t for *_, t in frames]
     assert all(r is not None and age == 0 for r, age in got[2:5])  # measured while the body is reached
@@ -152,3 +153,14 @@ def test_held_range_needs_a_range_rate_and_a_recent_range() -> None:
     wall = replace(scan, ranges=np.full(n, 6.0))
     assert held_range(tr, 5 * FRAME_NS, [wall], ext, cfg) is None  # beams pass where the body should be
     assert held_range(tr, 5 * FRAME_NS, [scan], ext, replace(cfg, hold_s=0.0)) is None
+
+
+def test_a_person_cut_by_the_images_edge_holds_nothing(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """A body at the image's left edge (its region touches the edge: part of the body, perhaps its nearest
+    point, is out of view) keeps no range once its echoes stop (before the edge rule: held for two frames)."""
+    frames = _walk(camera, T_camera_laser, 3, 7, lost_from=5, walk=(0.3, 1.0))
+    got = _ranges(frames, camera, T_camera_laser)
+    assert all(r is not None for r, _ in got[:5])  # measured: the laser sees the body
+    assert got[5][0] is None and got[6][0] is None

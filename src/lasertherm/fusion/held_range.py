@@ -20,6 +20,8 @@ It is taken only
   or below the scan plane);
 - for the only person of its image region, whose track's last range is at most ``hold_s`` old (0.3 s, as
   ``history_s``: echoes that old, moved to now the same way, already give ranges with one echo of now);
+- not for a region cut by the image's left or right edge: part of the body, perhaps its nearest point, is
+  out of view (a person walking out of a narrow lens's view kept a range for a body no longer in view);
 - if the track had ranges in at least ``MIN_RANGES`` frames of the last ``RECENT_S`` (two ranges give a rate
   of whatever their noise makes);
 - if the motion the rate predicts over the age is at most what the frame history's link tolerance allows
@@ -103,9 +105,10 @@ def hold_ranges(
     if pipe.config.hold_s <= 0 or not pipe._sc.check_all:
         return
     now = [scan, *pipe._context]
-    for _blob, of in of_blobs:
-        if len(of) != 1:
-            continue
+    width = pipe.camera.width
+    for blob, of in of_blobs:
+        if len(of) != 1 or blob.bbox[0] <= 0 or blob.bbox[2] >= width - 1:
+            continue  # (a region cut by the image's left or right edge: its nearest point may be out of view)
         p = of[0][0]
         tr = pipe.tracker.track_of(p)
         if p.range_m is not None or tr is None or p.bearing_extent_rad is None:
