@@ -60,3 +60,13 @@ def test_parabola_residuals_singular_falls_back_to_numpy_and_fit_parabola_to_the
     assert fit_parabola(x, y) == (float(y.sum()) / 6, 0.0, 0.0)
     c0, c1, c2 = fit_parabola(np.array([-1.0, 0.0, 1.0, 2.0]), np.array([2.0, 1.0, 2.0, 5.0]))
     assert abs(c0 - 1.0) < 1e-12 and abs(c1) < 1e-12 and abs(c2 - 1.0) < 1e-12
+
+
+def test_a_profile_over_one_bearing_has_the_mean_as_its_parabola() -> None:
+    """Echoes of several scans at one bearing (a window's inliers all of one beam): centred, every x is 0;
+    numpy's polyfit divides by a zero column scale and its SVD fails on the NaN. The residuals about the
+    mean instead (the surface rule's profile RMS of them: their spread)."""
+    x = np.zeros(5)
+    y = np.array([2.00, 2.02, 1.99, 2.01, 2.03])
+    assert polyfit2(x, y, warn=False) == pytest.approx([0.0, 0.0, float(y.mean())])
+    assert parabola_residuals(x, y) == pytest.approx(y - y.mean())

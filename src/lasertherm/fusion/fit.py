@@ -24,13 +24,17 @@ _EPS = float(np.finfo(np.float64).eps)
 
 def polyfit2(x: FloatArray, y: FloatArray, *, warn: bool = True) -> FloatArray:
     """Coefficients (highest power first) of the least-squares parabola, as ``np.polyfit(x, y, 2)``
-    (with ``warn``, its ``RankWarning`` where the system is rank-deficient)."""
+    (with ``warn``, its ``RankWarning`` where the system is rank-deficient). Where every ``x`` is 0 (a
+    profile over one bearing, centred) numpy divides its zero columns by zero and LAPACK fails on the NaN
+    ("SVD did not converge"); here those columns keep scale 1: the minimum-norm solution, the mean."""
     n = x.size
     lhs = np.empty((n, 3))
     lhs[:, 2] = 1.0
     lhs[:, 1] = x
     lhs[:, 0] = x * x
     scale = np.sqrt((lhs * lhs).sum(axis=0))
+    if not scale.all():
+        scale[scale == 0] = 1.0
     lhs /= scale
     c, _res, rank, _s = np.linalg.lstsq(lhs, y, n * _EPS)
     if rank != 3 and warn:
