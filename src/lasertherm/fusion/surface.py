@@ -254,9 +254,10 @@ def solid_surfaces(
     n_win = int(win.size)
     if n_win < 2 * cfg.min_beams:  # a coarse scanner or a far person: the fewest beams the body can give
         cfg = replace(cfg, min_beams=max(3, min(cfg.min_beams, int(0.6 * n_win))))
-    if n_win < cfg.min_beams:
-        return []
     scans = same_beams_scans(scan, context)
+    distinct = distinct_beams(n_win, len(scans), cfg)
+    if n_win < distinct:
+        return []
     pos_l, r_l = [], []
     for sc in scans:
         valid = sc.valid[win]
@@ -297,11 +298,12 @@ def solid_surfaces(
             break
         sel = np.flatnonzero(comp == c)
         t_s = dt_s if len(scans) > 1 else None
-        surf = _judge(scan, win, pos, r, sid, sel, n_win, len(scans), cfg, local_min_width_m, t_s)
+        surf = _judge(scan, win, pos, r, sid, sel, n_win, len(scans), cfg, local_min_width_m, t_s, distinct)
         if surf is None and sel.size >= 2 * cfg.min_beams:
             # smoke echoes at similar ranges chain to the body: its thin shell of ranges, if that is solid
+            shell = _shell(r, sel, cfg)
             surf = _judge(
-                scan, win, pos, r, sid, _shell(r, sel, cfg), n_win, len(scans), cfg, local_min_width_m, t_s
+                scan, win, pos, r, sid, shell, n_win, len(scans), cfg, local_min_width_m, t_s, distinct
             )
         if surf is not None:
             out.append(surf)
@@ -334,14 +336,16 @@ def _judge(
     cfg: SurfaceConfig,
     local_min_width_m: float | None,
     t_s: FloatArray | None = None,
+    distinct: int | None = None,
 ) -> Surface | None:
     """The surface of the echoes ``sel`` (positions into ``pos``/``r``/``sid``) if it is solid, else None.
     ``t_s``: each echo's time (s) from the paired scan's, where the echoes are of several scans: the body
-    moves between them (:func:`_moved_to_now`), its profile is judged at the paired scan's time."""
+    moves between them (:func:`_moved_to_now`), its profile is judged at the paired scan's time.
+    ``distinct``: the fewest distinct beams (:func:`distinct_beams`; default ``min_beams``)."""
     k = int(sel.size)
     n_all = n_win * n_scans
     upos = np.unique(pos[sel])
-    if k < cfg.min_beams or upos.size < cfg.min_beams:
+    if k < cfg.min_beams or upos.size < (cfg.min_beams if distinct is None else distinct):
         return None
     extent = int(upos[-1] - upos[0] + 1)
     if local_min_width_m is None:
@@ -389,6 +393,18 @@ def _judge(
     return Surface(
         rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx, agreeing
     )
+
+
+def distinct_beams(n_win: int, n_scans: int, cfg: SurfaceConfig) -> int:
+    """The fewest distinct beams of a solid surface in a window of ``n_win`` beams with the echoes of
+    ``n_scans`` scans: ``cfg.min_beams`` (already shrunk for a small window, :func:`solid_surfaces`), but 2
+    where the window holds at most 3 beams and the echoes come from at least 3 scans. A body the scanner sees
+    with 2–3 beams (a 1° scanner, a torso 5–6.5 m away) gives 3 distinct beams only when every beam of a
+    frame's scans reaches it; two neighbouring beams that agree over three scans (frames) are a run
+    consistent over scans and frames, not an isolated echo (at least ``min_beams`` echoes in all)."""
+    if n_scans >= 3 and n_win <= 3:
+        return min(cfg.min_beams, 2)
+    return cfg.min_beams
 
 
 def _moved_to_now(a: FloatArray, r: FloatArray, t: FloatArray, max_speed_mps: float) -> FloatArray:
