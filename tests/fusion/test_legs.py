@@ -9,8 +9,9 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
 
-from lasertherm.fusion.legs import leg_pair, legs_together, plane_at_legs
+from lasertherm.fusion.legs import leg_pair, legs_plane, legs_together, plane_at_legs
 from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.fusion.thermal_persons import ThermalBlob
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan
@@ -146,6 +147,27 @@ def test_plane_at_legs_from_the_regions_elevations(d: float) -> None:
     assert not plane_at_legs((0.05, 0.3))  # a region above the plane
 
 
+def test_legs_plane_of_a_region_cut_by_the_images_edge() -> None:
+    """A region cut at the image's top (bbox from row 0) may be a body whose legs the plane crosses whatever
+    its elevations say; cut only at its bottom, the camera's height above the plane (0.16 m) shifts a near
+    body's elevations: a 1.3 m body at 1.46 m, its feet below the image (-24.7° from the camera), its top at
+    20.8°, the plane 0.6 m above the floor: at its legs there (0.46 of its height), not so at 6 m, and a
+    region inside the image is judged as before (plane_at_legs, no range needed)."""
+
+    def blob(v0: int, v1: int, el: tuple[float, float]) -> ThermalBlob:
+        return ThermalBlob(1, 0.0, (-0.1, 0.1), 31.0, 20.0, 500, (100, v0, 150, v1), el)
+
+    el = (np.radians(-24.66), np.radians(20.75))
+    assert not plane_at_legs(el)  # by the camera's elevations alone: the plane above the body's middle
+    assert legs_plane(blob(0, 287, el), 288, 0.16) is True  # cut at the top: it may be at the legs
+    assert legs_plane(blob(10, 200, el), 288, 0.16) is False  # inside the image: as plane_at_legs
+    at = legs_plane(blob(10, 287, el), 288, 0.16)  # cut at the bottom: depends on the range
+    assert callable(at)
+    assert at(1.46)
+    assert not at(6.0)
+    assert legs_plane(blob(10, 287, (np.radians(-20.0), np.radians(25.0))), 288, 0.16) is True
+
+
 def _smoky(scan: LaserScan, share: float, rng: np.random.Generator) -> LaserScan:
     """``scan`` with ``share`` of its beams lost to smoke: an echo in front (random range, 70 %) or no
     return."""
@@ -237,3 +259,29 @@ def test_far_legs_in_denser_smoke_over_frames(
         assert got is None or got == pytest.approx(truth, abs=0.05)
         ranged += got is not None
     assert ranged >= 10
+
+
+@pytest.mark.parametrize("x", [1.1, 1.3])
+def test_near_legs_whose_region_the_image_cuts(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float
+) -> None:
+    """A body 1.1-1.3 m away at leg height (from 0.6 m below the plane to 1.0 m above it) fills the image from
+    its top to its bottom edge: its region's elevations are the image's, and by them the plane lies above
+    the body's middle (plane_at_legs: no), so the legs linked over their gap were never split and the
+    person, in light smoke, got no range (legs.legs_plane: a region cut at the image's top may have its legs
+    in the plane). 0.5° scanner, the frame's three scans, a third of the beams lost to smoke: a range in
+    most of the 8 frames (none before), the nearer leg's, never another one."""
+    rng = np.random.default_rng(38)
+    body = Scene(wall_x=8.0, persons=[(x + 0.05, 0.0, 0.2)])
+    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(x, -0.1, LEG_R)
+    ranged = 0
+    for k in range(8):
+        scans = [_smoky(_legs(x, 0.1, 5, rng, 100_000_000 * k + 40_000_000 * j), 0.33, rng) for j in range(3)]
+        res = pipe.process(scans[1], frame, scans)
+        got = [p.range_m for p in res.persons if p.range_m is not None]
+        assert len(got) <= 1  # (a part of the region beside the legs may be reported, without a range)
+        assert all(r == pytest.approx(truth, abs=0.05) for r in got)
+        ranged += len(got)
+    assert ranged >= 5

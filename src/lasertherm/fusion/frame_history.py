@@ -20,7 +20,7 @@ pixels). The pipeline takes the range only if at least two scans give the surfac
 own scan gives it one, and it does not jump from the track's last range: a smoke clump persisting in front of
 the body (pile-up sheets live 0.2–1.5 s) is as consistent over frames as the body, but beams pass it.
 
-Where the scan plane crosses the body's legs (:func:`.legs.plane_at_legs`) the legs are looked for in the
+Where the scan plane may cross the body's legs (:func:`.legs.legs_plane_of`) the legs are looked for in the
 gathered scans too (:func:`.legs.legs_of`: a far body's legs are 2–4 beams each, in dense smoke too few
 echoes in one frame's scans even judged together); a pair found is taken with the same checks, its passing
 beams counted inside each leg's own bearing span (beams through the gap between the legs and beside them
@@ -36,7 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
-from lasertherm.fusion.legs import legs_of, plane_at_legs
+from lasertherm.fusion.legs import legs_of, legs_plane_of
 from lasertherm.fusion.surface import Surface, window_indices
 from lasertherm.fusion.tracking import FrameHistory, Track
 from lasertherm.sensors import LaserScan
@@ -310,7 +310,7 @@ def range_over_frames(
     legs = False
     try:
         surf, verdict = pipe._surface_in(scan, beams, found, blob, *blob.extent_rad)
-        if plane_at_legs(blob.elevation_rad):
+        if legs_plane_of(pipe, found, blob) is not False:
             # at leg height: the two legs over the frames' scans (a far body's legs are 2-4 beams each)
             pair = legs_of(pipe, scan, found, blob, surf if verdict == "person" else None)
             if pair is not None:

@@ -38,7 +38,7 @@ narrower).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from itertools import combinations, pairwise
 from typing import TYPE_CHECKING
@@ -74,6 +74,8 @@ __all__ = [
     "MIN_LEG_M",
     "covers",
     "leg_pair",
+    "legs_plane",
+    "legs_plane_of",
     "legs_together",
     "might_be_a_leg",
 ]
@@ -94,6 +96,8 @@ MAX_STRIDE_M = 0.5
 MAX_PAIR_M = 0.65
 #: Legs whose nearest points are closer in range than this (m) stand side by side: neither is the nearer.
 TIE_M = 0.03
+#: Beams looked at beside a surface for the nearer body framing it (:func:`might_be_a_leg`).
+GAP_FRAME_BEAMS = 3
 #: Beams in the gap between the legs see this far (m) or more behind them.
 MIN_GAP_DEPTH_M = 0.3
 #: A beam seeing this far (m, or 5 % of the range) behind a surface passes it: the gap between two legs
@@ -108,14 +112,18 @@ LEGS_TOP = 0.5
 
 def might_be_a_leg(surf: Surface | None, extent_rad: tuple[float, float], scans: Sequence[LaserScan]) -> bool:
     """Is it worth looking for legs? No surface at all; one narrow enough for a leg that covers less than
-    60 % of the person's image extent at its range (a torso's surface covers most of it); or one with a
+    60 % of the person's image extent at its range (a torso's surface covers most of it); one with a
     beam inside its span that is none of its own and sees far behind it in one of the frame's ``scans``
-    (the wall between two legs linked over the gap; a body is opaque). A torso in clear air is none."""
+    (the wall between two legs linked over the gap; a body is opaque); or one seen through a gap in
+    something nearer (:func:`_seen_through_a_gap`: the wall between a near body's legs, found where the
+    legs themselves fail the surface rule). A torso in clear air is none."""
     if surf is None:
         return True
     if surf.width_m <= MAX_LEG_M and surf.width_m < 0.6 * (extent_rad[1] - extent_rad[0]) * surf.range_m:
         return True
     idx = surf.index
+    if _seen_through_a_gap(surf, scans):
+        return True
     if idx.size < 4 or int(idx[-1] - idx[0]) + 1 == idx.size:
         return False
     missing = np.setdiff1d(np.arange(idx[0], idx[-1] + 1), idx)
@@ -126,6 +134,30 @@ def might_be_a_leg(surf: Surface | None, extent_rad: tuple[float, float], scans:
             for s in scans
             if s.n_beams == scans[0].n_beams
         )
+
+
+def _seen_through_a_gap(surf: Surface, scans: Sequence[LaserScan]) -> bool:
+    """Is ``surf`` seen through a gap in something nearer: in one of the frame's ``scans`` the first valid
+    beams beside its span on both sides (within ``GAP_FRAME_BEAMS``) lie more than ``MIN_GAP_DEPTH_M`` in
+    front of it? The wall seen between a near body's two legs is such a surface (a body is opaque, a wall
+    behind it is not the person's)."""
+    if surf.index.size == 0:
+        return False
+    lo, hi = int(np.min(surf.index)), int(np.max(surf.index))
+    near = surf.range_m - MIN_GAP_DEPTH_M
+    for s in scans:
+        if s.n_beams != scans[0].n_beams:
+            continue
+        sides = []
+        for step in (-1, 1):
+            start = lo - 1 if step < 0 else hi + 1
+            idx = np.arange(start, start + step * GAP_FRAME_BEAMS, step)
+            idx = idx[(idx >= 0) & (idx < s.n_beams)]
+            v = idx[s.valid[idx]]
+            sides.append(bool(v.size) and float(s.ranges[v[0]]) < near)
+        if all(sides):
+            return True
+    return False
 
 
 def covers(pair: Surface, surf: Surface, slack_rad: float) -> bool:
@@ -288,14 +320,40 @@ def split_legs(surf: Surface, scans: Sequence[LaserScan], front_depth_m: float) 
     return _pair(sides[0], sides[1])
 
 
-def plane_at_legs(elevation_rad: tuple[float, float]) -> bool:
+def plane_at_legs(elevation_rad: tuple[float, float], offset_tan: float = 0.0) -> bool:
     """Does the scan plane cross the legs of a standing body whose image region spans the elevations
     ``elevation_rad`` (low, high; laser frame, 0 the scan plane)? At range ``d`` a body of height ``H`` on
     the floor spans ``atan(-h / d)`` to ``atan((H - h) / d)``, ``h`` the plane's height, so the plane lies at
     ``h / H = -tan(low) / (tan(high) - tan(low))`` of the body's height: at most ``LEGS_TOP``. A region cut
-    by the image's bottom edge looks taller below the plane (more often yes); one cut at the top, less."""
-    t_lo, t_hi = np.tan(elevation_rad[0]), np.tan(elevation_rad[1])
+    by the image's bottom edge looks taller below the plane (more often yes); one cut at the top, less.
+    ``offset_tan``: the camera's height above the scan plane over the body's range (``c / d``): the
+    elevations are the camera's rays, whose centre lies ``c`` above the plane, so the plane's own elevation
+    is ``atan(-c / d)``, and ``tan`` of each is ``c / d`` above what the plane sees (0: the body far away)."""
+    t_lo, t_hi = np.tan(elevation_rad[0]) + offset_tan, np.tan(elevation_rad[1]) + offset_tan
     return bool(t_lo < 0.0 < t_hi and -t_lo <= LEGS_TOP * (t_hi - t_lo))
+
+
+def legs_plane(
+    blob: ThermalBlob, image_height_px: int, camera_height_m: float
+) -> bool | Callable[[float], bool]:
+    """Where the scan plane crosses the body of image region ``blob``: True when the region says it crosses
+    the legs (:func:`plane_at_legs`); False when it says it does not; for a region cut by the image's top or
+    bottom edge (a body close to the rig), whose elevations are then the image's, not the body's, a test
+    of a candidate surface's range: cut at the top, the body reaches higher than its region, the plane lies
+    lower on it than the region says (True at any range); cut only at the bottom, :func:`plane_at_legs` with
+    the camera's height above the plane (``camera_height_m``, the camera's centre in the laser frame) at that
+    range (a near body's elevations, from the camera, are shifted by ``c / d``; the feet below the image
+    only make the plane higher on the body, so a no stays a no)."""
+    if plane_at_legs(blob.elevation_rad):
+        return True
+    top_cut = blob.bbox[1] <= 0
+    bottom_cut = blob.bbox[3] >= image_height_px - 1
+    if top_cut:
+        return True
+    if not bottom_cut or camera_height_m <= 0.0:
+        return False
+    el = blob.elevation_rad
+    return lambda range_m: plane_at_legs(el, camera_height_m / max(range_m, 1e-3))
 
 
 def leg_pair(
@@ -304,12 +362,13 @@ def leg_pair(
     hi_rad: float,
     config: SurfaceConfig | None = None,
     context: Sequence[LaserScan] = (),
-    split: bool = True,
+    split: bool | Callable[[float], bool] = True,
 ) -> Surface | None:
     """The legs of one person between bearings ``lo_rad`` and ``hi_rad`` (its image extent) as one surface
     (module docstring), or None. ``context``: the frame's other scans (:func:`.surface.solid_surfaces`).
     ``split``: also look for legs linked over their gap (:func:`split_legs`; the pipeline asks for it only
-    where the scan plane crosses the body's legs, :func:`plane_at_legs`: it costs a surface search)."""
+    where the scan plane crosses the body's legs, :func:`plane_at_legs`: it costs a surface search); a
+    callable: only for surfaces (and pairs) at ranges it says yes to (:func:`legs_plane`)."""
     cfg = config or SurfaceConfig()
     # only neighbouring beams (of the scans together) link: the gap between the legs separates them
     fine = replace(cfg, link_gap_deg=0.0, link_gap_frac=0.0, link_gap_max_beams=1)
@@ -319,18 +378,20 @@ def leg_pair(
         pair = _pair(a, b)
         if pair is not None and (best is None or pair.points_range_m.size > best.points_range_m.size):
             best = pair
-    if best is not None or not split:
+    if best is not None or split is False:
         return best
+    at_legs: Callable[[float], bool] = (lambda _r: True) if split is True else split
     # smoke holes in the legs break the neighbours-only links: link as usual (over the holes and the legs'
     # gap), then split at the gap; beams through the gap pass the surface, which split_legs judges itself
     scans = [scan, *context]
     # (the whole image extent: at leg height it is the legs' outer edges, a margin would cut them)
     loose = replace(cfg, max_behind=1.0, edge_margin=0.0)
     for surf in solid_surfaces(scan, lo_rad, hi_rad, loose, context=context, limit=2):
-        pair = split_legs(surf, scans, cfg.front_depth_m)
+        pair = split_legs(surf, scans, cfg.front_depth_m) if at_legs(surf.range_m) else None
         if pair is not None:
             return pair
-    return legs_together(scan, lo_rad, hi_rad, cfg, context)
+    pair = legs_together(scan, lo_rad, hi_rad, cfg, context)
+    return pair if pair is not None and at_legs(pair.range_m) else None
 
 
 def _window_echoes(scans: Sequence[LaserScan], win: IntArray) -> tuple[IntArray, FloatArray, IntArray]:
@@ -431,10 +492,19 @@ def legs_of(
     person's pixels; else None."""
     if not might_be_a_leg(surf, blob.extent_rad, [scan, *pipe._context]):
         return None
-    pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context, plane_at_legs(blob.elevation_rad))
+    pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context, legs_plane_of(pipe, found, blob))
     if pair is None or (surf is not None and not covers(pair, surf, 2 * abs(scan.angle_increment))):
         return None
     if not wide_enough([pair], blob.extent_rad[1] - blob.extent_rad[0], pipe._sc):
         return None  # the image makes the body too narrow at that range (smoke near the rig)
     n_in, on, _t = pipe._echoes_on_person(found, blob, pair)
     return pair if n_in >= 3 and 2 * int(np.count_nonzero(on)) >= n_in else None
+
+
+def legs_plane_of(
+    pipe: FusionPipeline, found: ThermalPersons, blob: ThermalBlob
+) -> bool | Callable[[float], bool]:
+    """:func:`legs_plane` of ``blob`` in ``pipe``'s camera (the image's height, the camera's height above
+    the scan plane)."""
+    height = found.shape[0] if found.shape is not None else found.label_grid.shape[0] * found.scale
+    return legs_plane(blob, height, float(pipe.thermal_detector.T_laser_camera.t[2]))
