@@ -194,3 +194,46 @@ def test_a_walking_body_over_the_frames_scans_is_judged_at_the_paired_scans_time
         got.append(found[0].range_m if found else None)
     assert sum(r is not None for r in got) >= 9, got
     assert all(r is None or r == pytest.approx(2.0, abs=0.03) for r in got), got
+
+
+def test_a_near_sheet_in_the_paired_scan_does_not_keep_the_frames_other_scans_out(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """A body 2.6 m away (6.6° of bearing); in every paired scan a dense pile-up sheet 0.5 m from the rig
+    covers all of the body's beams (one echo each, 5 mm noise): a strong surface of the paired scan alone,
+    so the frame's other scans were not gathered — but at 0.5 m the person's image extent is 6 cm wide, too
+    narrow for a body, so the sheet is not the person's and the person got no range (1 of 8 frames, from
+    the frame history). The two scans beside it reach the body with 60 % of its beams: now they are gathered
+    when the paired scan's strong surface is not the person's, and the person gets the body's range in
+    most of the 8 frames (8), never the sheet's."""
+    rng = np.random.default_rng(41)
+    scene = Scene(wall_x=6.0, persons=[(2.6, 0.0, 0.15)])
+    clear = coarse(make_scan(scene, rng, sigma=0.01), 5)
+    n = clear.n_beams
+    truth = person_truth(2.6, 0.0, 0.15)
+    body = np.flatnonzero(np.abs(clear.ranges - truth) < 0.15)
+    view = np.abs(clear.angles) < np.radians(35.0)
+    img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
+    pipe = FusionPipeline(camera, T_camera_laser)
+    ranged = 0
+    for f in range(8):
+        scans = []
+        for j in range(3):
+            r0 = clear.ranges + rng.normal(0.0, 0.01, n)
+            d = rng.exponential(4.0, n)
+            r = np.where(view & (d < r0), np.where(rng.random(n) < 0.8, d, np.inf), r0)
+            if j == 1:  # the paired scan: the sheet over every body beam
+                r[body] = 0.5 + rng.normal(0.0, 0.005, body.size)
+            else:
+                reach = rng.random(body.size) < 0.6
+                r[body] = np.where(reach, r0[body], 0.5 + rng.normal(0.0, 0.005, body.size))
+            stamp = FRAME_NS * f + SCAN_NS * (j - 1)
+            scans.append(
+                LaserScan(stamp, clear.angle_min, clear.angle_increment, r, range_min=0.05, range_max=30.0)
+            )
+        res = pipe.process(scans[1], ThermalFrame(scans[1].stamp_ns, img), scans)
+        assert res.smoke_detected and len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=0.05)
+        ranged += got is not None
+    assert ranged >= 5

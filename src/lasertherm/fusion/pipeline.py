@@ -146,6 +146,7 @@ class FusionPipeline:
         self.blind_zone_m = self.blind_zone.along_axis_m
         self._recent: list[LaserScan] = []
         self._context: list[LaserScan] = []
+        self._gathered = False  # did the last _candidates gather the frame's other scans
         # the bearings the camera sees (the half-plane around its axis): a scan must cover them unwrapped
         z_laser = np.asarray(T_camera_laser.R, dtype=np.float64)[2]  # the optical axis in the laser frame
         axis = float(np.arctan2(z_laser[1], z_laser[0]))
@@ -503,16 +504,20 @@ class FusionPipeline:
         return (median(t_band), int(t_band.size)) if t_band.size else None
 
     def _candidates(
-        self, scan: LaserScan, lo: float, hi: float, local: bool
+        self, scan: LaserScan, lo: float, hi: float, local: bool, gather: bool = False
     ) -> tuple[list[Surface], Surface | None]:
         """The window's solid surfaces, most echoes first — in clear air the paired scan alone sees the body
-        as one strong surface, the frame's other scans are gathered only when it does not (smoke) — or, in a
-        smoky frame without one, the echoes at the end of the beams' travel (:mod:`.end_of_travel`) as the
-        only candidate, which is also returned second (it is not grown over the scan's beams)."""
+        as one strong surface, the frame's other scans are gathered only when it does not (smoke) or
+        ``gather`` says so — or, in a smoky frame without one, the echoes at the end of the beams' travel
+        (:mod:`.end_of_travel`) as the only candidate, which is also returned second (it is not grown over
+        the scan's beams)."""
         sc = self._sc
         lw = 2 * self.config.min_width_m if local else None
-        cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw)
-        if self._context and not (cands and cands[0].support >= sc.strong_support):
+        cands = [] if gather else solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw)
+        self._gathered = bool(self._context) and (
+            gather or not (cands and cands[0].support >= sc.strong_support)
+        )
+        if self._gathered:
             cands = solid_surfaces(scan, lo, hi, sc, local_min_width_m=lw, context=self._context)
         far = None if cands or local or not sc.check_all else end_of_travel(scan, lo, hi, sc, self._context)
         return (cands, None) if far is None else ([far], far)
@@ -537,28 +542,14 @@ class FusionPipeline:
         # the surface's echoes must land on the person's pixels (a person lying below the scan plane has
         # the wall behind it in its extent, and the wall's beams land on the wall); echoes out of view are
         # allowed only in the blind zone. The largest surface that does is the person's.
-        why = "surface not on the person"
-        surf = None
-        # a hot object's excluded rim may cut one body into regions (2 rim_px + 2 pixels, 1/fx rad each apart)
-        for cand in wide_candidates(
-            found,
-            blob,
-            (lo, hi),
-            cands,
-            sc=sc,
-            project=self._project,
-            max_gap_rad=0.0 if local else (2 * cfg.rim_px + 2) / self.camera.fx,
-        ):
-            n_in, on, _t = self._echoes_on_person(found, blob, cand)
-            if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
-                if 2 * np.count_nonzero(on) >= n_in:
-                    surf = cand
-                    break
-            elif cand.range_m < self.blind_zone_at(cand.bearing_rad):
-                surf = cand
-                break
-            else:
-                why = "surface out of view"
+        surf, why = self._persons_candidate(found, blob, lo, hi, local, cands)
+        if surf is None and sc.check_all and not self._gathered and self._context:
+            # a smoky frame whose paired scan alone holds a strong surface that is not the person's (a dense
+            # pile-up sheet in front of the body, off its pixels or too narrow there): the body's echoes may
+            # be in the frame's other scans, which that strong surface kept from being gathered
+            cands, far = self._candidates(scan, lo, hi, local, gather=True)
+            if cands:
+                surf, why = self._persons_candidate(found, blob, lo, hi, local, cands)
         if surf is None:
             return None, why
         # the whole body: grow the main scan's part outward over linked beams (the window was shrunk at its
@@ -594,6 +585,40 @@ class FusionPipeline:
         if ext_width > cfg.max_width_m:
             return None, "no surface"  # wider than one person: perhaps several (searched locally)
         return surf, "person"
+
+    def _persons_candidate(
+        self,
+        found: ThermalPersons,
+        blob: ThermalBlob,
+        lo: float,
+        hi: float,
+        local: bool,
+        cands: list[Surface],
+    ) -> tuple[Surface | None, str]:
+        """The first of ``cands`` (most echoes first) whose echoes land on the person's pixels (or, out of
+        view, lie inside the blind zone), or None and why."""
+        cfg = self.config
+        sc = self._sc
+        why = "surface not on the person"
+        # a hot object's excluded rim may cut one body into regions (2 rim_px + 2 pixels, 1/fx rad each apart)
+        for cand in wide_candidates(
+            found,
+            blob,
+            (lo, hi),
+            cands,
+            sc=sc,
+            project=self._project,
+            max_gap_rad=0.0 if local else (2 * cfg.rim_px + 2) / self.camera.fx,
+        ):
+            n_in, on, _t = self._echoes_on_person(found, blob, cand)
+            if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
+                if 2 * np.count_nonzero(on) >= n_in:
+                    return cand, "person"
+            elif cand.range_m < self.blind_zone_at(cand.bearing_rad):
+                return cand, "person"
+            else:
+                why = "surface out of view"
+        return None, why
 
     def _set_range(self, scan: LaserScan, p: PersonDetection, surf: Surface) -> None:
         a, r = surf.angle_rad, surf.points_range_m
