@@ -9,9 +9,13 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
 
+from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.frame_history import range_given
 from lasertherm.fusion.legs import leg_pair, legs_plane, legs_together, plane_at_legs
 from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.thermal_persons import ThermalBlob
+from lasertherm.fusion.tracking import Track
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan
@@ -285,3 +289,48 @@ def test_near_legs_whose_region_the_image_cuts(
         assert all(r == pytest.approx(truth, abs=0.05) for r in got)
         ranged += len(got)
     assert ranged >= 5
+
+
+def test_legs_over_frames_swinging_between_scans_are_not_passed() -> None:
+    """:func:`.frame_history.range_given` on a pair of legs at 5 m (0.5° scanner, 3 beams each, a gap of 3
+    beams to the wall at 8 m) found over the frame's three scans and three older ones, in which the legs
+    stood two beams to the left (a stride: legs swing more than the body's image bearing, by which older
+    scans are moved). The frame's beams where the legs were then, and the older beams where they are now,
+    see the wall beside the legs: that says nothing about a leg, which is opaque as each scan sees it — the
+    range (before: none, 24 beams counted as passing the legs against 36 echoes). A beam inside a leg as
+    one scan sees it that reaches the wall still counts: with one in each scan, none."""
+    n = 720
+    inc = np.radians(0.5)
+    legs_now = np.r_[356:359, 362:365]
+    legs_then = legs_now - 2
+    rng = np.random.default_rng(5)
+
+    def scan(k: int, on: np.ndarray, through: bool = False) -> tuple[LaserScan, np.ndarray]:
+        r = np.full(n, 8.0)
+        r_on = np.round(5.0 + rng.normal(0.0, 0.005, on.size), 4)
+        r[on] = r_on
+        if through:
+            r[on[1]] = 8.0  # a beam inside the left leg passes it
+            r_on = np.delete(r_on, 1)
+        return LaserScan(40_000_000 * k, -np.pi, inc, r, range_min=0.05, range_max=30.0), r_on
+
+    def surface(through: bool) -> tuple[Surface, list[LaserScan]]:
+        made = [scan(k, legs_now if k >= -1 else legs_then, through) for k in (0, -1, 1, -3, -4, -5)]
+        scans = [s for s, _ in made]
+        pts = np.concatenate([p for _, p in made])
+        idx = [np.delete(legs_now, 1) if through else legs_now] * 3
+        idx += [np.delete(legs_then, 1) if through else legs_then] * 3
+        a = np.concatenate([-np.pi + inc * i.astype(np.float64) for i in idx])
+        o = np.argsort(a, kind="stable")
+        index = np.unique(np.concatenate(idx)).astype(np.intp)
+        main = np.delete(legs_now, 1) if through else legs_now
+        return Surface(5.0, -np.pi + inc * 357, index, 0.3, 0.005, 0.3, a[o], pts[o], main, 6), scans
+
+    extent = (-np.pi + inc * 352, -np.pi + inc * 367)
+    cfg = FusionConfig()
+    track = Track(1, np.array([5.0, 0.0]), 0)
+    surf, scans = surface(through=False)
+    got = range_given(surf, scans, extent, track, scans[0].stamp_ns, cfg, n_now=3, legs=True)
+    assert got == pytest.approx(5.0, abs=0.03)
+    surf, scans = surface(through=True)
+    assert range_given(surf, scans, extent, track, scans[0].stamp_ns, cfg, n_now=3, legs=True) is None

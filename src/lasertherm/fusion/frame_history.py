@@ -139,15 +139,26 @@ def _leg_spans(surf: Surface, scan: LaserScan) -> list[tuple[float, float]]:
 
 def _passed_legs(surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig, strict: bool = False) -> int:
     """:func:`_passed` for a pair of legs: only the beams inside each leg's own bearing span count (the
-    beams through the gap between the legs and beside them reach the wall)."""
+    beams through the gap between the legs and beside them reach the wall), and of a scan only those
+    between its own first and last echo of that leg: legs swing (a stride moves a leg by 0.1-0.3 m within
+    the 0.3 s of the frame history, several beams of a 0.5° scanner at 4-6 m, more than the moved scans'
+    turn by the body's image bearing follows), so a beam at the leg's place now passes beside where the
+    leg was in an older scan — which says nothing about the leg; a beam inside the leg as one scan sees it
+    that passes it does."""
     far = float(np.max(surf.points_range_m))
     limit = far + (PASSED_M if strict else max(sc.behind_m, 0.1 * far))
     same = [s for s in scans if s.n_beams == scans[0].n_beams]
     n = 0
     for lo, hi in _leg_spans(surf, scans[0]):
         idx = window_indices(scans[0], lo, hi)
-        with np.errstate(invalid="ignore"):
-            n += sum(int(np.count_nonzero(s.valid[idx] & (s.ranges[idx] > limit))) for s in same)
+        for s in same:
+            r = s.ranges[idx]
+            own = np.flatnonzero(s.valid[idx] & np.isin(r, surf.points_range_m))
+            if own.size < 2:
+                continue
+            inside = slice(int(own[0]), int(own[-1]) + 1)
+            with np.errstate(invalid="ignore"):
+                n += int(np.count_nonzero(s.valid[idx][inside] & (r[inside] > limit)))
     return n
 
 
