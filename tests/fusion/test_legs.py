@@ -163,7 +163,8 @@ def test_legs_plane_of_a_region_cut_by_the_images_edge() -> None:
 
     el = (np.radians(-24.66), np.radians(20.75))
     assert not plane_at_legs(el)  # by the camera's elevations alone: the plane above the body's middle
-    assert legs_plane(blob(0, 287, el), 288, 0.16) is True  # cut at the top: it may be at the legs
+    top = legs_plane(blob(0, 287, el), 288, 0.16)  # cut at the top: it may be at the legs, at any range
+    assert callable(top) and top(1.46) and top(6.0)
     assert legs_plane(blob(10, 200, el), 288, 0.16) is False  # inside the image: as plane_at_legs
     at = legs_plane(blob(10, 287, el), 288, 0.16)  # cut at the bottom: depends on the range
     assert callable(at)

@@ -338,18 +338,19 @@ def legs_plane(
 ) -> bool | Callable[[float], bool]:
     """Where the scan plane crosses the body of image region ``blob``: True when the region says it crosses
     the legs (:func:`plane_at_legs`); False when it says it does not; for a region cut by the image's top or
-    bottom edge (a body close to the rig), whose elevations are then the image's, not the body's, a test
-    of a candidate surface's range: cut at the top, the body reaches higher than its region, the plane lies
-    lower on it than the region says (True at any range); cut only at the bottom, :func:`plane_at_legs` with
-    the camera's height above the plane (``camera_height_m``, the camera's centre in the laser frame) at that
-    range (a near body's elevations, from the camera, are shifted by ``c / d``; the feet below the image
-    only make the plane higher on the body, so a no stays a no)."""
+    bottom edge (a body close to the rig), whose elevations are then the image's, not the body's, *maybe*:
+    a test of a candidate surface's range — cut at the top, the body reaches higher than its region, the
+    plane lies lower on it than the region says (yes at any range); cut only at the bottom,
+    :func:`plane_at_legs` with the camera's height above the plane (``camera_height_m``, the camera's centre
+    in the laser frame) at that range (a near body's elevations, from the camera, are shifted by ``c / d``;
+    the feet below the image only make the plane higher on the body, so a no stays a no). :func:`leg_pair`
+    takes a maybe only for legs the beams see through (:func:`split_legs`)."""
     if plane_at_legs(blob.elevation_rad):
         return True
     top_cut = blob.bbox[1] <= 0
     bottom_cut = blob.bbox[3] >= image_height_px - 1
     if top_cut:
-        return True
+        return lambda _range_m: True
     if not bottom_cut or camera_height_m <= 0.0:
         return False
     el = blob.elevation_rad
@@ -366,9 +367,10 @@ def leg_pair(
 ) -> Surface | None:
     """The legs of one person between bearings ``lo_rad`` and ``hi_rad`` (its image extent) as one surface
     (module docstring), or None. ``context``: the frame's other scans (:func:`.surface.solid_surfaces`).
-    ``split``: also look for legs linked over their gap (:func:`split_legs`; the pipeline asks for it only
-    where the scan plane crosses the body's legs, :func:`plane_at_legs`: it costs a surface search); a
-    callable: only for surfaces (and pairs) at ranges it says yes to (:func:`legs_plane`)."""
+    ``split``: also look for legs linked over their gap (:func:`split_legs`) and for legs judged together
+    (:func:`legs_together`; the pipeline asks for them only where the scan plane crosses the body's legs,
+    :func:`plane_at_legs`: it costs a surface search); a callable (a maybe, :func:`legs_plane`): only
+    :func:`split_legs`, for surfaces at ranges it says yes to."""
     cfg = config or SurfaceConfig()
     # only neighbouring beams (of the scans together) link: the gap between the legs separates them
     fine = replace(cfg, link_gap_deg=0.0, link_gap_frac=0.0, link_gap_max_beams=1)
@@ -390,8 +392,12 @@ def leg_pair(
         pair = split_legs(surf, scans, cfg.front_depth_m) if at_legs(surf.range_m) else None
         if pair is not None:
             return pair
-    pair = legs_together(scan, lo_rad, hi_rad, cfg, context)
-    return pair if pair is not None and at_legs(pair.range_m) else None
+    if split is not True:
+        # a region the image's edge cuts (a body close to the rig): the image cannot tell the legs' height
+        # from a torso's; only legs the beams see through (split_legs) are legs, not two runs of echoes
+        # judged together (at torso height a torso with a smoke hole is two such runs: 1° 10 Hz dense)
+        return None
+    return legs_together(scan, lo_rad, hi_rad, cfg, context)
 
 
 def _window_echoes(scans: Sequence[LaserScan], win: IntArray) -> tuple[IntArray, FloatArray, IntArray]:
