@@ -75,17 +75,12 @@ def bench_process(n_frames: int) -> list[tuple[str, float, float, float]]:
     return rows
 
 
-def bench_bag(
-    seconds: float, tmp: Path, frame_hz: float = 25.0, repeats: int = 3
-) -> list[tuple[str, float, float, float, float, float, float]]:
-    """Rows (outputs, fused frames/s wall, × real time wall: median, min, max, × real time CPU of this
-    process (median), CPU s per bag second of both processes (median)) over ``repeats`` passes each, the
-    variants alternating (so that a slow spell of a shared machine hits them alike)."""
+def write_speed_bag(bag: Path, seconds: float, frame_hz: float = 25.0) -> Path:
+    """The bag of the pass: *three persons + radiator*, 50 Hz scans, ``frame_hz`` mono16 frames (noisy)."""
     cam, T = rig_camera(), rig_extrinsics()
     rng = np.random.default_rng(1)
     scene = SCENES["three persons + radiator"]
     base = make_thermal(scene, cam, T, rng).temperature_c
-    bag = tmp / "speed.bag"
     t0 = 1_700_000_000_000_000_000
     n_scans, n_frames = int(seconds * 50), int(seconds * frame_hz)
     frame_period_ns = round(1e9 / frame_hz)
@@ -95,6 +90,17 @@ def bench_bag(
         for k in range(n_frames):
             noisy = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
             w.write_thermal("/thermal/image_raw", ThermalFrame(t0 + k * frame_period_ns + 2_000_000, noisy))
+    return bag
+
+
+def bench_bag(
+    seconds: float, tmp: Path, frame_hz: float = 25.0, repeats: int = 3
+) -> list[tuple[str, float, float, float, float, float, float]]:
+    """Rows (outputs, fused frames/s wall, × real time wall: median, min, max, × real time CPU of this
+    process (median), CPU s per bag second of both processes (median)) over ``repeats`` passes each, the
+    variants alternating (so that a slow spell of a shared machine hits them alike)."""
+    cam, T = rig_camera(), rig_extrinsics()
+    bag = write_speed_bag(tmp / "speed.bag", seconds, frame_hz)
     lt.open_recording(bag)  # the one-time import of rosbags is not part of a pass
     variants = (
         ("JSONL only, no frame worker", None, 0),

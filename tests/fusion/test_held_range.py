@@ -77,7 +77,11 @@ def _ranges(
     for scan, frame, _ in frames:
         res = pipe.process(scan, frame, [scan])
         assert len(res.persons) == 1
-        got.append((res.persons[0].range_m, res.persons[0].range_age_s))
+        p = res.persons[0]
+        got.append((p.range_m, p.range_age_s))
+        # the JSON tells a held range by its age (0: measured in this frame; null without a range)
+        want_age = None if p.range_m is None else round(p.range_age_s, 3)
+        assert p.to_json_dict()["range_age_s"] == want_age
     return got
 
 

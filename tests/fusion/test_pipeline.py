@@ -57,6 +57,7 @@ def test_json_record_schema_and_determinism(camera: CameraModel, T_camera_laser:
         assert set(p) == {
             "range_m",
             "range_source",
+            "range_age_s",
             "bearing_deg",
             "bearing_extent_deg",
             "temperature_c",
@@ -64,7 +65,7 @@ def test_json_record_schema_and_determinism(camera: CameraModel, T_camera_laser:
             "track_id",
             "in_blind_zone",
         }
-        assert p["range_source"] == "laser"
+        assert p["range_source"] == "laser" and p["range_age_s"] == 0.0  # measured in this frame
         lo, hi = p["bearing_extent_deg"]
         assert lo < p["bearing_deg"] < hi
     assert [p["range_m"] for p in rec["persons"]] == sorted(p["range_m"] for p in rec["persons"])

@@ -109,6 +109,8 @@ class PersonDetection:
         return {
             "range_m": None if self.range_m is None else round(self.range_m, 4),
             "range_source": self.range_source if self.range_m is not None else "none",
+            # 0 for a range measured in this frame; > 0 for one held over a short gap in smoke
+            "range_age_s": None if self.range_m is None else round(self.range_age_s, 3),
             "bearing_deg": round(self.bearing_deg, 3),
             "bearing_extent_deg": [round(float(np.degrees(ext[0])), 3), round(float(np.degrees(ext[1])), 3)],
             "temperature_c": round(self.temperature_c, 2),
