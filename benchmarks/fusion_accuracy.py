@@ -81,8 +81,9 @@ def run_session(
                 "truth": float(t["nearest_range_m"]),
                 "n_truth": int(t["n_persons"]),
                 "n_found": len(res.persons),
-                "range": near.range_m if near else np.nan,
-                "raw_min": near.raw_min_range_m if near else np.nan,
+                # a person reported without a range (a far one on a coarse scanner): no range to compare
+                "range": near.range_m if near and near.range_m is not None else np.nan,
+                "raw_min": near.raw_min_range_m if near and near.raw_min_range_m is not None else np.nan,
                 "hottest": res.hottest.range_m if res.hottest and res.hottest.range_m is not None else np.nan,
                 "blind": bool(near.in_blind_zone) if near else False,
             }
@@ -125,12 +126,15 @@ def main() -> None:
     print("| band (m) | frames | bias | sd | 95 % LoA | raw bias | raw sd | raw 95 % LoA |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for lo, hi in [*itertools.pairwise(BANDS), ACCEPTANCE, (BANDS[0], BANDS[-1])]:
-        sel = [r for r in single if lo <= r["truth"] < hi]
+        sel = [r for r in single if lo <= r["truth"] < hi and np.isfinite(r["range"])]
+        n_none = sum(1 for r in single if lo <= r["truth"] < hi and not np.isfinite(r["range"]))
         d = np.array([r["range"] - r["truth"] for r in sel])
         draw = np.array([r["raw_min"] - r["truth"] for r in sel])
         label = (
             f"{lo:g}–{hi:g}" if (lo, hi) not in (ACCEPTANCE, (BANDS[0], BANDS[-1])) else f"all {lo:g}–{hi:g}"
         )
+        if n_none:
+            label += f" ({n_none} frames without a range left out)"
         print(f"| {label} | {len(sel)} " + ba(d) + ba(draw)[1:])
 
     print("\ndetection and false positives (fused frames)")
@@ -144,7 +148,7 @@ def main() -> None:
         rate = f"{100 * found / len(inview):.2f} %" if inview else "–"
         print(f"| {scenario} | {len(rs)} | {len(inview)} | {found} | {rate} | {every} | {extra} |")
 
-    multi = [r for r in rows["multi"] if r["n_truth"] >= 1 and r["n_found"] >= 1]
+    multi = [r for r in rows["multi"] if r["n_truth"] >= 1 and r["n_found"] >= 1 and np.isfinite(r["range"])]
     d = np.array([r["range"] - r["truth"] for r in multi])
     print("\nscenario 'multi' nearest-person range − truth (cm): | frames | bias | sd | 95 % LoA |")
     print(f"| {len(multi)} " + ba(d))
