@@ -39,6 +39,15 @@ least ``--min-echoes`` body echoes in the frame's own scans and in the scans of 
 built from a track's body echoes over recent frames could at most rest on (a body walking at 1.5 m/s moves
 0.45 m in 0.3 s).
 
+``--anatomy``: where the frames without a right range are (the frames *right range* is counted over, by
+the body echoes of the nearest standing person, each scan judged by its own truth): with ≥ ``--min-echoes``
+in the frame's own scans, 1 to ``--min-echoes`` − 1 there, or none there and the last body echo of the
+session ≤ 0.3 s / 0.3–0.5 s / 0.5–1 s / 1–2 s / more (or never) before the frame's newest scan; per class the
+frames, the right ranges among them and the median true range. And what a range *held* longer would be:
+of the frames whose nearest person is reported without a range while its track has a measured range at
+most 1 s old and a range rate (:meth:`.tracking.Track.range_rate`), the last range moved to now by the rate,
+counted right (within 0.3 m of the truth) or wrong by the range's age (0–0.3, 0.3–0.5, 0.5–0.7, 0.7–1 s).
+
 Prints, per generator/variant and density: frames, near (share), available (share), right among available,
 right overall, right though not available, the miss classes (counts), and *relaxed wrong*: of the ``no
 surface`` misses, those where the relaxed rule's surface is more than 0.3 m off the truth (a relaxation that
@@ -189,6 +198,10 @@ class OracleTally:
     #: (window s, fewest echoes) -> frames with that many body echoes in the scans of the last window
     #: (window 0: the frame's own scans)
     over_time: Counter[tuple[float, int]] = field(default_factory=Counter)
+    #: ``--anatomy``: (class, right) -> frames; class -> true ranges (m); (age bin, "right"/"wrong") -> frames
+    anatomy: Counter[tuple[str, bool]] = field(default_factory=Counter)
+    anatomy_r: dict[str, list[float]] = field(default_factory=dict)
+    extrapolated: Counter[tuple[str, str]] = field(default_factory=Counter)
 
 
 #: Windows (s) of ``--over-time``: body echoes in the scans of the last this many seconds.
@@ -230,6 +243,83 @@ def _count_over_time(
         t.over_time[(w, min_echoes)] += n_w >= min_echoes
 
 
+#: ``--anatomy``: classes of a frame by its body echoes (own scans; else the age of the last one, s).
+ANATOMY = (
+    "own >= min",
+    "own 1..min-1",
+    "last <= 0.3 s",
+    "last 0.3-0.5 s",
+    "last 0.5-1 s",
+    "last 1-2 s",
+    "older",
+)
+#: ``--anatomy``: bins of a track's last range's age (s) for the range held by the rate.
+HELD_AGES = ((0.0, 0.3), (0.3, 0.5), (0.5, 0.7), (0.7, 1.0))
+
+
+def _anatomy_class(per_scan: np.ndarray, stamps: np.ndarray, own: tuple[int, int], min_echoes: int) -> str:
+    """The ``--anatomy`` class of a frame whose own scans are ``own`` = [lo, hi) of the session's."""
+    lo, hi = own
+    n_own = int(per_scan[lo:hi].sum())
+    if n_own >= min_echoes:
+        return ANATOMY[0]
+    if n_own >= 1:
+        return ANATOMY[1]
+    past = np.flatnonzero(per_scan[:lo] > 0)
+    if not past.size:
+        return ANATOMY[6]
+    age = (stamps[hi - 1] - stamps[past[-1]]) * 1e-9
+    for name, limit in zip(ANATOMY[2:6], (0.3, 0.5, 1.0, 2.0), strict=True):
+        if age <= limit:
+            return name
+    return ANATOMY[6]
+
+
+def _count_anatomy(
+    t: OracleTally,
+    pipe: FusionPipeline,
+    persons: list[Any],
+    echoes: tuple[np.ndarray | None, np.ndarray],
+    *,
+    stamp_ns: int,
+    own: tuple[int, int],
+    min_echoes: int,
+    row: dict[str, Any],
+) -> None:
+    """``--over-time`` (:func:`_count_over_time`) and ``--anatomy``: add a frame (its scan's ``stamp_ns``, its
+    own scans ``own`` of the session's, their truth ``row``, the reported ``persons``; ``echoes``: the
+    session's body echoes per scan, None if neither is asked for, and the scans' stamps) to ``t``."""
+    per_scan, stamps = echoes
+    _count_over_time(t, per_scan, stamps, stamp_ns, own, min_echoes)
+    if not _OPTS["anatomy"] or per_scan is None:
+        return
+    near_r, near_b = float(row["nearest_range_m"]), float(row["nearest_bearing_deg"])
+    right = bool(score_smoke_frame([(p.bearing_deg, p.range_m) for p in persons], row).right)
+    cls = _anatomy_class(per_scan, stamps, own, min_echoes)
+    t.anatomy[(cls, right)] += 1
+    t.anatomy_r.setdefault(cls, []).append(near_r)
+    near = [p for p in persons if angle_diff_deg(p.bearing_deg, near_b) <= SEEN_DEG]
+    if near and not right:
+        p = min(near, key=lambda p: angle_diff_deg(p.bearing_deg, near_b))
+        if p.range_m is None:
+            _count_extrapolated(t, pipe.tracker.track_of(p), int(stamps[own[1] - 1]), near_r)
+
+
+def _count_extrapolated(t: OracleTally, tr: Track | None, stamp_ns: int, true_r: float) -> None:
+    """``--anatomy``: the track's last measured range moved to ``stamp_ns`` by its rate, right or wrong."""
+    if tr is None or not np.isfinite(tr.range_m):
+        return
+    age = (stamp_ns - tr.range_ns) * 1e-9
+    rate = tr.range_rate(stamp_ns, 2.5)
+    if rate is None:
+        return
+    for lo, hi in HELD_AGES:
+        if lo < age <= hi + 1e-9:
+            ok = abs(tr.range_m + rate * age - true_r) <= RANGE_TOL_M
+            t.extrapolated[(f"{lo:.1f}-{hi:.1f} s", "right" if ok else "wrong")] += 1
+            return
+
+
 def evaluate(session: Any, min_echoes: int) -> OracleTally:
     rig = session.rig
     pipe = RecordingPipeline(rig.thermal, rig.T_camera_laser)
@@ -237,7 +327,7 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
     half = round(pipe.config.surface.context_ms * 1e6)
     stamps = np.array([s.stamp_ns for s in session.scans])
     masks = surface_masks(session)
-    per_scan = _per_scan_body_echoes(session, masks) if _OPTS["over_time"] else None
+    per_scan = _per_scan_body_echoes(session, masks) if _OPTS["over_time"] or _OPTS["anatomy"] else None
     t = OracleTally()
     for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
         lo, hi = np.searchsorted(stamps, [scan.stamp_ns - half, scan.stamp_ns + half + 1])
@@ -256,7 +346,16 @@ def evaluate(session: Any, min_echoes: int) -> OracleTally:
         n_echo = n_near if masks is None else body_echoes(list(ctx), near_r, near_b, surface=masks[lo:hi])
         avail = n_echo >= min_echoes
         t.available += avail
-        _count_over_time(t, per_scan, stamps, scan.stamp_ns, (int(lo), int(hi)), min_echoes)
+        _count_anatomy(
+            t,
+            pipe,
+            res.persons,
+            (per_scan, stamps),
+            stamp_ns=scan.stamp_ns,
+            own=(int(lo), int(hi)),
+            min_echoes=min_echoes,
+            row=row,
+        )
         t.near += n_near >= min_echoes
         if sc.right:
             t.right_avail += avail
@@ -311,7 +410,7 @@ def _cached(cache: Path | None, key: Any, make: Any) -> Any:
     return s
 
 
-_OPTS = {"dump": False, "over_time": False}
+_OPTS = {"dump": False, "over_time": False, "anatomy": False}
 
 CLASSES = (
     "not seen",
@@ -367,7 +466,11 @@ def main() -> None:
     ap.add_argument(
         "--over-time", action="store_true", help="also body echoes over the last 0.1-0.5 s (module docstring)"
     )
+    ap.add_argument(
+        "--anatomy", action="store_true", help="also where the frames without a right range are (docstring)"
+    )
     args = ap.parse_args()
+    _OPTS["anatomy"] = args.anatomy
     _OPTS["dump"] = args.dump
     _OPTS["over_time"] = args.over_time
     cache = Path(args.cache) if args.cache else None
@@ -400,6 +503,8 @@ def _run_ours(args: argparse.Namespace, cache: Path | None) -> None:
         print(_row("sim.smoke default", dens, t), flush=True)
         if _OPTS["over_time"]:
             print(_over_time_row("sim.smoke default", dens, t, args.min_echoes), flush=True)
+        if _OPTS["anatomy"]:
+            print(_anatomy_rows("sim.smoke default", dens, t), flush=True)
 
 
 def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
@@ -417,6 +522,8 @@ def _run_family(args: argparse.Namespace, cache: Path | None) -> None:
             print(_row(f"family {vname}", dens, t), flush=True)
             if _OPTS["over_time"]:
                 print(_over_time_row(f"family {vname}", dens, t, args.min_echoes), flush=True)
+            if _OPTS["anatomy"]:
+                print(_anatomy_rows(f"family {vname}", dens, t), flush=True)
 
 
 def _add(t: OracleTally, o: OracleTally) -> None:
@@ -430,6 +537,27 @@ def _add(t: OracleTally, o: OracleTally) -> None:
     t.false += o.false
     t.classes.update(o.classes)
     t.over_time.update(o.over_time)
+    t.anatomy.update(o.anatomy)
+    for k, v in o.anatomy_r.items():
+        t.anatomy_r.setdefault(k, []).extend(v)
+    t.extrapolated.update(o.extrapolated)
+
+
+def _anatomy_rows(name: str, dens: str, t: OracleTally) -> str:
+    """``--anatomy``: per class frames (share), right among them, median true range; the held-by-rate test."""
+    out = [f"  anatomy, {name} {dens} ({t.frames} frames): class | frames | right | median true range"]
+    for cls in ANATOMY:
+        n = t.anatomy[(cls, True)] + t.anatomy[(cls, False)]
+        if not n:
+            continue
+        med = float(np.median(t.anatomy_r[cls]))
+        share = 100.0 * n / t.frames
+        out.append(f"    {cls} | {n} ({share:.1f} %) | {t.anatomy[(cls, True)]} | {med:.2f} m")
+    out.append("  held by the track's rate (frames without a range): age | right | wrong")
+    for lo, hi in HELD_AGES:
+        k = f"{lo:.1f}-{hi:.1f} s"
+        out.append(f"    {k} | {t.extrapolated[(k, 'right')]} | {t.extrapolated[(k, 'wrong')]}")
+    return "\n".join(out)
 
 
 def _over_time_row(name: str, dens: str, t: OracleTally, min_echoes: int) -> str:
