@@ -5,10 +5,11 @@ and by 1.6–2x between quiet spells; a speed change of a few per cent cannot be
 instructions the process executes (``valgrind --tool=callgrind``, Debian's ``valgrind``; about 50x slower
 than running) for one ``lasertherm.fuse_to_files`` pass over the speed bag of ``fusion_speed.py`` (10 s:
 50 Hz scans, 25 Hz mono16 frames, three persons + radiator), minus a run that only starts, imports and opens
-the bag. With the frame worker (``--workers 1``) the count is this process's share: every frame is handed to
-the worker (``submit`` waits until it is free) and its results are waited for, so that the count does not
-depend on how the two processes were scheduled. Counts are deterministic to ≈ 0.01 % run to run
-(``PYTHONHASHSEED=0``).
+the bag. With the frame worker (``--workers 1``) the count is this process's share when the worker
+prepares every frame (each paired frame is handed to it, waiting until it is free, and its results are
+waited for), so that the count does not depend on how the two processes were scheduled; in a real pass
+this process prepares about half of the frames itself (:mod:`lasertherm.api.frame_worker`). Counts are
+deterministic to ≈ 0.01 % run to run (``PYTHONHASHSEED=0``).
 
 Run: ``.venv/bin/python benchmarks/fusion_instructions.py [--workers 1,0] [--bag-seconds 10]
 [--root OTHER_CHECKOUT]`` (``--root``: count another checkout's ``src`` with the same bag, for an A/B).
@@ -41,19 +42,19 @@ import lasertherm.api.frame_worker as fw
 bag, n_pass, workers = Path(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
 lt.open_recording(bag)
 fw.WAIT_S = 600.0
-_submit = fw.FrameWorker.submit
+_free = fw.FrameWorker.free.fget
 
 
-def submit(self, frame):  # every frame to the worker: the count does not depend on scheduling
+def free(self):  # every frame to the worker (wait until it is free): the count does not depend on scheduling
     if self._conn is not None and not self._ready:
         self._conn.poll(600.0)
         self._receive()
     if self._busy is not None:
         self._receive(600.0)
-    return _submit(self, frame)
+    return _free(self)
 
 
-fw.FrameWorker.submit = submit
+fw.FrameWorker.free = property(free)
 for _ in range(n_pass):
     s = lt.fuse_to_files(bag, rig_camera(), rig_extrinsics(), bag.with_suffix(".jsonl"), workers=workers)
     if workers and s.worker_frames != s.frames_fused:

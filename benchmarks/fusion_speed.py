@@ -10,7 +10,7 @@ frames). Run: ``.venv/bin/python benchmarks/fusion_speed.py [--frames 2000] [--b
    sets other rates): opening the bag, building the pipeline, reading, decoding mono16, pairing, fusing, JSONL
    writing, without and with overlays: bag seconds per second of the whole call (wall clock and CPU time over
    the same span; the rosbags import is done before). JSONL only, without and with the frame worker
-   (``workers=0`` / ``1``, :mod:`lasertherm.api.frame_worker`: a second process prepares the next frame);
+   (``workers=0`` / ``1``, :mod:`lasertherm.api.frame_worker`: a second process prepares paired frames too);
    with it, the wall clock is what counts (the CPU-time column is this process's alone; the last column
    adds the worker's, start-up included).
 

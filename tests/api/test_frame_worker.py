@@ -1,5 +1,6 @@
 """The frame worker (lasertherm.api.frame_worker): a pass with it writes exactly what a pass without it
-writes, also when the worker dies mid-run or its detector fails; frames it cannot take are found here.
+writes, also when the worker dies mid-run or its preparation fails; frames it cannot take are prepared
+here; a frame prepared there is what it is here.
 
 Simulated data: the synthetic rig of tests/fusion/fusion_scenes.py (persons walking, a radiator), with a
 frame without a scan and frames with dead (NaN) pixels in the bag.
@@ -7,6 +8,8 @@ frame without a scan and frames with dead (NaN) pixels in the bag.
 
 from __future__ import annotations
 
+import json
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -19,10 +22,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fusion"))
 from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
 
 import lasertherm as lt
-from lasertherm.api.frame_worker import MIN_FRAMES, FrameWorker, can_fork, want_worker
+from lasertherm.api.frame_worker import _SCANS, MIN_FRAMES, FrameWorker, can_fork, want_worker
 from lasertherm.fusion import FusionPipeline
+from lasertherm.fusion.pipeline import PreparedFrame
 from lasertherm.io.bags import BagWriter
-from lasertherm.sensors import ThermalFrame
+from lasertherm.sensors import LaserScan, ThermalFrame
 
 T0 = 1_700_000_000_000_000_000
 needs_fork = pytest.mark.skipif(not can_fork(), reason="the frame worker runs on Linux only (fork)")
@@ -70,7 +74,8 @@ def test_pass_with_worker_writes_the_same_bytes(tmp_path: Path, latency: float |
     with_worker, s1 = _fuse_lines(bag, tmp_path, 1, latency)
     assert s0.frames_fused > 30 and (latency is not None or s0.frames_unpaired >= 1)
     assert s0.worker_frames == 0
-    assert s1.worker_frames >= 10, s1.worker_frames  # the worker did find persons of frames
+    # the worker prepared frames (its share depends on how busy the machine is: about half when idle)
+    assert s1.worker_frames >= 3, s1.worker_frames
     assert with_worker == without
     same = {"wall_s": 0, "worker_frames": 0, "outputs": []}
     assert s1.to_dict() | same == s0.to_dict() | same
@@ -97,51 +102,88 @@ def test_worker_killed_mid_run_falls_back(tmp_path: Path) -> None:
     assert run._worker is None  # stopped at the end of the run
 
 
-class _FailingDetector:
-    """A stand-in detector that fails on a frame whose first pixel is negative."""
+class _FailingPipeline(FusionPipeline):
+    """A pipeline whose prepare fails on a frame whose first pixel is negative (the worker's copy too)."""
 
-    def __init__(self, detector: Any) -> None:
-        self.detector = detector
-
-    def detect(self, temps: Any) -> Any:
+    def prepare(self, scan: Any, frame: Any, *args: Any, **kwargs: Any) -> PreparedFrame:
+        temps = frame.temperature_c if isinstance(frame, ThermalFrame) else frame
         if temps[0, 0] < 0:
             raise ValueError("bad frame")
-        return self.detector.detect(temps)
+        return super().prepare(scan, frame, *args, **kwargs)
 
 
-def _wait_ready(worker: FrameWorker, frame: ThermalFrame) -> None:
+class _SlowPipeline(FusionPipeline):
+    def prepare(self, *args: Any, **kwargs: Any) -> PreparedFrame:
+        time.sleep(0.3)
+        return super().prepare(*args, **kwargs)
+
+
+def _one_person(seed: int, k: int = 0) -> tuple[LaserScan, ThermalFrame]:
+    cam, T = rig_camera(), rig_extrinsics()
+    rng = np.random.default_rng(seed)
+    scene = Scene(wall_x=5.0, persons=[(2.5 + 0.05 * k, 0.3, 0.2)])
+    stamp = T0 + k * 40_000_000
+    return make_scan(scene, rng, stamp_ns=stamp), make_thermal(scene, cam, T, rng, stamp_ns=stamp)
+
+
+def _same(a: PreparedFrame, b: PreparedFrame) -> bool:
+    """The same preparation, value for value (the beams array by array; the persons and regions pickled:
+    their numbers and arrays)."""
+    beams_same = all(
+        np.array_equal(x, y, equal_nan=True) and x.dtype == y.dtype
+        for x, y in zip(vars(a.beams).values(), vars(b.beams).values(), strict=True)
+    )
+    return (
+        beams_same
+        and a.frame_stamp_ns == b.frame_stamp_ns
+        and a.smoke_fraction == b.smoke_fraction
+        and pickle.dumps((a.hottest, a.of_blobs)) == pickle.dumps((b.hottest, b.of_blobs))
+        and a.found.label_grid.tobytes() == b.found.label_grid.tobytes()
+        and [x.bbox for x in a.found.blobs] == [x.bbox for x in b.found.blobs]
+    )
+
+
+def _wait_ready(worker: FrameWorker) -> None:
     for _ in range(500):
-        if worker.submit(frame):
+        if worker.free:
             return
         time.sleep(0.01)
     raise AssertionError("the worker never started")
 
 
 @needs_fork
-def test_detector_error_is_left_to_the_caller_and_wrong_sizes_stay_here() -> None:
+def test_prepared_there_as_here_and_errors_and_wrong_sizes_stay_here() -> None:
     cam, T = rig_camera(), rig_extrinsics()
-    pipe = FusionPipeline(cam, T)
-    scene = Scene(wall_x=5.0, persons=[(2.5, 0.3, 0.2)])
-    good = ThermalFrame(T0, make_thermal(scene, cam, T, np.random.default_rng(1)).temperature_c)
+    pipe = _FailingPipeline(cam, T)
+    scan, good = _one_person(1)
+    scan, ctx = pipe.frame_scans(scan, [])
     bad_t = good.temperature_c.copy()
     bad_t[0, 0] = -40.0
     bad = ThermalFrame(T0 + 1, bad_t)
-    worker = FrameWorker(_FailingDetector(pipe.thermal_detector), (cam.height, cam.width))  # type: ignore[arg-type]
+    worker = FrameWorker(pipe, (cam.height, cam.width))
     try:
-        _wait_ready(worker, good)
-        found = worker.take(good, wait_s=30.0)
-        assert found is not None
-        here = pipe.thermal_detector.detect(good.temperature_c)
-        assert [b.bearing_rad for b in found.blobs] == [b.bearing_rad for b in here.blobs]
-        assert np.array_equal(found.label_grid, here.label_grid)
-        assert found.temperature_c is good.temperature_c
-        assert worker.submit(bad)
+        _wait_ready(worker)
+        assert worker.submit(good, scan, ctx)
+        prep = worker.take(good, wait_s=30.0)
+        assert prep is not None
+        here = pipe.prepare(scan, good, ctx, canonical=True)
+        assert _same(prep, here) and prep.of_blobs and prep.of_blobs[0][1]
+        assert prep.scan is scan and prep.found.temperature_c is good.temperature_c
+        # the persons' regions are the image persons' own blobs (one pickle)
+        assert all(any(blob is b for b in prep.found.blobs) for blob, _ in prep.of_blobs)
+        # finished here, as if prepared here
+        assert json.dumps(pipe.finish(prep).to_json_dict()) == json.dumps(
+            _FailingPipeline(cam, T).process(scan, good, ctx).to_json_dict()
+        )
+        assert worker.submit(bad, scan, ctx)
         assert (
             worker.take(bad, wait_s=30.0) is None
-        )  # it raised there: the caller runs detect and sees the error
+        )  # it raised there: the caller prepares it, sees the error
+        with pytest.raises(ValueError, match="bad frame"):
+            pipe.prepare(scan, bad, ctx, canonical=True)
         assert worker.alive
         small = ThermalFrame(T0 + 2, good.temperature_c[:100, :100].copy())
-        assert not worker.submit(small)  # another size: not handed over
+        assert not worker.submit(small, scan, ctx)  # another size: not handed over
         assert worker.take(small) is None
     finally:
         worker.close()
@@ -149,31 +191,61 @@ def test_detector_error_is_left_to_the_caller_and_wrong_sizes_stay_here() -> Non
     worker.close()  # idempotent
 
 
-class _SlowDetector(_FailingDetector):
-    def detect(self, temps: Any) -> Any:
-        time.sleep(0.3)
-        return self.detector.detect(temps)
+@needs_fork
+def test_scans_are_sent_once_and_the_worker_keeps_them_as_the_caller() -> None:
+    """Frames sharing their other scans: each scan crosses once (by key afterwards), and every frame is
+    prepared there as here, also after the oldest scans were forgotten on both sides."""
+    cam, T = rig_camera(), rig_extrinsics()
+    pipe = FusionPipeline(cam, T)
+    pairs = [_one_person(3 + k, k) for k in range(_SCANS + 6)]
+    scans = [pipe.frame_scans(s, [])[0] for s, _ in pairs]
+    worker = FrameWorker(pipe, (cam.height, cam.width))
+    try:
+        _wait_ready(worker)
+        wires: list[list[tuple[int, LaserScan | None]]] = []
+        wire_of = worker._wire
+        worker._wire = lambda scans: wires.append(wire_of(scans)) or wires[-1]  # type: ignore[method-assign]
+        for k, (_s, frame) in enumerate(pairs):
+            ctx = scans[max(0, k - 3) : k]  # the three scans before: sent with the frames before
+            assert worker.submit(frame, scans[k], ctx)
+            assert [s is not None for _, s in wires[-1]] == [True] + [False] * len(ctx), k
+            prep = worker.take(frame, wait_s=30.0)
+            assert prep is not None, k
+            assert _same(prep, pipe.prepare(scans[k], frame, ctx, canonical=True)), k
+        # a scan forgotten on both sides is sent again
+        old = scans[0]
+        assert worker.submit(pairs[0][1], old, scans[-2:])
+        assert [s is not None for _, s in wires[-1]] == [True, False, False]
+        prep = worker.take(pairs[0][1], wait_s=30.0)
+        assert prep is not None and _same(prep, pipe.prepare(old, pairs[0][1], scans[-2:], canonical=True))
+        sent = sum(s is not None for w in wires for _, s in w)
+        assert sent == len(pairs) + 1  # each scan once: its own frame's, the next frames' by key
+        assert len(worker._sent) == _SCANS
+    finally:
+        worker.close()
 
 
 @needs_fork
 def test_late_result_is_dropped_and_the_caller_goes_on() -> None:
     cam, T = rig_camera(), rig_extrinsics()
-    pipe = FusionPipeline(cam, T)
-    scene = Scene(wall_x=5.0, persons=[(2.5, 0.3, 0.2)])
-    t = make_thermal(scene, cam, T, np.random.default_rng(1)).temperature_c
-    first, second = ThermalFrame(T0, t), ThermalFrame(T0 + 1, t.copy())
-    worker = FrameWorker(_SlowDetector(pipe.thermal_detector), (cam.height, cam.width))  # type: ignore[arg-type]
+    pipe = _SlowPipeline(cam, T)
+    scan, frame = _one_person(1)
+    scan, ctx = pipe.frame_scans(scan, [])
+    first, second = frame, ThermalFrame(T0 + 1, frame.temperature_c.copy())
+    worker = FrameWorker(pipe, (cam.height, cam.width))
     try:
-        _wait_ready(worker, first)
-        assert worker.take(first, wait_s=0.01) is None  # late: the caller detects itself
+        _wait_ready(worker)
+        assert worker.submit(first, scan, ctx)
+        assert not worker.ready(first)
+        assert worker.take(first, wait_s=0.01) is None  # late: the caller prepares it itself
         assert not worker._on_time  # the next default take does not wait
-        assert not worker.submit(second)  # still busy with the first
+        assert not worker.submit(second, scan, ctx)  # still busy with the first
         deadline = time.monotonic() + 30.0  # (a loaded machine: the worker runs at nice 5)
-        while not worker.submit(second) and time.monotonic() < deadline:
+        while not worker.submit(second, scan, ctx) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert worker._busy == id(second)  # the late result came and was dropped, the second went in
-        found = worker.take(second, wait_s=30.0)
-        assert found is not None and found.temperature_c is second.temperature_c
+        prep = worker.take(second, wait_s=30.0)
+        assert prep is not None and prep.found.temperature_c is second.temperature_c
         assert worker._on_time  # back in time: default takes wait again
         assert worker.take(first, wait_s=30.0) is None  # never kept
     finally:
@@ -191,26 +263,26 @@ def test_want_worker() -> None:
 @needs_fork
 def test_a_deferred_frame_is_decoded_by_the_worker() -> None:
     """A mono16 frame handed over as its counts: the worker decodes it (the same values as decoding here)
-    and finds its persons; this process never decodes it."""
+    and prepares it; this process never decodes it."""
     from lasertherm.sensors import ThermalEncoding, undecoded
 
     cam, T = rig_camera(), rig_extrinsics()
     pipe = FusionPipeline(cam, T)
-    scene = Scene(wall_x=5.0, persons=[(2.5, 0.3, 0.2)])
+    scan, plain = _one_person(2)
+    scan, ctx = pipe.frame_scans(scan, [])
     enc = ThermalEncoding()
-    temps = make_thermal(scene, cam, T, np.random.default_rng(2)).temperature_c
-    counts = enc.encode(temps)
+    counts = enc.encode(plain.temperature_c)
     frame = ThermalFrame.deferred(T0, counts, enc)
-    worker = FrameWorker(pipe.thermal_detector, (cam.height, cam.width))
+    worker = FrameWorker(pipe, (cam.height, cam.width))
     try:
-        _wait_ready(worker, frame)
+        _wait_ready(worker)
+        assert worker.submit(frame, scan, ctx)
         assert undecoded(frame) is not None  # handed over as counts
-        found = worker.take(frame, wait_s=30.0)
-        assert found is not None and undecoded(frame) is None  # its °C came back with its persons
+        prep = worker.take(frame, wait_s=30.0)
+        assert prep is not None and undecoded(frame) is None  # its °C came back with its persons
         assert frame.temperature_c.tobytes() == enc.decode(counts).tobytes()
-        assert found.temperature_c is frame.temperature_c
-        here = pipe.thermal_detector.detect(enc.decode(counts))
-        assert [b.bbox for b in found.blobs] == [b.bbox for b in here.blobs] and found.blobs
-        assert found.label_grid.tobytes() == here.label_grid.tobytes()
+        assert prep.found.temperature_c is frame.temperature_c
+        here = pipe.prepare(scan, ThermalFrame(T0, enc.decode(counts)), ctx, canonical=True)
+        assert _same(prep, here) and prep.found.blobs
     finally:
         worker.close()

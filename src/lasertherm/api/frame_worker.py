@@ -1,31 +1,33 @@
-"""A second process that finds the persons of the next thermal frame while this one fuses, during a bag pass.
+"""A second process that prepares thermal frames while this one fuses others, during a bag pass.
 
-The thermal image's persons (:meth:`ThermalPersonDetector.detect
-<lasertherm.fusion.ThermalPersonDetector.detect>`, ≈ 30 % of a fused frame with persons) depend on the frame
-alone. :func:`lasertherm.fuse` hands each frame to a :class:`FrameWorker` as soon as it is read; the frame
-is fused when the scan after it has been read, by then (one frame later) the worker has its persons, and
-this process has meanwhile fused the frame before it. The results are the same wherever they are computed
-(the same code on the same pixels; tests/api/test_frame_worker.py compares the outputs byte for byte), so
-the worker only changes how long a pass takes on a machine with a second core.
+:meth:`FusionPipeline.prepare <lasertherm.fusion.FusionPipeline.prepare>` — the beams in view and their
+temperatures, the smoke fraction, the hottest target, the image's persons and each region's persons with
+their surfaces, ≈ 80 % of a fused frame with persons — depends on the scan, its frame and the frame's other
+scans alone; only :meth:`~lasertherm.fusion.FusionPipeline.finish` (the ranges the tracks judge, the tracks)
+depends on the frames before. :func:`lasertherm.fuse` keeps the last few paired frames (:data:`AHEAD`)
+before finishing them in order: it hands the newest to a :class:`FrameWorker` when it is free and prepares
+the oldest itself, so both cores prepare frames and the work divides itself between them. The results are
+the same wherever a frame is prepared (the same code on the same pixels and echoes;
+tests/api/test_frame_worker.py compares the outputs byte for byte), so the worker only changes how long a
+pass takes on a machine with a second core.
 
-The worker never stands in the way: until it has started, while it is still busy with the frame before,
-and after anything went wrong with it (it died, a pipe broke, ``detect`` raised) the frames' persons are
-found here, as without it; an error of ``detect`` is then raised here, as always. A result not back within
-:data:`WAIT_S` of being needed is found here too and dropped when it comes, and after such a late one the
-pass does not wait again until a result is back in time (a machine with no idle core: the pass then runs
-as fast as without the worker).
+The worker never stands in the way: until it has started, while it is busy, and after anything went wrong
+with it (it died, a pipe broke, ``prepare`` raised) the frames are prepared here, as without it; an error
+of ``prepare`` is then raised here, as always. A result not back within :data:`WAIT_S` of being needed is
+made here too and dropped when it comes, and after such a late one the pass does not wait again until a
+result is back in time (a machine with no idle core: the pass then runs as fast as without the worker).
 
 It is a *forked* copy of this process (Linux only; elsewhere no worker), started in milliseconds with the
-detector as it is, where a fresh interpreter needs ≈ 1 s for its imports (longer than a pass over a 10 s
-bag) and would run the caller's main script again (``multiprocessing``'s spawn). The copy runs only
-``detect``: numpy, OpenCV (its pthreads pool is fork-safe: the copy runs OpenCV's calls on its one thread)
-and our code. The frame's pixels go in and the label and rim grids come back through shared memory; only the
-persons' descriptions are pickled (a few kB). A ``mono16`` frame read by ``fuse`` goes in as its raw counts
-(:meth:`ThermalFrame.deferred`): the worker decodes it (the same :meth:`ThermalEncoding.decode`, the same
-values; ≈ 5 % of this process's share of a pass) and its °C come back with the grids. The copy runs at nice
-5 (on a busy machine this process goes first), ignores SIGINT and SIGHUP (Ctrl-C and a closed terminal reach
-the whole process group: this process cleans up and stops the worker, :meth:`FrameWorker.close`), dies on
-SIGTERM, and ends when this process dies (its pipe closes).
+pipeline as it is (its configuration, camera, extrinsics), where a fresh interpreter needs ≈ 1 s for its
+imports (longer than a pass over a 10 s bag) and would run the caller's main script again
+(``multiprocessing``'s spawn). The copy runs only ``prepare``: numpy, OpenCV (its pthreads pool is
+fork-safe: the copy runs OpenCV's calls on its one thread) and our code. The frame's pixels go in and its
+label and rim grids come back through shared memory; the scans and the prepared persons are pickled (a few
+tens of kB). A ``mono16`` frame read by ``fuse`` goes in as its raw counts (:meth:`ThermalFrame.deferred`):
+the worker decodes it (the same :meth:`ThermalEncoding.decode`, the same values) and its °C come back with
+the grids. The copy runs at nice 5 (on a busy machine this process goes first), ignores SIGINT and SIGHUP
+(Ctrl-C and a closed terminal reach the whole process group: this process cleans up and stops the worker,
+:meth:`FrameWorker.close`), dies on SIGTERM, and ends when this process dies (its pipe closes).
 """
 
 from __future__ import annotations
@@ -45,10 +47,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from lasertherm.fusion.thermal_persons import ThermalPersonDetector, ThermalPersons
-from lasertherm.sensors import ThermalEncoding, ThermalFrame, set_decoded, undecoded
+from lasertherm.fusion.pipeline import FusionPipeline, PreparedFrame
+from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, set_decoded, undecoded
 
-__all__ = ["MIN_FRAMES", "WAIT_S", "FrameWorker", "can_fork", "usable_cores", "want_worker"]
+__all__ = ["AHEAD", "MIN_FRAMES", "WAIT_S", "FrameWorker", "can_fork", "usable_cores", "want_worker"]
 
 #: Fewer thermal frames than this: no worker by default (it would save little).
 MIN_FRAMES = 100
@@ -56,11 +58,17 @@ MIN_FRAMES = 100
 _SIGNALS = tuple(
     s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s
 )
-#: The longest :meth:`FrameWorker.take` waits for a frame's persons (a frame was handed over one frame period
-#: before it is fused, and ``detect`` takes ≈ 1 ms at 382×288; later means the worker has no core of its own).
-WAIT_S = 0.002
-_KEEP = 8  # results kept for frames not yet fused (the pairer holds a frame for about one frame period)
+#: The longest :meth:`FrameWorker.take` waits for a prepared frame (``prepare`` takes ≈ 3 ms at 382×288 with
+#: persons, 3600 beams; when it is needed this process has meanwhile prepared the frames after it, so later
+#: means the worker has no core of its own).
+WAIT_S = 0.02
+#: Paired frames a pass keeps before finishing the oldest (the newest go to the worker, the oldest are
+#: prepared here: both have work while the other prepares).
+AHEAD = 2
+_KEEP = 8  # results kept for frames not yet finished (a pass keeps AHEAD)
 _NO_GRID = np.zeros((0, 0), np.int32)
+#: Scans the worker keeps (a frame's scan and its other scans are sent once: the next frames share them).
+_SCANS = 24
 
 
 def _nbytes(a: np.ndarray[Any, Any] | None) -> int:
@@ -91,14 +99,33 @@ def want_worker(workers: int | None, n_frames: int | None) -> bool:
     return workers == 1 or (usable_cores() >= 2 and (n_frames is None or n_frames >= MIN_FRAMES))
 
 
-def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, out: mmap.mmap) -> None:
-    """The worker's loop, in the forked copy: ``(key, shape, encoding)`` in — the frame's °C (float32) in
-    ``slot``, or with ``encoding`` ``(scale, offset)`` its raw ``mono16`` counts (uint16), decoded here by
-    :meth:`ThermalEncoding.decode` into the first ``4·H·W`` bytes of ``out`` —, ``(key, ThermalPersons |
-    None, label shape, rim shape | None)`` out (the persons without their grids, which are in ``out`` after
-    the decoded frame's place: labels as int32, then the rim as bytes; None: ``detect`` raised, the caller
-    runs it (and decodes) itself and sees the error). Ends on ``None``, or when the other end of the pipe is
-    gone."""
+def _scans_in(
+    wire: list[tuple[int, LaserScan | None]], scans: OrderedDict[int, LaserScan]
+) -> list[LaserScan]:
+    """The scans of a job from ``wire``, ``(key, scan)`` for a scan sent now, ``(key, None)`` for one sent
+    before: ``scans`` keeps the last :data:`_SCANS` sent, by key, as the caller's :attr:`FrameWorker._sent`
+    does (the same insertions in the same order: the two stay the same)."""
+    out = []
+    for key, scan in wire:
+        if scan is not None:
+            scans[key] = scan
+            while len(scans) > _SCANS:
+                scans.popitem(last=False)
+        out.append(scans[key])
+    return out
+
+
+def _serve(conn: Connection, pipeline: FusionPipeline, slot: mmap.mmap, out: mmap.mmap) -> None:
+    """The worker's loop, in the forked copy: ``(key, shape, encoding, scan, context)`` in — the frame's °C
+    (float32) in ``slot``, or with ``encoding`` ``(scale, offset)`` its raw ``mono16`` counts (uint16),
+    decoded here by :meth:`ThermalEncoding.decode` into the first ``4·H·W`` bytes of ``out``; the scan and the
+    frame's other scans as :meth:`FusionPipeline.frame_scans` made them, each sent once (``wire``:
+    :func:`_scans_in`) —, ``(key, parts | None, label shape, rim
+    shape | None)`` out (``parts``: :meth:`FusionPipeline.prepare`'s beams, smoke fraction, hottest target,
+    image persons without their grids — which are in ``out`` after the decoded frame's place: labels as
+    int32, then the rim as bytes — and the regions' persons; None:
+    ``prepare`` raised, the caller runs it (and decodes) itself and sees the error). Ends on ``None``, or
+    when the other end of the pipe is gone."""
     with contextlib.suppress(OSError):
         os.nice(5)  # on a machine with no idle core the caller's process goes first
     # forked with these signals blocked: what the worker does with them first, then let them through
@@ -109,11 +136,13 @@ def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, o
         # no cv2.setNumThreads here: in a fork of a process whose OpenCV pool has threads it waits for
         # them forever; OpenCV runs the copy's calls on its one thread by itself
         conn.send("ready")
+        scans: OrderedDict[int, LaserScan] = OrderedDict()  # the scans sent, as the caller's _sent
         while True:
             msg = conn.recv()
             if msg is None:
                 return
-            key, shape, encoding = msg
+            key, shape, encoding, wire = msg
+            scan, *context = _scans_in(wire, scans)
             n_px = shape[0] * shape[1]
             try:
                 if encoding is None:
@@ -122,28 +151,30 @@ def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, o
                     counts = np.frombuffer(slot, np.uint16, count=n_px).reshape(shape)
                     temps = ThermalEncoding(*encoding).decode(counts)
                     np.frombuffer(out, np.float32, count=n_px)[:] = temps.ravel()
-                found: ThermalPersons | None = detector.detect(temps)
+                prep: PreparedFrame | None = pipeline.prepare(scan, temps, context, canonical=True)
             except Exception:
-                found = None
+                prep = None
             base = 4 * n_px  # the grids after the decoded frame's place
-            if found is None or base + found.label_grid.nbytes + _nbytes(found.rim_grid) > len(out):
+            if prep is None or base + prep.found.label_grid.nbytes + _nbytes(prep.found.rim_grid) > len(out):
                 conn.send((key, None, None, None))
                 continue
-            if found.temperature_c is temps:
-                found = replace(found, temperature_c=None)  # the caller has (or takes) the frame
+            found = prep.found
             lab, rim = np.ascontiguousarray(found.label_grid, np.int32), found.rim_grid
             np.frombuffer(out, np.int32, count=lab.size, offset=base)[:] = lab.ravel()
             if rim is not None:
                 np.frombuffer(out, np.bool_, count=rim.size, offset=base + lab.nbytes)[:] = rim.ravel()
+            # the caller has the frame (or takes its °C from out) and its scans, and looks its pixels and its
+            # regions' boxes up itself (caches); the blobs stay shared by the persons and regions (one pickle)
+            bare = replace(found, label_grid=_NO_GRID, rim_grid=None, temperature_c=None, _boxes={})
             conn.send(
                 (
                     key,
-                    replace(found, label_grid=_NO_GRID, rim_grid=None),
+                    (prep.beams, prep.smoke_fraction, prep.hottest, bare, prep.of_blobs),
                     lab.shape,
                     None if rim is None else rim.shape,
                 )
             )
-            del temps, found  # no view of the slot outlives the frame
+            del temps, found, prep  # no view of the slot outlives the frame
     except (EOFError, OSError, KeyboardInterrupt):
         return  # the caller is gone or stopped us
     finally:
@@ -152,25 +183,27 @@ def _serve(conn: Connection, detector: ThermalPersonDetector, slot: mmap.mmap, o
 
 
 class FrameWorker:
-    """``detector.detect`` in a forked second process (module docstring).
+    """``pipeline.prepare`` in a forked second process (module docstring).
 
-    ``submit(frame)`` hands a frame over if the worker is free; ``take(frame)`` returns its
-    :class:`ThermalPersons` (waiting if they are being found) or ``None`` (not handed over, or the worker
-    failed: detect here). ``close()`` stops the process (also on errors; idempotent). On a platform without
-    fork (:func:`can_fork`) it starts nothing and hands nothing over. Frames of another size than
-    ``shape`` (H, W) are not handed over.
+    ``submit(frame, scan, context)`` hands a paired frame over if the worker is free (``scan`` and
+    ``context`` as :meth:`FusionPipeline.frame_scans` made them); ``ready(frame)`` tells whether it is back;
+    ``take(frame)`` returns its :class:`PreparedFrame` (waiting if it is being made) or ``None`` (not handed
+    over, or the worker failed: prepare it here). ``close()`` stops the process (also on errors;
+    idempotent). On a platform without fork (:func:`can_fork`) it starts nothing and hands nothing over.
+    Frames of another size than ``shape`` (H, W) are not handed over.
     """
 
-    def __init__(self, detector: ThermalPersonDetector, shape: tuple[int, int]) -> None:
+    def __init__(self, pipeline: FusionPipeline, shape: tuple[int, int]) -> None:
         self._conn: Connection | None = None
         self._proc: Any = None
         self._ready = False
         self._shape = (int(shape[0]), int(shape[1]))
         self._busy: int | None = None  # key of the frame with the worker
         # results by frame key, with the frame (so that its id is not reused while the key is kept)
-        self._done: OrderedDict[int, tuple[ThermalFrame, ThermalPersons | None]] = OrderedDict()
-        self._held: dict[int, ThermalFrame] = {}
+        self._done: OrderedDict[int, tuple[ThermalFrame, PreparedFrame | None]] = OrderedDict()
+        self._held: dict[int, tuple[ThermalFrame, LaserScan, list[LaserScan]]] = {}
         self._raw_keys: set[int] = set()  # frames handed over as raw counts (decoded there)
+        self._sent: OrderedDict[int, LaserScan] = OrderedDict()  # the last scans sent (:meth:`_wire`)
         self._on_time = True  # the last result wanted was back in time
         if not can_fork():
             return
@@ -183,7 +216,7 @@ class FrameWorker:
             parent, child = ctx.Pipe(duplex=True)
             proc = ctx.Process(
                 target=_serve,
-                args=(child, detector, self._slot, self._out),
+                args=(child, pipeline, self._slot, self._out),
                 name="lasertherm-frame-worker",
                 daemon=True,
             )
@@ -191,7 +224,7 @@ class FrameWorker:
             try:  # a signal now waits for this process's handler; the copy sets its own, then unblocks
                 with warnings.catch_warnings():
                     # Python >= 3.12 warns on every fork of a process with threads (OpenCV's pool, a progress
-                    # bar's monitor); the copy runs only detect(), which takes none of their locks
+                    # bar's monitor); the copy runs only prepare(), which takes none of their locks
                     warnings.filterwarnings("ignore", message=".*fork.*", category=DeprecationWarning)
                     proc.start()
             finally:
@@ -205,6 +238,12 @@ class FrameWorker:
     def alive(self) -> bool:
         """Whether frames can still be handed over (started, or starting, and nothing failed)."""
         return self._conn is not None
+
+    @property
+    def free(self) -> bool:
+        """Whether :meth:`submit` would hand a frame of the right size over now."""
+        self._receive()
+        return self._conn is not None and self._ready and self._busy is None
 
     def _fail(self) -> None:
         self._busy = None
@@ -221,13 +260,14 @@ class FrameWorker:
                 if msg == "ready":
                     self._ready = True
                     continue
-                key, found, lab_shape, rim_shape = msg
-                frame = self._held.pop(key, None)
-                if frame is not None and found is not None:
-                    found = self._unpack(key, frame, found, lab_shape, rim_shape)
+                key, parts, lab_shape, rim_shape = msg
+                held = self._held.pop(key, None)
+                prep = None
+                if held is not None and parts is not None:
+                    prep = self._unpack(key, held, parts, lab_shape, rim_shape)
                 self._raw_keys.discard(key)
-                if frame is not None:
-                    self._done[key] = (frame, found)
+                if held is not None:
+                    self._done[key] = (held[0], prep)
                     while len(self._done) > _KEEP:
                         self._done.popitem(last=False)
                 if key == self._busy:
@@ -238,13 +278,14 @@ class FrameWorker:
     def _unpack(
         self,
         key: int,
-        frame: ThermalFrame,
-        found: ThermalPersons,
+        held: tuple[ThermalFrame, LaserScan, list[LaserScan]],
+        parts: tuple[Any, ...],
         lab_shape: tuple[int, ...],
         rim_shape: tuple[int, ...] | None,
-    ) -> ThermalPersons:
-        """The persons with their grids — and the frame with its °C if it was decoded there — out of the
-        shared slot (copies: the slot is the next frame's)."""
+    ) -> PreparedFrame:
+        """The prepared frame with this process's scans, its image persons' grids — and the frame with its
+        °C if it was decoded there — out of the shared slot (copies: the slot is the next frame's)."""
+        frame, scan, context = held
         n_px = self._shape[0] * self._shape[1]
         if key in self._raw_keys:
             set_decoded(frame, np.frombuffer(self._out, np.float32, count=n_px).reshape(self._shape).copy())
@@ -256,10 +297,12 @@ class FrameWorker:
             n_rim = int(np.prod(rim_shape))
             rim = np.frombuffer(self._out, np.bool_, count=n_rim, offset=base + 4 * n_lab)
             rim = rim.reshape(rim_shape).copy()
-        return replace(found, label_grid=lab, rim_grid=rim)
+        beams, frac, hottest, bare, of_blobs = parts
+        found = replace(bare, label_grid=lab, rim_grid=rim, temperature_c=frame.temperature_c)
+        return PreparedFrame(scan, context, frame.stamp_ns, beams, frac, hottest, found, of_blobs)
 
-    def submit(self, frame: ThermalFrame) -> bool:
-        """Hand ``frame`` over if the worker is free; whether it was. A frame not decoded yet
+    def submit(self, frame: ThermalFrame, scan: LaserScan, context: list[LaserScan]) -> bool:
+        """Hand ``frame`` with its scans over if the worker is free; whether it was. A frame not decoded yet
         (:meth:`ThermalFrame.deferred`) goes as its raw counts and is decoded there (given back by
         :meth:`take`)."""
         self._receive()
@@ -280,20 +323,40 @@ class FrameWorker:
         key = id(frame)
         try:
             np.frombuffer(self._slot, dtype, count=data.size).reshape(self._shape)[...] = data
-            self._conn.send((key, self._shape, encoding))
+            self._conn.send((key, self._shape, encoding, self._wire([scan, *context])))
         except (OSError, ValueError):
             self._fail()
             return False
-        self._busy, self._held[key] = key, frame
+        self._busy, self._held[key] = key, (frame, scan, context)
         if encoding is not None:
             self._raw_keys.add(key)
         return True
 
-    def take(self, frame: ThermalFrame, wait_s: float | None = None) -> ThermalPersons | None:
-        """The worker's persons of ``frame`` (given the frame's temperatures back), waiting for them up to
-        ``wait_s`` (default :data:`WAIT_S`, and not at all after a late one until one is back in time);
-        None if the frame is not the worker's, the worker failed, or it is late (a machine whose other cores
-        are busy: the caller finds them sooner itself; the late result is dropped)."""
+    def _wire(self, scans: list[LaserScan]) -> list[tuple[int, LaserScan | None]]:
+        """``scans`` as :func:`_scans_in` takes them: each not sent before (by identity) with its key, the
+        rest by key alone; :attr:`_sent` holds the last :data:`_SCANS` sent (so their ids stay theirs)."""
+        wire: list[tuple[int, LaserScan | None]] = []
+        for s in scans:
+            k = id(s)
+            if self._sent.get(k) is s:
+                wire.append((k, None))
+                continue
+            self._sent[k] = s
+            while len(self._sent) > _SCANS:
+                self._sent.popitem(last=False)
+            wire.append((k, s))
+        return wire
+
+    def ready(self, frame: ThermalFrame) -> bool:
+        """Whether ``frame``'s result (or its failure) is back: :meth:`take` would not wait."""
+        self._receive()
+        return id(frame) != self._busy
+
+    def take(self, frame: ThermalFrame, wait_s: float | None = None) -> PreparedFrame | None:
+        """The worker's :class:`PreparedFrame` of ``frame`` (given the frame's temperatures back), waiting
+        for it up to ``wait_s`` (default :data:`WAIT_S`, and not at all after a late one until one is back
+        in time); None if the frame is not the worker's, the worker failed, or it is late (a machine whose
+        other cores are busy: the caller prepares it sooner itself; the late result is dropped)."""
         key = id(frame)
         if key == self._busy:
             # after a late result, no waiting until one is back in time (a busy machine: waiting would
@@ -306,10 +369,7 @@ class FrameWorker:
         got = self._done.pop(key, None)
         if got is None or got[0] is not frame or got[1] is None:
             return None
-        found = got[1]
-        if found.temperature_c is None:
-            found = replace(found, temperature_c=frame.temperature_c)
-        return found
+        return got[1]
 
     def close(self) -> None:
         """Stop the worker: a started one is asked to end (and killed if it has not within 1 s), one still

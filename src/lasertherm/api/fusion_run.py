@@ -21,6 +21,7 @@ import contextlib
 import os
 import time
 import warnings
+from collections import deque
 from collections.abc import Generator, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,13 +29,13 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lasertherm.api.frame_worker import FrameWorker, want_worker
+from lasertherm.api.frame_worker import AHEAD, FrameWorker, want_worker
 from lasertherm.api.fusion_sinks import FusionSink, JsonlSink, McapSink, OverlaySink, overlay_image
 from lasertherm.errors import InputError, LaserthermWarning
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.exposure import make_pairer
 from lasertherm.fusion.pairing import Paired, TimeJump
-from lasertherm.fusion.pipeline import FusionPipeline, FusionResult
+from lasertherm.fusion.pipeline import FusionPipeline, FusionResult, PreparedFrame
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.io.bags import IMAGE_TYPES, SCAN_TYPES
@@ -208,6 +209,17 @@ def _camera_from_bag(rec: Recording, thermal_topic: str, camera_info_topic: str 
     return camera
 
 
+@dataclass(eq=False)
+class _Pair:
+    """A paired frame waiting to be finished: its scans as the pipeline fuses them, its preparation."""
+
+    frame: ThermalFrame
+    scan: LaserScan
+    context: list[LaserScan]
+    prep: PreparedFrame | None = None
+    with_worker: bool = False
+
+
 class FusionRun:
     """The iterator :func:`fuse` returns: one :class:`FusionResult` per fused frame, in frame order.
 
@@ -216,8 +228,9 @@ class FusionRun:
     :class:`FusionPipeline` (its blind zone, its tracker). Iterate once; :meth:`close` ends a run that is
     not iterated to its end (it also ends when the run is garbage collected).
 
-    With a frame worker (``workers``, :mod:`lasertherm.api.frame_worker`) each frame's image persons are
-    found in a second process as soon as the frame is read; the results are the same.
+    With a frame worker (``workers``, :mod:`lasertherm.api.frame_worker`) paired frames are prepared in a
+    second process too (the frames' persons and surfaces; the tracks' part stays here, in frame order);
+    the results are the same.
     """
 
     def __init__(
@@ -247,6 +260,7 @@ class FusionRun:
         self._t0 = time.perf_counter()
         self._workers = workers
         self._worker: FrameWorker | None = None
+        self._pairs: deque[_Pair] = deque()  # paired frames not finished yet (with a worker: AHEAD)
         self._it = self._run(thermal_encoding, progress)
 
     def __iter__(self) -> Iterator[FusionResult]:
@@ -271,9 +285,7 @@ class FusionRun:
         n_frames = self.recording.message_count(self.thermal_topic) or None  # 0: an index that does not tell
         cv_threads = None
         if want_worker(self._workers, n_frames):
-            self._worker = FrameWorker(
-                self.pipeline.thermal_detector, (self._camera.height, self._camera.width)
-            )
+            self._worker = FrameWorker(self.pipeline, (self._camera.height, self._camera.width))
             if self._worker.alive:
                 # the second core is the worker's: OpenCV's pool here would only compete with it (its
                 # calls on these small images gain nothing from threads); put back after the pass
@@ -309,8 +321,6 @@ class FusionRun:
             if summary.frames_read == 1:
                 _warn_implausible_temperatures(frame.temperature_c)
             stamps.see_frame(frame.stamp_ns)
-            if self._worker is not None:
-                self._worker.submit(frame)  # its image persons, found while the frame before is fused
             # Scans up to one beyond the frame's tolerance window: that one decides the frame.
             while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
                 stamps.see_scan(pending.stamp_ns)
@@ -327,26 +337,68 @@ class FusionRun:
             summary.scans_read += 1
             pending = next(scans)
         yield from self._fuse(pairer.flush())
+        yield from self._finish_pairs(keep=0)
         summary.skipped = list(rec.skipped)
         self._finish()
         stamps.check(summary.frames_fused, self.scan_topic, self.thermal_topic, cfg.tolerance_ms)
 
     def _fuse(self, events: list[Paired[LaserScan, ThermalFrame] | TimeJump]) -> Iterator[FusionResult]:
-        """Fuse the pairs the pairer decided (a time jump resets the tracks, with a warning)."""
+        """Take the pairs the pairer decided (a time jump resets the tracks, with a warning) and finish those
+        beyond the last :data:`~lasertherm.api.frame_worker.AHEAD` (with a worker; without one, each at
+        once)."""
         for ev in events:
             if isinstance(ev, TimeJump):
+                yield from self._finish_pairs(keep=0)
                 warnings.warn(ev.message(), LaserthermWarning, stacklevel=3)
                 self.pipeline.reset()
                 continue
             if ev.scan is None:
                 self.summary.frames_unpaired += 1
                 continue
-            found = self._worker.take(ev.frame) if self._worker is not None else None
-            self.summary.worker_frames += found is not None
-            res = self.pipeline.process(ev.scan, ev.frame, context=list(ev.context), thermal_persons=found)
-            res.frame = ev.frame  # res.scan: the scan as fused (its angles in the image's branch)
+            scan, context = self.pipeline.frame_scans(ev.scan, ev.context)
+            job = _Pair(ev.frame, scan, context)
+            self._pairs.append(job)
+            self._feed_worker()
+            yield from self._finish_pairs(keep=AHEAD if self._worker is not None else 0)
+
+    def _feed_worker(self) -> None:
+        """Hand the newest pair not prepared yet to the worker if it is free (the oldest are prepared
+        here)."""
+        w = self._worker
+        if w is None or not w.free:
+            return
+        for job in reversed(self._pairs):
+            if job.prep is None and not job.with_worker:
+                job.with_worker = w.submit(job.frame, job.scan, job.context)
+                return
+
+    def _prepare_here(self, job: _Pair) -> None:
+        job.prep = self.pipeline.prepare(job.scan, job.frame, job.context, canonical=True)
+
+    def _finish_pairs(self, keep: int) -> Iterator[FusionResult]:
+        """Finish the oldest pairs until ``keep`` are left, in their order: each prepared by the worker if it
+        has it back (meanwhile this process prepares the next pair that is not the worker's), else here."""
+        w = self._worker
+        while len(self._pairs) > keep:
+            head = self._pairs[0]
+            if head.prep is None and head.with_worker and w is not None:
+                if not w.ready(head.frame):
+                    later = next((j for j in self._pairs if j.prep is None and not j.with_worker), None)
+                    if later is not None:
+                        self._prepare_here(later)  # work here while the worker makes the head
+                        self._feed_worker()
+                        continue
+                head.prep = w.take(head.frame)
+                self.summary.worker_frames += head.prep is not None
+            if head.prep is None:
+                self._prepare_here(head)
+            self._pairs.popleft()
+            assert head.prep is not None  # prepared above
+            res = self.pipeline.finish(head.prep)
+            res.frame = head.frame  # res.scan: the scan as fused (its angles in the image's branch)
             self.summary.frames_fused += 1
             self._count(res)
+            self._feed_worker()
             yield res
 
     def _count(self, res: FusionResult) -> None:

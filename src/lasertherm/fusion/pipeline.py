@@ -71,6 +71,7 @@ FloatArray = npt.NDArray[np.float64]
 __all__ = [
     "FusionPipeline",
     "FusionResult",
+    "PreparedFrame",
     "blind_zone_range",
     "blind_zone_ranges",
     "optical_axis_bearing",
@@ -121,6 +122,33 @@ class FusionResult:
     def to_dict(self) -> dict[str, Any]:
         """The result as plain data: the JSONL record of :meth:`to_json_dict`."""
         return self.to_json_dict()
+
+
+@dataclass
+class PreparedFrame:
+    """What :meth:`FusionPipeline.prepare` made of a scan and its frame, for :meth:`FusionPipeline.finish`.
+
+    Attributes:
+        scan: the scan with its angles in the image's branch; context: the frame's other scans (so).
+        frame_stamp_ns: the thermal frame's stamp.
+        beams: the scan's in-view beams with their temperatures.
+        smoke_fraction: :func:`.surface.smoke_fraction` of the beams.
+        hottest: the paper's hottest target (or None).
+        found: the thermal image's persons.
+        of_blobs: per image region of ``found`` (its :class:`ThermalBlob`), the person(s) in it, each with
+            the solid surface that may give its range (or None): no ranges set yet.
+        pixels: the scan's beams' pixels as looked up so far (None: made again when needed).
+    """
+
+    scan: LaserScan
+    context: list[LaserScan]
+    frame_stamp_ns: int
+    beams: ProjectedBeams
+    smoke_fraction: float
+    hottest: HottestTarget | None
+    found: ThermalPersons
+    of_blobs: list[tuple[ThermalBlob, list[tuple[PersonDetection, Surface | None]]]]
+    pixels: ScanPixels | None = field(default=None, repr=False)
 
 
 class FusionPipeline:
@@ -206,12 +234,41 @@ class FusionPipeline:
         ``context``: the other scans of the frame (default: those given to :meth:`observe_scan` within
         ``surface.context_ms`` of ``scan``); a person's range may gather the echoes of all of them.
         ``thermal_persons``: ``self.thermal_detector.detect`` of this frame if it was made already (it
-        depends on the frame alone: another process may make it ahead, :mod:`lasertherm.api.frame_worker`);
-        default: made here."""
+        depends on the frame alone); default: made here.
+
+        The same as ``finish(prepare(scan, frame, context, thermal_persons))``: :meth:`prepare` is what
+        depends on the scan, its frame and the frame's other scans alone (another process may make it ahead,
+        :mod:`lasertherm.api.frame_worker`), :meth:`finish` what depends on the person tracks."""
+        return self.finish(self.prepare(scan, frame, context, thermal_persons))
+
+    def frame_scans(
+        self, scan: LaserScan, context: Sequence[LaserScan] | None = None
+    ) -> tuple[LaserScan, list[LaserScan]]:
+        """``scan`` with its angles in the image's branch and the frame's other scans (``context``, default:
+        those given to :meth:`observe_scan`) within ``surface.context_ms`` of it, as :meth:`prepare` fuses
+        them (the same objects for the same scans)."""
         half = round(self.config.surface.context_ms * 1e6)
         scan = self._canonical_scan(scan)
         pool = self._recent if context is None else [self._canonical_scan(c) for c in context]
-        self._context = [c for c in pool if c is not scan and abs(c.stamp_ns - scan.stamp_ns) <= half]
+        return scan, [c for c in pool if c is not scan and abs(c.stamp_ns - scan.stamp_ns) <= half]
+
+    def prepare(
+        self,
+        scan: LaserScan,
+        frame: ThermalFrame | npt.NDArray[np.float32],
+        context: Sequence[LaserScan] | None = None,
+        thermal_persons: ThermalPersons | None = None,
+        canonical: bool = False,
+    ) -> PreparedFrame:
+        """The part of :meth:`process` that depends on the scan, the frame and the frame's other scans alone
+        (never on the tracks, which it leaves as they are): the beams in view and their temperatures, the
+        smoke fraction, the paper's hottest target, the image's persons and each region's persons with the
+        surface that may give each its range. ``canonical``: ``scan`` and ``context`` are
+        :meth:`frame_scans`'s already (another process's copy of this pipeline gets them so)."""
+        if canonical:
+            self._context = list(context or ())
+        else:
+            scan, self._context = self.frame_scans(scan, context)
         if isinstance(frame, ThermalFrame):
             temps, frame_stamp = frame.temperature_c, frame.stamp_ns
         else:
@@ -226,6 +283,19 @@ class FusionPipeline:
         hottest = hottest_target(beams, cfg.hottest_window_c, scan, cfg.surface)
         found = self.thermal_detector.detect(temps) if thermal_persons is None else thermal_persons
         of_blobs = [(blob, self._persons_of_blob(scan, beams, found, blob)) for blob in found.blobs]
+        return PreparedFrame(
+            scan, self._context, frame_stamp, beams, frac, hottest, found, of_blobs, self._pixels
+        )
+
+    def finish(self, prep: PreparedFrame) -> FusionResult:
+        """The fusion of a :meth:`prepare`'d frame: the persons' ranges as the tracks judge them, the tracks
+        updated (the part of :meth:`process` that depends on the frames before). ``prep`` must be this
+        pipeline's (or a copy's) for the next frame: frames are finished in their order."""
+        scan, beams, found, of_blobs = prep.scan, prep.beams, prep.found, prep.of_blobs
+        self._scan, self._pixels, self._context = scan, prep.pixels, list(prep.context)
+        cfg = self.config
+        frac = prep.smoke_fraction
+        self._sc = cfg.surface if frac < cfg.smoke_threshold else self._smoky_surface
         persons = _drop_duplicates([ps for _, of in of_blobs for ps in of])
         # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames;
         # in a smoky frame a strong one too must not jump from the track's last range (a dense pile-up of
@@ -264,10 +334,10 @@ class FusionPipeline:
         return FusionResult(
             scan.stamp_ns,
             dets,
-            hottest,
+            prep.hottest,
             beams,
             self.blind_zone_m,
-            frame_stamp,
+            prep.frame_stamp_ns,
             smoke_fraction=frac,
             smoke_detected=frac >= cfg.smoke_threshold,
             thermal_persons=found,
