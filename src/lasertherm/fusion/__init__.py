@@ -11,6 +11,7 @@ from lasertherm.fusion.persons import ClusterVerdict, PersonDetection, detect_pe
 from lasertherm.fusion.pipeline import (
     FusionPipeline,
     FusionResult,
+    PreparedFrame,
     blind_zone_range,
     blind_zone_ranges,
     optical_axis_bearing,
@@ -29,6 +30,7 @@ __all__ = [
     "HottestTarget",
     "PersonDetection",
     "PersonTracker",
+    "PreparedFrame",
     "ProjectedBeams",
     "Surface",
     "SurfaceConfig",
