@@ -129,7 +129,7 @@ def fingerprint(cache: Path) -> list[str]:
                 summary = lt.fuse_to_files(bag, s.rig.thermal, s.rig.T_camera_laser, out, workers=workers)
                 texts.append(out.read_text())
                 print(
-                    f"bag-{name}: workers={workers}, {summary.worker_frames} frames' persons from the worker"
+                    f"bag-{name}: workers={workers}, {summary.worker_frames} frames prepared by the worker"
                 )
             if texts[0] != texts[1]:
                 raise SystemExit(f"bag-{name}: the pass with the frame worker wrote other lines than without")

@@ -72,7 +72,7 @@ class FuseSummary:
         outputs: files written.
         thermal_latency_s, thermal_latency_sigma_s: the camera delay fused with (None: pairing by the
             stamps) and its σ when estimated (``auto``).
-        worker_frames: fused frames whose image persons the frame worker found
+        worker_frames: fused frames the frame worker prepared
             (:mod:`lasertherm.api.frame_worker`; 0 without one).
     """
 
@@ -101,7 +101,7 @@ class FuseSummary:
     def format(self) -> str:
         rt = f", {self.bag_s / self.wall_s:.1f}x real time" if self.wall_s > 0 and self.bag_s > 0 else ""
         if self.worker_frames:
-            rt += f" (image persons of {self.worker_frames} frames found by the frame worker)"
+            rt += f" ({self.worker_frames} frames prepared by the frame worker)"
         lines = [
             (
                 f"fused {self.frames_fused} of {self.frames_read} thermal frames, {self.scans_read} scans "
