@@ -50,7 +50,16 @@ import numpy.typing as npt
 from lasertherm.fusion.pipeline import FusionPipeline, PreparedFrame
 from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, set_decoded, undecoded
 
-__all__ = ["AHEAD", "MIN_FRAMES", "WAIT_S", "FrameWorker", "can_fork", "usable_cores", "want_worker"]
+__all__ = [
+    "AHEAD",
+    "MAX_AHEAD",
+    "MIN_FRAMES",
+    "WAIT_S",
+    "FrameWorker",
+    "can_fork",
+    "usable_cores",
+    "want_worker",
+]
 
 #: Fewer thermal frames than this: no worker by default (it would save little).
 MIN_FRAMES = 100
@@ -63,9 +72,11 @@ _SIGNALS = tuple(
 #: means the worker has no core of its own).
 WAIT_S = 0.02
 #: Paired frames a pass keeps before finishing the oldest (the newest go to the worker, the oldest are
-#: prepared here: both have work while the other prepares).
+#: prepared here: both have work while the other prepares) ...
 AHEAD = 2
-_KEEP = 8  # results kept for frames not yet finished (a pass keeps AHEAD)
+#: ... and at most, while the worker still makes the oldest (this process reads on and prepares the next).
+MAX_AHEAD = 6
+_KEEP = 2 * MAX_AHEAD  # results kept for frames not yet finished (a pass keeps at most MAX_AHEAD)
 _NO_GRID = np.zeros((0, 0), np.int32)
 #: Scans the worker keeps (a frame's scan and its other scans are sent once: the next frames share them).
 _SCANS = 24

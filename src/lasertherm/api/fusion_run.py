@@ -29,7 +29,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lasertherm.api.frame_worker import AHEAD, FrameWorker, want_worker
+from lasertherm.api.frame_worker import AHEAD, MAX_AHEAD, FrameWorker, want_worker
 from lasertherm.api.fusion_sinks import FusionSink, JsonlSink, McapSink, OverlaySink, overlay_image
 from lasertherm.errors import InputError, LaserthermWarning
 from lasertherm.fusion.config import FusionConfig
@@ -377,7 +377,9 @@ class FusionRun:
 
     def _finish_pairs(self, keep: int) -> Iterator[FusionResult]:
         """Finish the oldest pairs until ``keep`` are left, in their order: each prepared by the worker if it
-        has it back (meanwhile this process prepares the next pair that is not the worker's), else here."""
+        has it back, else here. While the worker still makes the oldest, this process prepares a later pair
+        that is not the worker's, or (with none, and fewer than :data:`~lasertherm.api.frame_worker.MAX_AHEAD`
+        pairs kept, ``keep`` > 0) returns to read the next pair."""
         w = self._worker
         while len(self._pairs) > keep:
             head = self._pairs[0]
@@ -388,6 +390,8 @@ class FusionRun:
                         self._prepare_here(later)  # work here while the worker makes the head
                         self._feed_worker()
                         continue
+                    if keep > 0 and len(self._pairs) < MAX_AHEAD:
+                        return  # the next pair is work for this process
                 head.prep = w.take(head.frame)
                 self.summary.worker_frames += head.prep is not None
             if head.prep is None:
