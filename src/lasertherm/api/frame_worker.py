@@ -2,14 +2,14 @@
 
 :meth:`FusionPipeline.prepare <lasertherm.fusion.FusionPipeline.prepare>` — the beams in view and their
 temperatures, the smoke fraction, the hottest target, the image's persons and each region's persons with
-their surfaces, ≈ 80 % of a fused frame with persons — depends on the scan, its frame and the frame's other
-scans alone; only :meth:`~lasertherm.fusion.FusionPipeline.finish` (the ranges the tracks judge, the tracks)
-depends on the frames before. :func:`lasertherm.fuse` keeps the last few paired frames (:data:`AHEAD`)
-before finishing them in order: it hands the newest to a :class:`FrameWorker` when it is free and prepares
-the oldest itself, so both cores prepare frames and the work divides itself between them. The results are
-the same wherever a frame is prepared (the same code on the same pixels and echoes;
-tests/api/test_frame_worker.py compares the outputs byte for byte), so the worker only changes how long a
-pass takes on a machine with a second core.
+their surfaces, ≈ 80 % of the work of a pass with persons (4.2 of 5.4 G instructions) — depends on the
+scan, its frame and the frame's other scans alone; only :meth:`~lasertherm.fusion.FusionPipeline.finish`
+(the ranges the tracks judge, the tracks) depends on the frames before. :func:`lasertherm.fuse` keeps the
+last few paired frames (:data:`AHEAD`, :data:`MAX_AHEAD`) before finishing them in order: it hands the
+newest to a :class:`FrameWorker` when it is free and prepares the oldest itself, so both cores prepare
+frames and the work divides itself between them. The results are the same wherever a frame is prepared
+(the same code on the same pixels and echoes; tests/api/test_frame_worker.py compares the outputs byte for
+byte), so the worker only changes how long a pass takes on a machine with a second core.
 
 The worker never stands in the way: until it has started, while it is busy, and after anything went wrong
 with it (it died, a pipe broke, ``prepare`` raised) the frames are prepared here, as without it; an error
@@ -67,7 +67,7 @@ MIN_FRAMES = 100
 _SIGNALS = tuple(
     s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s
 )
-#: The longest :meth:`FrameWorker.take` waits for a prepared frame (``prepare`` takes ≈ 3 ms at 382×288 with
+#: The longest :meth:`FrameWorker.take` waits for a prepared frame (``prepare`` takes ≈ 4 ms at 382×288 with
 #: persons, 3600 beams; when it is needed this process has meanwhile prepared the frames after it, so later
 #: means the worker has no core of its own).
 WAIT_S = 0.02
