@@ -289,6 +289,8 @@ def test_person_markers_touch_the_nearest_point() -> None:
     assert (n.x, n.diameter, n.in_blind_zone) == (pytest.approx(1.05), pytest.approx(0.1), True)
     # standing on the floor: the laser 1.0 m above it by default, or as given
     assert (m.z - m.height / 2, m.height) == (pytest.approx(-1.0), pytest.approx(1.7))
+    held = SimpleNamespace(**vars(person) | {"range_age_s": 0.24})  # a range held in dense smoke
+    assert person_markers(SimpleNamespace(persons=[held]))[0].label == "#4 33.5 C 2.00 m (held 0.2 s)"
     (low,) = person_markers(SimpleNamespace(persons=[person]), laser_height_m=0.3)
     assert low.z - low.height / 2 == pytest.approx(-0.3) and low.label_z > low.z + low.height / 2
     with pytest.raises(InputError, match="laser height"):

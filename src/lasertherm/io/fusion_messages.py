@@ -80,7 +80,7 @@ class PersonMarker:
             (it stands on the floor).
         diameter: the cluster's width (at least 0.1 m), metres; height: ``PERSON_HEIGHT_M``.
         label_z: height of the text label, metres (0.2 m above the head).
-        label: ``"#<track> <temperature> C <range> m"``.
+        label: ``"#<track> <temperature> C <range> m"`` (``" (held <age> s)"`` after a range held in smoke).
         in_blind_zone: the person is closer than the camera's blind-zone range.
         has_range: False for a person seen only in the thermal image (``range_m`` null): then ``x, y`` is
             where its label goes, :data:`NO_RANGE_LABEL_M` along its bearing, and no body is drawn.
@@ -114,6 +114,9 @@ def person_markers(result: Any, laser_height_m: float = DEFAULT_LASER_HEIGHT_M) 
         rad = max(float(p.width_m or 0.1) / 2.0, 0.05)
         reach = float(p.range_m) + rad
         label = f"#{p.track_id} {p.temperature_c:.1f} C {p.range_m:.2f} m"
+        age = float(getattr(p, "range_age_s", 0.0) or 0.0)
+        if age > 0.0:  # a range held in dense smoke (docs/fusion.md): the label says how old it is
+            label += f" (held {age:.1f} s)"
         out.append(
             PersonMarker(
                 reach * c,
