@@ -145,18 +145,28 @@ def _seen_through_a_gap(surf: Surface, scans: Sequence[LaserScan]) -> bool:
         return False
     lo, hi = int(np.min(surf.index)), int(np.max(surf.index))
     near = surf.range_m - MIN_GAP_DEPTH_M
+    n = scans[0].n_beams
     for s in scans:
-        if s.n_beams != scans[0].n_beams:
+        if s.n_beams != n:
             continue
-        sides = []
-        for step in (-1, 1):
-            start = lo - 1 if step < 0 else hi + 1
-            idx = np.arange(start, start + step * GAP_FRAME_BEAMS, step)
-            idx = idx[(idx >= 0) & (idx < s.n_beams)]
-            v = idx[s.valid[idx]]
-            sides.append(bool(v.size) and float(s.ranges[v[0]]) < near)
-        if all(sides):
+        # beam by beam (at most GAP_FRAME_BEAMS each side): a few scalar look-ups, not a dozen array calls
+        valid, ranges = s.valid, s.ranges
+        if all(
+            _first_valid_nearer(valid, ranges, start, step, n, near)
+            for start, step in ((lo - 1, -1), (hi + 1, 1))
+        ):
             return True
+    return False
+
+
+def _first_valid_nearer(
+    valid: npt.NDArray[np.bool_], ranges: npt.NDArray[np.floating], start: int, step: int, n: int, near: float
+) -> bool:
+    """Is the first valid beam of ``start, start + step, …`` (``GAP_FRAME_BEAMS`` beams, those in ``0 … n-1``)
+    nearer than ``near``? (False without one.)"""
+    for i in range(start, start + step * GAP_FRAME_BEAMS, step):
+        if 0 <= i < n and valid[i]:
+            return float(ranges[i]) < near
     return False
 
 
