@@ -11,9 +11,10 @@ import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
 
-from lasertherm.fusion.config import FusionConfig
-from lasertherm.fusion.frame_history import FrameHistory, moved_to
+from lasertherm.fusion.config import FusionConfig, SurfaceConfig
+from lasertherm.fusion.frame_history import FrameHistory, echoes_needed, front_now, moved_to
 from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.tracking import Track
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
@@ -168,3 +169,102 @@ def test_moved_scan_keeps_no_return_beams_invalid() -> None:
         moved = moved_to(scan, 0, dr, 1)
         assert moved.valid.tolist() == [True, False, False, False, False, True]
         assert moved.ranges[[0, 5]].tolist() == pytest.approx([2.0 + dr, 3.0 + dr])
+
+
+def test_a_smoke_echo_in_front_of_the_body_is_left_out_of_the_front_over_frames() -> None:
+    """The surface found over four frames of a 1° scanner in the pile-up sheet scene above (seed 5, the
+    fifth frame), with the small-window rules of issue 16: seven echoes of a standing body 3.3 m away, one of
+    them (3.135 m, the newest scan) a smoke echo 17 cm in front of it. A fit of bearing, curvature and range
+    rate bends to it (range rate 0.6 m/s towards the rig) and left it inside 2.5 times the profile RMS:
+    the front's nearest point was 3.195 m. Fitted to the others it lies 18 cm in front of theirs: left out."""
+    inc = np.radians(1.0)
+    echoes = [  # (age in frames, beam, range m)
+        (0, 179, 3.287),
+        (0, 182, 3.135),
+        (1, 181, 3.284),
+        (2, 178, 3.350),
+        (2, 181, 3.306),
+        (2, 182, 3.351),
+        (3, 180, 3.347),
+    ]
+    scans = []
+    for age in range(4):
+        r = np.full(360, np.inf)
+        for a, i, v in echoes:
+            if a == age:
+                r[i] = v
+        scans.append(LaserScan(-FRAME_NS * age, -np.pi, inc, r, range_min=0.05, range_max=30.0))
+    idx = np.arange(178, 183)
+    pts = np.array(sorted(v for _, _, v in echoes))
+    surf = Surface(3.2, 0.0, idx, 0.35, 0.02, 0.2, np.zeros(pts.size), pts)
+    sc = replace(SurfaceConfig(), agreeing_echoes=5)  # (the window's 5 beams: echoes_needed)
+    r_now = front_now(surf, scans, sc)
+    assert r_now == pytest.approx(3.3, abs=0.05)
+    # the echo alone decides: without it the same front
+    i_smoke = scans[0].ranges == 3.135
+    clean = replace(scans[0], ranges=np.where(i_smoke, np.inf, scans[0].ranges))
+    assert front_now(surf, [clean, *scans[1:]], sc) == pytest.approx(r_now, abs=0.005)
+
+
+def test_echoes_needed_over_frames_follow_the_windows_beams() -> None:
+    """A surface found over frames needs ``agreeing_echoes`` (6) echoes, but no more than the window has
+    beams (at least 4): a body 5-6.5 m from a 1° scanner is 2-4 beams after the edge margin."""
+    sc = SurfaceConfig()
+    scan = LaserScan(0, -np.pi, np.radians(1.0), np.full(360, np.inf))
+    assert echoes_needed(scan, (np.radians(-1.2), np.radians(1.2)), sc) == 4  # 2 beams after the margin
+    assert echoes_needed(scan, (np.radians(-2.6), np.radians(2.6)), sc) == 5  # 5 beams
+    assert echoes_needed(scan, (np.radians(-6.0), np.radians(6.0)), sc) == sc.agreeing_echoes
+
+
+def _far_frames(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float, y: float, seed: int, per_scan: int
+) -> list[tuple[LaserScan, ThermalFrame, float]]:
+    """Ten 1° scans of a standing body ``x, y`` (4.5-6 m away: 4-5 beams, 2-4 after the edge margin) in
+    smoke: ``per_scan`` of its beams return the body in each scan (a different one each time), every other
+    beam in view a smoke echo 10-60 % of the way or nothing. Returns (scan, frame, true range)."""
+    rng = np.random.default_rng(seed)
+    scene = Scene(wall_x=8.0, persons=[(x, y, 0.2)])
+    truth = person_truth(x, y, 0.2)
+    clear = coarse(make_scan(scene, rng, sigma=0.015), 10)
+    img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
+    body = np.flatnonzero(np.abs(clear.ranges - truth) < 0.2)
+    view = np.abs(clear.angles) < np.radians(35.0)
+    out = []
+    for k in range(10):
+        r = clear.ranges + rng.normal(0.0, 0.015, clear.n_beams)
+        d = rng.uniform(0.4, 0.9, clear.n_beams) * r
+        rr = np.where(view, np.where(rng.random(clear.n_beams) < 0.85, d, np.inf), r)
+        keep = rng.choice(body, size=per_scan, replace=False)
+        rr[keep] = r[keep]
+        scan = LaserScan(
+            FRAME_NS * k, clear.angle_min, clear.angle_increment, rr, range_min=0.05, range_max=30.0
+        )
+        out.append((scan, ThermalFrame(FRAME_NS * k, img), truth))
+    return out
+
+
+def test_a_far_body_a_one_degree_scanner_sees_with_one_beam_a_scan_gets_a_range_over_frames(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """Issue 16, the family's 1° 10 Hz member: a body 4.5-6 m away whose window holds 2-4 beams, one (or two)
+    of them reaching the body in each scan. Over the frame's scan and three past ones that is 4-8 echoes:
+    before, a surface found over frames needed 6 (``agreeing_echoes``: two or three scans reaching the body
+    with every beam) and no frame got a range; now it needs no more than the window has beams (at least 4,
+    :func:`echoes_needed`), and its range rate is fitted over the scans (:data:`.surface.SMALL_WINDOW`).
+    Every range given is the body's."""
+    ranged = 0
+    for x, y, seed, per_scan in [
+        (5.5, 0.0, 1, 1),
+        (5.0, 0.3, 2, 1),
+        (6.0, -0.2, 3, 1),
+        (4.5, 0.0, 5, 1),
+        (5.5, 0.0, 6, 2),
+    ]:
+        pipe = FusionPipeline(camera, T_camera_laser)
+        for scan, frame, truth in _far_frames(camera, T_camera_laser, x, y, seed, per_scan):
+            res = pipe.process(scan, frame, [scan])
+            assert len(res.persons) == 1
+            r = res.persons[0].range_m
+            assert r is None or r == pytest.approx(truth, abs=0.1)  # never a smoke echo
+            ranged += r is not None
+    assert ranged >= 4

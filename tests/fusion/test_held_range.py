@@ -168,3 +168,37 @@ def test_a_person_cut_by_the_images_edge_holds_nothing(
     got = _ranges(frames, camera, T_camera_laser)
     assert all(r is not None for r, _ in got[:5])  # measured: the laser sees the body
     assert got[5][0] is None and got[6][0] is None
+
+
+def test_a_range_of_the_frame_history_is_moved_only_by_ranges_on_other_scans() -> None:
+    """The frame history's ranges of a standing body 3.3 m away through a pile-up sheet (the scene of
+    test_frame_history.py, seed 6): 3.309, 3.240, 3.208 m in three frames, drifting nearer as smoke echoes in
+    front of the body join the fronts over the same past scans. Their slope (-0.5 m/s) is no measured
+    motion: the ranges rest on shared scans. Before, the held range took it to 3.158 and 3.108 m (19 cm in
+    front of the body); now the last range is held unmoved for at most hold_s / 2, and a rate moves it only
+    once the ranges span more than history_s."""
+    cfg = FusionConfig()
+    n = 360
+    scan = LaserScan(6 * FRAME_NS, -np.pi, 2 * np.pi / n, np.full(n, np.inf), range_min=0.05, range_max=30.0)
+    ext = (-0.05, 0.05)
+    tr = Track(1, np.array([3.2, 0.0]), 5 * FRAME_NS)
+    for k, r in ((3, 3.309), (4, 3.240), (5, 3.208)):
+        tr.remember(FRAME_NS * k, 0.0, r)
+        tr.range_m, tr.range_ns, tr.history_range_ns = r, FRAME_NS * k, FRAME_NS * k
+    r, age = held_range(tr, 6 * FRAME_NS, [scan], ext, cfg) or (0.0, 0.0)
+    assert r == pytest.approx(3.208) and age == pytest.approx(0.1)  # unmoved
+    assert held_range(tr, 7 * FRAME_NS, [scan], ext, cfg) is None  # 0.2 s > hold_s / 2 without a rate
+    # the same ranges measured in each frame's own scans (independent echoes): their rate moves it
+    own = Track(2, np.array([3.2, 0.0]), 5 * FRAME_NS)
+    for k, r in ((3, 3.309), (4, 3.240), (5, 3.208)):
+        own.remember(FRAME_NS * k, 0.0, r)
+        own.range_m, own.range_ns = r, FRAME_NS * k
+    r, _ = held_range(own, 6 * FRAME_NS, [scan], ext, cfg) or (0.0, 0.0)
+    assert r == pytest.approx(3.208 - 0.0505, abs=1e-3)
+    # ranges of the frame history spanning more than history_s: the first and the last share no scan
+    long = Track(3, np.array([3.2, 0.0]), 5 * FRAME_NS)
+    for k in range(6):
+        long.remember(FRAME_NS * k, 0.0, 3.5 - 0.05 * k)
+        long.range_m, long.range_ns, long.history_range_ns = 3.5 - 0.05 * k, FRAME_NS * k, FRAME_NS * k
+    r, _ = held_range(long, 6 * FRAME_NS, [scan], ext, cfg) or (0.0, 0.0)
+    assert r == pytest.approx(3.2)  # 0.5 m/s for 0.1 s

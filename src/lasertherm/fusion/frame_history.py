@@ -50,6 +50,8 @@ if TYPE_CHECKING:
 __all__ = [
     "FrameHistory",
     "beams_now",
+    "deleted_residual",
+    "echoes_needed",
     "front_now",
     "moved_to",
     "past_scans",
@@ -57,6 +59,7 @@ __all__ = [
     "range_over_frames",
     "ranges_over_frames",
     "remember_frame",
+    "without_echoes_in_front",
 ]
 
 
@@ -118,6 +121,9 @@ def past_scans(
 #: Largest residual of one echo about the moving front, in units of the profile RMS allowed: one smoke echo
 #: in front of the body, linked to it by the tolerance that grows with time, would be its nearest point.
 MAX_RESIDUAL = 2.5
+#: Largest distance of one echo in front of the front fitted to the others, in units of the profile RMS
+#: (:func:`without_echoes_in_front`).
+FRONT_RESIDUAL = 2.5
 #: Largest depth (m) of a body's front seen by the scan plane, nearest to farthest echo once moved to now.
 MAX_DEPTH_M = 0.2
 #: Largest share of the echoes reaching a surface found over frames that may pass it (beams behind it).
@@ -187,14 +193,48 @@ def _passed(
         return sum(int(np.count_nonzero(s.valid[idx] & (s.ranges[idx] > limit))) for s in same)
 
 
-def front_now(surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig) -> float | None:
+def echoes_needed(scan: LaserScan, extent_rad: tuple[float, float], sc: SurfaceConfig) -> int:
+    """The fewest echoes of a surface found over frames in the person's image extent ``extent_rad``:
+    ``max(4, min(agreeing_echoes, n_win))``, ``n_win`` the window's beams (``edge_margin`` left out at each
+    edge). A body 4–6.5 m from a 1° scanner holds 2–5 beams: 6 echoes are then 2–3 scans reaching the body
+    with every beam, which through smoke they rarely do; at least 4 (one more than the fewest a surface of
+    one scan may have)."""
+    lo, hi = extent_rad
+    m = sc.edge_margin * (hi - lo)
+    n_win = int(window_indices(scan, lo + m, hi - m).size)
+    return max(4, min(sc.agreeing_echoes, n_win))
+
+
+def _front_fit(
+    a: npt.NDArray[np.float64],
+    r: npt.NDArray[np.float64],
+    t: npt.NDArray[np.float64],
+    keep: npt.NDArray[np.bool_],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], float]:
+    """Least squares ``r = c0 + c1 x + c2 x² + v (t - t0)`` over the ``keep`` echoes (``x`` the bearing less
+    their mean, ``t0`` their mean time): the coefficients, ``x`` and the absolute residuals of every echo,
+    and ``t0``."""
+    a0, t0 = float(np.mean(a[keep])), float(np.mean(t[keep]))
+    x = a - a0
+    design = np.stack([np.ones_like(a), x, x * x, t - t0], axis=1)
+    coef, *_ = np.linalg.lstsq(design[keep], r[keep], rcond=None)
+    res = np.abs(r - design @ coef)
+    return np.asarray(coef, dtype=np.float64), x, np.asarray(res, dtype=np.float64), t0
+
+
+def front_now(
+    surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig, need: int | None = None
+) -> float | None:
     """The range now of the surface's nearest point if its echoes in ``scans`` follow one body's front,
     ``r = c0 + c1 θ + c2 θ² + v t`` (smooth in bearing, moving steadily; ``t`` the scan's stamp less this
     frame's): least squares, once more without echoes off it by more than ``MAX_RESIDUAL`` times the
-    surface rule's profile RMS (``max_rms_m + max_rms_rel r``); then at least ``agreeing_echoes`` echoes
-    within that RMS, no deeper than ``MAX_DEPTH_M`` once moved to now. The link tolerance between scans
-    grows with their time apart (the body walks): smoke echoes that chain within it scatter about any
-    front, and one in front of the body would be the nearest echo. None if they follow no such front."""
+    surface rule's profile RMS (``max_rms_m + max_rms_rel r``), then without echoes in front of the front
+    the others give (:func:`without_echoes_in_front`); then at least ``need`` (default
+    ``agreeing_echoes``) echoes within that RMS, no deeper than ``MAX_DEPTH_M`` once moved to now. The link
+    tolerance between scans grows with their time apart (the body walks): smoke echoes that chain within it
+    scatter about any front, and one in front of the body would be the nearest echo. None if they follow no
+    such front."""
+    need = sc.agreeing_echoes if need is None else need
     a_l, r_l, t_l = [], [], []
     idx = surf.index
     now = scans[0].stamp_ns
@@ -210,24 +250,88 @@ def front_now(surf: Surface, scans: Sequence[LaserScan], sc: SurfaceConfig) -> f
     tol = sc.max_rms_m + sc.max_rms_rel * float(np.median(r)) if r.size else 0.0
     keep = np.ones(r.size, dtype=bool)
     for _ in range(2):
-        if np.count_nonzero(keep) < sc.agreeing_echoes:
+        if np.count_nonzero(keep) < need:
             return None
-        a0, t0 = float(np.mean(a[keep])), float(np.mean(t[keep]))
-        x = a - a0
-        design = np.stack([np.ones_like(a), x, x * x, t - t0], axis=1)
-        coef, *_ = np.linalg.lstsq(design[keep], r[keep], rcond=None)
-        res = np.abs(r - design @ coef)
+        coef, x, res, t0 = _front_fit(a, r, t, keep)
         if np.all(res[keep] <= MAX_RESIDUAL * tol):
             break
         keep &= res <= MAX_RESIDUAL * tol
     else:
         return None
+    kept = without_echoes_in_front(a, r, t, keep, FRONT_RESIDUAL * tol, need)
+    if kept is None:
+        return None
+    keep = kept
+    coef, x, res, t0 = _front_fit(a, r, t, keep)
     if float(np.sqrt(np.mean(res[keep] ** 2))) > tol or np.any(res[keep] > MAX_RESIDUAL * tol):
         return None
     if float(np.ptp(r[keep] - coef[3] * (t[keep] - t0))) > MAX_DEPTH_M:
         return None  # deeper than a body's front: smoke echoes the curvature bent the fit to
     xs = np.linspace(float(np.min(x[keep])), float(np.max(x[keep])), 33)
     return float(np.min(coef[0] + coef[1] * xs + coef[2] * xs * xs - coef[3] * t0))
+
+
+def deleted_residual(
+    a: npt.NDArray[np.float64],
+    r: npt.NDArray[np.float64],
+    t: npt.NDArray[np.float64],
+    keep: npt.NDArray[np.bool_],
+    i: int,
+) -> float | None:
+    """Echo ``i``'s residual (m; negative: in front) about the front ``r = c0 + c1 θ + c2 θ² + v t`` fitted
+    to the other ``keep`` echoes (bearings ``a``, ranges ``r``, times ``t``), or None where they do not fix
+    the front at echo ``i``. The curvature is left out where they lie on fewer than 3 bearings, the slope on
+    one bearing (then only echo ``i``'s bearing is predicted), the rate where they are of one time (then
+    only echo ``i``'s time is); at least one echo more than the parameters."""
+    rest = keep.copy()
+    rest[i] = False
+    a_r, t_r = a[rest], t[rest]
+    n_a, n_t = np.unique(a_r).size, np.unique(t_r).size
+    if (n_a < 2 and not np.any(a_r == a[i])) or (n_t < 2 and not np.any(t_r == t[i])):
+        return None
+    a0, t0 = float(np.mean(a_r)), float(np.mean(t_r))
+    cols = [np.ones_like(a)]
+    if n_a >= 2:
+        cols.append(a - a0)
+    if n_a >= 3:
+        cols.append((a - a0) ** 2)
+    if n_t >= 2:
+        cols.append(t - t0)
+    design = np.stack(cols, axis=1)
+    if a_r.size < design.shape[1] + 1:
+        return None
+    coef, _, rank, _ = np.linalg.lstsq(design[rest], r[rest], rcond=None)
+    if rank < design.shape[1]:
+        return None
+    return float(r[i] - design[i] @ coef)
+
+
+def without_echoes_in_front(
+    a: npt.NDArray[np.float64],
+    r: npt.NDArray[np.float64],
+    t: npt.NDArray[np.float64],
+    keep: npt.NDArray[np.bool_],
+    max_front_m: float,
+    need: int,
+) -> npt.NDArray[np.bool_] | None:
+    """``keep`` without the echoes lying more than ``max_front_m`` in front of the front fitted to the others
+    (:func:`deleted_residual`), the farthest in front first, one at a time; None if fewer than ``need``
+    echoes remain. A smoke echo is the first scattering along its beam: it lies in front of the body, and a
+    fit of four free parameters to 5–7 echoes bends towards it, so far that its residual about that fit stays
+    inside ``MAX_RESIDUAL`` times the RMS (12 cm at 3.3 m): a smoke echo 17 cm in front of a body 3.3 m away
+    made the range 3.20 m. Fitted without it, it lies as far in front as it is."""
+    keep = keep.copy()
+    while True:
+        worst, at = 0.0, -1
+        for i in np.flatnonzero(keep):
+            d = deleted_residual(a, r, t, keep, int(i))
+            if d is not None and d < worst:
+                worst, at = d, int(i)
+        if at < 0 or worst >= -max_front_m:
+            return keep
+        keep[at] = False
+        if np.count_nonzero(keep) < need:
+            return None
 
 
 def beams_now(surf: Surface, scans_now: Sequence[LaserScan]) -> npt.NDArray[np.intp]:
@@ -269,7 +373,7 @@ def range_given(
     n = surf.points_range_m.size
     if (
         (surf.main_index.size < 1 and beams_now(surf, scans[: max(n_now, 1)]).size < 1)
-        or n < sc.agreeing_echoes
+        or n < echoes_needed(scans[0], extent_rad, sc)
         or (
             _passed_legs(surf, scans, sc, strict=surf.main_index.size < 1)
             if legs
@@ -282,7 +386,7 @@ def range_given(
         same = [s for s in scans if s.n_beams == scans[0].n_beams]
         if sum(bool(np.isin(s.ranges[surf.index], surf.points_range_m).any()) for s in same) < 3:
             return None
-    r_now = front_now(surf, scans, sc)
+    r_now = front_now(surf, scans, sc, echoes_needed(scans[0], extent_rad, sc))
     dt = (stamp_ns - track.range_ns) * 1e-9
     if r_now is None or (
         np.isfinite(track.range_m)
@@ -340,6 +444,7 @@ def range_over_frames(
         p.bearing_rad = float(np.clip(image_bearing, np.min(a), np.max(a)))
         tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
         tr.has_range, tr.ranged_ns = True, scan.stamp_ns
+        tr.history_range_ns = scan.stamp_ns
 
 
 def ranges_over_frames(

@@ -11,7 +11,9 @@ What a held range rests on: the body echoes of the frame that gave the track's l
 that range came from a solid surface of the person by the rules of a frame's own scans or of its last
 frames' scans with an echo of the body in it — never a held one: the track's last range and its history
 keep only ranges measured in their own frame) and the track's range rate, the least-squares slope of its
-ranges of the last second (:meth:`.tracking.Track.range_rate`). Its age, ``PersonDetection.range_age_s``, is
+ranges of the last second (:meth:`.tracking.Track.range_rate`; where the last range is the frame history's,
+only from ranges spanning more than ``history_s``, else none and the range held unmoved for at most
+``hold_s / 2``: :func:`held_rate`). Its age, ``PersonDetection.range_age_s``, is
 the time since that frame. ``range_source`` stays ``"laser"``.
 
 It is taken only
@@ -50,12 +52,34 @@ if TYPE_CHECKING:
     from lasertherm.fusion.pipeline import FusionPipeline
     from lasertherm.fusion.thermal_persons import ThermalBlob
 
-__all__ = ["MIN_RANGES", "RECENT_S", "held_range", "hold_ranges"]
+__all__ = ["HISTORY_SPAN_MARGIN_S", "MIN_RANGES", "RECENT_S", "held_range", "held_rate", "hold_ranges"]
 
 #: Fewest frames with a measured range in the track's last ``RECENT_S`` seconds for its range to be held.
 MIN_RANGES = 3
 #: Seconds counted for ``MIN_RANGES`` (what the frame history keeps of a track's scans).
 RECENT_S = 0.5
+#: How much longer (s) than ``history_s`` the ranges behind a rate must span where the last range is the
+#: frame history's (:func:`held_rate`): more than the scans it gathers reach back.
+HISTORY_SPAN_MARGIN_S = 0.05
+
+
+def held_rate(track: Track, stamp_ns: int, age_s: float, config: FusionConfig) -> float | None:
+    """The range rate (m/s) that moves the track's last range over ``age_s``, or None. The least-squares slope
+    of its ranges of the last second (:meth:`.tracking.Track.range_rate`); but a last range that the frame
+    history gave (``history_range_ns``) rests on the scans of the last ``history_s``, as do the ranges before
+    it within that time: their differences are in part the same echoes fitted again, their slope is no
+    measured motion (a smoke echo in front of the body that one of them took in made a drift of 5-6 cm per
+    frame, extrapolated by the held range to 19 cm in front of a standing body). Then the ranges must span
+    more than ``history_s`` (the first and the last rest on different scans); without that the last range is
+    held unmoved (rate 0), at most ``hold_s / 2`` old: a walker at ``link_speed_mps`` moves in that time the
+    ``link_speed_mps · hold_s / 2`` a held range may be off by."""
+    max_v = config.track_max_speed_mps
+    if track.history_range_ns != track.range_ns:
+        return track.range_rate(stamp_ns, max_v)
+    rate = track.range_rate(stamp_ns, max_v, min_span_s=config.history_s + HISTORY_SPAN_MARGIN_S)
+    if rate is None and age_s <= 0.5 * config.hold_s:
+        return 0.0
+    return rate
 
 
 def held_range(
@@ -76,8 +100,8 @@ def held_range(
     age = age_ns * 1e-9
     recent_ns = round(RECENT_S * 1e9)
     n_ranges = sum(1 for t, _, r in track.history if np.isfinite(r) and 0 <= stamp_ns - t <= recent_ns)
-    rate = track.range_rate(stamp_ns, config.track_max_speed_mps)
     sc = config.surface
+    rate = held_rate(track, stamp_ns, age, config)
     if n_ranges < MIN_RANGES or rate is None or abs(rate) * age > 0.5 * sc.link_speed_mps * config.hold_s:
         return None
     r = float(track.range_m + rate * age)

@@ -363,11 +363,14 @@ def _judge(
     # a weakly supported surface's profile at the paired scan's time (the echoes' own ranges are the
     # surface's: the frame history finds them in its scans), where two scans give it three echoes each (the
     # range rate is then the scans' offset, not a free parameter for a few smoke echoes to fit; without that
-    # gate the Koschmieder member's dense wrong ranges went 0.3 -> 0.6 %); a strong one is judged as is
-    moving = (
-        t_s is not None
-        and k < cfg.strong_support * n_all
-        and np.count_nonzero(np.bincount(sid[sel], minlength=n_scans) >= 3) >= 2
+    # gate the Koschmieder member's dense wrong ranges went 0.3 -> 0.6 %); a strong one is judged as is,
+    # except in a small window (SMALL_WINDOW) where two of its beams are each seen by two scans
+    moving = t_s is not None and (
+        (
+            k < cfg.strong_support * n_all
+            and np.count_nonzero(np.bincount(sid[sel], minlength=n_scans) >= 3) >= 2
+        )
+        or (n_win < SMALL_WINDOW and _beams_seen_twice(pos[sel], sid[sel]) >= 2)
     )
     r_now = _moved_to_now(a, rr, t_s[sel][o], cfg.link_speed_mps) if moving and t_s is not None else rr
     # smoke echoes just in front of the body link to it: judge the profile on its inliers, which must be
@@ -393,6 +396,19 @@ def _judge(
     return Surface(
         rng, bearing, win[upos].astype(np.intp), k / n_all, rms, width, a[keep], rr[keep], main_idx, agreeing
     )
+
+
+#: Windows of fewer beams than this (a 1° scanner's view of a body 3–6.5 m away) fit the range rate over the
+#: scans where two of their beams are each seen by two scans, also for a strongly supported surface
+#: (:func:`_judge`): half of a 3-beam window's 12 draws over four frames is strong support, and the body
+#: walks up to 0.3 m in their 0.3 s.
+SMALL_WINDOW = 8
+
+
+def _beams_seen_twice(pos: IntArray, sid: IntArray) -> int:
+    """How many distinct beams (window positions ``pos``) have echoes from at least two scans (``sid``)."""
+    pairs = np.unique(np.stack([pos, sid]), axis=1)
+    return int(np.count_nonzero(np.bincount(pairs[0]) >= 2))
 
 
 def distinct_beams(n_win: int, n_scans: int, cfg: SurfaceConfig) -> int:

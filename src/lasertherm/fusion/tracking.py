@@ -54,6 +54,9 @@ class Track:
     range_ns: int = 0
     ranged_ns: int | None = None
     history: list[tuple[int, float, float]] = field(default_factory=list)
+    #: the stamp of the frame whose range the frame history gave (:mod:`.frame_history`), or None: where it
+    #: equals ``range_ns``, the last range rests on the scans of the last ``history_s``, not the frame's own
+    history_range_ns: int | None = None
 
     def remember(self, stamp_ns: int, bearing_rad: float, range_m: float | None) -> None:
         """Add the person's image bearing (rad) and range (m, ``None`` without one) at ``stamp_ns``; entries
