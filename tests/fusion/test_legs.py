@@ -12,7 +12,7 @@ from test_coarse_scanners import coarse
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.frame_history import range_given
 from lasertherm.fusion.legs import leg_pair, legs_plane, legs_together, plane_at_legs
-from lasertherm.fusion.pipeline import FusionPipeline
+from lasertherm.fusion.pipeline import FusionPipeline, _steady_bearing
 from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.thermal_persons import ThermalBlob
 from lasertherm.fusion.tracking import Track
@@ -335,3 +335,38 @@ def test_legs_over_frames_swinging_between_scans_are_not_passed() -> None:
     assert got == pytest.approx(5.0, abs=0.03)
     surf, scans = surface(through=True)
     assert range_given(surf, scans, extent, track, scans[0].stamp_ns, cfg, n_now=3, legs=True) is None
+
+
+def _legs_surface(left_deg: float, right_deg: float, r_m: float, nearest_deg: float) -> Surface:
+    """A surface of two legs (radius 6 cm) at one range ``r_m``, centred at ``left_deg`` / ``right_deg``,
+    linked over their gap by two echoes 3–7 cm behind them, as the surface rule links them in smoke; its
+    bearing the fitted vertex at ``nearest_deg`` (on one leg: which is nearer is a matter of noise)."""
+    a_parts, r_parts = [], []
+    for c in (left_deg, right_deg):
+        a = np.radians(np.arange(c - 2.5, c + 2.6, 0.5))
+        off = r_m * np.sin(a - np.radians(c))
+        a_parts.append(a)
+        r_parts.append(r_m + 0.06 - np.sqrt(np.maximum(0.06**2 - off**2, 0.0)))
+    gap = np.radians(np.array([0.5 * (left_deg + right_deg) - 1.0, 0.5 * (left_deg + right_deg) + 1.0]))
+    a_all = np.concatenate([a_parts[0], gap, a_parts[1]])
+    r_all = np.concatenate([r_parts[0], [r_m + 0.03, r_m + 0.07], r_parts[1]])
+    idx = np.arange(a_all.size)
+    return Surface(r_m, float(np.radians(nearest_deg)), idx, 0.58, 0.01, 0.37, a_all, r_all, idx)
+
+
+def test_legs_linked_over_their_gap_at_one_range_take_the_middle_as_bearing() -> None:
+    # leg height, 1.5 m: both legs at 1.48 m, 6° apart, linked by smoke echoes in the gap (family member
+    # "scan at leg height", medium smoke, `walk` seed 0 at 15.9 s): the fitted vertex lay on the left leg,
+    # 4.4° from the body's centre, the right leg was the truth's nearest point — reported off both (not seen)
+    surf = _legs_surface(-12.0, -2.0, 1.48, nearest_deg=-12.0)
+    b = np.degrees(_steady_bearing(surf, 0.5))
+    assert abs(b - (-7.0)) < 1.0, b
+
+
+def test_a_front_off_the_middle_keeps_its_bearing() -> None:
+    # one front, turned: the ranges rise from its nearest point at one end to the other (no second front)
+    a = np.radians(np.arange(-10.0, 0.01, 0.5))
+    r = 2.0 + 0.002 * (np.degrees(a) + 10.0) ** 2  # 5 cm behind at its middle, 20 cm at its far end
+    idx = np.arange(a.size)
+    surf = Surface(2.0, float(np.radians(-10.0)), idx, 0.9, 0.01, 0.35, a, r, idx)
+    assert np.degrees(_steady_bearing(surf, 0.5)) == pytest.approx(-10.0)

@@ -15,6 +15,7 @@ frame_history, blind_zone, body_regions, echo_pixels), and only their calls and 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -38,7 +39,7 @@ from lasertherm.fusion.end_of_travel import end_of_travel
 from lasertherm.fusion.frame_history import ranges_over_frames, remember_frame
 from lasertherm.fusion.held_range import hold_ranges
 from lasertherm.fusion.hottest import HottestTarget, hottest_target
-from lasertherm.fusion.legs import legs_of
+from lasertherm.fusion.legs import TIE_M, legs_of
 from lasertherm.fusion.persons import (
     ClusterVerdict,
     PersonDetection,
@@ -671,7 +672,7 @@ class FusionPipeline:
         sc = self._sc
         why = "surface not on the person"
         # a hot object's excluded rim may cut one body into regions (2 rim_px + 2 pixels, 1/fx rad each apart)
-        for cand in wide_candidates(
+        wide = wide_candidates(
             found,
             blob,
             (lo, hi),
@@ -679,7 +680,13 @@ class FusionPipeline:
             sc=sc,
             project=self._project,
             max_gap_rad=0.0 if local else (2 * cfg.rim_px + 2) / self.camera.fx,
-        ):
+        )
+        if not local and len(wide) < len(cands) and self._cut_by_image_edge(blob):
+            # the image's left or right edge cuts the region: the body goes on out of view, and its image
+            # extent is no measure of its width there; the laser's run, grown past the edge, is
+            ok = {id(c) for c in wide}
+            wide = [c for c in cands if id(c) in ok or self._wide_past_edge(c, lo, hi)]
+        for cand in wide:
             n_in, on, _t = self._echoes_on_person(found, blob, cand)
             if n_in >= min(sc.min_beams, max(3, cand.angle_rad.size // 2)):
                 if 2 * np.count_nonzero(on) >= n_in:
@@ -689,6 +696,38 @@ class FusionPipeline:
             else:
                 why = "surface out of view"
         return None, why
+
+    def _cut_by_image_edge(self, blob: ThermalBlob) -> bool:
+        """Does the image's left or right edge cut the region (its half-level pixels reach it)?"""
+        return blob.bbox[0] <= 0 or blob.bbox[2] >= self.camera.width - 1
+
+    def _scan_now(self) -> LaserScan:
+        assert self._scan is not None  # set by prepare() before any person is looked at
+        return self._scan
+
+    def _wide_past_edge(self, surf: Surface, lo: float, hi: float) -> bool:
+        """Is ``surf``, a candidate of the region between bearings ``lo`` and ``hi`` that the image's edge
+        cuts, a body's width wide where the laser looks past the edge? Its main scan's run grown outward over
+        linked beams (:func:`_grown`, by up to half the window or the beams ``min_body_width_m`` takes at its
+        range) must go on out of the image, be at least ``min_body_width_m`` wide (its chord) and have its
+        nearest point inside ``(lo, hi)`` less the edge margin (out of view or at the edge the body may come
+        nearer where the image does not show it, and the image cannot say the point is the person's)."""
+        sc = self._sc
+        if surf.main_index.size < sc.min_beams:
+            return False
+        scan = self._scan_now()
+        n_win = window_indices(scan, lo, hi).size
+        body_beams = math.ceil(sc.min_body_width_m / (max(surf.range_m, 1e-3) * abs(scan.angle_increment)))
+        grown = _grown(scan, surf, max(3, n_win // 2, body_beams), sc)
+        if grown is surf or grown.width_m < sc.min_body_width_m:
+            return False
+        extra = np.setdiff1d(grown.main_index, surf.main_index)
+        if extra.size == 0:
+            return False
+        a = scan.angle_min + scan.angle_increment * extra.astype(np.float64)
+        _uv, in_image = self._project(a, scan.ranges[extra].astype(np.float64))
+        m = sc.edge_margin * (hi - lo)
+        return not bool(np.all(in_image)) and lo + m <= grown.bearing_rad <= hi - m
 
     def _set_range(self, scan: LaserScan, p: PersonDetection, surf: Surface) -> None:
         a, r = surf.angle_rad, surf.points_range_m
@@ -787,8 +826,24 @@ def _steady_bearing(surf: Surface, strong_support: float) -> float:
         k = min(3, a.size)
         near = np.argpartition(np.abs(a - mid), k - 1)[:k]
         if float(np.mean(r[near])) - surf.range_m >= 0.03:
-            return surf.bearing_rad  # the body's front really is off its middle (turned, cut by the image)
+            # the body's front really is off its middle (turned, cut by the image) — or it has two fronts
+            # at one range with a hollow between them (legs side by side linked over their gap: neither
+            # is nearer, the legs rule's tie)
+            both = _two_fronts(a, r, surf.range_m, mid)
+            return surf.bearing_rad if both is None else both
     return float(np.clip(surf.bearing_rad, mid - q, mid + q))
+
+
+def _two_fronts(a: FloatArray, r: FloatArray, range_m: float, mid: float) -> float | None:
+    """The middle (rad) of the nearest echoes left and right of bearing ``mid`` where both sides hold echoes
+    of at least two bearings within ``legs.TIE_M`` of the surface's range ``range_m`` (``a``, ``r``: its
+    echoes' bearings, rad, and ranges, m); else None."""
+    tied = r <= range_m + TIE_M
+    sides = [tied & (a < mid), tied & (a > mid)]
+    if any(np.unique(a[s]).size < 2 for s in sides):
+        return None
+    a_lo, a_hi = (float(a[s][np.argmin(r[s])]) for s in sides)
+    return 0.5 * (a_lo + a_hi)
 
 
 def _drop_duplicates(
