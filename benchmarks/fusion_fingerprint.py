@@ -128,9 +128,7 @@ def fingerprint(cache: Path) -> list[str]:
                 bag = cache / f"bag-{name}" / "s.bag"
                 summary = lt.fuse_to_files(bag, s.rig.thermal, s.rig.T_camera_laser, out, workers=workers)
                 texts.append(out.read_text())
-                print(
-                    f"bag-{name}: workers={workers}, {summary.worker_frames} frames prepared by the worker"
-                )
+                print(f"bag-{name}: workers={workers}, {summary.worker_frames} frames prepared by the worker")
             if texts[0] != texts[1]:
                 raise SystemExit(f"bag-{name}: the pass with the frame worker wrote other lines than without")
             lines += [f"bag-{name} {line}" for line in texts[0].splitlines()]
