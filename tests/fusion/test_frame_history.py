@@ -204,6 +204,8 @@ def test_a_smoke_echo_in_front_of_the_body_is_left_out_of_the_front_over_frames(
     i_smoke = scans[0].ranges == 3.135
     clean = replace(scans[0], ranges=np.where(i_smoke, np.inf, scans[0].ranges))
     assert front_now(surf, [clean, *scans[1:]], sc) == pytest.approx(r_now, abs=0.005)
+    # where the surface needs every echo, leaving one out would refuse it: judged with it, as before
+    assert front_now(surf, scans, replace(sc, agreeing_echoes=7)) is not None
 
 
 def test_echoes_needed_over_frames_follow_the_windows_beams() -> None:

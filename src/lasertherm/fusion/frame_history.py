@@ -258,10 +258,7 @@ def front_now(
         keep &= res <= MAX_RESIDUAL * tol
     else:
         return None
-    kept = without_echoes_in_front(a, r, t, keep, FRONT_RESIDUAL * tol, need)
-    if kept is None:
-        return None
-    keep = kept
+    keep = without_echoes_in_front(a, r, t, keep, FRONT_RESIDUAL * tol, need)
     coef, x, res, t0 = _front_fit(a, r, t, keep)
     if float(np.sqrt(np.mean(res[keep] ** 2))) > tol or np.any(res[keep] > MAX_RESIDUAL * tol):
         return None
@@ -313,25 +310,26 @@ def without_echoes_in_front(
     keep: npt.NDArray[np.bool_],
     max_front_m: float,
     need: int,
-) -> npt.NDArray[np.bool_] | None:
+) -> npt.NDArray[np.bool_]:
     """``keep`` without the echoes lying more than ``max_front_m`` in front of the front fitted to the others
-    (:func:`deleted_residual`), the farthest in front first, one at a time; None if fewer than ``need``
-    echoes remain. A smoke echo is the first scattering along its beam: it lies in front of the body, and a
-    fit of four free parameters to 5–7 echoes bends towards it, so far that its residual about that fit stays
-    inside ``MAX_RESIDUAL`` times the RMS (12 cm at 3.3 m): a smoke echo 17 cm in front of a body 3.3 m away
-    made the range 3.20 m. Fitted without it, it lies as far in front as it is."""
+    (:func:`deleted_residual`), the farthest in front first, one at a time, while more than ``need`` echoes
+    remain (with no more the surface is judged with the echo, by the symmetric bound alone, as before: a
+    refusal there cost right ranges, family "echoes nearer" medium 95.9 -> 95.5 %). A smoke echo is the
+    first scattering along its beam: it lies in front of the body, and a fit of four free parameters to 5–7
+    echoes bends towards it, so far that its residual about that fit stays inside ``MAX_RESIDUAL`` times the
+    RMS (12 cm at 3.3 m): a smoke echo 17 cm in front of a body 3.3 m away made the range 3.20 m. Fitted
+    without it, it lies as far in front as it is."""
     keep = keep.copy()
-    while True:
+    while np.count_nonzero(keep) > need:
         worst, at = 0.0, -1
         for i in np.flatnonzero(keep):
             d = deleted_residual(a, r, t, keep, int(i))
             if d is not None and d < worst:
                 worst, at = d, int(i)
         if at < 0 or worst >= -max_front_m:
-            return keep
+            break
         keep[at] = False
-        if np.count_nonzero(keep) < need:
-            return None
+    return keep
 
 
 def beams_now(surf: Surface, scans_now: Sequence[LaserScan]) -> npt.NDArray[np.intp]:
