@@ -49,7 +49,7 @@ def free(self):  # every frame to the worker (wait until it is free): the count 
     if self._conn is not None and not self._ready:
         self._conn.poll(600.0)
         self._receive()
-    if self._busy is not None:
+    if len(self._flight) >= fw.IN_FLIGHT:
         self._receive(600.0)
     return _free(self)
 

@@ -231,7 +231,7 @@ def test_late_result_is_dropped_and_the_caller_goes_on() -> None:
     pipe = _SlowPipeline(cam, T)
     scan, frame = _one_person(1)
     scan, ctx = pipe.frame_scans(scan, [])
-    first, second = frame, ThermalFrame(T0 + 1, frame.temperature_c.copy())
+    first, second, third = (ThermalFrame(T0 + k, frame.temperature_c.copy()) for k in range(3))
     worker = FrameWorker(pipe, (cam.height, cam.width))
     try:
         _wait_ready(worker)
@@ -239,14 +239,20 @@ def test_late_result_is_dropped_and_the_caller_goes_on() -> None:
         assert not worker.ready(first)
         assert worker.take(first, wait_s=0.01) is None  # late: the caller prepares it itself
         assert not worker._on_time  # the next default take does not wait
-        assert not worker.submit(second, scan, ctx)  # still busy with the first
+        assert worker.submit(second, scan, ctx)  # waits in the worker's queue behind the first
+        assert not worker.free and not worker.submit(third, scan, ctx)  # IN_FLIGHT (2) with it
+        assert list(worker._flight) == [id(first), id(second)]
         deadline = time.monotonic() + 30.0  # (a loaded machine: the worker runs at nice 5)
-        while not worker.submit(second, scan, ctx) and time.monotonic() < deadline:
+        while not worker.submit(third, scan, ctx) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert worker._busy == id(second)  # the late result came and was dropped, the second went in
+        # the late result came and was dropped (its slot free again), the third went in
+        assert list(worker._flight) == [id(second), id(third)] or list(worker._flight) == [id(third)]
         prep = worker.take(second, wait_s=30.0)
         assert prep is not None and prep.found.temperature_c is second.temperature_c
         assert worker._on_time  # back in time: default takes wait again
+        prep3 = worker.take(third, wait_s=30.0)  # in the other slot: its own pixels and grids
+        assert prep3 is not None and prep3.found.temperature_c is third.temperature_c
+        assert _same(prep3, pipe.prepare(scan, third, ctx, canonical=True))
         assert worker.take(first, wait_s=30.0) is None  # never kept
     finally:
         worker.close()

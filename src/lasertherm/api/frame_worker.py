@@ -38,6 +38,7 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import time
 import warnings
 from collections import OrderedDict
 from dataclasses import replace
@@ -52,6 +53,7 @@ from lasertherm.sensors import LaserScan, ThermalEncoding, ThermalFrame, set_dec
 
 __all__ = [
     "AHEAD",
+    "IN_FLIGHT",
     "MAX_AHEAD",
     "MIN_FRAMES",
     "WAIT_S",
@@ -71,6 +73,8 @@ _SIGNALS = tuple(
 #: persons, 3600 beams; when it is needed this process has meanwhile prepared the frames after it, so later
 #: means the worker has no core of its own).
 WAIT_S = 0.02
+#: Frames with the worker at most: one being prepared, the next waiting (each has its shared slots).
+IN_FLIGHT = 2
 #: Paired frames a pass keeps before finishing the oldest (the newest go to the worker, the oldest are
 #: prepared here: both have work while the other prepares) ...
 AHEAD = 2
@@ -126,17 +130,17 @@ def _scans_in(
     return out
 
 
-def _serve(conn: Connection, pipeline: FusionPipeline, slot: mmap.mmap, out: mmap.mmap) -> None:
-    """The worker's loop, in the forked copy: ``(key, shape, encoding, scan, context)`` in — the frame's °C
-    (float32) in ``slot``, or with ``encoding`` ``(scale, offset)`` its raw ``mono16`` counts (uint16),
-    decoded here by :meth:`ThermalEncoding.decode` into the first ``4·H·W`` bytes of ``out``; the scan and the
-    frame's other scans as :meth:`FusionPipeline.frame_scans` made them, each sent once (``wire``:
-    :func:`_scans_in`) —, ``(key, parts | None, label shape, rim
-    shape | None)`` out (``parts``: :meth:`FusionPipeline.prepare`'s beams, smoke fraction, hottest target,
-    image persons without their grids — which are in ``out`` after the decoded frame's place: labels as
-    int32, then the rim as bytes — and the regions' persons; None:
-    ``prepare`` raised, the caller runs it (and decodes) itself and sees the error). Ends on ``None``, or
-    when the other end of the pipe is gone."""
+def _serve(conn: Connection, pipeline: FusionPipeline, slots: list[mmap.mmap], outs: list[mmap.mmap]) -> None:
+    """The worker's loop, in the forked copy: ``(key, shape, encoding, wire, j)`` in — the frame's °C
+    (float32) in ``slots[j]``, or with ``encoding`` ``(scale, offset)`` its raw ``mono16`` counts (uint16),
+    decoded here by :meth:`ThermalEncoding.decode` into the first ``4·H·W`` bytes of ``outs[j]``; the scan
+    and the frame's other scans as :meth:`FusionPipeline.frame_scans` made them, each sent once (``wire``:
+    :func:`_scans_in`) —, ``(key, parts | None, label shape, rim shape | None)`` out (``parts``:
+    :meth:`FusionPipeline.prepare`'s beams, smoke fraction, hottest target, image persons without their
+    grids — which are in ``outs[j]`` after the decoded frame's place: labels as int32, then the rim as bytes
+    — and the regions' persons; None: ``prepare`` raised, the caller runs it (and decodes) itself and sees
+    the error). Frames are prepared in the order sent (up to :data:`IN_FLIGHT` wait in the pipe, each in its
+    own slot). Ends on ``None``, or when the other end of the pipe is gone."""
     with contextlib.suppress(OSError):
         os.nice(5)  # on a machine with no idle core the caller's process goes first
     # forked with these signals blocked: what the worker does with them first, then let them through
@@ -152,8 +156,9 @@ def _serve(conn: Connection, pipeline: FusionPipeline, slot: mmap.mmap, out: mma
             msg = conn.recv()
             if msg is None:
                 return
-            key, shape, encoding, wire = msg
+            key, shape, encoding, wire, j = msg
             scan, *context = _scans_in(wire, scans)
+            slot, out = slots[j], outs[j]
             n_px = shape[0] * shape[1]
             try:
                 if encoding is None:
@@ -209,7 +214,9 @@ class FrameWorker:
         self._proc: Any = None
         self._ready = False
         self._shape = (int(shape[0]), int(shape[1]))
-        self._busy: int | None = None  # key of the frame with the worker
+        # keys of the frames with the worker, in the order handed over, and their slots (the worker's queue:
+        # one being prepared, the next waiting, so that it never waits for this process to hand one over)
+        self._flight: dict[int, int] = {}
         # results by frame key, with the frame (so that its id is not reused while the key is kept)
         self._done: OrderedDict[int, tuple[ThermalFrame, PreparedFrame | None]] = OrderedDict()
         self._held: dict[int, tuple[ThermalFrame, LaserScan, list[LaserScan]]] = {}
@@ -220,14 +227,15 @@ class FrameWorker:
             return
         try:
             n_px = self._shape[0] * self._shape[1]
-            self._slot = mmap.mmap(-1, 4 * n_px)  # the frame, shared with the fork
-            # the frame decoded there (float32), then its label grid (int32) and rim (bool), at most full size
-            self._out = mmap.mmap(-1, 9 * n_px)
+            # per slot: the frame, shared with the fork; the frame decoded there (float32), then its label
+            # grid (int32) and rim (bool), at most full size
+            self._slots = [mmap.mmap(-1, 4 * n_px) for _ in range(IN_FLIGHT)]
+            self._outs = [mmap.mmap(-1, 9 * n_px) for _ in range(IN_FLIGHT)]
             ctx = mp.get_context("fork")
             parent, child = ctx.Pipe(duplex=True)
             proc = ctx.Process(
                 target=_serve,
-                args=(child, pipeline, self._slot, self._out),
+                args=(child, pipeline, self._slots, self._outs),
                 name="lasertherm-frame-worker",
                 daemon=True,
             )
@@ -254,35 +262,37 @@ class FrameWorker:
     def free(self) -> bool:
         """Whether :meth:`submit` would hand a frame of the right size over now."""
         self._receive()
-        return self._conn is not None and self._ready and self._busy is None
+        return self._conn is not None and self._ready and len(self._flight) < IN_FLIGHT
 
     def _fail(self) -> None:
-        self._busy = None
+        self._flight.clear()
         self.close()
 
-    def _receive(self, wait_s: float = 0.0) -> None:
-        """Take what the worker sent, waiting up to ``wait_s`` for the frame it has."""
+    def _receive(self, wait_s: float = 0.0, key: int | None = None) -> None:
+        """Take what the worker sent, waiting up to ``wait_s`` in all for the frame ``key`` (default: the
+        first with it) while it is with the worker."""
         conn = self._conn
         if conn is None:
             return
+        want = next(iter(self._flight), None) if key is None else key
+        deadline = time.monotonic() + wait_s
         try:
-            while conn.poll(wait_s if self._busy is not None else 0.0):
+            while conn.poll(max(0.0, deadline - time.monotonic()) if want in self._flight else 0.0):
                 msg = conn.recv()
                 if msg == "ready":
                     self._ready = True
                     continue
-                key, parts, lab_shape, rim_shape = msg
-                held = self._held.pop(key, None)
+                got, parts, lab_shape, rim_shape = msg
+                j = self._flight.pop(got, 0)
+                held = self._held.pop(got, None)
                 prep = None
                 if held is not None and parts is not None:
-                    prep = self._unpack(key, held, parts, lab_shape, rim_shape)
-                self._raw_keys.discard(key)
+                    prep = self._unpack(got, held, parts, lab_shape, rim_shape, self._outs[j])
+                self._raw_keys.discard(got)
                 if held is not None:
-                    self._done[key] = (held[0], prep)
+                    self._done[got] = (held[0], prep)
                     while len(self._done) > _KEEP:
                         self._done.popitem(last=False)
-                if key == self._busy:
-                    self._busy = None
         except (EOFError, OSError, ValueError):
             self._fail()
 
@@ -293,20 +303,21 @@ class FrameWorker:
         parts: tuple[Any, ...],
         lab_shape: tuple[int, ...],
         rim_shape: tuple[int, ...] | None,
+        out: mmap.mmap,
     ) -> PreparedFrame:
         """The prepared frame with this process's scans, its image persons' grids — and the frame with its
         °C if it was decoded there — out of the shared slot (copies: the slot is the next frame's)."""
         frame, scan, context = held
         n_px = self._shape[0] * self._shape[1]
         if key in self._raw_keys:
-            set_decoded(frame, np.frombuffer(self._out, np.float32, count=n_px).reshape(self._shape).copy())
+            set_decoded(frame, np.frombuffer(out, np.float32, count=n_px).reshape(self._shape).copy())
         base = 4 * n_px
         n_lab = int(np.prod(lab_shape))
-        lab = np.frombuffer(self._out, np.int32, count=n_lab, offset=base).reshape(lab_shape).copy()
+        lab = np.frombuffer(out, np.int32, count=n_lab, offset=base).reshape(lab_shape).copy()
         rim = None
         if rim_shape is not None:
             n_rim = int(np.prod(rim_shape))
-            rim = np.frombuffer(self._out, np.bool_, count=n_rim, offset=base + 4 * n_lab)
+            rim = np.frombuffer(out, np.bool_, count=n_rim, offset=base + 4 * n_lab)
             rim = rim.reshape(rim_shape).copy()
         beams, frac, hottest, bare, of_blobs = parts
         found = replace(bare, label_grid=lab, rim_grid=rim, temperature_c=frame.temperature_c)
@@ -317,7 +328,7 @@ class FrameWorker:
         (:meth:`ThermalFrame.deferred`) goes as its raw counts and is decoded there (given back by
         :meth:`take`)."""
         self._receive()
-        if self._conn is None or not self._ready or self._busy is not None:
+        if self._conn is None or not self._ready or len(self._flight) >= IN_FLIGHT:
             return False
         raw = undecoded(frame)
         if raw is not None:
@@ -332,13 +343,14 @@ class FrameWorker:
             if data.shape != self._shape or data.dtype != np.float32 or not data.flags.c_contiguous:
                 return False
         key = id(frame)
+        j = next(i for i in range(IN_FLIGHT) if i not in self._flight.values())  # a slot not in use
         try:
-            np.frombuffer(self._slot, dtype, count=data.size).reshape(self._shape)[...] = data
-            self._conn.send((key, self._shape, encoding, self._wire([scan, *context])))
+            np.frombuffer(self._slots[j], dtype, count=data.size).reshape(self._shape)[...] = data
+            self._conn.send((key, self._shape, encoding, self._wire([scan, *context]), j))
         except (OSError, ValueError):
             self._fail()
             return False
-        self._busy, self._held[key] = key, (frame, scan, context)
+        self._flight[key], self._held[key] = j, (frame, scan, context)
         if encoding is not None:
             self._raw_keys.add(key)
         return True
@@ -361,7 +373,7 @@ class FrameWorker:
     def ready(self, frame: ThermalFrame) -> bool:
         """Whether ``frame``'s result (or its failure) is back: :meth:`take` would not wait."""
         self._receive()
-        return id(frame) != self._busy
+        return id(frame) not in self._flight
 
     def take(self, frame: ThermalFrame, wait_s: float | None = None) -> PreparedFrame | None:
         """The worker's :class:`PreparedFrame` of ``frame`` (given the frame's temperatures back), waiting
@@ -369,11 +381,11 @@ class FrameWorker:
         in time); None if the frame is not the worker's, the worker failed, or it is late (a machine whose
         other cores are busy: the caller prepares it sooner itself; the late result is dropped)."""
         key = id(frame)
-        if key == self._busy:
+        if key in self._flight:
             # after a late result, no waiting until one is back in time (a busy machine: waiting would
             # only add to the frame's time)
-            self._receive(wait_s if wait_s is not None else WAIT_S if self._on_time else 0.0)
-            self._on_time = key != self._busy
+            self._receive(wait_s if wait_s is not None else WAIT_S if self._on_time else 0.0, key)
+            self._on_time = key not in self._flight
             self._held.pop(key, None)  # still not back: dropped when it comes
         elif key in self._done:
             self._on_time = True
@@ -386,7 +398,8 @@ class FrameWorker:
         """Stop the worker: a started one is asked to end (and killed if it has not within 1 s), one still
         starting is killed."""
         conn, proc, ready = self._conn, self._proc, self._ready
-        self._conn, self._proc, self._ready, self._busy = None, None, False, None
+        self._conn, self._proc, self._ready = None, None, False
+        self._flight.clear()
         self._done.clear()
         self._held.clear()
         self._raw_keys.clear()
