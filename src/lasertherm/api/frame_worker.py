@@ -77,9 +77,9 @@ WAIT_S = 0.02
 IN_FLIGHT = 2
 #: Paired frames a pass keeps before finishing the oldest (the newest go to the worker, the oldest are
 #: prepared here: both have work while the other prepares) ...
-AHEAD = 2
+AHEAD = 3
 #: ... and at most, while the worker still makes the oldest (this process reads on and prepares the next).
-MAX_AHEAD = 6
+MAX_AHEAD = 8
 _KEEP = 2 * MAX_AHEAD  # results kept for frames not yet finished (a pass keeps at most MAX_AHEAD)
 _NO_GRID = np.zeros((0, 0), np.int32)
 #: Scans the worker keeps (a frame's scan and its other scans are sent once: the next frames share them).
