@@ -9,6 +9,7 @@ frame without a scan and frames with dead (NaN) pixels in the bag.
 from __future__ import annotations
 
 import json
+import os
 import pickle
 import sys
 import time
@@ -22,7 +23,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fusion"))
 from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
 
 import lasertherm as lt
-from lasertherm.api.frame_worker import _SCANS, MIN_FRAMES, FrameWorker, can_fork, want_worker
+from lasertherm.api.frame_worker import (
+    _SCANS,
+    MIN_FRAMES,
+    FrameWorker,
+    _current_cpu,
+    can_fork,
+    placement,
+    want_worker,
+)
 from lasertherm.fusion import FusionPipeline
 from lasertherm.fusion.pipeline import PreparedFrame
 from lasertherm.io.bags import BagWriter
@@ -292,3 +301,47 @@ def test_a_deferred_frame_is_decoded_by_the_worker() -> None:
         assert _same(prep, here) and prep.found.blobs
     finally:
         worker.close()
+
+
+def test_placement_puts_the_two_on_a_cpu_each_only_on_two_cpus() -> None:
+    assert placement({0, 1}, 1) == (1, 0)  # this thread keeps the CPU it is on
+    assert placement({0, 1}, 0) == (0, 1)
+    assert placement({3, 7}, 7) == (7, 3)
+    assert placement({3, 7}, None) == (3, 7)  # not told: the lower one
+    assert placement({3, 7}, 5) == (3, 7)
+    assert placement({0}, 0) is None  # one CPU: nothing to divide
+    assert placement({0, 1, 2, 3}, 2) is None  # more: the scheduler finds idle ones; passes side by side
+    assert placement(set(), None) is None
+
+
+@pytest.mark.skipif(
+    not can_fork() or not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="needs Linux with at least two CPUs (CPU affinity)",
+)
+def test_worker_and_this_thread_run_on_a_cpu_each_and_the_affinity_is_put_back() -> None:
+    """On two usable CPUs the worker gets one and this thread the other for the pass; close() gives this
+    thread its affinity back. On more than two nothing is pinned."""
+    before = os.sched_getaffinity(0)
+    two = set(sorted(before)[:2])
+    os.sched_setaffinity(0, two)
+    try:
+        worker = FrameWorker(FusionPipeline(rig_camera(), rig_extrinsics()), (288, 382))
+        try:
+            assert worker.alive and worker._proc is not None
+            mine, theirs = os.sched_getaffinity(0), os.sched_getaffinity(worker._proc.pid)
+            assert len(mine) == 1 and len(theirs) == 1 and mine | theirs == two
+            cpu = _current_cpu()
+            assert cpu is None or cpu in mine
+        finally:
+            worker.close()
+        assert os.sched_getaffinity(0) == two
+        if len(before) > 2:  # more CPUs: the scheduler places both
+            os.sched_setaffinity(0, before)
+            worker = FrameWorker(FusionPipeline(rig_camera(), rig_extrinsics()), (288, 382))
+            try:
+                assert os.sched_getaffinity(0) == before
+                assert worker._proc is not None and os.sched_getaffinity(worker._proc.pid) == before
+            finally:
+                worker.close()
+    finally:
+        os.sched_setaffinity(0, before)

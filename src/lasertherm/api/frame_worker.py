@@ -25,7 +25,11 @@ fork-safe: the copy runs OpenCV's calls on its one thread) and our code. The fra
 label and rim grids come back through shared memory; the scans and the prepared persons are pickled (a few
 tens of kB). A ``mono16`` frame read by ``fuse`` goes in as its raw counts (:meth:`ThermalFrame.deferred`):
 the worker decodes it (the same :meth:`ThermalEncoding.decode`, the same values) and its °C come back with
-the grids. The copy runs at nice 5 (on a busy machine this process goes first), ignores SIGINT and SIGHUP
+the grids. On a machine with exactly two usable CPUs the two processes are placed on one each for the pass
+(:func:`placement`; this thread's own CPU affinity is put back by :meth:`FrameWorker.close`): the scheduler
+otherwise wakes the worker on the CPU of the process that wrote to its pipe, and whenever the other CPU is
+busy (any other program running) the two then take turns on one CPU. The copy runs at nice 5 (on a busy
+machine this process goes first), ignores SIGINT and SIGHUP
 (Ctrl-C and a closed terminal reach the whole process group: this process cleans up and stops the worker,
 :meth:`FrameWorker.close`), dies on SIGTERM, and ends when this process dies (its pipe closes).
 """
@@ -38,6 +42,7 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import threading
 import time
 import warnings
 from collections import OrderedDict
@@ -59,6 +64,7 @@ __all__ = [
     "WAIT_S",
     "FrameWorker",
     "can_fork",
+    "placement",
     "usable_cores",
     "want_worker",
 ]
@@ -96,6 +102,32 @@ def usable_cores() -> int:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
+
+
+def placement(allowed: set[int], current: int | None) -> tuple[int, int] | None:
+    """The CPUs of this thread and of the worker during a pass, ``(mine, worker's)``, or None (let the
+    scheduler place them).
+
+    Only where exactly two CPUs are ``allowed`` (this thread's affinity): there the two processes need one
+    each, and left to itself the scheduler puts a process woken through a pipe on the CPU of the one that
+    woke it, where it waits while the other CPU runs some other program (measured on 2 vCPUs beside one
+    busy process: ≈ 0.5 s of a 1.3 s pass spent runnable, not running). With more CPUs a wakeup finds an idle
+    one and several passes at once must not all be put on the same two. ``current``: the CPU this thread
+    runs on now (it keeps it); not one of ``allowed`` or None: the lower of the two."""
+    if len(allowed) != 2:
+        return None
+    lo, hi = sorted(allowed)
+    return (hi, lo) if current == hi else (lo, hi)
+
+
+def _current_cpu() -> int | None:
+    """The CPU this thread runs on now (``/proc/thread-self/stat``, field 39), or None where not told."""
+    try:
+        with open("/proc/thread-self/stat", "rb") as fh:
+            stat = fh.read()
+        return int(stat[stat.rindex(b")") + 2 :].split()[36])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def can_fork() -> bool:
@@ -223,6 +255,7 @@ class FrameWorker:
         self._raw_keys: set[int] = set()  # frames handed over as raw counts (decoded there)
         self._sent: OrderedDict[int, LaserScan] = OrderedDict()  # the last scans sent (:meth:`_wire`)
         self._on_time = True  # the last result wanted was back in time
+        self._pinned: tuple[int, set[int]] | None = None  # (thread id, its affinity before the pass)
         if not can_fork():
             return
         try:
@@ -250,8 +283,33 @@ class FrameWorker:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old)
             child.close()
             self._conn, self._proc = parent, proc
+            if proc.pid is not None:
+                self._place(proc.pid)
         except (OSError, ValueError, RuntimeError):
             self.close()
+
+    def _place(self, pid: int) -> None:
+        """This thread and the worker ``pid`` on a CPU each (:func:`placement`), where the OS lets us."""
+        try:
+            tid, allowed = threading.get_native_id(), os.sched_getaffinity(0)
+        except (AttributeError, OSError):
+            return
+        cpus = placement(allowed, _current_cpu())
+        if cpus is None:
+            return
+        try:
+            os.sched_setaffinity(pid, {cpus[1]})
+            os.sched_setaffinity(0, {cpus[0]})
+        except OSError:
+            return
+        self._pinned = (tid, allowed)
+
+    def _unplace(self) -> None:
+        """This thread's affinity as it was before the pass (the worker ends with it)."""
+        pinned, self._pinned = self._pinned, None
+        if pinned is not None:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(pinned[0], pinned[1])
 
     @property
     def alive(self) -> bool:
@@ -399,6 +457,7 @@ class FrameWorker:
         starting is killed."""
         conn, proc, ready = self._conn, self._proc, self._ready
         self._conn, self._proc, self._ready = None, None, False
+        self._unplace()
         self._flight.clear()
         self._done.clear()
         self._held.clear()
