@@ -37,9 +37,11 @@ machine this process goes first), ignores SIGINT and SIGHUP
 from __future__ import annotations
 
 import contextlib
+import math
 import mmap
 import multiprocessing as mp
 import os
+import select
 import signal
 import sys
 import threading
@@ -256,6 +258,7 @@ class FrameWorker:
         self._sent: OrderedDict[int, LaserScan] = OrderedDict()  # the last scans sent (:meth:`_wire`)
         self._on_time = True  # the last result wanted was back in time
         self._pinned: tuple[int, set[int]] | None = None  # (thread id, its affinity before the pass)
+        self._poller: Any = None  # select.poll on the pipe, where there is one
         if not can_fork():
             return
         try:
@@ -283,6 +286,9 @@ class FrameWorker:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old)
             child.close()
             self._conn, self._proc = parent, proc
+            if hasattr(select, "poll"):
+                self._poller = select.poll()
+                self._poller.register(parent.fileno(), select.POLLIN)
             if proc.pid is not None:
                 self._place(proc.pid)
         except (OSError, ValueError, RuntimeError):
@@ -335,7 +341,7 @@ class FrameWorker:
         want = next(iter(self._flight), None) if key is None else key
         deadline = time.monotonic() + wait_s
         try:
-            while conn.poll(max(0.0, deadline - time.monotonic()) if want in self._flight else 0.0):
+            while self._readable(max(0.0, deadline - time.monotonic()) if want in self._flight else 0.0):
                 msg = conn.recv()
                 if msg == "ready":
                     self._ready = True
@@ -353,6 +359,14 @@ class FrameWorker:
                         self._done.popitem(last=False)
         except (EOFError, OSError, ValueError):
             self._fail()
+
+    def _readable(self, timeout_s: float) -> bool:
+        """Whether the pipe has a message (or is closed: ``recv`` then raises) within ``timeout_s``:
+        ``Connection.poll`` without its selector made anew per call (≈ 8 µs of the 9 it costs; called
+        several times per frame)."""
+        if self._poller is None:
+            return self._conn is not None and self._conn.poll(timeout_s)
+        return bool(self._poller.poll(math.ceil(timeout_s * 1000)))
 
     def _unpack(
         self,
@@ -457,6 +471,7 @@ class FrameWorker:
         starting is killed."""
         conn, proc, ready = self._conn, self._proc, self._ready
         self._conn, self._proc, self._ready = None, None, False
+        self._poller = None
         self._unplace()
         self._flight.clear()
         self._done.clear()
