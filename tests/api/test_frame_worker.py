@@ -91,6 +91,30 @@ def test_pass_with_worker_writes_the_same_bytes(tmp_path: Path, latency: float |
 
 
 @needs_fork
+def test_the_worker_is_forked_after_the_first_pair_with_the_tables_made(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first paired frame is prepared here, then the worker is forked: it inherits the tables made on
+    the way (the beams that can be in view, the image detector's pixel rays) instead of making them again."""
+    from lasertherm.api import fusion_run
+
+    seen: list[tuple[object, int]] = []
+
+    class Recording(FrameWorker):
+        def __init__(self, pipeline: FusionPipeline, shape: tuple[int, int]) -> None:
+            seen.append((pipeline.projector._key, len(pipeline.thermal_detector._map_cache)))
+            super().__init__(pipeline, shape)
+
+    monkeypatch.setattr(fusion_run, "FrameWorker", Recording)
+    bag = _walk_bag(tmp_path / "walk.bag", n_frames=12)
+    _lines, summary = _fuse_lines(bag, tmp_path, 1)
+    assert len(seen) == 1
+    key, n_maps = seen[0]
+    assert key is not None and n_maps >= 1  # made before the fork
+    assert summary.worker_frames >= 1
+
+
+@needs_fork
 def test_worker_killed_mid_run_falls_back(tmp_path: Path) -> None:
     bag = _walk_bag(tmp_path / "walk.bag")
     reference, _ = _fuse_lines(bag, tmp_path, 0)

@@ -260,6 +260,7 @@ class FusionRun:
         self._t0 = time.perf_counter()
         self._workers = workers
         self._worker: FrameWorker | None = None
+        self._want_worker = False  # a worker is to be started at the first pair
         self._pairs: deque[_Pair] = deque()  # paired frames not finished yet (with a worker: AHEAD)
         self._it = self._run(thermal_encoding, progress)
 
@@ -284,13 +285,12 @@ class FusionRun:
     ) -> Generator[FusionResult, None, None]:
         n_frames = self.recording.message_count(self.thermal_topic) or None  # 0: an index that does not tell
         cv_threads = None
-        if want_worker(self._workers, n_frames):
-            self._worker = FrameWorker(self.pipeline, (self._camera.height, self._camera.width))
-            if self._worker.alive:
-                # the second core is the worker's: OpenCV's pool here would only compete with it (its
-                # calls on these small images gain nothing from threads); put back after the pass
-                cv_threads = cv2.getNumThreads()
-                cv2.setNumThreads(1)
+        self._want_worker = want_worker(self._workers, n_frames)
+        if self._want_worker:
+            # the second core is the worker's: OpenCV's pool here would only compete with it (its calls on
+            # these small images gain nothing from threads); put back after the pass
+            cv_threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
         try:
             yield from self._pass(thermal_encoding, progress)
         finally:
@@ -313,7 +313,7 @@ class FusionRun:
         pending = next(scans)
         stamps = _StampCheck()
         # with a worker, mono16 frames are decoded there (deferred: here only if it does not)
-        deferred = self._worker is not None
+        deferred = self._want_worker
         for frame in rec.thermal(
             self.thermal_topic, thermal_encoding, progress=progress, camera=self._camera, deferred=deferred
         ):
@@ -358,8 +358,18 @@ class FusionRun:
             scan, context = self.pipeline.frame_scans(ev.scan, ev.context)
             job = _Pair(ev.frame, scan, context)
             self._pairs.append(job)
+            if self._want_worker:
+                self._start_worker(job)
             self._feed_worker()
             yield from self._finish_pairs(keep=AHEAD if self._worker is not None else 0)
+
+    def _start_worker(self, first: _Pair) -> None:
+        """Prepare the first pair here, then start the worker: the fork inherits the pipeline's tables
+        made for this camera and scanner on the way (the beams' candidates, the pixels' rays: ≈ 40 ms),
+        which it would otherwise make again while this process makes them."""
+        self._want_worker = False
+        self._prepare_here(first)
+        self._worker = FrameWorker(self.pipeline, (self._camera.height, self._camera.width))
 
     def _feed_worker(self) -> None:
         """Hand the newest pair not prepared yet to the worker if it is free (the oldest are prepared
