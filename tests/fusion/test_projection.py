@@ -81,3 +81,61 @@ def test_beams_behind_the_camera_never_project(camera: CameraModel, T_camera_las
     beams = project_beams(scan, camera, T_camera_laser)
     assert np.all(np.abs(beams.angle_rad) < np.radians(33.0))
     assert np.all((T_camera_laser.apply(beams.p_laser))[:, 2] > 0)
+
+
+def _candidates_projecting_every_sample(
+    camera: CameraModel, T: RigidTransform, scan: LaserScan
+) -> np.ndarray:
+    """The candidate search as it was before beams behind the camera were skipped: every beam projected at
+    the 48 sampled ranges and the far limit, widened by two beams each side (wrapping a full turn)."""
+    a = scan.angles
+    d_camera = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1) @ T.R.T
+    r_hi = scan.range_max if np.isfinite(scan.range_max) else 200.0
+    r_s = np.append(np.geomspace(max(scan.range_min, 0.02), max(r_hi, 0.0202), 48), 1e6)
+    uv, front = camera.project((r_s[:, None, None] * d_camera[None, :, :] + T.t).reshape(-1, 3))
+    hit = np.any((front & camera.in_image(uv, margin=-2.0)).reshape(r_s.size, a.size), axis=0)
+    idx = np.flatnonzero(hit)
+    if idx.size:
+        widened = np.zeros(a.size + 4, dtype=bool)
+        for k in range(5):
+            widened[idx + k] = True
+        hit = widened[2:-2]
+        if abs(scan.angle_increment) * a.size >= 2 * np.pi * (1 - 1e-9):
+            hit[:2] |= widened[-2:]
+            hit[-2:] |= widened[:2]
+    return np.flatnonzero(hit)
+
+
+@pytest.mark.parametrize(
+    ("xyz", "rpy_deg", "n", "fov_deg", "some_out"),
+    [
+        ((0.05, 0.0, 0.1), (0.0, 0.0, 0.0), 3600, 360.0, True),  # the rig's pose
+        ((0.05, 0.0, 0.1), (0.0, 0.0, 170.0), 1440, 360.0, True),  # looking backwards: the view wraps
+        ((0.3, 0.2, -0.4), (25.0, -30.0, 60.0), 1081, 270.0, True),  # tilted, far from the laser
+        ((0.0, 0.0, 2.0), (0.0, 80.0, 0.0), 720, 360.0, False),  # looking down from 2 m: every beam
+        ((-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 360, 240.0, False),  # 1 m behind the laser: all of the wedge
+    ],
+)
+def test_candidates_skip_only_beams_that_never_are_in_front(
+    camera: CameraModel,
+    xyz: tuple[float, ...],
+    rpy_deg: tuple[float, ...],
+    n: int,
+    fov_deg: float,
+    some_out: bool,
+) -> None:
+    """Beams behind the camera at every sampled range are not projected in the candidate search: the
+    candidates are exactly those of projecting every beam, for camera poses where beams turn from behind
+    to in front with range."""
+    T_laser_camera = RigidTransform.from_xyz_rpy(np.asarray(xyz), np.radians(rpy_deg))
+    # the rig's camera optical frame: z forward; from_xyz_rpy gives a body frame (x forward), so turn it
+    T_body_optical = RigidTransform.from_matrix(
+        np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    )
+    T = (T_laser_camera @ T_body_optical).inverse()
+    inc = np.radians(fov_deg) / n
+    scan = LaserScan(0, -np.radians(fov_deg) / 2, inc, np.full(n, 3.0), range_min=0.05, range_max=25.0)
+    got = BeamProjector(camera, T).candidates(scan)
+    want = _candidates_projecting_every_sample(camera, T, scan)
+    np.testing.assert_array_equal(got, want)
+    assert got.size > 0 and (got.size < n) == some_out

@@ -139,9 +139,19 @@ class BeamProjector:
         # the 48 ranges and the far limit (the vanishing direction of each beam, 1e6 m) projected in one call
         # (the same element-wise arithmetic as one call per range)
         r_s = np.append(np.geomspace(r_lo, r_hi, 48), 1e6)
-        p = r_s[:, None, None] * d_camera[None, :, :] + self.T_camera_laser.t
-        uv, front = self.camera.project(p.reshape(-1, 3))
-        hit = np.any((front & self.camera.in_image(uv, margin=-2.0)).reshape(r_s.size, a.size), axis=0)
+        t = self.T_camera_laser.t
+        # only beams in front of the camera at some sampled range can land in the image: the others are
+        # not projected (``CameraModel.project``'s test of Z, on the same values: a point's Z is
+        # ``r d_z + t_z`` however many points are computed with it, and each is projected as it is in a
+        # call with all of them)
+        z = r_s[:, None] * d_camera[None, :, 2] + t[2]
+        ahead = np.flatnonzero(np.any(np.isfinite(z) & (z > 1e-9), axis=0))
+        hit = np.zeros(a.size, dtype=bool)
+        if ahead.size:
+            p = r_s[:, None, None] * d_camera[None, ahead, :] + t
+            uv, front = self.camera.project(p.reshape(-1, 3))
+            on = (front & self.camera.in_image(uv, margin=-2.0)).reshape(r_s.size, ahead.size)
+            hit[ahead] = np.any(on, axis=0)
         idx = np.flatnonzero(hit)
         if idx.size:
             widened = np.zeros(a.size + 4, dtype=bool)
