@@ -45,7 +45,9 @@ from lasertherm.sim.smoke import SMOKE_DENSITIES, SmokeSpec, simulate_smoke
 UNPAIRED = [0]
 
 
-def evaluate(session: Any) -> SmokeTally:
+def evaluate(session: Any, on_frame: Any = None) -> SmokeTally:
+    """The tally of one recording fused as ``fuse`` does. ``on_frame(scan, frame, result, truth_row,
+    frame_tally)``, if given, is called per fused frame (benchmarks/smoke_scenes.py's ``--dump``)."""
     rig = session.rig
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
@@ -69,7 +71,11 @@ def evaluate(session: Any) -> SmokeTally:
         scan, frame = ev.scan, ev.frame
         res = pipe.process(scan, frame, list(ev.context))
         # the definitions (seen within 3 deg, right within 0.3 m, ...) are lasertherm.evaluation.smoke's
-        tally.add(score_smoke_frame([(p.bearing_deg, p.range_m) for p in res.persons], truth[scan.stamp_ns]))
+        row = truth[scan.stamp_ns]
+        ft = score_smoke_frame([(p.bearing_deg, p.range_m) for p in res.persons], row)
+        tally.add(ft)
+        if on_frame is not None:
+            on_frame(scan, frame, res, row, ft)
     return tally
 
 

@@ -314,6 +314,12 @@ def family_session(
 ) -> FamilySession:
     """A recording of ``scenario`` (lasertherm.sim.smoke's scenarios) with this module's smoke on it."""
     base = clear_session(scanner, scenario, seed, duration_s, cache)
+    return smoke_on(base, density, smoke, seed)
+
+
+def smoke_on(base: Any, density: str | float, smoke: FamilySmoke, seed: int) -> FamilySession:
+    """This module's smoke on a clear-air recording ``base`` (a :func:`lasertherm.sim.smoke.simulate_smoke`
+    session without smoke: its rig, scans, thermal frames and truth rows), for ``seed``."""
     v0 = DENSITIES[density] if isinstance(density, str) else float(density)
     rng = np.random.default_rng([seed, 77, round(v0 * 100)])
     t0 = base.scans[0].stamp_ns

@@ -38,6 +38,7 @@ import numpy.typing as npt
 from lasertherm.errors import InputError
 from lasertherm.sensors import LaserScan, MultiEchoScan
 from lasertherm.sim.frames import thermal_frame
+from lasertherm.sim.occlusion import Obstacle, obstacle_prim, standing_truth, visible_person_truth
 from lasertherm.sim.raycast import Box, Primitive, Sphere
 from lasertherm.sim.render import BeamCast, project_cv
 from lasertherm.sim.rig import SimRig
@@ -328,6 +329,8 @@ def simulate_smoke(
     duration_s: float | None = None,
     paths: Sequence[PersonPath] | None = None,
     lying: Sequence[LyingPerson] = (),
+    obstacles: Sequence[Obstacle] = (),
+    occlusion_truth: bool = False,
     radiator: bool = True,
     progress: bool = False,
     write_multi_echo: bool = False,
@@ -348,6 +351,16 @@ def simulate_smoke(
     bearing of the torso's axis, where the thermal image sees the body; at leg height the nearest point is
     one leg's, up to ``atan(leg offset / range)`` beside it), ``n_below_plane`` and ``body_extents_deg``
     (every person in the room, in view or not: :func:`body_extents_deg`).
+
+    ``obstacles``: boxes on the floor (:class:`Obstacle`) added to the room. ``occlusion_truth``: a
+    standing person whose nearest point the laser does not see (a box, another body in front) is at its
+    nearest *seen* point (:func:`visible_person_truth`) instead of left out, and one the laser does not see
+    at all but whose body the camera sees (the front of its head or torso) is a standing person in view
+    (``bearings_deg``, the ``standing_*`` lists, after those the laser sees) at its true nearest point, which
+    is never the frame's ``nearest_range_m`` (no range for it can be expected; a range of its body, from
+    the echoes of a scan before it was hidden, is not wrong; one from what hides it is); their count is the
+    rows' ``n_hidden_in_plane``, not in ``n_persons``. Off by default: the truth of the recordings made
+    before.
     """
     spec = smoke if isinstance(smoke, SmokeSpec) else parse_smoke(str(smoke))
     rng_scene = np.random.default_rng([seed, 1])
@@ -360,6 +373,7 @@ def simulate_smoke(
     rng = np.random.default_rng([seed, 2])
     mats = Materials()
     scene = build_room(mats, radiator=radiator)
+    scene.static.extend(obstacle_prim(rig, ob, mats) for ob in obstacles)
     for p in paths_l:
         person_primitives(0.0, 0.0, 0.0, mats, p.spec)
     lying_prims: list[Primitive] = []
@@ -393,31 +407,23 @@ def simulate_smoke(
         scan, multi = smoke_scan(clear, geom, spec, vis, state.clumps_at(t), rng, rig.laser.range_sigma)
         session.scans.append(scan)
         session.multi_echo.append(multi)
-        ranges, bearings, centres = [], [], []
-        for p in paths_l:
-            r, b = person_truth(rig, _person_prims(rig, p, t, mats))
-            if not np.isfinite(r):
-                continue
-            p_camera = rig.T_camera_laser.apply(np.array([[r * np.cos(b), r * np.sin(b), 0.0]]))
-            uv = project_cv(cam, p_camera)[0]
-            in_img = (
-                p_camera[0, 2] > 0.05
-                and -0.5 <= uv[0] <= cam.width - 0.5
-                and -0.5 <= uv[1] <= cam.height - 0.5
-            )
-            i = int(np.round((b - rig.laser.angle_min) / rig.laser.angle_increment)) % rig.laser.n_beams
-            if in_img and bool(geom.center_range[i] >= r - 0.05):
-                ranges.append(r)
-                bearings.append(float(np.degrees(b)))
-                centres.append(_centre_bearing_deg(p, t))
+        ranges, bearings, centres, hidden = standing_truth(
+            rig, sensors, paths_l, t, mats=mats, geom=geom, dyn=dyn, occlusion_truth=occlusion_truth
+        )
         k = int(np.argmin(ranges)) if ranges else -1
+        extra = {"n_hidden_in_plane": len(hidden)} if occlusion_truth else {}
+        n_seen = len(ranges)
+        for r, b_deg, c_deg in hidden:  # after the nearest one is chosen: it has no range to be right
+            ranges.append(r)
+            bearings.append(b_deg)
+            centres.append(c_deg)
         session.truth_rows.append(
             {
                 "stamp": stamp * 1e-9,
                 "stamp_ns": stamp,
-                "n_persons": len(ranges),
-                "nearest_range_m": float(ranges[k]) if ranges else float("nan"),
-                "nearest_bearing_deg": float(bearings[k]) if ranges else float("nan"),
+                "n_persons": n_seen,
+                "nearest_range_m": float(ranges[k]) if k >= 0 else float("nan"),
+                "nearest_bearing_deg": float(bearings[k]) if k >= 0 else float("nan"),
                 "n_persons_total": len(paths_l) + len(lying_l),
                 "visibility_m": vis,
                 "n_below_plane": len(lying_bearings),
@@ -426,6 +432,7 @@ def simulate_smoke(
                 "standing_bearings_deg": list(bearings),
                 "standing_centre_bearings_deg": centres,
                 "body_extents_deg": body_extents_deg(paths_l, lying_l, t),
+                **extra,
             }
         )
     frame_times = _stamps(rig, duration, rig.thermal_spec.rate_hz, thermal_offset_s)
@@ -454,6 +461,10 @@ def simulate_smoke(
                 for p in paths_l
             ],
             "lying_persons": [{"range_m": lp.range_m, "bearing_deg": lp.bearing_deg} for lp in lying_l],
+            "obstacles": [
+                {"x_m": list(ob.x_m), "y_m": list(ob.y_m), "height_m": ob.height_m} for ob in obstacles
+            ],
+            "occlusion_truth": bool(occlusion_truth),
         }
     )
     session.truth = truth
@@ -541,6 +552,7 @@ __all__ = [
     "SMOKE_DENSITIES",
     "SMOKE_SCENARIOS",
     "LyingPerson",
+    "Obstacle",
     "SmokeSession",
     "SmokeSpec",
     "SmokeState",
@@ -552,4 +564,5 @@ __all__ = [
     "simulate_smoke",
     "smoke_scan",
     "smoke_thermal_values",
+    "visible_person_truth",
 ]
