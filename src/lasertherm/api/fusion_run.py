@@ -31,6 +31,7 @@ import numpy as np
 
 from lasertherm.api.frame_worker import AHEAD, MAX_AHEAD, FrameWorker, want_worker
 from lasertherm.api.fusion_sinks import FusionSink, JsonlSink, McapSink, OverlaySink, overlay_image
+from lasertherm.api.stream_checks import StampCheck, warn_implausible_temperatures
 from lasertherm.errors import InputError, LaserthermWarning
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.exposure import make_pairer
@@ -128,67 +129,6 @@ class FuseSummary:
             if len(self.skipped) > 5:
                 lines.append(f"  ... and {len(self.skipped) - 5} more")
         return "\n".join(lines)
-
-
-class _StampCheck:
-    """Watches the header stamps of both streams; :meth:`check` raises when pairing by stamp failed."""
-
-    def __init__(self) -> None:
-        self.frame_first: int | None = None
-        self.scan_first: int | None = None
-        self.frames_constant = True
-        self.scans_constant = True
-        self.n_frames = 0
-        self.n_scans = 0
-
-    def see_frame(self, stamp_ns: int) -> None:
-        self.n_frames += 1
-        if self.frame_first is None:
-            self.frame_first = stamp_ns
-        elif stamp_ns != self.frame_first:
-            self.frames_constant = False
-
-    def see_scan(self, stamp_ns: int) -> None:
-        self.n_scans += 1
-        if self.scan_first is None:
-            self.scan_first = stamp_ns
-        elif stamp_ns != self.scan_first:
-            self.scans_constant = False
-
-    def check(self, frames_fused: int, scan_topic: str, thermal_topic: str, tolerance_ms: float) -> None:
-        for topic, n, constant, first in (
-            (thermal_topic, self.n_frames, self.frames_constant, self.frame_first),
-            (scan_topic, self.n_scans, self.scans_constant, self.scan_first),
-        ):
-            if n >= 2 and constant:
-                raise InputError(
-                    f"all {n} header stamps of {topic} are {first} ns, so frames cannot be paired with scans "
-                    "by time; record with drivers that stamp their messages"
-                )
-        if self.n_frames == 0:
-            raise InputError(f"no readable thermal frame on {thermal_topic}; check the topic and the bag")
-        if frames_fused == 0:
-            offset = ""
-            if self.frame_first is not None and self.scan_first is not None:
-                dt = (self.frame_first - self.scan_first) * 1e-9
-                offset = f"; the first frame is stamped {dt:+.3f} s from the first scan (clocks apart?)"
-            raise InputError(
-                f"none of {self.n_frames} thermal frames could be paired with one of {self.n_scans} scans "
-                f"within {tolerance_ms:g} ms{offset}; check the topics, --tolerance-ms or the clocks"
-            )
-
-
-def _warn_implausible_temperatures(temperature_c: Any) -> None:
-    """Warn when a frame's median lies outside -50..150 °C: most likely a wrong --thermal-encoding
-    (e.g. Optris counts decoded as Lepton centikelvin read as -260 °C)."""
-    t = np.asarray(temperature_c)[np.isfinite(temperature_c)]
-    if t.size and not -50.0 <= float(np.median(t)) <= 150.0:
-        warnings.warn(
-            f"the first thermal frame reads {float(np.median(t)):.1f} °C (median); "
-            "is --thermal-encoding right for this camera?",
-            LaserthermWarning,
-            stacklevel=3,
-        )
 
 
 def _scans_ahead(it: Iterator[LaserScan]) -> Iterator[LaserScan | None]:
@@ -311,7 +251,7 @@ class FusionRun:
         )
         scans = _scans_ahead(rec.scans(self.scan_topic))
         pending = next(scans)
-        stamps = _StampCheck()
+        stamps = StampCheck()
         # with a worker, mono16 frames are decoded there (deferred: here only if it does not)
         deferred = self._want_worker
         for frame in rec.thermal(
@@ -319,7 +259,7 @@ class FusionRun:
         ):
             summary.frames_read += 1
             if summary.frames_read == 1:
-                _warn_implausible_temperatures(frame.temperature_c)
+                warn_implausible_temperatures(frame.temperature_c)
             stamps.see_frame(frame.stamp_ns)
             # Scans up to one beyond the frame's tolerance window: that one decides the frame.
             while pending is not None and pending.stamp_ns <= frame.stamp_ns + tol_ns:
