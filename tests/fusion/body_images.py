@@ -4,9 +4,10 @@ project simulator and not fusion_scenes.py's infinite cylinders).
 The rig of fusion_scenes.py (382x288, 62°x49°, camera 16 cm above the laser); the laser 1.0 m above a flat
 floor. Every pixel's ray (laser frame) is cast against axis-aligned boxes: a wall at ``x = wall_x``, the floor
 (19 °C), a ceiling 3 m up (21 °C), a radiator against the wall (55 °C, 1 m wide, 0.5-1.5 m above the floor),
-standing bodies (two legs, a torso with arms, a head) and bodies lying on the floor (a box 1.7 m long across
-the view). The image is blurred (Gaussian PSF), seen through smoke of radiance ``smoke_c`` and transmittance
-``tau`` (``T_apparent = tau · T + (1 − tau) · smoke_c``, one factor for the whole frame) and given noise.
+standing bodies (two legs, a torso with arms, a head), bodies lying on the floor (a box 1.7 m long across
+the view) and crates (furniture at the wall's temperature). The image is blurred (Gaussian PSF), seen through
+smoke of radiance ``smoke_c`` and transmittance ``tau`` (``T_apparent = tau · T + (1 − tau) · smoke_c``, one
+factor for the whole frame) and given noise.
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ class BodyScene:
     radiator_y: tuple[float, float] | None = None
     body_c: float = 33.0
     wall_c: float = 20.0
+    #: furniture at the wall's temperature (boxes, laser frame), hiding what is behind it
+    crates: list[Box] = field(default_factory=list)
 
 
 def _hit_boxes(o: np.ndarray, d: np.ndarray, boxes: list[Box]) -> np.ndarray:
@@ -97,6 +100,10 @@ def body_image(
         t_rad = _hit_boxes(o, d, [(scene.wall_x - 0.1, scene.wall_x, y0, y1, FLOOR_Z + 0.5, FLOOR_Z + 1.5)])
         temp = np.where(t_rad < dist, 55.0, temp)
         dist = np.minimum(dist, t_rad)
+    if scene.crates:
+        t_c = _hit_boxes(o, d, scene.crates)
+        temp = np.where(t_c < dist, scene.wall_c, temp)
+        dist = np.minimum(dist, t_c)
     for body in scene.bodies:
         t_b = _hit_boxes(o, d, body)
         temp = np.where(t_b < dist, scene.body_c, temp)

@@ -32,6 +32,8 @@ class ThermalPersonConfig:
         background_percentile: percentile of the image that bounds the background from above.
         min_seed_px, min_area_px, min_size_px: smallest seed count, area and width/height of a person.
         max_extent_deg: widest bearing extent of one person.
+        min_height_deg: smallest elevation span of a person's silhouette (the half-level pixels' top and
+            bottom pixel centres, degrees): a hot object thinner than a pixel is as thin as the blur.
         max_median_below_top_c: a region whose median temperature is above ``band_c[1]`` minus this is a
             hot object dimmed into the band (a radiator seen through dense smoke), not a person in clothes.
         assumed_range_m: range at which pixel rays are turned into laser-frame bearings.
@@ -47,6 +49,7 @@ class ThermalPersonConfig:
     min_area_px: int = 20
     min_size_px: int = 3
     max_extent_deg: float = 65.0
+    min_height_deg: float = 0.7
     max_median_below_top_c: float = 0.7
     assumed_range_m: float = 3.0
 

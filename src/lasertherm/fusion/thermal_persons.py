@@ -35,9 +35,14 @@ every person is found here first and only then given a range (:mod:`lasertherm.f
    smoke is not handled).
 4. **Size and shape.** A region must have ``min_area_px`` pixels, be at least ``min_size_px`` wide and
    high, span at most ``max_extent_deg`` of bearing (a warm wall seen through hot smoke spans the image),
-   and stand ``min_contrast_c`` above the median of a ring of background pixels around it. Its median
-   temperature must be at least ``max_median_below_top_c`` below the band's top: a clothed body is mostly
-   at 28–34 °C, a radiator dimmed by dense smoke into the band is nearly uniform near its top.
+   and stand ``min_contrast_c`` above the median of a ring of background pixels around it. Its pixels
+   above the half level (the silhouette, step 6; with the parts merged below) span at least
+   ``min_height_deg`` of elevation between their top and bottom pixel centres: a body 0.25 m high (lying
+   on the floor; a head over furniture) up to ≈ 10 m away spans more, while a hot object narrower than a
+   pixel — a hot pipe, a radiator's top peeking over a crate's edge — is as thin as the optics' blur
+   (0.3–0.6° on the rig's camera, in the band where the blur mixes it with the cool surfaces around it).
+   Its median temperature must be at least ``max_median_below_top_c`` below the band's top: a clothed body
+   is mostly at 28–34 °C, a radiator dimmed by dense smoke into the band is nearly uniform near its top.
    Regions that overlap in bearing and are vertically close (a head above a collar; legs below a hot
    object's excluded rim) are parts of one person and are merged.
 5. **Two bodies in one region** (:func:`lasertherm.fusion.silhouettes.silhouette_cuts`). A far body beside
@@ -414,6 +419,7 @@ class ThermalPersonDetector:
         t_full, t = t, small
         az_map, el_map = self._maps(f, t.shape)
         el_row = el_map[:, el_map.shape[1] // 2]  # elevation of each grid row (mild distortion: one column)
+        min_height = np.radians(cfg.min_height_deg)
         min_area, min_size, min_seed = (
             cfg.min_area_px / f**2,
             max(2, cfg.min_size_px // f),
@@ -518,6 +524,8 @@ class ThermalPersonDetector:
             if t_med > hi - cfg.max_median_below_top_c:
                 continue
             el = el_flat.take(flat)
+            if float(el.max() - el.min()) < min_height:
+                continue  # as thin as the optics' blur: a hot line, a hot object's sliver over an edge
             main = max(members, key=lambda i: cands[i].area)
             labels_img.ravel()[flat] = len(blobs) + 1  # labels_img is contiguous: ravel() is a view
             blobs.append(
