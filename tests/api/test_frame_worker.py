@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fusion"))
 from fusion_scenes import Scene, make_scan, make_thermal, rig_camera, rig_extrinsics
 
 import lasertherm as lt
+from lasertherm.api import frame_worker
 from lasertherm.api.frame_worker import (
     _SCANS,
     MIN_FRAMES,
@@ -66,6 +67,24 @@ def _walk_bag(path: Path, n_frames: int = 40) -> Path:
     return path
 
 
+@pytest.fixture
+def patient_worker(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pass waits for the worker to start and for each result it handed over (a test machine busy with
+    other jobs may give the worker little time: its results would come late and be made here instead, and
+    the test would not see frames prepared there). Frames are still prepared here while the worker has
+    the oldest, so both processes prepare frames."""
+    monkeypatch.setattr(frame_worker, "WAIT_S", 60.0)
+    free = FrameWorker.free.fget
+    assert free is not None
+
+    def patient_free(self: FrameWorker) -> bool:
+        if self._conn is not None and not self._ready:
+            self._readable(60.0)
+        return bool(free(self))
+
+    monkeypatch.setattr(FrameWorker, "free", property(patient_free))
+
+
 def _fuse_lines(bag: Path, tmp: Path, workers: int, latency: float | None = None) -> tuple[bytes, Any]:
     out = tmp / f"d{workers}.jsonl"
     summary = lt.fuse_to_files(
@@ -76,6 +95,7 @@ def _fuse_lines(bag: Path, tmp: Path, workers: int, latency: float | None = None
 
 @needs_fork
 @pytest.mark.parametrize("latency", [None, 0.012], ids=["stamps", "exposure"])
+@pytest.mark.usefixtures("patient_worker")
 def test_pass_with_worker_writes_the_same_bytes(tmp_path: Path, latency: float | None) -> None:
     """Pairing by the stamps, and at the exposure instant (the scan turned to it: a new scan object)."""
     bag = _walk_bag(tmp_path / "walk.bag")
@@ -83,14 +103,16 @@ def test_pass_with_worker_writes_the_same_bytes(tmp_path: Path, latency: float |
     with_worker, s1 = _fuse_lines(bag, tmp_path, 1, latency)
     assert s0.frames_fused > 30 and (latency is not None or s0.frames_unpaired >= 1)
     assert s0.worker_frames == 0
-    # the worker prepared frames (its share depends on how busy the machine is: about half when idle)
-    assert s1.worker_frames >= 3, s1.worker_frames
+    # both prepared frames: the first pair here before the fork, the worker about half of them on an idle
+    # machine (and at least a few with the patient pass on a busy one)
+    assert 3 <= s1.worker_frames <= s1.frames_fused - 1, s1.worker_frames
     assert with_worker == without
     same = {"wall_s": 0, "worker_frames": 0, "outputs": []}
     assert s1.to_dict() | same == s0.to_dict() | same
 
 
 @needs_fork
+@pytest.mark.usefixtures("patient_worker")
 def test_the_worker_is_forked_after_the_first_pair_with_the_tables_made(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
