@@ -16,6 +16,9 @@ from lasertherm.cli.main import main
 from lasertherm.io.files import dump_yaml, write_text_atomic
 from lasertherm.io.sessions import write_session
 
+# turning_sessions caches its sessions in the process: these tests run on one xdist worker (tests/conftest.py)
+pytestmark = pytest.mark.shares("turning_sessions")
+
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:

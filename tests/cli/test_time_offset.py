@@ -16,6 +16,9 @@ from lasertherm.io.files import dump_yaml, load_yaml, write_text_atomic
 from lasertherm.io.sessions import write_session
 from lasertherm.sim import Session
 
+# turning_sessions caches its sessions in the process: these tests run on one xdist worker (tests/conftest.py)
+pytestmark = pytest.mark.shares("turning_sessions")
+
 
 def _write(session: Session, folder: Path) -> tuple[Path, Path, Path]:
     files = write_session(session, folder)

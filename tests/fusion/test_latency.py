@@ -21,6 +21,9 @@ from lasertherm.fusion.latency import (
 from lasertherm.fusion.motion import YawTrack
 from lasertherm.sensors import LaserScan
 
+# turning_sessions caches its sessions in the process: these tests run on one xdist worker (tests/conftest.py)
+pytestmark = pytest.mark.shares("turning_sessions")
+
 
 def _estimate(s, **kw):
     rig = light_rig()

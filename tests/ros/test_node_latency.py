@@ -16,6 +16,9 @@ from lasertherm.fusion.latency import LatencyUnobservableError, LatencyWarmup
 from lasertherm.io.files import dump_yaml, write_text_atomic
 from lasertherm.ros.node import NodeParams
 
+# turning_sessions caches its sessions in the process: these tests run on one xdist worker (tests/conftest.py)
+pytestmark = pytest.mark.shares("turning_sessions")
+
 
 def test_thermal_latency_parameter(tmp_path: Path) -> None:
     p = NodeParams.from_getter({"thermal_latency": 0.065, "extrinsics_file": "e"}.get)

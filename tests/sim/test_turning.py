@@ -15,6 +15,9 @@ from lasertherm.io.bags import open_bag
 from lasertherm.io.sessions import write_session
 from lasertherm.sim.turning import TurnProfile, _box_blur_u
 
+# turning_sessions caches its sessions in the process: these tests run on one xdist worker (tests/conftest.py)
+pytestmark = pytest.mark.shares("turning_sessions")
+
 
 def test_frames_are_stamped_late_and_scans_sweep() -> None:
     s = turning_session()
