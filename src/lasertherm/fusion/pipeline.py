@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from functools import partial
+from functools import cached_property, partial
 from typing import Any
 
 import cv2
@@ -697,6 +697,20 @@ class FusionPipeline:
                 why = "surface out of view"
         return None, why
 
+    @cached_property
+    def _image_edges(self) -> tuple[float, float]:
+        """Laser-frame bearings (rad) within 3 pixels of the image's right and left edges: the largest of its
+        right column's pixels plus 3 px, the smallest of its left column's minus 3 px (the camera's rays)."""
+        h, w = self.camera.height, self.camera.width
+        vv = np.arange(h, dtype=np.float64)
+        R = self.T_camera_laser.inverse().R
+        az = []
+        for u in (w - 1.0, 0.0):
+            d = self.camera.unproject(np.stack([np.full(h, u), vv], axis=1)) @ R.T
+            az.append(np.arctan2(d[:, 1], d[:, 0]))
+        m = 3.0 / self.camera.fx
+        return float(np.max(az[0])) + m, float(np.min(az[1])) - m
+
     def _cut_by_image_edge(self, blob: ThermalBlob) -> bool:
         """Does the image's left or right edge cut the region (its half-level pixels reach it)?"""
         return blob.bbox[0] <= 0 or blob.bbox[2] >= self.camera.width - 1
@@ -734,7 +748,12 @@ class FusionPipeline:
         p.range_m = surf.range_m
         p.range_source = "laser"
         p.bearing_rad = surf.bearing_rad
-        p.bearing_rad = _steady_bearing(surf, self._sc.strong_support)
+        ext = p.bearing_extent_rad
+        lo_edge, hi_edge = self._image_edges
+        # an extent cut by the image's left or right edge has no middle of the body
+        cut = ext is None or ext[0] <= lo_edge or ext[1] >= hi_edge
+        image_mid = None if cut or ext is None else 0.5 * (ext[0] + ext[1])
+        p.bearing_rad = _steady_bearing(surf, self._sc.strong_support, image_mid)
         p.width_m = surf.width_m
         p.centroid_laser = np.array([float((r * np.cos(a)).mean()), float((r * np.sin(a)).mean())])
         p.beam_first, p.beam_last = int(surf.index.min()), int(surf.index.max())
@@ -810,20 +829,28 @@ def _same_ints(a: npt.NDArray[np.intp], b: npt.NDArray[np.intp]) -> bool:
     return a is b or (a.shape == b.shape and bool((a == b).all()))
 
 
-def _steady_bearing(surf: Surface, strong_support: float) -> float:
+def _steady_bearing(surf: Surface, strong_support: float, image_mid: float | None = None) -> float:
     """The surface's nearest-point bearing, kept within a quarter of its span of its middle where the profile
     gives it no hold: always for few or sparse echoes (smoke, a coarse scanner), else where the body is flat
     (its range in the middle within 3 cm of the nearest point's). A flat, noisy front puts the fitted vertex
-    anywhere on it, often at an edge."""
+    anywhere on it, often at an edge. A weakly supported surface (smoke) whose front is flat that way is at
+    the middle of the person's image extent ``image_mid`` (rad), kept within that quarter: at 0.5–1.2 m a
+    body's front spans 20–45° and is flat against the range noise, and its vertex fell 3–5° off the body
+    (benchmarks/smoke_scenes.py ``near``, 1° scanner, dense smoke)."""
     a, r = surf.angle_rad, surf.points_range_m
     if a.size == 0:
         return surf.bearing_rad
     a_lo, a_hi = float(a.min()), float(a.max())
     mid, q = 0.5 * (a_lo + a_hi), 0.25 * (a_hi - a_lo)
+    k = min(3, a.size)
+    strong = surf.support >= strong_support and surf.index.size >= 10
+    if image_mid is not None and a.size >= 6:
+        near = np.argpartition(np.abs(a - mid), k - 1)[:k]
+        if float(np.mean(r[near])) - surf.range_m < 0.03:
+            return float(np.clip(image_mid, mid - q, mid + q))
     if mid - q <= surf.bearing_rad <= mid + q:
         return surf.bearing_rad
-    if surf.support >= strong_support and surf.index.size >= 10:
-        k = min(3, a.size)
+    if strong:
         near = np.argpartition(np.abs(a - mid), k - 1)[:k]
         if float(np.mean(r[near])) - surf.range_m >= 0.03:
             # the body's front really is off its middle (turned, cut by the image) — or it has two fronts
