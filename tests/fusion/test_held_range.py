@@ -202,3 +202,28 @@ def test_a_range_of_the_frame_history_is_moved_only_by_ranges_on_other_scans() -
         long.range_m, long.range_ns, long.history_range_ns = 3.5 - 0.05 * k, FRAME_NS * k, FRAME_NS * k
     r, _ = held_range(long, 6 * FRAME_NS, [scan], ext, cfg) or (0.0, 0.0)
     assert r == pytest.approx(3.2)  # 0.5 m/s for 0.1 s
+
+
+def test_no_range_is_held_for_a_region_where_an_unseen_track_may_be(
+    camera: CameraModel, T_camera_laser: RigidTransform
+) -> None:
+    """The walker of the first test (held for three frames once its echoes stop), but a second person was
+    last seen 0.1 s before at 4 m, 1.5 deg beside it, and is not seen now (hidden behind the walker: two
+    persons crossing). The walker's region is within the gates of both tracks: which body it shows is
+    ambiguous, and a held range (the near track's) could be given to the far body. None is held then."""
+    frames = _walk(camera, T_camera_laser, 1, 8, lost_from=5, walk=(0.3, Y))
+    pipe = FusionPipeline(camera, T_camera_laser)
+    got = []
+    for k, (scan, frame, _) in enumerate(frames):
+        if k == 5:
+            prev = frames[4][0].stamp_ns
+            b = float(np.arctan2(Y, X0 + 0.3 * 0.5)) + np.radians(1.5)
+            hidden = Track(99, np.array([4.0 * np.cos(b), 4.0 * np.sin(b)]), prev, has_range=True)
+            hidden.range_m, hidden.range_ns = 4.0, prev
+            pipe.tracker.tracks.append(hidden)
+        res = pipe.process(scan, frame, [scan])
+        assert len(res.persons) == 1
+        got.append(res.persons[0].range_m)
+    assert all(r is not None for r in got[2:5])  # measured
+    assert got[5] is None  # held without the hidden track (the first test); not with it
+    assert res.persons[0].track_id != 99

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from lasertherm.fusion.persons import PersonDetection
@@ -72,3 +74,93 @@ def test_a_person_who_walked_on_without_a_range_keeps_the_id() -> None:
     far = _det(7.5, 0.0)  # 3.6 m in 0.1 s: another person
     tr.update(10 * dt, [far])
     assert far.track_id != first.track_id
+
+
+def _update(
+    tr: PersonTracker, stamp_ns: int, dets: list[PersonDetection], cands: list[float | None] | None = None
+) -> None:
+    """``tr.update`` and then, as the pipeline does after a frame (frame_history.remember_frame), each
+    track's history: the detection's image bearing (the middle of its extent) and range."""
+    if cands is None:
+        tr.update(stamp_ns, dets)
+    else:
+        tr.update(stamp_ns, dets, cands)
+    for d in dets:
+        t = tr.track_of(d)
+        assert t is not None
+        ext = d.bearing_extent_rad or (d.bearing_rad, d.bearing_rad)
+        t.remember(stamp_ns, 0.5 * (ext[0] + ext[1]), d.range_m)
+
+
+def _bearing_only(r: float, bearing_deg: float, width_deg: float) -> PersonDetection:
+    """A person of the thermal image without a range (smoke): its bearing and image extent (degrees); ``r``
+    only makes the (unused) centroid's scale."""
+    d = _det(r * np.cos(np.radians(bearing_deg)), r * np.sin(np.radians(bearing_deg)))
+    d.centroid_laser, d.range_m = None, None
+    half = 0.5 * np.radians(width_deg)
+    d.bearing_extent_rad = (d.bearing_rad - half, d.bearing_rad + half)
+    return d
+
+
+def test_tracks_meeting_in_the_image_are_continued_by_their_own_motion() -> None:
+    """Two persons cross in the image (smoke: bearings only, both of one width): a near one at 2.1 m moving
+    at -30 deg/s, a far one at 3.9 m at +15 deg/s; for three frames only the near one is seen (the far one
+    hidden behind it). Afterwards each track goes on with the detection its own motion leads to; by where
+    each was last seen the near track took the far person (both 'nearest'), the far track the near one."""
+    tr = PersonTracker(gate_m=0.5, max_speed_mps=2.5, max_age_s=1.0)
+    dt = 100_000_000  # 10 Hz
+    ids_near, ids_far = [], []
+    for k in range(12):
+        b_near, b_far = 16.0 - 3.0 * k, -7.5 + 1.5 * k
+        near = _bearing_only(2.1, b_near, 8.0)
+        if 5 <= k <= 7:  # hidden: one region, the near person's
+            _update(tr, k * dt, [near])
+            assert near.track_id == 1
+            continue
+        far = _bearing_only(3.9, b_far, 8.0)
+        _update(tr, k * dt, [near, far] if k == 0 else [far, near])  # IDs 1, 2 in order of opening
+        ids_near.append(near.track_id)
+        ids_far.append(far.track_id)
+    assert set(ids_near) == {1}
+    assert set(ids_far) == {2}
+
+
+def test_the_image_width_tells_a_near_track_from_a_far_one() -> None:
+    """A far person (4 m, 5 deg wide in the image) stands at +19 deg, hidden for 0.3 s by a near one (2 m,
+    9 deg) walking at +30 deg/s across it; then two regions: the near one at +20.7 deg, the far one at
+    +12.4 deg (it turned back while hidden: no rate predicts that). Nearest by bearing, the near track
+    would take the far region; the widths (1 / range) keep each on its own."""
+    tr = PersonTracker(gate_m=0.5, max_speed_mps=2.5, max_age_s=1.0)
+    dt = 100_000_000
+    for k in range(5):
+        near = _det(2.0 * np.cos(np.radians(4.0 + 3.0 * k)), 2.0 * np.sin(np.radians(4.0 + 3.0 * k)))
+        near.bearing_extent_rad = (near.bearing_rad - np.radians(4.5), near.bearing_rad + np.radians(4.5))
+        far = _det(4.0 * np.cos(np.radians(19.0)), 4.0 * np.sin(np.radians(19.0)))
+        far.bearing_extent_rad = (far.bearing_rad - np.radians(2.5), far.bearing_rad + np.radians(2.5))
+        _update(tr, k * dt, [near, far] if k < 2 else [near])  # from k = 2 the far one hidden
+        assert (near.track_id, far.track_id if k < 2 else 2) == (1, 2)
+    near, far = _bearing_only(2.0, 20.7, 9.0), _bearing_only(4.0, 12.4, 5.0)
+    _update(tr, 5 * dt, [near, far])
+    assert (near.track_id, far.track_id) == (1, 2)
+
+
+def test_a_surface_candidate_picks_the_track_whose_range_it_continues() -> None:
+    """One region where two tracks meet (the far one unseen, moved there by its rate): its surface candidate
+    (2.13 m, not yet a range: smoke) continues the near track (2.1 m), not the far one (3.9 m), though the
+    far track's predicted bearing is that of the region (by bearing alone it takes it); the near track's
+    association is ambiguous (the far person, unseen, may be in that region): no range may be held for it."""
+    tr = PersonTracker(gate_m=0.5, max_speed_mps=2.5, max_age_s=1.0)
+    dt = 100_000_000
+    near_pos = [(2.1, 6.0), (2.1, 4.0), (2.1, 2.0)]
+    far_pos = [(3.9, -10.0), (3.9, -7.0), (3.9, -4.0)]
+    for k, ((rn, bn), (rf, bf)) in enumerate(zip(near_pos, far_pos, strict=True)):
+        dets = [_det(r * np.cos(np.radians(b)), r * np.sin(np.radians(b))) for r, b in ((rn, bn), (rf, bf))]
+        _update(tr, k * dt, dets)
+    by_bearing = copy.deepcopy(tr)
+    one = _bearing_only(2.1, -1.0, 9.0)  # the far track is predicted at -1 deg, the near one at 0 deg
+    _update(by_bearing, 3 * dt, [one])
+    assert one.track_id == 2  # by bearing alone
+    one = _bearing_only(2.1, -1.0, 9.0)
+    _update(tr, 3 * dt, [one], [2.13])
+    assert one.track_id == 1
+    assert tr.ambiguous == {1}

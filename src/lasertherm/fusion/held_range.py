@@ -22,6 +22,9 @@ It is taken only
   or below the scan plane);
 - for the only person of its image region, whose track's last range is at most ``hold_s`` old (0.3 s, as
   ``history_s``: echoes that old, moved to now the same way, already give ranges with one echo of now);
+- not for a track whose association in this frame was ambiguous (:attr:`.tracking.PersonTracker.ambiguous`:
+  another track, unseen in this frame, was within the region's gate — two persons crossing, the far one
+  hidden behind the near one: the near one's range was held on the far one where they came apart);
 - not for a region cut by the image's left or right edge: part of the body, perhaps its nearest point, is
   out of view (a person walking out of a narrow lens's view kept a range for a body no longer in view);
 - if the track had ranges in at least ``MIN_RANGES`` frames of the last ``RECENT_S`` (two ranges give a rate
@@ -137,6 +140,8 @@ def hold_ranges(
         tr = pipe.tracker.track_of(p)
         if p.range_m is not None or tr is None or p.bearing_extent_rad is None:
             continue
+        if tr.track_id in pipe.tracker.ambiguous:
+            continue  # another track unseen in this frame is within the region's gate: which body is it?
         got = held_range(tr, scan.stamp_ns, now, p.bearing_extent_rad, pipe.config)
         if got is None:
             continue

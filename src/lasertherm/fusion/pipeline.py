@@ -308,7 +308,8 @@ class FusionPipeline:
             elif surf is not None:
                 weak.append((p, surf))
         dets = [p for p, _ in persons]
-        self.tracker.update(scan.stamp_ns, dets)
+        cands = [None if s is None or p.centroid_laser is not None else s.range_m for p, s in persons]
+        self.tracker.update(scan.stamp_ns, dets, cands)
         for p, surf in weak:
             tr = self.tracker.track_of(p)
             strong = surf.support >= self._sc.strong_support

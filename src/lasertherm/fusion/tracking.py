@@ -38,6 +38,11 @@ from lasertherm.sensors import LaserScan
 UNKNOWN_RANGE_M = 3.0
 #: Seconds of a track's history (bearing, range) kept.
 HISTORY_S = 1.0
+#: Seconds of history the bearing rate of a track's motion is fitted to (:meth:`Track.bearing_rate`).
+RATE_S = 0.5
+#: Longest time (s) a track's position is moved ahead by its rates (:meth:`Track.predicted`): a walker
+#: turns or stops within about that.
+PREDICT_MAX_S = 0.5
 
 
 @dataclass
@@ -57,6 +62,8 @@ class Track:
     #: the stamp of the frame whose range the frame history gave (:mod:`.frame_history`), or None: where it
     #: equals ``range_ns``, the last range rests on the scans of the last ``history_s``, not the frame's own
     history_range_ns: int | None = None
+    #: the angular width (rad) of the last detection's image extent (NaN without one)
+    width_rad: float = float("nan")
 
     def remember(self, stamp_ns: int, bearing_rad: float, range_m: float | None) -> None:
         """Add the person's image bearing (rad) and range (m, ``None`` without one) at ``stamp_ns``; entries
@@ -85,6 +92,52 @@ class Track:
         x = t_s - t_s.mean()
         slope = float(np.sum(x * (r - r.mean())) / np.sum(x * x))
         return float(np.clip(slope, -max_speed_mps, max_speed_mps))
+
+    def bearing_rate(self, stamp_ns: int, max_speed_mps: float, min_span_s: float = 0.15) -> float | None:
+        """Least-squares slope (rad/s) of the image bearings in the history up to ``stamp_ns``, over the
+        ``RATE_S`` before its newest entry (a track unseen for a while keeps the rate it had), clipped to
+        the angular speed ``max_speed_mps / r`` a body at the track's range ``r`` (3 m without one) can
+        have; ``None`` with fewer than three entries or spanning < ``min_span_s``."""
+        past = [(t, b) for t, b, _ in self.history if t <= stamp_ns]
+        if not past:
+            return None
+        newest = past[-1][0]
+        pts = [(t, b) for t, b in past if newest - t <= round(RATE_S * 1e9)]
+        if len(pts) < 3:
+            return None
+        t_s = np.array([(t - stamp_ns) * 1e-9 for t, _ in pts])
+        if t_s.max() - t_s.min() < min_span_s:
+            return None
+        b = np.unwrap(np.array([b for _, b in pts]))
+        x = t_s - t_s.mean()
+        slope = float(np.sum(x * (b - b.mean())) / np.sum(x * x))
+        r = float(np.hypot(*self.centroid_laser)) if self.has_range else UNKNOWN_RANGE_M
+        w = max_speed_mps / max(r, 0.3)
+        return float(np.clip(slope, -w, w))
+
+    def predicted(self, stamp_ns: int, max_speed_mps: float) -> npt.NDArray[np.float64]:
+        """The track's laser-frame position (m) moved from its last one to ``stamp_ns`` by its bearing rate
+        and range rate (:meth:`bearing_rate`, :meth:`range_rate`; each 0 where there is none), over at most
+        ``PREDICT_MAX_S``: where two persons meet in the image, each track is continued by the detection
+        its own motion leads to, not by the one nearest to where it was."""
+        h = min(max(stamp_ns - self.last_stamp_ns, 0) * 1e-9, PREDICT_MAX_S)
+        if h <= 0:
+            return self.centroid_laser
+        w = self.bearing_rate(stamp_ns, max_speed_mps)
+        v = self.range_rate(stamp_ns, max_speed_mps) if self.has_range else None
+        if w is None and v is None:
+            return self.centroid_laser
+        r = float(np.hypot(*self.centroid_laser))
+        b = float(np.arctan2(self.centroid_laser[1], self.centroid_laser[0]))
+        r = max(r + (v or 0.0) * h, 0.0)
+        b += (w or 0.0) * h
+        return np.array([r * np.cos(b), r * np.sin(b)])
+
+
+def _width(d: PersonDetection) -> float:
+    """The angular width (rad) of the detection's image extent, NaN without one."""
+    ext = d.bearing_extent_rad
+    return float("nan") if ext is None else float(ext[1] - ext[0])
 
 
 def _position(d: PersonDetection, track: Track | None) -> npt.NDArray[np.float64]:
@@ -137,11 +190,14 @@ class PersonTracker:
         self.max_age_s = max_age_s
         self.tracks: list[Track] = []
         self._next_id = 1
+        #: IDs of the tracks whose last association was ambiguous (:meth:`update`)
+        self.ambiguous: set[int] = set()
         self.frames = FrameHistory()  # the last frames' scans (:mod:`.frame_history`)
 
     def reset(self) -> None:
         self.tracks = []
         self._next_id = 1
+        self.ambiguous = set()
         self.frames.reset()
 
     def gate(self, track: Track, stamp_ns: int) -> float:
@@ -161,51 +217,88 @@ class PersonTracker:
         if detection.centroid_laser is not None:
             track.ranged_ns = stamp_ns
         track.last_stamp_ns = stamp_ns
+        track.width_rad = _width(detection)
         track.hits += 1
 
     def continue_track(self, track: Track, detection: PersonDetection, stamp_ns: int) -> None:
         """Attach a detection found by other means (e.g. laser only, in the blind zone) to ``track``."""
         self._attach(track, detection, stamp_ns)
 
-    def update(self, stamp_ns: int, detections: list[PersonDetection]) -> None:
-        """Set ``track_id`` on every detection (in place) and update the tracks."""
+    def _costs(
+        self, stamp_ns: int, detections: list[PersonDetection], candidates: Sequence[float | None] | None
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+        """The assignment cost of each (detection, track) pair (m; :meth:`update`) and whether the pair is
+        within the track's gate (judged by the distance alone, before the width and candidate terms)."""
+        cost = np.empty((len(detections), len(self.tracks)))
+        extra = np.zeros_like(cost)
+        widths = [_width(d) for d in detections]
+        ats = [tr.predicted(stamp_ns, self.max_speed_mps) for tr in self.tracks]
+        for j, tr in enumerate(self.tracks):
+            at = ats[j]
+            r_tr = float(np.hypot(*at)) if tr.has_range else UNKNOWN_RANGE_M
+            b_tr = float(np.arctan2(at[1], at[0]))
+            for i, d in enumerate(detections):
+                if d.centroid_laser is not None and tr.has_range:
+                    # np.linalg.norm of a vector: the square root of its dot product with itself
+                    dxy = np.asarray(d.centroid_laser) - at
+                    cost[i, j] = math.sqrt(float(dxy.dot(dxy)))
+                else:
+                    db = abs(float(np.angle(np.exp(1j * (d.bearing_rad - b_tr)))))
+                    cost[i, j] = r_tr * db
+                    if widths[i] > 0 and tr.width_rad > 0:
+                        # the image extent's width scales as 1 / range: a far body is narrower
+                        extra[i, j] = self.gate_m * abs(math.log(widths[i] / tr.width_rad))
+        dt = np.array([(stamp_ns - tr.last_stamp_ns) * 1e-9 for tr in self.tracks])
+        gate = np.broadcast_to(self.gate_m + self.max_speed_mps * dt, cost.shape)
+        # a ranged detection against a position kept from an older range: the time since that range
+        dt_r = np.array(
+            [
+                (stamp_ns - (tr.last_stamp_ns if tr.ranged_ns is None else tr.ranged_ns)) * 1e-9
+                for tr in self.tracks
+            ]
+        )
+        ranged = np.array([d.centroid_laser is not None for d in detections])
+        if np.any(ranged) and np.any(dt_r > dt):
+            gate = np.where(ranged[:, None], self.gate_m + self.max_speed_mps * np.maximum(dt, dt_r), gate)
+        within = cost <= gate
+        if candidates is not None:
+            cand = np.array([np.nan if c is None else c for c in candidates], dtype=np.float64)
+            pairs = zip(self.tracks, ats, strict=True)
+            r_pred = np.array([float(np.hypot(*at)) if t.has_range else np.nan for t, at in pairs])
+            off = np.abs(cand[:, None] - r_pred[None, :]) > gate  # False where either is NaN
+            extra += np.where(off, float(gate.max()), 0.0)
+        return cost + extra, within
+
+    def update(
+        self,
+        stamp_ns: int,
+        detections: list[PersonDetection],
+        candidates: Sequence[float | None] | None = None,
+    ) -> None:
+        """Set ``track_id`` on every detection (in place) and update the tracks. ``candidates``: per
+        detection without a centroid, the range (m) of the surface that may give it one once its track is
+        known (a weakly supported surface, judged against the track's last range), else None: a pair whose
+        track's predicted range it does not match (off by more than the pair's gate) costs the largest gate
+        more, so that of two tracks within the gate of one detection the one whose range it continues is
+        chosen (the gate itself stays the bearing's: the candidate may be a smoke echo). Afterwards
+        ``ambiguous`` holds the IDs of tracks continued by a detection within whose gate another track
+        found no detection of its own (two persons may be in that one image region)."""
+        self.ambiguous = set()
         if stamp_ns < max((tr.last_stamp_ns for tr in self.tracks), default=stamp_ns):
             self.reset()  # time went backwards (a new bag or a loop): start over
         self.tracks = [tr for tr in self.tracks if (stamp_ns - tr.last_stamp_ns) * 1e-9 <= self.max_age_s]
         matched_det: set[int] = set()
         if self.tracks and detections:
-            cost = np.empty((len(detections), len(self.tracks)))
-            for j, tr in enumerate(self.tracks):
-                r_tr = float(np.hypot(*tr.centroid_laser)) if tr.has_range else UNKNOWN_RANGE_M
-                b_tr = float(np.arctan2(tr.centroid_laser[1], tr.centroid_laser[0]))
-                for i, d in enumerate(detections):
-                    if d.centroid_laser is not None and tr.has_range:
-                        # np.linalg.norm of a vector: the square root of its dot product with itself
-                        dxy = np.asarray(d.centroid_laser) - tr.centroid_laser
-                        cost[i, j] = math.sqrt(float(dxy.dot(dxy)))
-                    else:
-                        db = abs(float(np.angle(np.exp(1j * (d.bearing_rad - b_tr)))))
-                        cost[i, j] = r_tr * db
-            dt = np.array([(stamp_ns - tr.last_stamp_ns) * 1e-9 for tr in self.tracks])
-            gate = np.broadcast_to(self.gate_m + self.max_speed_mps * dt, cost.shape)
-            # a ranged detection against a position kept from an older range: the time since that range
-            dt_r = np.array(
-                [
-                    (stamp_ns - (tr.last_stamp_ns if tr.ranged_ns is None else tr.ranged_ns)) * 1e-9
-                    for tr in self.tracks
-                ]
-            )
-            ranged = np.array([d.centroid_laser is not None for d in detections])
-            if np.any(ranged) and np.any(dt_r > dt):
-                gate = np.where(
-                    ranged[:, None], self.gate_m + self.max_speed_mps * np.maximum(dt, dt_r), gate
-                )
+            cost, within = self._costs(stamp_ns, detections, candidates)
             big = 1e6
-            cost_g = np.where(cost <= gate, cost, big)
+            cost_g = np.where(within, cost, big)
             rows, cols = linear_sum_assignment(cost_g)
+            found = {int(j) for i, j in zip(rows, cols, strict=True) if cost_g[i, j] < big}
             for i, j in zip(rows, cols, strict=True):
                 if cost_g[i, j] >= big:
                     continue
+                if any(within[i, k] and k not in found for k in range(len(self.tracks)) if k != j):
+                    self.ambiguous.add(self.tracks[j].track_id)
                 tr = self.tracks[j]
                 self._attach(tr, detections[i], stamp_ns)
                 if not detections[i].in_blind_zone:
@@ -216,6 +309,7 @@ class PersonTracker:
                 continue
             d.track_id = self._next_id
             tr = Track(self._next_id, _position(d, None), stamp_ns, temperature_c=d.temperature_c)
+            tr.width_rad = _width(d)
             tr.has_range = d.centroid_laser is not None
             tr.ranged_ns = stamp_ns if tr.has_range else None
             self.tracks.append(tr)
