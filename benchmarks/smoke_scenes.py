@@ -60,7 +60,7 @@ from lasertherm.evaluation.smoke import SmokeTally
 from lasertherm.sim import default_rig
 from lasertherm.sim.scene import PersonSpec
 from lasertherm.sim.session_fusion import PersonPath
-from lasertherm.sim.smoke import SMOKE_DENSITIES, Obstacle, SmokeSpec, simulate_smoke
+from lasertherm.sim.smoke import SMOKE_DENSITIES, Obstacle, SmokeSpec, random_person_spec, simulate_smoke
 
 #: the clear-air recordings' cache version (change it when a scene changes)
 VERSION = "scenes-3"
@@ -76,18 +76,7 @@ Scene = tuple[list[PersonPath], list[Obstacle], float]
 
 def _spec(rng: np.random.Generator) -> PersonSpec:
     """A body drawn as lasertherm.sim.smoke's scenarios draw one."""
-    k = float(rng.uniform(0.75, 1.2))
-    return PersonSpec(
-        torso_a=0.19 * k,
-        torso_b=0.12 * k,
-        torso_z=(0.8, float(rng.uniform(1.3, 1.55))),
-        head_z=float(rng.uniform(1.45, 1.7)),
-        leg_radius=0.075 * k,
-        leg_offset=0.1 * k,
-        clothing_c=float(rng.uniform(29.0, 33.0)),
-        skin_c=float(rng.uniform(32.5, 35.0)),
-        trousers_c=float(rng.uniform(28.0, 31.0)),
-    )
+    return random_person_spec(rng)
 
 
 def _jitter(

@@ -271,22 +271,29 @@ def _lying_prims(rig: SimRig, lp: LyingPerson, mats: Materials) -> list[Primitiv
 SMOKE_SCENARIOS = ("walk", "lying", "multi", "empty")
 
 
+def random_person_spec(rng: np.random.Generator) -> PersonSpec:
+    """A body as the smoke scenarios draw one: size ×0.75–1.2 (torso, legs), torso top 1.3–1.55 m, head top
+    1.45–1.7 m, clothing 29–33 °C, skin 32.5–35 °C, trousers 28–31 °C (six draws from ``rng``, in this
+    order)."""
+    k = float(rng.uniform(0.75, 1.2))  # body size
+    return PersonSpec(
+        torso_a=0.19 * k,
+        torso_b=0.12 * k,
+        torso_z=(0.8, float(rng.uniform(1.3, 1.55))),
+        head_z=float(rng.uniform(1.45, 1.7)),
+        leg_radius=0.075 * k,
+        leg_offset=0.1 * k,
+        clothing_c=float(rng.uniform(29.0, 33.0)),
+        skin_c=float(rng.uniform(32.5, 35.0)),
+        trousers_c=float(rng.uniform(28.0, 31.0)),
+    )
+
+
 def _scenario(scenario: str, rng: np.random.Generator) -> tuple[list[PersonPath], list[LyingPerson]]:
     """Paths of the standing persons and the lying persons of a scenario, varied by the seed."""
 
     def spec() -> PersonSpec:
-        k = float(rng.uniform(0.75, 1.2))  # body size
-        return PersonSpec(
-            torso_a=0.19 * k,
-            torso_b=0.12 * k,
-            torso_z=(0.8, float(rng.uniform(1.3, 1.55))),
-            head_z=float(rng.uniform(1.45, 1.7)),
-            leg_radius=0.075 * k,
-            leg_offset=0.1 * k,
-            clothing_c=float(rng.uniform(29.0, 33.0)),
-            skin_c=float(rng.uniform(32.5, 35.0)),
-            trousers_c=float(rng.uniform(28.0, 31.0)),
-        )
+        return random_person_spec(rng)
 
     def jitter(wps: Sequence[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
         return tuple((r * float(rng.uniform(0.93, 1.07)), b + float(rng.uniform(-4, 4))) for r, b in wps)
@@ -560,6 +567,7 @@ __all__ = [
     "add_centre_bearings",
     "body_extents_deg",
     "parse_smoke",
+    "random_person_spec",
     "scenario_persons",
     "simulate_smoke",
     "smoke_scan",
