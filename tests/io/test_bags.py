@@ -235,3 +235,37 @@ def test_ros1_bags_store_definitions_as_rosbag_record_does(tmp_path: Path) -> No
         for conn, _t, raw in r.messages():
             seqs.setdefault(conn.topic, []).append(store.deserialize_ros1(raw, conn.msgtype).header.seq)
     assert seqs == {"/scan": [0, 1, 2], "/thermal/image_raw": [0, 1, 2]}
+
+
+@pytest.mark.parametrize("fmt", ["bag", "db3", "mcap"])
+def test_receive_times_apart_from_header_stamps_16uc1_and_big_endian(tmp_path: Path, fmt: str) -> None:
+    """As a driver's messages are recorded: each arrives after its header stamp (``receive_ns``, the bag's
+    own time); thermal counts as ``16UC1`` and big-endian ``mono16``. The readers give header stamps and
+    the same °C (benchmarks/smoke_bags.py writes its file variants so)."""
+    from rosbags.highlevel import AnyReader
+
+    rng = np.random.default_rng(3)
+    temps = (20.0 + 15.0 * rng.random((6, 8))).astype(np.float32)
+    lepton = ThermalEncoding.parse("lepton-centikelvin")
+    t0 = 1_700_000_000_000_000_000
+    path = tmp_path / ("r.bag" if fmt == "bag" else "r")
+    with BagWriter(path, fmt) as w:
+        w.write_thermal("/a", ThermalFrame(t0, temps, "cam"), "16UC1", lepton, receive_ns=t0 + 45_000_000)
+        w.write_thermal(
+            "/b", ThermalFrame(t0 + 1, temps, "cam"), "mono16", receive_ns=t0 + 30_000_000, big_endian=True
+        )
+        scan = LaserScan(t0 + 2, -1.0, 0.5, np.array([1.0, 2.0, np.inf]), np.zeros(0), 0.1, 30.0, "laser")
+        w.write_scan("/scan", scan, receive_ns=t0 + 1_000_000)
+    with AnyReader([path]) as r:
+        msgs = {c.topic: (t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages()}
+    receive = {topic: t for topic, (t, _) in msgs.items()}
+    assert receive == {"/a": t0 + 45_000_000, "/b": t0 + 30_000_000, "/scan": t0 + 1_000_000}
+    assert (msgs["/a"][1].is_bigendian, msgs["/b"][1].is_bigendian) == (0, 1)
+    with open_bag(path) as bag:
+        (a,) = bag.thermal("/a", lepton)
+        (b,) = bag.thermal("/b")
+        (s,) = bag.scans("/scan")
+        assert bag.image_encoding("/a") == "16UC1"
+    assert (a.stamp_ns, b.stamp_ns, s.stamp_ns) == (t0, t0 + 1, t0 + 2)  # header stamps, not receive times
+    np.testing.assert_allclose(a.temperature_c, temps, atol=0.005 + 1e-5)
+    np.testing.assert_allclose(b.temperature_c, temps, atol=0.05 + 1e-5)

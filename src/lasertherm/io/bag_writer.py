@@ -49,7 +49,9 @@ class BagWriter:
     """Write lasertherm types to a ROS 1 ``.bag`` (``fmt="bag"``) or a ROS 2 bag folder (``"db3"`` or
     ``"mcap"``). The output appears at ``path`` only after :meth:`close` succeeds (atomic rename).
 
-    Use as a context manager. The receive time of each message is its header stamp.
+    Use as a context manager. The receive time of each message (the bag's own time, which ``rosbag
+    record`` takes when the message arrives) is its header stamp unless ``receive_ns`` is given: a driver's
+    messages arrive after the instant their header stamps (a camera's frames tens of ms later).
     """
 
     def __init__(self, path: str | os.PathLike[str], fmt: str = "bag") -> None:
@@ -142,7 +144,9 @@ class BagWriter:
             )
         return self._writer.add_connection(topic, msgtype, typestore=self.typestore)
 
-    def _write(self, topic: str, msgtype: str, stamp_ns: int, msg: Any) -> None:
+    def _write(
+        self, topic: str, msgtype: str, stamp_ns: int, msg: Any, receive_ns: int | None = None
+    ) -> None:
         conn = self._conns.get(topic)
         if conn is None:
             conn = self._add_connection(topic, msgtype)
@@ -153,9 +157,9 @@ class BagWriter:
             data = self.typestore.serialize_ros1(msg, msgtype)
         else:
             data = self.typestore.serialize_cdr(msg, msgtype)
-        self._writer.write(conn, int(stamp_ns), data)
+        self._writer.write(conn, int(stamp_ns if receive_ns is None else receive_ns), data)
 
-    def write_scan(self, topic: str, scan: LaserScan) -> None:
+    def write_scan(self, topic: str, scan: LaserScan, receive_ns: int | None = None) -> None:
         n = scan.n_beams
         msg = self._msg(
             "sensor_msgs/msg/LaserScan",
@@ -170,9 +174,9 @@ class BagWriter:
             ranges=np.asarray(scan.ranges, dtype=np.float32),
             intensities=np.asarray(scan.intensities, dtype=np.float32),
         )
-        self._write(topic, "sensor_msgs/msg/LaserScan", scan.stamp_ns, msg)
+        self._write(topic, "sensor_msgs/msg/LaserScan", scan.stamp_ns, msg, receive_ns)
 
-    def write_multi_echo(self, topic: str, scan: MultiEchoScan) -> None:
+    def write_multi_echo(self, topic: str, scan: MultiEchoScan, receive_ns: int | None = None) -> None:
         """A ``sensor_msgs/MultiEchoLaserScan`` (NaN echoes of a beam are left out)."""
         n = scan.n_beams
         echo_t = "sensor_msgs/msg/LaserEcho"
@@ -198,24 +202,33 @@ class BagWriter:
             ranges=ranges,
             intensities=intens,
         )
-        self._write(topic, "sensor_msgs/msg/MultiEchoLaserScan", scan.stamp_ns, msg)
+        self._write(topic, "sensor_msgs/msg/MultiEchoLaserScan", scan.stamp_ns, msg, receive_ns)
 
     def _write_pixels(
-        self, topic: str, stamp_ns: int, frame_id: str, arr: npt.NDArray[Any], enc: str
+        self,
+        topic: str,
+        stamp_ns: int,
+        frame_id: str,
+        arr: npt.NDArray[Any],
+        enc: str,
+        *,
+        receive_ns: int | None = None,
+        big_endian: bool = False,
     ) -> None:
         a = np.ascontiguousarray(arr)
         h, w = a.shape[:2]
+        order: Literal["<", ">"] = ">" if big_endian else "<"
         msg = self._msg(
             "sensor_msgs/msg/Image",
             header=self._header(stamp_ns, frame_id, topic),
             height=h,
             width=w,
             encoding=enc,
-            is_bigendian=0,
+            is_bigendian=int(big_endian and a.dtype.itemsize > 1),
             step=int(a.strides[0]),
-            data=np.frombuffer(a.astype(a.dtype.newbyteorder("<"), copy=False).tobytes(), dtype=np.uint8),
+            data=np.frombuffer(a.astype(a.dtype.newbyteorder(order), copy=False).tobytes(), dtype=np.uint8),
         )
-        self._write(topic, "sensor_msgs/msg/Image", stamp_ns, msg)
+        self._write(topic, "sensor_msgs/msg/Image", stamp_ns, msg, receive_ns)
 
     def write_thermal(
         self,
@@ -223,20 +236,28 @@ class BagWriter:
         frame: ThermalFrame,
         encoding: str = "mono16",
         thermal: ThermalEncoding | None = None,
+        receive_ns: int | None = None,
+        big_endian: bool = False,
     ) -> None:
-        """Write a thermal frame as ``mono16`` (raw counts by ``thermal``, default Optris) or ``32FC1``."""
-        if encoding == "mono16":
+        """Write a thermal frame as ``mono16`` or ``16UC1`` (raw counts by ``thermal``, default Optris; the
+        encodings thermal drivers publish counts in) or ``32FC1`` (°C). ``big_endian``: the pixels' bytes
+        most significant first (``is_bigendian`` 1), as some drivers send them."""
+        if encoding in ("mono16", "16UC1"):
             arr: npt.NDArray[Any] = (thermal or ThermalEncoding()).encode(frame.temperature_c)
         elif encoding == "32FC1":
             arr = np.asarray(frame.temperature_c, dtype=np.float32)
         else:
-            raise EncodingError(f"thermal frames are written as mono16 or 32FC1, not {encoding!r}")
-        self._write_pixels(topic, frame.stamp_ns, frame.frame_id, arr, encoding)
+            raise EncodingError(f"thermal frames are written as mono16, 16UC1 or 32FC1, not {encoding!r}")
+        self._write_pixels(
+            topic, frame.stamp_ns, frame.frame_id, arr, encoding, receive_ns=receive_ns, big_endian=big_endian
+        )
 
     def write_image(self, topic: str, image: Image) -> None:
         self._write_pixels(topic, image.stamp_ns, image.frame_id, np.asarray(image.pixels), image.encoding)
 
-    def write_camera_info(self, topic: str, camera: CameraModel, stamp_ns: int, frame_id: str) -> None:
+    def write_camera_info(
+        self, topic: str, camera: CameraModel, stamp_ns: int, frame_id: str, receive_ns: int | None = None
+    ) -> None:
         assert camera.R_rect is not None
         assert camera.P is not None
         roi = self._msg(
@@ -261,7 +282,7 @@ class BagWriter:
             roi=roi,
             **mats,
         )
-        self._write(topic, "sensor_msgs/msg/CameraInfo", stamp_ns, msg)
+        self._write(topic, "sensor_msgs/msg/CameraInfo", stamp_ns, msg, receive_ns)
 
     def write_string(self, topic: str, stamp_ns: int, text: str) -> None:
         self._write(topic, "std_msgs/msg/String", stamp_ns, self._msg("std_msgs/msg/String", data=text))
