@@ -183,6 +183,9 @@ class FamilySession:
     truth_rows: list[dict[str, Any]] = field(default_factory=list)
     #: per scan, (N,) True where the reported echo is the clear-air surface's (not smoke): the oracle's truth
     surface_echo: list[np.ndarray] = field(default_factory=list)
+    #: per scan of a ``multi_echo`` member, the scanner's multi-echo scan (``scans`` holds its solid echo):
+    #: what a bag's ``sensor_msgs/MultiEchoLaserScan`` carries (benchmarks/smoke_bags.py); empty otherwise
+    multi_echo: list[MultiEchoScan] = field(default_factory=list)
 
 
 def clear_session(
@@ -338,8 +341,10 @@ def smoke_on(base: Any, density: str | float, smoke: FamilySmoke, seed: int) -> 
         logv = rho * logv + np.sqrt(1 - rho * rho) * smoke.drift * float(rng.normal())
         vis = v0 * float(np.exp(logv))
         vis_of.append((scan.stamp_ns, vis))
-        scan_s, _, surface = _smoke_beams(scan, smoke, vis, sheets.at(t), rng, base.rig.laser.range_sigma)
+        scan_s, multi, surface = _smoke_beams(scan, smoke, vis, sheets.at(t), rng, base.rig.laser.range_sigma)
         out.scans.append(scan_s)
+        if multi is not None:
+            out.multi_echo.append(multi)
         out.surface_echo.append(surface)
     for row, (_, vis) in zip(out.truth_rows, vis_of, strict=True):
         row["visibility_m"] = vis
