@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -150,3 +151,24 @@ def test_truncated_bag_is_fused_as_far_as_it_goes(tmp_path: Path, capsys: pytest
     n = len(out.read_text().splitlines())
     assert 1 <= n < 8
     assert "skipped" in text and "damaged" in text
+
+
+def test_fuse_imports_only_what_a_pass_needs(tmp_path: Path) -> None:
+    """A whole ``lasertherm fuse`` pass (one person, apart from the radiator) in a fresh interpreter never
+    imports the calibrations, the simulator, scipy.stats, scipy.optimize or scipy.spatial: each is ≈ 0.1–0.5 s
+    of CPU at start-up, as long as the pass itself on a few seconds of bag."""
+    bag = tmp_path / "session.bag"
+    _write_bag(bag, "bag")
+    cam_yaml, ext = _inputs(tmp_path)
+    heavy = ("lasertherm.api.calibrations", "lasertherm.sim", "scipy.stats", "scipy.optimize")
+    heavy += ("scipy.spatial",)
+    argv = ["fuse", str(bag), "--camera", cam_yaml, "--extrinsics", ext, "-o", str(tmp_path / "d.jsonl")]
+    probe = (
+        "import sys\n"
+        "from lasertherm.cli.main import main\n"
+        f"rc = main({argv!r})\n"
+        f"print(rc, sorted(m for m in {heavy!r} if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0 []"
+    assert len((tmp_path / "d.jsonl").read_text().splitlines()) == 8

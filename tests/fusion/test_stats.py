@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from lasertherm.fusion.stats import median, percentile
+from lasertherm.fusion.stats import median, percentile, slope, sum_, unwrap
 
 
 def _same(x: float, y: float) -> bool:
@@ -51,3 +51,38 @@ def test_refuses_empty_and_out_of_range() -> None:
         percentile(np.zeros(0), 50)
     with pytest.raises(ValueError, match="outside"):
         percentile(np.ones(3), 101)
+
+
+def _np_slope(x: list[float], y: list[float]) -> float:
+    xa, ya = np.array(x), np.array(y)
+    xc = xa - xa.mean()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(np.sum(xc * (ya - ya.mean())) / np.sum(xc * xc))
+
+
+def test_sum_slope_unwrap_equal_to_numpy_bit_for_bit() -> None:
+    """sum_ (every length 0-300: the running sum, the eight sums, numpy beyond 128), slope and unwrap on
+    random values of many magnitudes, ties, NaN, and angles that wrap (steps beyond ±π, exactly ±π)."""
+    rng = np.random.default_rng(11)
+    for trial in range(3000):
+        n = trial % 301 if trial < 903 else int(rng.integers(1, 60))
+        scale = 10.0 ** rng.uniform(-9, 4)
+        v = (rng.standard_normal(n) * scale).tolist()
+        if trial % 97 == 5 and n:
+            v[int(rng.integers(0, n))] = math.nan
+        if trial % 89 == 3:
+            v = [-0.0] * n
+        assert _same(sum_(v), float(np.sum(np.array(v, dtype=np.float64)))), n
+        if n:
+            y = (rng.standard_normal(n) + 0.3 * np.arange(n)).tolist()
+            x = (rng.uniform(-1, 0, n) if trial % 5 else rng.integers(-3, 1, n) * 0.04).tolist()
+            assert _same(slope(x, y), _np_slope(x, y)), n
+            steps = np.cumsum(rng.uniform(-2, 2, n)) * rng.choice([1.0, 3.0])
+            angles = (steps % (2 * np.pi) - np.pi).tolist()
+            if trial % 7 == 0 and n > 2:
+                angles[1] = angles[0] + math.pi  # a step of exactly π, and of -π
+                angles[2] = angles[1] - math.pi
+            got, want = unwrap(angles), np.unwrap(np.array(angles)).tolist()
+            assert all(_same(a, b) for a, b in zip(got, want, strict=True)), n
+    assert _same(slope([1.0, 1.0], [2.0, 3.0]), _np_slope([1.0, 1.0], [2.0, 3.0]))  # 0 / 0
+    assert unwrap([]) == []

@@ -164,3 +164,25 @@ def test_a_surface_candidate_picks_the_track_whose_range_it_continues() -> None:
     _update(tr, 3 * dt, [one], [2.13])
     assert one.track_id == 1
     assert tr.ambiguous == {1}
+
+
+def test_gated_pairs_equal_scipy_assignment() -> None:
+    """tracking._gated_pairs: the pairs within the gate of linear_sum_assignment of the gated cost, on
+    random cost matrices of 1-6 detections and tracks (disjoint gates, where SciPy is not called, and
+    shared ones)."""
+    from scipy.optimize import linear_sum_assignment
+
+    from lasertherm.fusion.tracking import _gated_pairs
+
+    rng = np.random.default_rng(3)
+    shortcut = 0
+    for _ in range(3000):
+        d, t = int(rng.integers(1, 7)), int(rng.integers(1, 7))
+        cost = rng.uniform(0, 2, (d, t))
+        within = rng.uniform(0, 1, (d, t)) < rng.choice([0.1, 0.3, 0.6])
+        cost_g = np.where(within, cost, 1e6)
+        rows, cols = linear_sum_assignment(cost_g)
+        want = [(int(i), int(j)) for i, j in zip(rows, cols, strict=True) if cost_g[i, j] < 1e6]
+        assert _gated_pairs(cost, within) == want
+        shortcut += int(within.sum(axis=0).max() <= 1 and within.sum(axis=1).max() <= 1)
+    assert 500 < shortcut < 2500  # both ways were taken

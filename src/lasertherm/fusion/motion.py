@@ -26,13 +26,25 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from lasertherm.errors import InputError
 from lasertherm.sensors import LaserScan
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
+
+
+def _kd_tree(points: npt.NDArray[np.float64]) -> cKDTree:
+    """SciPy's k-d tree of ``points`` (N, 2), ``scipy.spatial`` imported on first use (a fuse pass without a
+    turning rig's timing never matches scans)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(points)
+
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -107,7 +119,7 @@ def match_points(
     be biased). Stops when the update is below 1e-6 rad and 1e-5 m."""
     if p_prev.shape[0] < 10 or p_cur.shape[0] < 10:
         return ScanMatch(float(yaw0), np.asarray(t0, dtype=np.float64), float("nan"), 0, False)
-    tree = tree if tree is not None else cKDTree(p_prev)
+    tree = tree if tree is not None else _kd_tree(p_prev)
     nrm = normals_prev if normals_prev is not None else line_normals(p_prev)
     yaw, t = float(yaw0), np.asarray(t0, dtype=np.float64).copy()
     rms, n_in = float("nan"), 0
@@ -289,7 +301,7 @@ class ScanMatcher:
             self._yaw += self._last_dyaw
         self.track.add(t, self._yaw, float(self._xy[0]), float(self._xy[1]))
         self._prev_pts, self._prev_t = pts, t
-        self._prev_tree = cKDTree(pts) if pts.shape[0] >= 10 else None
+        self._prev_tree = _kd_tree(pts) if pts.shape[0] >= 10 else None
         self._prev_normals = line_normals(pts)
         if self._prev_tree is None:
             self._prev_pts = None

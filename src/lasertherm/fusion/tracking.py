@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linear_sum_assignment
 
+from lasertherm.fusion import stats
 from lasertherm.fusion.persons import PersonDetection
 from lasertherm.sensors import LaserScan
 
@@ -82,16 +82,15 @@ class Track:
     def range_rate(self, stamp_ns: int, max_speed_mps: float, min_span_s: float = 0.15) -> float | None:
         """Least-squares slope (m/s) of the ranges in the history (the last second before ``stamp_ns``),
         clipped to ``±max_speed_mps``; ``None`` with fewer than two ranges or spanning < ``min_span_s``."""
-        pts = [(t, r) for t, _, r in self.history if np.isfinite(r) and 0 <= stamp_ns - t <= 1_000_000_000]
+        pts = [(t, r) for t, _, r in self.history if math.isfinite(r) and 0 <= stamp_ns - t <= 1_000_000_000]
         if len(pts) < 2:
             return None
-        t_s = np.array([(t - stamp_ns) * 1e-9 for t, _ in pts])
-        if t_s.max() - t_s.min() < min_span_s:
+        t_s = [(t - stamp_ns) * 1e-9 for t, _ in pts]
+        if max(t_s) - min(t_s) < min_span_s:
             return None
-        r = np.array([r for _, r in pts])
-        x = t_s - t_s.mean()
-        slope = float(np.sum(x * (r - r.mean())) / np.sum(x * x))
-        return float(np.clip(slope, -max_speed_mps, max_speed_mps))
+        # numpy's arithmetic on Python floats (fusion.stats: the same sums, bit for bit)
+        rate = stats.slope(t_s, [r for _, r in pts])
+        return float(min(max(rate, -max_speed_mps), max_speed_mps))
 
     def bearing_rate(self, stamp_ns: int, max_speed_mps: float, min_span_s: float = 0.15) -> float | None:
         """Least-squares slope (rad/s) of the image bearings in the history up to ``stamp_ns``, over the
@@ -105,15 +104,13 @@ class Track:
         pts = [(t, b) for t, b in past if newest - t <= round(RATE_S * 1e9)]
         if len(pts) < 3:
             return None
-        t_s = np.array([(t - stamp_ns) * 1e-9 for t, _ in pts])
-        if t_s.max() - t_s.min() < min_span_s:
+        t_s = [(t - stamp_ns) * 1e-9 for t, _ in pts]
+        if max(t_s) - min(t_s) < min_span_s:
             return None
-        b = np.unwrap(np.array([b for _, b in pts]))
-        x = t_s - t_s.mean()
-        slope = float(np.sum(x * (b - b.mean())) / np.sum(x * x))
+        rate = stats.slope(t_s, stats.unwrap([b for _, b in pts]))
         r = float(np.hypot(*self.centroid_laser)) if self.has_range else UNKNOWN_RANGE_M
         w = max_speed_mps / max(r, 0.3)
-        return float(np.clip(slope, -w, w))
+        return float(min(max(rate, -w), w))
 
     def predicted(self, stamp_ns: int, max_speed_mps: float) -> npt.NDArray[np.float64]:
         """The track's laser-frame position (m) moved from its last one to ``stamp_ns`` by its bearing rate
@@ -132,6 +129,26 @@ class Track:
         r = max(r + (v or 0.0) * h, 0.0)
         b += (w or 0.0) * h
         return np.array([r * np.cos(b), r * np.sin(b)])
+
+
+def _gated_pairs(cost: npt.NDArray[np.float64], within: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The (detection, track) pairs within the gate of the cheapest one-to-one assignment, by detection
+    (``cost`` and ``within``: (D, T), :meth:`PersonTracker._costs`).
+
+    The assignment is ``scipy.optimize.linear_sum_assignment`` of the cost with every pair outside the gate
+    at 10⁶ m, its pairs at that cost left out. Where no detection has two tracks within its gate and no track
+    two detections (persons apart: nearly every frame), the pairs within the gate are all disjoint and that
+    assignment holds every one of them (leaving one out costs 10⁶ m more), so they are the answer without
+    SciPy, whose ``optimize`` package is then not imported at all (≈ 0.2 s of a command's start-up)."""
+    if within.sum(axis=0).max(initial=0) <= 1 and within.sum(axis=1).max(initial=0) <= 1:
+        rows, cols = np.nonzero(within)
+        return [(int(i), int(j)) for i, j in zip(rows, cols, strict=True)]
+    from scipy.optimize import linear_sum_assignment
+
+    big = 1e6
+    cost_g = np.where(within, cost, big)
+    rows, cols = linear_sum_assignment(cost_g)
+    return [(int(i), int(j)) for i, j in zip(rows, cols, strict=True) if cost_g[i, j] < big]
 
 
 def _width(d: PersonDetection) -> float:
@@ -290,13 +307,9 @@ class PersonTracker:
         matched_det: set[int] = set()
         if self.tracks and detections:
             cost, within = self._costs(stamp_ns, detections, candidates)
-            big = 1e6
-            cost_g = np.where(within, cost, big)
-            rows, cols = linear_sum_assignment(cost_g)
-            found = {int(j) for i, j in zip(rows, cols, strict=True) if cost_g[i, j] < big}
-            for i, j in zip(rows, cols, strict=True):
-                if cost_g[i, j] >= big:
-                    continue
+            pairs = _gated_pairs(cost, within)
+            found = {j for _, j in pairs}
+            for i, j in pairs:
                 if any(within[i, k] and k not in found for k in range(len(self.tracks)) if k != j):
                     self.ambiguous.add(self.tracks[j].track_id)
                 tr = self.tracks[j]

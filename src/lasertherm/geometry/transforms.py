@@ -8,15 +8,26 @@ A :class:`RigidTransform` named ``T_to_from`` maps points in frame ``from`` into
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial.transform import Rotation
 
 from lasertherm.errors import InputError
 
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+
 Array = npt.NDArray[np.float64]
+
+
+def _rotation() -> type[Rotation]:
+    """SciPy's ``Rotation``, imported on first use: a command that never converts a rotation (``lasertherm
+    fuse`` reads ``T_camera_laser`` as a matrix) does not pay for ``scipy.spatial``'s import."""
+    from scipy.spatial.transform import Rotation
+
+    rotation: type[Rotation] = Rotation
+    return rotation
 
 
 def _as_float_array(value: Any, shape: tuple[int, ...], name: str) -> Array:
@@ -89,7 +100,7 @@ class RigidTransform:
         """From OpenCV's Rodrigues vector and translation: ``p_to = R(rvec) p_from + tvec``."""
         r = _as_float_array(np.ravel(np.asarray(rvec, dtype=np.float64)), (3,), "rvec")
         t = _as_float_array(np.ravel(np.asarray(tvec, dtype=np.float64)), (3,), "tvec")
-        return cls(Rotation.from_rotvec(r).as_matrix(), t)
+        return cls(_rotation().from_rotvec(r).as_matrix(), t)
 
     @classmethod
     def from_quaternion(cls, q_xyzw: Any, t: Any) -> RigidTransform:
@@ -98,13 +109,13 @@ class RigidTransform:
         n = float(np.linalg.norm(q))
         if n < 1e-12:
             raise InputError("quaternion has zero norm")
-        return cls(Rotation.from_quat(q / n).as_matrix(), t)
+        return cls(_rotation().from_quat(q / n).as_matrix(), t)
 
     @classmethod
     def from_xyz_rpy(cls, xyz: Any, rpy: Any) -> RigidTransform:
         """From URDF ``xyz`` and ``rpy`` (fixed axes: ``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
         rpy_arr = _as_float_array(rpy, (3,), "rpy")
-        return cls(Rotation.from_euler("xyz", rpy_arr).as_matrix(), xyz)
+        return cls(_rotation().from_euler("xyz", rpy_arr).as_matrix(), xyz)
 
     # ---- conversions --------------------------------------------------------------------------------
     @property
@@ -117,16 +128,16 @@ class RigidTransform:
 
     def as_rvec_tvec(self) -> tuple[Array, Array]:
         """OpenCV ``(rvec, tvec)``, each shape (3,)."""
-        return Rotation.from_matrix(self.R).as_rotvec(), self.t.copy()
+        return _rotation().from_matrix(self.R).as_rotvec(), self.t.copy()
 
     def as_quaternion(self) -> Array:
         """ROS-order quaternion ``(x, y, z, w)`` with ``w >= 0``."""
-        q = Rotation.from_matrix(self.R).as_quat()
+        q = _rotation().from_matrix(self.R).as_quat()
         return np.asarray(-q if q[3] < 0 else q, dtype=np.float64)
 
     def as_xyz_rpy(self) -> tuple[Array, Array]:
         """URDF ``(xyz, rpy)`` of the *from* frame in the *to* frame (fixed axes x, y, z)."""
-        return self.t.copy(), Rotation.from_matrix(self.R).as_euler("xyz")
+        return self.t.copy(), _rotation().from_matrix(self.R).as_euler("xyz")
 
     # ---- algebra ------------------------------------------------------------------------------------
     def inverse(self) -> RigidTransform:
