@@ -155,13 +155,13 @@ def test_truncated_bag_is_fused_as_far_as_it_goes(tmp_path: Path, capsys: pytest
 
 def test_fuse_imports_only_what_a_pass_needs(tmp_path: Path) -> None:
     """A whole ``lasertherm fuse`` pass (one person, apart from the radiator) in a fresh interpreter never
-    imports the calibrations, the simulator, scipy.stats, scipy.optimize or scipy.spatial: each is ≈ 0.1–0.5 s
-    of CPU at start-up, as long as the pass itself on a few seconds of bag."""
+    imports the calibrations, the simulator or SciPy at all (SciPy's modules are 0.1–0.5 s of CPU each at
+    start-up, as long as the pass itself over a few seconds of bag; the tracker imports scipy.optimize only
+    where two tracks share a detection's gate)."""
     bag = tmp_path / "session.bag"
     _write_bag(bag, "bag")
     cam_yaml, ext = _inputs(tmp_path)
-    heavy = ("lasertherm.api.calibrations", "lasertherm.sim", "scipy.stats", "scipy.optimize")
-    heavy += ("scipy.spatial",)
+    heavy = ("lasertherm.api.calibrations", "lasertherm.sim", "scipy")
     argv = ["fuse", str(bag), "--camera", cam_yaml, "--extrinsics", ext, "-o", str(tmp_path / "d.jsonl")]
     probe = (
         "import sys\n"

@@ -32,8 +32,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.fit import parabola_residuals
@@ -230,6 +228,37 @@ def solid_surface(
     return found[0] if found else None
 
 
+def connected_components(n: int, ri: IntArray, ci: IntArray) -> tuple[int, IntArray]:
+    """The connected components of the undirected graph of nodes ``0 … n-1`` and edges ``(ri[k], ci[k])``:
+    their number and each node's component, numbered in the order of their smallest nodes — what
+    ``scipy.sparse.csgraph.connected_components(coo_matrix(...), directed=False)`` gives (tests compare
+    them), without SciPy's sparse matrices (≈ 0.3 s of a command's start-up to import, and the matrix costs
+    more than the search on a window's few hundred echoes).
+
+    Label propagation: every node starts as its own root; each round hooks each root to the smallest root
+    it shares an edge with, then every node is moved to its root's root until all point at a root. It ends
+    when no edge joins two roots; each component's root is then its smallest node (no node's label is ever
+    above itself)."""
+    lab = np.arange(n)
+    if ri.size:
+        while True:
+            a, b = lab[ri], lab[ci]
+            m = np.minimum(a, b)
+            new = lab.copy()
+            np.minimum.at(new, a, m)
+            np.minimum.at(new, b, m)
+            while True:
+                nxt = new[new]
+                if np.array_equal(nxt, new):
+                    break
+                new = nxt
+            if np.array_equal(new, lab):
+                break
+            lab = new
+    roots, comp = np.unique(lab, return_inverse=True)
+    return int(roots.size), comp.astype(np.intp, copy=False)
+
+
 def solid_surfaces(
     scan: LaserScan,
     lo_rad: float,
@@ -287,8 +316,7 @@ def solid_surfaces(
         tol = tol + cfg.link_speed_mps * np.abs(dt_s[j] - dt_s[i])
     ok = (j > i) & (pos[j] - pos[i] <= gap) & (np.abs(r[j] - r[i]) <= tol)
     ri, ci = np.broadcast_to(i, ok.shape)[ok], j[ok]
-    graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(n, n))
-    n_comp, comp = connected_components(graph, directed=False)
+    n_comp, comp = connected_components(n, ri, ci)
     sizes = np.bincount(comp, minlength=n_comp)
     n_all = n_win * len(scans)
     out: list[Surface] = []
