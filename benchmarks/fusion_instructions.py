@@ -38,6 +38,7 @@ from pathlib import Path
 from fusion_scenes import rig_camera, rig_extrinsics
 import lasertherm as lt
 import lasertherm.api.frame_worker as fw
+import lasertherm.api.fusion_run  # what a pass imports, in the start-up run too (lasertherm.api is lazy)
 
 bag, n_pass, workers = Path(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
 lt.open_recording(bag)
