@@ -24,7 +24,8 @@ def test_equal_to_scipy_on_random_graphs() -> None:
         else:  # any edges, either direction, repeated ones, self-loops
             m = int(rng.integers(0, 2 * n))
             ri, ci = rng.integers(0, n, m), rng.integers(0, n, m)
-        want_n, want = scipy_components(coo_matrix((np.ones(ri.size), (ri, ci)), shape=(n, n)), directed=False)
+        graph = coo_matrix((np.ones(ri.size), (ri, ci)), shape=(n, n))
+        want_n, want = scipy_components(graph, directed=False)
         got_n, got = connected_components(n, ri.astype(np.intp), ci.astype(np.intp))
         assert got_n == want_n, trial
         np.testing.assert_array_equal(got, want)
