@@ -151,6 +151,10 @@ class FusionConfig:
         history_s, history_scans: a tracked person without a range may take one from its echoes in the scans
             of its frames of the last ``history_s`` seconds (at most ``history_scans`` of them), moved to the
             present by its image bearing and range rate (:mod:`.frame_history`); 0 switches this off.
+        history_coarse_s: how far back the frame history reaches instead for a person a slow scanner puts
+            few beams on (one scan per frame, 10 Hz or slower; a 1° scanner, a body beyond 2.5 m:
+            :func:`.coarse_reach.history_span`); at most ``history_scans`` scans either way; the tracker
+            keeps 0.5 s of scans.
         hold_s: in a smoky frame, a tracked person without a range keeps its track's last laser range, moved
             by the track's range rate, for at most this long (:mod:`.held_range`); 0 switches this off.
         coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
@@ -184,6 +188,7 @@ class FusionConfig:
     track_max_age_s: float = 1.0
     history_s: float = 0.3
     history_scans: int = 6
+    history_coarse_s: float = 0.5
     hold_s: float = 0.3
     coast_blind_zone: bool = True
     thermal: ThermalPersonConfig = field(default_factory=ThermalPersonConfig)

@@ -20,6 +20,13 @@ pixels). The pipeline takes the range only if at least two scans give the surfac
 own scan gives it one, and it does not jump from the track's last range: a smoke clump persisting in front of
 the body (pile-up sheets live 0.2–1.5 s) is as consistent over frames as the body, but beams pass it.
 
+Where the scanner puts few beams on the person (:func:`history_span`: a 1° scanner, a body beyond 2.5 m) the
+reach is ``history_coarse_s`` (0.5 s) instead of ``history_s``, the previous frame's scan counts as one of
+now for the echo the surface must have (for a body moving slowly enough, :func:`_if_steady`), and the scans
+are moved only by a rate not made of the frame history's own overlapping ranges (:func:`moving_rate`):
+through medium smoke such a body gives about one echo a scan, and time is what a coarse scanner has in
+place of neighbouring beams.
+
 Where the scan plane may cross the body's legs (:func:`.legs.legs_plane_of`) the legs are looked for in the
 gathered scans too (:func:`.legs.legs_of`: a far body's legs are 2–4 beams each, in dense smoke too few
 echoes in one frame's scans even judged together); a pair found is taken with the same checks, its passing
@@ -35,6 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.coarse_reach import history_span, moving_rate, near_range, steady
 from lasertherm.fusion.config import FusionConfig, SurfaceConfig
 from lasertherm.fusion.legs import legs_of, legs_plane_of
 from lasertherm.fusion.surface import Surface, window_indices
@@ -53,7 +61,9 @@ __all__ = [
     "deleted_residual",
     "echoes_needed",
     "front_now",
+    "history_span",
     "moved_to",
+    "moving_rate",
     "past_scans",
     "range_given",
     "range_over_frames",
@@ -98,24 +108,58 @@ def past_scans(
     bearing_rad: float,
     exclude: Sequence[LaserScan],
     config: FusionConfig,
+    *,
+    history_s: float | None = None,
 ) -> list[LaserScan]:
     """The scans of the track's last frames (newest first, at most ``config.history_scans`` within
-    ``config.history_s``) moved to ``stamp_ns`` and to the person's present image bearing ``bearing_rad``
-    (module docstring); scans of frames the track has no bearing for are left out."""
-    rate = track.range_rate(stamp_ns, config.track_max_speed_mps)
+    ``history_s``, default ``config.history_s``) moved to ``stamp_ns`` and to the person's present image
+    bearing ``bearing_rad`` (module docstring); scans of frames the track has no bearing for are left out."""
+    rate = moving_rate(track, stamp_ns, config, history_s)
     out: list[LaserScan] = []
-    for s in history.before(stamp_ns, config.history_s, exclude):
-        b_then = track.bearing_at(s.stamp_ns)
-        if b_then is None:
-            continue
+    for s, b_then in _past(history, track, stamp_ns, exclude, config, history_s=history_s):
         age_ns = stamp_ns - s.stamp_ns
         shift = round((bearing_rad - b_then) / s.angle_increment)
         dr = 0.0 if rate is None else rate * age_ns * 1e-9
         left_ns = age_ns if rate is None else age_ns // 2  # what the link tolerance still allows for
         out.append(moved_to(s, shift, dr, stamp_ns - left_ns))
+    return out
+
+
+def _past(
+    history: FrameHistory,
+    track: Track,
+    stamp_ns: int,
+    exclude: Sequence[LaserScan],
+    config: FusionConfig,
+    *,
+    history_s: float | None = None,
+) -> list[tuple[LaserScan, float]]:
+    """The scans :func:`past_scans` moves (as recorded, newest first), each with the track's image bearing
+    (rad) of its frame."""
+    out: list[tuple[LaserScan, float]] = []
+    span_s = config.history_s if history_s is None else history_s
+    for s in history.before(stamp_ns, span_s, exclude):
+        b_then = track.bearing_at(s.stamp_ns)
+        if b_then is None:
+            continue
+        out.append((s, b_then))
         if len(out) >= config.history_scans:
             break
     return out
+
+
+def reach_s(
+    history: FrameHistory,
+    track: Track,
+    stamp_ns: int,
+    exclude: Sequence[LaserScan],
+    config: FusionConfig,
+    *,
+    history_s: float | None = None,
+) -> float:
+    """How far back (s) the scans :func:`past_scans` gathers reach: the age of the oldest (0 without)."""
+    past = _past(history, track, stamp_ns, exclude, config, history_s=history_s)
+    return (stamp_ns - min(s.stamp_ns for s, _ in past)) * 1e-9 if past else 0.0
 
 
 #: Largest residual of one echo about the moving front, in units of the profile RMS allowed: one smoke echo
@@ -364,7 +408,10 @@ def range_given(
     echoes follow one steadily moving front (:func:`front_now`, whose nearest point now is the range); and
     that does not jump from the track's last range (``confirm_m + track_max_speed · Δt``). ``legs``: the
     surface is a pair of legs (:mod:`.legs`), whose passing beams are counted inside each leg's bearing span
-    only (:func:`_passed_legs`)."""
+    only (:func:`_passed_legs`). :func:`range_over_frames` counts the previous frame's scan among the
+    ``n_now`` where the scanner puts few beams on the body (:func:`history_span`): a surface seen in that
+    scan and in older ones, whose beams now all end in smoke in front of it (none passing it), is the body
+    now as much as one the paired scan gives a single echo."""
     if surf is None:
         return None
     sc = config.surface
@@ -411,14 +458,63 @@ def range_over_frames(
     tr, own = pipe.tracker.track_of(p), pipe._context
     if tr is None or not tr.history or p.bearing_extent_rad is None:
         return
+    span_s = history_span(scan, p.bearing_extent_rad, tr.range_m, pipe.config, len(own) + 1)
+    got = _over_frames(pipe, scan, beams, found, blob, p, span_s=span_s)
+    if got is None:
+        return
+    surf, verdict, r_now, gathered = got
+    if (
+        span_s > pipe.config.history_s
+        and r_now is not None
+        and surf is not None
+        and near_range(surf.range_m, scan)
+    ):
+        # the longer reach is for a body the scanner puts few beams on: a surface where it puts more (a crate
+        # 2 m in front of a person 3.1-3.5 m away stepping out beside it, its echoes turned into the
+        # person's extent by the image bearing's change) is judged by the frames' usual reach
+        span_s = pipe.config.history_s
+        got = _over_frames(pipe, scan, beams, found, blob, p, span_s=span_s)
+        if got is None:
+            return
+        surf, verdict, r_now, gathered = got
+    if verdict == "person" and r_now is not None and surf is not None:
+        image_bearing = p.bearing_rad
+        pipe._set_range(scan, p, surf)
+        p.range_m = r_now
+        now = surf.main_index if surf.main_index.size else beams_now(surf, gathered[: len(own) + 1])
+        if now.size == 0:  # an echo of the previous frame's scan only (a coarse scanner)
+            now = beams_now(surf, gathered[: len(own) + 2])
+        a = scan.angle_min + scan.angle_increment * now.astype(np.float64)
+        p.bearing_rad = float(np.clip(image_bearing, np.min(a), np.max(a)))
+        tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
+        tr.has_range, tr.ranged_ns = True, scan.stamp_ns
+        tr.history_range_ns = scan.stamp_ns
+        frames = pipe.tracker.frames
+        tr.history_span_s = reach_s(frames, tr, scan.stamp_ns, [scan, *own], pipe.config, history_s=span_s)
+
+
+def _over_frames(
+    pipe: FusionPipeline,
+    scan: LaserScan,
+    beams: ProjectedBeams,
+    found: ThermalPersons,
+    blob: ThermalBlob,
+    p: PersonDetection,
+    *,
+    span_s: float,
+) -> tuple[Surface | None, str, float | None, list[LaserScan]] | None:
+    """:func:`range_over_frames`'s surface over the scans of the last ``span_s``: (surface, verdict, the range
+    :func:`range_given` gives or None, the scans gathered), or None without past scans."""
+    tr, own = pipe.tracker.track_of(p), pipe._context
+    assert tr is not None and p.bearing_extent_rad is not None  # (range_over_frames checked)
     mid = 0.5 * sum(p.bearing_extent_rad)
     gathered = [
         scan,
         *own,
-        *past_scans(pipe.tracker.frames, tr, scan.stamp_ns, mid, [scan, *own], pipe.config),
+        *past_scans(pipe.tracker.frames, tr, scan.stamp_ns, mid, [scan, *own], pipe.config, history_s=span_s),
     ]
     if len(gathered) == len(own) + 1:
-        return
+        return None
     pipe._context = gathered[1:]
     legs = False
     try:
@@ -430,19 +526,36 @@ def range_over_frames(
                 surf, verdict, legs = pair, "person", True
     finally:
         pipe._context = own
+    coarse = span_s > pipe.config.history_s
     r_now = range_given(
-        surf, gathered, blob.extent_rad, tr, scan.stamp_ns, pipe.config, n_now=len(own) + 1, legs=legs
+        surf,
+        gathered,
+        blob.extent_rad,
+        tr,
+        scan.stamp_ns,
+        pipe.config,
+        n_now=len(own) + 1 + coarse,  # (coarse: and the previous frame's)
+        legs=legs,
     )
-    if verdict == "person" and r_now is not None and surf is not None:
-        image_bearing = p.bearing_rad
-        pipe._set_range(scan, p, surf)
-        p.range_m = r_now
-        now = surf.main_index if surf.main_index.size else beams_now(surf, gathered[: len(own) + 1])
-        a = scan.angle_min + scan.angle_increment * now.astype(np.float64)
-        p.bearing_rad = float(np.clip(image_bearing, np.min(a), np.max(a)))
-        tr.centroid_laser = np.asarray(p.centroid_laser, dtype=np.float64)
-        tr.has_range, tr.ranged_ns = True, scan.stamp_ns
-        tr.history_range_ns = scan.stamp_ns
+    if r_now is not None and surf is not None and coarse:
+        r_now = _if_steady(surf, gathered[: len(own) + 1], tr, scan.stamp_ns, pipe.config, r_now)
+    return surf, verdict, r_now, gathered
+
+
+def _if_steady(
+    surf: Surface,
+    scans_now: Sequence[LaserScan],
+    track: Track,
+    stamp_ns: int,
+    config: FusionConfig,
+    r_now: float,
+) -> float | None:
+    """``r_now`` (m), or None where the surface has no echo in this frame's scans ``scans_now`` (only in the
+    previous frame's, :func:`range_given` with it among ``n_now``) and the body is not slow enough for that
+    (:func:`.coarse_reach.steady`)."""
+    if surf.main_index.size or beams_now(surf, scans_now).size:
+        return r_now
+    return r_now if steady(track, stamp_ns, config) else None
 
 
 def ranges_over_frames(

@@ -12,8 +12,8 @@ that range came from a solid surface of the person by the rules of a frame's own
 frames' scans with an echo of the body in it — never a held one: the track's last range and its history
 keep only ranges measured in their own frame) and the track's range rate, the least-squares slope of its
 ranges of the last second (:meth:`.tracking.Track.range_rate`; where the last range is the frame history's,
-only from ranges spanning more than ``history_s``, else none and the range held unmoved for at most
-``hold_s / 2``: :func:`held_rate`). Its age, ``PersonDetection.range_age_s``, is
+only from ranges spanning more than its scans reached, at least ``history_s``, else none and the range
+held unmoved for at most ``hold_s / 2``: :func:`held_rate`). Its age, ``PersonDetection.range_age_s``, is
 the time since that frame. ``range_source`` stays ``"laser"``.
 
 It is taken only
@@ -75,11 +75,13 @@ def held_rate(track: Track, stamp_ns: int, age_s: float, config: FusionConfig) -
     frame, extrapolated by the held range to 19 cm in front of a standing body). Then the ranges must span
     more than ``history_s`` (the first and the last rest on different scans); without that the last range is
     held unmoved (rate 0), at most ``hold_s / 2`` old: a walker at ``link_speed_mps`` moves in that time the
-    ``link_speed_mps · hold_s / 2`` a held range may be off by."""
+    ``link_speed_mps · hold_s / 2`` a held range may be off by. Where the frame history reached further back
+    for that range (``Track.history_span_s``: a coarse scanner), the ranges must span more than that."""
     max_v = config.track_max_speed_mps
     if track.history_range_ns != track.range_ns:
         return track.range_rate(stamp_ns, max_v)
-    rate = track.range_rate(stamp_ns, max_v, min_span_s=config.history_s + HISTORY_SPAN_MARGIN_S)
+    reach_s = max(config.history_s, track.history_span_s)  # how far back that range's scans reached
+    rate = track.range_rate(stamp_ns, max_v, min_span_s=reach_s + HISTORY_SPAN_MARGIN_S)
     if rate is None and age_s <= 0.5 * config.hold_s:
         return 0.0
     return rate

@@ -62,6 +62,9 @@ class Track:
     #: the stamp of the frame whose range the frame history gave (:mod:`.frame_history`), or None: where it
     #: equals ``range_ns``, the last range rests on the scans of the last ``history_s``, not the frame's own
     history_range_ns: int | None = None
+    #: how far back (s) the scans the frame history gathered for that range reached
+    #: (:func:`.frame_history.reach_s`)
+    history_span_s: float = 0.0
     #: the angular width (rad) of the last detection's image extent (NaN without one)
     width_rad: float = float("nan")
 
