@@ -155,6 +155,10 @@ class FusionConfig:
             few beams on (one scan per frame, 10 Hz or slower; a 1° scanner, a body beyond 2.5 m:
             :func:`.coarse_reach.history_span`); at most ``history_scans`` scans either way; the tracker
             keeps 0.5 s of scans.
+        history_long_s, history_long_scans: where those give none and the frame has three or more scans of
+            its own, the scans of the last ``history_long_s`` (at most ``history_long_scans``) are searched
+            too (thick pile-ups; :func:`.frame_history.range_over_frames`); ``history_long_s`` at most
+            ``history_s`` switches this off.
         hold_s: in a smoky frame, a tracked person without a range keeps its track's last laser range, moved
             by the track's range rate, for at most this long (:mod:`.held_range`); 0 switches this off.
         coast_blind_zone: follow a tracked person into the blind zone with the laser alone (reported with
@@ -189,6 +193,8 @@ class FusionConfig:
     history_s: float = 0.3
     history_scans: int = 6
     history_coarse_s: float = 0.5
+    history_long_s: float = 0.5
+    history_long_scans: int = 10
     hold_s: float = 0.3
     coast_blind_zone: bool = True
     thermal: ThermalPersonConfig = field(default_factory=ThermalPersonConfig)

@@ -64,6 +64,7 @@ __all__ = [
     "history_span",
     "moved_to",
     "moving_rate",
+    "not_behind_now",
     "past_scans",
     "range_given",
     "range_over_frames",
@@ -110,13 +111,17 @@ def past_scans(
     config: FusionConfig,
     *,
     history_s: float | None = None,
+    max_scans: int | None = None,
 ) -> list[LaserScan]:
     """The scans of the track's last frames (newest first, at most ``config.history_scans`` within
-    ``history_s``, default ``config.history_s``) moved to ``stamp_ns`` and to the person's present image
-    bearing ``bearing_rad`` (module docstring); scans of frames the track has no bearing for are left out."""
+    ``history_s``, default ``config.history_s``; ``max_scans`` instead of ``history_scans``) moved to
+    ``stamp_ns`` and to the person's present image bearing ``bearing_rad`` (module docstring); scans of frames
+    the track has no bearing for are left out."""
     rate = moving_rate(track, stamp_ns, config, history_s)
     out: list[LaserScan] = []
-    for s, b_then in _past(history, track, stamp_ns, exclude, config, history_s=history_s):
+    for s, b_then in _past(
+        history, track, stamp_ns, exclude, config, history_s=history_s, max_scans=max_scans
+    ):
         age_ns = stamp_ns - s.stamp_ns
         shift = round((bearing_rad - b_then) / s.angle_increment)
         dr = 0.0 if rate is None else rate * age_ns * 1e-9
@@ -133,6 +138,7 @@ def _past(
     config: FusionConfig,
     *,
     history_s: float | None = None,
+    max_scans: int | None = None,
 ) -> list[tuple[LaserScan, float]]:
     """The scans :func:`past_scans` moves (as recorded, newest first), each with the track's image bearing
     (rad) of its frame."""
@@ -143,7 +149,7 @@ def _past(
         if b_then is None:
             continue
         out.append((s, b_then))
-        if len(out) >= config.history_scans:
+        if len(out) >= (config.history_scans if max_scans is None else max_scans):
             break
     return out
 
@@ -156,9 +162,10 @@ def reach_s(
     config: FusionConfig,
     *,
     history_s: float | None = None,
+    max_scans: int | None = None,
 ) -> float:
     """How far back (s) the scans :func:`past_scans` gathers reach: the age of the oldest (0 without)."""
-    past = _past(history, track, stamp_ns, exclude, config, history_s=history_s)
+    past = _past(history, track, stamp_ns, exclude, config, history_s=history_s, max_scans=max_scans)
     return (stamp_ns - min(s.stamp_ns for s, _ in past)) * 1e-9 if past else 0.0
 
 
@@ -477,6 +484,15 @@ def range_over_frames(
         if got is None:
             return
         surf, verdict, r_now, gathered = got
+    max_scans = None
+    if not (verdict == "person" and r_now is not None and surf is not None) and _further_back(pipe, span_s):
+        # behind a thick pile-up: the scans of the last history_long_s (not behind this frame's echoes)
+        span_s, max_scans = pipe.config.history_long_s, pipe.config.history_long_scans
+        got = _over_frames(pipe, scan, beams, found, blob, p, span_s=span_s, max_scans=max_scans)
+        if got is None:
+            return
+        surf, verdict, r_now, gathered = got
+        r_now = _not_behind(surf, r_now, gathered[: len(own) + 1], pipe.config)
     if verdict == "person" and r_now is not None and surf is not None:
         image_bearing = p.bearing_rad
         pipe._set_range(scan, p, surf)
@@ -490,7 +506,36 @@ def range_over_frames(
         tr.has_range, tr.ranged_ns = True, scan.stamp_ns
         tr.history_range_ns = scan.stamp_ns
         frames = pipe.tracker.frames
-        tr.history_span_s = reach_s(frames, tr, scan.stamp_ns, [scan, *own], pipe.config, history_s=span_s)
+        own_all = [scan, *own]
+        cfg = pipe.config
+        tr.history_span_s = reach_s(
+            frames, tr, scan.stamp_ns, own_all, cfg, history_s=span_s, max_scans=max_scans
+        )
+
+
+#: Fewest scans of a frame's own (the paired one and its context) for the search further back
+#: (``history_long_s``, :func:`range_over_frames`): a scanner at least twice as fast as the frames.
+LONG_MIN_SCANS = 3
+
+
+def _further_back(pipe: FusionPipeline, span_s: float) -> bool:
+    """Is the frame's person, which the last ``span_s`` of scans gave no range, searched over the last
+    ``history_long_s``? Where that reaches further, the frame has at least ``LONG_MIN_SCANS`` scans of its
+    own and ``span_s`` was the usual ``history_s`` (a slow coarse scanner's longer reach is
+    :mod:`.coarse_reach`'s)."""
+    cfg = pipe.config
+    return (
+        cfg.history_long_s > span_s and span_s <= cfg.history_s and len(pipe._context) + 1 >= LONG_MIN_SCANS
+    )
+
+
+def _not_behind(
+    surf: Surface | None, r_now: float | None, scans_now: Sequence[LaserScan], config: FusionConfig
+) -> float | None:
+    """``r_now``, or None where it is behind this frame's echoes on the surface (:func:`not_behind_now`)."""
+    if r_now is None or surf is None or not not_behind_now(surf, r_now, scans_now, config.surface):
+        return None
+    return r_now
 
 
 def _over_frames(
@@ -502,16 +547,28 @@ def _over_frames(
     p: PersonDetection,
     *,
     span_s: float,
+    max_scans: int | None = None,
 ) -> tuple[Surface | None, str, float | None, list[LaserScan]] | None:
     """:func:`range_over_frames`'s surface over the scans of the last ``span_s``: (surface, verdict, the range
-    :func:`range_given` gives or None, the scans gathered), or None without past scans."""
+    :func:`range_given` gives or None, the scans gathered), or None without past scans. ``max_scans``: at
+    most so many past scans (default ``history_scans``), the search further back behind a thick pile-up
+    (:func:`_further_back`), which is no coarse scanner's reach."""
     tr, own = pipe.tracker.track_of(p), pipe._context
     assert tr is not None and p.bearing_extent_rad is not None  # (range_over_frames checked)
     mid = 0.5 * sum(p.bearing_extent_rad)
     gathered = [
         scan,
         *own,
-        *past_scans(pipe.tracker.frames, tr, scan.stamp_ns, mid, [scan, *own], pipe.config, history_s=span_s),
+        *past_scans(
+            pipe.tracker.frames,
+            tr,
+            scan.stamp_ns,
+            mid,
+            [scan, *own],
+            pipe.config,
+            history_s=span_s,
+            max_scans=max_scans,
+        ),
     ]
     if len(gathered) == len(own) + 1:
         return None
@@ -526,7 +583,7 @@ def _over_frames(
                 surf, verdict, legs = pair, "person", True
     finally:
         pipe._context = own
-    coarse = span_s > pipe.config.history_s
+    coarse = span_s > pipe.config.history_s and max_scans is None
     r_now = range_given(
         surf,
         gathered,
@@ -556,6 +613,22 @@ def _if_steady(
     if surf.main_index.size or beams_now(surf, scans_now).size:
         return r_now
     return r_now if steady(track, stamp_ns, config) else None
+
+
+def not_behind_now(surf: Surface, r_now: float, scans_now: Sequence[LaserScan], sc: SurfaceConfig) -> bool:
+    """Is ``r_now`` (m), the nearest point now of a surface found over the last frames' scans, at most
+    ``MAX_RESIDUAL`` profile RMS (``max_rms_m + max_rms_rel r``) behind the farthest of its echoes in this
+    frame's scans ``scans_now`` (same beam geometry as the first)? A body's nearest point is not behind its
+    whole front; over 0.5 s of scans the front's fitted range rate extrapolates to now, and a few smoke
+    echoes in the older scans can tilt it (a body 3.2 m away whose echoes now lay at 3.06-3.18 m was put at
+    3.51 m). The farthest, not the nearest: a smoke echo just in front of the body may be among them."""
+    r = [s.ranges[surf.index] for s in scans_now if s.n_beams == scans_now[0].n_beams]
+    mine = np.concatenate(r) if r else np.zeros(0)
+    mine = mine[np.isin(mine, surf.points_range_m)]
+    if mine.size == 0:
+        return False
+    farthest = float(np.max(mine))
+    return r_now <= farthest + MAX_RESIDUAL * (sc.max_rms_m + sc.max_rms_rel * farthest)
 
 
 def ranges_over_frames(

@@ -33,6 +33,14 @@ It is taken only
   for a moved scan, ``link_speed_mps · hold_s / 2`` (0.15 m): a walker may stop or turn at any moment, and
   then the held range is off by that motion (a body at 1.2 m/s is held for one 10 Hz frame, a standing
   one for ``hold_s``);
+- in a frame of at least ``TURN_MIN_SCANS`` scans of its own (a scanner at least twice as fast as the
+  frames), if it stays within ``link_speed_mps · hold_s`` (0.3 m) of the body even where the body turned
+  back at ``link_speed_mps`` right after its last range: ``(|rate| + link_speed_mps) · age`` at most that
+  (a standing body is held for ``hold_s``, one at 0.5 m/s for 0.2 s). A walker at the end of its path
+  still has the old direction's rate: held for 0.3 s at 0.43 m/s its range went 0.33 m behind a body
+  walking back at 0.8 m/s (the family's pile-ups member, medium smoke). With one scan per frame (a 10 Hz
+  scanner) the held ranges of walkers after 0.2 s were right: the bound there cost the family's 1° 10 Hz
+  member 2 / 6 / 6 right frames (light / medium / dense) and took no wrong one;
 - if none of this frame's echoes inside the person's extent (``edge_margin`` left out at each edge) lies
   more than ``max(behind_m, 10 % r)`` behind the held range: a body is opaque, and a beam that passes where
   it should be says it is not there.
@@ -55,7 +63,15 @@ if TYPE_CHECKING:
     from lasertherm.fusion.pipeline import FusionPipeline
     from lasertherm.fusion.thermal_persons import ThermalBlob
 
-__all__ = ["HISTORY_SPAN_MARGIN_S", "MIN_RANGES", "RECENT_S", "held_range", "held_rate", "hold_ranges"]
+__all__ = [
+    "HISTORY_SPAN_MARGIN_S",
+    "MIN_RANGES",
+    "RECENT_S",
+    "TURN_MIN_SCANS",
+    "held_range",
+    "held_rate",
+    "hold_ranges",
+]
 
 #: Fewest frames with a measured range in the track's last ``RECENT_S`` seconds for its range to be held.
 MIN_RANGES = 3
@@ -64,6 +80,11 @@ RECENT_S = 0.5
 #: How much longer (s) than ``history_s`` the ranges behind a rate must span where the last range is the
 #: frame history's (:func:`held_rate`): more than the scans it gathers reach back.
 HISTORY_SPAN_MARGIN_S = 0.05
+
+
+#: Fewest scans of a frame's own (same beam geometry) for the bound on a walker's held range that turns back
+#: (:func:`held_range`), as ``frame_history.LONG_MIN_SCANS``.
+TURN_MIN_SCANS = 3
 
 
 def held_rate(track: Track, stamp_ns: int, age_s: float, config: FusionConfig) -> float | None:
@@ -109,6 +130,9 @@ def held_range(
     rate = held_rate(track, stamp_ns, age, config)
     if n_ranges < MIN_RANGES or rate is None or abs(rate) * age > 0.5 * sc.link_speed_mps * config.hold_s:
         return None
+    several = sum(1 for s in scans_now if s.n_beams == scans_now[0].n_beams) >= TURN_MIN_SCANS
+    if several and (abs(rate) + sc.link_speed_mps) * age > sc.link_speed_mps * config.hold_s + 1e-9:
+        return None  # a walker that turned back at link_speed_mps right after its last range: too far off
     r = float(track.range_m + rate * age)
     lo, hi = extent_rad
     m = sc.edge_margin * (hi - lo)
