@@ -26,3 +26,7 @@ if [ ! -f "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt "$STAMP" ]; then
     "$VENV/bin/python" -m pip install -q -e "$ROOT[test]"
     touch "$STAMP"
 fi
+# Bytecode of our own sources (pip writes it for the dependencies, an editable install has none): with
+# PYTHONDONTWRITEBYTECODE set, as on many CI machines, every command would otherwise compile its ~70
+# modules anew (≈ 0.1-0.25 s of each start). Up-to-date files are skipped (≈ 0.05 s).
+"$VENV/bin/python" -m compileall -q "$ROOT/src/lasertherm" >/dev/null || true
