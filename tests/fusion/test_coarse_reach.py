@@ -8,8 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from fusion_scenes import Scene, make_scan, make_thermal, person_truth
-from test_coarse_scanners import coarse
+from test_frame_history import coarse_body_setup
 
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.frame_history import _if_steady, history_span
@@ -57,12 +56,7 @@ def _far_frames(
     coarse scanner: about one body echo a scan; ``body_in(k, rng)``: whether scan ``k`` has one), every other
     beam in view a smoke echo 10-95 % of the way (90 %) or nothing. Returns (scan, frame, true range)."""
     rng = np.random.default_rng(seed)
-    scene = Scene(wall_x=8.0, persons=[(x, y, 0.2)])
-    truth = person_truth(x, y, 0.2)
-    clear = coarse(make_scan(scene, rng, sigma=0.015), 10)
-    img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
-    body = np.flatnonzero(np.abs(clear.ranges - truth) < 0.2)
-    view = np.abs(clear.angles) < np.radians(35.0)
+    truth, clear, img, body, view = coarse_body_setup(camera, T_camera_laser, x, y, rng)
     out = []
     for k in range(16):
         r = clear.ranges + rng.normal(0.0, 0.015, clear.n_beams)

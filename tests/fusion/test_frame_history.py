@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
 from test_coarse_scanners import coarse
@@ -21,6 +22,21 @@ from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan, ThermalFrame
 
 FRAME_NS = 100_000_000  # 10 Hz scans, one per 10 Hz frame
+
+
+def coarse_body_setup(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float, y: float, rng: np.random.Generator
+) -> tuple[float, LaserScan, npt.NDArray[np.float32], npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
+    """A standing body ``x, y`` before a wall at 8 m, seen by a 1° scanner (simulated, the synthetic rig):
+    its true range, the clear scan, the thermal image (°C), the beams on the body and the beams within ±35°
+    of straight ahead (the camera's view)."""
+    scene = Scene(wall_x=8.0, persons=[(x, y, 0.2)])
+    truth = person_truth(x, y, 0.2)
+    clear = coarse(make_scan(scene, rng, sigma=0.015), 10)
+    img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
+    body = np.flatnonzero(np.abs(clear.ranges - truth) < 0.2)
+    view = np.abs(clear.angles) < np.radians(35.0)
+    return truth, clear, img, body, view
 
 
 def test_track_history_bearing_and_range_rate() -> None:
@@ -225,12 +241,7 @@ def _far_frames(
     smoke: ``per_scan`` of its beams return the body in each scan (a different one each time), every other
     beam in view a smoke echo 10-60 % of the way or nothing. Returns (scan, frame, true range)."""
     rng = np.random.default_rng(seed)
-    scene = Scene(wall_x=8.0, persons=[(x, y, 0.2)])
-    truth = person_truth(x, y, 0.2)
-    clear = coarse(make_scan(scene, rng, sigma=0.015), 10)
-    img = make_thermal(scene, camera, T_camera_laser, rng).temperature_c
-    body = np.flatnonzero(np.abs(clear.ranges - truth) < 0.2)
-    view = np.abs(clear.angles) < np.radians(35.0)
+    truth, clear, img, body, view = coarse_body_setup(camera, T_camera_laser, x, y, rng)
     out = []
     for k in range(10):
         r = clear.ranges + rng.normal(0.0, 0.015, clear.n_beams)
