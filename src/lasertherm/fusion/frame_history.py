@@ -55,6 +55,7 @@ from lasertherm.fusion.history_front import (
     without_echoes_in_front,
 )
 from lasertherm.fusion.legs import legs_of, legs_plane_of
+from lasertherm.fusion.scan_angles import is_full_turn
 from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.tracking import FrameHistory, Track
 from lasertherm.sensors import LaserScan
@@ -91,7 +92,7 @@ def moved_to(scan: LaserScan, shift_beams: int, dr_m: float, stamp_ns: int) -> L
     would otherwise become an echo when moved nearer)."""
     r = np.where(scan.valid, scan.ranges, np.inf)
     n = r.size
-    full = abs(scan.angle_increment) * n >= 2 * np.pi * (1 - 1e-9)
+    full = is_full_turn(scan)
     if shift_beams:
         r = np.roll(r, shift_beams)
         if not full:

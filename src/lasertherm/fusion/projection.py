@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from lasertherm.fusion.scan_angles import is_full_turn
 from lasertherm.geometry.camera import CameraModel
 from lasertherm.geometry.transforms import RigidTransform
 from lasertherm.sensors import LaserScan
@@ -158,7 +159,7 @@ class BeamProjector:
             for k in range(5):
                 widened[idx + k] = True
             hit = widened[2:-2]
-            if a.size >= 2 and abs(scan.angle_increment) * a.size >= 2 * np.pi * (1 - 1e-9):  # wraps
+            if a.size >= 2 and is_full_turn(scan):  # wraps
                 hit[:2] |= widened[-2:]
                 hit[-2:] |= widened[:2]
         self._cand = np.flatnonzero(hit).astype(np.intp)

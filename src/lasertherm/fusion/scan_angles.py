@@ -27,14 +27,31 @@ import numpy as np
 
 from lasertherm.sensors import LaserScan
 
-__all__ = ["canonical_scan", "is_full_turn"]
+__all__ = ["ANGLE_REL_TOL", "beam_steps", "canonical_scan", "is_full_turn"]
 
 _TWO_PI = 2.0 * math.pi
 
+#: Relative tolerance of comparisons made with a scan's ``angle_increment``. A ``sensor_msgs/LaserScan``
+#: holds it as float32: 0.25° (``2π/1440``) is stored 7.7e-9 (relative) short, so 1440 beams of a bag's
+#: scan span 2π·(1 − 7.7e-9) and 1° / 0.25° is 4.00000003. Compared to 1e-9, a bag's full turn is not one
+#: and 1° needs 5 beams of 0.25°, where the same scan in float64 gives a turn and 4: the fusion of a file
+#: differed from the fusion of the same scans in memory. 1e-6 is 16 float32 roundings (2^-24 each).
+ANGLE_REL_TOL = 1e-6
+
 
 def is_full_turn(scan: LaserScan) -> bool:
-    """Whether the scan's beams cover a full revolution (``|increment| · N ≥ 2π``, to 1e-9)."""
-    return abs(scan.angle_increment) * scan.n_beams >= _TWO_PI * (1 - 1e-9)
+    """Whether the scan's beams cover a full revolution: ``|angle_increment| · N ≥ 2π``, to
+    :data:`ANGLE_REL_TOL` (a float32 increment, as bags store it, of ``2π/N`` is one)."""
+    return abs(scan.angle_increment) * scan.n_beams >= _TWO_PI * (1 - ANGLE_REL_TOL)
+
+
+def beam_steps(angle_rad: float, angle_increment: float) -> int:
+    """The number of beam steps that span ``angle_rad`` (radians, ≥ 0): ``⌈angle_rad / |angle_increment|⌉``,
+    a ratio within :data:`ANGLE_REL_TOL` (relative) above an integer counting as that integer (1° of a 1°
+    scanner is 1 step whether the increment is float64's ``radians(1)`` or a bag's float32 of it).
+    0 for ``angle_rad`` 0."""
+    ratio = angle_rad / abs(angle_increment)
+    return math.ceil(ratio - ANGLE_REL_TOL * max(1.0, ratio))
 
 
 def canonical_scan(scan: LaserScan, view_rad: tuple[float, float] = (-math.pi / 2, math.pi / 2)) -> LaserScan:

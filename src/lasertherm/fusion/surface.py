@@ -36,6 +36,7 @@ import numpy.typing as npt
 from lasertherm.fusion.config import SurfaceConfig
 from lasertherm.fusion.fit import parabola_residuals
 from lasertherm.fusion.persons import nearest_point
+from lasertherm.fusion.scan_angles import beam_steps, is_full_turn
 from lasertherm.fusion.stats import median
 from lasertherm.sensors import LaserScan
 
@@ -90,8 +91,7 @@ def window_indices(scan: LaserScan, lo_rad: float, hi_rad: float) -> IntArray:
     i1 = (hi_rad - scan.angle_min) / inc
     a, b = (i0, i1) if i0 <= i1 else (i1, i0)
     idx = np.arange(int(np.ceil(a)), int(np.floor(b)) + 1)
-    full = abs(inc) * n >= 2 * np.pi * (1 - 1e-9)
-    if full:
+    if is_full_turn(scan):
         return np.asarray(idx % n, dtype=np.intp)
     return np.asarray(idx[(idx >= 0) & (idx < n)], dtype=np.intp)
 
@@ -482,8 +482,7 @@ def link_gap_beams(scan: LaserScan, n_win: int, config: SurfaceConfig) -> int:
     """Largest index step between two linked beams of a window of ``n_win`` beams: the larger of
     ``link_gap_deg`` and ``link_gap_frac`` of the window (at most ``link_gap_max_beams`` beams: over more,
     smoke echoes chain the body to the smoke), config docstring."""
-    # (math.radians and math.ceil: np.radians' and np.ceil's values on a Python float, without their overhead)
-    by_angle = math.ceil(math.radians(config.link_gap_deg) / abs(scan.angle_increment) - 1e-9)
+    by_angle = beam_steps(math.radians(config.link_gap_deg), scan.angle_increment)
     by_window = min(math.ceil(config.link_gap_frac * n_win), config.link_gap_max_beams)
     return max(1, by_angle, by_window)
 
@@ -526,7 +525,7 @@ def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | N
     if index.size == 0:
         return []
     r = scan.ranges[index]
-    gap = max(1, int(np.ceil(np.radians(cfg.link_gap_deg) / abs(scan.angle_increment))))
+    gap = max(1, beam_steps(math.radians(cfg.link_gap_deg), scan.angle_increment))
     tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
     brk = (np.diff(index) > gap) | (np.abs(np.diff(r)) > tol)
     runs = np.split(index, np.flatnonzero(brk) + 1)
@@ -565,8 +564,7 @@ def extend_run(
     cfg = config or SurfaceConfig()
     if index.size == 0:
         return index
-    # (math.radians and math.ceil: np.radians' and np.ceil's values on a Python float, without their overhead)
-    gap = max(1, math.ceil(math.radians(cfg.link_gap_deg) / abs(scan.angle_increment)))
+    gap = max(1, beam_steps(math.radians(cfg.link_gap_deg), scan.angle_increment))
     n = scan.n_beams
     index = np.asarray(index, dtype=np.intp)
     grown: list[IntArray] = []  # [beams added below index[0] (descending), beams added above index[-1]]
