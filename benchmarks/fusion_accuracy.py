@@ -7,7 +7,8 @@ thermal image with NETD noise, 55 °C radiator at the far wall in view):
 - ``multi``: three persons at once;
 - ``radiator_only``: the empty room with the radiator.
 
-Each thermal frame (10 Hz) is paired with the nearest scan (≤ 15 ms) and fused. For frames where the truth
+Each thermal frame (10 Hz; ``--camera-rate HZ``) is paired with the nearest scan (≤ 15 ms; up to 0.55
+of the period of a scanner slower than 33 Hz, as ``fuse`` pairs) and fused. For frames where the truth
 has a person in view, the reported nearest person's range is compared with the noiseless truth
 (Bland–Altman: bias, sd, 95 % limits of agreement ``bias ± 1.96 sd``) per distance band; also for the raw
 cluster minimum (what a naive detector reports) and for the paper's hottest-target rule.
@@ -66,7 +67,9 @@ def run_session(
     pipe = FusionPipeline(rig.thermal, rig.T_camera_laser)
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
     rows = []
-    for scan, frame in pair_nearest(session.scans, session.thermal, 15_000_000):
+    # fuse's tolerance: 15 ms, up to 0.55 of the period of a scanner slower than 33 Hz (FusionConfig)
+    tol_ns = round(max(15e6, 0.55e9 / rig.laser.rate_hz))
+    for scan, frame in pair_nearest(session.scans, session.thermal, tol_ns):
         res = pipe.process(scan, frame)
         t = truth[scan.stamp_ns]
         # the reported person nearest in bearing to the truth's nearest person in view (the first reported
@@ -99,19 +102,30 @@ def ba(d: np.ndarray) -> str:
     return f"| {100 * bias:+.2f} | {100 * sd:.2f} | {lo:+.2f} … {hi:+.2f} |"
 
 
+def _camera(spec: str | None, rate_hz: float | None) -> Camera:
+    """The thermal camera of ``--camera W,H,HFOV_DEG[,BLUR_PX,NETD_K]`` and ``--camera-rate`` (printed if
+    not the default one)."""
+    camera = Camera()
+    if spec:
+        v = [float(x) for x in spec.split(",")]
+        camera = Camera(int(v[0]), int(v[1]), *v[2:])
+    if rate_hz:
+        camera = replace(camera, rate_hz=rate_hz)
+    if camera != Camera():
+        print(f"thermal camera: {camera}")
+    return camera
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--camera", default=None, help="thermal camera W,H,HFOV_DEG[,BLUR_PX,NETD_K]")
     ap.add_argument("--beams", type=int, default=None, help="laser beams per turn (default rig: 3600)")
     ap.add_argument("--laser-rate", type=float, default=None, help="scans per second (default rig: 50)")
+    ap.add_argument("--camera-rate", type=float, default=None, help="thermal frames per second (default 10)")
     args = ap.parse_args()
     base = scanner_rig(args.beams, args.laser_rate)
-    camera = Camera()
-    if args.camera:
-        v = [float(x) for x in args.camera.split(",")]
-        camera = Camera(int(v[0]), int(v[1]), *v[2:])
-        print(f"thermal camera: {camera}")
+    camera = _camera(args.camera, args.camera_rate)
     t0 = time.perf_counter()
     rows: dict[str, list[dict[str, float]]] = {"persons": [], "multi": [], "radiator_only": []}
     for scenario in rows:

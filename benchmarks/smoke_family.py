@@ -56,7 +56,8 @@ DENSITIES: dict[str, float] = {"light": 10.0, "medium": 4.0, "dense": 1.5}
 class Camera:
     """The thermal camera of a family member: pixels, horizontal field of view (degrees, distortion
     included), optical blur (Gaussian σ, pixels), NETD (K), its phase against the scanner (the first frame's
-    time after the first scan, seconds). Default: the rig's Optris PI 400-like camera, 13 ms after a scan."""
+    time after the first scan, seconds), its frame rate (Hz). Default: the rig's Optris PI 400-like camera at
+    10 Hz, 13 ms after a scan."""
 
     width: int = 382
     height: int = 288
@@ -64,13 +65,16 @@ class Camera:
     blur_sigma_px: float = 1.0
     netd_k: float = 0.08
     thermal_offset_s: float = 0.013
+    rate_hz: float = 10.0
 
     def apply(self, rig: SimRig) -> SimRig:
-        """``rig`` with this thermal camera (same mounting, distortion and frame rate)."""
+        """``rig`` with this thermal camera (same mounting and distortion)."""
         if self == Camera():
             return rig
         camera = thermal_camera(hfov_deg=self.hfov_deg, width=self.width, height=self.height)
-        spec = replace(rig.thermal_spec, blur_sigma_px=self.blur_sigma_px, netd_k=self.netd_k)
+        spec = replace(
+            rig.thermal_spec, blur_sigma_px=self.blur_sigma_px, netd_k=self.netd_k, rate_hz=self.rate_hz
+        )
         return replace(rig, thermal=camera, thermal_spec=spec)
 
 
@@ -102,6 +106,8 @@ class Scanner:
         d = asdict(self)
         if self.camera == Camera():
             del d["camera"]
+        elif self.camera.rate_hz == Camera.rate_hz:
+            del d["camera"]["rate_hz"]  # cached before cameras had other rates
         return d
 
 
@@ -163,6 +169,15 @@ VARIANTS: list[tuple[str, FamilySmoke, Scanner]] = [
     ("0.043° 30 Hz (R2000-like, 8400 beams)", FamilySmoke(), Scanner(360.0 / 8400, 30.0)),
     ("0.071° 50 Hz (R2000-like, 5040 beams)", FamilySmoke(), Scanner(360.0 / 5040, 50.0)),
     ("0.014° 10 Hz (R2000-like, 25200 beams)", FamilySmoke(), Scanner(360.0 / 25200, 10.0)),
+    # other frame rates of the camera (an Optris PI runs at 27 Hz, a Lepton at 8.7 Hz): more or fewer frames
+    # per scan, each paired with its nearest scan (fuse's rule)
+    ("0.25° 25 Hz, camera 27 Hz (Optris PI)", FamilySmoke(), Scanner(camera=Camera(rate_hz=27.0))),
+    ("0.25° 25 Hz, camera 8.7 Hz (Lepton-like)", FamilySmoke(), Scanner(camera=Camera(rate_hz=8.7))),
+    (
+        "1° 10 Hz, all smoke echoes, camera 27 Hz",
+        FamilySmoke(p_echo=1.0),
+        Scanner(1.0, 10.0, 0.015, camera=Camera(rate_hz=27.0)),
+    ),
     # the camera's phase against a slow scanner: fuse pairs each frame with its nearest scan, 20-50 ms away
     ("0.25° 25 Hz, camera at a scan's stamp", FamilySmoke(), Scanner(camera=Camera(thermal_offset_s=0.0))),
     (

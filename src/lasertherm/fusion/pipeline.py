@@ -46,6 +46,7 @@ from lasertherm.fusion.persons import (
     nearest_point,
 )
 from lasertherm.fusion.projection import BeamProjector, ProjectedBeams, sample_bilinear
+from lasertherm.fusion.repeated_scan import ScanRanges, reuse_ranges
 from lasertherm.fusion.scan_angles import canonical_scan
 from lasertherm.fusion.stats import median
 from lasertherm.fusion.surface import (
@@ -185,6 +186,7 @@ class FusionPipeline:
         self._pixels: ScanPixels | None = None
         self._sc = self.config.surface  # this frame's surface rule (smoky frames: every surface checked)
         self._smoky_surface = replace(self.config.surface, check_all=True)
+        self._scan_ranges = ScanRanges()  # the last new scan's ranged persons (:mod:`.repeated_scan`)
         self.thermal_detector = ThermalPersonDetector(
             camera, T_camera_laser, self.config.band_c, self.config.rim_px, self.config.thermal
         )
@@ -194,6 +196,7 @@ class FusionPipeline:
         simulation)."""
         self.tracker.reset()
         self._recent = []
+        self._scan_ranges = ScanRanges()
 
     def _canonical_scan(self, scan: LaserScan) -> LaserScan:
         """``scan`` with its angles in the image's branch (:func:`.scan_angles.canonical_scan`); the same
@@ -298,6 +301,8 @@ class FusionPipeline:
         frac = prep.smoke_fraction
         self._sc = cfg.surface if frac < cfg.smoke_threshold else self._smoky_surface
         persons = _drop_duplicates([ps for _, of in of_blobs for ps in of])
+        if self._scan_ranges.is_repeat(scan.stamp_ns):
+            return self._finish_repeat(prep, [p for p, _ in persons], persons)
         # strongly supported surfaces are ranges at once; weaker ones (smoke) only if consistent over frames;
         # in a smoky frame a strong one too must not jump from the track's last range (a dense pile-up of
         # smoke echoes in front of the body, sheet-like over a few beams, can be as well supported as a body)
@@ -332,19 +337,48 @@ class FusionPipeline:
         if cfg.coast_blind_zone and not self._sc.check_all:
             # not in a smoky frame: smoke echoes next to the rig look like a body walking into the blind zone
             dets += coast_into_blind_zone(scan, dets, self.tracker, cfg, self.blind_zone)
+        self._scan_ranges = ScanRanges.of(scan.stamp_ns, dets)
+        return self._result(prep, dets)
+
+    def _result(self, prep: PreparedFrame, dets: list[PersonDetection]) -> FusionResult:
+        frac = prep.smoke_fraction
         dets.sort(key=PersonDetection.sort_key)
         return FusionResult(
-            scan.stamp_ns,
+            prep.scan.stamp_ns,
             dets,
             prep.hottest,
-            beams,
+            prep.beams,
             self.blind_zone_m,
             prep.frame_stamp_ns,
             smoke_fraction=frac,
-            smoke_detected=frac >= cfg.smoke_threshold,
-            thermal_persons=found,
-            scan=scan,
+            smoke_detected=frac >= self.config.smoke_threshold,
+            thermal_persons=prep.found,
+            scan=prep.scan,
         )
+
+    def _finish_repeat(
+        self,
+        prep: PreparedFrame,
+        dets: list[PersonDetection],
+        persons: list[tuple[PersonDetection, Surface | None]],
+    ) -> FusionResult:
+        """:meth:`finish` for a frame paired with the scan of the frame before (:mod:`.repeated_scan`): its
+        persons tracked at the scan's stamp; a strongly supported surface in a clear frame is a range at once
+        (as in :meth:`finish`), any other person gets its track's range from that scan if it had one;
+        nothing added to the frame history or the tracks' histories."""
+        scan = prep.scan
+        for p, surf in persons:  # a range of its own needs no earlier frame (finish's first step)
+            if surf is not None and surf.support >= self._sc.strong_support and not self._sc.check_all:
+                self._set_range(scan, p, surf)
+        cands = [None if s is None or p.centroid_laser is not None else s.range_m for p, s in persons]
+        self.tracker.update(scan.stamp_ns, dets, cands)
+        for p in reuse_ranges([p for p in dets if p.range_m is None], self._scan_ranges):
+            tr = self.tracker.track_of(p)
+            if tr is not None and p.centroid_laser is not None:
+                tr.centroid_laser = np.array(p.centroid_laser, dtype=np.float64)
+        if self.config.coast_blind_zone and not self._sc.check_all:
+            dets += coast_into_blind_zone(scan, dets, self.tracker, self.config, self.blind_zone)
+        return self._result(prep, dets)
 
     def _consistent_over_frames(self, tr: Track | None, surf: Surface, stamp_ns: int) -> bool:
         """May a weakly supported surface (smoke) give its person's range? Never a jump the body cannot make
