@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from smoke import evaluate
 from smoke_family import VARIANTS, FamilySession, family_session
 
@@ -62,6 +63,8 @@ MEMBERS: dict[str, str] = {
     "multi-echo": "0.25° 25 Hz, multi-echo",
     "1°": "1° 10 Hz, all smoke echoes",
     "Koschmieder": "0.25° 40 Hz, Koschmieder attenuation",
+    "27Hz": "0.25° 25 Hz, camera 27 Hz (Optris PI)",
+    "1°27Hz": "1° 10 Hz, all smoke echoes, camera 27 Hz",
 }
 
 
@@ -215,10 +218,18 @@ def run_fuse(args: list[str], out: Path, workers: str = "auto") -> tuple[list[di
     return lines, float(m.group(1)) if m else float("nan"), cpu
 
 
-def in_memory(session: Any) -> list[tuple[int, dict[str, Any]]]:
-    """smoke.py's in-memory fusion of ``session``: per fused frame its scan's stamp and JSON record."""
-    out: list[tuple[int, dict[str, Any]]] = []
-    evaluate(session, lambda scan, frame, res, row, ft: out.append((scan.stamp_ns, res.to_json_dict())))
+#: A fused frame's key: (its scan's stamp, its thermal frame's stamp), ns. A camera faster than the scanner
+#: fuses two or three frames with one scan: the scan's stamp alone does not tell them apart.
+FrameKey = tuple[int, int]
+
+
+def in_memory(session: Any) -> list[tuple[FrameKey, dict[str, Any]]]:
+    """smoke.py's in-memory fusion of ``session``: per fused frame its key and JSON record."""
+    out: list[tuple[FrameKey, dict[str, Any]]] = []
+    evaluate(
+        session,
+        lambda scan, frame, res, row, ft: out.append(((scan.stamp_ns, frame.stamp_ns), res.to_json_dict())),
+    )
     return out
 
 
@@ -301,38 +312,46 @@ def json_round(rec: dict[str, Any]) -> dict[str, Any]:
     return rt
 
 
-def by_scan_stamp(lines: list[dict[str, Any]], scan_stamps: list[int]) -> dict[int, dict[str, Any]]:
-    """fuse's JSON lines by the stamp of their scan (``stamp`` is seconds as a float: the nearest scan's,
-    within 2 µs; a line that is no scan's raises)."""
-    stamps = np.array(sorted(scan_stamps))
-    out: dict[int, dict[str, Any]] = {}
-    for line in lines:
-        t = round(line["stamp"] * 1e9)
-        k = int(stamps[np.argmin(np.abs(stamps - t))])
-        if abs(k - t) > 2000:
-            raise ValueError(f"JSON stamp {line['stamp']} is no scan's")
-        out[k] = line
-    return out
+def _nearest(stamps: npt.NDArray[np.int64], t_s: float, what: str) -> int:
+    """The stamp (ns) of ``stamps`` nearest to ``t_s`` (seconds as JSON holds them), within 2 µs."""
+    t = round(t_s * 1e9)
+    k = int(stamps[np.argmin(np.abs(stamps - t))])
+    if abs(k - t) > 2000:
+        raise ValueError(f"JSON stamp {t_s} is no {what}'s")
+    return k
+
+
+def by_scan_stamp(
+    lines: list[dict[str, Any]], scan_stamps: list[int], frame_stamps: list[int]
+) -> dict[FrameKey, dict[str, Any]]:
+    """fuse's JSON lines by their :data:`FrameKey` (``stamp`` and ``frame_stamp`` are seconds as floats: the
+    nearest scan's and frame's, within 2 µs; a line that is no scan's or no frame's raises)."""
+    scans = np.array(sorted(scan_stamps), dtype=np.int64)
+    frames = np.array(sorted(frame_stamps), dtype=np.int64)
+    return {
+        (_nearest(scans, line["stamp"], "scan"), _nearest(frames, line["frame_stamp"], "frame")): line
+        for line in lines
+    }
 
 
 def compare(
     session: FamilySession,
-    mem: dict[int, dict[str, Any]],
+    mem: dict[FrameKey, dict[str, Any]],
     fv: FileVariant,
     lines: list[dict[str, Any]],
     cell: Cell,
     label: str,
 ) -> None:
     """Score ``lines`` (fuse's JSONL of the files of ``session``) into ``cell`` and compare them frame by
-    frame with ``mem`` (the in-memory fusion of ``session``, JSON-rounded, by scan stamp) and, where they
+    frame with ``mem`` (the in-memory fusion of ``session``, JSON-rounded, by frame key) and, where they
     differ, with the in-memory fusion of :func:`as_stored`."""
     truth = {r["stamp_ns"]: r for r in session.truth_rows}
     cell.frames_memory += len(mem)
-    for stamp_ns, rec in mem.items():
-        cell.memory.add(score_smoke_frame(_persons(rec), truth[stamp_ns]))
-    got = by_scan_stamp(lines, list(truth))
-    for k, line in got.items():
-        cell.tally.add(score_smoke_frame(_persons(line), truth[k]))
+    for key, rec in mem.items():
+        cell.memory.add(score_smoke_frame(_persons(rec), truth[key[0]]))
+    got = by_scan_stamp(lines, list(truth), [f.stamp_ns for f in session.thermal])
+    for key, line in got.items():
+        cell.tally.add(score_smoke_frame(_persons(line), truth[key[0]]))
     differ = [k for k in mem if got.get(k) != mem[k]]
     cell.equal += len(mem) - len(differ)
     cell.equal_persons += sum(persons_key(got.get(k)) == persons_key(mem[k]) for k in mem)

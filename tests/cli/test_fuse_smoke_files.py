@@ -67,7 +67,7 @@ def test_fuse_of_the_files_gives_the_in_memory_persons_frame_by_frame(
     lines, _, _ = run_fuse(args, tmp_path / "detections.jsonl", "auto")
 
     truth_stamps = [r["stamp_ns"] for r in session.truth_rows]
-    got = by_scan_stamp(lines, truth_stamps)
+    got = by_scan_stamp(lines, truth_stamps, [f.stamp_ns for f in session.thermal])
     want = {k: json_round(v) for k, v in in_memory(as_stored(session, fv))}
     assert len(want) >= 25  # 10 Hz frames over 3 s, each paired
     assert sorted(got) == sorted(want)  # the same frames fused with the same scans

@@ -49,9 +49,10 @@ def test_json_record_schema_and_determinism(camera: CameraModel, T_camera_laser:
         outs.append(json.dumps(res.to_json_dict()))
     assert outs[0] == outs[1]
     rec = json.loads(outs[0])
-    assert set(rec) == {"stamp", "persons", "hottest", "smoke"}
+    assert set(rec) == {"stamp", "frame_stamp", "persons", "hottest", "smoke"}
     assert rec["smoke"] == {"fraction": 0.0, "detected": False}  # clear air, a closed room
     assert rec["stamp"] == pytest.approx(1_700_000_000.123456789)
+    assert rec["frame_stamp"] == pytest.approx(1_700_000_000.12)
     assert len(rec["persons"]) == 2
     for p in rec["persons"]:
         assert set(p) == {

@@ -116,6 +116,7 @@ class FusionResult:
         """The JSONL record of ``lasertherm fuse`` (docs/fusion.md: persons with ``range_m`` or null)."""
         return {
             "stamp": self.stamp_ns / 1e9,
+            "frame_stamp": self.frame_stamp_ns / 1e9,
             "persons": [p.to_json_dict() for p in self.persons],
             "hottest": None if self.hottest is None else self.hottest.to_json_dict(),
             "smoke": {"fraction": round(self.smoke_fraction, 3), "detected": bool(self.smoke_detected)},
