@@ -22,7 +22,9 @@ make silently:
   (3.2 m wide, 2.2 m tall) 4 m away (a warm patch on a wall; the halo on the wall behind; a track that never
   moves);
 - ``near``: one person very near, stepping slowly from 1.2 m to 0.55 m and back (the body fills much of the
-  image: the background, the rim, the hot-smoke test of the image's median).
+  image: the background, the rim, the hot-smoke test of the image's median);
+- ``stand``: the issue's own case, one person standing in the open room 1–6 m away, still but for a weight
+  shift of a few centimetres (a track that does not move; the rules over frames that look for motion).
 
 Body sizes and temperatures are drawn per seed as lasertherm.sim.smoke's scenarios draw them. The clear-air
 recordings are made with :func:`lasertherm.sim.smoke.simulate_smoke` (``paths``, ``obstacles``) with
@@ -157,6 +159,15 @@ def scene_near(rng: np.random.Generator) -> Scene:
     return [path], [], 0.0
 
 
+def scene_stand(rng: np.random.Generator) -> Scene:
+    """The issue's own case: one person standing in the open room 1–6 m away (the seed draws the distance
+    and a bearing within ±15°), still but for a weight shift of a few centimetres, for 8 s."""
+    spec = _spec(rng)
+    d, b = float(rng.uniform(1.0, 6.0)), float(rng.uniform(-15.0, 15.0))
+    wps = ((d, b), (d + 0.04, b + 0.4), (d, b))
+    return [PersonPath(wps, speed=0.02, pause_s=2.0, spec=spec)], [], 8.0
+
+
 SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "run": scene_run,
     "cross": scene_cross,
@@ -164,6 +175,7 @@ SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "box": scene_box,
     "wall": scene_wall,
     "near": scene_near,
+    "stand": scene_stand,
 }
 
 
