@@ -11,7 +11,7 @@ from test_coarse_scanners import coarse
 
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.frame_history import range_given
-from lasertherm.fusion.legs import leg_pair, legs_plane, legs_together, plane_at_legs
+from lasertherm.fusion.legs import PlaneByRange, leg_pair, legs_plane, legs_together, plane_at_legs
 from lasertherm.fusion.pipeline import FusionPipeline, _steady_bearing
 from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.thermal_persons import ThermalBlob
@@ -155,8 +155,10 @@ def test_legs_plane_of_a_region_cut_by_the_images_edge() -> None:
     """A region cut at the image's top (bbox from row 0) may be a body whose legs the plane crosses whatever
     its elevations say; cut only at its bottom, the camera's height above the plane (0.16 m) shifts a near
     body's elevations: a 1.3 m body at 1.46 m, its feet below the image (-24.7° from the camera), its top at
-    20.8°, the plane 0.6 m above the floor: at its legs there (0.46 of its height), not so at 6 m, and a
-    region inside the image is judged as before (plane_at_legs, no range needed)."""
+    20.8°, the plane 0.6 m above the floor: at its legs there (0.46 of its height), not so at 6 m. A region
+    inside the image is shifted the same way (since 2026-12-24, legs.PlaneByRange; before: plane_at_legs of
+    the camera's elevations, no range needed, False), but it is no maybe, and no standing body is shorter
+    than 1 m (at 1.0 m the region would be 0.84 m tall)."""
 
     def blob(v0: int, v1: int, el: tuple[float, float]) -> ThermalBlob:
         return ThermalBlob(1, 0.0, (-0.1, 0.1), 31.0, 20.0, 500, (100, v0, 150, v1), el)
@@ -165,7 +167,12 @@ def test_legs_plane_of_a_region_cut_by_the_images_edge() -> None:
     assert not plane_at_legs(el)  # by the camera's elevations alone: the plane above the body's middle
     top = legs_plane(blob(0, 287, el), 288, 0.16)  # cut at the top: it may be at the legs, at any range
     assert callable(top) and top(1.46) and top(6.0)
-    assert legs_plane(blob(10, 200, el), 288, 0.16) is False  # inside the image: as plane_at_legs
+    inside = legs_plane(blob(10, 200, el), 288, 0.16)  # inside the image: the plane's share by the range
+    assert isinstance(inside, PlaneByRange)
+    assert inside(1.46) and not inside(6.0) and not inside(1.0)
+    assert legs_plane(blob(10, 200, el), 288, 0.0) is False  # the camera in the plane: the region says no
+    torso = (np.radians(-25.0), np.radians(10.0))  # the plane at the torso at every range
+    assert legs_plane(blob(10, 200, torso), 288, 0.16) is False
     at = legs_plane(blob(10, 287, el), 288, 0.16)  # cut at the bottom: depends on the range
     assert callable(at)
     assert at(1.46)
@@ -370,3 +377,29 @@ def test_a_front_off_the_middle_keeps_its_bearing() -> None:
     idx = np.arange(a.size)
     surf = Surface(2.0, float(np.radians(-10.0)), idx, 0.9, 0.01, 0.35, a, r, idx)
     assert np.degrees(_steady_bearing(surf, 0.5)) == pytest.approx(-10.0)
+
+
+@pytest.mark.parametrize("x", [4.0, 4.5])
+def test_far_legs_of_a_short_region_the_camera_sees_from_above_the_plane(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float
+) -> None:
+    """The far legs in smoke of test_far_legs_in_smoke_judged_together, but the image region 1.45 m tall (its
+    top the shoulders': 0.6 m below the plane to 0.85 m above it). The camera is 0.16 m above the plane, so
+    by the camera's elevations the region's middle is at the camera's height, 0.76 m above the feet, above
+    the body's middle: plane_at_legs said no, the legs were never judged together and the person got no
+    range in most frames (the family's leg-height member: a body standing at 4.27 m, 0.50 of its height by
+    the camera, 0.39 by the plane). legs.PlaneByRange puts the plane there (0.6 / 1.45 of the body)."""
+    rng = np.random.default_rng(39)
+    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
+    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 0.85))
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(x, 0.13, LEG_R)
+    ranged = 0
+    for k in range(8):
+        scans = [_far_legs(x, 0.0, k, j, rng) for j in range(3)]
+        res = pipe.process(scans[1], frame, scans)
+        assert len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=0.05)
+        ranged += got is not None
+    assert ranged >= 5

@@ -43,17 +43,26 @@ It is taken only
   member 2 / 6 / 6 right frames (light / medium / dense) and took no wrong one;
 - if none of this frame's echoes inside the person's extent (``edge_margin`` left out at each edge) lies
   more than ``max(behind_m, 10 % r)`` behind the held range: a body is opaque, and a beam that passes where
-  it should be says it is not there.
+  it should be says it is not there. **Where the scan plane crosses the legs** (:func:`.legs.legs_plane_of`)
+  the body there is two legs, narrower than the image extent (the torso's and arms'), with a gap between
+  them: beams through the gap and beside the legs pass by design. There the held range is refused only
+  where the passing beams leave no room for the nearer leg (:func:`room_for_a_leg`): in one of this frame's
+  scans no run of beams inside the whole extent (at leg height it ends at the legs' outer edges, as
+  :func:`.legs.leg_pair` takes it) that does not pass is ``legs.MIN_NEAR_LEG_M`` wide at the held range
+  (at least one beam). The family's leg-height member (0.5°, light smoke) gave the whole-extent test a
+  passing beam in the legs' gap of nearly every frame: no range was ever held there.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from lasertherm.fusion.config import FusionConfig
+from lasertherm.fusion.legs import MIN_NEAR_LEG_M, legs_plane_of
 from lasertherm.fusion.surface import window_indices
 from lasertherm.fusion.tracking import Track
 from lasertherm.sensors import LaserScan
@@ -61,7 +70,7 @@ from lasertherm.sensors import LaserScan
 if TYPE_CHECKING:
     from lasertherm.fusion.persons import PersonDetection
     from lasertherm.fusion.pipeline import FusionPipeline
-    from lasertherm.fusion.thermal_persons import ThermalBlob
+    from lasertherm.fusion.thermal_persons import ThermalBlob, ThermalPersons
 
 __all__ = [
     "HISTORY_SPAN_MARGIN_S",
@@ -71,6 +80,7 @@ __all__ = [
     "held_range",
     "held_rate",
     "hold_ranges",
+    "room_for_a_leg",
 ]
 
 #: Fewest frames with a measured range in the track's last ``RECENT_S`` seconds for its range to be held.
@@ -114,10 +124,13 @@ def held_range(
     scans_now: Sequence[LaserScan],
     extent_rad: tuple[float, float],
     config: FusionConfig,
+    legs: bool | Callable[[float], bool] = False,
 ) -> tuple[float, float] | None:
     """The track's last range (m) moved to ``stamp_ns`` by its range rate, and its age (s), or None (module
     docstring). ``scans_now``: this frame's scans (the paired one first, then its context); ``extent_rad``:
-    the person's image extent (low, high), radians."""
+    the person's image extent (low, high), radians. ``legs``: does the scan plane cross the body's legs
+    (:func:`.legs.legs_plane_of`: True, False, or a test of the range)? Then the opacity test is
+    :func:`room_for_a_leg`'s."""
     if config.hold_s <= 0 or not np.isfinite(track.range_m) or not scans_now:
         return None
     age_ns = stamp_ns - track.range_ns
@@ -134,27 +147,73 @@ def held_range(
     if several and (abs(rate) + sc.link_speed_mps) * age > sc.link_speed_mps * config.hold_s + 1e-9:
         return None  # a walker that turned back at link_speed_mps right after its last range: too far off
     r = float(track.range_m + rate * age)
+    return (r, age) if _not_passed(scans_now, extent_rad, r, config, legs) else None
+
+
+def _not_passed(
+    scans_now: Sequence[LaserScan],
+    extent_rad: tuple[float, float],
+    r: float,
+    config: FusionConfig,
+    legs: bool | Callable[[float], bool],
+) -> bool:
+    """The held range's opacity test (module docstring): no echo of ``scans_now`` inside the extent
+    (``edge_margin`` left out) more than ``max(behind_m, 10 % r)`` behind ``r``; where the scan plane crosses
+    the legs (``legs``, :func:`held_range`) room for a leg instead (:func:`room_for_a_leg`)."""
+    sc = config.surface
     lo, hi = extent_rad
-    m = sc.edge_margin * (hi - lo)
     first = scans_now[0]
-    idx = window_indices(first, lo + m, hi - m)
     limit = r + max(sc.behind_m, 0.1 * r)
+    if legs is True or (legs is not False and legs(r)):
+        idx = window_indices(first, lo, hi)
+        return room_for_a_leg(scans_now, idx, limit, r)
+    m = sc.edge_margin * (hi - lo)
+    idx = window_indices(first, lo + m, hi - m)
     with np.errstate(invalid="ignore"):
-        for s in scans_now:
-            if s.n_beams == first.n_beams and np.any(s.valid[idx] & (s.ranges[idx] > limit)):
-                return None
-    return r, age
+        return not any(
+            s.n_beams == first.n_beams and np.any(s.valid[idx] & (s.ranges[idx] > limit)) for s in scans_now
+        )
+
+
+def room_for_a_leg(
+    scans: Sequence[LaserScan], idx: npt.NDArray[np.intp], limit_m: float, range_m: float
+) -> bool:
+    """Is there room for a leg at ``range_m`` in each of ``scans`` (those with the first one's beams) over
+    its beams ``idx`` (a window of neighbouring beams): a run of beams none of which passes it (a valid echo
+    beyond ``limit_m``) at least ``legs.MIN_NEAR_LEG_M`` wide at that range, and at least one beam? Smoke
+    echoes in front and no returns leave room (the leg may be behind them); beams through the gap between
+    the legs and beside them pass (module docstring)."""
+    if idx.size == 0:
+        return False
+    first = scans[0]
+    need = max(1, int(MIN_NEAR_LEG_M / (max(range_m, 1e-3) * abs(first.angle_increment))))
+    for s in scans:
+        if s.n_beams != first.n_beams:
+            continue
+        with np.errstate(invalid="ignore"):
+            passes = s.valid[idx] & (s.ranges[idx] > limit_m)
+        if _longest_false_run(passes) < need:
+            return False
+    return True
+
+
+def _longest_false_run(mask: npt.NDArray[np.bool_]) -> int:
+    """Length of the longest run of False in ``mask`` (0 if none)."""
+    cuts = np.flatnonzero(np.concatenate(([True], mask, [True])))
+    return int(np.max(np.diff(cuts)) - 1) if cuts.size > 1 else 0
 
 
 def hold_ranges(
     pipe: FusionPipeline,
     scan: LaserScan,
+    found: ThermalPersons,
     of_blobs: Sequence[tuple[ThermalBlob, Sequence[tuple[PersonDetection, object]]]],
 ) -> None:
     """Give each person of ``pipe``'s smoky frame of ``scan`` still without a range, the only person of its
     image region (``of_blobs``: each region with its persons), its track's :func:`held_range`: the range
     with ``range_age_s`` set, at the image's bearing. Call after the tracks' last ranges are updated from
-    this frame's measured ranges (a held range does not update them)."""
+    this frame's measured ranges (a held range does not update them). ``found``: the frame's image persons
+    (where the scan plane crosses a body's legs, :func:`.legs.legs_plane_of`)."""
     if pipe.config.hold_s <= 0 or not pipe._sc.check_all:
         return
     now = [scan, *pipe._context]
@@ -168,7 +227,8 @@ def hold_ranges(
             continue
         if tr.track_id in pipe.tracker.ambiguous:
             continue  # another track unseen in this frame is within the region's gate: which body is it?
-        got = held_range(tr, scan.stamp_ns, now, p.bearing_extent_rad, pipe.config)
+        legs = legs_plane_of(pipe, found, blob)
+        got = held_range(tr, scan.stamp_ns, now, p.bearing_extent_rad, pipe.config, legs)
         if got is None:
             continue
         r, age = got

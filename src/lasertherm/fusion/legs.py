@@ -39,7 +39,7 @@ narrower).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from itertools import combinations, pairwise
 from typing import TYPE_CHECKING
 
@@ -72,6 +72,7 @@ __all__ = [
     "MAX_PAIR_M",
     "MAX_STRIDE_M",
     "MIN_LEG_M",
+    "PlaneByRange",
     "covers",
     "leg_pair",
     "legs_plane",
@@ -108,6 +109,10 @@ MAX_SWING_M = 0.15
 #: The scan plane crosses a standing body's legs where it lies below this share of the body's height from
 #: its feet (the hips are at about half of it).
 LEGS_TOP = 0.5
+#: A standing body whose image region lies wholly inside the image is at least this tall (m): a candidate
+#: surface nearer than the range at which the region would be shorter is no standing body's legs
+#: (:class:`PlaneByRange`).
+MIN_STANDING_M = 1.0
 
 
 def might_be_a_leg(surf: Surface | None, extent_rad: tuple[float, float], scans: Sequence[LaserScan]) -> bool:
@@ -343,6 +348,45 @@ def plane_at_legs(elevation_rad: tuple[float, float], offset_tan: float = 0.0) -
     return bool(t_lo < 0.0 < t_hi and -t_lo <= LEGS_TOP * (t_hi - t_lo))
 
 
+@dataclass(frozen=True)
+class PlaneByRange:
+    """Where the scan plane lies on a standing body whose image region lies wholly inside the image, at the
+    elevations ``elevation_rad`` (low, high; from the camera, ``camera_height_m`` above the plane): a test of
+    a candidate surface's range ``d`` — :func:`plane_at_legs` with the camera's offset ``c / d`` (the region's
+    elevations are the camera's rays; uncorrected they put the camera's height, not the plane's, on the
+    body: 0.76 against 0.6 m on a 1.52 m region), and ``d`` no nearer than the range at which the region
+    would be a body shorter than ``MIN_STANDING_M`` (a smoke echo near the rig is no standing body's legs).
+    Unlike a maybe (a region the image's edge cuts) it is sure: :func:`leg_pair` judges legs together too."""
+
+    elevation_rad: tuple[float, float]
+    camera_height_m: float
+
+    @staticmethod
+    def of(elevation_rad: tuple[float, float], camera_height_m: float) -> PlaneByRange | bool:
+        """The test, or False where it says no at every range from the shortest body's on (the camera at or
+        below the plane: the offset only raises the plane on the body)."""
+        if camera_height_m <= 0.0:
+            return False
+        test = PlaneByRange(elevation_rad, camera_height_m)
+        t_lo, t_hi = np.tan(elevation_rad[0]), np.tan(elevation_rad[1])
+        if not t_lo < 0.0 < t_hi:
+            return False
+        # the plane's share of the body falls as the range shrinks (c / d grows), down to the range at which
+        # the region's bottom would be the plane (c / -tan(low)): the nearest range allowed is the best case
+        best = max(test.nearest_m(), 1.001 * camera_height_m / -t_lo)
+        return test if test(best) else False
+
+    def nearest_m(self) -> float:
+        """The range (m) at which the region is ``MIN_STANDING_M`` tall."""
+        t_lo, t_hi = np.tan(self.elevation_rad[0]), np.tan(self.elevation_rad[1])
+        return float(MIN_STANDING_M / max(t_hi - t_lo, 1e-6))
+
+    def __call__(self, range_m: float) -> bool:
+        return range_m >= self.nearest_m() * (1.0 - 1e-9) and plane_at_legs(
+            self.elevation_rad, self.camera_height_m / max(range_m, 1e-3)
+        )
+
+
 def legs_plane(
     blob: ThermalBlob, image_height_px: int, camera_height_m: float
 ) -> bool | Callable[[float], bool]:
@@ -354,14 +398,19 @@ def legs_plane(
     :func:`plane_at_legs` with the camera's height above the plane (``camera_height_m``, the camera's centre
     in the laser frame) at that range (a near body's elevations, from the camera, are shifted by ``c / d``;
     the feet below the image only make the plane higher on the body, so a no stays a no). :func:`leg_pair`
-    takes a maybe only for legs the beams see through (:func:`split_legs`)."""
+    takes a maybe only for legs the beams see through (:func:`split_legs`). A region wholly inside the image
+    whose elevations put the *camera* above the body's middle may still have the *scan plane* at its legs
+    (the camera sits ``c`` above the plane): :class:`PlaneByRange`, a test of the range that is no maybe (the
+    region's elevations are the body's), or False where no range a standing body may be at says yes."""
     if plane_at_legs(blob.elevation_rad):
         return True
     top_cut = blob.bbox[1] <= 0
     bottom_cut = blob.bbox[3] >= image_height_px - 1
     if top_cut:
         return lambda _range_m: True
-    if not bottom_cut or camera_height_m <= 0.0:
+    if not bottom_cut:
+        return PlaneByRange.of(blob.elevation_rad, camera_height_m)
+    if camera_height_m <= 0.0:
         return False
     el = blob.elevation_rad
     return lambda range_m: plane_at_legs(el, camera_height_m / max(range_m, 1e-3))
@@ -380,7 +429,8 @@ def leg_pair(
     ``split``: also look for legs linked over their gap (:func:`split_legs`) and for legs judged together
     (:func:`legs_together`; the pipeline asks for them only where the scan plane crosses the body's legs,
     :func:`plane_at_legs`: it costs a surface search); a callable (a maybe, :func:`legs_plane`): only
-    :func:`split_legs`, for surfaces at ranges it says yes to."""
+    :func:`split_legs`, for surfaces at ranges it says yes to; a :class:`PlaneByRange`: both, for surfaces
+    and pairs at ranges it says yes to."""
     cfg = config or SurfaceConfig()
     # only neighbouring beams (of the scans together) link: the gap between the legs separates them
     fine = replace(cfg, link_gap_deg=0.0, link_gap_frac=0.0, link_gap_max_beams=1)
@@ -402,12 +452,13 @@ def leg_pair(
         pair = split_legs(surf, scans, cfg.front_depth_m) if at_legs(surf.range_m) else None
         if pair is not None:
             return pair
-    if split is not True:
+    if split is not True and not isinstance(split, PlaneByRange):
         # a region the image's edge cuts (a body close to the rig): the image cannot tell the legs' height
         # from a torso's; only legs the beams see through (split_legs) are legs, not two runs of echoes
         # judged together (at torso height a torso with a smoke hole is two such runs: 1° 10 Hz dense)
         return None
-    return legs_together(scan, lo_rad, hi_rad, cfg, context)
+    pair = legs_together(scan, lo_rad, hi_rad, cfg, context)
+    return pair if pair is not None and at_legs(pair.range_m) else None
 
 
 def _window_echoes(scans: Sequence[LaserScan], win: IntArray) -> tuple[IntArray, FloatArray, IntArray]:

@@ -333,7 +333,7 @@ class FusionPipeline:
                 tr.candidate_m, tr.candidate_ns = surf.range_m, scan.stamp_ns
             if tr is not None and p.range_m is not None:
                 tr.range_m, tr.range_ns = p.range_m, scan.stamp_ns
-        hold_ranges(self, scan, of_blobs)  # after the tracks' ranges: a held range is never held again
+        hold_ranges(self, scan, found, of_blobs)  # after the tracks' ranges: a held range is never held again
         remember_frame(self, scan, [p for p, _ in persons])
         if cfg.coast_blind_zone and not self._sc.check_all:
             # not in a smoky frame: smoke echoes next to the rig look like a body walking into the blind zone
