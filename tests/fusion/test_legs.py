@@ -12,6 +12,7 @@ from test_coarse_scanners import coarse
 from lasertherm.fusion.config import FusionConfig
 from lasertherm.fusion.frame_history import range_given
 from lasertherm.fusion.legs import PlaneByRange, leg_pair, legs_plane, legs_together, plane_at_legs
+from lasertherm.fusion.one_beam_legs import one_beam_legs
 from lasertherm.fusion.pipeline import FusionPipeline, _steady_bearing
 from lasertherm.fusion.surface import Surface
 from lasertherm.fusion.thermal_persons import ThermalBlob
@@ -403,3 +404,83 @@ def test_far_legs_of_a_short_region_the_camera_sees_from_above_the_plane(
         assert got is None or got == pytest.approx(truth, abs=0.05)
         ranged += got is not None
     assert ranged >= 5
+
+
+def _far_mixed_legs(x: float, k: int, j: int, rng: np.random.Generator, share: float) -> LaserScan:
+    """Frame ``k``'s scan ``j`` (40 ms apart) of a 0.5° scanner: legs 0.26 m apart (centres) at ``x``; the
+    left leg's edge beams (where the beams fall on it) a mix of the leg and the wall behind it (a beam's
+    footprint is as wide as the spacing: a range between the two, by the share of the footprint on the
+    wall, 25-100 %, drawn per scan as the body sways: no echo of the leg); ``share`` of the beams lost to
+    smoke, and 70 % of the wall's."""
+    scene = Scene(wall_x=8.0, persons=[(x, -0.13, LEG_R), (x, 0.13, LEG_R)])
+    clear = coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=100_000_000 * k + 40_000_000 * j), 5)
+    r = clear.ranges.copy()
+    leg = np.isfinite(r) & (r < 0.5 * (x + 8.0)) & (clear.angles > 0.0)  # the left leg's edges: clean
+    edge = leg & ~(np.roll(leg, 1) & np.roll(leg, -1))
+    f = rng.uniform(0.25, 1.0, int(np.count_nonzero(edge)))
+    r[edge] = r[edge] + f * (8.0 / np.cos(clear.angles[edge]) - r[edge])
+    # the wall's echoes fade first (a beam through smoke is attenuated both ways over 8 m, not 6)
+    r[(r > 7.0) & (rng.random(r.size) < 0.7)] = np.inf
+    mixed = LaserScan(
+        clear.stamp_ns, clear.angle_min, clear.angle_increment, r, range_min=0.05, range_max=30.0
+    )
+    return _smoky(mixed, share, rng)
+
+
+@pytest.mark.parametrize("x", [5.0, 5.5])
+def test_far_legs_of_one_beam_each_judged_together(
+    camera: CameraModel, T_camera_laser: RigidTransform, x: float
+) -> None:
+    """At 5-5.5 m a 0.5° scanner's beams are 4.4-4.8 cm apart: a leg of 15 cm covers three. The left leg's
+    edge beams mix it with the wall, so each scan sees it as one beam, and through smoke (a third of the
+    beams lost) it seldom is a run of two beams: the legs were judged together only in some frames.
+    legs.legs_together pairs one-beam legs too (fusion/one_beam_legs.py: a beam at which two of the frame's
+    scans agree, without a neighbour at its range, a beam beside it seeing beyond it): the person (the image
+    from 0.6 m below the plane to 1.0 m above it) gets the legs' range in at least 11 of 12 frames (10 and
+    5 of them before), never another one. (At 6 m the same scene gives 5.80 m for legs at 5.93 m in 4 of
+    12 frames, with or without one-beam legs: not this rule's.)"""
+    rng = np.random.default_rng(40)
+    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
+    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(x, 0.13, LEG_R)
+    ranged = 0
+    for k in range(12):
+        scans = [_far_mixed_legs(x, k, j, rng, 0.33) for j in range(3)]
+        res = pipe.process(scans[1], frame, scans)
+        assert len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=0.06)
+        ranged += got is not None
+    assert ranged >= 11
+
+
+def test_one_beam_legs_are_no_runs_and_need_two_scans() -> None:
+    """:func:`.one_beam_legs.one_beam_legs` on three scans of a 0.5° scanner at 6 m (beams 5.2 cm apart): a
+    beam echoing at 6.0 m in two scans, its neighbours farther (a leg's mixed edges, another range in each
+    scan), is one; a beam seen at 6.0 m by one scan only is none, nor is a beam of a wall that goes on over
+    its neighbours, nor a beam at 3 m (beams 2.6 cm apart there: a leg is more than one), nor the same leg
+    with nothing seen beyond it beside it."""
+    n = 720
+    inc = 2 * np.pi / n
+    base = np.full(n, np.inf)
+    base[300:304] = 8.0  # a wall over four beams
+    scans = []
+    for j in range(3):
+        r = base.copy()
+        r[350] = 6.0 + 0.01 * j if j < 2 else np.inf  # two scans: one-beam leg
+        r[349], r[351] = 6.6 + 0.5 * j, 7.7 - 0.4 * j  # its mixed edges (the footprint's share moves)
+        r[360] = 6.0 if j == 0 else np.inf  # one scan only
+        r[380] = 3.0 + 0.01 * j  # too near for a one-beam leg
+        scans.append(LaserScan(40_000_000 * (j - 1), -np.pi, inc, r, range_min=0.05, range_max=30.0))
+    win = np.arange(295, 390)
+    own, sc = [scans[1], scans[0], scans[2]], FusionConfig().surface
+    got = one_beam_legs(scans[1], win, own, sc, 0.04, 0.15)
+    assert [int(s.index[0]) for s in got] == [350]
+    assert got[0].range_m == pytest.approx(6.005) and got[0].points_range_m.size == 2
+    lost = []
+    for s in own:  # its neighbours lost to smoke: nothing beyond it beside it, as a wall's faded beam
+        r = s.ranges.copy()
+        r[[348, 349, 351, 352]] = np.inf
+        lost.append(LaserScan(s.stamp_ns, s.angle_min, s.angle_increment, r, range_min=0.05, range_max=30.0))
+    assert one_beam_legs(lost[0], win, lost, sc, 0.04, 0.15) == []

@@ -364,7 +364,7 @@ def _over_frames(
         surf, verdict = pipe._surface_in(scan, beams, found, blob, *blob.extent_rad)
         if legs_plane_of(pipe, found, blob) is not False:
             # at leg height: the two legs over the frames' scans (a far body's legs are 2-4 beams each)
-            pair = legs_of(pipe, scan, found, blob, surf if verdict == "person" else None)
+            pair = legs_of(pipe, scan, found, blob, surf if verdict == "person" else None, len(own))
             if pair is not None:
                 surf, verdict, legs = pair, "person", True
     finally:

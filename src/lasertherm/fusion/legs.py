@@ -48,6 +48,7 @@ import numpy.typing as npt
 
 from lasertherm.fusion.body_regions import wide_enough
 from lasertherm.fusion.config import SurfaceConfig
+from lasertherm.fusion.one_beam_legs import one_beam_legs
 from lasertherm.fusion.persons import nearest_point
 from lasertherm.fusion.surface import (
     Surface,
@@ -423,6 +424,8 @@ def leg_pair(
     config: SurfaceConfig | None = None,
     context: Sequence[LaserScan] = (),
     split: bool | Callable[[float], bool] = True,
+    *,
+    n_own: int | None = None,
 ) -> Surface | None:
     """The legs of one person between bearings ``lo_rad`` and ``hi_rad`` (its image extent) as one surface
     (module docstring), or None. ``context``: the frame's other scans (:func:`.surface.solid_surfaces`).
@@ -430,7 +433,8 @@ def leg_pair(
     (:func:`legs_together`; the pipeline asks for them only where the scan plane crosses the body's legs,
     :func:`plane_at_legs`: it costs a surface search); a callable (a maybe, :func:`legs_plane`): only
     :func:`split_legs`, for surfaces at ranges it says yes to; a :class:`PlaneByRange`: both, for surfaces
-    and pairs at ranges it says yes to."""
+    and pairs at ranges it says yes to. ``n_own``: how many of ``context`` are the frame's own scans (the
+    rest moved from past frames, :mod:`.frame_history`; None: all), for :func:`legs_together`."""
     cfg = config or SurfaceConfig()
     # only neighbouring beams (of the scans together) link: the gap between the legs separates them
     fine = replace(cfg, link_gap_deg=0.0, link_gap_frac=0.0, link_gap_max_beams=1)
@@ -457,7 +461,7 @@ def leg_pair(
         # from a torso's; only legs the beams see through (split_legs) are legs, not two runs of echoes
         # judged together (at torso height a torso with a smoke hole is two such runs: 1° 10 Hz dense)
         return None
-    pair = legs_together(scan, lo_rad, hi_rad, cfg, context)
+    pair = legs_together(scan, lo_rad, hi_rad, cfg, context, n_own)
     return pair if pair is not None and at_legs(pair.range_m) else None
 
 
@@ -484,6 +488,7 @@ def legs_together(
     hi_rad: float,
     config: SurfaceConfig | None = None,
     context: Sequence[LaserScan] = (),
+    n_own: int | None = None,
 ) -> Surface | None:
     """Two legs farther apart than the link gap (a far body: at 4–6 m the legs' gap is 2–3 beams of 0.5°),
     each in smoke too small a surface of its own (2–4 beams with holes, fewer than the person's extent asks
@@ -497,7 +502,9 @@ def legs_together(
     :func:`.surface.solid_surfaces` shrinks it), ``min_span`` of the window, more echoes than the smoke gives
     at its range over the pair's span (the surface rule's stand-out test), no more than ``max_behind`` of the
     echoes inside either leg behind it (opaque). The pair with the most echoes wins; its support and
-    ``scans_agreeing`` count both legs' echoes together. None if no pair is such."""
+    ``scans_agreeing`` count both legs' echoes together. None if no pair is such. A leg may also be one beam
+    of the frame's own scans (``scan`` and the first ``n_own`` of ``context``, None: all of it;
+    :mod:`.one_beam_legs`: a far leg whose edge beams mix it with the wall)."""
     cfg = config or SurfaceConfig()
     win = window_indices(scan, lo_rad, hi_rad)
     n_win = int(win.size)
@@ -513,6 +520,8 @@ def legs_together(
         for c in (runs_cfg, near_cfg)
         for run in solid_surfaces(scan, lo_rad, hi_rad, c, local_min_width_m=0.0, context=context, limit=6)
     ]
+    own = same_beams_scans(scan, context if n_own is None else context[:n_own])
+    runs += one_beam_legs(scan, win, own, cfg, MIN_LEG_M, SEE_THROUGH_M)
     if len(runs) < 2:
         return None
     scans = same_beams_scans(scan, context)
@@ -551,15 +560,22 @@ def legs_together(
 
 
 def legs_of(
-    pipe: FusionPipeline, scan: LaserScan, found: ThermalPersons, blob: ThermalBlob, surf: Surface | None
+    pipe: FusionPipeline,
+    scan: LaserScan,
+    found: ThermalPersons,
+    blob: ThermalBlob,
+    surf: Surface | None,
+    n_own: int | None = None,
 ) -> Surface | None:
     """The legs of the person of image region ``blob`` in ``pipe``'s frame of ``scan`` as one surface, if
     :func:`might_be_a_leg` (given its surface so far, ``surf``) and :func:`leg_pair` finds them, the pair
     covers ``surf`` (the body never shrinks) and at least half of its echoes in the image land on the
-    person's pixels; else None."""
+    person's pixels; else None. ``n_own``: how many of ``pipe``'s context are the frame's own scans
+    (:func:`leg_pair`)."""
     if not might_be_a_leg(surf, blob.extent_rad, [scan, *pipe._context]):
         return None
-    pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context, legs_plane_of(pipe, found, blob))
+    plane = legs_plane_of(pipe, found, blob)
+    pair = leg_pair(scan, *blob.extent_rad, pipe._sc, pipe._context, plane, n_own=n_own)
     if pair is None or (surf is not None and not covers(pair, surf, 2 * abs(scan.angle_increment))):
         return None
     if not wide_enough([pair], blob.extent_rad[1] - blob.extent_rad[0], pipe._sc):
