@@ -49,7 +49,8 @@ It is taken only
   where the passing beams leave no room for the nearer leg (:func:`room_for_a_leg`): in one of this frame's
   scans no run of beams inside the whole extent (at leg height it ends at the legs' outer edges, as
   :func:`.legs.leg_pair` takes it) that does not pass is ``legs.MIN_NEAR_LEG_M`` wide at the held range
-  (at least one beam). The family's leg-height member (0.5°, light smoke) gave the whole-extent test a
+  (at least one beam); not for a region the image's edge cuts (a maybe: the image cannot tell the legs
+  from a torso there). The family's leg-height member (0.5°, light smoke) gave the whole-extent test a
   passing beam in the legs' gap of nearly every frame: no range was ever held there.
 """
 
@@ -62,7 +63,7 @@ import numpy as np
 import numpy.typing as npt
 
 from lasertherm.fusion.config import FusionConfig
-from lasertherm.fusion.legs import MIN_NEAR_LEG_M, legs_plane_of
+from lasertherm.fusion.legs import MIN_NEAR_LEG_M, PlaneByRange, legs_plane_of
 from lasertherm.fusion.surface import window_indices
 from lasertherm.fusion.tracking import Track
 from lasertherm.sensors import LaserScan
@@ -129,8 +130,10 @@ def held_range(
     """The track's last range (m) moved to ``stamp_ns`` by its range rate, and its age (s), or None (module
     docstring). ``scans_now``: this frame's scans (the paired one first, then its context); ``extent_rad``:
     the person's image extent (low, high), radians. ``legs``: does the scan plane cross the body's legs
-    (:func:`.legs.legs_plane_of`: True, False, or a test of the range)? Then the opacity test is
-    :func:`room_for_a_leg`'s."""
+    (:func:`.legs.legs_plane_of`: True, False, or a test of the range)? Where it is True, or a
+    :class:`.legs.PlaneByRange` that says yes at the held range, the opacity test is :func:`room_for_a_leg`'s;
+    a maybe (a region the image's edge cuts) keeps the whole extent's test (on the family's 1° 10 Hz member,
+    plane at 1 m, a body 1.8 m away cut by the image's bottom kept a range 0.4 m short for two frames)."""
     if config.hold_s <= 0 or not np.isfinite(track.range_m) or not scans_now:
         return None
     age_ns = stamp_ns - track.range_ns
@@ -164,7 +167,8 @@ def _not_passed(
     lo, hi = extent_rad
     first = scans_now[0]
     limit = r + max(sc.behind_m, 0.1 * r)
-    if legs is True or (legs is not False and legs(r)):
+    if legs is True or (isinstance(legs, PlaneByRange) and legs(r)):
+        # (not for a maybe, a region the image's edge cuts: the image cannot tell the legs from a torso)
         idx = window_indices(first, lo, hi)
         return room_for_a_leg(scans_now, idx, limit, r)
     m = sc.edge_margin * (hi - lo)
