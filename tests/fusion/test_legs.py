@@ -387,9 +387,10 @@ def test_far_legs_of_a_short_region_the_camera_sees_from_above_the_plane(
     """The far legs in smoke of test_far_legs_in_smoke_judged_together, but the image region 1.45 m tall (its
     top the shoulders': 0.6 m below the plane to 0.85 m above it). The camera is 0.16 m above the plane, so
     by the camera's elevations the region's middle is at the camera's height, 0.76 m above the feet, above
-    the body's middle: plane_at_legs said no, the legs were never judged together and the person got no
-    range in most frames (the family's leg-height member: a body standing at 4.27 m, 0.50 of its height by
-    the camera, 0.39 by the plane). legs.PlaneByRange puts the plane there (0.6 / 1.45 of the body)."""
+    the body's middle: plane_at_legs said no, the legs were never judged together and the person got a
+    range in 3 and 6 of 8 frames (the family's leg-height member: a body standing at 4.27 m, 0.50 of its
+    height by the camera, 0.39 by the plane). legs.PlaneByRange puts the plane there (0.6 / 1.45 of the
+    body): a range in every frame."""
     rng = np.random.default_rng(39)
     body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
     frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 0.85))
@@ -403,7 +404,7 @@ def test_far_legs_of_a_short_region_the_camera_sees_from_above_the_plane(
         got = res.persons[0].range_m
         assert got is None or got == pytest.approx(truth, abs=0.05)
         ranged += got is not None
-    assert ranged >= 5
+    assert ranged >= 7
 
 
 def _far_mixed_legs(x: float, k: int, j: int, rng: np.random.Generator, share: float) -> LaserScan:
