@@ -158,15 +158,17 @@ def test_beam_steps_are_the_same_for_a_bags_float32_increment(inc_deg: float, st
 
 @pytest.mark.parametrize("inc_deg", [1.0, 0.5, 0.25])
 def test_surface_runs_of_a_bags_scan_are_the_scans_runs(inc_deg: float) -> None:
-    """A body 3 m away with 1° of beams (``link_gap_deg``) lost to smoke in its middle: the step across the
-    hole is one beam more than 1°, so the run breaks, in float64 and float32 alike. Before beam_steps, a
-    bag's float32 increment made the gap one beam more and the run bridged the hole."""
+    """A body 3 m away with 1° of beams (``link_gap_deg``; two beams where 1° is one: ``link_gap_min_beams``)
+    lost to smoke in its middle: the step across the hole is one beam more than the link gap, so the run
+    breaks, in float64 and float32 alike. Before beam_steps, a bag's float32 increment made the gap one beam
+    more and the run bridged the hole."""
     inc = math.radians(inc_deg)
-    n, k = round(360 / inc_deg), round(1.0 / inc_deg)
-    body = np.arange(n // 2, n // 2 + 12 * k)  # 12° of bearing
+    n, per_deg = round(360 / inc_deg), round(1.0 / inc_deg)
+    k = max(per_deg, SurfaceConfig().link_gap_min_beams)  # the beams lost
+    body = np.arange(n // 2, n // 2 + 12 * per_deg)  # 12° of bearing
     r = np.full(n, 6.0)
     r[body] = 3.0
-    r[body[6 * k] : body[6 * k] + k] = np.inf
+    r[body[6 * per_deg] : body[6 * per_deg] + k] = np.inf
     scan = LaserScan(0, -np.pi, inc, r, range_min=0.05, range_max=30.0)
     idx = body[np.isfinite(r[body])]
     want = [run.tolist() for run in runs_on_surfaces(scan, idx)]

@@ -64,6 +64,10 @@ class SurfaceConfig:
             ``link_gap_deg`` and ``link_gap_frac`` of the window's width, the latter at most
             ``link_gap_max_beams`` (a coarse scanner, a body seen through smoke with holes of several beams;
             over longer gaps smoke echoes chain the body to the smoke).
+        link_gap_min_beams: the link gap by angle is at least this many beam steps (unless
+            ``link_gap_max_beams`` is smaller): on a scanner coarser than 0.5° ``link_gap_deg`` is a single
+            step, and one beam ending in smoke in front of a far body (4-5 beams of 1°) split it into runs
+            too short for a surface; finer scanners have two steps or more already.
         link_tol_m, link_tol_rel, link_tol_slope: largest range difference of two linked beams,
             ``max(link_tol_m, link_tol_rel · r, link_tol_slope · Δθ · r)`` (``Δθ`` the beam spacing, radians:
             a coarse scanner's neighbours on a slanted body differ by up to ``Δθ · r``); ``link_speed_mps``
@@ -96,6 +100,7 @@ class SurfaceConfig:
     link_gap_deg: float = 1.0
     link_gap_frac: float = 0.2
     link_gap_max_beams: int = 8
+    link_gap_min_beams: int = 2
     link_speed_mps: float = 1.0
     link_tol_m: float = 0.05
     link_tol_rel: float = 0.01

@@ -6,7 +6,8 @@ exponential with the visibility) while a body gives neighbouring beams with near
 is taken only from beams that agree on a surface:
 
 1. **Linking.** Inside a bearing window (a person's extent from the thermal image, shrunk by
-   ``edge_margin`` of its width each side), two valid beams at most ``link_gap_deg`` apart are linked when
+   ``edge_margin`` of its width each side), two valid beams at most ``link_gap_deg`` apart (at least
+   ``link_gap_min_beams`` beam steps: one lost beam on a 1° scanner) are linked when
    their ranges differ by at most ``tol = max(link_tol_m, link_tol_rel · r, link_tol_slope · Δθ · r)``
    (``Δθ`` the beam spacing: a coarse scanner's neighbouring beams on a body's slanted side differ more).
    Beams between them may be smoke echoes or dropouts: a body seen through smoke is a surface with holes.
@@ -482,9 +483,16 @@ def link_gap_beams(scan: LaserScan, n_win: int, config: SurfaceConfig) -> int:
     """Largest index step between two linked beams of a window of ``n_win`` beams: the larger of
     ``link_gap_deg`` and ``link_gap_frac`` of the window (at most ``link_gap_max_beams`` beams: over more,
     smoke echoes chain the body to the smoke), config docstring."""
-    by_angle = beam_steps(math.radians(config.link_gap_deg), scan.angle_increment)
     by_window = min(math.ceil(config.link_gap_frac * n_win), config.link_gap_max_beams)
-    return max(1, by_angle, by_window)
+    return max(angle_gap_beams(scan, config), by_window)
+
+
+def angle_gap_beams(scan: LaserScan, config: SurfaceConfig) -> int:
+    """Largest index step between two linked beams by angle: ``link_gap_deg`` in beam steps, at least
+    ``link_gap_min_beams`` (one lost beam bridged where 1° is a single beam) unless ``link_gap_max_beams``
+    is smaller (only neighbouring beams, :mod:`.legs`), at least 1."""
+    by_angle = beam_steps(math.radians(config.link_gap_deg), scan.angle_increment)
+    return max(1, by_angle, min(config.link_gap_min_beams, config.link_gap_max_beams))
 
 
 def _stands_out(pos: IntArray, r: FloatArray, upos: IntArray, r_surf: FloatArray, cfg: SurfaceConfig) -> bool:
@@ -525,7 +533,7 @@ def runs_on_surfaces(scan: LaserScan, index: IntArray, config: SurfaceConfig | N
     if index.size == 0:
         return []
     r = scan.ranges[index]
-    gap = max(1, beam_steps(math.radians(cfg.link_gap_deg), scan.angle_increment))
+    gap = angle_gap_beams(scan, cfg)
     tol = np.maximum(cfg.link_tol_m, link_tol_rel(scan, cfg) * np.minimum(r[1:], r[:-1]))
     brk = (np.diff(index) > gap) | (np.abs(np.diff(r)) > tol)
     runs = np.split(index, np.flatnonzero(brk) + 1)
@@ -564,7 +572,7 @@ def extend_run(
     cfg = config or SurfaceConfig()
     if index.size == 0:
         return index
-    gap = max(1, beam_steps(math.radians(cfg.link_gap_deg), scan.angle_increment))
+    gap = angle_gap_beams(scan, cfg)
     n = scan.n_beams
     index = np.asarray(index, dtype=np.intp)
     grown: list[IntArray] = []  # [beams added below index[0] (descending), beams added above index[-1]]
