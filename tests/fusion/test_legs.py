@@ -4,6 +4,8 @@ the whole body (one wider cylinder), as at leg height; smoke echoes drawn here."
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from fusion_scenes import Scene, make_scan, make_thermal, person_truth
@@ -202,6 +204,38 @@ def _far_legs(x: float, y: float, k: int, j: int, rng: np.random.Generator) -> L
     return _smoky(clear, 0.45, rng)
 
 
+def _far_legs_ranged(
+    camera: CameraModel,
+    T_camera_laser: RigidTransform,
+    x: float,
+    seed: int,
+    person_z: tuple[float, float] = (-0.6, 1.0),
+    *,
+    scan_of: Callable[[int, int, np.random.Generator], LaserScan] | None = None,
+    frames: int = 8,
+    tol_m: float = 0.05,
+) -> int:
+    """Frames of ``frames`` (each with 3 scans ``scan_of(k, j, rng)``, default :func:`_far_legs`) in which
+    the one person, the image region ``person_z`` (m, about the scan plane) tall, gets a range; each range
+    the legs' (within ``tol_m``); each frame flagged smoky."""
+    rng = np.random.default_rng(seed)
+    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
+    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=person_z)
+    pipe = FusionPipeline(camera, T_camera_laser)
+    truth = person_truth(x, 0.13, LEG_R)
+    make = scan_of or (lambda k, j, g: _far_legs(x, 0.0, k, j, g))
+    ranged = 0
+    for k in range(frames):
+        scans = [make(k, j, rng) for j in range(3)]
+        res = pipe.process(scans[1], frame, scans)
+        assert res.smoke_detected
+        assert len(res.persons) == 1
+        got = res.persons[0].range_m
+        assert got is None or got == pytest.approx(truth, abs=tol_m)
+        ranged += got is not None
+    return ranged
+
+
 @pytest.mark.parametrize("x", [4.0, 4.5, 5.0])
 def test_far_legs_in_smoke_judged_together(
     camera: CameraModel, T_camera_laser: RigidTransform, x: float
@@ -211,21 +245,7 @@ def test_far_legs_in_smoke_judged_together(
     judged together (legs.legs_together) the two legs are the body's surface. The thermal image sees the
     whole body from 0.6 m below the plane to 1.0 m above it (the plane at leg height). Over 8 frames the
     person gets the legs' range in most of them (none before legs_together) and never another one."""
-    rng = np.random.default_rng(35)
-    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
-    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
-    pipe = FusionPipeline(camera, T_camera_laser)
-    truth = person_truth(x, 0.13, LEG_R)
-    ranged = 0
-    for k in range(8):
-        scans = [_far_legs(x, 0.0, k, j, rng) for j in range(3)]
-        res = pipe.process(scans[1], frame, scans)
-        assert res.smoke_detected
-        assert len(res.persons) == 1
-        got = res.persons[0].range_m
-        assert got is None or got == pytest.approx(truth, abs=0.05)
-        ranged += got is not None
-    assert ranged >= 5
+    assert _far_legs_ranged(camera, T_camera_laser, x, 35) >= 5
 
 
 def test_a_smoke_clump_beside_a_leg_gives_no_range_of_its_own() -> None:
@@ -254,24 +274,13 @@ def test_far_legs_in_denser_smoke_over_frames(
     legs' echoes even judged together; the legs over the scans of the track's last frames (frame_history,
     the person standing) do. 12 frames 0.1 s apart: ranged in at least 10 (7 and 8 of 12 with the legs
     judged in the frame's own scans only), never another range."""
-    rng = np.random.default_rng(37)
-    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
-    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
-    pipe = FusionPipeline(camera, T_camera_laser)
-    truth = person_truth(x, 0.13, LEG_R)
-    ranged = 0
-    for k in range(12):
-        scans = []
-        for j in range(3):
-            scene = Scene(wall_x=8.0, persons=[(x, -0.13, LEG_R), (x, 0.13, LEG_R)])
-            clear = coarse(make_scan(scene, rng, sigma=0.01, stamp_ns=100_000_000 * k + 40_000_000 * j), 5)
-            scans.append(_smoky(clear, 0.65, rng))
-        res = pipe.process(scans[1], frame, scans)
-        assert len(res.persons) == 1
-        got = res.persons[0].range_m
-        assert got is None or got == pytest.approx(truth, abs=0.05)
-        ranged += got is not None
-    assert ranged >= 10
+    legs = Scene(wall_x=8.0, persons=[(x, -0.13, LEG_R), (x, 0.13, LEG_R)])
+
+    def scan_of(k: int, j: int, rng: np.random.Generator) -> LaserScan:
+        clear = coarse(make_scan(legs, rng, sigma=0.01, stamp_ns=100_000_000 * k + 40_000_000 * j), 5)
+        return _smoky(clear, 0.65, rng)
+
+    assert _far_legs_ranged(camera, T_camera_laser, x, 37, scan_of=scan_of, frames=12) >= 10
 
 
 @pytest.mark.parametrize("x", [1.1, 1.3])
@@ -391,20 +400,7 @@ def test_far_legs_of_a_short_region_the_camera_sees_from_above_the_plane(
     range in 3 and 6 of 8 frames (the family's leg-height member: a body standing at 4.27 m, 0.50 of its
     height by the camera, 0.39 by the plane). legs.PlaneByRange puts the plane there (0.6 / 1.45 of the
     body): a range in every frame."""
-    rng = np.random.default_rng(39)
-    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
-    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 0.85))
-    pipe = FusionPipeline(camera, T_camera_laser)
-    truth = person_truth(x, 0.13, LEG_R)
-    ranged = 0
-    for k in range(8):
-        scans = [_far_legs(x, 0.0, k, j, rng) for j in range(3)]
-        res = pipe.process(scans[1], frame, scans)
-        assert len(res.persons) == 1
-        got = res.persons[0].range_m
-        assert got is None or got == pytest.approx(truth, abs=0.05)
-        ranged += got is not None
-    assert ranged >= 7
+    assert _far_legs_ranged(camera, T_camera_laser, x, 39, (-0.6, 0.85)) >= 7
 
 
 def _far_mixed_legs(x: float, k: int, j: int, rng: np.random.Generator, share: float) -> LaserScan:
@@ -440,19 +436,15 @@ def test_far_legs_of_one_beam_each_judged_together(
     from 0.6 m below the plane to 1.0 m above it) gets the legs' range in at least 11 of 12 frames (10 and
     5 of them before), never another one. (At 6 m the same scene gives 5.80 m for legs at 5.93 m in 4 of
     12 frames, with or without one-beam legs: not this rule's.)"""
-    rng = np.random.default_rng(40)
-    body = Scene(wall_x=8.0, persons=[(x, 0.0, 0.25)])
-    frame = make_thermal(body, camera, T_camera_laser, rng, person_z=(-0.6, 1.0))
-    pipe = FusionPipeline(camera, T_camera_laser)
-    truth = person_truth(x, 0.13, LEG_R)
-    ranged = 0
-    for k in range(12):
-        scans = [_far_mixed_legs(x, k, j, rng, 0.33) for j in range(3)]
-        res = pipe.process(scans[1], frame, scans)
-        assert len(res.persons) == 1
-        got = res.persons[0].range_m
-        assert got is None or got == pytest.approx(truth, abs=0.06)
-        ranged += got is not None
+    ranged = _far_legs_ranged(
+        camera,
+        T_camera_laser,
+        x,
+        40,
+        scan_of=lambda k, j, rng: _far_mixed_legs(x, k, j, rng, 0.33),
+        frames=12,
+        tol_m=0.06,
+    )
     assert ranged >= 11
 
 
